@@ -1,0 +1,45 @@
+"""One exception hierarchy for the whole package.
+
+Every error raised on purpose by codesign_nlp derives from
+:class:`CodesignError`, so that callers (and the CLI, which turns them into a
+one-line reason and a non-zero exit) can catch them in one place. Messages name
+the offending item (frame, variable, argument, file key).
+"""
+
+__all__ = [
+    "CodesignError",
+    "DesignError",
+    "GaitError",
+    "InputShapeError",
+    "ProblemFileError",
+    "SolverError",
+    "UnreachableTaskError",
+]
+
+
+class CodesignError(Exception):
+    """Base class of every error raised by codesign_nlp."""
+
+
+class DesignError(CodesignError):
+    """Invalid robot design: frame tree, joint axis, design variable or rule."""
+
+
+class InputShapeError(CodesignError, ValueError):
+    """An array argument has the wrong shape, or holds NaN/inf values."""
+
+
+class ProblemFileError(CodesignError):
+    """A problem file is malformed: unknown key, wrong type, invalid value."""
+
+
+class UnreachableTaskError(CodesignError):
+    """A task trajectory cannot be reached by the robot's initial design."""
+
+
+class GaitError(CodesignError):
+    """Gait parameters violate the stability margin or are inconsistent."""
+
+
+class SolverError(CodesignError):
+    """A solver failed (iteration limit, infeasible restoration, NaN)."""
