@@ -326,7 +326,9 @@ class Design:
             base_id = model.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), self.base_name)
             model.appendBodyToJoint(base_id, base_inertia if base_inertia is not None else pin.Inertia.Zero(), pin.SE3.Identity())
             ids[None] = base_id
-        base_T = self.placement(self.base_name)
+        # The universe (or the free-flyer body) frame is the design's reference
+        # frame: every placement is given in it, the base frame included.
+        base_T = np.eye(4)
         for name in self.joint_names:
             parent = self.parent_joint(name)
             T_parent = base_T if parent is None else self.placement(parent)

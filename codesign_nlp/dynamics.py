@@ -1,0 +1,795 @@
+"""Recursive inverse dynamics of a serial chain and its analytic derivatives.
+
+This is the core of the thesis (section 2.2-2.3): Algorithm 1 (recursive
+Newton-Euler inverse dynamics in the Kwon-Choi-Park product-of-exponentials
+form) and the forward-mode recursive differential dynamics of Proposition
+2.3.1, re-derived here (the printed proposition has index slips), plus the
+inertial-parameter regressor (eq. 2.2.26) and the wrench the chain exchanges
+with its base (appendix A.3.2). Everything is batched over a leading sample
+axis ``T``; the only Python loops run over the joints.
+
+Conventions (identical in every function of this module; see also
+``docs/conventions.md``):
+
+* Twists ``V = (v, w)`` [m/s, rad/s], wrenches ``F = (f, m)`` [N, N m]
+  (Pinocchio's order; the thesis writes (w, v) and (m, f)).
+* Chain: ``n`` joints with screws ``A_i = (p_i x z_i, z_i)`` (unit ``z_i``)
+  expressed in the chain's base frame {0} at the zero configuration. Link
+  frame {i} coincides with {0} at ``q = 0`` and moves with link i:
+  ``T_{i-1,i}(q_i) = exp([A_i] q_i)``, ``T_{0,i} = T_{0,1} ... T_{i-1,i}``.
+* Inertial parameters of link i: Pinocchio's dynamic parameters
+  ``phi_i = [m, m c_x, m c_y, m c_z, I_xx, I_xy, I_yy, I_xz, I_yz, I_zz]``
+  (kg, kg m, kg m^2) expressed in link frame {i}, i.e. in {0} at the zero
+  configuration, rotational inertia about the frame origin (not about the
+  centre of mass). The spatial inertia is
+  ``G_i = [[m 1, -[h]], [[h], I_o]]`` with ``h = m c``.
+* Gravity enters as a base acceleration: ``base_acceleration = dV_0/dt -
+  (R_0^T g, 0)`` with ``V_0`` the body twist of the base, ``R_0`` the base
+  orientation in the world and ``g`` the gravity vector (a fixed base under
+  ``g = (0, 0, -9.81)`` has ``base_acceleration = (0, 0, 9.81, 0, 0, 0)``).
+* The tip wrench ``F_tip`` is the wrench the environment exerts on link n,
+  expressed in link frame {n} (origin and axes of {n}, which is {0} moved by
+  ``T_{0,n}(q)``, not an end-effector frame):
+  ``tau = ID(q, dq, ddq) - J_n^T F_tip``.
+* Design perturbation of joint i: ``A_i <- Ad(exp(eta_i)) A_i`` with
+  ``eta_i = (v, w)`` in {0} [m, rad] (thesis eqs. 2.3.28, A.1.3), i.e. the
+  joint frame moves by ``T_i <- exp(eta_i) T_i`` (eq. 3.2.7); the link
+  inertias stay fixed in their link frames (hence in {0} at ``q = 0``).
+
+Recursion (Algorithm 1, with ``X_i = Ad(T_{i-1,i}^{-1})``, ``B(F)`` the
+matrix with ``ad(V)^T F = B(F) V``, :func:`codesign_nlp.spatial.ad_wrench`)::
+
+    V_i  = X_i V_{i-1} + A_i dq_i
+    dV_i = X_i dV_{i-1} + ad(V_i) A_i dq_i + A_i ddq_i
+    F_i  = X_{i+1}^T F_{i+1} + G_i dV_i - ad(V_i)^T G_i V_i,  F_{n+1} = -F_tip
+    tau_i = A_i^T F_i,      base wrench F_0 = X_1^T F_1 (in {0})
+
+Derivatives (Prop. 2.3.1, re-derived): with ``P_i = dV_i/dx``,
+``Q_i = d(dV_i)/dx``, ``R_i = dF_i/dx``, ``U_i = X_i V_{i-1}``,
+``U'_i = X_i dV_{i-1}``, ``W_{i} = X_{i+1}^T F_{i+1}``::
+
+    P_i = X_i P_{i-1} + [eta_i: ad(U_i)(X_i - 1) - ad(A_i) dq_i,
+                         q_i: -ad(A_i) U_i,  dq_i: A_i]
+    Q_i = X_i Q_{i-1} - ad(A_i dq_i) P_i
+          + [eta_i: ad(U'_i)(X_i - 1) - ad(V_i) ad(A_i) dq_i - ad(A_i) ddq_i,
+             q_i: -ad(A_i) U'_i,  dq_i: -ad(A_i) V_i,  ddq_i: A_i]
+    R_i = X_{i+1}^T R_{i+1} + G_i Q_i - (ad(V_i)^T G_i + B(G_i V_i)) P_i
+          + [eta_{i+1}: B(W_i)(X_{i+1}^{-1} - 1),  q_{i+1}: -B(W_i) A_{i+1}]
+    d tau_i = A_i^T R_i + [eta_i: -(ad(A_i)^T F_i)^T]
+
+(zero columns omitted; ``X_i A_i = A_i`` was used). ``R_0`` follows from the
+same step with ``G_0 = 0``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Iterable, Mapping, Sequence
+
+import numpy as np
+import pinocchio as pin
+
+from .design import Design, Frame
+from .exceptions import DesignError, InputShapeError
+from .spatial import ad, ad_wrench, hat3
+
+__all__ = [
+    "ChainDerivatives",
+    "base_frame_inertias",
+    "chain_frames",
+    "chain_model",
+    "joint_frame_inertias",
+    "pinocchio_chain_dynamics",
+    "serial_chain_derivatives",
+    "serial_chain_inverse_dynamics",
+    "spatial_inertia_matrix",
+]
+
+_UNIT_AXIS_TOLERANCE = 1e-6
+_COLUMNS_PER_JOINT = 9  # internal layout per joint: eta (6), q, dq, ddq
+
+# ad(V), ad_wrench(F) and hat3(x) are linear in their argument: evaluating them
+# as one matrix product with these constant tensors is ~5x faster than
+# filling arrays entry by entry (the recursion calls them ~30 times per joint).
+_AD_BASIS = ad(np.eye(6)).reshape(6, 36)
+_AD_WRENCH_BASIS = ad_wrench(np.eye(6)).reshape(6, 36)
+_HAT_BASIS = hat3(np.eye(3)).reshape(3, 9)
+
+
+def _ad(V: np.ndarray) -> np.ndarray:
+    """Batched :func:`codesign_nlp.spatial.ad`: (T, 6) -> (T, 6, 6)."""
+    return (V @ _AD_BASIS).reshape(V.shape[:-1] + (6, 6))
+
+
+def _ad_wrench(F: np.ndarray) -> np.ndarray:
+    """Batched :func:`codesign_nlp.spatial.ad_wrench`: (T, 6) -> (T, 6, 6)."""
+    return (F @ _AD_WRENCH_BASIS).reshape(F.shape[:-1] + (6, 6))
+
+
+def _hat(x: np.ndarray) -> np.ndarray:
+    """Batched :func:`codesign_nlp.spatial.hat3`: (T, 3) -> (T, 3, 3)."""
+    return (x @ _HAT_BASIS).reshape(x.shape[:-1] + (3, 3))
+
+
+def _momentum_basis() -> np.ndarray:
+    """(6, 60) tensor of the linear map V -> K(V) with ``G(phi) V = K(V) phi``.
+
+    ``G V = (m v - h x w, h x v + I_o w)``; with ``I_o w`` written in the
+    parameter order ``(I_xx, I_xy, I_yy, I_xz, I_yz, I_zz)``.
+    """
+    K = np.zeros((6, 6, 10))
+    for k, V in enumerate(np.eye(6)):
+        v, w = V[:3], V[3:]
+        K[k, :3, 0] = v
+        K[k, :3, 1:4] = hat3(w)  # -h x w = w x h
+        K[k, 3:, 1:4] = -hat3(v)  # h x v = -v x h
+        K[k, 3, [4, 5, 7]] = w
+        K[k, 4, [5, 6, 8]] = w
+        K[k, 5, [7, 8, 9]] = w
+    return K.reshape(6, 60)
+
+
+_MOMENTUM_BASIS = _momentum_basis()
+
+
+@dataclass(frozen=True)
+class ChainDerivatives:
+    """Inverse dynamics of a serial chain and its derivatives (T samples, n joints).
+
+    Jacobian column order (``9n`` columns): ``[eta_1 (6), ..., eta_n (6),
+    q_1..q_n, dq_1..dq_n, ddq_1..ddq_n]``; ``eta_i = (v, w)`` [m, rad] is the
+    perturbation ``A_i <- Ad(exp(eta_i)) A_i`` in the base frame, at
+    ``eta = 0``, inertias held fixed in the link (= base) frames.
+
+    Attributes:
+        tau: (T, n) joint torques [N m] (``tau = ID - J_n^T F_tip``).
+        jacobian: (T, n, 9n) ``d tau / d(eta, q, dq, ddq)``.
+        regressor: (T, n, 10n) ``Y`` with
+            ``tau = Y @ inertias.ravel() + tip_jacobian @ F_tip``.
+        tip_jacobian: (T, n, 6) ``d tau / d F_tip`` (``= -J_n^T``, body
+            Jacobian of link frame {n}).
+        base_wrench: (T, 6) wrench (f, m) the base exerts on link 1,
+            expressed in the base frame {0} [N, N m]. A floating trunk
+            receives ``-base_wrench`` from this chain.
+        base_wrench_jacobian: (T, 6, 9n) ``d base_wrench / d(eta, q, dq, ddq)``.
+        base_wrench_regressor: (T, 6, 10n) with
+            ``base_wrench = Y0 @ inertias.ravel() + base_wrench_tip_jacobian @ F_tip``.
+        base_wrench_tip_jacobian: (T, 6, 6) ``d base_wrench / d F_tip``.
+    """
+
+    tau: np.ndarray
+    jacobian: np.ndarray
+    regressor: np.ndarray
+    tip_jacobian: np.ndarray
+    base_wrench: np.ndarray
+    base_wrench_jacobian: np.ndarray
+    base_wrench_regressor: np.ndarray
+    base_wrench_tip_jacobian: np.ndarray
+
+
+# ---------------------------------------------------------------------------
+# Input checking
+# ---------------------------------------------------------------------------
+def _finite(name: str, x: np.ndarray) -> np.ndarray:
+    if not np.all(np.isfinite(x)):
+        raise InputShapeError(f"{name} holds NaN or inf values")
+    return x
+
+
+def _check_screws(screws) -> np.ndarray:
+    screws = np.asarray(screws, dtype=float)
+    if screws.ndim != 2 or screws.shape[1] != 6 or screws.shape[0] < 1:
+        raise InputShapeError(f"screws has shape {screws.shape} but must be (n, 6) with n >= 1")
+    _finite("screws", screws)
+    norms = np.linalg.norm(screws[:, 3:], axis=1)
+    bad = np.flatnonzero(np.abs(norms - 1.0) > _UNIT_AXIS_TOLERANCE)
+    if bad.size:
+        i = int(bad[0])
+        raise InputShapeError(
+            f"screws[{i}] has a rotational part of norm {norms[i]:.6g}; "
+            "a revolute joint screw needs a unit axis"
+        )
+    return screws
+
+
+def _check_inertias(inertias, n: int) -> np.ndarray:
+    inertias = np.asarray(inertias, dtype=float)
+    if inertias.shape != (n, 10):
+        raise InputShapeError(f"inertias has shape {inertias.shape} but screws imply ({n}, 10)")
+    return _finite("inertias", inertias)
+
+
+def _check_joint_array(name: str, x, n: int, samples: int | None) -> np.ndarray:
+    x = np.asarray(x, dtype=float)
+    if x.ndim != 2 or x.shape[1] != n:
+        raise InputShapeError(f"{name} has shape {x.shape} but screws imply n = {n} (expected (T, {n}))")
+    if samples is not None and x.shape[0] != samples:
+        raise InputShapeError(f"{name} has shape {x.shape} but q has {samples} samples (expected ({samples}, {n}))")
+    return _finite(name, x)
+
+
+def _check_six(name: str, x, samples: int) -> np.ndarray:
+    if x is None:
+        return np.zeros((samples, 6))
+    x = np.asarray(x, dtype=float)
+    if x.shape == (6,):
+        x = np.broadcast_to(x, (samples, 6))
+    elif x.shape != (samples, 6):
+        raise InputShapeError(f"{name} has shape {x.shape} but must be (6,) or ({samples}, 6) (q has {samples} samples)")
+    return _finite(name, x)
+
+
+def _check_chain_inputs(screws, inertias, q, dq, ddq, base_acceleration, base_velocity, tip_wrench):
+    screws = _check_screws(screws)
+    n = screws.shape[0]
+    inertias = _check_inertias(inertias, n)
+    q = _check_joint_array("q", q, n, None)
+    samples = q.shape[0]
+    dq = _check_joint_array("dq", dq, n, samples)
+    ddq = _check_joint_array("ddq", ddq, n, samples)
+    base_acceleration = _check_six("base_acceleration", base_acceleration, samples)
+    base_velocity = _check_six("base_velocity", base_velocity, samples)
+    tip_wrench = _check_six("tip_wrench", tip_wrench, samples)
+    return screws, inertias, q, dq, ddq, base_acceleration, base_velocity, tip_wrench
+
+
+# ---------------------------------------------------------------------------
+# Spatial building blocks (batched)
+# ---------------------------------------------------------------------------
+def spatial_inertia_matrix(phi: np.ndarray) -> np.ndarray:
+    """6x6 spatial inertia ``G`` of dynamic parameters, (v, w) order.
+
+    Args:
+        phi: (..., 10) ``[m, h_x, h_y, h_z, I_xx, I_xy, I_yy, I_xz, I_yz,
+            I_zz]`` with ``h = m c`` [kg m] and the rotational inertia about
+            the frame origin [kg m^2].
+
+    Returns:
+        (..., 6, 6) ``G = [[m 1, -[h]], [[h], I_o]]`` so that the momentum
+        of a body with twist ``V`` is ``G V`` (thesis eq. 2.2.24, reordered;
+        equals ``pin.Inertia.matrix()``).
+    """
+    phi = np.asarray(phi, dtype=float)
+    G = np.zeros(phi.shape[:-1] + (6, 6))
+    m = phi[..., 0]
+    for k in range(3):
+        G[..., k, k] = m
+    H = hat3(phi[..., 1:4])
+    G[..., :3, 3:] = -H
+    G[..., 3:, :3] = H
+    Ixx, Ixy, Iyy, Ixz, Iyz, Izz = (phi[..., 4 + k] for k in range(6))
+    G[..., 3, 3], G[..., 3, 4], G[..., 3, 5] = Ixx, Ixy, Ixz
+    G[..., 4, 3], G[..., 4, 4], G[..., 4, 5] = Ixy, Iyy, Iyz
+    G[..., 5, 3], G[..., 5, 4], G[..., 5, 5] = Ixz, Iyz, Izz
+    return G
+
+
+def _momentum_regressor(V: np.ndarray) -> np.ndarray:
+    """(..., 6, 10) matrix ``K(V)`` with ``G(phi) V = K(V) phi``."""
+    return (V @ _MOMENTUM_BASIS).reshape(V.shape[:-1] + (6, 10))
+
+
+def _body_regressor(V: np.ndarray, dV: np.ndarray) -> np.ndarray:
+    """(..., 6, 10) ``Yb`` with ``G dV - ad(V)^T G V = Yb phi`` (eq. 2.2.20)."""
+    return _momentum_regressor(dV) - np.swapaxes(_ad(V), -1, -2) @ _momentum_regressor(V)
+
+
+def _joint_transforms(screws: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Rotation (T, n, 3, 3) and translation (T, n, 3) of ``exp([A_i] q_i)``.
+
+    Rodrigues for unit axes (thesis eq. 2.1.8): ``R = 1 + sin q [w] +
+    (1 - cos q) [w]^2``, ``p = (q 1 + (1 - cos q) [w] + (q - sin q) [w]^2) v``.
+    """
+    v, w = screws[:, :3], screws[:, 3:]
+    W = _hat(w)  # (n, 3, 3)
+    W2 = W @ W
+    s = np.sin(q)
+    c = 1.0 - np.cos(q)
+    R = np.eye(3) + s[..., None, None] * W + c[..., None, None] * W2
+    Wv = np.einsum("nij,nj->ni", W, v)
+    W2v = np.einsum("nij,nj->ni", W2, v)
+    p = q[..., None] * v + c[..., None] * Wv + (q - s)[..., None] * W2v
+    return R, p
+
+
+def _joint_adjoints(screws: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``Ad(T_{i-1,i})``, ``X_i = Ad(T_{i-1,i}^-1)`` and ``X_i^T``, each (T, n, 6, 6).
+
+    With ``T = (R, p)``: ``Ad(T) = [[R, [p]R], [0, R]]``,
+    ``X = [[R^T, ([p]R)^T], [0, R^T]]``, ``X^T = [[R, 0], [[p]R, R]]``.
+    """
+    R, p = _joint_transforms(screws, q)
+    Rt = np.swapaxes(R, -1, -2)
+    PR = _hat(p) @ R
+    shape = R.shape[:-2] + (6, 6)
+    Ad_T, X, Xt = np.zeros(shape), np.zeros(shape), np.zeros(shape)
+    Ad_T[..., :3, :3] = Ad_T[..., 3:, 3:] = R
+    Ad_T[..., :3, 3:] = PR
+    X[..., :3, :3] = X[..., 3:, 3:] = Rt
+    X[..., :3, 3:] = np.swapaxes(PR, -1, -2)
+    Xt[..., :3, :3] = Xt[..., 3:, 3:] = R
+    Xt[..., 3:, :3] = PR
+    return Ad_T, X, Xt
+
+
+def chain_frames(screws: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Link poses ``T_{0,i}(q) = exp([A_1] q_1) ... exp([A_i] q_i)`` (eq. A.3.11).
+
+    Args:
+        screws: (n, 6) screws (v, w) in the base frame at q = 0, unit axes.
+        q: (T, n) joint angles [rad].
+
+    Returns:
+        (T, n, 4, 4) pose of link frame {i} in the base frame {0}. The pose
+        of a frame rigidly attached to link i with zero-configuration pose
+        ``M`` (e.g. a joint frame or the tool) is ``T_{0,i}(q) @ M``.
+
+    Raises:
+        InputShapeError: bad shapes, NaN, non-unit screw axis.
+    """
+    screws = _check_screws(screws)
+    q = _check_joint_array("q", q, screws.shape[0], None)
+    samples, n = q.shape
+    R, p = _joint_transforms(screws, q)
+    steps = np.zeros((samples, n, 4, 4))
+    steps[..., :3, :3] = R
+    steps[..., :3, 3] = p
+    steps[..., 3, 3] = 1.0
+    out = np.empty_like(steps)
+    out[:, 0] = steps[:, 0]
+    for i in range(1, n):
+        out[:, i] = out[:, i - 1] @ steps[:, i]
+    return out
+
+
+# ---------------------------------------------------------------------------
+# Recursions
+# ---------------------------------------------------------------------------
+@dataclass(frozen=True)
+class _Kinematics:
+    """Joint adjoints and link twists of the forward recursion, all (T, n, ...)."""
+
+    Ad: np.ndarray  # Ad(T_{i-1,i})
+    X: np.ndarray  # Ad(T_{i-1,i}^-1)
+    Xt: np.ndarray  # Ad(T_{i-1,i}^-1)^T (maps wrenches of {i} to {i-1})
+    V: np.ndarray  # (T, n, 6) link twists
+    dV: np.ndarray  # (T, n, 6) link accelerations, gravity included
+
+
+def _forward_kinematics(screws, q, dq, ddq, base_acceleration, base_velocity) -> _Kinematics:
+    """Forward recursion of Algorithm 1 (lines 3-7)."""
+    Ad_T, X, Xt = _joint_adjoints(screws, q)
+    samples, n = q.shape
+    V_all, dV_all = np.empty((samples, n, 6)), np.empty((samples, n, 6))
+    V, dV = base_velocity, base_acceleration
+    for i, A in enumerate(screws):
+        V = np.einsum("tij,tj->ti", X[:, i], V) + dq[:, i, None] * A
+        # ad(V_i) A_i dq_i = -ad(A_i) V_i dq_i
+        dV = np.einsum("tij,tj->ti", X[:, i], dV) - dq[:, i, None] * (V @ _ad(A).T) + ddq[:, i, None] * A
+        V_all[:, i], dV_all[:, i] = V, dV
+    return _Kinematics(Ad_T, X, Xt, V_all, dV_all)
+
+
+def _backward_wrenches(screws, inertia_matrices, kin: _Kinematics, tip_wrench):
+    """Backward recursion of Algorithm 1 (lines 9-12).
+
+    Returns:
+        ``(F, F_0)``: (T, n, 6) wrench on link i from link i-1 in {i}, and
+        (T, 6) wrench on link 1 from the base in {0}.
+    """
+    n = len(screws)
+    GV = np.einsum("nij,tnj->tni", inertia_matrices, kin.V)
+    GdV = np.einsum("nij,tnj->tni", inertia_matrices, kin.dV)
+    net = GdV - np.einsum("tnji,tnj->tni", _ad(kin.V), GV)  # G dV - ad(V)^T G V
+    F_all = np.empty_like(net)
+    F = -tip_wrench
+    for i in range(n - 1, -1, -1):
+        if i < n - 1:
+            F = np.einsum("tij,tj->ti", kin.Xt[:, i + 1], F)
+        F = F + net[:, i]
+        F_all[:, i] = F
+    return F_all, np.einsum("tij,tj->ti", kin.Xt[:, 0], F_all[:, 0])
+
+
+def _twist_derivatives(screws, dq, ddq, kin: _Kinematics, base_acceleration, base_velocity):
+    """``Z_i = [P_i; Q_i] = d[V_i; dV_i]/dx``, list of (T, 12, 9(i+1)).
+
+    Columns in per-joint layout ``[eta_j (6), q_j, dq_j, ddq_j]`` for the
+    joints j <= i (the others are zero). With ``N_i = [[X_i, 0],
+    [-dq_i ad(A_i) X_i, X_i]]``: ``Z_i = [N_i Z_{i-1}, Z_i^0]``, where the
+    new block ``Z_i^0 = [P_i^0; Q_i^0 - dq_i ad(A_i) P_i^0]`` holds the
+    columns of joint i (see the module docstring).
+    """
+    samples = dq.shape[0]
+    c = _COLUMNS_PER_JOINT
+    eye6 = np.eye(6)
+    Z_list = []
+    Z_prev = np.zeros((samples, 12, 0))
+    V_prev, dV_prev = base_velocity, base_acceleration
+    for i, A in enumerate(screws):
+        X = kin.X[:, i]
+        V = kin.V[:, i]
+        adA = _ad(A)
+        qd = dq[:, i, None, None]
+        qdd = ddq[:, i, None, None]
+        qd_adA = qd * adA  # (T, 6, 6)
+        Z = np.empty((samples, 12, c * (i + 1)))
+        if i:
+            N = np.zeros((samples, 12, 12))
+            N[:, :6, :6] = N[:, 6:, 6:] = X
+            N[:, 6:, :6] = -qd_adA @ X
+            np.matmul(N, Z_prev, out=Z[:, :, : c * i])
+        U = np.einsum("tij,tj->ti", X, V_prev)
+        dU = np.einsum("tij,tj->ti", X, dV_prev)
+        X_minus_1 = X - eye6
+        P0 = np.zeros((samples, 6, c))
+        P0[:, :, :6] = _ad(U) @ X_minus_1 - qd_adA
+        P0[:, :, 6] = -U @ adA.T
+        P0[:, :, 7] = A
+        Q0 = np.empty((samples, 6, c))
+        Q0[:, :, :6] = _ad(dU) @ X_minus_1 - _ad(V) @ qd_adA - qdd * adA
+        Q0[:, :, 6] = -dU @ adA.T
+        Q0[:, :, 7] = -V @ adA.T
+        Q0[:, :, 8] = A
+        Z[:, :6, c * i :] = P0
+        Z[:, 6:, c * i :] = Q0 - qd_adA @ P0
+        Z_list.append(Z)
+        Z_prev = Z
+        V_prev, dV_prev = V, kin.dV[:, i]
+    return Z_list
+
+
+def _wrench_step_design_columns(W: np.ndarray, Ad_next: np.ndarray, A_next: np.ndarray):
+    """Columns of ``X_{i+1}^T F_{i+1}`` w.r.t. eta_{i+1} (T, 6, 6) and q_{i+1} (T, 6).
+
+    With ``W = X_{i+1}^T F_{i+1}``: d/d eta_{i+1} = ``B(W) (X_{i+1}^-1 - 1)``,
+    d/d q_{i+1} = ``-B(W) A_{i+1}``.
+    """
+    B = _ad_wrench(W)
+    return B @ Ad_next - B, -(B @ A_next)
+
+
+def _wrench_derivatives(screws, inertia_matrices, kin: _Kinematics, Z_list, F_all):
+    """Backward differential recursion.
+
+    Returns:
+        ``(d tau/dx, dF_0/dx)``: (T, n, 9n) and (T, 6, 9n), per-joint layout.
+    """
+    n = len(screws)
+    samples = F_all.shape[0]
+    c = _COLUMNS_PER_JOINT
+    tau_jac = np.empty((samples, n, c * n))
+    R = np.zeros((samples, 6, c * n))
+    H = np.empty((samples, 6, 12))
+    for i in range(n - 1, -1, -1):
+        if i < n - 1:
+            R = kin.Xt[:, i + 1] @ R
+            W = np.einsum("tij,tj->ti", kin.Xt[:, i + 1], F_all[:, i + 1])
+            eta_cols, q_col = _wrench_step_design_columns(W, kin.Ad[:, i + 1], screws[i + 1])
+            j = c * (i + 1)
+            R[:, :, j : j + 6] += eta_cols
+            R[:, :, j + 6] += q_col
+        G = inertia_matrices[i]
+        V = kin.V[:, i]
+        # R_i += G Q_i - (ad(V)^T G + B(G V)) P_i = [-M, G] Z_i on the columns of joints <= i
+        H[:, :, :6] = -(np.swapaxes(_ad(V), -1, -2) @ G + _ad_wrench(V @ G.T))
+        H[:, :, 6:] = G
+        R[:, :, : c * (i + 1)] += H @ Z_list[i]
+        A = screws[i]
+        tau_jac[:, i, :] = A @ R
+        tau_jac[:, i, c * i : c * i + 6] -= F_all[:, i] @ _ad(A)
+    W = np.einsum("tij,tj->ti", kin.Xt[:, 0], F_all[:, 0])
+    base_jac = kin.Xt[:, 0] @ R
+    eta_cols, q_col = _wrench_step_design_columns(W, kin.Ad[:, 0], screws[0])
+    base_jac[:, :, :6] += eta_cols
+    base_jac[:, :, 6] += q_col
+    return tau_jac, base_jac
+
+
+def _regressors(screws, kin: _Kinematics):
+    """Regressors and tip Jacobians from the link body Jacobians.
+
+    ``S_j = [X_j S_{j-1}, A_j]`` (T, 6, j) is the body Jacobian of link j and
+    ``C_j = X_j C_{j-1} = Ad(T_{0,j}^-1)``; then ``tau_i = sum_{j>=i}
+    S_j[:, i]^T Yb_j phi_j - S_n[:, i]^T F_tip`` and ``F_0 = sum_j C_j^T Yb_j
+    phi_j - C_n^T F_tip``.
+
+    Returns:
+        ``(Y, tip_jacobian, Y_0, base_tip_jacobian)``: (T, n, 10n),
+        (T, n, 6), (T, 6, 10n), (T, 6, 6).
+    """
+    samples, n = kin.V.shape[:2]
+    Yb = _body_regressor(kin.V, kin.dV)  # (T, n, 6, 10)
+    Y = np.zeros((samples, n, 10 * n))
+    Y0 = np.empty((samples, 6, 10 * n))
+    S = np.empty((samples, 6, n))
+    C = np.broadcast_to(np.eye(6), (samples, 6, 6))
+    for j, A in enumerate(screws):
+        X = kin.X[:, j]
+        if j:
+            S[:, :, :j] = X @ S[:, :, :j]
+        S[:, :, j] = A
+        C = X @ C
+        Y[:, : j + 1, 10 * j : 10 * (j + 1)] = np.swapaxes(S[:, :, : j + 1], -1, -2) @ Yb[:, j]
+        Y0[:, :, 10 * j : 10 * (j + 1)] = np.swapaxes(C, -1, -2) @ Yb[:, j]
+    return Y, -np.swapaxes(S, -1, -2), Y0, -np.swapaxes(C, -1, -2)
+
+
+def _public_column_order(n: int) -> np.ndarray:
+    """Index map from per-joint layout [eta_i, q_i, dq_i, ddq_i]_i to [eta, q, dq, ddq]."""
+    c = _COLUMNS_PER_JOINT
+    joints = np.arange(n) * c
+    eta = (joints[:, None] + np.arange(6)).ravel()
+    return np.concatenate([eta, joints + 6, joints + 7, joints + 8])
+
+
+def serial_chain_inverse_dynamics(
+    screws: np.ndarray,
+    inertias: np.ndarray,
+    q: np.ndarray,
+    dq: np.ndarray,
+    ddq: np.ndarray,
+    base_acceleration: np.ndarray,
+    base_velocity: np.ndarray | None = None,
+    tip_wrench: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Joint torques and base wrench only (Algorithm 1), no derivatives.
+
+    Same arguments and conventions as :func:`serial_chain_derivatives`.
+
+    Returns:
+        ``(tau, base_wrench)``: (T, n) [N m] and (T, 6) [N, N m] (wrench the
+        base exerts on link 1, in the base frame).
+    """
+    screws, inertias, q, dq, ddq, a0, v0, tip = _check_chain_inputs(
+        screws, inertias, q, dq, ddq, base_acceleration, base_velocity, tip_wrench
+    )
+    G = spatial_inertia_matrix(inertias)
+    kin = _forward_kinematics(screws, q, dq, ddq, a0, v0)
+    F_all, base = _backward_wrenches(screws, G, kin, tip)
+    return np.einsum("tni,ni->tn", F_all, screws), base
+
+
+def serial_chain_derivatives(
+    screws: np.ndarray,
+    inertias: np.ndarray,
+    q: np.ndarray,
+    dq: np.ndarray,
+    ddq: np.ndarray,
+    base_acceleration: np.ndarray,
+    base_velocity: np.ndarray | None = None,
+    tip_wrench: np.ndarray | None = None,
+) -> ChainDerivatives:
+    """Inverse dynamics of a serial chain with analytic first derivatives.
+
+    Algorithm 1 and Proposition 2.3.1 of the thesis (eqs. 2.3.30-2.3.34,
+    re-derived; see the module docstring for the recursion), the regressor
+    of eq. 2.2.26 and the base wrench of appendix A.3.2 (eqs. A.3.16-A.3.17),
+    batched over T samples.
+
+    Conventions:
+        * Twists (v, w) [m/s, rad/s], wrenches (f, m) [N, N m].
+        * ``screws[i] = A_i = (p_i x z_i, z_i)``, unit ``z_i``, in the chain's
+          base frame {0} at q = 0; link frame {i} coincides with {0} at q = 0
+          and ``T_{i-1,i} = exp([A_i] q_i)``.
+        * ``inertias[i]`` = Pinocchio dynamic parameters ``[m, m c_x, m c_y,
+          m c_z, I_xx, I_xy, I_yy, I_xz, I_yz, I_zz]`` of link i in {i} (= {0}
+          at q = 0), rotational inertia about the origin of {i}.
+        * ``base_acceleration = dV_0/dt - (R_0^T g, 0)`` (gravity as a base
+          acceleration; fixed base, g = (0, 0, -9.81): (0, 0, 9.81, 0, 0, 0)).
+        * ``base_velocity = V_0`` body twist of the base in {0}.
+        * ``tip_wrench`` = wrench (f, m) exerted by the environment on link n,
+          expressed in link frame {n}: ``tau = ID - J_n^T F_tip``.
+        * Jacobian columns ``[eta_1, ..., eta_n (6 each), q (n), dq (n),
+          ddq (n)]``; ``eta_i`` = (v, w) in {0}, perturbation
+          ``A_i <- Ad(exp(eta_i)) A_i`` (joint frame ``T_i <- exp(eta_i)
+          T_i``) evaluated at eta = 0, inertias held fixed in {i}.
+
+    Args:
+        screws: (n, 6) joint screws.
+        inertias: (n, 10) link inertial parameters [kg, kg m, kg m^2].
+        q: (T, n) joint angles [rad].
+        dq: (T, n) joint velocities [rad/s].
+        ddq: (T, n) joint accelerations [rad/s^2].
+        base_acceleration: (6,) or (T, 6) [m/s^2, rad/s^2].
+        base_velocity: (6,) or (T, 6) [m/s, rad/s]; default zero.
+        tip_wrench: (6,) or (T, 6) [N, N m]; default zero.
+
+    Returns:
+        A :class:`ChainDerivatives` (shapes documented there).
+
+    Raises:
+        InputShapeError: shapes that do not match (the message names the
+            argument), NaN or inf, a screw whose rotational part is not unit.
+    """
+    screws, inertias, q, dq, ddq, a0, v0, tip = _check_chain_inputs(
+        screws, inertias, q, dq, ddq, base_acceleration, base_velocity, tip_wrench
+    )
+    n = screws.shape[0]
+    G = spatial_inertia_matrix(inertias)
+    kin = _forward_kinematics(screws, q, dq, ddq, a0, v0)
+    F_all, base = _backward_wrenches(screws, G, kin, tip)
+    tau = np.einsum("tni,ni->tn", F_all, screws)
+    Z_list = _twist_derivatives(screws, dq, ddq, kin, a0, v0)
+    tau_jac, base_jac = _wrench_derivatives(screws, G, kin, Z_list, F_all)
+    order = _public_column_order(n)
+    Y, tip_jac, Y0, base_tip_jac = _regressors(screws, kin)
+    return ChainDerivatives(
+        tau=tau,
+        jacobian=tau_jac[:, :, order],
+        regressor=Y,
+        tip_jacobian=tip_jac,
+        base_wrench=base,
+        base_wrench_jacobian=base_jac[:, :, order],
+        base_wrench_regressor=Y0,
+        base_wrench_tip_jacobian=base_tip_jac,
+    )
+
+
+# ---------------------------------------------------------------------------
+# Pinocchio bridge: inertia frames, chain models, reference dynamics
+# ---------------------------------------------------------------------------
+def _inertia_from_parameters(name: str, phi: np.ndarray) -> pin.Inertia:
+    phi = np.asarray(phi, dtype=float)
+    if phi[0] == 0.0:
+        if np.any(phi[1:4] != 0.0):
+            raise InputShapeError(f"inertia of '{name}': zero mass with a non-zero first moment {phi[1:4]}")
+        I_o = spatial_inertia_matrix(phi)[3:, 3:]
+        return pin.Inertia(0.0, np.zeros(3), I_o)
+    return pin.Inertia.FromDynamicParameters(phi)
+
+
+def _chain_joint_names(design: Design, joint_names: Sequence[str] | None) -> tuple[str, ...]:
+    names = design.joint_names if joint_names is None else tuple(joint_names)
+    if not names:
+        raise DesignError("a chain needs at least one joint")
+    for k, name in enumerate(names):
+        if design[name].kind != "joint":
+            raise DesignError(f"frame '{name}' is not a joint")
+        expected = None if k == 0 else names[k - 1]
+        if design.parent_joint(name) != expected:
+            raise DesignError(
+                f"joints {list(names)} are not a serial chain from the base: the joint above '{name}' "
+                f"is {design.parent_joint(name)!r}, expected {expected!r}"
+            )
+    return names
+
+
+def base_frame_inertias(
+    design: Design,
+    joint_inertias: Mapping[str, pin.Inertia],
+    joint_names: Sequence[str] | None = None,
+) -> np.ndarray:
+    """Link inertias in the base frame at q = 0 (the dynamics' view).
+
+    Args:
+        design: The design (its joint frames ``T_i`` at the zero configuration).
+        joint_inertias: joint name -> inertia of the body it moves, in the
+            joint frame (Pinocchio's view, as :meth:`Design.to_model` takes).
+        joint_names: The chain (default: all joints of the design).
+
+    Returns:
+        (n, 10) dynamic parameters ``pin.SE3(T_i).act(I_i)`` in base-frame
+        coordinates.
+    """
+    names = design.joint_names if joint_names is None else tuple(joint_names)
+    return np.array(
+        [pin.SE3(design.placement(nm)).act(joint_inertias[nm]).toDynamicParameters() for nm in names]
+    ).reshape(len(names), 10)
+
+
+def joint_frame_inertias(
+    design: Design,
+    inertias: np.ndarray,
+    joint_names: Sequence[str] | None = None,
+) -> dict[str, pin.Inertia]:
+    """Inverse of :func:`base_frame_inertias`: base-frame parameters -> joint frames.
+
+    Args:
+        design: The design.
+        inertias: (n, 10) dynamic parameters in the base frame.
+        joint_names: The joints the rows belong to (default: all joints).
+
+    Returns:
+        joint name -> ``pin.SE3(T_i).actInv(Inertia(phi_i))`` (pass to
+        :meth:`Design.to_model`).
+    """
+    names = design.joint_names if joint_names is None else tuple(joint_names)
+    inertias = np.asarray(inertias, dtype=float)
+    if inertias.shape != (len(names), 10):
+        raise InputShapeError(f"inertias has shape {inertias.shape} but {len(names)} joints imply ({len(names)}, 10)")
+    return {
+        nm: pin.SE3(design.placement(nm)).actInv(_inertia_from_parameters(nm, phi))
+        for nm, phi in zip(names, inertias)
+    }
+
+
+def chain_model(
+    design: Design,
+    inertias: np.ndarray,
+    joint_names: Sequence[str] | None = None,
+    *,
+    floating_base: bool = False,
+) -> pin.Model:
+    """Pinocchio model of one serial chain of a design (base + its joints).
+
+    Args:
+        design: The design; only the base and ``joint_names`` are used.
+        inertias: (n, 10) link inertias in the base frame (see
+            :func:`serial_chain_derivatives`).
+        joint_names: The serial chain, base to tip (default: all joints,
+            which must then form one chain).
+        floating_base: Put a massless free-flyer at the base.
+
+    Returns:
+        A model whose joints are the chain's, in order (joint ids 1..n, or
+        2..n+1 after the free-flyer).
+
+    Raises:
+        DesignError: the joints are not a serial chain from the base.
+    """
+    names = _chain_joint_names(design, joint_names)
+    base = design[design.base_name]
+    frames = [base] + [
+        Frame(nm, "joint", design.base_name if k == 0 else names[k - 1], design.placement(nm))
+        for k, nm in enumerate(names)
+    ]
+    sub = Design(frames)
+    return sub.to_model(joint_frame_inertias(design, inertias, names), floating_base=floating_base)
+
+
+def pinocchio_chain_dynamics(
+    design: Design,
+    inertias: np.ndarray,
+    q: np.ndarray,
+    dq: np.ndarray,
+    ddq: np.ndarray,
+    base_acceleration: np.ndarray,
+    base_velocity: np.ndarray | None = None,
+    tip_wrench: np.ndarray | None = None,
+    joint_names: Sequence[str] | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Reference inverse dynamics by ``pin.rnea`` (independent of the recursion).
+
+    Builds the chain's model with a free-flyer base at the identity, zero
+    gravity and free-flyer acceleration ``base_acceleration`` (so gravity is
+    the base acceleration, as in :func:`serial_chain_derivatives`), applies
+    the tip wrench as ``fext`` of the last joint (converted from link frame
+    {n} to the joint frame) and loops over the samples. Slow; for tests,
+    finite differences and benchmarks.
+
+    Args:
+        design: The design holding the chain's joint frames.
+        inertias, q, dq, ddq, base_acceleration, base_velocity, tip_wrench:
+            as in :func:`serial_chain_derivatives`.
+        joint_names: The chain (default: all joints of the design).
+
+    Returns:
+        ``(tau, base_wrench)`` (T, n) and (T, 6): the torques and
+        ``liMi[1st joint].act(f[1st joint])``, the wrench the base exerts on
+        link 1 in the base frame.
+    """
+    names = _chain_joint_names(design, joint_names)
+    n = len(names)
+    q = _check_joint_array("q", q, n, None)
+    samples = q.shape[0]
+    dq = _check_joint_array("dq", dq, n, samples)
+    ddq = _check_joint_array("ddq", ddq, n, samples)
+    a0 = _check_six("base_acceleration", base_acceleration, samples)
+    v0 = _check_six("base_velocity", base_velocity, samples)
+    tip = _check_six("tip_wrench", tip_wrench, samples)
+    model = chain_model(design, inertias, names, floating_base=True)
+    model.gravity = pin.Motion.Zero()
+    data = model.createData()
+    T_n = pin.SE3(design.placement(names[-1]))
+    q_full = np.concatenate([pin.SE3ToXYZQUAT(pin.SE3.Identity()), np.zeros(n)])
+    fext = [pin.Force.Zero() for _ in range(model.njoints)]
+    tau = np.empty((samples, n))
+    base = np.empty((samples, 6))
+    for t in range(samples):
+        q_full[7:] = q[t]
+        fext[-1] = T_n.actInv(pin.Force(tip[t]))
+        out = pin.rnea(model, data, q_full, np.concatenate([v0[t], dq[t]]), np.concatenate([a0[t], ddq[t]]), fext)
+        tau[t] = out[6:]
+        base[t] = data.liMi[2].act(data.f[2]).vector
+    return tau, base
