@@ -4,9 +4,13 @@ Subcommands:
     demo     Build the Table A.1 Laikago design and the 2-R design; print their
              frames and link lengths.
     solve    Solve a problem file and write result.json and solution.npz.
+    verify   Replay a solve's motions in MuJoCo; write verify.json.
+    export   Write a solve's initial or optimised design as URDF or MJCF.
 
-Exit codes: 0 success, 1 invalid input (problem file, arguments), 2 solver
-failure (the result is still written, with ``success: false``).
+Exit codes: 0 success, 1 invalid input (problem file, arguments, missing or
+invalid result files), 2 solver failure (the result is still written, with
+``success: false``) or, for ``verify``, a threshold not met (verify.json is
+still written).
 """
 
 from __future__ import annotations
@@ -77,6 +81,58 @@ def _command_solve(args: argparse.Namespace) -> int:
     return 0
 
 
+def _format_number(value, spec: str) -> str:
+    return "n/a" if value is None else format(value, spec)
+
+
+def _command_verify(args: argparse.Namespace) -> int:
+    """Simulate a solve in MuJoCo; exit 0 if every threshold passes, 2 if not."""
+    from .verification import verify_result
+
+    report = verify_result(args.result_dir, render=args.render)
+    print(f"codesign verify: {report['problem']['name']} ({args.result_dir})")
+    header = (f"{'design':<10} {'task':<14} {'planned':>12} {'simulated':>12} {'rel.diff':>9} "
+              f"{'joint RMS':>10} {'EE RMS':>10} {'pass':>5}")
+    print(header)
+    print("-" * len(header))
+    for label, design in report["designs"].items():
+        for task, row in design["tasks"].items():
+            rel = row["effort_relative_difference"]
+            print(f"{label:<10} {task:<14} {_format_number(row['planned_effort'], '12.3f')} "
+                  f"{_format_number(row['simulated_effort'], '12.3f')} "
+                  f"{_format_number(None if rel is None else 100 * rel, '+8.3f')}% "
+                  f"{_format_number(row['joint_tracking_rms_rad'], '10.2e')} "
+                  f"{_format_number(row['end_effector_tracking_rms_m'], '10.2e')} "
+                  f"{'yes' if row['passed'] else 'NO':>5}")
+        rel = design["effort_relative_difference"]
+        print(f"{label:<10} {'(total)':<14} {_format_number(design['planned_effort'], '12.3f')} "
+              f"{_format_number(design['simulated_effort'], '12.3f')} "
+              f"{_format_number(None if rel is None else 100 * rel, '+8.3f')}% {'':>10} {'':>10} "
+              f"{'yes' if design['passed'] else 'NO':>5}")
+    print("efforts [N^2 m^2 s] sampled as the planner's 1/2 dt sum tau^T tau; joint RMS [rad]; EE RMS vs reference [m]")
+    thresholds = report["thresholds"]
+    print(f"thresholds: |rel.diff| <= {100 * thresholds['effort_relative_tolerance']:g}%, "
+          f"EE RMS <= {thresholds['max_end_effector_rms_m']:g} m")
+    for warning in report["warnings"]:
+        print(f"warning: {warning}", file=sys.stderr)
+    for path in report["render"]["files"]:
+        print(f"wrote {path}")
+    print(f"wrote {Path(args.result_dir) / 'verify.json'}")
+    if not report["passed"]:
+        print("codesign: error: the simulation does not meet the thresholds", file=sys.stderr)
+        return EXIT_SOLVER_FAILED
+    return 0
+
+
+def _command_export(args: argparse.Namespace) -> int:
+    """Write a design of a solve (with its design-rule inertias) as URDF or MJCF."""
+    from .verification import export_result_design
+
+    path = export_result_design(args.result_dir, args.format, args.design, args.output)
+    print(f"wrote {path}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``codesign``."""
     parser = argparse.ArgumentParser(prog="codesign", description="Simultaneous design and motion optimization of robots.")
@@ -91,6 +147,16 @@ def build_parser() -> argparse.ArgumentParser:
     solve.add_argument("--out", type=Path, default=None, help="output folder (default results/<problem>/<solver>)")
     solve.add_argument("--max-iterations", type=int, default=None, help="override the file's max_iterations")
     solve.set_defaults(func=_command_solve)
+    verify = sub.add_parser("verify", help="simulate a solve's motions in MuJoCo and write verify.json")
+    verify.add_argument("result_dir", type=Path, help="folder with result.json and solution.npz")
+    verify.add_argument("--render", action="store_true", help="also save PNG frames to DIR/frames (needs MUJOCO_GL)")
+    verify.set_defaults(func=_command_verify)
+    export = sub.add_parser("export", help="write a solve's design with its inertias as URDF or MJCF")
+    export.add_argument("result_dir", type=Path, help="folder with result.json and solution.npz")
+    export.add_argument("--format", required=True, choices=["urdf", "mjcf"])
+    export.add_argument("--design", default="optimised", choices=["initial", "optimised"])
+    export.add_argument("--output", type=Path, default=None, help="output file (default DIR/design_<design>.urdf or .xml)")
+    export.set_defaults(func=_command_export)
     return parser
 
 

@@ -292,24 +292,19 @@ def _joint_transforms(screws: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np
     return R, p
 
 
-def _joint_adjoints(screws: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``Ad(T_{i-1,i})``, ``X_i = Ad(T_{i-1,i}^-1)`` and ``X_i^T``, each (T, n, 6, 6).
+def _joint_adjoints(screws: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``X_i = Ad(T_{i-1,i}^-1)`` and ``X_i^T``, each (T, n, 6, 6).
 
-    With ``T = (R, p)``: ``Ad(T) = [[R, [p]R], [0, R]]``,
-    ``X = [[R^T, ([p]R)^T], [0, R^T]]``, ``X^T = [[R, 0], [[p]R, R]]``.
+    With ``T_{i-1,i} = (R, p)``: ``X = [[R^T, ([p]R)^T], [0, R^T]]`` and
+    ``X^T = [[R, 0], [[p]R, R]]`` (``X^T`` maps wrenches of {i} to {i-1}).
     """
     R, p = _joint_transforms(screws, q)
-    Rt = np.swapaxes(R, -1, -2)
     PR = _hat(p) @ R
-    shape = R.shape[:-2] + (6, 6)
-    Ad_T, X, Xt = np.zeros(shape), np.zeros(shape), np.zeros(shape)
-    Ad_T[..., :3, :3] = Ad_T[..., 3:, 3:] = R
-    Ad_T[..., :3, 3:] = PR
-    X[..., :3, :3] = X[..., 3:, 3:] = Rt
-    X[..., :3, 3:] = np.swapaxes(PR, -1, -2)
-    Xt[..., :3, :3] = Xt[..., 3:, 3:] = R
+    Xt = np.zeros(R.shape[:-2] + (6, 6))
+    Xt[..., :3, :3] = R
+    Xt[..., 3:, 3:] = R
     Xt[..., 3:, :3] = PR
-    return Ad_T, X, Xt
+    return np.ascontiguousarray(np.swapaxes(Xt, -1, -2)), Xt
 
 
 def chain_frames(screws: np.ndarray, q: np.ndarray) -> np.ndarray:
@@ -347,27 +342,44 @@ def chain_frames(screws: np.ndarray, q: np.ndarray) -> np.ndarray:
 # ---------------------------------------------------------------------------
 @dataclass(frozen=True)
 class _Kinematics:
-    """Joint adjoints and link twists of the forward recursion, all (T, n, ...)."""
+    """Quantities of the forward and backward recursions, all (T, n, ...).
 
-    Ad: np.ndarray  # Ad(T_{i-1,i})
+    ``U_i = X_i V_{i-1}`` and ``dU_i = X_i dV_{i-1}`` are the parent's twist
+    and acceleration seen in {i}; ``adV = ad(V_i)``; ``GV = G_i V_i``.
+    """
+
     X: np.ndarray  # Ad(T_{i-1,i}^-1)
     Xt: np.ndarray  # Ad(T_{i-1,i}^-1)^T (maps wrenches of {i} to {i-1})
-    V: np.ndarray  # (T, n, 6) link twists
-    dV: np.ndarray  # (T, n, 6) link accelerations, gravity included
+    U: np.ndarray
+    dU: np.ndarray
+    V: np.ndarray  # link twists
+    dV: np.ndarray  # link accelerations, gravity included
+    adV: np.ndarray
+    GV: np.ndarray
 
 
-def _forward_kinematics(screws, q, dq, ddq, base_acceleration, base_velocity) -> _Kinematics:
+def _matvec(M: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """Batched matrix-vector product ``M @ x`` over the leading axes."""
+    return (M @ x[..., None])[..., 0]
+
+
+def _forward_kinematics(screws, inertia_matrices, q, dq, ddq, base_acceleration, base_velocity) -> _Kinematics:
     """Forward recursion of Algorithm 1 (lines 3-7)."""
-    Ad_T, X, Xt = _joint_adjoints(screws, q)
+    X, Xt = _joint_adjoints(screws, q)
     samples, n = q.shape
+    U, dU = np.empty((samples, n, 6)), np.empty((samples, n, 6))
     V_all, dV_all = np.empty((samples, n, 6)), np.empty((samples, n, 6))
     V, dV = base_velocity, base_acceleration
+    adA_T = np.swapaxes(_ad(screws), -1, -2)
     for i, A in enumerate(screws):
-        V = np.einsum("tij,tj->ti", X[:, i], V) + dq[:, i, None] * A
+        U[:, i] = _matvec(X[:, i], V)
+        dU[:, i] = _matvec(X[:, i], dV)
+        V = U[:, i] + dq[:, i, None] * A
         # ad(V_i) A_i dq_i = -ad(A_i) V_i dq_i
-        dV = np.einsum("tij,tj->ti", X[:, i], dV) - dq[:, i, None] * (V @ _ad(A).T) + ddq[:, i, None] * A
+        dV = dU[:, i] - dq[:, i, None] * (V @ adA_T[i]) + ddq[:, i, None] * A
         V_all[:, i], dV_all[:, i] = V, dV
-    return _Kinematics(Ad_T, X, Xt, V_all, dV_all)
+    GV = _matvec(inertia_matrices, V_all)
+    return _Kinematics(X, Xt, U, dU, V_all, dV_all, _ad(V_all), GV)
 
 
 def _backward_wrenches(screws, inertia_matrices, kin: _Kinematics, tip_wrench):
@@ -378,111 +390,116 @@ def _backward_wrenches(screws, inertia_matrices, kin: _Kinematics, tip_wrench):
         (T, 6) wrench on link 1 from the base in {0}.
     """
     n = len(screws)
-    GV = np.einsum("nij,tnj->tni", inertia_matrices, kin.V)
-    GdV = np.einsum("nij,tnj->tni", inertia_matrices, kin.dV)
-    net = GdV - np.einsum("tnji,tnj->tni", _ad(kin.V), GV)  # G dV - ad(V)^T G V
+    # G dV - ad(V)^T G V
+    net = _matvec(inertia_matrices, kin.dV) - _matvec(np.swapaxes(kin.adV, -1, -2), kin.GV)
     F_all = np.empty_like(net)
     F = -tip_wrench
     for i in range(n - 1, -1, -1):
         if i < n - 1:
-            F = np.einsum("tij,tj->ti", kin.Xt[:, i + 1], F)
+            F = _matvec(kin.Xt[:, i + 1], F)
         F = F + net[:, i]
         F_all[:, i] = F
-    return F_all, np.einsum("tij,tj->ti", kin.Xt[:, 0], F_all[:, 0])
+    return F_all, _matvec(kin.Xt[:, 0], F_all[:, 0])
 
 
-def _twist_derivatives(screws, dq, ddq, kin: _Kinematics, base_acceleration, base_velocity):
-    """``Z_i = [P_i; Q_i] = d[V_i; dV_i]/dx``, list of (T, 12, 9(i+1)).
+def _new_twist_columns(screws, dq, ddq, kin: _Kinematics) -> tuple[np.ndarray, np.ndarray]:
+    """Columns of joint i in ``Z_i = [P_i; Q_i]`` and the propagators, all joints at once.
 
-    Columns in per-joint layout ``[eta_j (6), q_j, dq_j, ddq_j]`` for the
-    joints j <= i (the others are zero). With ``N_i = [[X_i, 0],
-    [-dq_i ad(A_i) X_i, X_i]]``: ``Z_i = [N_i Z_{i-1}, Z_i^0]``, where the
-    new block ``Z_i^0 = [P_i^0; Q_i^0 - dq_i ad(A_i) P_i^0]`` holds the
-    columns of joint i (see the module docstring).
+    Returns:
+        ``(Z0, N)``: (T, n, 12, 9) blocks ``[P_i^0; Q_i^0 - dq_i ad(A_i)
+        P_i^0]`` with per-joint columns ``eta_i (6), q_i, dq_i, ddq_i``
+        (module docstring; ``ad(A_i) A_i = 0`` and ``ad(U) A = -ad(A) U``
+        are used) and (T, n, 12, 12) ``N_i = [[X_i, 0], [-dq_i ad(A_i) X_i,
+        X_i]]`` with ``Z_i = [N_i Z_{i-1}, Z0_i]``.
     """
-    samples = dq.shape[0]
+    samples, n = dq.shape
+    adA = _ad(screws)  # (n, 6, 6)
+    A_col = screws[:, :, None]
+    qd_adA = dq[..., None, None] * adA  # (T, n, 6, 6)
+    X_minus_1 = kin.X - np.eye(6)
+    adU = _ad(kin.U)
+    # Q^0 - dq ad(A) P^0 uses ad(dU) - dq ad(A) ad(U) on the eta and q columns
+    lower = _ad(kin.dU) - qd_adA @ adU
+    Z0 = np.empty((samples, n, 12, _COLUMNS_PER_JOINT))
+    np.subtract(adU @ X_minus_1, qd_adA, out=Z0[..., :6, :6])
+    np.matmul(adU, A_col, out=Z0[..., :6, 6:7])
+    Z0[..., :6, 7] = screws
+    Z0[..., :6, 8] = 0.0
+    Z0[..., 6:, :6] = lower @ X_minus_1 - (kin.adV - qd_adA) @ qd_adA - ddq[..., None, None] * adA
+    np.matmul(lower, A_col, out=Z0[..., 6:, 6:7])
+    np.matmul(kin.adV, A_col, out=Z0[..., 6:, 7:8])
+    Z0[..., 6:, 8] = screws
+    N = np.empty((samples, n, 12, 12))
+    N[..., :6, :6] = kin.X
+    N[..., 6:, 6:] = kin.X
+    N[..., :6, 6:] = 0.0
+    np.matmul(-qd_adA, kin.X, out=N[..., 6:, :6])
+    return Z0, N
+
+
+def _twist_derivatives(screws, dq, ddq, kin: _Kinematics) -> np.ndarray:
+    """``Z_i = [P_i; Q_i] = d[V_i; dV_i]/dx`` for every link, (T, n, 12, 9n).
+
+    Columns in per-joint layout ``[eta_j (6), q_j, dq_j, ddq_j]``; only the
+    columns of joints ``j <= i`` of ``Z[:, i]`` are filled (the others are
+    zero and left uninitialised): ``Z_i = [N_i Z_{i-1}, Z0_i]`` (see
+    :func:`_new_twist_columns` and the module docstring).
+    """
+    samples, n = dq.shape
     c = _COLUMNS_PER_JOINT
-    eye6 = np.eye(6)
-    Z_list = []
-    Z_prev = np.zeros((samples, 12, 0))
-    V_prev, dV_prev = base_velocity, base_acceleration
-    for i, A in enumerate(screws):
-        X = kin.X[:, i]
-        V = kin.V[:, i]
-        adA = _ad(A)
-        qd = dq[:, i, None, None]
-        qdd = ddq[:, i, None, None]
-        qd_adA = qd * adA  # (T, 6, 6)
-        Z = np.empty((samples, 12, c * (i + 1)))
-        if i:
-            N = np.zeros((samples, 12, 12))
-            N[:, :6, :6] = N[:, 6:, 6:] = X
-            N[:, 6:, :6] = -qd_adA @ X
-            np.matmul(N, Z_prev, out=Z[:, :, : c * i])
-        U = np.einsum("tij,tj->ti", X, V_prev)
-        dU = np.einsum("tij,tj->ti", X, dV_prev)
-        X_minus_1 = X - eye6
-        P0 = np.zeros((samples, 6, c))
-        P0[:, :, :6] = _ad(U) @ X_minus_1 - qd_adA
-        P0[:, :, 6] = -U @ adA.T
-        P0[:, :, 7] = A
-        Q0 = np.empty((samples, 6, c))
-        Q0[:, :, :6] = _ad(dU) @ X_minus_1 - _ad(V) @ qd_adA - qdd * adA
-        Q0[:, :, 6] = -dU @ adA.T
-        Q0[:, :, 7] = -V @ adA.T
-        Q0[:, :, 8] = A
-        Z[:, :6, c * i :] = P0
-        Z[:, 6:, c * i :] = Q0 - qd_adA @ P0
-        Z_list.append(Z)
-        Z_prev = Z
-        V_prev, dV_prev = V, kin.dV[:, i]
-    return Z_list
+    Z0, N = _new_twist_columns(screws, dq, ddq, kin)
+    Z = np.empty((samples, n, 12, c * n))
+    joints = np.arange(n)
+    Z.reshape(samples, n, 12, n, c)[:, joints, :, joints, :] = np.moveaxis(Z0, 1, 0)
+    for i in range(1, n):
+        np.matmul(N[:, i], Z[:, i - 1, :, : c * i], out=Z[:, i, :, : c * i])
+    return Z
 
 
-def _wrench_step_design_columns(W: np.ndarray, Ad_next: np.ndarray, A_next: np.ndarray):
-    """Columns of ``X_{i+1}^T F_{i+1}`` w.r.t. eta_{i+1} (T, 6, 6) and q_{i+1} (T, 6).
+def _wrench_design_columns(screws, kin: _Kinematics, F_all):
+    """Derivatives of ``W_j = X_j^T F_j`` (link j's wrench seen from {j-1}).
 
-    With ``W = X_{i+1}^T F_{i+1}``: d/d eta_{i+1} = ``B(W) (X_{i+1}^-1 - 1)``,
-    d/d q_{i+1} = ``-B(W) A_{i+1}``.
+    d W_j / d eta_j = ``B(W_j) (X_j^-1 - 1) = X_j^T B(F_j) - B(W_j)`` (by
+    ``B(X^T F) = X^T B(F) X``), d W_j / d q_j = ``-B(W_j) A_j``.
+
+    Returns:
+        (T, n, 6, 7) columns ``[eta_j (6), q_j]`` of every joint j.
     """
-    B = _ad_wrench(W)
-    return B @ Ad_next - B, -(B @ A_next)
+    B_W = _ad_wrench(_matvec(kin.Xt, F_all))
+    out = np.empty(B_W.shape[:-2] + (6, 7))
+    np.subtract(kin.Xt @ _ad_wrench(F_all), B_W, out=out[..., :6])
+    np.matmul(-B_W, screws[:, :, None], out=out[..., 6:])
+    return out
 
 
-def _wrench_derivatives(screws, inertia_matrices, kin: _Kinematics, Z_list, F_all):
-    """Backward differential recursion.
+def _wrench_derivatives(screws, inertia_matrices, kin: _Kinematics, Z, F_all):
+    """Backward differential recursion ``R_i = dF_i/dx``.
+
+    ``R_i = X_{i+1}^T R_{i+1} + [eta_{i+1}, q_{i+1} columns of W_{i+1}]
+    + [-M_i, G_i] Z_i`` with ``M_i = ad(V_i)^T G_i + B(G_i V_i)``.
 
     Returns:
         ``(d tau/dx, dF_0/dx)``: (T, n, 9n) and (T, 6, 9n), per-joint layout.
     """
-    n = len(screws)
-    samples = F_all.shape[0]
+    samples, n = kin.V.shape[:2]
     c = _COLUMNS_PER_JOINT
+    design_cols = _wrench_design_columns(screws, kin, F_all)
+    H = np.empty((samples, n, 6, 12))  # [-M_i, G_i]
+    np.negative(np.swapaxes(kin.adV, -1, -2) @ inertia_matrices + _ad_wrench(kin.GV), out=H[..., :6])
+    H[..., 6:] = inertia_matrices
+    eta_tau = -(F_all[..., None, :] @ _ad(screws))[..., 0, :]  # -F_i^T ad(A_i)
     tau_jac = np.empty((samples, n, c * n))
     R = np.zeros((samples, 6, c * n))
-    H = np.empty((samples, 6, 12))
     for i in range(n - 1, -1, -1):
+        width = c * (i + 1)
         if i < n - 1:
             R = kin.Xt[:, i + 1] @ R
-            W = np.einsum("tij,tj->ti", kin.Xt[:, i + 1], F_all[:, i + 1])
-            eta_cols, q_col = _wrench_step_design_columns(W, kin.Ad[:, i + 1], screws[i + 1])
-            j = c * (i + 1)
-            R[:, :, j : j + 6] += eta_cols
-            R[:, :, j + 6] += q_col
-        G = inertia_matrices[i]
-        V = kin.V[:, i]
-        # R_i += G Q_i - (ad(V)^T G + B(G V)) P_i = [-M, G] Z_i on the columns of joints <= i
-        H[:, :, :6] = -(np.swapaxes(_ad(V), -1, -2) @ G + _ad_wrench(V @ G.T))
-        H[:, :, 6:] = G
-        R[:, :, : c * (i + 1)] += H @ Z_list[i]
-        A = screws[i]
-        tau_jac[:, i, :] = A @ R
-        tau_jac[:, i, c * i : c * i + 6] -= F_all[:, i] @ _ad(A)
-    W = np.einsum("tij,tj->ti", kin.Xt[:, 0], F_all[:, 0])
+            R[:, :, width : width + 7] += design_cols[:, i + 1]
+        R[:, :, :width] += H[:, i] @ Z[:, i, :, :width]
+        np.matmul(screws[i], R, out=tau_jac[:, i])
+        tau_jac[:, i, c * i : c * i + 6] += eta_tau[:, i]
     base_jac = kin.Xt[:, 0] @ R
-    eta_cols, q_col = _wrench_step_design_columns(W, kin.Ad[:, 0], screws[0])
-    base_jac[:, :, :6] += eta_cols
-    base_jac[:, :, 6] += q_col
+    base_jac[:, :, :7] += design_cols[:, 0]
     return tau_jac, base_jac
 
 
@@ -545,7 +562,7 @@ def serial_chain_inverse_dynamics(
         screws, inertias, q, dq, ddq, base_acceleration, base_velocity, tip_wrench
     )
     G = spatial_inertia_matrix(inertias)
-    kin = _forward_kinematics(screws, q, dq, ddq, a0, v0)
+    kin = _forward_kinematics(screws, G, q, dq, ddq, a0, v0)
     F_all, base = _backward_wrenches(screws, G, kin, tip)
     return np.einsum("tni,ni->tn", F_all, screws), base
 
@@ -607,11 +624,11 @@ def serial_chain_derivatives(
     )
     n = screws.shape[0]
     G = spatial_inertia_matrix(inertias)
-    kin = _forward_kinematics(screws, q, dq, ddq, a0, v0)
+    kin = _forward_kinematics(screws, G, q, dq, ddq, a0, v0)
     F_all, base = _backward_wrenches(screws, G, kin, tip)
     tau = np.einsum("tni,ni->tn", F_all, screws)
-    Z_list = _twist_derivatives(screws, dq, ddq, kin, a0, v0)
-    tau_jac, base_jac = _wrench_derivatives(screws, G, kin, Z_list, F_all)
+    Z = _twist_derivatives(screws, dq, ddq, kin)
+    tau_jac, base_jac = _wrench_derivatives(screws, G, kin, Z, F_all)
     order = _public_column_order(n)
     Y, tip_jac, Y0, base_tip_jac = _regressors(screws, kin)
     return ChainDerivatives(

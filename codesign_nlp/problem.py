@@ -110,7 +110,9 @@ class _Table:
     def fail(self, key: str | None, message: str) -> NoReturn:
         where = self.path(key) if key is not None else self.where
         separator = "" if message.startswith(":") else " "
-        raise ProblemFileError(f"{self.file}: {where}{separator}{message}" if where else f"{self.file}: {message.lstrip(': ')}")
+        if not where:
+            raise ProblemFileError(f"{self.file}: {message.lstrip(': ')}")
+        raise ProblemFileError(f"{self.file}: {where}{separator}{message}")
 
     def __contains__(self, key: str) -> bool:
         return key in self.data
@@ -154,9 +156,9 @@ class _Table:
             return value
         value = self._number(key, value)
         if gt is not None and not value > gt:
-            self.fail(key, f"must be > {gt}, got {value!r}")
+            self.fail(key, f"must be > {gt:g}, got {value!r}")
         if ge is not None and not value >= ge:
-            self.fail(key, f"must be >= {ge}, got {value!r}")
+            self.fail(key, f"must be >= {ge:g}, got {value!r}")
         return value
 
     def integer(self, key: str, default: Any = _MISSING, *, ge: int | None = None) -> Any:
@@ -180,7 +182,8 @@ class _Table:
         if key not in self.data:
             return value
         if not isinstance(value, list):
-            self.fail(key, f"must be an array of {n if n is not None else ''} numbers, got {_show(value)}".replace("  ", " "))
+            count = f"{n} " if n is not None else ""
+            self.fail(key, f"must be an array of {count}numbers, got {_show(value)}")
         if n is not None and len(value) != n:
             self.fail(key, f"must have {n} entries, got {len(value)}")
         return tuple(self._number(f"{key}[{k}]", v) for k, v in enumerate(value))
@@ -516,6 +519,7 @@ class MotionSpec:
         n_control: Control points per joint.
         initial_q: IK seed for the first sample [rad], one angle per joint of
             the task's chain (base to end-effector); picks the IK branch.
+            Problem files fill in zeros; ``()`` also means zeros.
     """
 
     degree: int = DEFAULT_DEGREE
@@ -683,7 +687,9 @@ class Problem:
 
 
 # ================================================================ parsing
-_TOP_KEYS = ("name", "description", "gravity", "robot", "design_variables", "tasks", "objective", "constraints", "solver")
+_TOP_KEYS = (
+    "name", "description", "gravity", "robot", "design_variables", "tasks", "objective", "constraints", "solver",
+)
 
 
 def _read(path: str | Path) -> tuple[Path, str, bytes, dict]:
@@ -1003,7 +1009,7 @@ def _check_variable(t: _Table, spec, design: Design) -> None:
     try:
         columns = spec.build().columns(design)
     except (DesignError, InputShapeError) as error:
-        t.fail(None, f"('{spec.name}'): {error}")
+        t.fail(None, f": {error}")
     for column in columns:
         if column.lower > column.upper:
             t.fail("lower", f"('{column.name}') = {column.lower} is above upper = {column.upper}")

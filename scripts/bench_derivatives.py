@@ -1,0 +1,273 @@
+"""Benchmark the torque Jacobian of a serial chain three ways.
+
+(i) the analytic recursion :func:`codesign_nlp.dynamics.serial_chain_derivatives`
+(one batched call; it also returns the regressor and the base-wrench blocks),
+(ii) central finite differences of ``pin.rnea`` on rebuilt, perturbed models
+(joint frame ``T_i <- exp(eta) T_i``, link inertias fixed in the base frame),
+(iii) CasADi automatic differentiation of the SX inverse dynamics
+(:func:`codesign_nlp.dynamics_casadi.casadi_chain_jacobian_function`,
+``.map(T)``, evaluated in CasADi's SX virtual machine, not compiled).
+
+Jacobian columns: ``[eta (6n), q (n), dq (n), ddq (n)]``. Chains: the 2-R
+planar arm of thesis section 4.1, one Laikago leg (example-robot-data) on a
+moving trunk, the 6-DOF UR5 (example-robot-data). Times are the best of
+``--repeats`` runs (``time.perf_counter``).
+
+Usage::
+
+    python scripts/bench_derivatives.py            # 161 samples, 5 repeats
+    python scripts/bench_derivatives.py --quick    # CI: 21 samples, 1 repeat
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from dataclasses import dataclass
+from typing import Callable
+
+import casadi as ca
+import example_robot_data
+import numpy as np
+import pinocchio as pin
+
+from codesign_nlp.design import Design, Frame, design_from_pinocchio_model
+from codesign_nlp.dynamics import base_frame_inertias, chain_model, serial_chain_derivatives
+from codesign_nlp.dynamics_casadi import casadi_chain_jacobian_function
+
+GRAVITY = np.array([0.0, 0.0, -9.81])
+
+
+@dataclass(frozen=True)
+class Case:
+    """A chain, its inertias (base frame) and its base motion."""
+
+    name: str
+    design: Design
+    joint_names: tuple[str, ...]
+    inertias: np.ndarray  # (n, 10) in the base frame
+    base_velocity: np.ndarray  # (6,) constant body twist of the base
+    base_acceleration: np.ndarray  # (6,) dV0/dt - (R0^T g, 0)
+
+
+def _rod(mass: float, start: np.ndarray, end: np.ndarray) -> pin.Inertia:
+    """Thin uniform rod between two points, as a Pinocchio inertia in the base frame."""
+    d = end - start
+    length = np.linalg.norm(d)
+    u = d / length
+    I_c = mass * length**2 / 12.0 * (np.eye(3) - np.outer(u, u))
+    return pin.Inertia(mass, (start + end) / 2.0, I_c)
+
+
+def planar_2r_case() -> Case:
+    """2-R arm: links 1.5 m along +y, axes +z, motor 2 = 1 kg, rods 0.1 kg/m, gravity -y."""
+    p1, p2, p_ee = np.zeros(3), np.array([0.0, 1.5, 0.0]), np.array([0.0, 3.0, 0.0])
+
+    def frame_at(p):
+        T = np.eye(4)
+        T[:3, 3] = p
+        return T
+
+    design = Design(
+        [
+            Frame("base", "base", None, np.eye(4)),
+            Frame("joint1", "joint", "base", frame_at(p1)),
+            Frame("joint2", "joint", "joint1", frame_at(p2)),
+            Frame("ee", "end_effector", "joint2", frame_at(p_ee)),
+        ]
+    )
+    rho = 0.1
+    link1 = _rod(rho * 1.5, p1, p2) + pin.Inertia(1.0, p2, np.zeros((3, 3)))
+    link2 = _rod(rho * 1.5, p2, p_ee)
+    inertias = np.array([link1.toDynamicParameters(), link2.toDynamicParameters()])
+    g = np.array([0.0, -9.81, 0.0])  # gravity in the plane of motion
+    return Case("2-R planar", design, ("joint1", "joint2"), inertias, np.zeros(6), np.concatenate([-g, np.zeros(3)]))
+
+
+def laikago_leg_case() -> Case:
+    """Front-right leg of example-robot-data's Laikago on a trunk that moves and turns."""
+    model = example_robot_data.load("laikago").model
+    design, joint_inertias, _ = design_from_pinocchio_model(model, ["FR_foot"])
+    names = design.chain("FR_foot")
+    R0 = pin.rpy.rpyToMatrix(0.1, -0.2, 0.3)
+    base_velocity = np.array([0.3, -0.1, 0.05, 0.2, -0.3, 0.1])
+    base_acceleration = np.array([0.5, 0.2, -0.4, 0.3, 0.1, -0.2]) - np.concatenate([R0.T @ GRAVITY, np.zeros(3)])
+    return Case("Laikago leg", design, names, base_frame_inertias(design, joint_inertias, names), base_velocity, base_acceleration)
+
+
+def ur5_case() -> Case:
+    """UR5 from example-robot-data, fixed base, gravity -z."""
+    model = example_robot_data.load("ur5").model
+    design, joint_inertias, _ = design_from_pinocchio_model(model, ["tool0"])
+    names = design.chain("tool0")
+    return Case("UR5", design, names, base_frame_inertias(design, joint_inertias, names), np.zeros(6), np.array([0, 0, 9.81, 0, 0, 0.0]))
+
+
+CASES: dict[str, Callable[[], Case]] = {"2r": planar_2r_case, "laikago": laikago_leg_case, "ur5": ur5_case}
+
+
+def motion(n: int, samples: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Smooth sinusoidal joint motion over 8 s: q, dq, ddq each (samples, n)."""
+    rng = np.random.default_rng(seed)
+    t = np.linspace(0.0, 8.0, samples)[:, None]
+    q0, amp, omega, phase = rng.uniform(-1, 1, n), rng.uniform(0.2, 0.8, n), rng.uniform(0.5, 2.0, n), rng.uniform(0, 6.28, n)
+    arg = omega * t + phase
+    return q0 + amp * np.sin(arg), amp * omega * np.cos(arg), -amp * omega**2 * np.sin(arg)
+
+
+# ----------------------------------------------------------------- (ii) FD
+class _RneaChain:
+    """Torques of a chain model by pin.rnea, sample by sample (lean loop)."""
+
+    def __init__(self, case: Case, design: Design):
+        floating = bool(np.any(case.base_velocity))
+        self.model = chain_model(design, case.inertias, case.joint_names, floating_base=floating)
+        self.data = self.model.createData()
+        self.floating = floating
+        if floating:  # gravity is inside the free-flyer acceleration
+            self.model.gravity = pin.Motion.Zero()
+        else:  # fixed base: a constant base acceleration is minus the gravity
+            self.model.gravity = pin.Motion(-case.base_acceleration)
+        self.case = case
+
+    def torques(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
+        samples = q.shape[0]
+        if self.floating:
+            base_q = np.tile(pin.SE3ToXYZQUAT(pin.SE3.Identity()), (samples, 1))
+            q = np.hstack([base_q, q])
+            dq = np.hstack([np.tile(self.case.base_velocity, (samples, 1)), dq])
+            ddq = np.hstack([np.tile(self.case.base_acceleration, (samples, 1)), ddq])
+        out = np.array([pin.rnea(self.model, self.data, q[t], dq[t], ddq[t]) for t in range(samples)])
+        return out[:, 6:] if self.floating else out
+
+
+def finite_difference_jacobian(case: Case, q, dq, ddq, step: float) -> np.ndarray:
+    """(T, n, 9n) central differences of pin.rnea on rebuilt, perturbed models."""
+    n = len(case.joint_names)
+    samples = q.shape[0]
+    jac = np.empty((samples, n, 9 * n))
+    for i, name in enumerate(case.joint_names):
+        for k in range(6):
+            eta = np.zeros(6)
+            eta[k] = step
+            plus = _RneaChain(case, case.design.perturbed({name: eta})).torques(q, dq, ddq)
+            minus = _RneaChain(case, case.design.perturbed({name: -eta})).torques(q, dq, ddq)
+            jac[:, :, 6 * i + k] = (plus - minus) / (2 * step)
+    chain = _RneaChain(case, case.design)
+    for block in range(3):
+        for j in range(n):
+            args_plus = [q.copy(), dq.copy(), ddq.copy()]
+            args_minus = [q.copy(), dq.copy(), ddq.copy()]
+            args_plus[block][:, j] += step
+            args_minus[block][:, j] -= step
+            jac[:, :, 6 * n + block * n + j] = (chain.torques(*args_plus) - chain.torques(*args_minus)) / (2 * step)
+    return jac
+
+
+# --------------------------------------------------------------- (iii) CasADi
+def casadi_jacobian_evaluator(case: Case, q, dq, ddq) -> tuple[Callable[[], np.ndarray], float, int]:
+    """A closure evaluating the CasADi AD Jacobian of all samples, its build time and size."""
+    n = len(case.joint_names)
+    samples = q.shape[0]
+    start = time.perf_counter()
+    jac_fun = casadi_chain_jacobian_function(n)
+    mapped = jac_fun.map(samples)
+    build_time = time.perf_counter() - start
+    screws = case.design.screws(case.joint_names)
+    args = [
+        ca.DM(screws.ravel()),
+        ca.DM(case.inertias.ravel()),
+        ca.DM(q.T),
+        ca.DM(dq.T),
+        ca.DM(ddq.T),
+        ca.DM(np.tile(case.base_acceleration[:, None], (1, samples))),
+        ca.DM(np.tile(case.base_velocity[:, None], (1, samples))),
+        ca.DM(np.zeros((6, samples))),
+        ca.DM(np.zeros((6 * n, samples))),
+    ]
+
+    def evaluate() -> np.ndarray:
+        out = mapped(*args)
+        return np.asarray(out[2]).reshape(n, samples, 9 * n).transpose(1, 0, 2)
+
+    return evaluate, build_time, jac_fun.n_instructions()
+
+
+def best_time(function: Callable[[], object], repeats: int) -> tuple[float, object]:
+    """Best wall time [s] of ``repeats`` calls and the last result."""
+    best, result = np.inf, None
+    for _ in range(repeats):
+        start = time.perf_counter()
+        result = function()
+        best = min(best, time.perf_counter() - start)
+    return best, result
+
+
+def run_case(case: Case, samples: int, repeats: int, step: float) -> dict:
+    """Time (i), (ii), (iii) on one case and compare their Jacobians."""
+    n = len(case.joint_names)
+    q, dq, ddq = motion(n, samples)
+    screws = case.design.screws(case.joint_names)
+    t_rec, rec = best_time(
+        lambda: serial_chain_derivatives(screws, case.inertias, q, dq, ddq, case.base_acceleration, case.base_velocity),
+        repeats,
+    )
+    t_fd, jac_fd = best_time(lambda: finite_difference_jacobian(case, q, dq, ddq, step), max(1, repeats // 2))
+    evaluate, build_time, instructions = casadi_jacobian_evaluator(case, q, dq, ddq)
+    t_ad, jac_ad = best_time(evaluate, repeats)
+    scale = np.abs(rec.jacobian).max()
+    return {
+        "case": case.name,
+        "n": n,
+        "samples": samples,
+        "recursion": t_rec,
+        "fd": t_fd,
+        "ad": t_ad,
+        "ad_build": build_time,
+        "ad_instructions": instructions,
+        "fd_diff": np.abs(rec.jacobian - jac_fd).max(),
+        "ad_diff": np.abs(rec.jacobian - jac_ad).max(),
+        "fd_ad_diff": np.abs(jac_fd - jac_ad).max(),
+        "scale": scale,
+    }
+
+
+def print_table(rows: list[dict]) -> None:
+    """Print the timing/accuracy table."""
+    header = (
+        f"{'chain':<12} {'n':>2} {'T':>4} | {'(i) rec ms':>10} {'(ii) FD ms':>10} {'(iii) AD ms':>11} | "
+        f"{'(ii)/(i)':>8} {'(iii)/(i)':>9} | {'max|J|':>8} {'|i-ii|':>8} {'|i-iii|':>8} {'|ii-iii|':>8}"
+    )
+    print(header)
+    print("-" * len(header))
+    for r in rows:
+        print(
+            f"{r['case']:<12} {r['n']:>2} {r['samples']:>4} | {1e3 * r['recursion']:>10.3f} {1e3 * r['fd']:>10.2f} "
+            f"{1e3 * r['ad']:>11.3f} | {r['fd'] / r['recursion']:>8.1f} {r['ad'] / r['recursion']:>9.2f} | "
+            f"{r['scale']:>8.2e} {r['fd_diff']:>8.1e} {r['ad_diff']:>8.1e} {r['fd_ad_diff']:>8.1e}"
+        )
+    print()
+    print("(i) analytic recursion, one batched numpy call (also computes regressor and base-wrench blocks)")
+    print("(ii) central finite differences of pin.rnea on rebuilt perturbed models")
+    print("(iii) CasADi AD of the SX function, Function.map(T), SX virtual machine (not compiled); build times:")
+    for r in rows:
+        print(f"     {r['case']:<12} jacobian build + map {r['ad_build']:.2f} s, {r['ad_instructions']} SX instructions")
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Command-line entry point."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--samples", type=int, default=161, help="samples per trajectory (default 161)")
+    parser.add_argument("--repeats", type=int, default=5, help="timing repeats, best kept (default 5)")
+    parser.add_argument("--step", type=float, default=1e-6, help="finite-difference step (default 1e-6)")
+    parser.add_argument("--cases", nargs="+", choices=sorted(CASES), default=["2r", "laikago", "ur5"])
+    parser.add_argument("--quick", action="store_true", help="CI mode: 21 samples, 1 repeat")
+    args = parser.parse_args(argv)
+    samples, repeats = (21, 1) if args.quick else (args.samples, args.repeats)
+    rows = [run_case(CASES[name](), samples, repeats, args.step) for name in args.cases]
+    print_table(rows)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

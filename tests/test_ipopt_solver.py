@@ -1,0 +1,45 @@
+"""Tests of the Ipopt solver on transcribed problems (codesign_nlp.ipopt_solver)."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from codesign_nlp.exceptions import SolverError
+from codesign_nlp.ipopt_solver import IpoptSolver
+from codesign_nlp.problem import load_problem, load_solver_settings
+from codesign_nlp.transcription import CodesignNLP
+from small_problems import write_small_2r
+
+
+@pytest.fixture(scope="module")
+def problem_path(tmp_path_factory):
+    return write_small_2r(tmp_path_factory.mktemp("p"))
+
+
+def test_small_problem_solves_to_success(problem_path):
+    """A small 2-R problem converges, lowers the effort and stays feasible."""
+    nlp = CodesignNLP(load_problem(problem_path))
+    result = IpoptSolver(load_solver_settings(problem_path)).solve(nlp)
+    assert result.success, result.status
+    assert result.effort_final < result.effort_initial
+    assert nlp.constraint_violation(result.x) < 1e-6
+    assert len(result.history) == result.iterations + 1
+
+
+def test_lbfgs_reaches_the_same_effort(problem_path):
+    """Ipopt with L-BFGS reaches the Gauss-Newton solution's effort."""
+    nlp = CodesignNLP(load_problem(problem_path))
+    settings = load_solver_settings(problem_path)
+    gauss_newton = IpoptSolver(settings).solve(nlp)
+    lbfgs = IpoptSolver(dataclasses.replace(settings, hessian="lbfgs", max_iterations=1000)).solve(nlp)
+    assert lbfgs.success, lbfgs.status
+    assert np.isclose(lbfgs.effort_final, gauss_newton.effort_final, rtol=1e-3)
+
+
+def test_hsl_linear_solver_is_refused(problem_path):
+    """Requesting an HSL linear solver is an error, never a crash."""
+    settings = load_solver_settings(problem_path)
+    object.__setattr__(settings, "linear_solver", "ma97")
+    with pytest.raises(SolverError, match="ma97"):
+        IpoptSolver(settings)

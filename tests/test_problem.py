@@ -1,0 +1,471 @@
+"""Problem files: loading, defaults, validation errors, runtime objects."""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from codesign_nlp.bspline import ClampedBSpline
+from codesign_nlp.design import Design
+from codesign_nlp.design_rules import ModelInertiaRule, PointMassRodRule
+from codesign_nlp.exceptions import ProblemFileError
+from codesign_nlp.problem import (
+    CircleTrajectory,
+    CsvTrajectory,
+    PolygonTrajectory,
+    Problem,
+    load_problem,
+    load_problem_with_settings,
+    load_solver_settings,
+)
+from codesign_nlp.solver_settings import SolverSettings
+
+ROOT = Path(__file__).resolve().parents[1]
+SHIPPED = ROOT / "problems" / "planar_2r_three_tasks.toml"
+
+MINIMAL = """\
+name = "mini"
+
+[robot]
+[[robot.frames]]
+name = "base"
+kind = "base"
+
+[[robot.frames]]
+name = "joint1"
+kind = "joint"
+parent = "base"
+position = [0, 0, 0]
+
+[[robot.frames]]
+name = "joint2"
+kind = "joint"
+parent = "joint1"
+position = [0, 1.5, 0]
+
+[[robot.frames]]
+name = "ee"
+kind = "end_effector"
+parent = "joint2"
+position = [0, 3.0, 0]
+
+[robot.design_rule]
+kind = "point_mass_rod"
+linear_density = 0.1
+point_masses = { joint2 = 1.0 }
+
+[[design_variables]]
+kind = "translation"
+frame = "joint2"
+axis = "y"
+lower = 0.5
+upper = 2.5
+
+[[tasks]]
+name = "circle"
+end_effector = "ee"
+duration = 4.0
+
+[tasks.trajectory]
+kind = "circle"
+center = [0, 2, 0]
+diameter = 1.0
+"""
+
+URDF_2R = """\
+<robot name="two_r">
+  <link name="base_link"/>
+  <link name="link1"><inertial><origin xyz="0 0.75 0"/><mass value="0.15"/>
+    <inertia ixx="0.03" ixy="0" ixz="0" iyy="0.0001" iyz="0" izz="0.03"/></inertial></link>
+  <link name="link2"><inertial><origin xyz="0 0.75 0"/><mass value="0.15"/>
+    <inertia ixx="0.03" ixy="0" ixz="0" iyy="0.0001" iyz="0" izz="0.03"/></inertial></link>
+  <link name="tool"/>
+  <joint name="joint1" type="revolute"><parent link="base_link"/><child link="link1"/>
+    <origin xyz="0 0 0"/><axis xyz="0 0 1"/><limit lower="-3" upper="3" effort="10" velocity="10"/></joint>
+  <joint name="joint2" type="revolute"><parent link="link1"/><child link="link2"/>
+    <origin xyz="0 1.5 0"/><axis xyz="0 0 1"/><limit lower="-3" upper="3" effort="10" velocity="10"/></joint>
+  <joint name="tool_joint" type="fixed"><parent link="link2"/><child link="tool"/><origin xyz="0 1.5 0"/></joint>
+</robot>
+"""
+
+
+def _write(tmp_path: Path, text: str, name: str = "planar.toml") -> Path:
+    """Write a problem file into tmp_path."""
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def _variant(old: str, new: str, base: str = MINIMAL) -> str:
+    """MINIMAL with one fragment replaced (the fragment must be present)."""
+    assert old in base, old
+    return base.replace(old, new, 1)
+
+
+def _error(tmp_path: Path, text: str, match: str) -> ProblemFileError:
+    """load_problem of ``text`` must raise a ProblemFileError matching ``match``."""
+    path = _write(tmp_path, text)
+    with pytest.raises(ProblemFileError, match=match) as info:
+        load_problem(path)
+    assert str(info.value).startswith(f"{path}: ")
+    return info.value
+
+
+# ------------------------------------------------------------ shipped file
+def test_shipped_file_loads():
+    """The section 4.1 problem loads with its 3 tasks, 2 design variables and 81 samples per task."""
+    problem = load_problem(SHIPPED)
+    assert problem.name == "planar_2r_three_tasks"
+    assert problem.gravity == (0.0, -9.81, 0.0)
+    assert problem.sha256 == hashlib.sha256(SHIPPED.read_bytes()).hexdigest()
+    assert problem.path == SHIPPED
+    assert [t.name for t in problem.tasks] == ["circle", "triangle", "square"]
+    for task in problem.tasks:
+        assert task.sample_times().shape == (81,)
+        assert task.reference_positions().shape == (81, 3)
+        assert task.tracking.axes == ("x", "y") and task.tracking.tolerance == 1e-4
+        assert (task.motion.degree, task.motion.n_control) == (3, 25)
+        np.testing.assert_allclose(task.reference_positions()[:, 2], 0.0)
+    assert isinstance(problem.tasks[0].trajectory, CircleTrajectory)
+    assert [t.trajectory.sides for t in problem.tasks[1:]] == [3, 4]
+    design = problem.build_design()
+    assert design.joint_names == ("joint1", "joint2")
+    np.testing.assert_allclose(design.screws()[:, 3:], [[0, 0, 1], [0, 0, 1]])
+    parametrization = problem.build_parametrization(design)
+    np.testing.assert_allclose(parametrization.initial, [1.5, 3.0])
+    rule = problem.build_design_rule()
+    assert isinstance(rule, PointMassRodRule)
+    assert rule.point_masses["joint2"] == 1.0 and rule.linear_density == 0.1
+    n_control = sum(t.motion.n_control * 2 for t in problem.tasks)
+    assert parametrization.n_variables + n_control == 152  # thesis 4.1.1
+
+
+def test_shipped_solver_settings_are_defaults():
+    """The shipped [solver] table spells out the defaults."""
+    problem, settings = load_problem_with_settings(SHIPPED)
+    assert settings == SolverSettings() == load_solver_settings(SHIPPED)
+    assert isinstance(problem, Problem)
+
+
+def test_problem_is_frozen():
+    """Problem statements are immutable."""
+    problem = load_problem(SHIPPED)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        problem.name = "other"
+
+
+# ----------------------------------------------------------------- defaults
+def test_documented_defaults(tmp_path):
+    """Every setting left out of the minimal file takes its documented default."""
+    path = _write(tmp_path, MINIMAL)
+    problem = load_problem(path)
+    assert problem.description == ""
+    assert problem.gravity == (0.0, 0.0, -9.81)
+    assert problem.robot.floating_base is False and problem.robot.trunk is None
+    assert problem.objective.kind == "effort" and problem.objective.weight == 1.0
+    assert dict(problem.constraints.joint_limits) == {}
+    (variable,) = problem.design_variables
+    assert variable.name == "position_y:joint2" and variable.mirror is None and variable.move_descendants is False
+    (task,) = problem.tasks
+    assert task.sample_step == 0.05 and task.n_samples == 81
+    assert task.motion.degree == 3 and task.motion.n_control == 25 and task.motion.initial_q == (0.0, 0.0)
+    assert task.tracking.axes == ("x", "y", "z") and task.tracking.tolerance == 1e-4
+    circle = task.trajectory
+    assert circle.normal == (0.0, 0.0, 1.0) and circle.start_angle == 0.0
+    assert circle.direction == "ccw" and circle.time_law == "uniform"
+    assert load_solver_settings(path) == SolverSettings(
+        max_iterations=500, tolerance=1e-8, hessian="gauss-newton", linear_solver="mumps", print_level=5,
+        penalty_weight=1e3, penalty_smoothing=1e-3, step_size=1.0, pg_max_iterations=200, pg_relative_decrease=1e-8,
+    )
+    np.testing.assert_allclose(problem.build_design()["base"].placement, np.eye(4))
+
+
+def test_polygon_and_variable_defaults(tmp_path):
+    """Polygons default to the smooth law, rotation 0; link-length and frame variables get derived names."""
+    text = _variant(
+        'kind = "circle"\ncenter = [0, 2, 0]\ndiameter = 1.0',
+        'kind = "polygon"\nsides = 5\ncenter = [0, 2, 0]\nside_length = 0.5',
+    )
+    text = _variant(
+        "[[tasks]]",
+        '[[design_variables]]\nkind = "link_length"\nparent = "joint2"\nchild = "ee"\nlower = 1.0\nupper = 2.0\n\n'
+        '[[design_variables]]\nkind = "frame"\nframe = "joint1"\nlower = [-0.1, -0.1, -0.1, -0.2, -0.2, -0.2]\n'
+        "upper = [0.1, 0.1, 0.1, 0.2, 0.2, 0.2]\n\n[[tasks]]",
+        text,
+    )
+    problem = load_problem(_write(tmp_path, text))
+    polygon = problem.tasks[0].trajectory
+    assert isinstance(polygon, PolygonTrajectory)
+    assert (polygon.sides, polygon.rotation, polygon.time_law, polygon.direction) == (5, 0.0, "smooth", "ccw")
+    assert [v.name for v in problem.design_variables] == ["position_y:joint2", "length:joint2->ee", "eta:joint1"]
+    assert problem.build_parametrization().n_variables == 1 + 1 + 6
+
+
+def test_z_axis_and_rotation_frames(tmp_path):
+    """z_axis sets the joint axis (x chosen automatically); rotation rows are taken as given."""
+    text = _variant(
+        'parent = "joint1"\nposition = [0, 1.5, 0]', 'parent = "joint1"\nposition = [0, 1.5, 0]\nz_axis = [1, 0, 0]'
+    )
+    text = _variant('parent = "base"\nposition = [0, 0, 0]',
+                    'parent = "base"\nposition = [0, 0, 0]\nrotation = [[0, -1, 0], [1, 0, 0], [0, 0, 1]]', text)
+    design = load_problem(_write(tmp_path, text)).build_design()
+    np.testing.assert_allclose(design["joint2"].axis, [1, 0, 0])
+    R = design["joint2"].placement[:3, :3]
+    np.testing.assert_allclose(R.T @ R, np.eye(3), atol=1e-12)
+    np.testing.assert_allclose(design["joint1"].placement[:3, :3], [[0, -1, 0], [1, 0, 0], [0, 0, 1]])
+
+
+def test_task_runtime_objects(tmp_path):
+    """sample_times spans [0, duration] by sample_step; build_spline uses the motion settings."""
+    text = _variant("duration = 4.0", "duration = 2.0\nsample_step = 0.1")
+    text += "\n[tasks.motion]\ndegree = 4\nn_control = 12\n"
+    (task,) = load_problem(_write(tmp_path, text)).tasks
+    np.testing.assert_allclose(task.sample_times(), np.linspace(0.0, 2.0, 21))
+    spline = task.build_spline()
+    assert isinstance(spline, ClampedBSpline)
+    assert (spline.degree, spline.n_control, spline.duration) == (4, 12, 2.0)
+
+
+def test_csv_task(tmp_path):
+    """A csv trajectory is read relative to the problem file."""
+    times = np.arange(81) * 0.05
+    rows = "\n".join(f"{t:.2f},{0.3 * np.cos(t):.12f},{2.0 + 0.3 * np.sin(t):.12f},0" for t in times)
+    (tmp_path / "data").mkdir()
+    (tmp_path / "data" / "path.csv").write_text("t,x,y,z\n" + rows + "\n")
+    text = _variant('kind = "circle"\ncenter = [0, 2, 0]\ndiameter = 1.0', 'kind = "csv"\npath = "data/path.csv"')
+    (task,) = load_problem(_write(tmp_path, text)).tasks
+    assert isinstance(task.trajectory, CsvTrajectory)
+    reference = task.reference_positions()
+    np.testing.assert_allclose(reference[:, 0], 0.3 * np.cos(times), atol=1e-11)
+
+
+def test_joint_limits(tmp_path):
+    """[constraints.joint_limits] maps joints to (lower, upper) radians."""
+    text = MINIMAL + "\n[constraints]\njoint_limits = { joint2 = [-3.0, 0.0] }\n"
+    problem = load_problem(_write(tmp_path, text))
+    assert dict(problem.constraints.joint_limits) == {"joint2": (-3.0, 0.0)}
+
+
+def test_urdf_robot_with_model_inertia(tmp_path):
+    """A URDF robot defaults to the model_inertia rule and keeps the listed end-effectors."""
+    (tmp_path / "two_r.urdf").write_text(URDF_2R)
+    start = MINIMAL.index("[robot]")
+    end = MINIMAL.index("[[design_variables]]")
+    text = MINIMAL[:start] + '[robot]\nurdf = "two_r.urdf"\nend_effectors = ["tool"]\n\n' + MINIMAL[end:]
+    text = text.replace('end_effector = "ee"', 'end_effector = "tool"')
+    problem = load_problem(_write(tmp_path, text))
+    design = problem.build_design()
+    assert design.joint_names == ("joint1", "joint2") and design.end_effector_names == ("tool",)
+    np.testing.assert_allclose(design["tool"].position, [0, 3.0, 0], atol=1e-12)
+    rule = problem.build_design_rule()
+    assert isinstance(rule, ModelInertiaRule)
+    assert rule.link_inertias(design)[0, 0] == pytest.approx(0.15)
+
+
+def test_example_robot_data_model(tmp_path):
+    """robot.model loads an example-robot-data robot; the chain sets the length of initial_q."""
+    start = MINIMAL.index("[robot]")
+    end = MINIMAL.index("[[tasks]]")
+    text = MINIMAL[:start] + '[robot]\nmodel = "double_pendulum"\nend_effectors = ["link2"]\n\n' + MINIMAL[end:]
+    problem = load_problem(_write(tmp_path, text.replace('end_effector = "ee"', 'end_effector = "link2"')))
+    assert problem.robot.source == "model" and not problem.floating_base
+    assert problem.build_design().joint_names == ("joint1", "joint2")
+    assert problem.tasks[0].motion.initial_q == (0.0, 0.0)
+    _error(tmp_path, text.replace('"double_pendulum"', '"no_such_robot"'), r"robot\.model cannot be loaded")
+
+
+def test_floating_base_trunk(tmp_path):
+    """A floating base takes its body from [robot.trunk]."""
+    text = _variant("[robot]\n", "[robot]\nfloating_base = true\n[robot.trunk]\nmass = 15.0\n"
+                    "inertia = [0.1062, 0.3406, 0.3906, 0, 0, 0]\n")
+    problem = load_problem(_write(tmp_path, text))
+    assert problem.floating_base and problem.robot.trunk.mass == 15.0
+    rule = problem.build_design_rule()
+    assert rule.base_inertia(problem.build_design())[0] == pytest.approx(15.0)
+
+
+# --------------------------------------------------------------- validation
+def test_unknown_key_top_level(tmp_path):
+    """An unknown top-level key is an error naming it."""
+    _error(tmp_path, 'colour = "red"\n' + MINIMAL, r"planar.toml: colour is not a known key at the top level")
+
+
+def test_unknown_key_nested_suggests(tmp_path):
+    """An unknown nested key names its dotted path and the closest known key."""
+    text = _variant("diameter = 1.0", "diametre = 1.0")
+    _error(tmp_path, text, r"tasks\[0\]\.trajectory\.diametre is not a known key of a circle .*did you mean 'diameter'")
+
+
+def test_key_of_another_kind_is_unknown(tmp_path):
+    """A polygon key on a circle is unknown."""
+    _error(
+        tmp_path,
+        _variant("diameter = 1.0", "diameter = 1.0\nsides = 4"),
+        r"tasks\[0\]\.trajectory\.sides is not a known key",
+    )
+
+
+def test_wrong_type(tmp_path):
+    """A string where a number belongs names the key and the type."""
+    _error(
+        tmp_path,
+        _variant("duration = 4.0", 'duration = "four"'),
+        r"tasks\[0\]\.duration must be a number, got 'four' \(string\)",
+    )
+    _error(tmp_path, _variant('name = "mini"', "name = 3"), r"name must be a string, got 3 \(integer\)")
+    _error(tmp_path, _variant("lower = 0.5", "lower = true"), r"design_variables\[0\]\.lower must be a number")
+
+
+def test_negative_duration(tmp_path):
+    """A negative duration is refused."""
+    _error(tmp_path, _variant("duration = 4.0", "duration = -4.0"), r"tasks\[0\]\.duration must be > 0")
+
+
+def test_negative_diameter(tmp_path):
+    """The message format: file, dotted key, rule, value."""
+    error = _error(
+        tmp_path,
+        _variant("diameter = 1.0", "diameter = -1.0"),
+        r"tasks\[0\]\.trajectory\.diameter must be > 0",
+    )
+    assert str(error).endswith("planar.toml: tasks[0].trajectory.diameter must be > 0, got -1.0")
+
+
+def test_sample_step_must_divide_duration(tmp_path):
+    """A duration that is not a multiple of sample_step is refused."""
+    _error(
+        tmp_path,
+        _variant("duration = 4.0", "duration = 4.0\nsample_step = 0.3"),
+        r"tasks\[0\]\.sample_step = 0.3 s does not divide",
+    )
+
+
+def test_bounds_exclude_initial_design(tmp_path):
+    """Bounds that exclude the initial coordinate name the variable."""
+    _error(tmp_path, _variant("lower = 0.5\nupper = 2.5", "lower = 2.0\nupper = 2.5"),
+           r"design_variables\[0\] \('position_y:joint2'\): bounds \[2.0, 2.5\] exclude the initial value 1.5")
+
+
+def test_nonexistent_frames(tmp_path):
+    """Design-variable frames, end-effectors, masses and joint limits must exist."""
+    _error(
+        tmp_path,
+        _variant('frame = "joint2"', 'frame = "joint9"'),
+        r"design_variables\[0\]\.frame: frame 'joint9' does not exist",
+    )
+    _error(
+        tmp_path,
+        _variant('end_effector = "ee"', 'end_effector = "joint2"'),
+        r"tasks\[0\]\.end_effector: 'joint2' is not an end-effector",
+    )
+    _error(
+        tmp_path,
+        _variant("{ joint2 = 1.0 }", "{ elbow = 1.0 }"),
+        r"robot\.design_rule\.point_masses\.elbow: frame 'elbow' does not exist",
+    )
+    _error(
+        tmp_path,
+        MINIMAL + "\n[constraints]\njoint_limits = { knee = [-1, 1] }\n",
+        r"constraints\.joint_limits\.knee: 'knee' is not a joint",
+    )
+    _error(
+        tmp_path,
+        _variant('parent = "joint1"', 'parent = "jointX"'),
+        r"robot\.frames\[2\]\.parent of frame 'joint2': frame 'jointX' does not exist",
+    )
+
+
+def test_bad_frame_orientations(tmp_path):
+    """A non-unit z_axis or a non-orthonormal rotation names the frame."""
+    _error(tmp_path, _variant("position = [0, 1.5, 0]", "position = [0, 1.5, 0]\nz_axis = [0, 0, 2]"),
+           r"robot\.frames\[2\]\.z_axis of frame 'joint2' must be a unit vector")
+    sheared = "position = [0, 1.5, 0]\nrotation = [[1, 0, 0], [0, 1, 0], [0, 0.1, 1]]"
+    _error(tmp_path, _variant("position = [0, 1.5, 0]", sheared),
+           r"robot\.frames\[2\]\.rotation of frame 'joint2' is not a rotation matrix")
+
+
+def test_ma97_refused(tmp_path):
+    """An HSL linear solver is refused by load_problem and load_solver_settings."""
+    path = _write(tmp_path, MINIMAL + '\n[solver]\nlinear_solver = "ma97"\n')
+    for load in (load_problem, load_solver_settings):
+        match = r"solver\.linear_solver must be one of \['mumps', 'spral'\], got 'ma97'"
+        with pytest.raises(ProblemFileError, match=match):
+            load(path)
+
+
+def test_solver_setting_types(tmp_path):
+    """Solver settings are type-checked and unknown solver keys refused."""
+    _error(tmp_path, MINIMAL + "\n[solver]\nmax_iterations = 10.5\n", r"solver\.max_iterations must be an integer")
+    _error(
+        tmp_path,
+        MINIMAL + '\n[solver]\nhessian = "bfgs"\n',
+        r"solver\.hessian must be one of \['gauss-newton', 'lbfgs'\]",
+    )
+    _error(
+        tmp_path,
+        MINIMAL + "\n[solver]\nmax_iter = 10\n",
+        r"solver\.max_iter is not a known key .*did you mean 'max_iterations'",
+    )
+
+
+def test_motion_and_tracking_checks(tmp_path):
+    """initial_q needs one angle per chain joint; axes must be x, y or z."""
+    _error(
+        tmp_path,
+        MINIMAL + "\n[tasks.motion]\ninitial_q = [0.1]\n",
+        r"tasks\[0\]\.motion\.initial_q must have one angle per joint",
+    )
+    _error(
+        tmp_path,
+        MINIMAL + '\n[tasks.tracking]\naxes = ["x", "w"]\n',
+        r"tasks\[0\]\.tracking\.axes\[1\] must be one of",
+    )
+    _error(
+        tmp_path,
+        MINIMAL + "\n[tasks.motion]\nn_control = 200\n",
+        r"tasks\[0\]\.motion\.n_control = 200 exceeds the 81 samples",
+    )
+
+
+def test_structure_errors(tmp_path):
+    """Invalid TOML, missing required keys, two robot sources, a trunk without a floating base."""
+    _error(tmp_path, MINIMAL + "\n[[tasks]\n", r"invalid TOML")
+    _error(tmp_path, _variant('name = "mini"\n', ""), r"planar.toml: name is required but missing")
+    _error(
+        tmp_path,
+        _variant("[robot]\n", '[robot]\nmodel = "ur5"\n'),
+        r"robot needs exactly one of 'frames', 'model' or 'urdf'",
+    )
+    _error(
+        tmp_path,
+        _variant("[robot]\n", "[robot]\n[robot.trunk]\nmass = 1.0\n"),
+        r"robot\.trunk is only used with a floating base",
+    )
+    rule = 'kind = "point_mass_rod"\nlinear_density = 0.1\npoint_masses = { joint2 = 1.0 }'
+    _error(tmp_path, _variant(rule, 'kind = "model_inertia"'),
+           r"robot\.design_rule\.kind = \"model_inertia\" needs robot\.model or robot\.urdf")
+    with pytest.raises(ProblemFileError, match="cannot read problem file"):
+        load_problem(tmp_path / "missing.toml")
+
+
+def test_solver_settings_direct_validation():
+    """SolverSettings refuses bad values when constructed directly too."""
+    from codesign_nlp.exceptions import SolverError
+
+    with pytest.raises(SolverError, match="SolverSettings.linear_solver .*ma97"):
+        SolverSettings(linear_solver="ma97")
+    with pytest.raises(SolverError, match="SolverSettings.tolerance must be > 0"):
+        SolverSettings(tolerance=0.0)
+    options = SolverSettings(hessian="lbfgs").ipopt_options()
+    assert options["hessian_approximation"] == "limited-memory" and options["linear_solver"] == "mumps"
+
+
+def test_design_is_a_design():
+    """build_design returns a Design with the file's frames."""
+    design = load_problem(SHIPPED).build_design()
+    assert isinstance(design, Design)
+    np.testing.assert_allclose(design["ee"].position, [0, 3.0, 0])
