@@ -1,12 +1,12 @@
-"""Recursive inverse dynamics of a serial chain and its analytic derivatives.
+"""Inverse dynamics of a serial chain and its analytic first derivatives.
 
-This is the core of the thesis (section 2.2-2.3): Algorithm 1 (recursive
+The core of the thesis (sections 2.2-2.3): Algorithm 1 (recursive
 Newton-Euler inverse dynamics in the Kwon-Choi-Park product-of-exponentials
 form) and the forward-mode recursive differential dynamics of Proposition
 2.3.1, re-derived here (the printed proposition has index slips), plus the
 inertial-parameter regressor (eq. 2.2.26) and the wrench the chain exchanges
 with its base (appendix A.3.2). Everything is batched over a leading sample
-axis ``T``; the only Python loops run over the joints.
+axis ``T`` (no Python loop over samples).
 
 Conventions (identical in every function of this module; see also
 ``docs/conventions.md``):
@@ -36,35 +36,64 @@ Conventions (identical in every function of this module; see also
   joint frame moves by ``T_i <- exp(eta_i) T_i`` (eq. 3.2.7); the link
   inertias stay fixed in their link frames (hence in {0} at ``q = 0``).
 
-Recursion (Algorithm 1, with ``X_i = Ad(T_{i-1,i}^{-1})``, ``B(F)`` the
-matrix with ``ad(V)^T F = B(F) V``, :func:`codesign_nlp.spatial.ad_wrench`)::
+Recursion (Algorithm 1), with ``X_i = Ad(T_{i-1,i}^{-1})`` and ``B(F)`` the
+matrix with ``ad(V)^T F = B(F) V`` (:func:`codesign_nlp.spatial.ad_wrench`)::
 
     V_i  = X_i V_{i-1} + A_i dq_i
     dV_i = X_i dV_{i-1} + ad(V_i) A_i dq_i + A_i ddq_i
     F_i  = X_{i+1}^T F_{i+1} + G_i dV_i - ad(V_i)^T G_i V_i,  F_{n+1} = -F_tip
     tau_i = A_i^T F_i,      base wrench F_0 = X_1^T F_1 (in {0})
 
-Derivatives (Prop. 2.3.1, re-derived): with ``P_i = dV_i/dx``,
-``Q_i = d(dV_i)/dx``, ``R_i = dF_i/dx``, ``U_i = X_i V_{i-1}``,
-``U'_i = X_i dV_{i-1}``, ``W_{i} = X_{i+1}^T F_{i+1}``::
+Differential recursion (Prop. 2.3.1, re-derived) for ``P_i = dV_i/dx``,
+``Q_i = d(dV_i)/dx``, ``R_i = dF_i/dx``, with ``U_i = X_i V_{i-1}``,
+``dU_i = X_i dV_{i-1}``, ``W_i = X_i^T F_i`` and only the non-zero columns
+written (``[.]_{eta_i}`` = the 6 columns of ``eta_i``)::
 
-    P_i = X_i P_{i-1} + [eta_i: ad(U_i)(X_i - 1) - ad(A_i) dq_i,
-                         q_i: -ad(A_i) U_i,  dq_i: A_i]
-    Q_i = X_i Q_{i-1} - ad(A_i dq_i) P_i
-          + [eta_i: ad(U'_i)(X_i - 1) - ad(V_i) ad(A_i) dq_i - ad(A_i) ddq_i,
-             q_i: -ad(A_i) U'_i,  dq_i: -ad(A_i) V_i,  ddq_i: A_i]
+    P_i = X_i P_{i-1} + [ad(U_i) X_i - ad(V_i)]_{eta_i} + [ad(U_i) A_i]_{q_i}
+          + [A_i]_{dq_i}
+    Q_i = X_i Q_{i-1} - dq_i ad(A_i) P_i
+          + [ad(dU_i) X_i - ad(dV_i) - dq_i ad(A_i) ad(V_i)]_{eta_i}
+          + [ad(dU_i) A_i]_{q_i} + [ad(V_i) A_i]_{dq_i} + [A_i]_{ddq_i}
     R_i = X_{i+1}^T R_{i+1} + G_i Q_i - (ad(V_i)^T G_i + B(G_i V_i)) P_i
-          + [eta_{i+1}: B(W_i)(X_{i+1}^{-1} - 1),  q_{i+1}: -B(W_i) A_{i+1}]
-    d tau_i = A_i^T R_i + [eta_i: -(ad(A_i)^T F_i)^T]
+          + [X_{i+1}^T B(F_{i+1}) - B(W_{i+1})]_{eta_{i+1}}
+          + [-B(W_{i+1}) A_{i+1}]_{q_{i+1}}
+    d tau_i = A_i^T R_i - [F_i^T ad(A_i)]_{eta_i},   d F_0 = R_0 (G_0 = 0)
 
-(zero columns omitted; ``X_i A_i = A_i`` was used). ``R_0`` follows from the
-same step with ``G_0 = 0``.
+(``ad(U_i) X_i - ad(V_i) = Ad_i^{-1} ad(V_{i-1}) (1 - Ad_i) - ad(A_i dq_i)``,
+the first column block of the thesis's ``P_i^0``.) :func:`serial_chain_derivatives`
+with ``method="recursive"`` runs exactly this recursion in the link frames.
+
+The default ``method="closed_form"`` solves the same recursion in closed form
+by writing it in base-frame coordinates: with ``C_i = Ad(T_{0,i}^{-1})``,
+``Ahat_i = C_i^{-1} A_i`` (the joint screw at the current configuration),
+``Vt_i = C_i^{-1} V_i``, ``dVt_i = C_i^{-1} dV_i`` (``Vt_0 = V_0``,
+``dVt_0 = base_acceleration``) the recursion telescopes into cumulative sums
+over the joints (no loop over joints except the products ``T_{0,i}``)::
+
+    Vt_i = V_0 + sum_{j<=i} Ahat_j dq_j
+    dVt_i = dV_0 + sum_{j<=i} (ad(Vt_j) Ahat_j dq_j + Ahat_j ddq_j)
+    Ft_i = C_i^T F_i = sum_{k>=i} (Gt_k dVt_k - ad(Vt_k)^T Gt_k Vt_k) - C_n^T F_tip
+    tau_i = Ahat_i^T Ft_i,   F_0 = Ft_1,   Gt_k = C_k^T G_k C_k
+
+and, for the column block of joint j (``D_j = C_j^{-1} P_j^0``,
+``E_j = C_j^{-1} Q_j^0 + ad(Vt_{j-1}) D_j``, ``K_k = ad(Vt_k)^T Gt_k +
+B(Gt_k Vt_k) + Gt_k ad(Vt_k)``, ``Kc_m = sum_{k>=m} K_k``,
+``Gc_m = sum_{k>=m} Gt_k``, ``m = max(i, j)``)::
+
+    C_i^T R_i [block j] = -Kc_m D_j + Gc_m E_j + [j > i] Dw_j
+    D_j = [ad(Vt_{j-1}) C_{j-1}^{-1} - ad(Vt_j) C_j^{-1},  ad(Vt_{j-1}) Ahat_j,  Ahat_j,  0]
+    E_j = [Psi_{j-1} C_{j-1}^{-1} - Psi_j C_j^{-1},  Psi_{j-1} Ahat_j,  2 ad(Vt_{j-1}) Ahat_j,  Ahat_j]
+    Dw_j = [B(Ft_j) (C_j^{-1} - C_{j-1}^{-1}),  -B(Ft_j) Ahat_j,  0,  0]
+    Psi_k = ad(dVt_k) + ad(Vt_k)^2,   d tau_i = Ahat_i^T C_i^T R_i - [Ft_i^T ad(Ahat_i) C_i^{-1}]_{eta_i}
+
+Both methods agree to rounding (tested) and are checked against finite
+differences of Pinocchio's ``rnea`` and against CasADi's AD.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Iterable, Mapping, Sequence
+from typing import Mapping, Sequence
 
 import numpy as np
 import pinocchio as pin
@@ -75,6 +104,7 @@ from .spatial import ad, ad_wrench, hat3
 
 __all__ = [
     "ChainDerivatives",
+    "METHODS",
     "base_frame_inertias",
     "chain_frames",
     "chain_model",
@@ -84,6 +114,8 @@ __all__ = [
     "serial_chain_inverse_dynamics",
     "spatial_inertia_matrix",
 ]
+
+METHODS = ("closed_form", "recursive")
 
 _UNIT_AXIS_TOLERANCE = 1e-6
 _COLUMNS_PER_JOINT = 9  # internal layout per joint: eta (6), q, dq, ddq
@@ -307,6 +339,17 @@ def _joint_adjoints(screws: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.n
     return np.ascontiguousarray(np.swapaxes(Xt, -1, -2)), Xt
 
 
+def _link_poses(screws: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Rotation (T, n, 3, 3) and translation (T, n, 3) of ``T_{0,i}(q)``."""
+    R, p = _joint_transforms(screws, q)
+    R0, p0 = np.empty_like(R), np.empty_like(p)
+    R0[:, 0], p0[:, 0] = R[:, 0], p[:, 0]
+    for i in range(1, R.shape[1]):
+        R0[:, i] = R0[:, i - 1] @ R[:, i]
+        p0[:, i] = _matvec(R0[:, i - 1], p[:, i]) + p0[:, i - 1]
+    return R0, p0
+
+
 def chain_frames(screws: np.ndarray, q: np.ndarray) -> np.ndarray:
     """Link poses ``T_{0,i}(q) = exp([A_1] q_1) ... exp([A_i] q_i)`` (eq. A.3.11).
 
@@ -324,21 +367,163 @@ def chain_frames(screws: np.ndarray, q: np.ndarray) -> np.ndarray:
     """
     screws = _check_screws(screws)
     q = _check_joint_array("q", q, screws.shape[0], None)
-    samples, n = q.shape
-    R, p = _joint_transforms(screws, q)
-    steps = np.zeros((samples, n, 4, 4))
-    steps[..., :3, :3] = R
-    steps[..., :3, 3] = p
-    steps[..., 3, 3] = 1.0
-    out = np.empty_like(steps)
-    out[:, 0] = steps[:, 0]
-    for i in range(1, n):
-        out[:, i] = out[:, i - 1] @ steps[:, i]
+    R0, p0 = _link_poses(screws, q)
+    out = np.zeros(R0.shape[:-2] + (4, 4))
+    out[..., :3, :3] = R0
+    out[..., :3, 3] = p0
+    out[..., 3, 3] = 1.0
     return out
 
 
+def _matvec(M: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """Batched matrix-vector product ``M @ x`` over the leading axes."""
+    return (M @ x[..., None])[..., 0]
+
+
+def _reverse_cumsum(x: np.ndarray) -> np.ndarray:
+    """In place: ``x[:, i] <- sum_{k >= i} x[:, k]`` along the joint axis 1."""
+    for i in range(x.shape[1] - 2, -1, -1):
+        x[:, i] += x[:, i + 1]
+    return x
+
+
+def _joint_blocks(x: np.ndarray) -> np.ndarray:
+    """(T, n, r, c) per-joint column blocks -> (T, r, n c), joint-major columns."""
+    samples, n, rows, cols = x.shape
+    return x.transpose(0, 2, 1, 3).reshape(samples, rows, n * cols)
+
+
+def _block_mask(n: int, cols: int, relation=np.less_equal) -> np.ndarray:
+    """(n, n cols) boolean: row i is True on the column blocks of the joints j
+    with ``relation(j, i)`` (default ``j <= i``)."""
+    joints = np.arange(n)
+    return np.repeat(relation(joints[None, :], joints[:, None]), cols, axis=1)
+
+
 # ---------------------------------------------------------------------------
-# Recursions
+# Closed form in base-frame coordinates (default method)
+# ---------------------------------------------------------------------------
+@dataclass(frozen=True)
+class _BaseFrameKinematics:
+    """Kinematics in base-frame coordinates, all (T, n, ...) unless noted.
+
+    ``Cinv = Ad(T_{0,i})``, ``Ct = Ad(T_{0,i}^-1)^T`` (maps wrenches of {i}
+    to {0}), ``Ahat = Cinv A`` (screws at the current configuration),
+    ``Vt = Cinv V``, ``dVt = Cinv dV``, ``adV = ad(Vt)``; ``*_ext`` arrays
+    (T, n+1, ...) put the base (index 0, ``Cinv = 1``) in front of the links.
+    """
+
+    Cinv_ext: np.ndarray
+    Ct: np.ndarray
+    Ahat: np.ndarray
+    V_ext: np.ndarray
+    dV_ext: np.ndarray
+    adV_ext: np.ndarray
+
+    @property
+    def Cinv(self) -> np.ndarray:
+        return self.Cinv_ext[:, 1:]
+
+    @property
+    def Vt(self) -> np.ndarray:
+        return self.V_ext[:, 1:]
+
+    @property
+    def dVt(self) -> np.ndarray:
+        return self.dV_ext[:, 1:]
+
+
+def _base_frame_kinematics(screws, q, dq, ddq, base_acceleration, base_velocity) -> _BaseFrameKinematics:
+    """Link twists and accelerations by cumulative sums (Algorithm 1, lines 3-7)."""
+    samples, n = q.shape
+    R0, p0 = _link_poses(screws, q)
+    PR = _hat(p0) @ R0
+    Cinv_ext = np.zeros((samples, n + 1, 6, 6))
+    Cinv_ext[:, 0] = np.eye(6)
+    Cinv = Cinv_ext[:, 1:]
+    Cinv[..., :3, :3] = R0
+    Cinv[..., 3:, 3:] = R0
+    Cinv[..., :3, 3:] = PR
+    Ct = np.zeros((samples, n, 6, 6))
+    Ct[..., :3, :3] = R0
+    Ct[..., 3:, 3:] = R0
+    Ct[..., 3:, :3] = PR
+    Ahat = _matvec(Cinv, screws)
+    V_ext = np.empty((samples, n + 1, 6))
+    V_ext[:, 0] = base_velocity
+    np.cumsum(Ahat * dq[..., None], axis=1, out=V_ext[:, 1:])
+    V_ext[:, 1:] += base_velocity[:, None]
+    adV_ext = _ad(V_ext)
+    dV_ext = np.empty_like(V_ext)
+    dV_ext[:, 0] = base_acceleration
+    np.cumsum(_matvec(adV_ext[:, 1:], Ahat) * dq[..., None] + Ahat * ddq[..., None], axis=1, out=dV_ext[:, 1:])
+    dV_ext[:, 1:] += base_acceleration[:, None]
+    return _BaseFrameKinematics(Cinv_ext, Ct, Ahat, V_ext, dV_ext, adV_ext)
+
+
+def _base_frame_wrenches(inertia_matrices, kin: _BaseFrameKinematics, tip_wrench):
+    """Link wrenches in base coordinates (Algorithm 1, lines 9-12).
+
+    Returns:
+        ``(Gt, B_momentum, Ft)``: (T, n, 6, 6) inertias ``Gt = C^T G C`` in
+        base coordinates, (T, n, 6, 6) ``B(Gt Vt)`` and (T, n, 6)
+        ``Ft_i = C_i^T F_i`` (``Ft_1`` is the base wrench).
+    """
+    Gt = kin.Ct @ inertia_matrices @ np.swapaxes(kin.Ct, -1, -2)
+    B_momentum = _ad_wrench(_matvec(Gt, kin.Vt))
+    net = _matvec(Gt, kin.dVt) - _matvec(B_momentum, kin.Vt)  # ad(V)^T G V = B(G V) V
+    Ft = _reverse_cumsum(net) - _matvec(kin.Ct[:, -1], tip_wrench)[:, None]
+    return Gt, B_momentum, Ft
+
+
+def _closed_form_twist_columns(kin: _BaseFrameKinematics) -> np.ndarray:
+    """(T, n, 12, 9) blocks ``[-D_j; E_j]`` (module docstring), per-joint columns."""
+    samples, n = kin.Ahat.shape[:2]
+    adV = kin.adV_ext  # (T, n+1, 6, 6)
+    psi = _ad(kin.dV_ext) + adV @ adV
+    alpha = adV @ kin.Cinv_ext
+    beta = psi @ kin.Cinv_ext
+    adV_Ahat = _matvec(adV[:, :-1], kin.Ahat)  # ad(Vt_{j-1}) Ahat_j
+    Z = np.empty((samples, n, 12, _COLUMNS_PER_JOINT))
+    np.subtract(alpha[:, 1:], alpha[:, :-1], out=Z[..., :6, :6])
+    np.negative(adV_Ahat, out=Z[..., :6, 6])
+    np.negative(kin.Ahat, out=Z[..., :6, 7])
+    Z[..., :6, 8] = 0.0
+    np.subtract(beta[:, :-1], beta[:, 1:], out=Z[..., 6:, :6])
+    Z[..., 6:, 6] = _matvec(psi[:, :-1], kin.Ahat)
+    np.multiply(adV_Ahat, 2.0, out=Z[..., 6:, 7])
+    Z[..., 6:, 8] = kin.Ahat
+    return Z
+
+
+def _closed_form_jacobians(kin: _BaseFrameKinematics, Gt, B_momentum, Ft):
+    """``d tau/dx`` (T, n, 9n) and ``d F_0/dx`` (T, 6, 9n), per-joint layout."""
+    samples, n = kin.Ahat.shape[:2]
+    c = _COLUMNS_PER_JOINT
+    Z = _closed_form_twist_columns(kin)
+    adV = kin.adV_ext[:, 1:]
+    KG = np.empty((samples, n, 6, 12))  # [K_k, Gt_k], then reverse cumulative sums
+    KG[..., :6] = np.swapaxes(adV, -1, -2) @ Gt + B_momentum + Gt @ adV
+    KG[..., 6:] = Gt
+    KG = _reverse_cumsum(KG)
+    BF = _ad_wrench(Ft)
+    BF_Ahat = _matvec(BF, kin.Ahat)
+    Gamma = KG @ Z  # block j of C_m^T R_m for m = j, without Dw_j
+    Gamma[..., :6] += BF @ (kin.Cinv - kin.Cinv_ext[:, :-1])
+    Gamma[..., 6] -= BF_Ahat
+    base_jac = _joint_blocks(Gamma)
+    lower = (kin.Ahat[..., None, :] @ KG)[..., 0, :] @ _joint_blocks(Z)  # rows i, blocks j <= i
+    upper = kin.Ahat @ base_jac  # rows i, blocks j > i
+    tau_jac = np.where(_block_mask(n, c), lower, upper)
+    own_eta = (BF_Ahat[..., None, :] @ kin.Cinv)[..., 0, :]  # Ft_i^T ad(Ahat_i) C_i^-1
+    blocks = tau_jac.reshape(samples, n, n, c)
+    joints = np.arange(n)
+    blocks[:, joints, joints, :6] -= own_eta
+    return tau_jac, base_jac
+
+
+# ---------------------------------------------------------------------------
+# Link-frame recursion (Prop. 2.3.1 re-derived, method="recursive")
 # ---------------------------------------------------------------------------
 @dataclass(frozen=True)
 class _Kinematics:
@@ -356,11 +541,6 @@ class _Kinematics:
     dV: np.ndarray  # link accelerations, gravity included
     adV: np.ndarray
     GV: np.ndarray
-
-
-def _matvec(M: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """Batched matrix-vector product ``M @ x`` over the leading axes."""
-    return (M @ x[..., None])[..., 0]
 
 
 def _forward_kinematics(screws, inertia_matrices, q, dq, ddq, base_acceleration, base_velocity) -> _Kinematics:
@@ -503,33 +683,25 @@ def _wrench_derivatives(screws, inertia_matrices, kin: _Kinematics, Z, F_all):
     return tau_jac, base_jac
 
 
-def _regressors(screws, kin: _Kinematics):
-    """Regressors and tip Jacobians from the link body Jacobians.
+def _regressors(kin: _BaseFrameKinematics):
+    """Regressors and tip Jacobians (eq. 2.2.26) from base-frame kinematics.
 
-    ``S_j = [X_j S_{j-1}, A_j]`` (T, 6, j) is the body Jacobian of link j and
-    ``C_j = X_j C_{j-1} = Ad(T_{0,j}^-1)``; then ``tau_i = sum_{j>=i}
-    S_j[:, i]^T Yb_j phi_j - S_n[:, i]^T F_tip`` and ``F_0 = sum_j C_j^T Yb_j
-    phi_j - C_n^T F_tip``.
+    With ``Yb_j`` the body regressor of link j (``G_j dV_j - ad(V_j)^T G_j
+    V_j = Yb_j phi_j``, body-frame V) and ``Yt_j = C_j^T Yb_j``:
+    ``tau_i = sum_{j>=i} Ahat_i^T Yt_j phi_j - Ahat_i^T C_n^T F_tip`` and
+    ``F_0 = sum_j Yt_j phi_j - C_n^T F_tip``.
 
     Returns:
         ``(Y, tip_jacobian, Y_0, base_tip_jacobian)``: (T, n, 10n),
         (T, n, 6), (T, 6, 10n), (T, 6, 6).
     """
-    samples, n = kin.V.shape[:2]
-    Yb = _body_regressor(kin.V, kin.dV)  # (T, n, 6, 10)
-    Y = np.zeros((samples, n, 10 * n))
-    Y0 = np.empty((samples, 6, 10 * n))
-    S = np.empty((samples, 6, n))
-    C = np.broadcast_to(np.eye(6), (samples, 6, 6))
-    for j, A in enumerate(screws):
-        X = kin.X[:, j]
-        if j:
-            S[:, :, :j] = X @ S[:, :, :j]
-        S[:, :, j] = A
-        C = X @ C
-        Y[:, : j + 1, 10 * j : 10 * (j + 1)] = np.swapaxes(S[:, :, : j + 1], -1, -2) @ Yb[:, j]
-        Y0[:, :, 10 * j : 10 * (j + 1)] = np.swapaxes(C, -1, -2) @ Yb[:, j]
-    return Y, -np.swapaxes(S, -1, -2), Y0, -np.swapaxes(C, -1, -2)
+    n = kin.Ahat.shape[1]
+    C = np.swapaxes(kin.Ct, -1, -2)
+    Yt = kin.Ct @ _body_regressor(_matvec(C, kin.Vt), _matvec(C, kin.dVt))
+    Y0 = _joint_blocks(Yt)
+    Y = np.where(_block_mask(n, 10, np.greater_equal), kin.Ahat @ Y0, 0.0)
+    Ct_tip = kin.Ct[:, -1]
+    return Y, -(kin.Ahat @ Ct_tip), Y0, -Ct_tip
 
 
 def _public_column_order(n: int) -> np.ndarray:
@@ -552,7 +724,7 @@ def serial_chain_inverse_dynamics(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Joint torques and base wrench only (Algorithm 1), no derivatives.
 
-    Same arguments and conventions as :func:`serial_chain_derivatives`.
+    Same arguments, conventions and errors as :func:`serial_chain_derivatives`.
 
     Returns:
         ``(tau, base_wrench)``: (T, n) [N m] and (T, 6) [N, N m] (wrench the
@@ -561,10 +733,9 @@ def serial_chain_inverse_dynamics(
     screws, inertias, q, dq, ddq, a0, v0, tip = _check_chain_inputs(
         screws, inertias, q, dq, ddq, base_acceleration, base_velocity, tip_wrench
     )
-    G = spatial_inertia_matrix(inertias)
-    kin = _forward_kinematics(screws, G, q, dq, ddq, a0, v0)
-    F_all, base = _backward_wrenches(screws, G, kin, tip)
-    return np.einsum("tni,ni->tn", F_all, screws), base
+    kin = _base_frame_kinematics(screws, q, dq, ddq, a0, v0)
+    _, _, Ft = _base_frame_wrenches(spatial_inertia_matrix(inertias), kin, tip)
+    return np.einsum("tni,tni->tn", kin.Ahat, Ft), Ft[:, 0].copy()
 
 
 def serial_chain_derivatives(
@@ -576,13 +747,15 @@ def serial_chain_derivatives(
     base_acceleration: np.ndarray,
     base_velocity: np.ndarray | None = None,
     tip_wrench: np.ndarray | None = None,
+    *,
+    method: str = "closed_form",
 ) -> ChainDerivatives:
     """Inverse dynamics of a serial chain with analytic first derivatives.
 
     Algorithm 1 and Proposition 2.3.1 of the thesis (eqs. 2.3.30-2.3.34,
-    re-derived; see the module docstring for the recursion), the regressor
-    of eq. 2.2.26 and the base wrench of appendix A.3.2 (eqs. A.3.16-A.3.17),
-    batched over T samples.
+    re-derived; see the module docstring for both forms of the recursion),
+    the regressor of eq. 2.2.26 and the base wrench of appendix A.3.2
+    (eqs. A.3.16-A.3.17), batched over T samples.
 
     Conventions:
         * Twists (v, w) [m/s, rad/s], wrenches (f, m) [N, N m].
@@ -611,6 +784,10 @@ def serial_chain_derivatives(
         base_acceleration: (6,) or (T, 6) [m/s^2, rad/s^2].
         base_velocity: (6,) or (T, 6) [m/s, rad/s]; default zero.
         tip_wrench: (6,) or (T, 6) [N, N m]; default zero.
+        method: ``"closed_form"`` (default: the differential recursion solved
+            by cumulative sums in base coordinates, no loop over joints) or
+            ``"recursive"`` (the link-frame recursion of Prop. 2.3.1, one loop
+            over the joints). Same results to rounding.
 
     Returns:
         A :class:`ChainDerivatives` (shapes documented there).
@@ -618,19 +795,29 @@ def serial_chain_derivatives(
     Raises:
         InputShapeError: shapes that do not match (the message names the
             argument), NaN or inf, a screw whose rotational part is not unit.
+        ValueError: unknown ``method``.
     """
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
     screws, inertias, q, dq, ddq, a0, v0, tip = _check_chain_inputs(
         screws, inertias, q, dq, ddq, base_acceleration, base_velocity, tip_wrench
     )
     n = screws.shape[0]
     G = spatial_inertia_matrix(inertias)
-    kin = _forward_kinematics(screws, G, q, dq, ddq, a0, v0)
-    F_all, base = _backward_wrenches(screws, G, kin, tip)
-    tau = np.einsum("tni,ni->tn", F_all, screws)
-    Z = _twist_derivatives(screws, dq, ddq, kin)
-    tau_jac, base_jac = _wrench_derivatives(screws, G, kin, Z, F_all)
+    base_kin = _base_frame_kinematics(screws, q, dq, ddq, a0, v0)
+    if method == "closed_form":
+        Gt, B_momentum, Ft = _base_frame_wrenches(G, base_kin, tip)
+        tau = np.einsum("tni,tni->tn", base_kin.Ahat, Ft)
+        base = Ft[:, 0].copy()
+        tau_jac, base_jac = _closed_form_jacobians(base_kin, Gt, B_momentum, Ft)
+    else:
+        kin = _forward_kinematics(screws, G, q, dq, ddq, a0, v0)
+        F_all, base = _backward_wrenches(screws, G, kin, tip)
+        tau = np.einsum("tni,ni->tn", F_all, screws)
+        Z = _twist_derivatives(screws, dq, ddq, kin)
+        tau_jac, base_jac = _wrench_derivatives(screws, G, kin, Z, F_all)
     order = _public_column_order(n)
-    Y, tip_jac, Y0, base_tip_jac = _regressors(screws, kin)
+    Y, tip_jac, Y0, base_tip_jac = _regressors(base_kin)
     return ChainDerivatives(
         tau=tau,
         jacobian=tau_jac[:, :, order],

@@ -38,7 +38,8 @@ import numpy as np
 import pinocchio as pin
 
 from .design import FRAME_KINDS, Design, Frame, design_from_pinocchio_model
-from .exceptions import CodesignError, DesignError, InputShapeError, ProblemFileError
+from .exceptions import CodesignError, DesignError, GaitError, InputShapeError, ProblemFileError
+from .gait import LEGS, QuasiStaticGaitParameters
 from .solver_settings import SolverSettings
 from .tasks import (
     DIRECTIONS,
@@ -56,6 +57,7 @@ __all__ = [
     "DesignRuleSpec",
     "FrameSpec",
     "FrameVariableSpec",
+    "GaitSpec",
     "LinkLengthVariableSpec",
     "MotionSpec",
     "ObjectiveSpec",
@@ -81,6 +83,7 @@ DEFAULT_SAMPLE_STEP = 0.05  # [s]
 DEFAULT_DEGREE = 3
 DEFAULT_N_CONTROL = 25
 DEFAULT_TOLERANCE = 1e-4  # [m]
+DEFAULT_FRICTION_COEFFICIENT = 0.6  # [-] Coulomb mu of the friction pyramid (thesis eq. 3.2.18)
 _UNIT_TOLERANCE = 1e-6  # unit vectors and rotation matrices
 _STEP_TOLERANCE = 1e-9  # [s]: duration must be a multiple of sample_step up to this
 _MISSING = object()
@@ -624,9 +627,49 @@ class ConstraintsSpec:
     Attributes:
         joint_limits: joint name -> (lower, upper) angle [rad], imposed at
             every sample.
+        friction_coefficient: Coulomb coefficient mu of the friction pyramid
+            ``|f_x|, |f_y| <= mu f_z`` of the stance feet (gait problems,
+            thesis eqs. 3.2.18 and 4.2.1) [-].
     """
 
     joint_limits: Mapping[str, tuple[float, float]] = field(default_factory=lambda: types.MappingProxyType({}))
+    friction_coefficient: float = DEFAULT_FRICTION_COEFFICIENT
+
+
+@dataclass(frozen=True)
+class GaitSpec:
+    """``[gait]``: the quasi-static crawl gait of a floating-base problem (thesis 4.2.1).
+
+    The trunk motion and the world foot paths are prescribed by
+    :func:`codesign_nlp.gait.quasi_static_gait`; the legs' joint motions are
+    B-splines over the whole gait and the stance-foot forces are variables
+    (:class:`codesign_nlp.legged.LeggedCodesignNLP`).
+
+    Attributes:
+        parameters: The :class:`~codesign_nlp.gait.QuasiStaticGaitParameters`.
+        feet: Leg name (``"FR"``, ``"FL"``, ``"RR"``, ``"RL"``) -> its foot
+            (end-effector) frame.
+        motion: Degree and control points of every joint's B-spline over
+            ``[0, duration]`` (``initial_q`` unused: the IK starts from zero).
+        tolerance: Half-width of the foot-tracking band [m], every axis, in
+            the trunk frame.
+    """
+
+    parameters: QuasiStaticGaitParameters
+    feet: Mapping[str, str]
+    motion: MotionSpec = MotionSpec()
+    tolerance: float = DEFAULT_TOLERANCE
+
+    @property
+    def n_samples(self) -> int:
+        """Number of samples, duration / sample_step + 1."""
+        return self.parameters.n_samples
+
+    def build_spline(self):
+        """The joints' :class:`~codesign_nlp.bspline.ClampedBSpline` on [0, duration]."""
+        from .bspline import ClampedBSpline
+
+        return ClampedBSpline(self.motion.degree, self.motion.n_control, self.parameters.duration)
 
 
 @dataclass(frozen=True)
@@ -644,6 +687,8 @@ class Problem:
         tasks: The tasks, in file order.
         objective: The objective.
         constraints: Extra constraints.
+        gait: The prescribed gait of a legged floating-base problem (None
+            otherwise; then ``tasks`` is empty).
     """
 
     name: str
@@ -656,11 +701,37 @@ class Problem:
     tasks: tuple[TaskSpec, ...]
     objective: ObjectiveSpec = ObjectiveSpec()
     constraints: ConstraintsSpec = ConstraintsSpec()
+    gait: GaitSpec | None = None
 
     @property
     def floating_base(self) -> bool:
         """Whether the base is a free-flyer."""
         return self.robot.floating_base
+
+    def nominal_feet(self, design: Design | None = None) -> dict[str, np.ndarray]:
+        """Leg -> world foot position at t = 0 [m]: the zero-configuration foot
+        of the design, with the trunk frame ``trunk_height`` above the ground.
+
+        Raises:
+            ProblemFileError: the problem has no ``[gait]``.
+        """
+        if self.gait is None:
+            raise ProblemFileError(f"{self.path}: the problem has no [gait]")
+        design = self.build_design() if design is None else design
+        lift = np.array([0.0, 0.0, self.gait.parameters.trunk_height])
+        return {leg: design[frame].position + lift for leg, frame in self.gait.feet.items()}
+
+    def build_gait(self, design: Design | None = None):
+        """The sampled :class:`~codesign_nlp.gait.Gait` from the design's feet (thesis 4.2.1).
+
+        Raises:
+            ProblemFileError: no ``[gait]``.
+            GaitError: the feet are not on the ground or no trunk path keeps
+                the CoM/ZMP margins.
+        """
+        from .gait import quasi_static_gait
+
+        return quasi_static_gait(self.nominal_feet(design), self.gait.parameters)
 
     def build_design(self) -> Design:
         """The initial design (see :meth:`RobotSpec.build_design`)."""
@@ -688,7 +759,8 @@ class Problem:
 
 # ================================================================ parsing
 _TOP_KEYS = (
-    "name", "description", "gravity", "robot", "design_variables", "tasks", "objective", "constraints", "solver",
+    "name", "description", "gravity", "robot", "design_variables", "tasks", "gait", "objective", "constraints",
+    "solver",
 )
 
 
@@ -732,8 +804,15 @@ def load_problem(path: str | Path) -> Problem:
     gravity = root.vector("gravity", 3, DEFAULT_GRAVITY)
     robot, design = _parse_robot(root.table("robot", required=True), path.parent)
     variables = _parse_design_variables(root, design)
-    task_tables = root.tables("tasks", required=True)
-    if not task_tables:
+    gait = None
+    if "gait" in root:
+        if not robot.floating_base:
+            root.fail("gait", "is only used with a floating base (robot.floating_base = true)")
+        if "tasks" in root:
+            root.fail("tasks", "cannot be given together with [gait] (the gait prescribes the feet)")
+        gait = _parse_gait(root.table("gait"), design)
+    task_tables = root.tables("tasks", required=gait is None)
+    if gait is None and not task_tables:
         root.fail("tasks", "must hold at least one [[tasks]] entry")
     tasks = []
     for t in task_tables:
@@ -754,7 +833,13 @@ def load_problem(path: str | Path) -> Problem:
         tasks=tuple(tasks),
         objective=objective,
         constraints=constraints,
+        gait=gait,
     )
+    if gait is not None:
+        try:
+            problem.build_gait(design)
+        except (GaitError, InputShapeError) as error:
+            raise ProblemFileError(f"{file}: gait: {error}") from None
     try:
         problem.build_design_rule().link_inertias(design)
     except (DesignError, InputShapeError) as error:
@@ -1117,7 +1202,9 @@ def _parse_objective(t: _Table) -> ObjectiveSpec:
 
 
 def _parse_constraints(t: _Table, design: Design) -> ConstraintsSpec:
-    t.check_keys(("joint_limits",), " of [constraints] (design bounds come from [[design_variables]])")
+    t.check_keys(("joint_limits", "friction_coefficient"),
+                 " of [constraints] (design bounds come from [[design_variables]])")
+    mu = t.number("friction_coefficient", DEFAULT_FRICTION_COEFFICIENT, gt=0.0)
     limits_table = t.table("joint_limits")
     limits = {}
     for joint in limits_table.data:
@@ -1127,4 +1214,58 @@ def _parse_constraints(t: _Table, design: Design) -> ConstraintsSpec:
         if not lower < upper:
             limits_table.fail(joint, f"must be [lower, upper] with lower < upper [rad], got [{lower}, {upper}]")
         limits[joint] = (lower, upper)
-    return ConstraintsSpec(types.MappingProxyType(limits))
+    return ConstraintsSpec(types.MappingProxyType(limits), mu)
+
+
+_GAIT_FIELDS = tuple(f.name for f in fields(QuasiStaticGaitParameters))
+
+
+def _parse_gait(t: _Table, design: Design) -> GaitSpec:
+    t.check_keys((*_GAIT_FIELDS, "feet", "motion", "tracking"), " of [gait]")
+    values: dict[str, Any] = {}  # fields left out keep the defaults of gait.py
+    for name in _GAIT_FIELDS:
+        if name not in t:
+            continue
+        if name == "n_cycles":
+            values[name] = t.integer(name, ge=1)
+        elif name == "swing_order":
+            values[name] = t.strings(name)
+        elif name == "com_offset":
+            values[name] = t.vector(name, 3)
+        else:
+            values[name] = t.number(name)
+    try:
+        parameters = QuasiStaticGaitParameters(**values)
+    except GaitError as error:
+        t.fail(None, f": {error}")
+
+    feet_table = t.table("feet", required=True)
+    feet_table.check_keys(LEGS, " of [gait.feet] (leg names)")
+    feet = {}
+    joints_seen: dict[str, str] = {}
+    for leg in LEGS:
+        frame = feet_table.string(leg)
+        if frame not in design or design[frame].kind != "end_effector":
+            feet_table.fail(leg, f": '{frame}' is not an end-effector of the design "
+                                 f"(end-effectors: {list(design.end_effector_names)})")
+        chain = design.chain(frame)
+        if not chain:
+            feet_table.fail(leg, f": foot '{frame}' hangs on the base (a leg needs at least one joint)")
+        for joint in chain:
+            if joint in joints_seen:
+                feet_table.fail(leg, f": joint '{joint}' is shared with leg {joints_seen[joint]} (legs must be "
+                                     "separate chains on the trunk)")
+            joints_seen[joint] = leg
+        feet[leg] = frame
+
+    motion_table = t.table("motion")
+    motion_table.check_keys(("degree", "n_control"), " of [gait.motion]")
+    degree = motion_table.integer("degree", DEFAULT_DEGREE, ge=2)
+    n_control = motion_table.integer("n_control", DEFAULT_N_CONTROL, ge=degree + 1)
+    if n_control > parameters.n_samples:
+        motion_table.fail("n_control", f"= {n_control} exceeds the {parameters.n_samples} samples of the gait "
+                                       "(the control points would not be determined by the samples)")
+    tracking_table = t.table("tracking")
+    tracking_table.check_keys(("tolerance",), " of [gait.tracking]")
+    tolerance = tracking_table.number("tolerance", DEFAULT_TOLERANCE, ge=0.0)
+    return GaitSpec(parameters, types.MappingProxyType(feet), MotionSpec(degree, n_control), tolerance)

@@ -9,7 +9,7 @@ from .ipopt_solver import IpoptSolver
 
 __all__ = ["SOLVER_NAMES", "make_solver"]
 
-SOLVER_NAMES = ("ipopt", "ipopt-lbfgs")
+SOLVER_NAMES = ("ipopt", "ipopt-lbfgs", "pg", "ipopt-fd", "ipopt-ad")
 
 
 def make_solver(name: str, settings, nlp):
@@ -20,6 +20,11 @@ def make_solver(name: str, settings, nlp):
         settings: :class:`~codesign_nlp.solver_settings.SolverSettings`.
         nlp: The transcribed problem (some solvers precompute from it).
 
+    ``pg`` is the thesis's projected gradient (Algorithm 2,
+    :mod:`codesign_nlp.projected_gradient`); ``ipopt-fd`` and ``ipopt-ad``
+    are Ipopt with finite-difference and CasADi-AD torque Jacobians
+    (:mod:`codesign_nlp.jacobian_variants`; the AD expression is built here).
+
     Raises:
         SolverError: an unknown solver name.
     """
@@ -27,4 +32,17 @@ def make_solver(name: str, settings, nlp):
         return IpoptSolver(settings, name="ipopt")
     if name == "ipopt-lbfgs":
         return IpoptSolver(dataclasses.replace(settings, hessian="lbfgs"), name="ipopt-lbfgs")
+    if name == "pg":
+        from .projected_gradient import ProjectedGradientSolver
+
+        return ProjectedGradientSolver(settings, name="pg")
+    if name in ("ipopt-fd", "ipopt-ad"):
+        from .jacobian_variants import (
+            IpoptWithJacobianProvider,
+            automatic_differentiation_jacobian,
+            finite_difference_jacobian,
+        )
+
+        provider = finite_difference_jacobian(nlp) if name == "ipopt-fd" else automatic_differentiation_jacobian(nlp)
+        return IpoptWithJacobianProvider(settings, name, provider)
     raise SolverError(f"unknown solver '{name}' (choose from {', '.join(SOLVER_NAMES)})")

@@ -8,21 +8,28 @@ same rigid-body dynamics as :meth:`Design.to_model`) under a feedback
 controller, and the torques the controller actually applies are compared with
 the planned ones.
 
-Controller (:class:`ComputedTorqueController`): planned feed-forward plus a
-PD correction scaled by the current mass matrix::
+Controller (:class:`ComputedTorqueController`): feed-forward along the plan
+plus a PD correction scaled by the current mass matrix::
 
-    tau = tau_plan(t) + M(q) (Kp (q_plan(t) - q) + Kd (dq_plan(t) - dq))
+    tau = tau_ff(t) + M(q) (Kp (q_plan(t) - q) + Kd (dq_plan(t) - dq))
 
-It is the computed-torque law with the inverse dynamics evaluated along the
-plan, ``tau_plan = M(q_plan) ddq_plan + h(q_plan, dq_plan)``, instead of at the
-measured state; to first order in the error ``e = q_plan - q`` the closed
-loop is ``e'' + Kd e' + Kp e = 0`` (natural frequency ``sqrt(Kp)``, damping
-ratio ``Kd / (2 sqrt(Kp))``; defaults 10 rad/s and 1). Keeping the planned
-torque as feed-forward (rather than recomputing inverse dynamics) stays valid
-for legged robots, whose planned torques also hold the contact forces. The
-thesis (section 4.2.1) uses "the PD signal of the joint trajectories and P
-signal of the external foot forces" for the quadruped; the force term is the
-legged hook, not implemented yet.
+To first order in the error ``e = q_plan - q`` the closed loop is ``e'' + Kd
+e' + Kp e = 0`` (natural frequency ``sqrt(Kp)``, damping ratio ``Kd / (2
+sqrt(Kp))``; defaults 10 rad/s and 1): the computed-torque law with the
+inverse dynamics evaluated along the plan instead of at the measured state.
+The feed-forward ``tau_ff`` is either
+
+* ``"model"`` (default): MuJoCo's own inverse dynamics of the planned motion,
+  ``mj_inverse(q_plan, dq_plan, ddq_plan)``. The simulator then certifies the
+  planner's torques independently: if they were wrong, the motion is still
+  tracked but the simulated effort differs from the planned one. No torque
+  needs interpolating between samples (a cubic B-spline's ddq has kinks at
+  its knots, which a spline through the sampled torques rounds off); or
+* ``"plan"``: the planner's sampled torques, interpolated. Wrong planned
+  torques then show as tracking errors and PD effort. This is the form legged
+  robots need (their planned torques hold the contact forces); the thesis
+  (section 4.2.1) adds "the P signal of the external foot forces" for the
+  quadruped, the legged hook not implemented yet.
 
 Simulation (:func:`simulate_plan`): fixed base, start at ``q(t_0)``,
 ``dq(t_0)``; every step the state is evaluated (``mj_forward``), the mass
@@ -31,10 +38,9 @@ matrix read (``mj_fullM``), the controller torque computed and written to
 torques act as ideal, unlimited direct-drive motors), then ``mj_step``
 integrates one step with the torque held constant over it (zero-order hold;
 RK4 by default). The PD term uses the state and the plan at the step's start
-t_k, the feed-forward ``tau_plan`` is taken at the step's midpoint
-``t_k + dt/2``, so that the held torque matches the plan to second order in
-dt (at the start it would lag by dt/2: a first-order tracking error). The
-step is ``settings.timestep``, shortened if needed so that a whole number of
+t_k, the feed-forward is taken at the step's midpoint ``t_k + dt/2``, so that
+the held torque matches the plan to second order in dt (taken at t_k it would
+lag by dt/2: a first-order tracking error). The step is ``settings.timestep``, shortened if needed so that a whole number of
 steps ends exactly at the plan's last sample.
 
 Plan between samples (:class:`JointPlan`): the B-spline of the planner when
@@ -49,18 +55,22 @@ Efforts (all [N^2 m^2 s]), two discretisations, compared like with like:
 
 * sampled, the planner's formula (thesis eq. 3.3.22):
   ``1/2 Delta t sum_j tau(t_j)^T tau(t_j)`` over the N sample times (both
-  ends), for the planned torques (``planned_effort``) and for the torques the
-  controller applies at those times (``simulated_effort``);
-  The applied torque "at" t_j is the linear interpolation between the held
-  torques of the steps around t_j, each placed at its step's midpoint;
+  ends), for the planned torques (``planned_effort``) and for the
+  controller's torques at those times (``simulated_effort``): the control law
+  evaluated with the simulated state at t_j (a step boundary when Delta t is
+  a multiple of the step), the plan and the feed-forward at t_j (not the held
+  torques of the steps around t_j, whose feed-forward is half a step away);
 * integral over the simulation, rectangle rule on the piecewise-constant
   applied torques, ``1/2 dt sum_k tau_k^T tau_k`` (exact for the applied
-  torques; ``simulated_effort_integral``), and the same sum of the plan at
-  the step midpoints (``planned_effort_integral``, the midpoint rule).
+  torques; ``simulated_effort_integral``), and the same sum of the planner's
+  interpolated torques at the step midpoints (``planned_effort_integral``,
+  the midpoint rule; it carries the torque interpolation error, e.g. at the
+  kinks of a cubic B-spline plan, of order 0.1 % for the 2-R tasks).
 
 The acceptance check compares the sampled efforts. Only the joints of the
 task's chain count; other joints (branches of a tree) are held at zero by the
-same PD law with no feed-forward.
+same PD law (feed-forward: the inverse dynamics holding them at rest, or none
+with ``"plan"``).
 
 Files: :func:`verify_result` reads a ``codesign solve`` folder
 (``result.json``, ``solution.npz``, see :mod:`codesign_nlp.results`),
@@ -97,6 +107,7 @@ __all__ = [
     "ComputedTorqueController",
     "DESIGN_LABELS",
     "EXPORT_FORMATS",
+    "FEEDFORWARD_SOURCES",
     "JointPlan",
     "LoadedResult",
     "SimulationResult",
@@ -285,11 +296,14 @@ def _gains(name: str, value: Any) -> np.ndarray:
     return array
 
 
+FEEDFORWARD_SOURCES = ("model", "plan")
+
+
 @dataclass(frozen=True)
 class ComputedTorqueController:
-    """Planned feed-forward plus mass-matrix-scaled PD (module docstring)::
+    """Feed-forward plus mass-matrix-scaled PD (module docstring)::
 
-        tau = tau_plan + M(q) (kp (q_plan - q) + kd (dq_plan - dq))
+        tau = tau_ff + M(q) (kp (q_plan - q) + kd (dq_plan - dq))
 
     Attributes:
         kp: Position gain [1/s^2]: a scalar or one per joint (default 100,
@@ -297,17 +311,23 @@ class ComputedTorqueController:
         kd: Rate gain [1/s]: a scalar or one per joint (default 20, critical
             damping with the default kp). ``kp = kd = 0`` is feed-forward
             only.
+        feedforward: ``"model"`` (MuJoCo inverse dynamics of the planned
+            motion, default) or ``"plan"`` (the planner's torques).
 
     Raises:
-        InputShapeError: negative or non-finite gains.
+        InputShapeError: negative or non-finite gains, an unknown
+            feed-forward source.
     """
 
     kp: float | Sequence[float] = 100.0
     kd: float | Sequence[float] = 20.0
+    feedforward: str = "model"
 
     def __post_init__(self):
         _gains("kp", self.kp)
         _gains("kd", self.kd)
+        if self.feedforward not in FEEDFORWARD_SOURCES:
+            raise InputShapeError(f"feedforward must be one of {FEEDFORWARD_SOURCES}, got {self.feedforward!r}")
 
     def torque(
         self,
@@ -316,7 +336,7 @@ class ComputedTorqueController:
         dq: np.ndarray,
         q_plan: np.ndarray,
         dq_plan: np.ndarray,
-        tau_plan: np.ndarray,
+        tau_feedforward: np.ndarray,
     ) -> np.ndarray:
         """Joint torques [N m] of the control law.
 
@@ -324,7 +344,7 @@ class ComputedTorqueController:
             mass_matrix: (n, n) joint-space mass matrix M(q) [kg m^2].
             q, dq: (n,) measured angles [rad] and rates [rad/s].
             q_plan, dq_plan: (n,) planned angles and rates.
-            tau_plan: (n,) planned torques [N m].
+            tau_feedforward: (n,) feed-forward torques [N m].
 
         Returns:
             (n,) torques.
@@ -338,14 +358,15 @@ class ComputedTorqueController:
             if gain.size not in (1, n):
                 raise InputShapeError(f"{name} has {gain.size} entries for {n} joints")
         correction = kp * (np.asarray(q_plan) - q) + kd * (np.asarray(dq_plan) - dq)
-        return np.asarray(tau_plan, dtype=float) + np.asarray(mass_matrix) @ correction
+        return np.asarray(tau_feedforward, dtype=float) + np.asarray(mass_matrix) @ correction
 
     def as_dict(self) -> dict:
-        """JSON description of the law and its gains."""
+        """JSON description of the law, its gains and feed-forward source."""
         return {
-            "law": "tau = tau_plan + M(q) (kp (q_plan - q) + kd (dq_plan - dq))",
+            "law": "tau = tau_ff + M(q) (kp (q_plan - q) + kd (dq_plan - dq))",
             "kp_per_s2": _gains("kp", self.kp).tolist(),
             "kd_per_s": _gains("kd", self.kd).tolist(),
+            "feedforward": self.feedforward,
         }
 
 
@@ -390,8 +411,12 @@ class SimulationResult:
         q_plan, dq_plan: (K+1, n) plan at ``times``.
         torque_times: (K,) step midpoints [s].
         tau: (K, n) applied torques [N m].
-        tau_plan: (K, n) planned torques at ``torque_times`` (the
-            feed-forward).
+        tau_plan: (K, n) planner's torques at ``torque_times``
+            (interpolated).
+        tau_feedforward: (K, n) feed-forward the controller used (its
+            ``feedforward`` source).
+        tau_at_samples: (N, n) the control law at the sample times: the
+            simulated state there, plan and feed-forward at t_j [N m].
         end_effector: Tracked end-effector (site) name or None.
         end_effector_positions: (K+1, 3) site position [m] in the world
             (= base) frame, or None.
@@ -401,9 +426,7 @@ class SimulationResult:
         planned_effort: Planner's sampled effort of ``tau_plan`` [N^2 m^2 s].
         planned_effort_integral: Midpoint-rule integral of the plan over the
             steps [N^2 m^2 s].
-        simulated_effort: Sampled effort of the applied torques at the
-            sample times (linear interpolation between the step midpoints)
-            [N^2 m^2 s].
+        simulated_effort: Sampled effort of ``tau_at_samples`` [N^2 m^2 s].
         simulated_effort_integral: Rectangle-rule integral of the applied
             torques over the steps [N^2 m^2 s].
         joint_tracking_rms: RMS of ``q_plan - q`` over every step and joint [rad].
@@ -430,6 +453,8 @@ class SimulationResult:
     torque_times: np.ndarray = field(repr=False)
     tau: np.ndarray = field(repr=False)
     tau_plan: np.ndarray = field(repr=False)
+    tau_feedforward: np.ndarray = field(repr=False)
+    tau_at_samples: np.ndarray = field(repr=False)
     end_effector: str | None
     end_effector_positions: np.ndarray | None = field(repr=False)
     sample_times: np.ndarray = field(repr=False)
@@ -482,6 +507,63 @@ def _interpolate_rows(grid: np.ndarray, values: np.ndarray, times: np.ndarray) -
 def _rms(vectors: np.ndarray) -> float:
     """sqrt(mean over rows of |row|^2)."""
     return float(np.sqrt(np.mean(np.sum(vectors * vectors, axis=1))))
+
+
+def _feedforward(
+    model: mujoco.MjModel,
+    source: str,
+    columns: np.ndarray,
+    q: np.ndarray,
+    dq: np.ndarray,
+    ddq: np.ndarray,
+    tau_plan: np.ndarray,
+) -> np.ndarray:
+    """(m, nv) feed-forward at m plan points: MuJoCo inverse dynamics or the plan.
+
+    Joints outside ``columns`` are at rest at zero (inverse dynamics holds
+    them there; the plan gives them no torque).
+    """
+    out = np.zeros((q.shape[0], model.nv))
+    if source == "plan":
+        out[:, columns] = tau_plan
+        return out
+    data = mujoco.MjData(model)
+    for k in range(q.shape[0]):
+        data.qpos[:], data.qvel[:], data.qacc[:] = 0.0, 0.0, 0.0
+        data.qpos[columns], data.qvel[columns], data.qacc[columns] = q[k], dq[k], ddq[k]
+        mujoco.mj_inverse(model, data)
+        out[k] = data.qfrc_inverse
+    return out
+
+
+def _torques_at_samples(
+    model: mujoco.MjModel,
+    controller: ComputedTorqueController,
+    plan: JointPlan,
+    columns: np.ndarray,
+    grid: np.ndarray,
+    q_sim: np.ndarray,
+    dq_sim: np.ndarray,
+) -> np.ndarray:
+    """(N, n) the control law at the sample times: simulated state there
+    (linear interpolation between steps, exact on the step grid), plan and
+    feed-forward at t_j."""
+    q_plan, dq_plan, ddq_plan, tau_plan = plan.evaluate(plan.times)
+    feedforward = _feedforward(model, controller.feedforward, columns, q_plan, dq_plan, ddq_plan, tau_plan)
+    q_at, dq_at = _interpolate_rows(grid, q_sim, plan.times), _interpolate_rows(grid, dq_sim, plan.times)
+    q_full, dq_full = np.zeros_like(q_at), np.zeros_like(dq_at)
+    q_full[:, columns], dq_full[:, columns] = q_plan, dq_plan
+    data = mujoco.MjData(model)
+    mass_matrix = np.zeros((model.nv, model.nv))
+    out = np.full((plan.times.size, columns.size), np.nan)
+    for j in range(plan.times.size):
+        if not (np.all(np.isfinite(q_at[j])) and np.all(np.isfinite(dq_at[j]))):
+            continue
+        data.qpos[:], data.qvel[:] = q_at[j], dq_at[j]
+        mujoco.mj_forward(model, data)
+        mujoco.mj_fullM(model, data, mass_matrix)
+        out[j] = controller.torque(mass_matrix, q_at[j], dq_at[j], q_full[j], dq_full[j], feedforward[j])[columns]
+    return out
 
 
 def simulate_plan(
@@ -568,9 +650,10 @@ def simulate_plan(
     grid[-1] = plan.times[-1]
     midpoints = 0.5 * (grid[:-1] + grid[1:])
     q_plan, dq_plan, _, _ = plan.evaluate(grid)
-    tau_plan = plan.evaluate(midpoints)[3]
-    q_full, dq_full, tau_full = np.zeros((n_steps + 1, nv)), np.zeros((n_steps + 1, nv)), np.zeros((n_steps, nv))
-    q_full[:, columns], dq_full[:, columns], tau_full[:, columns] = q_plan, dq_plan, tau_plan
+    q_mid, dq_mid, ddq_mid, tau_plan = plan.evaluate(midpoints)
+    q_full, dq_full = np.zeros((n_steps + 1, nv)), np.zeros((n_steps + 1, nv))
+    q_full[:, columns], dq_full[:, columns] = q_plan, dq_plan
+    tau_feedforward = _feedforward(model, controller.feedforward, columns, q_mid, dq_mid, ddq_mid, tau_plan)
     site = None if end_effector is None else model.site(end_effector).id
 
     q_sim, dq_sim = np.full((n_steps + 1, nv), np.nan), np.full((n_steps + 1, nv), np.nan)
@@ -594,18 +677,15 @@ def simulate_plan(
         mujoco.mj_fullM(model, data, mass_matrix)
         # Feed-forward at the step's midpoint: the held torque then matches
         # the plan to second order in the step; PD on the state at t_k.
-        tau_sim[k] = controller.torque(mass_matrix, data.qpos, data.qvel, q_full[k], dq_full[k], tau_full[k])
+        tau_sim[k] = controller.torque(mass_matrix, data.qpos, data.qvel, q_full[k], dq_full[k], tau_feedforward[k])
         data.qfrc_applied[:] = tau_sim[k]
         mujoco.mj_step(model, data)
         if data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0:
             diverged = True  # MuJoCo reset the state after a non-finite acceleration
             break
 
+    tau_at_samples = _torques_at_samples(model, controller, plan, columns, grid, q_sim, dq_sim)
     q_sim, dq_sim, tau_sim = q_sim[:, columns], dq_sim[:, columns], tau_sim[:, columns]
-    # Each held torque stands at its step's midpoint; at a sample time t_j
-    # this is the mean of the two steps around it (the end samples take
-    # the first and last step's torque).
-    tau_at_samples = _interpolate_rows(midpoints, tau_sim, plan.times)
     error = q_plan - q_sim
     ee_rms = ee_max = plan_rms = None
     if ee is not None and reference is not None:
@@ -633,6 +713,8 @@ def simulate_plan(
         torque_times=midpoints,
         tau=tau_sim,
         tau_plan=tau_plan,
+        tau_feedforward=tau_feedforward[:, columns],
+        tau_at_samples=tau_at_samples,
         end_effector=end_effector,
         end_effector_positions=ee,
         sample_times=plan.times.copy(),
@@ -917,6 +999,7 @@ def _task_plan_arrays(loaded: LoadedResult, task, label: str, design: Design) ->
         consistent = (
             points.shape == (spline.n_control, len(joints))
             and times.ndim == 1
+            and times.size >= 2
             and abs(times[0]) <= _TIME_TOLERANCE * spline.duration
             and abs(times[-1] - spline.duration) <= _TIME_TOLERANCE * spline.duration
             and np.shape(kwargs["q"]) == (times.size, len(joints))

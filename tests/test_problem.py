@@ -127,9 +127,9 @@ def test_shipped_file_loads():
     for task in problem.tasks:
         assert task.sample_times().shape == (81,)
         assert task.reference_positions().shape == (81, 3)
-        assert task.tracking.axes == ("x", "y") and task.tracking.tolerance == 1e-4
-        assert (task.motion.degree, task.motion.n_control) == (3, 25)
+        assert task.tracking.axes == ("x", "y") and task.tracking.tolerance == 7e-5
         np.testing.assert_allclose(task.reference_positions()[:, 2], 0.0)
+    assert [(t.motion.degree, t.motion.n_control) for t in problem.tasks] == [(3, 25), (3, 41), (3, 49)]
     assert isinstance(problem.tasks[0].trajectory, CircleTrajectory)
     assert [t.trajectory.sides for t in problem.tasks[1:]] == [3, 4]
     design = problem.build_design()
@@ -141,7 +141,7 @@ def test_shipped_file_loads():
     assert isinstance(rule, PointMassRodRule)
     assert rule.point_masses["joint2"] == 1.0 and rule.linear_density == 0.1
     n_control = sum(t.motion.n_control * 2 for t in problem.tasks)
-    assert parametrization.n_variables + n_control == 152  # thesis 4.1.1
+    assert parametrization.n_variables + n_control == 2 + 2 * (25 + 41 + 49)  # thesis: 152 with 25 each
 
 
 def test_shipped_solver_settings_are_defaults():

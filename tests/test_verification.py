@@ -208,7 +208,8 @@ def result_dir(tmp_path_factory):
 
 
 # -------------------------------------------------------------------- tests
-def test_feedforward_pd_tracks_exact_inverse_dynamics():
+@pytest.mark.parametrize("feedforward", ["model", "plan"])
+def test_feedforward_pd_tracks_exact_inverse_dynamics(feedforward):
     """Feed-forward + PD on the exact rnea torques: effort within 1 %, tiny tracking errors."""
     design = planar_2r()
     model = pinocchio_model(design)
@@ -216,7 +217,7 @@ def test_feedforward_pd_tracks_exact_inverse_dynamics():
     tau = inverse_dynamics(model, q, dq, ddq)
     simulation = simulate_plan(
         design, RULE.joint_inertias(design), GRAVITY, times, q, dq, ddq, tau,
-        MujocoSettings(timestep=1e-3), ComputedTorqueController(kp=100.0, kd=20.0),
+        MujocoSettings(timestep=1e-3), ComputedTorqueController(kp=100.0, kd=20.0, feedforward=feedforward),
         end_effector="ee", reference=end_effector_positions(model, q), tracked_axes=(0, 1),
     )
     assert simulation.planned_effort == pytest.approx(sampled_effort(tau, 0.05))
@@ -228,15 +229,16 @@ def test_feedforward_pd_tracks_exact_inverse_dynamics():
     assert not simulation.fell and not simulation.diverged
 
 
-def test_feedforward_only_tracks_roughly_over_a_short_horizon():
-    """With zero gains the planned torques alone keep the arm near the plan for 0.5 s."""
+@pytest.mark.parametrize("feedforward", ["model", "plan"])
+def test_feedforward_only_tracks_roughly_over_a_short_horizon(feedforward):
+    """With zero gains the feed-forward alone keeps the arm near the plan for 0.5 s."""
     design = planar_2r()
     times, q, dq, ddq = sinusoid_plan()
     tau = inverse_dynamics(pinocchio_model(design), q, dq, ddq)
     short = slice(0, 11)  # 0 to 0.5 s
     simulation = simulate_plan(
         design, RULE.joint_inertias(design), GRAVITY, times[short], q[short], dq[short], ddq[short], tau[short],
-        controller=ComputedTorqueController(kp=0.0, kd=0.0),
+        controller=ComputedTorqueController(kp=0.0, kd=0.0, feedforward=feedforward),
     )
     assert simulation.joint_tracking_max < 1e-2
     assert abs(simulation.effort_relative_difference) < 1e-3
@@ -259,8 +261,8 @@ def test_bspline_plan_follows_control_points():
     simulation = simulate_plan(
         design, RULE.joint_inertias(design), GRAVITY, times, q, dq, ddq, tau, spline=spline, control_points=points,
     )
-    assert abs(simulation.effort_relative_difference) < 1e-2
-    assert simulation.joint_tracking_rms < 1e-3
+    assert abs(simulation.effort_relative_difference) < 1e-3
+    assert simulation.joint_tracking_rms < 1e-4
 
 
 def test_hermite_plan_reproduces_samples_and_checks_shapes():
@@ -273,6 +275,8 @@ def test_hermite_plan_reproduces_samples_and_checks_shapes():
         JointPlan.from_samples(("a", "b"), times, q, dq, ddq, np.zeros((3, 2)))
     with pytest.raises(InputShapeError, match="kp"):
         ComputedTorqueController(kp=-1.0)
+    with pytest.raises(InputShapeError, match="feedforward"):
+        ComputedTorqueController(feedforward="torque")
 
 
 def test_verify_result_writes_passing_report(result_dir):
