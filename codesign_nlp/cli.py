@@ -4,6 +4,8 @@ Subcommands:
     demo     Build the Table A.1 Laikago design and the 2-R design; print their
              frames and link lengths.
     solve    Solve a problem file and write result.json and solution.npz.
+    compare  Run several solvers from one initial point; write compare.json
+             and effort_history.png and print a table.
     verify   Replay a solve's motions in MuJoCo; write verify.json.
     export   Write a solve's initial or optimised design as URDF or MJCF.
 
@@ -59,7 +61,9 @@ def _command_solve(args: argparse.Namespace) -> int:
     problem = load_problem(args.problem)
     settings = load_solver_settings(args.problem)
     if args.max_iterations is not None:
-        settings = dataclasses.replace(settings, max_iterations=args.max_iterations)
+        settings = dataclasses.replace(
+            settings, max_iterations=args.max_iterations, pg_max_iterations=args.max_iterations
+        )
     nlp = CodesignNLP(problem)
     x0 = nlp.initial_guess()
     solver = make_solver(args.solver, settings, nlp)
@@ -133,6 +137,23 @@ def _command_export(args: argparse.Namespace) -> int:
     return 0
 
 
+def _command_compare(args: argparse.Namespace) -> int:
+    from .comparison import format_table, run_comparison
+    from .problem import load_problem
+    from .solvers import SOLVER_NAMES
+
+    names = [n.strip() for n in args.solvers.split(",") if n.strip()]
+    unknown = [n for n in names if n not in SOLVER_NAMES]
+    if not names or unknown:
+        print(f"codesign: error: unknown solver(s) {unknown} (choose from {', '.join(SOLVER_NAMES)})", file=sys.stderr)
+        return EXIT_INVALID_INPUT
+    out = Path(args.out) if args.out else Path("results") / load_problem(args.problem).name / "compare"
+    records = run_comparison(args.problem, names, out, max_iterations=args.max_iterations)
+    print(format_table(records))
+    print(f"wrote {out / 'compare.json'} and {out / 'effort_history.png'}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``codesign``."""
     parser = argparse.ArgumentParser(prog="codesign", description="Simultaneous design and motion optimization of robots.")
@@ -147,6 +168,14 @@ def build_parser() -> argparse.ArgumentParser:
     solve.add_argument("--out", type=Path, default=None, help="output folder (default results/<problem>/<solver>)")
     solve.add_argument("--max-iterations", type=int, default=None, help="override the file's max_iterations")
     solve.set_defaults(func=_command_solve)
+    compare = sub.add_parser("compare", help="run several solvers from one initial point and tabulate them")
+    compare.add_argument("problem", type=Path)
+    compare.add_argument("--solvers", default="ipopt,pg,ipopt-fd,ipopt-ad",
+                         help="comma-separated solver names (default ipopt,pg,ipopt-fd,ipopt-ad)")
+    compare.add_argument("--out", type=Path, default=None, help="output folder (default results/<problem>/compare)")
+    compare.add_argument("--max-iterations", type=int, default=None,
+                         help="override max_iterations and pg_max_iterations of the file")
+    compare.set_defaults(func=_command_compare)
     verify = sub.add_parser("verify", help="simulate a solve's motions in MuJoCo and write verify.json")
     verify.add_argument("result_dir", type=Path, help="folder with result.json and solution.npz")
     verify.add_argument("--render", action="store_true", help="also save PNG frames to DIR/frames (needs MUJOCO_GL)")

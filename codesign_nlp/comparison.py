@@ -56,6 +56,14 @@ def _finite_or_none(value: Any) -> Any:
     return value
 
 
+def _effort_or_nan(nlp, x: np.ndarray) -> float:
+    """nlp.effort(x), NaN if it cannot be evaluated."""
+    try:
+        return float(nlp.effort(x))
+    except Exception:  # noqa: BLE001
+        return float("nan")
+
+
 def solve_and_record(name: str, settings, problem, nlp, x0: np.ndarray) -> dict:
     """Run one solver from x0 and return its result record (never raises for a solver failure).
 
@@ -86,7 +94,7 @@ def solve_and_record(name: str, settings, problem, nlp, x0: np.ndarray) -> dict:
             iterations=0,
             wall_time_s=time.perf_counter() - start - setup_time,
             x=np.full(nlp.n_variables, np.nan),
-            effort_initial=float("nan"),
+            effort_initial=_effort_or_nan(nlp, x0),
             effort_final=float("nan"),
             jacobian_evaluations=0,
             history=[],

@@ -86,6 +86,9 @@ B(Gt_k Vt_k) + Gt_k ad(Vt_k)``, ``Kc_m = sum_{k>=m} K_k``,
     Dw_j = [B(Ft_j) (C_j^{-1} - C_{j-1}^{-1}),  -B(Ft_j) Ahat_j,  0,  0]
     Psi_k = ad(dVt_k) + ad(Vt_k)^2,   d tau_i = Ahat_i^T C_i^T R_i - [Ft_i^T ad(Ahat_i) C_i^{-1}]_{eta_i}
 
+(``C_{j-1}^{-1} = 1`` and ``Vt_{j-1} = V_0`` for j = 1); the base-wrench
+derivative is the row i = 0 of the first line (``m = j``, every ``Dw_j``).
+
 Both methods agree to rounding (tested) and are checked against finite
 differences of Pinocchio's ``rnea`` and against CasADi's AD.
 """
@@ -476,49 +479,80 @@ def _base_frame_wrenches(inertia_matrices, kin: _BaseFrameKinematics, tip_wrench
     return Gt, B_momentum, Ft
 
 
-def _closed_form_twist_columns(kin: _BaseFrameKinematics) -> np.ndarray:
-    """(T, n, 12, 9) blocks ``[-D_j; E_j]`` (module docstring), per-joint columns."""
+def _closed_form_twist_columns(kin: _BaseFrameKinematics) -> tuple[np.ndarray, np.ndarray]:
+    """Blocks ``-[D_j; E_j]`` (module docstring) of every joint j.
+
+    With ``S_k = [ad(Vt_k); Psi_k]`` (12 x 6, k = base, 1..n): eta columns
+    ``S_j C_j^-1 - S_{j-1} C_{j-1}^-1``, q column ``-S_{j-1} Ahat_j``, dq column
+    ``-[Ahat_j; 2 ad(Vt_{j-1}) Ahat_j]``, ddq column ``-[0; Ahat_j]``.
+
+    Returns:
+        ``(Z_eta, Z_motion)``: (T, n, 12, 6) eta columns and (T, n, 12, 3)
+        (q, dq, ddq) columns.
+    """
     samples, n = kin.Ahat.shape[:2]
-    adV = kin.adV_ext  # (T, n+1, 6, 6)
-    psi = _ad(kin.dV_ext) + adV @ adV
-    alpha = adV @ kin.Cinv_ext
-    beta = psi @ kin.Cinv_ext
-    adV_Ahat = _matvec(adV[:, :-1], kin.Ahat)  # ad(Vt_{j-1}) Ahat_j
-    Z = np.empty((samples, n, 12, _COLUMNS_PER_JOINT))
-    np.subtract(alpha[:, 1:], alpha[:, :-1], out=Z[..., :6, :6])
-    np.negative(adV_Ahat, out=Z[..., :6, 6])
-    np.negative(kin.Ahat, out=Z[..., :6, 7])
-    Z[..., :6, 8] = 0.0
-    np.subtract(beta[:, :-1], beta[:, 1:], out=Z[..., 6:, :6])
-    Z[..., 6:, 6] = _matvec(psi[:, :-1], kin.Ahat)
-    np.multiply(adV_Ahat, 2.0, out=Z[..., 6:, 7])
-    Z[..., 6:, 8] = kin.Ahat
-    return Z
+    S = np.empty((samples, n + 1, 12, 6))
+    adV = kin.adV_ext
+    S[:, :, :6] = adV
+    np.matmul(adV, adV, out=S[:, :, 6:])
+    S[:, :, 6:] += _ad(kin.dV_ext)
+    SC = S @ kin.Cinv_ext
+    Z_eta = SC[:, 1:] - SC[:, :-1]
+    Z_motion = np.empty((samples, n, 12, 3))
+    np.negative((S[:, :-1] @ kin.Ahat[..., None])[..., 0], out=Z_motion[..., 0])
+    np.negative(kin.Ahat, out=Z_motion[..., :6, 1])
+    np.multiply(Z_motion[..., :6, 0], 2.0, out=Z_motion[..., 6:, 1])  # -2 ad(Vt_{j-1}) Ahat_j
+    Z_motion[..., :6, 2] = 0.0
+    np.negative(kin.Ahat, out=Z_motion[..., 6:, 2])
+    return Z_eta, Z_motion
 
 
 def _closed_form_jacobians(kin: _BaseFrameKinematics, Gt, B_momentum, Ft):
-    """``d tau/dx`` (T, n, 9n) and ``d F_0/dx`` (T, 6, 9n), per-joint layout."""
+    """``d tau/dx`` (T, n, 9n) and ``d F_0/dx`` (T, 6, 9n), public column order.
+
+    ``KG_m = [Kc_m, -Gc_m]`` (6 x 12) and ``Z_j = -[D_j; E_j]`` give
+    ``C_m^T R_m [block j] = KG_m Z_j (+ Dw_j if j > m)`` with ``m = max(i, j)``:
+    ``Gamma_j = KG_j Z_j + Dw_j`` is the base-wrench block j and
+    ``Ahat_i^T Gamma_j`` the torque block (i, j > i); for ``j <= i`` the torque
+    block is ``(Ahat_i^T KG_i) Z_j``.
+    """
     samples, n = kin.Ahat.shape[:2]
-    c = _COLUMNS_PER_JOINT
-    Z = _closed_form_twist_columns(kin)
+    Z_eta, Z_motion = _closed_form_twist_columns(kin)
     adV = kin.adV_ext[:, 1:]
-    KG = np.empty((samples, n, 6, 12))  # [K_k, Gt_k], then reverse cumulative sums
-    KG[..., :6] = np.swapaxes(adV, -1, -2) @ Gt + B_momentum + Gt @ adV
-    KG[..., 6:] = Gt
+    KG = np.empty((samples, n, 6, 12))
+    np.matmul(np.swapaxes(adV, -1, -2), Gt, out=KG[..., :6])
+    KG[..., :6] += B_momentum
+    KG[..., :6] += Gt @ adV
+    np.negative(Gt, out=KG[..., 6:])
     KG = _reverse_cumsum(KG)
     BF = _ad_wrench(Ft)
     BF_Ahat = _matvec(BF, kin.Ahat)
-    Gamma = KG @ Z  # block j of C_m^T R_m for m = j, without Dw_j
-    Gamma[..., :6] += BF @ (kin.Cinv - kin.Cinv_ext[:, :-1])
-    Gamma[..., 6] -= BF_Ahat
-    base_jac = _joint_blocks(Gamma)
-    lower = (kin.Ahat[..., None, :] @ KG)[..., 0, :] @ _joint_blocks(Z)  # rows i, blocks j <= i
-    upper = kin.Ahat @ base_jac  # rows i, blocks j > i
-    tau_jac = np.where(_block_mask(n, c), lower, upper)
-    own_eta = (BF_Ahat[..., None, :] @ kin.Cinv)[..., 0, :]  # Ft_i^T ad(Ahat_i) C_i^-1
-    blocks = tau_jac.reshape(samples, n, n, c)
+    Gamma_eta = KG @ Z_eta
+    Gamma_eta += BF @ kin.Cinv - BF @ kin.Cinv_ext[:, :-1]
+    Gamma_motion = KG @ Z_motion
+    Gamma_motion[..., 0] -= BF_Ahat
+    # public column order: [eta_1 .. eta_n | q_1 .. q_n | dq_1 .. | ddq_1 ..]
+    base_jac = np.concatenate(
+        [
+            Gamma_eta.transpose(0, 2, 1, 3).reshape(samples, 6, 6 * n),
+            Gamma_motion.transpose(0, 2, 3, 1).reshape(samples, 6, 3 * n),
+        ],
+        axis=2,
+    )
+    Z_all = np.concatenate(
+        [
+            Z_eta.transpose(0, 2, 1, 3).reshape(samples, 12, 6 * n),
+            Z_motion.transpose(0, 2, 3, 1).reshape(samples, 12, 3 * n),
+        ],
+        axis=2,
+    )
+    lower = (kin.Ahat[..., None, :] @ KG)[..., 0, :] @ Z_all  # rows i, columns of joints j <= i
+    upper = kin.Ahat @ base_jac  # rows i, columns of joints j > i
     joints = np.arange(n)
-    blocks[:, joints, joints, :6] -= own_eta
+    mask = joints[None, :] <= joints[:, None]
+    tau_jac = np.where(np.concatenate([np.repeat(mask, 6, axis=1), np.tile(mask, 3)], axis=1), lower, upper)
+    own_eta = (BF_Ahat[..., None, :] @ kin.Cinv)[..., 0, :]  # Ft_i^T ad(Ahat_i) C_i^-1
+    tau_jac[:, :, : 6 * n].reshape(samples, n, n, 6)[:, joints, joints] -= own_eta
     return tau_jac, base_jac
 
 
@@ -816,15 +850,16 @@ def serial_chain_derivatives(
         tau = np.einsum("tni,ni->tn", F_all, screws)
         Z = _twist_derivatives(screws, dq, ddq, kin)
         tau_jac, base_jac = _wrench_derivatives(screws, G, kin, Z, F_all)
-    order = _public_column_order(n)
+        order = _public_column_order(n)
+        tau_jac, base_jac = tau_jac[:, :, order], base_jac[:, :, order]
     Y, tip_jac, Y0, base_tip_jac = _regressors(base_kin)
     return ChainDerivatives(
         tau=tau,
-        jacobian=tau_jac[:, :, order],
+        jacobian=tau_jac,
         regressor=Y,
         tip_jacobian=tip_jac,
         base_wrench=base,
-        base_wrench_jacobian=base_jac[:, :, order],
+        base_wrench_jacobian=base_jac,
         base_wrench_regressor=Y0,
         base_wrench_tip_jacobian=base_tip_jac,
     )

@@ -31,6 +31,8 @@ the provider's Jacobian count (``ipopt-fd``, ``ipopt-ad``).
 
 from __future__ import annotations
 
+import time
+
 import casadi as ca
 import numpy as np
 import pinocchio as pin
@@ -295,8 +297,6 @@ class AutomaticDifferentiationJacobian(_CachedProvider):
     """
 
     def __init__(self, nlp):
-        import time
-
         super().__init__(nlp)
         start = time.perf_counter()
         x, r = residual_expression(nlp)

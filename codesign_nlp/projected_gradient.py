@@ -69,8 +69,13 @@ _ARMIJO_C1 = 1e-4  # sufficient-decrease fraction of the predicted decrease
 _BACKTRACK = 0.5  # step shrink factor
 _GROW = 2.0  # next iteration's first trial = _GROW * accepted step
 _MAX_BACKTRACKS = 60  # 0.5^60 ~ 1e-18: the step has collapsed
+_SMALLEST_STEP = 1e-12  # the step has collapsed when alpha |P grad|_inf < this * max(1, |x|_inf)
 _RANK_RCOND = 1e-8  # SVD rank cut of the motion block, relative to its largest singular value
 _BOUND_TOL = 1e-12  # [units of xi] a design variable this close to a bound is on it
+# Failures of a trial point that shrink the step instead of stopping the solve:
+# an unreachable sample (UnreachableTaskError), a degenerate design (DesignError),
+# a singular linear algebra problem, a Pinocchio error.
+_TRIAL_FAILURES = (CodesignError, np.linalg.LinAlgError, FloatingPointError, ValueError, RuntimeError)
 
 
 # ------------------------------------------------------------------ penalty
@@ -154,16 +159,31 @@ def tangent_basis(
     Returns:
         (n_variables, n_free + n_null) dense basis.
     """
+    compensation, null = _motion_compensation(design_jacobian, motion_blocks, rcond)
+    return _assemble_basis(compensation, null, motion_blocks, n_variables, free_design)
+
+
+def _motion_compensation(design_jacobian, motion_blocks, rcond: float = _RANK_RCOND):
+    """Per task ``-A_k^+ A_xi,k`` (n_motion_k, n_design) and the null vectors of A_k (SVD, rank cut)."""
+    compensation, null = [], []
+    for rows, _, block in motion_blocks:
+        m, n = block.shape
+        U, s, Vt = np.linalg.svd(block, full_matrices=m < n)  # full V only when A_k has a null space
+        rank = int(np.sum(s > rcond * s[0])) if s.size and s[0] > 0 else 0
+        pinv = (Vt[:rank].T / s[:rank]) @ U[:, :rank].T  # (n_motion_k, n_rows_k)
+        compensation.append(-pinv @ design_jacobian[rows])
+        null.append(Vt[rank:].T)
+    return compensation, null
+
+
+def _assemble_basis(compensation, null, motion_blocks, n_variables: int, free_design: np.ndarray) -> np.ndarray:
+    """N = [design columns of the free variables | motion null vectors] (see :func:`tangent_basis`)."""
     free = np.flatnonzero(free_design)
     design_columns = np.zeros((n_variables, free.size))
     design_columns[free, np.arange(free.size)] = 1.0
     null_columns = []
-    for rows, columns, block in motion_blocks:
-        U, s, Vt = np.linalg.svd(block, full_matrices=True)
-        rank = int(np.sum(s > rcond * s[0])) if s.size and s[0] > 0 else 0
-        pinv = (Vt[:rank].T / s[:rank]) @ U[:, :rank].T  # (n_motion_k, n_rows_k)
-        design_columns[columns] = -pinv @ design_jacobian[rows][:, free]
-        null_k = Vt[rank:].T
+    for (_, columns, _), comp_k, null_k in zip(motion_blocks, compensation, null):
+        design_columns[columns] = comp_k[:, free]
         if null_k.shape[1]:
             padded = np.zeros((n_variables, null_k.shape[1]))
             padded[columns] = null_k
@@ -264,10 +284,11 @@ class ProjectedGradientSolver:
         # inequalities g_i(x) <= 0: sign * (g_row - bound) for every finite bound of a non-tracking row
         rows, signs, bounds = [], [], []
         for r in np.flatnonzero(~tracking):
-            if np.isfinite(nlp.constraint_upper[r]):
-                rows.append(r), signs.append(1.0), bounds.append(nlp.constraint_upper[r])
-            if np.isfinite(nlp.constraint_lower[r]):
-                rows.append(r), signs.append(-1.0), bounds.append(nlp.constraint_lower[r])
+            for sign, bound in ((1.0, nlp.constraint_upper[r]), (-1.0, nlp.constraint_lower[r])):
+                if np.isfinite(bound):
+                    rows.append(r)
+                    signs.append(sign)
+                    bounds.append(bound)
         self._inequality_rows = np.array(rows, dtype=int)
         self._inequality_signs = np.array(signs)
         self._inequality_bounds = np.array(bounds)
@@ -327,10 +348,11 @@ class ProjectedGradientSolver:
         for task, rows in zip(nlp.tasks, self._task_equality_rows):
             columns = slice(task.offset, task.offset + task.n_variables)
             blocks.append((rows, columns, A[rows][:, columns].toarray()))
+        compensation, null = _motion_compensation(A_design, blocks)
         free = np.ones(nlp.n_design, dtype=bool)
         xi = x[: nlp.n_design]
         while True:
-            N = tangent_basis(A_design, blocks, nlp.n_variables, free)
+            N = _assemble_basis(compensation, null, blocks, nlp.n_variables, free)
             projected = _project(N, grad)
             step_xi = -projected[: nlp.n_design]
             blocked = free & (
@@ -338,22 +360,22 @@ class ProjectedGradientSolver:
                 | ((xi >= self._upper[: nlp.n_design] - _BOUND_TOL) & (step_xi > 0))
             )
             if not blocked.any():
-                self._last_basis = N
                 return projected
             free &= ~blocked
 
-    def _trial(self, nlp, x: np.ndarray, direction: np.ndarray, alpha: float) -> tuple[np.ndarray, np.ndarray] | None:
-        """(linear step, re-projected point) for step alpha, None if the IK fails."""
+    def _trial(self, nlp, x: np.ndarray, direction: np.ndarray, alpha: float) -> tuple[np.ndarray, _Point] | None:
+        """(linear step, evaluated re-projected point) for step alpha; None if it fails or is not finite."""
         linear = x - alpha * direction
         n = nlp.n_design
         linear[:n] = np.clip(linear[:n], self._lower[:n], self._upper[:n])
         try:
             projected = reproject_motion(nlp, linear, self._fit)
-        except (CodesignError, np.linalg.LinAlgError, FloatingPointError):
+            if not np.all(np.isfinite(projected)):
+                return None
+            point = self._evaluate(nlp, projected)
+        except _TRIAL_FAILURES:
             return None
-        if not np.all(np.isfinite(projected)):
-            return None
-        return linear, projected
+        return None if point is None else (linear, point)
 
     # --------------------------------------------------------------- solve
     def solve(self, nlp, x0: np.ndarray | None = None) -> SolveResult:
@@ -377,7 +399,10 @@ class ProjectedGradientSolver:
         evaluations_before = nlp.jacobian_evaluations
         self._prepare(nlp)
         history: list[dict] = []
-        effort_initial = self._effort(nlp, x0)
+        try:
+            effort_initial = self._effort(nlp, x0)
+        except _TRIAL_FAILURES:
+            effort_initial = float("nan")
 
         def result(status: str, success: bool, point_x: np.ndarray, effort: float, iterations: int) -> SolveResult:
             return SolveResult(
@@ -392,9 +417,12 @@ class ProjectedGradientSolver:
         x_start[:n] = np.clip(x_start[:n], self._lower[:n], self._upper[:n])
         try:
             x_start = reproject_motion(nlp, x_start, self._fit)
-        except CodesignError:
+        except _TRIAL_FAILURES:
             return result("infeasible_start", False, x0, effort_initial, 0)
-        point = self._evaluate(nlp, x_start)
+        try:
+            point = self._evaluate(nlp, x_start)
+        except _TRIAL_FAILURES:
+            point = None
         if point is None:
             return result("numerical_failure", False, x0, effort_initial, 0)
 
@@ -416,7 +444,7 @@ class ProjectedGradientSolver:
             try:
                 grad, G = self._gradient(nlp, point.x)
                 direction = self._projected_direction(nlp, point.x, grad, G)
-            except (CodesignError, np.linalg.LinAlgError, FloatingPointError):
+            except _TRIAL_FAILURES:
                 record(iteration, point, last_step, None)
                 return result("numerical_failure", False, point.x, point.effort, iteration)
             gradient_norm = float(np.max(np.abs(direction), initial=0.0))
@@ -428,13 +456,15 @@ class ProjectedGradientSolver:
             if iteration >= s.pg_max_iterations:
                 return result("max_iterations", False, point.x, point.effort, iteration)
             accepted = None
+            smallest_step = _SMALLEST_STEP * max(1.0, float(np.max(np.abs(point.x))))
             for _ in range(_MAX_BACKTRACKS):
+                if alpha * gradient_norm < smallest_step:
+                    break
                 trial = self._trial(nlp, point.x, direction, alpha)
                 if trial is not None:
-                    linear, projected = trial
-                    candidate = self._evaluate(nlp, projected)
+                    linear, candidate = trial
                     predicted = float(grad @ (linear - point.x))  # < 0 along a descent direction
-                    if candidate is not None and candidate.objective <= point.objective + _ARMIJO_C1 * predicted:
+                    if candidate.objective <= point.objective + _ARMIJO_C1 * predicted:
                         accepted = candidate
                         break
                 alpha *= _BACKTRACK

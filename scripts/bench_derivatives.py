@@ -1,7 +1,10 @@
 """Benchmark the torque Jacobian of a serial chain three ways.
 
-(i) the analytic recursion :func:`codesign_nlp.dynamics.serial_chain_derivatives`
-(one batched call; it also returns the regressor and the base-wrench blocks),
+(i) the analytic differential dynamics
+:func:`codesign_nlp.dynamics.serial_chain_derivatives` (one batched call; it
+also returns the regressor and the base-wrench blocks), default
+``method="closed_form"``, and (i') the same with ``method="recursive"`` (the
+link-frame recursion of Prop. 2.3.1, a Python loop over the joints),
 (ii) central finite differences of ``pin.rnea`` on rebuilt, perturbed models
 (joint frame ``T_i <- exp(eta) T_i``, link inertias fixed in the base frame),
 (iii) CasADi automatic differentiation of the SX inverse dynamics
@@ -11,12 +14,13 @@
 Jacobian columns: ``[eta (6n), q (n), dq (n), ddq (n)]``. Chains: the 2-R
 planar arm of thesis section 4.1, one Laikago leg (example-robot-data) on a
 moving trunk, the 6-DOF UR5 (example-robot-data). Times are the best of
-``--repeats`` runs (``time.perf_counter``).
+``--repeats`` runs (``time.perf_counter``; finite differences, being slow,
+the best of ``max(1, repeats // 5)``).
 
 Usage::
 
-    python scripts/bench_derivatives.py            # 161 samples, 5 repeats
-    python scripts/bench_derivatives.py --quick    # CI: 21 samples, 1 repeat
+    python scripts/bench_derivatives.py            # 161 samples, 20 repeats
+    python scripts/bench_derivatives.py --quick    # CI: 21 samples, 2 repeats
 """
 
 from __future__ import annotations
@@ -208,11 +212,15 @@ def run_case(case: Case, samples: int, repeats: int, step: float) -> dict:
     n = len(case.joint_names)
     q, dq, ddq = motion(n, samples)
     screws = case.design.screws(case.joint_names)
-    t_rec, rec = best_time(
-        lambda: serial_chain_derivatives(screws, case.inertias, q, dq, ddq, case.base_acceleration, case.base_velocity),
-        repeats,
-    )
-    t_fd, jac_fd = best_time(lambda: finite_difference_jacobian(case, q, dq, ddq, step), max(1, repeats // 2))
+
+    def analytic(method: str):
+        return serial_chain_derivatives(
+            screws, case.inertias, q, dq, ddq, case.base_acceleration, case.base_velocity, method=method
+        )
+
+    t_rec, rec = best_time(lambda: analytic("closed_form"), repeats)
+    t_loop, loop = best_time(lambda: analytic("recursive"), repeats)
+    t_fd, jac_fd = best_time(lambda: finite_difference_jacobian(case, q, dq, ddq, step), max(1, repeats // 5))
     evaluate, build_time, instructions = casadi_jacobian_evaluator(case, q, dq, ddq)
     t_ad, jac_ad = best_time(evaluate, repeats)
     scale = np.abs(rec.jacobian).max()
@@ -221,6 +229,7 @@ def run_case(case: Case, samples: int, repeats: int, step: float) -> dict:
         "n": n,
         "samples": samples,
         "recursion": t_rec,
+        "loop": t_loop,
         "fd": t_fd,
         "ad": t_ad,
         "ad_build": build_time,
@@ -228,42 +237,48 @@ def run_case(case: Case, samples: int, repeats: int, step: float) -> dict:
         "fd_diff": np.abs(rec.jacobian - jac_fd).max(),
         "ad_diff": np.abs(rec.jacobian - jac_ad).max(),
         "fd_ad_diff": np.abs(jac_fd - jac_ad).max(),
+        "loop_diff": np.abs(rec.jacobian - loop.jacobian).max(),
         "scale": scale,
     }
 
 
 def print_table(rows: list[dict]) -> None:
     """Print the timing/accuracy table."""
+    names = ["(i) ms", "(i') ms", "(ii) ms", "(iii) ms", "(ii)/(i)", "(iii)/(i)", "(i')/(i)"]
+    errors = ["max|J|", "|i-ii|", "|i-iii|", "|ii-iii|", "|i-i'|"]
     header = (
-        f"{'chain':<12} {'n':>2} {'T':>4} | {'(i) rec ms':>10} {'(ii) FD ms':>10} {'(iii) AD ms':>11} | "
-        f"{'(ii)/(i)':>8} {'(iii)/(i)':>9} | {'max|J|':>8} {'|i-ii|':>8} {'|i-iii|':>8} {'|ii-iii|':>8}"
+        f"{'chain':<12} {'n':>2} {'T':>4} | " + " ".join(f"{h:>8}" for h in names[:4]) + " | "
+        + " ".join(f"{h:>9}" for h in names[4:]) + " | " + " ".join(f"{h:>8}" for h in errors)
     )
     print(header)
     print("-" * len(header))
     for r in rows:
         print(
-            f"{r['case']:<12} {r['n']:>2} {r['samples']:>4} | {1e3 * r['recursion']:>10.3f} {1e3 * r['fd']:>10.2f} "
-            f"{1e3 * r['ad']:>11.3f} | {r['fd'] / r['recursion']:>8.1f} {r['ad'] / r['recursion']:>9.2f} | "
-            f"{r['scale']:>8.2e} {r['fd_diff']:>8.1e} {r['ad_diff']:>8.1e} {r['fd_ad_diff']:>8.1e}"
+            f"{r['case']:<12} {r['n']:>2} {r['samples']:>4} | {1e3 * r['recursion']:>8.3f} {1e3 * r['loop']:>8.3f} "
+            f"{1e3 * r['fd']:>8.2f} {1e3 * r['ad']:>8.3f} | {r['fd'] / r['recursion']:>9.1f} "
+            f"{r['ad'] / r['recursion']:>9.2f} {r['loop'] / r['recursion']:>9.2f} | {r['scale']:>8.2e} "
+            f"{r['fd_diff']:>8.1e} {r['ad_diff']:>8.1e} {r['fd_ad_diff']:>8.1e} {r['loop_diff']:>8.1e}"
         )
     print()
-    print("(i) analytic recursion, one batched numpy call (also computes regressor and base-wrench blocks)")
-    print("(ii) central finite differences of pin.rnea on rebuilt perturbed models")
-    print("(iii) CasADi AD of the SX function, Function.map(T), SX virtual machine (not compiled); build times:")
+    print("Jacobian d tau/d(eta, q, dq, ddq) of all samples; times are wall-clock best of the repeats.")
+    print("(i)   serial_chain_derivatives, method='closed_form' (batched numpy; also regressors, base-wrench blocks)")
+    print("(i')  serial_chain_derivatives, method='recursive' (link-frame recursion, loop over joints)")
+    print("(ii)  central finite differences of pin.rnea on rebuilt perturbed models (step --step)")
+    print("(iii) CasADi AD of the SX function, Function.map(T) evaluated in the SX virtual machine (not compiled):")
     for r in rows:
-        print(f"     {r['case']:<12} jacobian build + map {r['ad_build']:.2f} s, {r['ad_instructions']} SX instructions")
+        print(f"      {r['case']:<12} build of jacobian + map {r['ad_build']:.2f} s, {r['ad_instructions']} SX instructions")
 
 
 def main(argv: list[str] | None = None) -> int:
     """Command-line entry point."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--samples", type=int, default=161, help="samples per trajectory (default 161)")
-    parser.add_argument("--repeats", type=int, default=5, help="timing repeats, best kept (default 5)")
+    parser.add_argument("--repeats", type=int, default=20, help="timing repeats, best kept (default 20)")
     parser.add_argument("--step", type=float, default=1e-6, help="finite-difference step (default 1e-6)")
     parser.add_argument("--cases", nargs="+", choices=sorted(CASES), default=["2r", "laikago", "ur5"])
-    parser.add_argument("--quick", action="store_true", help="CI mode: 21 samples, 1 repeat")
+    parser.add_argument("--quick", action="store_true", help="CI mode: 21 samples, 2 repeats")
     args = parser.parse_args(argv)
-    samples, repeats = (21, 1) if args.quick else (args.samples, args.repeats)
+    samples, repeats = (21, 2) if args.quick else (args.samples, args.repeats)
     rows = [run_case(CASES[name](), samples, repeats, args.step) for name in args.cases]
     print_table(rows)
     return 0

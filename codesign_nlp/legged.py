@@ -1,0 +1,816 @@
+"""Co-design NLP of a legged robot on a prescribed gait (thesis section 4.2).
+
+The trunk motion and the world foot paths are prescribed by the quasi-static
+gait (:mod:`codesign_nlp.gait`); each leg is a serial chain on the moving
+trunk, whose frame is the design's base (reference) frame.
+
+Variables ``x = [xi, c_FR, c_FL, c_RR, c_RL, f_FR, f_FL, f_RR, f_RL]``:
+
+* ``xi``: the reduced design variables (:mod:`codesign_nlp.design_variables`);
+* ``c_leg``: B-spline control points of the leg's joints over the whole gait,
+  shape ``(n_control, n_joints)`` flattened row-major (control point m, joint
+  i at ``m * n_joints + i``);
+* ``f_leg``: the ground reaction force on the foot [N], world frame, at every
+  sample where the leg is in stance (lift-off and touchdown instants
+  included), stacked sample-major, ``(f_x, f_y, f_z)``-minor. Swing samples
+  have no force variable (the force is zero).
+
+Dynamics of leg l at sample t_j (docs/conventions.md): base velocity = trunk
+body twist ``V_b``, base acceleration ``a_0 = dV_b - (R_b^T g, 0)``, and the
+tip wrench on the last link, in link frame {n}::
+
+    f_n = R_n(q)^T R_b^T f,     F_tip = (f_n, p_ee x f_n)           (1)
+
+with ``R_n(q)`` the rotation of link frame {n} in the trunk frame and
+``p_ee`` the foot's position in {n} (= its position in the trunk frame at the
+zero configuration, a design quantity). Then ``tau = ID - J_n^T F_tip =
+ID - J_foot^T R_b^T f`` (``J_foot`` the trunk-frame position Jacobian of the
+foot).
+
+Objective (thesis eq. 4.2.1, discretised as eq. 3.3.22)::
+
+    effort = 1/2 w dt sum_legs sum_j tau_lj^T tau_lj = 1/2 r^T r,
+    r = stack_l sqrt(w dt) tau_l   (leg-major, then sample, then joint)
+
+Constraints:
+
+* foot tracking (CasADi SX): ``|p_foot,a(t_j) - p_ref,a(t_j)| <= tolerance``
+  on every axis, both in the trunk frame, ``p_ref = R_b^T (p_w - p_b)``;
+* friction pyramid (CasADi SX, linear, thesis eqs. 3.2.18, 4.2.1):
+  ``mu f_z - f_x >= 0``, ``mu f_z + f_x >= 0``, same for y; ``f_z >= 0`` is
+  a variable bound;
+* the trunk's Newton-Euler equation (appendix A.3.2, eq. A.3.16), 6 rows per
+  sample, in the trunk frame::
+
+      h = G_b a_0 - ad(V_b)^T G_b V_b + sum_legs F_0,l = 0              (2)
+
+  where ``F_0,l`` is the wrench the trunk exerts on leg l's first link (the
+  base wrench of :func:`codesign_nlp.dynamics.serial_chain_derivatives`), so
+  that the leg exerts ``-F_0,l`` on the trunk, and ``G_b a_0`` contains the
+  trunk's gravity wrench ``-G_b (R_b^T g, 0)``. ``G_b`` is the design rule's
+  base inertia (trunk + the motors on it). ``h`` equals the free-flyer rows
+  of ``pin.rnea`` of the whole robot with the foot forces as ``fext``. Its
+  derivative (eq. A.3.17, completed with the design rule and the foot
+  forces) comes from the recursive differential dynamics; it is an external
+  CasADi function (a ``casadi.Callback``) with an analytic sparse Jacobian.
+
+Derivatives of (1) (proved by finite differences in tests/test_legged.py):
+with ``S_n`` the body Jacobian of {n} (``tip_jacobian = -S_n^T``) and
+``dw`` the body rotation increment of {n}: ``d f_n = [f_n] dw`` and
+``d m = p_ee x d f_n + d p_ee x f_n = [p_ee][f_n] dw - [f_n] d p_ee``, where
+``dw = S_n[3:] dq`` for the motion and, for the design twist ``eta_i`` of
+joint i, ``dw`` is the angular part of ``(Ad(T_0n^-1 T_0,i-1) - Ad(T_0n^-1
+T_0,i)) eta_i`` (thesis eq. A.3.15); the foot moves as ``d p_ee = v + w x
+p_ee``. The total derivatives are ``jacobian + tip_jacobian dF_tip`` and
+``base_wrench_jacobian + base_wrench_tip_jacobian dF_tip``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Sequence
+
+import casadi as ca
+import numpy as np
+import scipy.sparse as sp
+from scipy.optimize import minimize
+
+from .casadi_spatial import exp6_casadi, revolute_z_casadi
+from .design import Design
+from .dynamics import chain_frames, serial_chain_derivatives, spatial_inertia_matrix
+from .exceptions import InputShapeError, ProblemFileError
+from .inverse_kinematics import track_positions
+from .spatial import Ad, ad, hat3
+
+__all__ = [
+    "LegTranscription",
+    "LeggedCodesignNLP",
+]
+
+_PARAMETER_BASIS = spatial_inertia_matrix(np.eye(10))  # (10, 6, 6): G(phi) = sum_k phi_k G(e_k)
+
+
+@dataclass(frozen=True)
+class LegTranscription:
+    """The sampled data of one leg inside the legged NLP (a "task" for the results).
+
+    Attributes:
+        name: Leg name (``"FR"``, ``"FL"``, ``"RR"``, ``"RL"``).
+        end_effector: Foot frame.
+        chain: Joint names from the trunk to the foot.
+        joint_indices: Positions of ``chain`` in ``Design.joint_names``.
+        times: (N,) sample times [s].
+        dt: Sample step [s] (eq. 3.3.22).
+        reference: (N, 3) prescribed foot positions in the trunk frame [m].
+        world_reference: (N, 3) prescribed foot positions in the world [m].
+        axes: Tracked components (0, 1, 2).
+        tolerance: Tracking band half-width [m].
+        basis: (3, N, n_control) value, first and second derivative basis.
+        offset: Index of the leg's first control point in x.
+        n_control: Control points per joint.
+        weight: Objective weight.
+        stance: (N,) True where the foot is on the ground.
+        force_offset: Index of the leg's first force variable in x.
+        stance_samples: (S,) sample indices with a force variable.
+        joint_limits: Always None (no joint limits in the gait problems).
+    """
+
+    name: str
+    end_effector: str
+    chain: tuple[str, ...]
+    joint_indices: tuple[int, ...]
+    times: np.ndarray
+    dt: float
+    reference: np.ndarray
+    world_reference: np.ndarray
+    axes: tuple[int, ...]
+    tolerance: float
+    basis: np.ndarray
+    offset: int
+    n_control: int
+    weight: float
+    stance: np.ndarray
+    force_offset: int
+    stance_samples: np.ndarray
+    joint_limits: None = None
+
+    @property
+    def n_joints(self) -> int:
+        """Joints in the leg."""
+        return len(self.chain)
+
+    @property
+    def n_variables(self) -> int:
+        """Control-point entries of this leg in x."""
+        return self.n_control * self.n_joints
+
+    @property
+    def n_forces(self) -> int:
+        """Force entries of this leg in x (3 per stance sample)."""
+        return 3 * len(self.stance_samples)
+
+
+class _Pattern:
+    """A fixed sparsity pattern filled block by block in a fixed order."""
+
+    def __init__(self, n_rows: int, n_cols: int):
+        self.shape = (n_rows, n_cols)
+        self._rows: list[np.ndarray] = []
+        self._cols: list[np.ndarray] = []
+
+    def add(self, rows: np.ndarray, cols: np.ndarray) -> None:
+        """Append a block; its values must later come in the same (broadcast, C) order."""
+        rows, cols = np.broadcast_arrays(np.asarray(rows), np.asarray(cols))
+        self._rows.append(rows.ravel().astype(np.int64))
+        self._cols.append(cols.ravel().astype(np.int64))
+
+    def finish(self) -> None:
+        """Compute the CSC permutation and the CasADi sparsity."""
+        rows = np.concatenate(self._rows) if self._rows else np.zeros(0, np.int64)
+        cols = np.concatenate(self._cols) if self._cols else np.zeros(0, np.int64)
+        keys = cols * self.shape[0] + rows
+        if np.unique(keys).size != keys.size:
+            raise AssertionError("duplicate entries in a Jacobian pattern")
+        order = np.argsort(keys, kind="stable")
+        self.order = order
+        sorted_cols = cols[order]
+        self.indices = rows[order]
+        self.indptr = np.searchsorted(sorted_cols, np.arange(self.shape[1] + 1)).astype(np.int64)
+        self.nnz = rows.size
+        self.sparsity = ca.Sparsity(self.shape[0], self.shape[1], self.indptr.tolist(), self.indices.tolist())
+
+    def matrix(self, values: Sequence[np.ndarray]) -> sp.csc_matrix:
+        """The CSC matrix of the blocks' values (given in the add order)."""
+        data = np.concatenate([np.asarray(v, dtype=float).ravel() for v in values])
+        if data.size != self.nnz:
+            raise AssertionError(f"{data.size} values for a pattern of {self.nnz} entries")
+        return sp.csc_matrix((data[self.order], self.indices, self.indptr), shape=self.shape)
+
+
+@dataclass(frozen=True)
+class _Evaluation:
+    """Everything the dynamics give at one x (cached)."""
+
+    residual: np.ndarray
+    residual_jacobian: sp.csc_matrix
+    base: np.ndarray  # (6 N,)
+    base_jacobian: sp.csc_matrix
+    torques: tuple[np.ndarray, ...]  # per leg (N, n)
+
+
+class _BaseEquationJacobian(ca.Callback):
+    """dh/dx of the trunk equation as a sparse CasADi matrix (inputs: x, nominal h)."""
+
+    def __init__(self, nlp):
+        ca.Callback.__init__(self)
+        self.nlp = nlp
+        self.construct("trunk_equation_jacobian", {})
+
+    def get_n_in(self):
+        return 2
+
+    def get_n_out(self):
+        return 1
+
+    def get_sparsity_in(self, i):
+        return ca.Sparsity.dense(self.nlp.n_variables, 1) if i == 0 else ca.Sparsity.dense(self.nlp.n_base_rows, 1)
+
+    def get_sparsity_out(self, i):
+        return self.nlp.base_sparsity
+
+    def eval(self, arg):
+        J = self.nlp.base_equation_jacobian(np.asarray(arg[0]).ravel())
+        return [ca.DM(self.nlp.base_sparsity, J.data)]
+
+
+class _BaseEquation(ca.Callback):
+    """h(x), the trunk's Newton-Euler residual (eq. A.3.16), with an analytic sparse Jacobian."""
+
+    def __init__(self, nlp):
+        ca.Callback.__init__(self)
+        self.nlp = nlp
+        self.jacobian_callback = _BaseEquationJacobian(nlp)
+        self.construct("trunk_equation", {})
+
+    def get_n_in(self):
+        return 1
+
+    def get_n_out(self):
+        return 1
+
+    def get_sparsity_in(self, i):
+        return ca.Sparsity.dense(self.nlp.n_variables, 1)
+
+    def get_sparsity_out(self, i):
+        return ca.Sparsity.dense(self.nlp.n_base_rows, 1)
+
+    def eval(self, arg):
+        return [ca.DM(self.nlp.base_equation(np.asarray(arg[0]).ravel()).ravel())]
+
+    def has_jacobian(self):
+        return True
+
+    def get_jacobian(self, name, inames, onames, opts):
+        return self.jacobian_callback
+
+    def has_jac_sparsity(self, oind, iind):
+        return True
+
+    def get_jac_sparsity(self, oind, iind, symmetric):
+        return self.nlp.base_sparsity
+
+
+class LeggedCodesignNLP:
+    """A legged co-design problem on a prescribed gait, transcribed to an NLP (thesis 4.2).
+
+    Same interface as :class:`codesign_nlp.transcription.CodesignNLP` (so the
+    solvers and result writers work unchanged); ``tasks`` holds one
+    :class:`LegTranscription` per leg. Constraint rows, in order: foot
+    tracking (leg, sample, axis), friction pyramid (leg, stance sample, face
+    ``mu f_z - f_x, mu f_z + f_x, mu f_z - f_y, mu f_z + f_y``), trunk
+    equation (sample, 6 wrench components (f, m)).
+
+    Args:
+        problem: A loaded :class:`codesign_nlp.problem.Problem` with a
+            ``[gait]`` table (floating base).
+
+    Raises:
+        ProblemFileError: the problem has no gait.
+    """
+
+    def __init__(self, problem):
+        if getattr(problem, "gait", None) is None or not problem.floating_base:
+            raise ProblemFileError(f"{problem.path}: a legged NLP needs a floating base and a [gait] table")
+        self.problem = problem
+        self.design0: Design = problem.build_design()
+        self.rule = problem.build_design_rule()
+        self.parametrization = problem.build_parametrization(self.design0)
+        self.gravity = np.asarray(problem.gravity, dtype=float)
+        self.friction_coefficient = float(problem.constraints.friction_coefficient)
+        self.n_design = len(self.parametrization.names)
+        self.gait = problem.build_gait(self.design0)
+        gait = self.gait
+        spec = problem.gait
+        times = gait.times
+        N = len(times)
+        self.times = times
+        self.dt = float(spec.parameters.sample_step)
+        R = gait.trunk_rotation
+        self.trunk_velocity = np.asarray(gait.trunk_velocity, dtype=float)
+        # a_0 = dV_b - (R_b^T g, 0)  (docs/conventions.md)
+        self.base_acceleration = np.asarray(gait.trunk_acceleration, dtype=float).copy()
+        self.base_acceleration[:, :3] -= np.einsum("tji,j->ti", R, self.gravity)
+        spline = spec.build_spline()
+        basis = np.stack([spline.basis(times, derivative=d) for d in range(3)])
+        joint_names = self.design0.joint_names
+        self.tasks: list[LegTranscription] = []
+        offset = self.n_design
+        chains = {leg: self.design0.chain(frame) for leg, frame in spec.feet.items()}
+        for leg, frame in spec.feet.items():
+            world = np.asarray(gait.foot_positions[leg], dtype=float)
+            trunk_ref = np.einsum("tji,tj->ti", R, world - gait.trunk_position)
+            self.tasks.append(
+                LegTranscription(
+                    name=leg, end_effector=frame, chain=chains[leg],
+                    joint_indices=tuple(joint_names.index(n) for n in chains[leg]),
+                    times=times, dt=self.dt, reference=trunk_ref, world_reference=world,
+                    axes=(0, 1, 2), tolerance=float(spec.tolerance), basis=basis, offset=offset,
+                    n_control=spline.n_control, weight=float(problem.objective.weight),
+                    stance=np.asarray(gait.stance[leg], dtype=bool), force_offset=-1,
+                    stance_samples=np.flatnonzero(gait.stance[leg]),
+                )
+            )
+            offset += self.tasks[-1].n_variables
+        legs = []
+        for task in self.tasks:
+            legs.append(_replace(task, force_offset=offset))
+            offset += task.n_forces
+        self.tasks = legs
+        self.legs = self.tasks
+        self.n_variables = offset
+        self.n_samples = N
+        self.n_base_rows = 6 * N
+        self._frame_index = {name: i for i, name in enumerate(self.design0.names)}
+        self._sample_force_index = []
+        for task in self.tasks:
+            index = np.full(N, -1)
+            index[task.stance_samples] = np.arange(len(task.stance_samples))
+            self._sample_force_index.append(index)
+        self._build_sparsity()
+        self._build_constraints()
+        self._cache_x: np.ndarray | None = None
+        self._cache: _Evaluation | None = None
+        self.jacobian_evaluations = 0
+
+    # ------------------------------------------------------------ unpacking
+    def check_shape(self, x: np.ndarray) -> np.ndarray:
+        """x as a float vector of the right length, or InputShapeError."""
+        x = np.asarray(x, dtype=float).ravel()
+        if x.shape != (self.n_variables,):
+            raise InputShapeError(f"x has {x.size} entries, the NLP has {self.n_variables} variables")
+        if not np.all(np.isfinite(x)):
+            raise InputShapeError("x holds NaN or inf")
+        return x
+
+    def design_values(self, x: np.ndarray) -> np.ndarray:
+        """The reduced design variables xi."""
+        return np.asarray(x)[: self.n_design]
+
+    def design(self, x: np.ndarray) -> Design:
+        """The design at x."""
+        return self.parametrization.design(self.design_values(x))
+
+    def control_points(self, x: np.ndarray, task: LegTranscription) -> np.ndarray:
+        """(n_control, n_joints) control points of a leg."""
+        return np.asarray(x)[task.offset : task.offset + task.n_variables].reshape(task.n_control, task.n_joints)
+
+    def motion(self, x: np.ndarray, task: LegTranscription) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Sampled (q, dq, ddq) of a leg, each (N, n_joints) [rad, rad/s, rad/s^2] (eq. 3.2.10)."""
+        c = self.control_points(x, task)
+        return tuple(task.basis[d] @ c for d in range(3))
+
+    def stance_forces(self, x: np.ndarray, task: LegTranscription) -> np.ndarray:
+        """(S, 3) world ground reaction forces at the leg's stance samples [N]."""
+        return np.asarray(x)[task.force_offset : task.force_offset + task.n_forces].reshape(-1, 3)
+
+    def forces(self, x: np.ndarray, task: LegTranscription) -> np.ndarray:
+        """(N, 3) world ground reaction force on the foot at every sample [N] (zero in swing)."""
+        out = np.zeros((self.n_samples, 3))
+        out[task.stance_samples] = self.stance_forces(x, task)
+        return out
+
+    def initial_guess(self) -> np.ndarray:
+        """x0: initial design; per leg IK at the samples + B-spline fit; least-torque stance forces.
+
+        The forces at every sample minimise ``sum_legs |tau_l|^2`` of the
+        fitted motion subject to the trunk equation (2) and the friction
+        pyramid (a small QP per sample, SLSQP from the equality-constrained
+        least-squares solution).
+
+        Raises:
+            UnreachableTaskError: a foot sample the initial design cannot
+                reach (names the leg and the sample).
+        """
+        x0 = np.zeros(self.n_variables)
+        x0[: self.n_design] = self.parametrization.initial
+        design = self.design0
+        model = design.to_model(self.rule.joint_inertias(design))
+        for task in self.tasks:
+            q = track_positions(
+                model, task.end_effector, task.reference, np.zeros(model.nq), axes=task.axes,
+                task_name=f"leg {task.name}", times=task.times,
+            )[:, list(task.joint_indices)]
+            control, *_ = np.linalg.lstsq(task.basis[0], q, rcond=None)  # eq. 3.2.14
+            x0[task.offset : task.offset + task.n_variables] = control.ravel()
+        self._initial_forces(x0)
+        return x0
+
+    def _initial_forces(self, x: np.ndarray) -> None:
+        """Fill the force entries of x with the least-torque distribution (in place)."""
+        design = self.design(x)
+        phi_all = self.rule.link_inertias(design)
+        N = self.n_samples
+        h0 = self._trunk_terms(self.rule.base_inertia(design))[0]
+        tau0, K_tau, K_base = [], [], []
+        for task in self.tasks:
+            q, dq, ddq = self.motion(x, task)
+            out = serial_chain_derivatives(
+                design.screws(task.chain), phi_all[list(task.joint_indices)], q, dq, ddq,
+                self.base_acceleration, self.trunk_velocity,
+            )
+            h0 = h0 + out.base_wrench
+            frames = chain_frames(design.screws(task.chain), q)
+            dF_df = self._tip_force_map(
+                frames[:, -1, :3, :3], design[task.end_effector].position, self.gait.trunk_rotation
+            )  # (N, 6, 3)
+            tau0.append(out.tau)
+            K_tau.append(out.tip_jacobian @ dF_df)
+            K_base.append(out.base_wrench_tip_jacobian @ dF_df)
+        mu = self.friction_coefficient
+        for j in range(N):
+            legs = [k for k, task in enumerate(self.tasks) if task.stance[j]]
+            if not legs:
+                continue
+            m = 3 * len(legs)
+            A = np.hstack([K_base[k][j] for k in legs])  # (6, m)
+            K = [K_tau[k][j] for k in legs]
+            H = 1e-6 * np.eye(m)
+            g = np.zeros(m)
+            for s, k in enumerate(legs):
+                block = slice(3 * s, 3 * s + 3)
+                H[block, block] += K[s].T @ K[s]
+                g[block] += K[s].T @ tau0[k][j]
+            kkt = np.block([[H, A.T], [A, np.zeros((6, 6))]])
+            f = np.linalg.lstsq(kkt, np.concatenate([-g, -h0[j]]), rcond=None)[0][:m]
+            C = np.zeros((4 * len(legs) + len(legs), m))
+            for s in range(len(legs)):
+                C[4 * s : 4 * s + 4, 3 * s : 3 * s + 3] = [[-1, 0, mu], [1, 0, mu], [0, -1, mu], [0, 1, mu]]
+                C[4 * len(legs) + s, 3 * s + 2] = 1.0
+            if np.min(C @ f) < 0.0:
+                result = minimize(
+                    lambda f: 0.5 * f @ H @ f + g @ f, f, jac=lambda f: H @ f + g, method="SLSQP",
+                    constraints=[
+                        {"type": "eq", "fun": lambda f: A @ f + h0[j], "jac": lambda f: A},
+                        {"type": "ineq", "fun": lambda f: C @ f, "jac": lambda f: C},
+                    ],
+                    options={"maxiter": 200, "ftol": 1e-12},
+                )
+                f = result.x
+            for s, k in enumerate(legs):
+                task = self.tasks[k]
+                i = task.force_offset + 3 * self._sample_force_index[k][j]
+                x[i : i + 3] = f[3 * s : 3 * s + 3]
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Variable bounds: design bounds, control points free, ``f_z >= 0`` (eq. 4.2.1)."""
+        lower = np.full(self.n_variables, -np.inf)
+        upper = np.full(self.n_variables, np.inf)
+        lower[: self.n_design] = self.parametrization.lower
+        upper[: self.n_design] = self.parametrization.upper
+        for task in self.tasks:
+            lower[task.force_offset + 2 : task.force_offset + task.n_forces : 3] = 0.0
+        return lower, upper
+
+    # ------------------------------------------------------------- dynamics
+    def _trunk_terms(self, phi_base: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Trunk part of (2): ``G_b a_0 - ad(V_b)^T G_b V_b`` (N, 6) and its (N, 6, 10) regressor."""
+        V, a0 = self.trunk_velocity, self.base_acceleration
+        adT = np.swapaxes(ad(V), -1, -2)  # (N, 6, 6)
+        GkV = np.einsum("kab,tb->tak", _PARAMETER_BASIS, V)  # (N, 6, 10)
+        Gka = np.einsum("kab,tb->tak", _PARAMETER_BASIS, a0)
+        Y = Gka - adT @ GkV
+        return Y @ phi_base, Y
+
+    @staticmethod
+    def _tip_force_map(R_n: np.ndarray, p: np.ndarray, R_b: np.ndarray | None = None) -> np.ndarray:
+        """(N, 6, 3) ``dF_tip / df`` of (1): ``[R_n^T; [p] R_n^T] R_b^T`` (identity trunk if R_b is None)."""
+        Rt = np.swapaxes(R_n, -1, -2)
+        out = np.concatenate([Rt, hat3(p) @ Rt], axis=-2)
+        if R_b is not None:
+            out = out @ np.swapaxes(R_b, -1, -2)
+        return out
+
+    def tip_wrench(self, design: Design, task: LegTranscription, q: np.ndarray, forces: np.ndarray) -> np.ndarray:
+        """(N, 6) tip wrench (1) in link frame {n} of world foot forces (N, 3) [N, N m]."""
+        frames = chain_frames(design.screws(task.chain), q)
+        M = self._tip_force_map(frames[:, -1, :3, :3], design[task.end_effector].position, self.gait.trunk_rotation)
+        return (M @ forces[..., None])[..., 0]
+
+    def _leg_terms(self, design: Design, task: LegTranscription, phi: np.ndarray, q, dq, ddq, forces):
+        """Chain dynamics of one leg with the tip wrench (1) and the derivatives of (1).
+
+        Returns:
+            ``(out, dF_deta, dF_dfoot, dF_dq, dF_df)``: the ChainDerivatives and
+            dF_tip/d(eta_1..eta_n) (N, 6, 6n), /d eta_foot (N, 6, 6), /dq
+            (N, 6, n), /df (N, 6, 3).
+        """
+        screws = design.screws(task.chain)
+        n = len(task.chain)
+        frames = chain_frames(screws, q)  # (N, n, 4, 4) T_{0,i}
+        T_n = frames[:, -1]
+        R_n = T_n[:, :3, :3]
+        p = design[task.end_effector].position
+        dF_df = self._tip_force_map(R_n, p, self.gait.trunk_rotation)
+        F_tip = (dF_df @ forces[..., None])[..., 0]
+        out = serial_chain_derivatives(screws, phi, q, dq, ddq, self.base_acceleration, self.trunk_velocity, F_tip)
+        f_n = F_tip[:, :3]
+        Hf = hat3(f_n)  # (N, 3, 3)
+        Hp = hat3(p)
+
+        def rotation_columns(dw):  # dw (N, 3, k) -> dF (N, 6, k)
+            df = Hf @ dw
+            return np.concatenate([df, Hp @ df], axis=-2)
+
+        S = -np.swapaxes(out.tip_jacobian, -1, -2)  # (N, 6, n) body Jacobian of {n}
+        dF_dq = rotation_columns(S[:, 3:, :])
+        T_n_inv = np.linalg.inv(T_n)
+        previous = np.broadcast_to(np.eye(4), T_n.shape)
+        blocks = []
+        for i in range(n):
+            M = Ad(T_n_inv @ previous) - Ad(T_n_inv @ frames[:, i])
+            blocks.append(rotation_columns(M[:, 3:, :]))
+            previous = frames[:, i]
+        dF_deta = np.concatenate(blocks, axis=-1)
+        dp = np.hstack([np.eye(3), -Hp])  # (3, 6)
+        dF_dfoot = np.concatenate([np.zeros((len(q), 3, 6)), -Hf @ dp], axis=-2)
+        return out, dF_deta, dF_dfoot, dF_dq, dF_df
+
+    def _build_sparsity(self) -> None:
+        """Fixed patterns of dr/dx and dh/dx."""
+        N = self.n_samples
+        nd = self.n_design
+        support = np.abs(self.tasks[0].basis).sum(axis=0) > 0  # (N, n_control)
+        p1 = int(support.sum(axis=1).max())
+        start = np.array([np.flatnonzero(s)[0] for s in support])
+        self._start = np.minimum(start, self.tasks[0].n_control - p1)
+        self._p1 = p1
+        m_idx = self._start[:, None] + np.arange(p1)[None, :]  # (N, p1)
+        self._m_idx = m_idx
+        # residual rows: leg-major, sample, joint
+        pattern = _Pattern(sum(N * t.n_joints for t in self.tasks), self.n_variables)
+        base = _Pattern(6 * N, self.n_variables)
+        base_rows = np.arange(6 * N).reshape(N, 6)
+        base.add(base_rows[:, :, None], np.arange(nd)[None, None, :])
+        row0 = 0
+        self._leg_rows = []
+        for task in self.tasks:
+            n = task.n_joints
+            rows = row0 + np.arange(N * n).reshape(N, n)
+            motion_cols = task.offset + m_idx[:, :, None] * n + np.arange(n)[None, None, :]  # (N, p1, n)
+            force_cols = task.force_offset + np.arange(task.n_forces).reshape(-1, 3)  # (S, 3)
+            S = task.stance_samples
+            pattern.add(rows[:, :, None], np.arange(nd)[None, None, :])
+            pattern.add(rows[:, :, None, None], motion_cols[:, None, :, :])
+            pattern.add(rows[S][:, :, None], force_cols[:, None, :])
+            base.add(base_rows[:, :, None, None], motion_cols[:, None, :, :])
+            base.add(base_rows[S][:, :, None], force_cols[:, None, :])
+            self._leg_rows.append(row0)
+            row0 += N * n
+        pattern.finish()
+        base.finish()
+        self._residual_pattern = pattern
+        self._base_pattern = base
+        self.n_residuals = pattern.shape[0]
+        self.residual_sparsity = pattern.sparsity
+        self.base_sparsity = base.sparsity
+
+    def _evaluate(self, x: np.ndarray) -> _Evaluation:
+        """Torque residuals, trunk equation and their Jacobians at x (cached)."""
+        x = self.check_shape(x)
+        if self._cache_x is not None and np.array_equal(x, self._cache_x):
+            return self._cache
+        self.jacobian_evaluations += 1
+        N = self.n_samples
+        xi = self.design_values(x)
+        design = self.parametrization.design(xi)
+        phi_all = self.rule.link_inertias(design)
+        dphi_all = self.rule.link_inertias_derivative(design)  # (n_joints, 10, 6 nf)
+        eta_jac = self.parametrization.eta_jacobian(xi)  # (6 nf, n_design)
+        nf6 = eta_jac.shape[0]
+        phi_base = self.rule.base_inertia(design)
+        h, Y_base = self._trunk_terms(phi_base)
+        s_base = Y_base @ self.rule.base_inertia_derivative(design)  # (N, 6, nf6)
+        rows = np.arange(N)[:, None]
+        res_values, base_motion_values, residuals, torques = [], [], [], []
+        for task in self.tasks:
+            idx = list(task.joint_indices)
+            n = task.n_joints
+            q, dq, ddq = self.motion(x, task)
+            forces = self.forces(x, task)
+            out, dF_deta, dF_dfoot, dF_dq, dF_df = self._leg_terms(design, task, phi_all[idx], q, dq, ddq, forces)
+            scale = np.sqrt(task.weight * task.dt)
+            residuals.append(scale * out.tau.ravel())
+            torques.append(out.tau)
+            h = h + out.base_wrench
+            tipJ, baseJ = out.tip_jacobian, out.base_wrench_tip_jacobian
+            # design: joint twists, foot twist, inertias (eq. 3.2.21 + chain rule through (1))
+            eta_tau = out.jacobian[:, :, : 6 * n] + tipJ @ dF_deta
+            eta_base = out.base_wrench_jacobian[:, :, : 6 * n] + baseJ @ dF_deta
+            s_tau = out.regressor @ dphi_all[idx].reshape(10 * n, nf6)
+            s_base = s_base + out.base_wrench_regressor @ dphi_all[idx].reshape(10 * n, nf6)
+            for a, name in enumerate(task.chain):
+                f = self._frame_index[name]
+                s_tau[:, :, 6 * f : 6 * f + 6] += eta_tau[:, :, 6 * a : 6 * a + 6]
+                s_base[:, :, 6 * f : 6 * f + 6] += eta_base[:, :, 6 * a : 6 * a + 6]
+            f = self._frame_index[task.end_effector]
+            s_tau[:, :, 6 * f : 6 * f + 6] += tipJ @ dF_dfoot
+            s_base[:, :, 6 * f : 6 * f + 6] += baseJ @ dF_dfoot
+            # motion through the B-spline basis (eq. 3.2.12)
+            jt, jb = out.jacobian, out.base_wrench_jacobian
+            S_tau = [jt[:, :, 6 * n : 7 * n] + tipJ @ dF_dq, jt[:, :, 7 * n : 8 * n], jt[:, :, 8 * n : 9 * n]]
+            S_base = [jb[:, :, 6 * n : 7 * n] + baseJ @ dF_dq, jb[:, :, 7 * n : 8 * n], jb[:, :, 8 * n : 9 * n]]
+            d_tau = np.zeros((N, n, self._p1, n))
+            d_base = np.zeros((N, 6, self._p1, n))
+            for d in range(3):
+                B_d = task.basis[d][rows, self._m_idx]  # (N, p1)
+                d_tau += S_tau[d][:, :, None, :] * B_d[:, None, :, None]
+                d_base += S_base[d][:, :, None, :] * B_d[:, None, :, None]
+            S = task.stance_samples
+            res_values += [
+                scale * (s_tau @ eta_jac),
+                scale * d_tau,
+                scale * (tipJ @ dF_df)[S],
+            ]
+            base_motion_values += [d_base, (baseJ @ dF_df)[S]]
+        J = self._residual_pattern.matrix(res_values)
+        Jb = self._base_pattern.matrix([s_base @ eta_jac] + base_motion_values)
+        evaluation = _Evaluation(np.concatenate(residuals), J, h.ravel(), Jb, tuple(torques))
+        self._cache_x = x.copy()
+        self._cache = evaluation
+        return evaluation
+
+    def residual_and_jacobian(self, x: np.ndarray) -> tuple[np.ndarray, sp.csc_matrix]:
+        """r(x) = stack_legs sqrt(w dt) tau_leg and its sparse Jacobian dr/dx (fixed pattern).
+
+        Returns:
+            ``(r, J)`` with r of shape (n_residuals,) [N m s^0.5] and J a
+            ``scipy.sparse.csc_matrix`` of shape (n_residuals, n_variables).
+        """
+        e = self._evaluate(x)
+        return e.residual, e.residual_jacobian
+
+    def effort(self, x: np.ndarray) -> float:
+        """Effort 1/2 w dt sum_legs sum_j |tau_lj|^2 [N^2 m^2 s] (eqs. 4.2.1, 3.3.22)."""
+        r = self._evaluate(x).residual
+        return 0.5 * float(r @ r)
+
+    def torques(self, x: np.ndarray, task: LegTranscription) -> np.ndarray:
+        """(N, n_joints) joint torques of a leg [N m] (``tau = ID - J_n^T F_tip``)."""
+        return self._evaluate(x).torques[self.tasks.index(task)]
+
+    def base_equation(self, x: np.ndarray) -> np.ndarray:
+        """(N, 6) trunk-equation residual (2) [N, N m], trunk frame (eq. A.3.16)."""
+        return self._evaluate(x).base.reshape(self.n_samples, 6)
+
+    def base_equation_jacobian(self, x: np.ndarray) -> sp.csc_matrix:
+        """Sparse (6N, n_variables) derivative of :meth:`base_equation` (eq. A.3.17, completed)."""
+        return self._evaluate(x).base_jacobian
+
+    def trunk_inertia(self, x: np.ndarray) -> np.ndarray:
+        """(6, 6) spatial inertia G_b of the trunk body (trunk + motors on it), trunk frame."""
+        return spatial_inertia_matrix(self.rule.base_inertia(self.design(x)))
+
+    # ----------------------------------------------------------- kinematics
+    def _symbolic_design(self, xi):
+        """Frame placements T_k(xi) = exp(eta_k) T_k0, eta = B (xi - xi0), symbolic."""
+        B = np.asarray(self.parametrization.B)
+        xi0 = np.asarray(self.parametrization.initial)
+        eta = ca.mtimes(ca.DM(B), xi - ca.DM(xi0))
+        frames = {}
+        for k, name in enumerate(self.design0.names):
+            T0 = ca.DM(self.design0.placement(name))
+            block = B[6 * k : 6 * k + 6]
+            if not np.any(block):
+                frames[name] = T0
+            elif not np.any(block[3:]):
+                shift = ca.vertcat(ca.horzcat(ca.DM.eye(3), eta[6 * k : 6 * k + 3]), ca.DM([[0, 0, 0, 1]]))
+                frames[name] = shift @ T0
+            else:
+                frames[name] = exp6_casadi(eta[6 * k : 6 * k + 6]) @ T0
+        return frames
+
+    @staticmethod
+    def _foot_position(frames, task: LegTranscription, q):
+        """p_foot = (prod_i T_i Rz(q_i) T_i^-1) p_ee0 in the trunk frame (eq. A.3.11)."""
+        T = ca.DM.eye(4)
+        for a, name in enumerate(task.chain):
+            Ti = frames[name]
+            Ti_inv = ca.vertcat(ca.horzcat(Ti[:3, :3].T, -Ti[:3, :3].T @ Ti[:3, 3]), ca.DM([[0, 0, 0, 1]]))
+            T = T @ Ti @ revolute_z_casadi(q[a]) @ Ti_inv
+        return (T @ frames[task.end_effector][:, 3])[:3]
+
+    def _build_constraints(self) -> None:
+        """Foot tracking and friction rows (CasADi), the trunk equation (Callback), and their bounds.
+
+        The foot kinematics are one small SX function per leg of (xi, q),
+        mapped over the samples inside an MX graph (so the Jacobian and the
+        Hessian keep the per-sample structure).
+        """
+        N = self.n_samples
+        xi_s = ca.SX.sym("xi", self.n_design)
+        frames = self._symbolic_design(xi_s)
+        x = ca.MX.sym("x", self.n_variables)
+        g, lbg, ubg, names = [], [], [], []
+        self._foot_functions = []
+        for task in self.tasks:
+            q_s = ca.SX.sym("q", task.n_joints)
+            foot = ca.Function(f"foot_{task.name}", [xi_s, q_s], [self._foot_position(frames, task, q_s)])
+            self._foot_functions.append(foot)
+            c = ca.reshape(x[task.offset : task.offset + task.n_variables], task.n_joints, task.n_control)
+            Q = ca.mtimes(c, ca.DM(sp.csc_matrix(task.basis[0].T)))  # (n, N) joint angles at the samples
+            P = foot.map(N)(x[: self.n_design], Q)  # (3, N) trunk-frame foot positions
+            g.append(ca.reshape(P - ca.DM(task.reference.T), 3 * N, 1))  # sample-major, axis-minor
+            lbg.append(np.full(3 * N, -task.tolerance))
+            ubg.append(np.full(3 * N, task.tolerance))
+            names += [f"{task.name}.tracking[{j}].{'xyz'[a]}" for j in range(N) for a in task.axes]
+        mu = self.friction_coefficient
+        faces = np.array([[-1.0, 0.0, mu], [1.0, 0.0, mu], [0.0, -1.0, mu], [0.0, 1.0, mu]])
+        labels = ("mu_fz-fx", "mu_fz+fx", "mu_fz-fy", "mu_fz+fy")
+        rows, cols, vals = [], [], []
+        row = 0
+        for task in self.tasks:
+            for k, j in enumerate(task.stance_samples):
+                for face, label in zip(faces, labels):
+                    for axis in range(3):
+                        if face[axis] != 0.0:
+                            rows.append(row)
+                            cols.append(task.force_offset + 3 * k + axis)
+                            vals.append(face[axis])
+                    names.append(f"{task.name}.friction[{j}].{label}")
+                    row += 1
+        friction = sp.csc_matrix((vals, (rows, cols)), shape=(row, self.n_variables))
+        g.append(ca.mtimes(ca.DM(friction), x))
+        lbg.append(np.zeros(row))
+        ubg.append(np.full(row, np.inf))
+        g = ca.vertcat(*g)
+        self.n_kinematic_rows = int(g.shape[0])
+        self.kinematic_constraint_function = ca.Function("kinematic_constraints", [x], [g])
+        self.kinematic_jacobian_function = ca.Function("kinematic_constraints_jac", [x], [ca.jacobian(g, x)])
+        lam = ca.MX.sym("lam", self.n_kinematic_rows + self.n_base_rows)
+        hessian = ca.hessian(ca.dot(lam[: self.n_kinematic_rows], g), x)[0]
+        self.constraint_hessian_function = ca.Function("constraints_hess", [x, lam], [ca.triu(hessian)])
+        # The trunk equation is an external function of the recursive dynamics.
+        self._base_callback = _BaseEquation(self)
+        self.constraint_function = ca.Function("constraints", [x], [ca.vertcat(g, self._base_callback(x))])
+        names += [f"trunk_equation[{j}].{c}" for j in range(N) for c in ("fx", "fy", "fz", "mx", "my", "mz")]
+        self.constraint_lower = np.concatenate(lbg + [np.zeros(self.n_base_rows)])
+        self.constraint_upper = np.concatenate(ubg + [np.zeros(self.n_base_rows)])
+        self.constraint_names = names
+
+    def constraints(self, x: np.ndarray) -> np.ndarray:
+        """g(x): foot-tracking errors [m], friction faces [N], trunk equation [N, N m]."""
+        x = self.check_shape(x)
+        kinematic = self.kinematic_constraint_function(x).full().ravel()
+        return np.concatenate([kinematic, self.base_equation(x).ravel()])
+
+    def constraint_jacobian(self, x: np.ndarray) -> sp.csc_matrix:
+        """Sparse dg/dx (kinematic rows from CasADi, trunk rows analytic)."""
+        x = self.check_shape(x)
+        J = self.kinematic_jacobian_function(x)
+        sparsity = J.sparsity()
+        Jk = sp.csc_matrix(
+            (np.asarray(J.nonzeros()), np.asarray(sparsity.row()), np.asarray(sparsity.colind())), shape=J.shape
+        )
+        return sp.vstack([Jk, self.base_equation_jacobian(x)]).tocsc()
+
+    def constraint_violation(self, x: np.ndarray) -> float:
+        """Largest violation of the constraint bounds and variable bounds."""
+        x = self.check_shape(x)
+        g = self.constraints(x)
+        lower, upper = self.bounds()
+        v = [np.max(np.maximum(self.constraint_lower - g, g - self.constraint_upper), initial=0.0)]
+        v.append(np.max(np.maximum(lower - x, x - upper), initial=0.0))
+        return float(max(v))
+
+    def friction_margin(self, x: np.ndarray) -> float:
+        """Least of ``f_z`` and ``mu f_z - |f_x|``, ``mu f_z - |f_y|`` over all stance samples [N] (>= 0: inside)."""
+        mu = self.friction_coefficient
+        margins = []
+        for task in self.tasks:
+            f = self.stance_forces(x, task)
+            margins += [f[:, 2], mu * f[:, 2] - np.abs(f[:, 0]), mu * f[:, 2] - np.abs(f[:, 1])]
+        return float(np.min(np.concatenate(margins)))
+
+    def foot_positions(self, x: np.ndarray, task: LegTranscription) -> np.ndarray:
+        """(N, 3) foot positions in the trunk frame [m] (numerical forward kinematics)."""
+        design = self.design(x)
+        q, _, _ = self.motion(x, task)
+        frames = chain_frames(design.screws(task.chain), q)
+        p = np.append(design[task.end_effector].position, 1.0)
+        return (frames[:, -1] @ p)[:, :3]
+
+    def tracking_errors(self, x: np.ndarray, task: LegTranscription) -> np.ndarray:
+        """(N, 3) foot position errors p(t_j) - p_ref(t_j) in the trunk frame [m]."""
+        return self.foot_positions(x, task) - task.reference
+
+    def tracking_rms(self, x: np.ndarray, tasks: Sequence[LegTranscription] | None = None) -> float:
+        """RMS of the foot position error over all samples and legs [m]."""
+        errors = np.concatenate([self.tracking_errors(x, t) for t in (tasks or self.tasks)])
+        return float(np.sqrt(np.mean(np.sum(errors**2, axis=1))))
+
+
+def _replace(task: LegTranscription, **changes) -> LegTranscription:
+    """dataclasses.replace for LegTranscription."""
+    from dataclasses import replace
+
+    return replace(task, **changes)

@@ -1,0 +1,128 @@
+"""Tests of the Jacobian providers (FD, AD) and of ``codesign compare``."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from small_problems import write_small_2r
+
+from codesign_nlp import comparison
+from codesign_nlp.cli import main
+from codesign_nlp.jacobian_variants import (
+    IpoptWithJacobianProvider,
+    automatic_differentiation_jacobian,
+    finite_difference_jacobian,
+)
+from codesign_nlp.problem import load_problem, load_solver_settings
+from codesign_nlp.solvers import make_solver
+from codesign_nlp.transcription import CodesignNLP
+
+
+@pytest.fixture(scope="module")
+def small(tmp_path_factory):
+    """The small 2-R problem: (path, nlp, a point near x0)."""
+    path = write_small_2r(tmp_path_factory.mktemp("compare"))
+    nlp = CodesignNLP(load_problem(path))
+    x0 = nlp.initial_guess()
+    x = x0 + 0.01 * np.random.default_rng(3).standard_normal(x0.size)
+    return path, nlp, x
+
+
+@pytest.mark.parametrize("make_provider, tolerance", [
+    (finite_difference_jacobian, 1e-6),
+    (automatic_differentiation_jacobian, 1e-11),
+])
+def test_providers_agree_with_the_analytic_jacobian(small, make_provider, tolerance):
+    """FD and AD residuals and Jacobians match the analytic ones, on the NLP's sparsity."""
+    _, nlp, x = small
+    r, J = nlp.residual_and_jacobian(x)
+    provider = make_provider(nlp)
+    r_p, J_p = provider(x)
+    np.testing.assert_array_equal(J_p.indptr, J.indptr)
+    np.testing.assert_array_equal(J_p.indices, J.indices)
+    np.testing.assert_allclose(r_p, r, rtol=0, atol=1e-12 * np.abs(r).max())
+    np.testing.assert_allclose(J_p.data, J.data, rtol=0, atol=tolerance * np.abs(J.data).max())
+
+
+def test_providers_cache_and_count(small):
+    """A provider evaluates once per distinct x and counts its Jacobians."""
+    _, nlp, x = small
+    provider = finite_difference_jacobian(nlp)
+    first = provider(x)
+    assert provider(x.copy()) is first
+    provider(x + 1e-3)
+    assert provider.jacobian_evaluations == 2
+
+
+def test_registry_builds_every_solver(small):
+    """make_solver knows pg, ipopt-fd and ipopt-ad."""
+    path, nlp, _ = small
+    settings = load_solver_settings(path)
+    assert make_solver("pg", settings, nlp).name == "pg"
+    for name in ("ipopt-fd", "ipopt-ad"):
+        solver = make_solver(name, settings, nlp)
+        assert isinstance(solver, IpoptWithJacobianProvider) and solver.name == name
+
+
+def test_compare_writes_all_rows_and_the_plot(small, tmp_path, capsys):
+    """A compare run gives one successful row per solver, compare.json and effort_history.png."""
+    path, _, _ = small
+    solvers = ["ipopt", "pg", "ipopt-fd", "ipopt-ad"]
+    assert main(["compare", str(path), "--out", str(tmp_path), "--solvers", ",".join(solvers)]) == 0
+    records = json.loads((tmp_path / "compare.json").read_text())
+    assert [r["solver"] for r in records] == solvers
+    png = (tmp_path / "effort_history.png").read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 10_000
+    ipopt = {r["solver"]: r for r in records if r["solver"].startswith("ipopt")}
+    for r in ipopt.values():
+        assert r["success"] and r["jacobian_evaluations"] > 0
+        assert r["effort_final"] == pytest.approx(ipopt["ipopt"]["effort_final"], rel=1e-6)
+    pg = records[1]
+    assert pg["effort_final"] < pg["effort_initial"] and pg["history"][0]["step_size"] == 0.0
+    table = capsys.readouterr().out
+    for name in solvers:
+        assert name in table
+    assert "tracking RMS" in table and "jac evals" in table
+
+
+def test_failing_solver_is_a_row_not_a_crash(small, tmp_path, monkeypatch):
+    """A solver that raises, and one that hits its iteration limit, are rows with their status."""
+    path, _, _ = small
+    real_make_solver = comparison.make_solver
+
+    class Exploding:
+        def solve(self, nlp, x0):
+            raise RuntimeError("boom")
+
+    monkeypatch.setattr(
+        comparison, "make_solver", lambda name, s, nlp: Exploding() if name == "pg" else real_make_solver(name, s, nlp)
+    )
+    records = comparison.run_comparison(path, ["pg", "ipopt"], tmp_path, max_iterations=1, log=None)
+    assert [r["solver"] for r in records] == ["pg", "ipopt"]
+    assert records[0]["status"] == "error: RuntimeError: boom" and records[0]["success"] is False
+    assert records[0]["effort_final"] is None and records[0]["effort_initial"] > 0
+    assert records[1]["status"] == "Maximum_Iterations_Exceeded" and records[1]["success"] is False
+    json.loads((tmp_path / "compare.json").read_text())  # strict JSON: NaN written as null
+    assert "NaN" not in (tmp_path / "compare.json").read_text()
+    assert (tmp_path / "effort_history.png").exists()
+    assert "boom" in comparison.format_table(records)
+
+
+def test_compare_rejects_unknown_solver(small, tmp_path):
+    """An unknown solver name is invalid input (exit 1), nothing is run."""
+    path, _, _ = small
+    assert main(["compare", str(path), "--solvers", "ipopt,nope", "--out", str(tmp_path)]) == 1
+    assert not (tmp_path / "compare.json").exists()
+
+
+def test_solve_with_pg_writes_result_schema_and_history(small, tmp_path):
+    """codesign solve --solver pg writes result.json with the common keys and the iteration history."""
+    path, _, _ = small
+    code = main(["solve", str(path), "--solver", "pg", "--out", str(tmp_path)])
+    record = json.loads((tmp_path / "result.json").read_text())
+    assert code == (0 if record["success"] else 2)
+    assert record["solver"] == "pg" and record["iterations"] >= 1
+    assert record["effort_final"] < record["effort_initial"]
+    assert {"effort", "time_s", "constraint_violation", "step_size"} <= set(record["history"][0])

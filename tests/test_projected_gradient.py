@@ -1,0 +1,190 @@
+"""Tests of the thesis's projected-gradient solver (Algorithm 2, eqs. 3.3.23-3.3.26)."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+from finite_differences import central_difference
+from small_problems import SMALL_2R, write_small_2r
+
+from codesign_nlp.problem import load_problem, load_solver_settings
+from codesign_nlp.projected_gradient import (
+    ProjectedGradientSolver,
+    reproject_motion,
+    smoothed_l1_penalty,
+    smoothed_l1_penalty_derivative,
+    tangent_basis,
+)
+from codesign_nlp.transcription import CodesignNLP
+
+WITH_JOINT_LIMITS = SMALL_2R.replace("[solver]", "[constraints]\njoint_limits = { joint2 = [-1.9, -1.35] }\n\n[solver]")
+
+
+@pytest.fixture(scope="module")
+def small(tmp_path_factory):
+    """The small 2-R problem: (path, nlp, x0, settings)."""
+    path = write_small_2r(tmp_path_factory.mktemp("pg"))
+    nlp = CodesignNLP(load_problem(path))
+    return path, nlp, nlp.initial_guess(), load_solver_settings(path)
+
+
+def _prepared(nlp, settings):
+    solver = ProjectedGradientSolver(settings)
+    solver._nlp = nlp
+    solver._prepare(nlp)
+    return solver
+
+
+def test_penalty_matches_eq_3_3_23():
+    """p_eps is the printed piecewise formula and continuous at t = 0."""
+    eps = 0.01
+    t = np.array([-0.05, -0.01, -1e-3, 0.0, 1e-3, 0.01, 0.05])
+    expected = np.where(t <= 0, 1.5 * eps * np.exp(t / eps) - 2 * eps, t - 0.5 * eps * np.exp(-t / eps))
+    np.testing.assert_allclose(smoothed_l1_penalty(t, eps), expected, rtol=0, atol=1e-15)
+    left, right = smoothed_l1_penalty(np.array([-1e-12, 1e-12]), eps)
+    assert left == pytest.approx(-eps / 2, abs=1e-10) and right == pytest.approx(-eps / 2, abs=1e-10)
+
+
+def test_penalty_derivative_matches_eq_3_3_25_and_finite_differences():
+    """dp_eps/dt is the printed derivative and the central difference of p_eps, 3/2 at t = 0."""
+    eps = 0.01
+    t = np.array([-0.05, -0.01, -2e-3, 2e-3, 0.01, 0.05])
+    expected = np.where(t <= 0, 1.5 * np.exp(t / eps), 1.0 + 0.5 * np.exp(-t / eps))
+    np.testing.assert_allclose(smoothed_l1_penalty_derivative(t, eps), expected, rtol=1e-14)
+    h = 1e-7
+    numeric = (smoothed_l1_penalty(t + h, eps) - smoothed_l1_penalty(t - h, eps)) / (2 * h)
+    np.testing.assert_allclose(smoothed_l1_penalty_derivative(t, eps), numeric, rtol=1e-6)
+    np.testing.assert_allclose(smoothed_l1_penalty_derivative(np.array([-1e-14, 1e-14]), eps), 1.5, rtol=1e-10)
+
+
+def test_penalty_does_not_overflow():
+    """Far outside and far inside the feasible set the penalty stays finite."""
+    with np.errstate(over="raise", invalid="raise", divide="raise"):
+        values = smoothed_l1_penalty(np.array([-1e3, 1e3]), 1e-3)
+        slopes = smoothed_l1_penalty_derivative(np.array([-1e3, 1e3]), 1e-3)
+    np.testing.assert_allclose(values, [-2e-3, 1e3])
+    np.testing.assert_allclose(slopes, [0.0, 1.0])
+
+
+def test_tangent_basis_is_exact_null_space_when_blocks_have_full_row_rank():
+    """Under-determined motion blocks: A N = 0 and N spans the whole null space of A."""
+    rng = np.random.default_rng(0)
+    A_design = rng.standard_normal((6, 2))
+    blocks = [(np.arange(0, 3), slice(2, 7), rng.standard_normal((3, 5))),
+              (np.arange(3, 6), slice(7, 11), rng.standard_normal((3, 4)))]
+    A = np.zeros((6, 11))
+    A[:, :2] = A_design
+    for rows, cols, block in blocks:
+        A[np.ix_(rows, np.arange(11)[cols])] = block
+    N = tangent_basis(A_design, blocks, 11, np.ones(2, dtype=bool))
+    assert np.abs(A @ N).max() < 1e-12
+    assert np.linalg.matrix_rank(N) == 11 - np.linalg.matrix_rank(A)
+
+
+def test_tangent_basis_is_least_squares_null_space_when_over_determined():
+    """Over-determined blocks: A N is orthogonal to every motion block's range (least squares)."""
+    rng = np.random.default_rng(1)
+    A_design = rng.standard_normal((10, 2))
+    block = rng.standard_normal((10, 4))
+    N = tangent_basis(A_design, [(np.arange(10), slice(2, 6), block)], 6, np.array([True, False]))
+    assert N.shape == (6, 1)
+    np.testing.assert_array_equal(N[:2, 0], [1.0, 0.0])
+    residual = A_design @ N[:2] + block @ N[2:]
+    assert np.abs(block.T @ residual).max() < 1e-12
+
+
+def test_projected_step_keeps_linearised_tracking_to_first_order(small):
+    """The projected step satisfies A step ~ 0 (up to the spline fit's residual)."""
+    _, nlp, x0, settings = small
+    solver = _prepared(nlp, settings)
+    grad, G = solver._gradient(nlp, x0)
+    step = -solver._projected_direction(nlp, x0, grad, G)
+    A = G[solver._equality_rows].toarray()
+    assert np.linalg.norm(step) > 0
+    assert np.linalg.norm(A @ step) < 1e-3 * np.linalg.norm(A, 2) * np.linalg.norm(step)
+    assert grad @ step < 0  # a descent direction
+
+
+def test_reprojection_returns_to_the_constraint_manifold(small):
+    """After a design change, IK + fit brings the tracking error back to the fit's level."""
+    _, nlp, x0, _ = small
+    fit_level = max(np.abs(nlp.tracking_errors(x0, t)).max() for t in nlp.tasks)
+    moved = x0.copy()
+    moved[0] += 0.05  # joint2.y [m]: the old motion no longer reaches the path
+    before = max(np.abs(nlp.tracking_errors(moved, t)).max() for t in nlp.tasks)
+    after_x = reproject_motion(nlp, moved)
+    after = max(np.abs(nlp.tracking_errors(after_x, t)).max() for t in nlp.tasks)
+    np.testing.assert_array_equal(after_x[: nlp.n_design], moved[: nlp.n_design])
+    assert before > 10 * fit_level
+    assert after < 2 * fit_level
+
+
+def test_torque_only_effort_equals_nlp_effort(small):
+    """The line search's derivative-free effort is the NLP's effort."""
+    _, nlp, x0, settings = small
+    solver = _prepared(nlp, settings)
+    assert solver._effort(nlp, x0) == pytest.approx(nlp.effort(x0), rel=1e-12)
+
+
+def test_penalised_gradient_matches_finite_differences(tmp_path):
+    """grad = J^T r + lambda sum p'(g_i) dg_i/dx (eq. 3.3.25) is the gradient of eq. 3.3.23."""
+    path = write_small_2r(tmp_path, WITH_JOINT_LIMITS)
+    nlp = CodesignNLP(load_problem(path))
+    x0 = nlp.initial_guess()
+    settings = dataclasses.replace(load_solver_settings(path), penalty_weight=10.0, penalty_smoothing=0.05)
+    solver = _prepared(nlp, settings)
+    assert solver._inequality_rows.size == 2 * len(nlp.tasks[0].times)
+    assert solver._penalty(x0) != 0.0
+    grad, _ = solver._gradient(nlp, x0)
+    numeric = central_difference(lambda x: solver._effort(nlp, x) + solver._penalty(x), x0, step=1e-6)[0]
+    np.testing.assert_allclose(grad, numeric, rtol=1e-5, atol=1e-5 * np.abs(numeric).max())
+
+
+def test_solve_decreases_effort_and_records_history(small):
+    """A solve lowers the effort monotonically, stays on the tracking manifold and logs every iterate."""
+    _, nlp, x0, settings = small
+    result = ProjectedGradientSolver(settings).solve(nlp, x0)
+    assert result.solver == "pg"
+    assert result.status in ("converged_gradient", "converged_relative_decrease", "step_size_collapsed", "max_iterations")
+    assert result.effort_final < 0.8 * result.effort_initial
+    objective = [h["objective"] for h in result.history]
+    assert all(b <= a for a, b in zip(objective, objective[1:]))
+    assert [h["iteration"] for h in result.history] == list(range(result.iterations + 1))
+    for key in ("iteration", "effort", "time_s", "constraint_violation", "step_size"):
+        assert all(key in h for h in result.history)
+    assert result.history[-1]["constraint_violation"] < 5e-3  # the fit's level on this coarse spline
+    lower, upper = nlp.bounds()
+    assert np.all(result.x[: nlp.n_design] >= lower[: nlp.n_design])
+    assert np.all(result.x[: nlp.n_design] <= upper[: nlp.n_design])
+    assert result.jacobian_evaluations in (result.iterations, result.iterations + 1)  # one per accepted iterate
+    json.dumps(result.history)
+
+
+def test_iteration_limit_is_reported(small):
+    """pg_max_iterations stops the run with status max_iterations and success False."""
+    _, nlp, x0, settings = small
+    result = ProjectedGradientSolver(dataclasses.replace(settings, pg_max_iterations=1)).solve(nlp, x0)
+    assert (result.status, result.success, result.iterations) == ("max_iterations", False, 1)
+
+
+def test_unreachable_start_returns_failure_without_raising(small):
+    """A start design that cannot reach the path gives status infeasible_start, no exception."""
+    _, nlp, x0, settings = small
+    x = x0.copy()
+    lower, _ = nlp.bounds()
+    x[: nlp.n_design] = lower[: nlp.n_design]  # links 0.5 m and 1.0 m: the circle is out of reach
+    result = ProjectedGradientSolver(settings).solve(nlp, x)
+    assert (result.status, result.success) == ("infeasible_start", False)
+
+
+def test_collapsing_step_returns_failure(small, monkeypatch):
+    """Trials that always fail (as an unreachable IK does) end with status step_size_collapsed."""
+    _, nlp, x0, settings = small
+    solver = ProjectedGradientSolver(settings)
+    monkeypatch.setattr(solver, "_trial", lambda *args: None)
+    result = solver.solve(nlp, x0)
+    assert (result.status, result.success, result.iterations) == ("step_size_collapsed", False, 0)
+    assert result.effort_final == pytest.approx(result.effort_initial)
