@@ -260,6 +260,36 @@ class _BaseEquation(ca.Callback):
         return self.nlp.base_sparsity
 
 
+class _KinematicHessian(ca.Callback):
+    """Upper triangle of the Hessian of ``lam^T g`` over the kinematic rows (x, lam) -> (n, n).
+
+    The trunk equation's curvature is neglected (Gauss-Newton-like); the
+    output sparsity is fixed.
+    """
+
+    def __init__(self, nlp):
+        ca.Callback.__init__(self)
+        self.nlp = nlp
+        self.construct("constraints_hess", {})
+
+    def get_n_in(self):
+        return 2
+
+    def get_n_out(self):
+        return 1
+
+    def get_sparsity_in(self, i):
+        n = self.nlp.n_variables if i == 0 else self.nlp.n_kinematic_rows + self.nlp.n_base_rows
+        return ca.Sparsity.dense(n, 1)
+
+    def get_sparsity_out(self, i):
+        return self.nlp.hessian_sparsity
+
+    def eval(self, arg):
+        values = self.nlp.kinematic_hessian_values(np.asarray(arg[0]).ravel(), np.asarray(arg[1]).ravel())
+        return [ca.DM(self.nlp.hessian_sparsity, values)]
+
+
 class LeggedCodesignNLP:
     """A legged co-design problem on a prescribed gait, transcribed to an NLP (thesis 4.2).
 
@@ -723,6 +753,7 @@ class LeggedCodesignNLP:
             lbg.append(np.full(3 * N, -task.tolerance))
             ubg.append(np.full(3 * N, task.tolerance))
             names += [f"{task.name}.tracking[{j}].{'xyz'[a]}" for j in range(N) for a in task.axes]
+        self._tracking_rows = [3 * N * k for k in range(len(self.tasks))]
         mu = self.friction_coefficient
         faces = np.array([[-1.0, 0.0, mu], [1.0, 0.0, mu], [0.0, -1.0, mu], [0.0, 1.0, mu]])
         labels = ("mu_fz-fx", "mu_fz+fx", "mu_fz-fy", "mu_fz+fy")
@@ -746,9 +777,8 @@ class LeggedCodesignNLP:
         self.n_kinematic_rows = int(g.shape[0])
         self.kinematic_constraint_function = ca.Function("kinematic_constraints", [x], [g])
         self.kinematic_jacobian_function = ca.Function("kinematic_constraints_jac", [x], [ca.jacobian(g, x)])
-        lam = ca.MX.sym("lam", self.n_kinematic_rows + self.n_base_rows)
-        hessian = ca.hessian(ca.dot(lam[: self.n_kinematic_rows], g), x)[0]
-        self.constraint_hessian_function = ca.Function("constraints_hess", [x, lam], [ca.triu(hessian)])
+        self._build_hessian(xi_s, frames)
+        self.constraint_hessian_function = _KinematicHessian(self)
         # The trunk equation is an external function of the recursive dynamics.
         self._base_callback = _BaseEquation(self)
         self.constraint_function = ca.Function("constraints", [x], [ca.vertcat(g, self._base_callback(x))])
@@ -756,6 +786,65 @@ class LeggedCodesignNLP:
         self.constraint_lower = np.concatenate(lbg + [np.zeros(self.n_base_rows)])
         self.constraint_upper = np.concatenate(ubg + [np.zeros(self.n_base_rows)])
         self.constraint_names = names
+
+    def _build_hessian(self, xi_s, frames) -> None:
+        """Per-sample Hessians of the foot kinematics and their fixed scatter into x.
+
+        With ``z_j = (xi, q_j)`` and ``q_j = sum_m N_m(t_j) c_m`` (linear in x),
+        ``d2/dx2 sum_a lam_ja p_a(z_j) = L_j^T H_j L_j`` where ``H_j`` is the
+        (small, CasADi SX) Hessian in z and ``L_j = dz_j/dx`` (B-spline basis).
+        """
+        N, nd, p1 = self.n_samples, self.n_design, self._p1
+        self._foot_hessians = []
+        local = []  # per leg: (L (N, nd + n, K), X (N, K))
+        for task, foot in zip(self.tasks, self._foot_functions):
+            n = task.n_joints
+            q_s = ca.SX.sym("q", n)
+            lam3 = ca.SX.sym("lam", 3)
+            z = ca.vertcat(xi_s, q_s)
+            value = ca.dot(lam3, foot(xi_s, q_s))
+            H = ca.densify(ca.hessian(value, z)[0])
+            self._foot_hessians.append(ca.Function(f"foot_hessian_{task.name}", [xi_s, q_s, lam3], [H]).map(N))
+            K = nd + p1 * n
+            L = np.zeros((N, nd + n, K))
+            L[:, np.arange(nd), np.arange(nd)] = 1.0
+            X = np.empty((N, K), dtype=np.int64)
+            X[:, :nd] = np.arange(nd)
+            B = task.basis[0][np.arange(N)[:, None], self._m_idx]  # (N, p1)
+            for s in range(p1):
+                for i in range(n):
+                    L[:, nd + i, nd + s * n + i] = B[:, s]
+                    X[:, nd + s * n + i] = task.offset + self._m_idx[:, s] * n + i
+            local.append((L, X))
+        rows = np.concatenate([np.broadcast_to(X[:, :, None], (N, X.shape[1], X.shape[1])).ravel() for _, X in local])
+        cols = np.concatenate([np.broadcast_to(X[:, None, :], (N, X.shape[1], X.shape[1])).ravel() for _, X in local])
+        upper = rows <= cols
+        keys = cols[upper] * self.n_variables + rows[upper]
+        unique, inverse = np.unique(keys, return_inverse=True)
+        self._hessian_local = local
+        self._hessian_upper = upper
+        self._hessian_inverse = inverse
+        self._hessian_keys = unique
+        self.hessian_sparsity = ca.Sparsity.triplet(
+            self.n_variables, self.n_variables, (unique % self.n_variables).tolist(), (unique // self.n_variables).tolist()
+        )
+
+    def kinematic_hessian_values(self, x: np.ndarray, lam: np.ndarray) -> np.ndarray:
+        """Nonzeros (column-major, :attr:`hessian_sparsity`) of the upper triangle of
+        ``d2/dx2 lam_kin^T g_kin`` (tracking rows; the friction rows are linear)."""
+        x = np.asarray(x, dtype=float).ravel()
+        lam = np.asarray(lam, dtype=float).ravel()
+        N = self.n_samples
+        blocks = []
+        for task, hess, (L, _), row0 in zip(self.tasks, self._foot_hessians, self._hessian_local, self._tracking_rows):
+            q, _, _ = self.motion(x, task)
+            lam3 = lam[row0 : row0 + 3 * N].reshape(N, 3)
+            H = np.asarray(hess(x[: self.n_design], q.T, lam3.T))  # (nz, nz N)
+            nz = H.shape[0]
+            H = H.reshape(nz, N, nz).transpose(1, 0, 2)  # (N, nz, nz)
+            blocks.append(np.einsum("jzk,jzw,jwl->jkl", L, H, L, optimize=True).ravel())
+        values = np.concatenate(blocks)[self._hessian_upper]
+        return np.bincount(self._hessian_inverse, weights=values, minlength=self._hessian_keys.size)
 
     def constraints(self, x: np.ndarray) -> np.ndarray:
         """g(x): foot-tracking errors [m], friction faces [N], trunk equation [N, N m]."""

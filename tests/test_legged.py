@@ -1,0 +1,300 @@
+"""Tests of the legged NLP (codesign_nlp.legged, thesis section 4.2) on the Laikago problems."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from codesign_nlp.exceptions import ProblemFileError
+from codesign_nlp.legged import LeggedCodesignNLP
+from codesign_nlp.problem import load_problem
+from codesign_nlp.spatial import MIRROR_XZ
+
+ROOT = Path(__file__).resolve().parents[1]
+LEGS = ROOT / "problems" / "laikago_quasistatic_legs.toml"
+FREE = ROOT / "problems" / "laikago_quasistatic_free.toml"
+SAMPLES = (0, 12, 30, 47, 80, 115, 160)  # includes a swing sample of every leg
+
+
+@pytest.fixture(scope="module")
+def legs():
+    """The leg-length problem and its initial guess."""
+    nlp = LeggedCodesignNLP(load_problem(LEGS))
+    return nlp, nlp.initial_guess()
+
+
+@pytest.fixture(scope="module")
+def free():
+    """The free-frame problem and its initial guess."""
+    nlp = LeggedCodesignNLP(load_problem(FREE))
+    return nlp, nlp.initial_guess()
+
+
+def _perturbed(nlp, x0, seed):
+    """x0 with a random design inside half the bounds, noisy motion and noisy forces."""
+    rng = np.random.default_rng(seed)
+    lower, upper = nlp.bounds()
+    x = x0.copy()
+    nd = nlp.n_design
+    lo, hi = lower[:nd], upper[:nd]
+    x[:nd] = x0[:nd] + 0.5 * rng.uniform(lo - x0[:nd], hi - x0[:nd])
+    first_force = nlp.tasks[0].force_offset
+    x[nd:first_force] += 0.05 * rng.standard_normal(first_force - nd)
+    x[first_force:] += 5.0 * rng.standard_normal(nlp.n_variables - first_force)
+    return x
+
+
+def _pinocchio_reference(nlp, x, samples):
+    """(tau (S, 12) in leg order, h (S, 6)) from pin.rnea of the whole floating-base robot.
+
+    The free-flyer follows the gait's trunk pose, body twist and acceleration,
+    gravity is the problem's, and each foot force acts at the foot point as
+    ``fext`` on the last joint of its leg.
+    """
+    design = nlp.design(x)
+    rule = nlp.rule
+    model = design.to_model(rule.joint_inertias(design), floating_base=True, base_inertia=rule.base_body_inertia(design))
+    model.gravity = pin.Motion(nlp.gravity, np.zeros(3))
+    data = model.createData()
+    n = len(design.joint_names)
+    q, dq, ddq = (np.zeros((nlp.n_samples, n)) for _ in range(3))
+    forces = {}
+    for task in nlp.tasks:
+        for array, value in zip((q, dq, ddq), nlp.motion(x, task)):
+            array[:, list(task.joint_indices)] = value
+        forces[task.name] = nlp.forces(x, task)
+    order = np.concatenate([list(t.joint_indices) for t in nlp.tasks])
+    gait = nlp.gait
+    taus, hs = [], []
+    for j in samples:
+        quaternion = pin.Quaternion(gait.trunk_rotation[j]).coeffs()
+        q_full = np.concatenate([gait.trunk_position[j], quaternion, q[j]])
+        v_full = np.concatenate([gait.trunk_velocity[j], dq[j]])
+        a_full = np.concatenate([gait.trunk_acceleration[j], ddq[j]])
+        pin.forwardKinematics(model, data, q_full)
+        pin.updateFramePlacements(model, data)
+        fext = [pin.Force.Zero() for _ in range(model.njoints)]
+        for task in nlp.tasks:
+            joint = model.getJointId(task.chain[-1])
+            point = data.oMf[model.getFrameId(task.end_effector)].translation
+            f = forces[task.name][j]
+            fext[joint] = data.oMi[joint].actInv(pin.Force(f, np.cross(point, f)))
+        out = pin.rnea(model, data, q_full, v_full, a_full, fext)
+        hs.append(out[:6].copy())
+        taus.append(out[6:][order])
+    return np.array(taus), np.array(hs)
+
+
+def _analytic(nlp, x, samples):
+    """(tau (S, 12), h (S, 6), dtau/dx (S, 12, nx), dh/dx (S, 6, nx)) from the NLP."""
+    r, J = nlp.residual_and_jacobian(x)
+    J = J.toarray() / np.sqrt(nlp.dt)
+    N = nlp.n_samples
+    tau = np.hstack([nlp.torques(x, t) for t in nlp.tasks])[list(samples)]
+    dtau = np.concatenate(
+        [J[row0 : row0 + N * t.n_joints].reshape(N, t.n_joints, -1) for row0, t in zip(nlp._leg_rows, nlp.tasks)],
+        axis=1,
+    )[list(samples)]
+    h = nlp.base_equation(x)[list(samples)]
+    dh = nlp.base_equation_jacobian(x).toarray().reshape(N, 6, -1)[list(samples)]
+    return tau, h, dtau, dh
+
+
+def _columns(nlp, seed, n_design=None, n_motion=6, n_force=6):
+    """Design columns (all, or a random subset) plus random motion and force columns."""
+    rng = np.random.default_rng(seed)
+    nd = nlp.n_design
+    design = np.arange(nd) if n_design is None else rng.choice(nd, n_design, replace=False)
+    first_force = nlp.tasks[0].force_offset
+    motion = rng.choice(np.arange(nd, first_force), n_motion, replace=False)
+    force = rng.choice(np.arange(first_force, nlp.n_variables), n_force, replace=False)
+    return np.concatenate([design, motion, force])
+
+
+def _check_against_pinocchio_differences(nlp, x, columns, step=1e-6):
+    """Central differences of the pin.rnea reference match the analytic columns."""
+    _, _, dtau, dh = _analytic(nlp, x, SAMPLES)
+    for c in columns:
+        e = np.zeros_like(x)
+        e[c] = step
+        tp, hp = _pinocchio_reference(nlp, x + e, SAMPLES)
+        tm, hm = _pinocchio_reference(nlp, x - e, SAMPLES)
+        fd_tau, fd_h = (tp - tm) / (2 * step), (hp - hm) / (2 * step)
+        np.testing.assert_allclose(dtau[:, :, c], fd_tau, atol=1e-6 * (1 + np.abs(fd_tau).max()), err_msg=f"tau col {c}")
+        np.testing.assert_allclose(dh[:, :, c], fd_h, atol=1e-6 * (1 + np.abs(fd_h).max()), err_msg=f"h col {c}")
+
+
+# ----------------------------------------------------------------- problem files
+def test_problem_files_load():
+    """Both Laikago files load with 4 / 48 design variables, mu = 0.6 and Table A.1 leg lengths."""
+    legs_problem, free_problem = load_problem(LEGS), load_problem(FREE)
+    assert len(legs_problem.build_parametrization().names) == 4
+    assert len(free_problem.build_parametrization().names) == 48
+    for problem in (legs_problem, free_problem):
+        assert problem.floating_base and problem.tasks == () and problem.gait is not None
+        assert problem.constraints.friction_coefficient == 0.6
+        assert dict(problem.gait.feet) == {leg: f"{leg}_foot" for leg in ("FR", "FL", "RR", "RL")}
+        lengths = problem.build_design().link_lengths()
+        for leg in ("FR", "FL", "RR", "RL"):
+            assert lengths[f"{leg}_T2->{leg}_T3"] == pytest.approx(0.253, abs=6e-4)
+            assert lengths[f"{leg}_T3->{leg}_foot"] == pytest.approx(0.278, abs=6e-4)
+    T = legs_problem.build_design().placement("FL_T1")
+    assert np.linalg.det(T[:3, :3]) == pytest.approx(1.0) and np.allclose(T[:3, 2], [1, 0, 0])
+
+
+@pytest.mark.parametrize(
+    "old, new, match",
+    [
+        ("floating_base = true", "floating_base = false", r"robot\.trunk is only used with a floating base"),
+        ("[gait]\n", "[gait]\nstride = 1.0\n", r"gait\.stride is not a known key"),
+        ('FR = "FR_foot"', 'FR = "FR_T3"', r"gait\.feet\.FR: 'FR_T3' is not an end-effector"),
+        ("step_length = 0.10", "step_length = -0.1", r"gait: step_length must be >= 0"),
+        ("friction_coefficient = 0.6", "friction_coefficient = 0.0", r"constraints\.friction_coefficient must be > 0"),
+        ("n_control = 81", "n_control = 200", r"gait\.motion\.n_control = 200 exceeds the 161 samples"),
+    ],
+)
+def test_problem_file_errors(tmp_path, old, new, match):
+    """Bad [gait] / [constraints] entries raise ProblemFileError naming the key."""
+    text = LEGS.read_text()
+    assert old in text
+    path = tmp_path / "bad.toml"
+    path.write_text(text.replace(old, new, 1))
+    with pytest.raises(ProblemFileError, match=match):
+        load_problem(path)
+
+
+def test_gait_and_tasks_exclusive(tmp_path):
+    """A [gait] problem refuses [[tasks]]."""
+    text = LEGS.read_text().replace(
+        "[gait]\n", '[[tasks]]\nname = "t"\nend_effector = "FR_foot"\nduration = 1.0\n'
+        '[tasks.trajectory]\nkind = "circle"\ncenter = [0, 0, -0.4]\ndiameter = 0.01\n\n[gait]\n', 1
+    )
+    path = tmp_path / "both.toml"
+    path.write_text(text)
+    with pytest.raises(ProblemFileError, match=r"tasks cannot be given together with \[gait\]"):
+        load_problem(path)
+
+
+# ------------------------------------------------------------------ values
+def test_initial_guess_matches_pinocchio(legs):
+    """At x0 the torques equal pin.rnea's leg rows and the trunk equation and friction hold."""
+    nlp, x0 = legs
+    tau, h, _, _ = _analytic(nlp, x0, SAMPLES)
+    tau_ref, h_ref = _pinocchio_reference(nlp, x0, SAMPLES)
+    np.testing.assert_allclose(tau, tau_ref, atol=1e-10)
+    np.testing.assert_allclose(h, h_ref, atol=1e-10)
+    assert np.abs(nlp.base_equation(x0)).max() < 1e-8
+    assert nlp.friction_margin(x0) >= -1e-9
+    assert nlp.tracking_rms(x0) < 2e-4
+    for task in nlp.tasks:
+        assert np.all(nlp.forces(x0, task)[~task.stance] == 0.0)
+        assert np.all(nlp.forces(x0, task)[task.stance, 2] > 0.0) or task.stance.sum() == 0
+
+
+def test_values_match_pinocchio_free_flyer(free):
+    """Away from x0 (frames moved and rotated), torques and the trunk equation equal pin.rnea (eq. A.3.16)."""
+    nlp, x0 = free
+    x = _perturbed(nlp, x0, seed=1)
+    tau, h, _, _ = _analytic(nlp, x, SAMPLES)
+    tau_ref, h_ref = _pinocchio_reference(nlp, x, SAMPLES)
+    np.testing.assert_allclose(tau, tau_ref, atol=1e-10)
+    np.testing.assert_allclose(h, h_ref, atol=1e-10)
+    assert np.abs(h_ref).max() > 1.0  # the perturbed forces unbalance the trunk
+
+
+def test_foot_kinematics_match_pinocchio(free):
+    """The tracking rows equal the Pinocchio foot positions minus the trunk-frame reference."""
+    nlp, x0 = free
+    x = _perturbed(nlp, x0, seed=2)
+    design = nlp.design(x)
+    model = design.to_model()
+    data = model.createData()
+    g = nlp.constraints(x)
+    N = nlp.n_samples
+    for k, task in enumerate(nlp.tasks):
+        q, _, _ = nlp.motion(x, task)
+        full = np.zeros(model.nq)
+        for j in SAMPLES:
+            full[list(task.joint_indices)] = q[j]
+            pin.framesForwardKinematics(model, data, full)
+            p = data.oMf[model.getFrameId(task.end_effector)].translation
+            np.testing.assert_allclose(g[3 * N * k + 3 * j : 3 * N * k + 3 * j + 3], p - task.reference[j], atol=1e-12)
+
+
+# ------------------------------------------------------------- derivatives
+def test_derivatives_match_pinocchio_differences_legs(legs):
+    """dtau/dx and dh/dx (leg lengths, control points, forces) match differences of pin.rnea."""
+    nlp, x0 = legs
+    x = _perturbed(nlp, x0, seed=3)
+    _check_against_pinocchio_differences(nlp, x, _columns(nlp, seed=3))
+
+
+def test_derivatives_match_pinocchio_differences_free(free):
+    """dtau/dx and dh/dx (frame twists incl. rotations, motion, forces) match differences of pin.rnea."""
+    nlp, x0 = free
+    x = _perturbed(nlp, x0, seed=4)
+    _check_against_pinocchio_differences(nlp, x, _columns(nlp, seed=4, n_design=20, n_motion=4, n_force=4))
+
+
+def test_jacobians_match_own_differences_all_rows(legs):
+    """Every row of dr/dx and dh/dx matches central differences of r and h (pattern assembly)."""
+    nlp, x0 = legs
+    x = _perturbed(nlp, x0, seed=5)
+    _, J = nlp.residual_and_jacobian(x)
+    Jb = nlp.base_equation_jacobian(x)
+    step = 1e-6
+    for c in _columns(nlp, seed=5, n_motion=10, n_force=10):
+        e = np.zeros_like(x)
+        e[c] = step
+        fd_r = (nlp.residual_and_jacobian(x + e)[0] - nlp.residual_and_jacobian(x - e)[0]) / (2 * step)
+        fd_h = (nlp.base_equation(x + e) - nlp.base_equation(x - e)).ravel() / (2 * step)
+        np.testing.assert_allclose(J[:, c].toarray().ravel(), fd_r, atol=1e-6 * (1 + np.abs(fd_r).max()))
+        np.testing.assert_allclose(Jb[:, c].toarray().ravel(), fd_h, atol=1e-6 * (1 + np.abs(fd_h).max()))
+
+
+def test_jacobian_patterns_are_fixed(legs):
+    """dr/dx and dh/dx keep their sparsity pattern from point to point (equal to the CasADi sparsity)."""
+    nlp, x0 = legs
+    J0, J1 = nlp.residual_and_jacobian(x0)[1], nlp.residual_and_jacobian(_perturbed(nlp, x0, seed=6))[1]
+    assert np.array_equal(J0.indices, J1.indices) and np.array_equal(J0.indptr, J1.indptr)
+    assert np.array_equal(J0.indptr, np.asarray(nlp.residual_sparsity.colind()))
+    Jb = nlp.base_equation_jacobian(x0)
+    assert np.array_equal(Jb.indices, np.asarray(nlp.base_sparsity.row()))
+
+
+def test_casadi_constraint_function_and_hessian(legs):
+    """The MX constraint function's CasADi Jacobian equals constraint_jacobian; the Hessian callback
+    equals CasADi's Hessian of the kinematic rows."""
+    nlp, x0 = legs
+    x = _perturbed(nlp, x0, seed=7)
+    xs = ca.MX.sym("x", nlp.n_variables)
+    jac = ca.Function("constraint_jac", [xs], [ca.jacobian(nlp.constraint_function(xs), xs)])
+    difference = jac(x).sparse() - nlp.constraint_jacobian(x)
+    assert abs(difference).max() < 1e-10
+    lam = np.random.default_rng(7).standard_normal(nlp.constraint_lower.size)
+    ls = ca.MX.sym("lam", nlp.n_kinematic_rows)
+    hess = ca.Function(
+        "kinematic_hess", [xs, ls], [ca.triu(ca.hessian(ca.dot(ls, nlp.kinematic_constraint_function(xs)), xs)[0])]
+    )
+    expected = hess(x, lam[: nlp.n_kinematic_rows]).sparse()
+    got = nlp.constraint_hessian_function(x, lam).sparse()
+    assert abs(expected - got).max() < 1e-10 * (1 + abs(expected).max())
+
+
+# ---------------------------------------------------------------- symmetry
+@pytest.mark.parametrize("which", ["legs", "free"])
+def test_mirrored_designs_stay_symmetric(which, legs, free):
+    """Any design of the mirrored variables is left-right symmetric (positions and joint axes)."""
+    nlp, x0 = legs if which == "legs" else free
+    design = nlp.design(_perturbed(nlp, x0, seed=8))
+    for right, left in (("FR", "FL"), ("RR", "RL")):
+        for frame in ("T1", "T2", "T3", "foot"):
+            r, l = design[f"{right}_{frame}"], design[f"{left}_{frame}"]
+            np.testing.assert_allclose(l.position, MIRROR_XZ @ r.position, atol=1e-12)
+            if frame != "foot":
+                assert np.linalg.norm(np.cross(l.axis, MIRROR_XZ @ r.axis)) < 1e-12
+    assert design.link_lengths()["FR_T2->FR_T3"] == pytest.approx(design.link_lengths()["FL_T2->FL_T3"])
