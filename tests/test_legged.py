@@ -154,7 +154,7 @@ def test_problem_files_load():
         ('FR = "FR_foot"', 'FR = "FR_T3"', r"gait\.feet\.FR: 'FR_T3' is not an end-effector"),
         ("step_length = 0.10", "step_length = -0.1", r"gait: step_length must be >= 0"),
         ("friction_coefficient = 0.6", "friction_coefficient = 0.0", r"constraints\.friction_coefficient must be > 0"),
-        ("n_control = 81", "n_control = 200", r"gait\.motion\.n_control = 200 exceeds the 161 samples"),
+        ("n_control = 121", "n_control = 200", r"gait\.motion\.n_control = 200 exceeds the 161 samples"),
     ],
 )
 def test_problem_file_errors(tmp_path, old, new, match):
