@@ -34,9 +34,11 @@ Objective (thesis eq. 4.2.1, discretised as eq. 3.3.22)::
 
 Constraints:
 
-* foot tracking (CasADi SX): ``|p_foot,a(t_j) - p_ref,a(t_j)| <= tolerance``
-  on every axis, both in the trunk frame, ``p_ref = R_b^T (p_w - p_b)``;
-* friction pyramid (CasADi SX, linear, thesis eqs. 3.2.18, 4.2.1):
+* foot tracking: ``|p_foot,a(t_j) - p_ref,a(t_j)| <= tolerance`` on every
+  axis, both in the trunk frame, ``p_ref = R_b^T (p_w - p_b)``; the foot
+  kinematics through the design frames are one CasADi SX function of
+  ``(xi, q)`` per leg, mapped over the samples in an MX graph;
+* friction pyramid (CasADi, linear, thesis eqs. 3.2.18, 4.2.1):
   ``mu f_z - f_x >= 0``, ``mu f_z + f_x >= 0``, same for y; ``f_z >= 0`` is
   a variable bound;
 * the trunk's Newton-Euler equation (appendix A.3.2, eq. A.3.16), 6 rows per
@@ -63,11 +65,18 @@ joint i, ``dw`` is the angular part of ``(Ad(T_0n^-1 T_0,i-1) - Ad(T_0n^-1
 T_0,i)) eta_i`` (thesis eq. A.3.15); the foot moves as ``d p_ee = v + w x
 p_ee``. The total derivatives are ``jacobian + tip_jacobian dF_tip`` and
 ``base_wrench_jacobian + base_wrench_tip_jacobian dF_tip``.
+
+Solver interface (as :class:`codesign_nlp.transcription.CodesignNLP`):
+``constraint_function`` is an MX function ``x -> g`` (the kinematic rows and
+the trunk-equation Callback); ``constraint_hessian_function(x, lam)`` is the
+upper triangle of the Hessian of the kinematic rows only (the trunk
+equation's curvature is neglected, Gauss-Newton-like), assembled from the
+per-sample SX Hessians with a fixed sparsity.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Sequence
 
 import casadi as ca
@@ -353,7 +362,7 @@ class LeggedCodesignNLP:
             offset += self.tasks[-1].n_variables
         legs = []
         for task in self.tasks:
-            legs.append(_replace(task, force_offset=offset))
+            legs.append(replace(task, force_offset=offset))
             offset += task.n_forces
         self.tasks = legs
         self.legs = self.tasks
@@ -826,7 +835,8 @@ class LeggedCodesignNLP:
         self._hessian_inverse = inverse
         self._hessian_keys = unique
         self.hessian_sparsity = ca.Sparsity.triplet(
-            self.n_variables, self.n_variables, (unique % self.n_variables).tolist(), (unique // self.n_variables).tolist()
+            self.n_variables, self.n_variables,
+            (unique % self.n_variables).tolist(), (unique // self.n_variables).tolist(),
         )
 
     def kinematic_hessian_values(self, x: np.ndarray, lam: np.ndarray) -> np.ndarray:
@@ -896,10 +906,3 @@ class LeggedCodesignNLP:
         """RMS of the foot position error over all samples and legs [m]."""
         errors = np.concatenate([self.tracking_errors(x, t) for t in (tasks or self.tasks)])
         return float(np.sqrt(np.mean(np.sum(errors**2, axis=1))))
-
-
-def _replace(task: LegTranscription, **changes) -> LegTranscription:
-    """dataclasses.replace for LegTranscription."""
-    from dataclasses import replace
-
-    return replace(task, **changes)

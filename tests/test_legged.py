@@ -57,7 +57,9 @@ def _pinocchio_reference(nlp, x, samples):
     """
     design = nlp.design(x)
     rule = nlp.rule
-    model = design.to_model(rule.joint_inertias(design), floating_base=True, base_inertia=rule.base_body_inertia(design))
+    model = design.to_model(
+        rule.joint_inertias(design), floating_base=True, base_inertia=rule.base_body_inertia(design)
+    )
     model.gravity = pin.Motion(nlp.gravity, np.zeros(3))
     data = model.createData()
     n = len(design.joint_names)
@@ -124,7 +126,9 @@ def _check_against_pinocchio_differences(nlp, x, columns, step=1e-6):
         tp, hp = _pinocchio_reference(nlp, x + e, SAMPLES)
         tm, hm = _pinocchio_reference(nlp, x - e, SAMPLES)
         fd_tau, fd_h = (tp - tm) / (2 * step), (hp - hm) / (2 * step)
-        np.testing.assert_allclose(dtau[:, :, c], fd_tau, atol=1e-6 * (1 + np.abs(fd_tau).max()), err_msg=f"tau col {c}")
+        np.testing.assert_allclose(
+            dtau[:, :, c], fd_tau, atol=1e-6 * (1 + np.abs(fd_tau).max()), err_msg=f"tau col {c}"
+        )
         np.testing.assert_allclose(dh[:, :, c], fd_h, atol=1e-6 * (1 + np.abs(fd_h).max()), err_msg=f"h col {c}")
 
 
