@@ -55,7 +55,7 @@ def _command_demo(args: argparse.Namespace) -> int:
 def _command_solve(args: argparse.Namespace) -> int:
     from .problem import load_problem, load_solver_settings
     from .solvers import make_solver
-    from .transcription import CodesignNLP
+    from .transcribe import transcribe
     from .results import result_record, solution_arrays, write_result
 
     problem = load_problem(args.problem)
@@ -64,7 +64,7 @@ def _command_solve(args: argparse.Namespace) -> int:
         settings = dataclasses.replace(
             settings, max_iterations=args.max_iterations, pg_max_iterations=args.max_iterations
         )
-    nlp = CodesignNLP(problem)
+    nlp = transcribe(problem)
     x0 = nlp.initial_guess()
     solver = make_solver(args.solver, settings, nlp)
     print(f"codesign solve: {problem.name} with {args.solver} ({nlp.n_variables} variables, "

@@ -218,13 +218,13 @@ def run_comparison(
         The result records, one per solver, in order.
     """
     from .problem import load_problem, load_solver_settings
-    from .transcription import CodesignNLP
+    from .transcribe import transcribe
 
     problem = load_problem(problem_path)
     settings = dataclasses.replace(load_solver_settings(problem_path), print_level=print_level)
     if max_iterations is not None:
         settings = dataclasses.replace(settings, max_iterations=max_iterations, pg_max_iterations=max_iterations)
-    nlp = CodesignNLP(problem)
+    nlp = transcribe(problem)
     x0 = nlp.initial_guess()
     log = log or (lambda *args, **kwargs: None)
     log(f"codesign compare: {problem.name} ({nlp.n_variables} variables, {nlp.constraint_lower.size} constraints, "

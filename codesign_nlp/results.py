@@ -48,7 +48,7 @@ def result_record(problem, nlp, result, x_initial: np.ndarray) -> dict:
     names = list(nlp.parametrization.names)
     x = result.x
     finite = bool(np.all(np.isfinite(x)))
-    return {
+    record = {
         "problem": {"path": str(problem.path), "sha256": problem.sha256, "name": problem.name},
         "solver": result.solver,
         "status": result.status,
@@ -68,6 +68,42 @@ def result_record(problem, nlp, result, x_initial: np.ndarray) -> dict:
         "history": result.history,
         "versions": versions(),
     }
+    if hasattr(nlp, "base_equation"):  # legged problems (thesis 4.2)
+        record.update(legged_metrics(nlp, x, x_initial, finite))
+    return _finite_or_none(record)
+
+
+def leg_lengths(nlp, x: np.ndarray) -> dict[str, dict[str, float]]:
+    """Per leg, the length of each link of its chain [m] (``"parent->child"``)."""
+    lengths = nlp.design(x).link_lengths()
+    out = {}
+    for task in nlp.tasks:
+        frames = list(task.chain) + [task.end_effector]
+        out[task.name] = {
+            f"{a}->{b}": lengths[f"{a}->{b}"] for a, b in zip(frames[:-1], frames[1:]) if f"{a}->{b}" in lengths
+        }
+    return out
+
+
+def legged_metrics(nlp, x: np.ndarray, x_initial: np.ndarray, finite: bool) -> dict:
+    """Leg lengths, base-equation residual [N, N m] and friction margin [N] of a legged result."""
+    return {
+        "leg_lengths_initial_m": leg_lengths(nlp, x_initial),
+        "leg_lengths_m": leg_lengths(nlp, x) if finite else None,
+        "base_equation_residual_max": float(np.abs(nlp.base_equation(x)).max()) if finite else None,
+        "friction_margin_min_n": nlp.friction_margin(x) if finite else None,
+    }
+
+
+def _finite_or_none(value):
+    """Replace NaN/inf floats by None so result.json stays strict JSON."""
+    if isinstance(value, float):
+        return value if np.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: _finite_or_none(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_finite_or_none(v) for v in value]
+    return value
 
 
 def solution_arrays(nlp, x: np.ndarray, x_initial: np.ndarray) -> dict[str, np.ndarray]:
@@ -90,6 +126,10 @@ def solution_arrays(nlp, x: np.ndarray, x_initial: np.ndarray) -> dict[str, np.n
         arrays[f"{task.name}/times"] = task.times
         arrays[f"{task.name}/reference"] = task.reference
         arrays[f"{task.name}/joints"] = np.array(task.chain)
+        if hasattr(nlp, "forces"):  # legged: ground reaction on the foot, world frame [N]
+            arrays[f"{task.name}/forces"] = nlp.forces(x, task)
+            arrays[f"{task.name}/initial_forces"] = nlp.forces(x_initial, task)
+            arrays[f"{task.name}/stance"] = np.asarray(task.stance)
     return arrays
 
 
