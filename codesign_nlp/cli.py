@@ -8,6 +8,8 @@ Subcommands:
              and effort_history.png and print a table.
     verify   Replay a solve's motions in MuJoCo; write verify.json.
     export   Write a solve's initial or optimised design as URDF or MJCF.
+    reproduce  Reproduce Tables 4.1, 4.2 and Figure 4.10 of the thesis; write
+             report.md and figures (exit 2 if a step failed).
 
 Exit codes: 0 success, 1 invalid input (problem file, arguments, missing or
 invalid result files), 2 solver failure (the result is still written, with
@@ -89,12 +91,83 @@ def _format_number(value, spec: str) -> str:
     return "n/a" if value is None else format(value, spec)
 
 
+def _print_legged_verify(report: dict, result_dir: Path) -> int:
+    """Table of a legged verify.json; exit 0 if both designs walked the gait (no fall, no
+    divergence, trunk drift within the threshold), 2 otherwise."""
+    designs = report["designs"]
+    rows = [
+        ("planned effort [N^2 m^2 s]", "planned_effort", "12.3f"),
+        ("simulated effort (sampled)", "simulated_effort", "12.3f"),
+        ("simulated effort (integral)", "simulated_effort_integral", "12.3f"),
+        ("sim/planned - 1 [%]", "effort_relative_difference", "pct"),
+        ("joint tracking RMS [rad]", "joint_tracking_rms_rad", "12.2e"),
+        ("joint tracking max [rad]", "joint_tracking_max_rad", "12.2e"),
+        ("foot tracking RMS [m]", "foot_tracking_rms_m", "12.2e"),
+        ("foot tracking max [m]", "foot_tracking_max_m", "12.2e"),
+        ("foot force error RMS [N]", "foot_force_error_rms_n", "12.2f"),
+        ("trunk drift final [m]", "trunk_position_error_final_m", "12.2e"),
+        ("trunk drift max [m]", "trunk_position_error_max_m", "12.2e"),
+        ("trunk tilt max [rad]", "trunk_tilt_max_rad", "12.2e"),
+        ("max |torque| [N m]", "max_abs_torque_Nm", "12.2f"),
+    ]
+    print(f"{'':<30} {'initial':>12} {'optimised':>12}")
+    for title, key, spec in rows:
+        cells = []
+        for label in ("initial", "optimised"):
+            value = designs[label][key]
+            if spec == "pct":
+                cells.append(_format_number(None if value is None else 100 * value, "+12.2f"))
+            else:
+                cells.append(_format_number(value, spec))
+        print(f"{title:<30} {cells[0]:>12} {cells[1]:>12}")
+    fell = ["yes, t = %.3f s: %s" % (designs[l]["fell_at_s"], designs[l]["fall_reason"]) if designs[l]["fell"] else "no"
+            for l in ("initial", "optimised")]
+    print(f"{'fell':<30} {fell[0]:>12} {fell[1]:>12}")
+    passed = ["yes" if designs[l]["passed"] else "NO (" + ", ".join(k for k, ok in designs[l]["checks"].items() if not ok) + ")"
+              for l in ("initial", "optimised")]
+    print(f"{'passed':<30} {passed[0]:>12} {passed[1]:>12}")
+    comparison = report["comparison"]
+    thesis = comparison["thesis_table_4_2"]
+
+    def pct(value):
+        return _format_number(None if value is None else 100 * value, "+.1f") + "%"
+
+    print(f"effort change optimised vs initial: planned {pct(comparison['planned_effort_change'])}, "
+          f"simulated {pct(comparison['simulated_effort_change'])}; thesis Table 4.2: Matlab "
+          f"{thesis['effort_matlab']['initial']} -> {thesis['effort_matlab']['optimised']} "
+          f"({pct(thesis['effort_matlab_change'])}), MuJoCo {thesis['effort_mujoco']['initial']} -> "
+          f"{thesis['effort_mujoco']['optimised']} ({pct(thesis['effort_mujoco_change'])})")
+    controller, simulator = report["controller"], report["simulator"]
+    print(f"controller: {controller['law']}; kp {controller['kp_Nm_per_rad']} N m/rad, kd {controller['kd_Nms_per_rad']} "
+          f"N m s/rad, kf {controller['kf']}; MuJoCo {simulator['mujoco']}, step {simulator['timestep_s']} s, "
+          f"{simulator['integrator']}, friction {simulator['friction']}")
+    for warning in report["warnings"]:
+        print(f"warning: {warning}", file=sys.stderr)
+    print(f"wrote {Path(result_dir) / 'verify.json'}")
+    if not report["passed"]:
+        print("codesign: error: a design fell, diverged or drifted off the gait in the simulation", file=sys.stderr)
+        return EXIT_SOLVER_FAILED
+    return 0
+
+
 def _command_verify(args: argparse.Namespace) -> int:
     """Simulate a solve in MuJoCo; exit 0 if every threshold passes, 2 if not."""
     from .verification import verify_result
 
-    report = verify_result(args.result_dir, render=args.render)
+    legged_controller = None
+    if args.kp is not None or args.kd is not None or args.kf is not None:
+        from .legged_verification import LeggedController
+
+        defaults = LeggedController()
+        legged_controller = LeggedController(
+            kp=defaults.kp if args.kp is None else args.kp,
+            kd=defaults.kd if args.kd is None else args.kd,
+            kf=defaults.kf if args.kf is None else args.kf,
+        )
+    report = verify_result(args.result_dir, render=args.render, legged_controller=legged_controller)
     print(f"codesign verify: {report['problem']['name']} ({args.result_dir})")
+    if report.get("kind") == "legged":
+        return _print_legged_verify(report, args.result_dir)
     header = (f"{'design':<10} {'task':<14} {'planned':>12} {'simulated':>12} {'rel.diff':>9} "
               f"{'joint RMS':>10} {'EE RMS':>10} {'pass':>5}")
     print(header)
@@ -154,6 +227,22 @@ def _command_compare(args: argparse.Namespace) -> int:
     return 0
 
 
+def _command_reproduce(args: argparse.Namespace) -> int:
+    """Reproduce chapter 4; exit 0 when every step ran, 2 when one failed."""
+    from .reproduce import run_reproduction
+
+    argv = ["reproduce", *args.targets] + (["--out", str(args.out)] if args.out else []) + (["--quick"] if args.quick else [])
+    out = args.out if args.out else Path("results") / "reproduce"
+    run = run_reproduction(args.targets, out, quick=args.quick, argv=argv, time_limit_s=args.time_limit)
+    print(f"wrote {run.report_path}")
+    print(f"total wall time: {run.wall_time_s:.1f} s")
+    for section in run.sections:
+        for step in section.steps:
+            if not step.ok:
+                print(f"codesign: error: {section.target}: {step.name} failed: {step.error}", file=sys.stderr)
+    return 0 if run.ok else EXIT_SOLVER_FAILED
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``codesign``."""
     parser = argparse.ArgumentParser(prog="codesign", description="Simultaneous design and motion optimization of robots.")
@@ -179,6 +268,9 @@ def build_parser() -> argparse.ArgumentParser:
     verify = sub.add_parser("verify", help="simulate a solve's motions in MuJoCo and write verify.json")
     verify.add_argument("result_dir", type=Path, help="folder with result.json and solution.npz")
     verify.add_argument("--render", action="store_true", help="also save PNG frames to DIR/frames (needs MUJOCO_GL)")
+    verify.add_argument("--kp", type=float, default=None, help="legged: joint stiffness [N m/rad] (default 300)")
+    verify.add_argument("--kd", type=float, default=None, help="legged: joint damping [N m s/rad] (default 3)")
+    verify.add_argument("--kf", type=float, default=None, help="legged: foot-force feedback gain [-] (default 0.5)")
     verify.set_defaults(func=_command_verify)
     export = sub.add_parser("export", help="write a solve's design with its inertias as URDF or MJCF")
     export.add_argument("result_dir", type=Path, help="folder with result.json and solution.npz")
@@ -186,6 +278,16 @@ def build_parser() -> argparse.ArgumentParser:
     export.add_argument("--design", default="optimised", choices=["initial", "optimised"])
     export.add_argument("--output", type=Path, default=None, help="output file (default DIR/design_<design>.urdf or .xml)")
     export.set_defaults(func=_command_export)
+    reproduce = sub.add_parser("reproduce", help="reproduce Tables 4.1, 4.2 and Figure 4.10 of the thesis")
+    reproduce.add_argument("targets", nargs="*", default=["all"],
+                           choices=["all", "table-4.1", "table-4.2", "figure-4.10"],
+                           help="what to reproduce (default all)")
+    reproduce.add_argument("--out", type=Path, default=None, help="output folder (default results/reproduce)")
+    reproduce.add_argument("--quick", action="store_true",
+                           help="reduced iteration limits, for CI (numbers not converged)")
+    reproduce.add_argument("--time-limit", type=float, default=1800.0,
+                           help="wall-time limit of every solve in s (default 1800; 0: none)")
+    reproduce.set_defaults(func=_command_reproduce)
     return parser
 
 

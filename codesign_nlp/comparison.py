@@ -77,8 +77,9 @@ def solve_and_record(name: str, settings, problem, nlp, x0: np.ndarray) -> dict:
     Returns:
         The :func:`~codesign_nlp.results.result_record` dictionary with
         ``setup_time_s`` added; for a solver that raised, ``status`` is
-        ``"error: <ExceptionType>: <message>"``, ``success`` false and the
-        final values are null.
+        ``"error: <ExceptionType>: <message>"`` (``"not_supported: <why>"``
+        for a variant that does not exist for this NLP, e.g. ``ipopt-ad`` on
+        the legged NLP), ``success`` false and the final values are null.
     """
     start = time.perf_counter()
     setup_time = 0.0
@@ -87,9 +88,13 @@ def solve_and_record(name: str, settings, problem, nlp, x0: np.ndarray) -> dict:
         setup_time = time.perf_counter() - start
         result = solver.solve(nlp, x0.copy())
     except Exception as error:  # noqa: BLE001 - any solver failure becomes a row
+        from .jacobian_variants import NotSupportedError
+
+        status = (f"not_supported: {error}" if isinstance(error, NotSupportedError)
+                  else f"error: {type(error).__name__}: {error}")
         result = SolveResult(
             solver=name,
-            status=f"error: {type(error).__name__}: {error}",
+            status=status,
             success=False,
             iterations=0,
             wall_time_s=time.perf_counter() - start - setup_time,

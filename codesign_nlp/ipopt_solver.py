@@ -1,10 +1,14 @@
 """Ipopt (through CasADi) on a :class:`~codesign_nlp.transcription.CodesignNLP`.
 
 The torque residual ``r(x)`` and its analytic sparse Jacobian enter CasADi as
-``casadi.Callback`` external functions with declared Jacobian sparsity. The
-Hessian of the Lagrangian passed through Ipopt's ``hess_lag`` is the
-Gauss-Newton approximation of the effort plus the exact (CasADi) Hessian of
-the kinematic constraints::
+``casadi.Callback`` external functions with declared Jacobian sparsity
+(:class:`codesign_nlp.casadi_callbacks.SparseFunction`). The Hessian of the
+Lagrangian passed through Ipopt's ``hess_lag`` is the Gauss-Newton
+approximation of the effort plus the NLP's ``constraint_hessian_function``
+(for :class:`~codesign_nlp.transcription.CodesignNLP` the exact CasADi
+Hessian of the kinematic constraints; for
+:class:`~codesign_nlp.legged.LeggedCodesignNLP` whatever its
+``constraint_curvature`` selects, by default nothing)::
 
     H = lam_f * J_r^T J_r + sum_i lam_g,i * d^2 g_i / dx^2
 
@@ -21,6 +25,7 @@ import casadi as ca
 import numpy as np
 import scipy.sparse as sp
 
+from .casadi_callbacks import SparseFunction
 from .exceptions import SolverError
 
 __all__ = [
@@ -61,70 +66,6 @@ class SolveResult:
     history: list[dict] = field(default_factory=list)
 
 
-class _ResidualJacobian(ca.Callback):
-    """dr/dx as a sparse CasADi matrix (inputs: x, nominal r)."""
-
-    def __init__(self, nlp, jacobian_of):
-        ca.Callback.__init__(self)
-        self.nlp = nlp
-        self.jacobian_of = jacobian_of
-        self.construct("torque_residual_jacobian", {})
-
-    def get_n_in(self):
-        return 2
-
-    def get_n_out(self):
-        return 1
-
-    def get_sparsity_in(self, i):
-        return ca.Sparsity.dense(self.nlp.n_variables, 1) if i == 0 else ca.Sparsity.dense(self.nlp.n_residuals, 1)
-
-    def get_sparsity_out(self, i):
-        return self.nlp.residual_sparsity
-
-    def eval(self, arg):
-        J = self.jacobian_of(np.asarray(arg[0]).ravel())
-        return [ca.DM(self.nlp.residual_sparsity, J.data)]
-
-
-class _Residual(ca.Callback):
-    """r(x) = stack_k sqrt(dt_k) tau_k with an analytic sparse Jacobian."""
-
-    def __init__(self, nlp, residual_of, jacobian_of):
-        ca.Callback.__init__(self)
-        self.nlp = nlp
-        self.residual_of = residual_of
-        self.jacobian_callback = _ResidualJacobian(nlp, jacobian_of)
-        self.construct("torque_residual", {})
-
-    def get_n_in(self):
-        return 1
-
-    def get_n_out(self):
-        return 1
-
-    def get_sparsity_in(self, i):
-        return ca.Sparsity.dense(self.nlp.n_variables, 1)
-
-    def get_sparsity_out(self, i):
-        return ca.Sparsity.dense(self.nlp.n_residuals, 1)
-
-    def eval(self, arg):
-        return [ca.DM(self.residual_of(np.asarray(arg[0]).ravel()))]
-
-    def has_jacobian(self):
-        return True
-
-    def get_jacobian(self, name, inames, onames, opts):
-        return self.jacobian_callback
-
-    def has_jac_sparsity(self, oind, iind):
-        return True
-
-    def get_jac_sparsity(self, oind, iind, symmetric):
-        return self.nlp.residual_sparsity
-
-
 class _GaussNewtonHessian(ca.Callback):
     """Upper triangle of lam_f J^T J + Hessian of lam_g^T g (hess_lag)."""
 
@@ -139,8 +80,8 @@ class _GaussNewtonHessian(ca.Callback):
         )
         gn = sp.triu(pattern_r.T @ pattern_r).tocoo()
         hc = nlp.constraint_hessian_function.sparsity_out(0)
-        rows = np.concatenate([gn.row, np.asarray(hc.get_triplet()[0])])
-        cols = np.concatenate([gn.col, np.asarray(hc.get_triplet()[1])])
+        rows = np.concatenate([gn.row, np.asarray(hc.get_triplet()[0], dtype=np.int64)]).astype(np.int64)
+        cols = np.concatenate([gn.col, np.asarray(hc.get_triplet()[1], dtype=np.int64)]).astype(np.int64)
         keys = np.unique(cols.astype(np.int64) * n + rows)
         self.keys = keys
         self.sparsity = ca.Sparsity.triplet(n, n, (keys % n).tolist(), (keys // n).tolist())
@@ -174,7 +115,12 @@ class _GaussNewtonHessian(ca.Callback):
         r_c, c_c = Hc.sparsity().get_triplet()
         values = np.zeros(self.keys.size)
         np.add.at(values, np.searchsorted(self.keys, gn.col.astype(np.int64) * n + gn.row), lam_f * gn.data)
-        np.add.at(values, np.searchsorted(self.keys, np.asarray(c_c, dtype=np.int64) * n + np.asarray(r_c)), np.asarray(Hc.nonzeros()))
+        if Hc.nnz():
+            np.add.at(
+                values,
+                np.searchsorted(self.keys, np.asarray(c_c, dtype=np.int64) * n + np.asarray(r_c, dtype=np.int64)),
+                np.asarray(Hc.nonzeros()),
+            )
         # CasADi's triplet sparsity is column-major sorted, as are the keys.
         return [ca.DM(self.sparsity, values)]
 
@@ -226,9 +172,11 @@ class IpoptSolver:
         jacobian: ``"analytic"`` (default) or a callable ``x -> (r, J)``
             returning the residual and a CSC Jacobian with the NLP's
             residual sparsity (used by ``ipopt-fd`` and ``ipopt-ad``).
+        extra_options: Further ``nlpsol`` options (e.g. ``{"ipopt.mu_strategy":
+            "adaptive"}``), applied last.
     """
 
-    def __init__(self, settings, name: str = "ipopt", residual_and_jacobian=None):
+    def __init__(self, settings, name: str = "ipopt", residual_and_jacobian=None, extra_options=None):
         linear_solver = getattr(settings, "linear_solver", "mumps")
         if linear_solver not in _ALLOWED_LINEAR_SOLVERS:
             raise SolverError(
@@ -237,6 +185,7 @@ class IpoptSolver:
         self.settings = settings
         self.name = name
         self.residual_and_jacobian = residual_and_jacobian
+        self.extra_options = dict(extra_options or {})
 
     def solve(self, nlp, x0: np.ndarray | None = None) -> SolveResult:
         """Solve the NLP from x0 (default: ``nlp.initial_guess()``)."""
@@ -245,7 +194,9 @@ class IpoptSolver:
         residual_of = lambda x: evaluate(x)[0]  # noqa: E731
         jacobian_of = lambda x: evaluate(x)[1]  # noqa: E731
         evaluations_before = nlp.jacobian_evaluations
-        self._residual = _Residual(nlp, residual_of, jacobian_of)
+        self._residual = SparseFunction(
+            "torque_residual", nlp.n_variables, nlp.n_residuals, residual_of, jacobian_of, nlp.residual_sparsity
+        )
         x = ca.MX.sym("x", nlp.n_variables)
         r = self._residual(x)
         f = 0.5 * ca.dot(r, r)
@@ -258,6 +209,7 @@ class IpoptSolver:
             "ipopt.linear_solver": s.linear_solver,
             "print_time": False,
         }
+        options.update(self.extra_options)
         start = time.perf_counter()
         self._recorder = _IterationRecorder(nlp.n_variables, nlp.constraint_lower.size, start)
         options["iteration_callback"] = self._recorder

@@ -48,6 +48,8 @@ from .ipopt_solver import IpoptSolver, SolveResult
 __all__ = [
     "AutomaticDifferentiationJacobian",
     "FiniteDifferenceJacobian",
+    "GenericFiniteDifferenceJacobian",
+    "NotSupportedError",
     "IpoptWithJacobianProvider",
     "automatic_differentiation_jacobian",
     "finite_difference_jacobian",
@@ -183,8 +185,80 @@ class FiniteDifferenceJacobian(_CachedProvider):
         return r, data
 
 
-def finite_difference_jacobian(nlp, relative_step: float = _FD_RELATIVE_STEP) -> FiniteDifferenceJacobian:
-    """A :class:`FiniteDifferenceJacobian` provider for nlp."""
+def _column_groups(indptr: np.ndarray, indices: np.ndarray, n_rows: int) -> list[np.ndarray]:
+    """Greedy colouring of the columns of a CSC pattern: columns of one group share no row (Curtis-Powell-Reed)."""
+    n_cols = indptr.size - 1
+    groups: list[list[int]] = []
+    used: list[np.ndarray] = []  # per group, rows already touched
+    order = np.argsort(-np.diff(indptr), kind="stable")  # densest columns first
+    for c in order:
+        rows = indices[indptr[c] : indptr[c + 1]]
+        for g, mask in enumerate(used):
+            if not mask[rows].any():
+                groups[g].append(int(c))
+                mask[rows] = True
+                break
+        else:
+            mask = np.zeros(n_rows, dtype=bool)
+            mask[rows] = True
+            used.append(mask)
+            groups.append([int(c)])
+    return [np.array(sorted(g), dtype=int) for g in groups]
+
+
+class GenericFiniteDifferenceJacobian(_CachedProvider):
+    """Central differences of ``nlp.residual_and_jacobian(x)[0]`` with the NLP's fixed sparsity (any NLP).
+
+    Used for the legged NLP (the rebuilt-model baseline of
+    :class:`FiniteDifferenceJacobian` is for fixed-base chains). Columns
+    that share no residual row are perturbed together (greedy colouring of
+    ``nlp.residual_sparsity``), so one Jacobian costs ``2 n_groups + 1``
+    residual evaluations instead of ``2 n_variables + 1``; every entry is
+    still the central difference of its own column.
+
+    Args:
+        nlp: Any NLP with ``residual_and_jacobian`` and ``residual_sparsity``.
+        relative_step: h_j = relative_step * max(1, |x_j|).
+    """
+
+    def __init__(self, nlp, relative_step: float = _FD_RELATIVE_STEP):
+        super().__init__(nlp)
+        self.relative_step = float(relative_step)
+        self.groups = _column_groups(self.indptr, self.indices, nlp.n_residuals)
+
+    def residual(self, x: np.ndarray) -> np.ndarray:
+        """r(x) (the NLP's own evaluation; its derivatives are not used)."""
+        return np.array(self.nlp.residual_and_jacobian(x)[0], dtype=float)
+
+    def _evaluate(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        r = self.residual(x)
+        data = np.zeros(self.indices.size)
+        for group in self.groups:
+            h = self.relative_step * np.maximum(1.0, np.abs(x[group]))
+            plus, minus = x.copy(), x.copy()
+            plus[group] += h
+            minus[group] -= h
+            difference = self.residual(plus) - self.residual(minus)
+            for c, hc in zip(group, h):
+                lo, hi = self.indptr[c], self.indptr[c + 1]
+                data[lo:hi] = difference[self.indices[lo:hi]] / (2.0 * hc)
+        return r, data
+
+
+def _is_legged(nlp) -> bool:
+    return hasattr(nlp, "base_equation") and hasattr(nlp, "stance_forces")
+
+
+def finite_difference_jacobian(nlp, relative_step: float = _FD_RELATIVE_STEP):
+    """A finite-difference provider for nlp.
+
+    :class:`FiniteDifferenceJacobian` (RNEA on rebuilt models) for the
+    fixed-base :class:`~codesign_nlp.transcription.CodesignNLP`,
+    :class:`GenericFiniteDifferenceJacobian` (coloured central differences of
+    the NLP's residual) for the legged NLP.
+    """
+    if _is_legged(nlp):
+        return GenericFiniteDifferenceJacobian(nlp, relative_step)
     return FiniteDifferenceJacobian(nlp, relative_step)
 
 
@@ -327,8 +401,21 @@ class AutomaticDifferentiationJacobian(_CachedProvider):
         return np.asarray(r).ravel(), data
 
 
+class NotSupportedError(SolverError):
+    """A solver variant that does not exist for this kind of NLP (a comparison row ``not_supported: ...``)."""
+
+
 def automatic_differentiation_jacobian(nlp) -> AutomaticDifferentiationJacobian:
-    """An :class:`AutomaticDifferentiationJacobian` provider for nlp."""
+    """An :class:`AutomaticDifferentiationJacobian` provider for nlp.
+
+    Raises:
+        NotSupportedError: a legged NLP (the symbolic residual covers fixed-base
+            chains only: the legged torques ``tau = ID - J^T F_tip`` with the
+            trunk's motion and the foot forces are not written in CasADi).
+    """
+    if _is_legged(nlp):
+        # the symbolic residual covers fixed-base chains only (not the foot forces and the moving trunk)
+        raise NotSupportedError("legged NLP, AD is fixed-base only")
     return AutomaticDifferentiationJacobian(nlp)
 
 

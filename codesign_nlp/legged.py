@@ -68,10 +68,40 @@ p_ee``. The total derivatives are ``jacobian + tip_jacobian dF_tip`` and
 
 Solver interface (as :class:`codesign_nlp.transcription.CodesignNLP`):
 ``constraint_function`` is an MX function ``x -> g`` (the kinematic rows and
-the trunk-equation Callback); ``constraint_hessian_function(x, lam)`` is the
-upper triangle of the Hessian of the kinematic rows only (the trunk
-equation's curvature is neglected, Gauss-Newton-like), assembled from the
-per-sample SX Hessians with a fixed sparsity.
+the trunk-equation Callback, :class:`codesign_nlp.casadi_callbacks.SparseFunction`);
+``constraint_hessian_function(x, lam)`` is the upper triangle of the
+constraint part of Ipopt's ``hess_lag`` (the solver adds ``lam_f J_r^T
+J_r``), chosen by ``constraint_curvature``:
+
+* ``"none"`` (default): no constraint curvature, i.e. a pure Gauss-Newton
+  Hessian, positive semi-definite, so Ipopt needs no inertia correction;
+* ``"kinematic"``: the exact Hessian of the foot-tracking rows, assembled from
+  per-sample SX Hessians with a fixed sparsity (the trunk equation's
+  curvature neglected);
+* ``"full"``: that plus the trunk equation's Hessian by structured forward
+  differences of its analytic Jacobian (one dynamics evaluation per design
+  variable and per (leg, joint, control point mod p1) colour,
+  :meth:`LeggedCodesignNLP.trunk_hessian_values`).
+
+Measured on laikago_quasistatic_legs.toml (+-30% bounds; a loaded 2-core
+machine, OPENBLAS_NUM_THREADS=1): ``"none"`` Solve_Succeeded in 36
+iterations / 18 s (3.7 s once the machine was quiet), effort 1803.45 -> 956.37; ``"kinematic-convex"`` (the
+per-sample kinematic Hessians' positive part) the same optimum in 131
+iterations / 95 s; ``"kinematic"`` (the former behaviour) 279 iterations
+(old bounds) with an inertia correction at every iteration (lg(rg) ~ 0.5)
+and a worse local optimum (980.35 against 966.92 with pure Gauss-Newton on
+the same old bounds); ``"full"`` (52 dynamics evaluations per Hessian) the
+same optimum in 38 iterations / 142 s. So the trunk curvature is not what
+slowed the solve: the
+kinematic curvature ``lam^T d2p/dx2`` alone is indefinite, and Ipopt's
+regularisation (probably) then damps the weakly-curved force directions; dropping it
+(Ipopt's filter line search keeps global convergence, only the local rate
+can suffer) was the change that helped. On laikago_quasistatic_free.toml
+no variant converged in the time box (see that file). A separate
+``design_damping`` (default 0) adds a constant to the design block's
+diagonal of the Hessian approximation (steps in the weakly-curved design
+directions, e.g. a joint frame sliding along its own axis, are damped; the
+solution is unchanged).
 """
 
 from __future__ import annotations
@@ -84,12 +114,14 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.optimize import minimize
 
-from .casadi_spatial import exp6_casadi, revolute_z_casadi
+from .casadi_callbacks import FixedPattern, SparseFunction
+from .casadi_spatial import revolute_z_casadi
 from .design import Design
 from .dynamics import chain_frames, serial_chain_derivatives, spatial_inertia_matrix
-from .exceptions import InputShapeError, ProblemFileError
+from .exceptions import ProblemFileError
 from .inverse_kinematics import track_positions
 from .spatial import Ad, ad, hat3
+from .transcription import VariableLayout
 
 __all__ = [
     "LegTranscription",
@@ -159,43 +191,6 @@ class LegTranscription:
         return 3 * len(self.stance_samples)
 
 
-class _Pattern:
-    """A fixed sparsity pattern filled block by block in a fixed order."""
-
-    def __init__(self, n_rows: int, n_cols: int):
-        self.shape = (n_rows, n_cols)
-        self._rows: list[np.ndarray] = []
-        self._cols: list[np.ndarray] = []
-
-    def add(self, rows: np.ndarray, cols: np.ndarray) -> None:
-        """Append a block; its values must later come in the same (broadcast, C) order."""
-        rows, cols = np.broadcast_arrays(np.asarray(rows), np.asarray(cols))
-        self._rows.append(rows.ravel().astype(np.int64))
-        self._cols.append(cols.ravel().astype(np.int64))
-
-    def finish(self) -> None:
-        """Compute the CSC permutation and the CasADi sparsity."""
-        rows = np.concatenate(self._rows) if self._rows else np.zeros(0, np.int64)
-        cols = np.concatenate(self._cols) if self._cols else np.zeros(0, np.int64)
-        keys = cols * self.shape[0] + rows
-        if np.unique(keys).size != keys.size:
-            raise AssertionError("duplicate entries in a Jacobian pattern")
-        order = np.argsort(keys, kind="stable")
-        self.order = order
-        sorted_cols = cols[order]
-        self.indices = rows[order]
-        self.indptr = np.searchsorted(sorted_cols, np.arange(self.shape[1] + 1)).astype(np.int64)
-        self.nnz = rows.size
-        self.sparsity = ca.Sparsity(self.shape[0], self.shape[1], self.indptr.tolist(), self.indices.tolist())
-
-    def matrix(self, values: Sequence[np.ndarray]) -> sp.csc_matrix:
-        """The CSC matrix of the blocks' values (given in the add order)."""
-        data = np.concatenate([np.asarray(v, dtype=float).ravel() for v in values])
-        if data.size != self.nnz:
-            raise AssertionError(f"{data.size} values for a pattern of {self.nnz} entries")
-        return sp.csc_matrix((data[self.order], self.indices, self.indptr), shape=self.shape)
-
-
 @dataclass(frozen=True)
 class _Evaluation:
     """Everything the dynamics give at one x (cached)."""
@@ -207,73 +202,13 @@ class _Evaluation:
     torques: tuple[np.ndarray, ...]  # per leg (N, n)
 
 
-class _BaseEquationJacobian(ca.Callback):
-    """dh/dx of the trunk equation as a sparse CasADi matrix (inputs: x, nominal h)."""
+class _ConstraintHessian(ca.Callback):
+    """Upper triangle of the Hessian of ``lam^T g`` (x, lam) -> (n, n), fixed sparsity.
 
-    def __init__(self, nlp):
-        ca.Callback.__init__(self)
-        self.nlp = nlp
-        self.construct("trunk_equation_jacobian", {})
-
-    def get_n_in(self):
-        return 2
-
-    def get_n_out(self):
-        return 1
-
-    def get_sparsity_in(self, i):
-        return ca.Sparsity.dense(self.nlp.n_variables, 1) if i == 0 else ca.Sparsity.dense(self.nlp.n_base_rows, 1)
-
-    def get_sparsity_out(self, i):
-        return self.nlp.base_sparsity
-
-    def eval(self, arg):
-        J = self.nlp.base_equation_jacobian(np.asarray(arg[0]).ravel())
-        return [ca.DM(self.nlp.base_sparsity, J.data)]
-
-
-class _BaseEquation(ca.Callback):
-    """h(x), the trunk's Newton-Euler residual (eq. A.3.16), with an analytic sparse Jacobian."""
-
-    def __init__(self, nlp):
-        ca.Callback.__init__(self)
-        self.nlp = nlp
-        self.jacobian_callback = _BaseEquationJacobian(nlp)
-        self.construct("trunk_equation", {})
-
-    def get_n_in(self):
-        return 1
-
-    def get_n_out(self):
-        return 1
-
-    def get_sparsity_in(self, i):
-        return ca.Sparsity.dense(self.nlp.n_variables, 1)
-
-    def get_sparsity_out(self, i):
-        return ca.Sparsity.dense(self.nlp.n_base_rows, 1)
-
-    def eval(self, arg):
-        return [ca.DM(self.nlp.base_equation(np.asarray(arg[0]).ravel()).ravel())]
-
-    def has_jacobian(self):
-        return True
-
-    def get_jacobian(self, name, inames, onames, opts):
-        return self.jacobian_callback
-
-    def has_jac_sparsity(self, oind, iind):
-        return True
-
-    def get_jac_sparsity(self, oind, iind, symmetric):
-        return self.nlp.base_sparsity
-
-
-class _KinematicHessian(ca.Callback):
-    """Upper triangle of the Hessian of ``lam^T g`` over the kinematic rows (x, lam) -> (n, n).
-
-    The trunk equation's curvature is neglected (Gauss-Newton-like); the
-    output sparsity is fixed.
+    The kinematic rows' Hessian is exact (CasADi); the trunk equation's is a
+    structured finite difference of its analytic Jacobian
+    (:meth:`LeggedCodesignNLP.trunk_hessian_values`), or neglected when
+    ``nlp.trunk_hessian == "none"``.
     """
 
     def __init__(self, nlp):
@@ -292,14 +227,14 @@ class _KinematicHessian(ca.Callback):
         return ca.Sparsity.dense(n, 1)
 
     def get_sparsity_out(self, i):
-        return self.nlp.hessian_sparsity
+        return self.nlp.constraint_hessian_sparsity
 
     def eval(self, arg):
-        values = self.nlp.kinematic_hessian_values(np.asarray(arg[0]).ravel(), np.asarray(arg[1]).ravel())
-        return [ca.DM(self.nlp.hessian_sparsity, values)]
+        values = self.nlp.constraint_hessian_values(np.asarray(arg[0]).ravel(), np.asarray(arg[1]).ravel())
+        return [ca.DM(self.nlp.constraint_hessian_sparsity, values)]
 
 
-class LeggedCodesignNLP:
+class LeggedCodesignNLP(VariableLayout):
     """A legged co-design problem on a prescribed gait, transcribed to an NLP (thesis 4.2).
 
     Same interface as :class:`codesign_nlp.transcription.CodesignNLP` (so the
@@ -312,12 +247,28 @@ class LeggedCodesignNLP:
     Args:
         problem: A loaded :class:`codesign_nlp.problem.Problem` with a
             ``[gait]`` table (floating base).
+        constraint_curvature: What :attr:`constraint_hessian_function` (the
+            constraint part of Ipopt's ``hess_lag``) holds: ``"none"``
+            (default; the Hessian is then the pure Gauss-Newton ``lam_f
+            J_r^T J_r``, positive semi-definite), ``"kinematic"`` (the exact
+            Hessian of the foot-tracking rows) or ``"full"`` (that plus a
+            finite-difference Hessian of the trunk equation,
+            :meth:`trunk_hessian_values`). See the module docstring for the
+            measurements behind the default.
 
     Raises:
         ProblemFileError: the problem has no gait.
+        ValueError: an unknown ``constraint_curvature``.
     """
 
-    def __init__(self, problem):
+    CONSTRAINT_CURVATURES = ("none", "kinematic", "kinematic-convex", "full")
+
+    def __init__(self, problem, constraint_curvature: str = "none"):
+        if constraint_curvature not in self.CONSTRAINT_CURVATURES:
+            raise ValueError(
+                f"constraint_curvature must be one of {self.CONSTRAINT_CURVATURES}, not {constraint_curvature!r}"
+            )
+        self.constraint_curvature = constraint_curvature
         if getattr(problem, "gait", None) is None or not problem.floating_base:
             raise ProblemFileError(f"{problem.path}: a legged NLP needs a floating base and a [gait] table")
         self.problem = problem
@@ -382,32 +333,6 @@ class LeggedCodesignNLP:
         self.jacobian_evaluations = 0
 
     # ------------------------------------------------------------ unpacking
-    def check_shape(self, x: np.ndarray) -> np.ndarray:
-        """x as a float vector of the right length, or InputShapeError."""
-        x = np.asarray(x, dtype=float).ravel()
-        if x.shape != (self.n_variables,):
-            raise InputShapeError(f"x has {x.size} entries, the NLP has {self.n_variables} variables")
-        if not np.all(np.isfinite(x)):
-            raise InputShapeError("x holds NaN or inf")
-        return x
-
-    def design_values(self, x: np.ndarray) -> np.ndarray:
-        """The reduced design variables xi."""
-        return np.asarray(x)[: self.n_design]
-
-    def design(self, x: np.ndarray) -> Design:
-        """The design at x."""
-        return self.parametrization.design(self.design_values(x))
-
-    def control_points(self, x: np.ndarray, task: LegTranscription) -> np.ndarray:
-        """(n_control, n_joints) control points of a leg."""
-        return np.asarray(x)[task.offset : task.offset + task.n_variables].reshape(task.n_control, task.n_joints)
-
-    def motion(self, x: np.ndarray, task: LegTranscription) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Sampled (q, dq, ddq) of a leg, each (N, n_joints) [rad, rad/s, rad/s^2] (eq. 3.2.10)."""
-        c = self.control_points(x, task)
-        return tuple(task.basis[d] @ c for d in range(3))
-
     def stance_forces(self, x: np.ndarray, task: LegTranscription) -> np.ndarray:
         """(S, 3) world ground reaction forces at the leg's stance samples [N]."""
         return np.asarray(x)[task.force_offset : task.force_offset + task.n_forces].reshape(-1, 3)
@@ -586,8 +511,8 @@ class LeggedCodesignNLP:
         m_idx = self._start[:, None] + np.arange(p1)[None, :]  # (N, p1)
         self._m_idx = m_idx
         # residual rows: leg-major, sample, joint
-        pattern = _Pattern(sum(N * t.n_joints for t in self.tasks), self.n_variables)
-        base = _Pattern(6 * N, self.n_variables)
+        pattern = FixedPattern(sum(N * t.n_joints for t in self.tasks), self.n_variables)
+        base = FixedPattern(6 * N, self.n_variables)
         base_rows = np.arange(6 * N).reshape(N, 6)
         base.add(base_rows[:, :, None], np.arange(nd)[None, None, :])
         row0 = 0
@@ -710,24 +635,6 @@ class LeggedCodesignNLP:
         return spatial_inertia_matrix(self.rule.base_inertia(self.design(x)))
 
     # ----------------------------------------------------------- kinematics
-    def _symbolic_design(self, xi):
-        """Frame placements T_k(xi) = exp(eta_k) T_k0, eta = B (xi - xi0), symbolic."""
-        B = np.asarray(self.parametrization.B)
-        xi0 = np.asarray(self.parametrization.initial)
-        eta = ca.mtimes(ca.DM(B), xi - ca.DM(xi0))
-        frames = {}
-        for k, name in enumerate(self.design0.names):
-            T0 = ca.DM(self.design0.placement(name))
-            block = B[6 * k : 6 * k + 6]
-            if not np.any(block):
-                frames[name] = T0
-            elif not np.any(block[3:]):
-                shift = ca.vertcat(ca.horzcat(ca.DM.eye(3), eta[6 * k : 6 * k + 3]), ca.DM([[0, 0, 0, 1]]))
-                frames[name] = shift @ T0
-            else:
-                frames[name] = exp6_casadi(eta[6 * k : 6 * k + 6]) @ T0
-        return frames
-
     @staticmethod
     def _foot_position(frames, task: LegTranscription, q):
         """p_foot = (prod_i T_i Rz(q_i) T_i^-1) p_ee0 in the trunk frame (eq. A.3.11)."""
@@ -787,9 +694,13 @@ class LeggedCodesignNLP:
         self.kinematic_constraint_function = ca.Function("kinematic_constraints", [x], [g])
         self.kinematic_jacobian_function = ca.Function("kinematic_constraints_jac", [x], [ca.jacobian(g, x)])
         self._build_hessian(xi_s, frames)
-        self.constraint_hessian_function = _KinematicHessian(self)
+        self._build_trunk_hessian()
+        self.constraint_hessian_function = _ConstraintHessian(self)
         # The trunk equation is an external function of the recursive dynamics.
-        self._base_callback = _BaseEquation(self)
+        self._base_callback = SparseFunction(
+            "trunk_equation", self.n_variables, self.n_base_rows,
+            lambda x: self.base_equation(x).ravel(), self.base_equation_jacobian, self.base_sparsity,
+        )
         self.constraint_function = ca.Function("constraints", [x], [ca.vertcat(g, self._base_callback(x))])
         names += [f"trunk_equation[{j}].{c}" for j in range(N) for c in ("fx", "fy", "fz", "mx", "my", "mz")]
         self.constraint_lower = np.concatenate(lbg + [np.zeros(self.n_base_rows)])
@@ -839,9 +750,13 @@ class LeggedCodesignNLP:
             (unique % self.n_variables).tolist(), (unique // self.n_variables).tolist(),
         )
 
-    def kinematic_hessian_values(self, x: np.ndarray, lam: np.ndarray) -> np.ndarray:
+    def kinematic_hessian_values(self, x: np.ndarray, lam: np.ndarray, convex: bool = False) -> np.ndarray:
         """Nonzeros (column-major, :attr:`hessian_sparsity`) of the upper triangle of
-        ``d2/dx2 lam_kin^T g_kin`` (tracking rows; the friction rows are linear)."""
+        ``d2/dx2 lam_kin^T g_kin`` (tracking rows; the friction rows are linear).
+
+        With ``convex``, every per-sample Hessian ``H_j`` (in ``z_j = (xi, q_j)``)
+        is replaced by its positive part ``V max(w, 0) V^T`` before the scatter,
+        so the sum is positive semi-definite."""
         x = np.asarray(x, dtype=float).ravel()
         lam = np.asarray(lam, dtype=float).ravel()
         N = self.n_samples
@@ -852,9 +767,123 @@ class LeggedCodesignNLP:
             H = np.asarray(hess(x[: self.n_design], q.T, lam3.T))  # (nz, nz N)
             nz = H.shape[0]
             H = H.reshape(nz, N, nz).transpose(1, 0, 2)  # (N, nz, nz)
+            if convex:
+                w, V = np.linalg.eigh(0.5 * (H + H.transpose(0, 2, 1)))
+                H = (V * np.maximum(w, 0.0)[:, None, :]) @ V.transpose(0, 2, 1)
             blocks.append(np.einsum("jzk,jzw,jwl->jkl", L, H, L, optimize=True).ravel())
         values = np.concatenate(blocks)[self._hessian_upper]
         return np.bincount(self._hessian_inverse, weights=values, minlength=self._hessian_keys.size)
+
+    def _build_trunk_hessian(self) -> None:
+        """Colouring and fixed scatter of the finite-difference Hessian of ``lam_h^T h``.
+
+        ``h_j`` (6 rows of sample j) depends on xi, the control points of
+        the window ``m_idx[j]`` of every leg and joint, and the stance
+        forces at j; it is linear in the forces. One colour perturbs one
+        design variable (all samples), or one (leg, joint, residue s mod
+        p1) set of control points: every window holds exactly one of them,
+        so the change of the per-sample gradient ``J_h,j^T lam_j`` is one
+        column of that sample's Hessian. The force columns follow by
+        symmetry (the force-force block is zero), so forces are not
+        perturbed. Entries estimated twice (both variables perturbed) are
+        averaged.
+        """
+        N, nd, p1, n_var = self.n_samples, self.n_design, self._p1, self.n_variables
+        self.trunk_hessian_step = 1e-7
+        self.hessian_evaluations = 0
+        self.design_damping = 0.0
+        diagonal = np.arange(nd, dtype=np.int64) * (n_var + 1)  # design block diagonal (for design_damping)
+        if self.constraint_curvature != "full":
+            kin_keys = self._hessian_keys if self.constraint_curvature != "none" else np.zeros(0, np.int64)
+            unique = np.unique(np.concatenate([kin_keys, diagonal]))
+            self._kinematic_targets = np.searchsorted(unique, kin_keys)
+            self._trunk_colors = []
+            self._set_constraint_hessian_keys(unique, diagonal)
+            return
+        pattern = self._base_pattern
+        rows = pattern.indices  # CSC order of dh/dx
+        cols = np.repeat(np.arange(n_var), np.diff(pattern.indptr))
+        sample = rows // 6
+        fixed = np.asarray(self.parametrization.lower) == np.asarray(self.parametrization.upper)
+        perturbed = np.zeros(n_var, dtype=bool)
+        colors = []  # (variables perturbed together, (N,) the perturbed variable of each sample)
+        for d in range(nd):
+            if not fixed[d]:
+                colors.append((np.array([d]), np.full(N, d)))
+                perturbed[d] = True
+        for task in self.tasks:
+            n = task.n_joints
+            for i in range(n):
+                for r in range(p1):
+                    members = np.arange(r, task.n_control, p1)
+                    m_j = self._m_idx[np.arange(N), (r - self._start) % p1]
+                    colors.append((task.offset + members * n + i, task.offset + m_j * n + i))
+                    perturbed[task.offset + members * n + i] = True
+        keys, weights = [], []
+        for _, v_of_sample in colors:
+            v = v_of_sample[sample]
+            lo, hi = np.minimum(cols, v), np.maximum(cols, v)
+            keys.append(hi * n_var + lo)  # column-major upper triangle
+            weights.append(np.where(perturbed[cols] & (cols != v), 0.5, 1.0))
+        kin_keys = self._hessian_keys
+        unique = np.unique(np.concatenate([kin_keys, diagonal] + keys))
+        self._trunk_colors = [c for c, _ in colors]
+        self._trunk_targets = [np.searchsorted(unique, k).astype(np.int64) for k in keys]
+        self._trunk_weights = weights
+        self._trunk_rows = rows
+        self._kinematic_targets = np.searchsorted(unique, kin_keys)
+        self._set_constraint_hessian_keys(unique, diagonal)
+
+    def _set_constraint_hessian_keys(self, keys: np.ndarray, diagonal: np.ndarray) -> None:
+        """Fix :attr:`constraint_hessian_sparsity` from sorted column-major upper-triangle keys."""
+        n_var = self.n_variables
+        self._constraint_hessian_keys = keys
+        self._design_diagonal_targets = np.searchsorted(keys, diagonal)
+        self.constraint_hessian_sparsity = ca.Sparsity.triplet(
+            n_var, n_var, (keys % n_var).tolist(), (keys // n_var).tolist()
+        )
+
+    def trunk_hessian_values(self, x: np.ndarray, lam_h: np.ndarray) -> np.ndarray:
+        """Nonzeros (:attr:`constraint_hessian_sparsity`) of the upper triangle of
+        ``d2/dx2 lam_h^T h(x)`` by forward differences of the analytic dh/dx.
+
+        Costs one dynamics evaluation per colour (design variables + joints
+        x p1); the cached evaluation at x is kept.
+        """
+        x = self.check_shape(x)
+        lam_h = np.asarray(lam_h, dtype=float).ravel()
+        count = self.jacobian_evaluations
+        J0 = self._evaluate(x).base_jacobian.data.copy()
+        cache_x, cache = self._cache_x, self._cache
+        step = self.trunk_hessian_step
+        lam_nz = lam_h[self._trunk_rows] / step
+        values = np.zeros(self._constraint_hessian_keys.size)
+        for variables, targets, weights in zip(self._trunk_colors, self._trunk_targets, self._trunk_weights):
+            xp = x.copy()
+            xp[variables] += step
+            dJ = self._evaluate(xp).base_jacobian.data - J0
+            values += np.bincount(targets, weights=weights * lam_nz * dJ, minlength=values.size)
+        self.hessian_evaluations += self.jacobian_evaluations - count
+        self.jacobian_evaluations = count
+        self._cache_x, self._cache = cache_x, cache
+        return values
+
+    def constraint_hessian_values(self, x: np.ndarray, lam: np.ndarray) -> np.ndarray:
+        """Nonzeros (:attr:`constraint_hessian_sparsity`) of the upper triangle of the constraint
+        curvature selected by :attr:`constraint_curvature`: nothing (``"none"``), the kinematic rows'
+        exact ``d2/dx2 lam_kin^T g_kin`` (``"kinematic"``), or that plus the trunk equation's
+        finite-difference Hessian (``"full"``)."""
+        lam = np.asarray(lam, dtype=float).ravel()
+        values = np.zeros(self._constraint_hessian_keys.size)
+        values[self._design_diagonal_targets] = self.design_damping
+        if self.constraint_curvature == "none":
+            return values
+        values[self._kinematic_targets] = self.kinematic_hessian_values(
+            x, lam, convex=self.constraint_curvature == "kinematic-convex"
+        )
+        if self.constraint_curvature == "full":
+            values += self.trunk_hessian_values(x, lam[self.n_kinematic_rows :])
+        return values
 
     def constraints(self, x: np.ndarray) -> np.ndarray:
         """g(x): foot-tracking errors [m], friction faces [N], trunk equation [N, N m]."""

@@ -33,6 +33,7 @@ import casadi as ca
 import numpy as np
 import scipy.sparse as sp
 
+from .casadi_callbacks import FixedPattern
 from .casadi_spatial import exp6_casadi, revolute_z_casadi
 from .design import Design
 from .dynamics import serial_chain_derivatives
@@ -41,6 +42,7 @@ from .inverse_kinematics import track_positions
 
 __all__ = [
     "CodesignNLP",
+    "VariableLayout",
     "TaskTranscription",
 ]
 
@@ -94,7 +96,60 @@ class TaskTranscription:
         return self.n_control * self.n_joints
 
 
-class CodesignNLP:
+class VariableLayout:
+    """Accessors shared by the NLPs (:class:`CodesignNLP`, :class:`codesign_nlp.legged.LeggedCodesignNLP`).
+
+    ``x = [xi, control points of every task/leg, ...]``; needs the attributes
+    ``n_variables``, ``n_design``, ``parametrization`` and ``design0``, and tasks with
+    ``offset``, ``n_variables``, ``n_control``, ``n_joints`` and ``basis``.
+    """
+
+    def check_shape(self, x: np.ndarray) -> np.ndarray:
+        """x as a float vector of the right length, or InputShapeError."""
+        x = np.asarray(x, dtype=float).ravel()
+        if x.shape != (self.n_variables,):
+            raise InputShapeError(f"x has {x.size} entries, the NLP has {self.n_variables} variables")
+        if not np.all(np.isfinite(x)):
+            raise InputShapeError("x holds NaN or inf")
+        return x
+
+    def design_values(self, x: np.ndarray) -> np.ndarray:
+        """The reduced design variables xi."""
+        return np.asarray(x)[: self.n_design]
+
+    def design(self, x: np.ndarray) -> Design:
+        """The design at x."""
+        return self.parametrization.design(self.design_values(x))
+
+    def control_points(self, x: np.ndarray, task: TaskTranscription) -> np.ndarray:
+        """(n_control, n_joints) control points of a task (or leg)."""
+        return np.asarray(x)[task.offset : task.offset + task.n_variables].reshape(task.n_control, task.n_joints)
+
+    def motion(self, x: np.ndarray, task: TaskTranscription) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Sampled (q, dq, ddq) of a task (or leg), each (N, n_joints) [rad, rad/s, rad/s^2] (eq. 3.2.10)."""
+        c = self.control_points(x, task)
+        return tuple(task.basis[d] @ c for d in range(3))
+
+    def _symbolic_design(self, xi):
+        """Frame placements T_k(xi) = exp(eta_k) T_k0, eta = B (xi - xi0), symbolic."""
+        B = np.asarray(self.parametrization.B)
+        xi0 = np.asarray(self.parametrization.initial)
+        eta = ca.mtimes(ca.DM(B), xi - ca.DM(xi0))
+        frames = {}
+        for k, name in enumerate(self.design0.names):
+            T0 = ca.DM(self.design0.placement(name))
+            block = B[6 * k : 6 * k + 6]
+            if not np.any(block):
+                frames[name] = T0
+            elif not np.any(block[3:]):
+                shift = ca.vertcat(ca.horzcat(ca.DM.eye(3), eta[6 * k : 6 * k + 3]), ca.DM([[0, 0, 0, 1]]))
+                frames[name] = shift @ T0
+            else:
+                frames[name] = exp6_casadi(eta[6 * k : 6 * k + 6]) @ T0
+        return frames
+
+
+class CodesignNLP(VariableLayout):
     """A co-design problem transcribed to an NLP (no solver options here).
 
     Args:
@@ -185,67 +240,34 @@ class CodesignNLP:
         upper[: self.n_design] = self.parametrization.upper
         return lower, upper
 
-    def check_shape(self, x: np.ndarray) -> np.ndarray:
-        """x as a float vector of the right length, or InputShapeError."""
-        x = np.asarray(x, dtype=float).ravel()
-        if x.shape != (self.n_variables,):
-            raise InputShapeError(f"x has {x.size} entries, the NLP has {self.n_variables} variables")
-        if not np.all(np.isfinite(x)):
-            raise InputShapeError("x holds NaN or inf")
-        return x
-
-    def design_values(self, x: np.ndarray) -> np.ndarray:
-        """The reduced design variables xi."""
-        return np.asarray(x)[: self.n_design]
-
-    def design(self, x: np.ndarray) -> Design:
-        """The design at x."""
-        return self.parametrization.design(self.design_values(x))
-
-    def control_points(self, x: np.ndarray, task: TaskTranscription) -> np.ndarray:
-        """(n_control, n_joints) control points of a task."""
-        return np.asarray(x)[task.offset : task.offset + task.n_variables].reshape(task.n_control, task.n_joints)
-
-    def motion(self, x: np.ndarray, task: TaskTranscription) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Sampled (q, dq, ddq), each (N, n_joints) [rad, rad/s, rad/s^2] (eq. 3.2.10)."""
-        c = self.control_points(x, task)
-        return tuple(task.basis[d] @ c for d in range(3))
-
     # ------------------------------------------------------------- dynamics
     def _build_sparsity(self) -> None:
         """Fixed (row, col) pattern of dr/dx and its CSC ordering."""
-        rows, cols = [], []
         self._task_rows = []
+        blocks = []
         row0 = 0
         for task in self.tasks:
-            N, n, p1 = len(task.times), task.n_joints, None
+            N, n = len(task.times), task.n_joints
             support = np.abs(task.basis).sum(axis=0) > 0  # (N, n_control)
             p1 = int(support.sum(axis=1).max())
             start = np.array([np.flatnonzero(s)[0] for s in support])
             start = np.minimum(start, task.n_control - p1)
             task_rows = row0 + np.arange(N * n).reshape(N, n)
-            # design columns: dense
-            r_d = np.repeat(task_rows.ravel(), self.n_design)
-            c_d = np.tile(np.arange(self.n_design), N * n)
             # motion columns: sample j, torque a, control m = start_j + s, joint i
             m_idx = start[:, None] + np.arange(p1)[None, :]  # (N, p1)
             col = task.offset + m_idx[:, :, None] * n + np.arange(n)[None, None, :]  # (N, p1, n)
-            r_m = np.broadcast_to(task_rows[:, :, None, None], (N, n, p1, n))
-            c_m = np.broadcast_to(col[:, None, :, :], (N, n, p1, n))
             self._task_rows.append((row0, start, p1))
-            rows += [r_d, r_m.ravel()]
-            cols += [c_d, c_m.ravel()]
+            blocks.append((task_rows[:, :, None], np.arange(self.n_design)[None, None, :]))  # design: dense
+            blocks.append((task_rows[:, :, None, None], col[:, None, :, :]))
             row0 += N * n
         self.n_residuals = row0
-        rows = np.concatenate(rows)
-        cols = np.concatenate(cols)
-        pattern = sp.csc_matrix((np.arange(rows.size, dtype=float) + 1, (rows, cols)), shape=(row0, self.n_variables))
-        pattern.sort_indices()
-        # permutation from our fill order to CSC data order
-        self._csc_order = pattern.data.astype(np.int64) - 1
-        self._csc_indptr = pattern.indptr
-        self._csc_indices = pattern.indices
-        self.residual_sparsity = ca.Sparsity(row0, self.n_variables, pattern.indptr.tolist(), pattern.indices.tolist())
+        # values come in the fill order (per task: design (N, n, nd), motion (N, n, p1, n))
+        pattern = FixedPattern(row0, self.n_variables)
+        for rows, cols in blocks:
+            pattern.add(rows, cols)
+        pattern.finish()
+        self._residual_pattern = pattern
+        self.residual_sparsity = pattern.sparsity
 
     def residual_and_jacobian(self, x: np.ndarray) -> tuple[np.ndarray, sp.csc_matrix]:
         """r(x) = stack_k sqrt(w dt_k) tau_k and its sparse Jacobian dr/dx.
@@ -293,8 +315,7 @@ class CodesignNLP:
                 d_motion += S_d[:, :, None, :] * B_d[:, None, :, None]
             d_motion *= scale
             values += [d_design.ravel(), d_motion.ravel()]
-        data = np.concatenate(values)[self._csc_order]
-        J = sp.csc_matrix((data, self._csc_indices, self._csc_indptr), shape=(self.n_residuals, self.n_variables))
+        J = self._residual_pattern.matrix(values)
         r = np.concatenate(residuals)
         self._cache_x = x.copy()
         self._cache = (r, J)
@@ -313,24 +334,6 @@ class CodesignNLP:
         return serial_chain_derivatives(design.screws(task.chain), phi, q, dq, ddq, self.base_acceleration).tau
 
     # ----------------------------------------------------------- kinematics
-    def _symbolic_design(self, xi):
-        """Frame placements T_k(xi) = exp(eta_k) T_k0, eta = B (xi - xi0), symbolic."""
-        B = np.asarray(self.parametrization.B)
-        xi0 = np.asarray(self.parametrization.initial)
-        eta = ca.mtimes(ca.DM(B), xi - ca.DM(xi0))
-        frames = {}
-        for k, name in enumerate(self.design0.names):
-            T0 = ca.DM(self.design0.placement(name))
-            block = B[6 * k : 6 * k + 6]
-            if not np.any(block):
-                frames[name] = T0
-            elif not np.any(block[3:]):
-                shift = ca.vertcat(ca.horzcat(ca.DM.eye(3), eta[6 * k : 6 * k + 3]), ca.DM([[0, 0, 0, 1]]))
-                frames[name] = shift @ T0
-            else:
-                frames[name] = exp6_casadi(eta[6 * k : 6 * k + 6]) @ T0
-        return frames
-
     def _end_effector_position(self, frames, task: TaskTranscription, q):
         """p_ee = (prod_i T_i Rz(q_i) T_i^-1) p_ee0 for one sample (eq. A.3.11)."""
         T = ca.DM.eye(4)

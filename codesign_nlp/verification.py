@@ -29,7 +29,7 @@ The feed-forward ``tau_ff`` is either
   torques then show as tracking errors and PD effort. This is the form legged
   robots need (their planned torques hold the contact forces); the thesis
   (section 4.2.1) adds "the P signal of the external foot forces" for the
-  quadruped, the legged hook not implemented yet.
+  quadruped: :mod:`codesign_nlp.legged_verification`.
 
 Simulation (:func:`simulate_plan`): fixed base, start at ``q(t_0)``,
 ``dq(t_0)``; every step the state is evaluated (``mj_forward``), the mass
@@ -1054,8 +1054,15 @@ def verify_result(
     settings: MujocoSettings | None = None,
     controller: ComputedTorqueController | None = None,
     thresholds: VerificationThresholds | None = None,
+    legged_controller=None,
 ) -> dict:
     """Simulate every task of a solve for both designs; write ``verify.json``.
+
+    A legged (``[gait]``, floating-base) result is walked instead by
+    :func:`codesign_nlp.legged_verification.verify_legged` (its own
+    ``verify.json`` layout, ``"kind": "legged"``; ``settings`` default to
+    :data:`~codesign_nlp.legged_verification.DEFAULT_LEGGED_SETTINGS`,
+    ``legged_controller`` to :class:`~codesign_nlp.legged_verification.LeggedController()`).
 
     ``verify.json`` (written atomically into ``result_dir``) holds:
 
@@ -1089,21 +1096,29 @@ def verify_result(
         The ``verify.json`` dictionary.
 
     Raises:
-        CodesignError: missing or invalid files, a floating-base (legged)
-            problem (not supported yet).
+        CodesignError: missing or invalid files, a floating-base problem
+            without a gait.
     """
-    settings = MujocoSettings() if settings is None else settings
-    controller = ComputedTorqueController() if controller is None else controller
-    thresholds = VerificationThresholds() if thresholds is None else thresholds
     loaded = load_result(result_dir)
     problem = loaded.problem
     if problem.floating_base:
-        # Legged hook: needs the base trajectory in solution.npz, the contact
-        # force term of the controller and the fall check (trunk_fell).
-        raise CodesignError(
-            f"{loaded.result_file}: problem '{problem.name}' has a floating base; "
-            "MuJoCo verification of legged robots is not implemented yet"
-        )
+        from .legged_verification import verify_legged
+
+        if getattr(problem, "gait", None) is None:
+            raise CodesignError(
+                f"{loaded.result_file}: problem '{problem.name}' has a floating base but no [gait]; "
+                "only gait (legged) problems can be verified with a floating base"
+            )
+        if render:
+            print("codesign verify: rendering is not supported for legged results (skipped)", file=sys.stderr)
+        report = verify_legged(loaded, settings=settings, controller=legged_controller)
+        if render:
+            report["render"] = {"requested": True, "files": [], "skipped": "not supported for legged results"}
+            write_json_atomic(loaded.directory / "verify.json", report)
+        return report
+    settings = MujocoSettings() if settings is None else settings
+    controller = ComputedTorqueController() if controller is None else controller
+    thresholds = VerificationThresholds() if thresholds is None else thresholds
     report_designs = {}
     simulations = {}
     for label in DESIGN_LABELS:

@@ -126,3 +126,46 @@ def test_solve_with_pg_writes_result_schema_and_history(small, tmp_path):
     assert record["solver"] == "pg" and record["iterations"] >= 1
     assert record["effort_final"] < record["effort_initial"]
     assert {"effort", "time_s", "constraint_violation", "step_size"} <= set(record["history"][0])
+
+
+# ------------------------------------------------------------- legged NLP
+@pytest.fixture(scope="module")
+def reduced_legs(tmp_path_factory):
+    """A 2 s, one-cycle Laikago gait (31 control points): (path, nlp, x0)."""
+    from pathlib import Path
+
+    from codesign_nlp.transcribe import transcribe
+
+    text = (Path(__file__).resolve().parents[1] / "problems" / "laikago_quasistatic_legs.toml").read_text()
+    for old, new in [("duration = 8.0", "duration = 2.0"), ("n_cycles = 2", "n_cycles = 1"),
+                     ("n_control = 121", "n_control = 31"), ("tolerance = 1e-4", "tolerance = 1e-3"),
+                     ("print_level = 5", "print_level = 0")]:
+        assert text.count(old) == 1, old
+        text = text.replace(old, new)
+    path = tmp_path_factory.mktemp("compare_legs") / "reduced_legs.toml"
+    path.write_text(text)
+    nlp = transcribe(load_problem(path))
+    return path, nlp, nlp.initial_guess()
+
+
+def test_generic_finite_differences_on_the_legged_nlp(reduced_legs):
+    """ipopt-fd's provider on the legged NLP: coloured central differences equal the analytic Jacobian."""
+    _, nlp, x0 = reduced_legs
+    provider = finite_difference_jacobian(nlp)
+    assert len(provider.groups) < nlp.n_variables / 5  # the colouring groups many columns per evaluation
+    r, J = provider(x0)
+    r_ref, J_ref = nlp.residual_and_jacobian(x0)
+    np.testing.assert_allclose(r, r_ref, rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(J.indptr, J_ref.indptr)
+    np.testing.assert_array_equal(J.indices, J_ref.indices)
+    assert np.abs(J.data - J_ref.data).max() < 1e-6 * np.abs(J_ref.data).max()
+
+
+def test_ad_on_the_legged_nlp_is_a_not_supported_row(reduced_legs):
+    """ipopt-ad does not exist for the legged NLP: a row with status not_supported, no crash."""
+    from codesign_nlp.comparison import solve_and_record
+
+    path, nlp, x0 = reduced_legs
+    record = solve_and_record("ipopt-ad", load_solver_settings(path), load_problem(path), nlp, x0)
+    assert record["status"].startswith("not_supported: ") and record["success"] is False
+    assert record["effort_final"] is None

@@ -8,6 +8,7 @@ import casadi as ca
 import numpy as np
 import pinocchio as pin
 import pytest
+import scipy.sparse as sp
 
 from codesign_nlp.exceptions import ProblemFileError
 from codesign_nlp.legged import LeggedCodesignNLP
@@ -271,8 +272,8 @@ def test_jacobian_patterns_are_fixed(legs):
 
 
 def test_casadi_constraint_function_and_hessian(legs):
-    """The MX constraint function's CasADi Jacobian equals constraint_jacobian; the Hessian callback
-    equals CasADi's Hessian of the kinematic rows."""
+    """The MX constraint function's CasADi Jacobian equals constraint_jacobian; the default
+    constraint Hessian is zero (pure Gauss-Newton hess_lag) but for design_damping on the design diagonal."""
     nlp, x0 = legs
     x = _perturbed(nlp, x0, seed=7)
     xs = ca.MX.sym("x", nlp.n_variables)
@@ -280,13 +281,77 @@ def test_casadi_constraint_function_and_hessian(legs):
     difference = jac(x).sparse() - nlp.constraint_jacobian(x)
     assert abs(difference).max() < 1e-10
     lam = np.random.default_rng(7).standard_normal(nlp.constraint_lower.size)
-    ls = ca.MX.sym("lam", nlp.n_kinematic_rows)
+    assert nlp.constraint_curvature == "none" and nlp.design_damping == 0.0
+    H = nlp.constraint_hessian_function(x, lam)
+    assert H.nnz() == nlp.n_design and np.all(np.asarray(H.nonzeros()) == 0.0)  # the design diagonal only
+    nlp.design_damping = 2.5
+    try:
+        H = nlp.constraint_hessian_function(x, lam).sparse()
+    finally:
+        nlp.design_damping = 0.0
+    assert np.array_equal(H.diagonal()[: nlp.n_design], np.full(nlp.n_design, 2.5)) and H.nnz == nlp.n_design
+
+
+@pytest.fixture(scope="module")
+def legs_full(legs):
+    """The leg-length problem with the full constraint curvature (kinematic + finite-difference trunk)."""
+    return LeggedCodesignNLP(load_problem(LEGS), constraint_curvature="full"), legs[1]
+
+
+def test_constraint_hessian_full(legs_full):
+    """constraint_curvature="full": the kinematic part equals CasADi's Hessian of the kinematic rows,
+    and the trunk part equals central differences of dh/dx^T lam_h along random directions."""
+    nlp, x0 = legs_full
+    x = _perturbed(nlp, x0, seed=7)
+    rng = np.random.default_rng(7)
+    lam = rng.standard_normal(nlp.constraint_lower.size)
+    n, nk = nlp.n_variables, nlp.n_kinematic_rows
+    xs = ca.MX.sym("x", n)
+    ls = ca.MX.sym("lam", nk)
     hess = ca.Function(
         "kinematic_hess", [xs, ls], [ca.triu(ca.hessian(ca.dot(ls, nlp.kinematic_constraint_function(xs)), xs)[0])]
     )
-    expected = hess(x, lam[: nlp.n_kinematic_rows]).sparse()
-    got = nlp.constraint_hessian_function(x, lam).sparse()
-    assert abs(expected - got).max() < 1e-10 * (1 + abs(expected).max())
+    expected_kin = hess(x, lam[:nk]).sparse()
+    keys = nlp._hessian_keys
+    got_kin = sp.csc_matrix((nlp.kinematic_hessian_values(x, lam), (keys % n, keys // n)), shape=(n, n))
+    assert abs(expected_kin - got_kin).max() < 1e-10 * (1 + abs(expected_kin).max())
+    count = nlp.jacobian_evaluations
+    H = nlp.constraint_hessian_function(x, lam).sparse()
+    assert nlp.jacobian_evaluations == count  # finite-difference evaluations are counted apart
+    H = H + sp.triu(H, 1).T
+    lam_h = lam[nk:]
+    step = 1e-5
+    for seed in range(2):
+        v = np.random.default_rng(seed).standard_normal(n)
+        Hv = (
+            nlp.base_equation_jacobian(x + step * v).T @ lam_h - nlp.base_equation_jacobian(x - step * v).T @ lam_h
+        ) / (2 * step)
+        full = (expected_kin + sp.triu(expected_kin, 1).T) @ v + Hv
+        assert np.abs(H @ v - full).max() < 1e-5 * np.abs(full).max()
+
+
+def test_convexified_kinematic_hessian(legs_full):
+    """convex=True keeps the positive part of every per-sample Hessian: the sum is positive
+    semi-definite, and equal to the exact one when that is already so (lam = 0)."""
+    nlp, x0 = legs_full
+    x = _perturbed(nlp, x0, seed=9)
+    n = nlp.n_variables
+    keys = nlp._hessian_keys
+    lam = np.random.default_rng(9).standard_normal(nlp.constraint_lower.size)
+
+    def matrix(values):
+        H = sp.csc_matrix((values, (keys % n, keys // n)), shape=(n, n))
+        return H + sp.triu(H, 1).T
+
+    exact = matrix(nlp.kinematic_hessian_values(x, lam))
+    convex = matrix(nlp.kinematic_hessian_values(x, lam, convex=True))
+    scale = abs(exact).max()
+    rng = np.random.default_rng(10)
+    quadratic = [v @ (exact @ v) for v in rng.standard_normal((20, n))]
+    assert min(quadratic) < 0.0  # the exact curvature is indefinite
+    for v in rng.standard_normal((20, n)):
+        assert v @ (convex @ v) >= -1e-9 * scale * (v @ v)
+    assert abs(matrix(nlp.kinematic_hessian_values(x, 0 * lam, convex=True))).max() == 0.0
 
 
 # ---------------------------------------------------------------- symmetry

@@ -13,6 +13,8 @@ from small_problems import SMALL_2R, write_small_2r
 from codesign_nlp.problem import load_problem, load_solver_settings
 from codesign_nlp.projected_gradient import (
     ProjectedGradientSolver,
+    project_forces,
+    project_motion_into_bands,
     reproject_motion,
     smoothed_l1_penalty,
     smoothed_l1_penalty_derivative,
@@ -188,3 +190,98 @@ def test_collapsing_step_returns_failure(small, monkeypatch):
     result = solver.solve(nlp, x0)
     assert (result.status, result.success, result.iterations) == ("step_size_collapsed", False, 0)
     assert result.effort_final == pytest.approx(result.effort_initial)
+
+
+# ------------------------------------------------- feasibility of the re-projection
+SMALL_2R_WIDER_BAND = SMALL_2R.replace("tolerance = 1e-3", "tolerance = 1.5e-3")
+
+
+@pytest.fixture(scope="module")
+def small_feasible(tmp_path_factory):
+    """The small 2-R problem with a 1.5e-3 m band: its 8-point spline can be inside it, the fit alone is not."""
+    path = write_small_2r(tmp_path_factory.mktemp("pg_band"), SMALL_2R_WIDER_BAND)
+    nlp = CodesignNLP(load_problem(path))
+    return nlp, nlp.initial_guess(), load_solver_settings(path)
+
+
+def _fit_only(nlp, x):
+    """IK + least-squares fit without the band projection (bands opened while it runs)."""
+    lower, upper = nlp.constraint_lower.copy(), nlp.constraint_upper.copy()
+    try:
+        nlp.constraint_lower[:], nlp.constraint_upper[:] = -np.inf, np.inf
+        return reproject_motion(nlp, x)
+    finally:
+        nlp.constraint_lower[:], nlp.constraint_upper[:] = lower, upper
+
+
+def test_solve_ends_feasible(small_feasible):
+    """PG starts outside the band (the fit's overshoot) and ends inside it at every iterate (eq. 3.3.26)."""
+    nlp, x0, settings = small_feasible
+    assert nlp.constraint_violation(x0) > 1e-5
+    result = ProjectedGradientSolver(settings).solve(nlp, x0)
+    assert result.iterations > 0
+    assert result.effort_final < result.effort_initial
+    assert nlp.constraint_violation(result.x) <= 1e-6
+    assert all(h["constraint_violation"] <= 1e-6 for h in result.history)
+
+
+def test_band_projection_returns_inside_the_band(small_feasible):
+    """After a design change, IK + fit leaves the band; the band projection brings it back, design unchanged."""
+    nlp, x0, _ = small_feasible
+    moved = x0.copy()
+    moved[0] -= 0.05  # joint2.y [m]
+    fit_only = _fit_only(nlp, moved)
+    assert nlp.constraint_violation(fit_only) > 1e-5
+    projected = project_motion_into_bands(nlp, fit_only)
+    np.testing.assert_array_equal(projected[: nlp.n_design], moved[: nlp.n_design])
+    assert nlp.constraint_violation(projected) <= 1e-9
+    # the full re-projection does the same from the moved point
+    assert nlp.constraint_violation(reproject_motion(nlp, moved)) <= 1e-9
+    # a small correction: the control points move by far less than their own size
+    assert np.abs(projected - fit_only).max() < 0.05 * np.abs(fit_only[nlp.n_design :]).max()
+
+
+# ------------------------------------------------------------- legged NLP
+@pytest.fixture(scope="module")
+def reduced_legs(tmp_path_factory):
+    """A 2 s, one-cycle Laikago gait with 31 control points and a 1e-3 m band: (nlp, x0, settings)."""
+    from pathlib import Path
+
+    from codesign_nlp.transcribe import transcribe
+
+    text = (Path(__file__).resolve().parents[1] / "problems" / "laikago_quasistatic_legs.toml").read_text()
+    for old, new in [("duration = 8.0", "duration = 2.0"), ("n_cycles = 2", "n_cycles = 1"),
+                     ("n_control = 121", "n_control = 31"), ("tolerance = 1e-4", "tolerance = 1e-3"),
+                     ("print_level = 5", "print_level = 0")]:
+        assert text.count(old) == 1, old
+        text = text.replace(old, new)
+    path = tmp_path_factory.mktemp("legs") / "reduced_legs.toml"
+    path.write_text(text)
+    nlp = transcribe(load_problem(path))
+    return nlp, nlp.initial_guess(), dataclasses.replace(load_solver_settings(path), pg_max_iterations=2)
+
+
+def test_force_projection_solves_the_trunk_equation(reduced_legs):
+    """With design and motion fixed, the projected forces satisfy the trunk equation and the pyramid."""
+    nlp, x0, _ = reduced_legs
+    x = x0.copy()
+    for task in nlp.tasks:
+        x[task.force_offset : task.force_offset + task.n_forces] *= 1.2  # off the trunk equation
+    assert np.abs(nlp.base_equation(x)).max() > 1.0
+    projected = project_forces(nlp, x)
+    n_motion_end = min(t.force_offset for t in nlp.tasks)
+    np.testing.assert_array_equal(projected[:n_motion_end], x[:n_motion_end])
+    assert np.abs(nlp.base_equation(projected)).max() < 1e-8
+    assert nlp.friction_margin(projected) > -1e-8
+
+
+def test_pg_runs_on_the_legged_nlp(reduced_legs):
+    """Two PG iterations on the legged NLP lower the effort and keep every constraint (trunk equation too)."""
+    nlp, x0, settings = reduced_legs
+    result = ProjectedGradientSolver(settings).solve(nlp, x0)
+    assert result.status == "max_iterations" and result.iterations == 2
+    assert result.effort_final < result.effort_initial
+    assert np.abs(nlp.base_equation(result.x)).max() < 1e-8
+    assert nlp.constraint_violation(result.x) <= 1e-6
+    assert nlp.friction_margin(result.x) > -1e-8
+    assert not np.array_equal(result.x[: nlp.n_design], x0[: nlp.n_design])

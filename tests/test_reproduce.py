@@ -1,0 +1,175 @@
+"""codesign reproduce: report sections, figures, failing steps, thesis constants."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from codesign_nlp import reproduce
+from codesign_nlp.cli import main
+
+
+def test_thesis_constants():
+    t = reproduce.THESIS
+    assert t["table-4.1"] == {
+        "link 1 length (m)": (1.5, 0.994),
+        "link 2 length (m)": (1.5, 1.844),
+        "effort": (978.649, 789.453),
+        "tracking error (m)": (1.2412e-06, 2.5739e-06),
+    }
+    assert t["table-4.2"] == {
+        "front upper leg length (m)": (0.253, 0.269),
+        "front lower leg length (m)": (0.278, 0.237),
+        "rear upper leg length (m)": (0.253, 0.278),
+        "rear lower leg length (m)": (0.278, 0.230),
+        "effort (Matlab)": (4477.644, 3660.171),
+        "effort (MuJoCo)": (5599.212, 4025.264),
+    }
+    assert t["figure-4.10"] == {"effort": (4477.644, 2910.441)}
+    assert reproduce.thesis_value("table-4.2", "effort (MuJoCo)", "after") == 4025.264
+    assert reproduce.thesis_value("table-4.1", "effort (MuJoCo)", "after") is None
+    assert reproduce.relative_difference(110.0, 100.0) == pytest.approx(0.1)
+    assert reproduce.relative_difference(None, 100.0) is None
+
+
+def test_every_row_that_can_differ_has_an_explanation():
+    # The initial link and leg lengths are the thesis's own (Table A.1); everything else may differ.
+    for target, rows in reproduce.THESIS.items():
+        for row in rows:
+            for phase in ("before", "after"):
+                if phase == "before" and "length" in row:
+                    continue
+                assert reproduce.explanation(target, row, phase) != "No explanation recorded.", (target, row, phase)
+    assert "Figure 4.1" in reproduce.explanation("table-4.1", "effort", "before")
+    assert "[1, 2] m" in reproduce.explanation("table-4.1", "effort", "after")
+    assert "gait" in reproduce.explanation("table-4.2", "effort (Matlab)", "before")
+
+
+@pytest.fixture(scope="module")
+def quick_2r(tmp_path_factory):
+    """A quick table-4.1 run with tiny iteration limits and a projected gradient that raises."""
+    out = tmp_path_factory.mktemp("repro")
+    mp = pytest.MonkeyPatch()
+    mp.setitem(reproduce.QUICK_ITERATIONS, "ipopt", 3)
+    mp.setattr(reproduce, "TWO_R_VARIANTS", reproduce.TWO_R_VARIANTS[1:])  # the bounded file only: fast
+    import codesign_nlp.solvers as solvers
+
+    real = solvers.make_solver
+
+    def make_solver(name, settings, nlp):
+        if name == "pg":
+            raise RuntimeError("pg deliberately broken by the test")
+        return real(name, settings, nlp)
+
+    mp.setattr(solvers, "make_solver", make_solver)
+    try:
+        run = reproduce.run_reproduction("table-4.1", out, quick=True, isolate=False)  # the patch must apply
+    finally:
+        mp.undo()
+    return run
+
+
+def test_quick_table_4_1_report_and_figures(quick_2r):
+    import matplotlib.image as mpimg
+
+    report = (quick_2r.out_dir / "report.md").read_text()
+    assert "## Table 4.1" in report
+    assert "## Table 4.2" not in report and "## Figure 4.10" not in report
+    assert "## Differences from the thesis" in report and "## Versions" in report
+    assert "| effort | 978.649 |" in report
+    assert "Figure 4.1" in report  # the explanation of the initial effort
+    names = [name for name, _ in quick_2r.sections[0].figures]
+    assert "figure_4_2_effort_history.png" in names
+    assert "figure_4_4_joint_torques_bounded.png" in names and "morphology_2r_bounded.png" in names
+    for name in names:
+        image = mpimg.imread(quick_2r.out_dir / name)
+        assert image.ndim == 3 and image.shape[0] > 100 and image.shape[1] > 100
+    assert (quick_2r.out_dir / "table-4.1" / "bounded" / "ipopt" / "verify.json").exists()
+
+
+def test_failing_step_is_reported_not_raised(quick_2r):
+    assert not quick_2r.ok
+    steps = quick_2r.sections[0].steps
+    failed = [s for s in steps if not s.ok]
+    assert failed and all("pg" in s.name for s in failed)
+    assert any(s.ok and "ipopt" in s.name for s in steps)
+    report = (quick_2r.out_dir / "report.md").read_text()
+    assert "FAILED: RuntimeError: pg deliberately broken" in report
+    assert "SOME STEPS FAILED" in report
+
+
+def test_all_sections_present_when_every_solve_fails(tmp_path, monkeypatch, capsys):
+    def broken(path, solver_name, out_dir, quick, legged=False):
+        raise RuntimeError(f"no solve of {path.name}")
+
+    monkeypatch.setattr(reproduce, "_run_solve", broken)
+    code = main(["reproduce", "all", "--quick", "--out", str(tmp_path)])
+    assert code != 0
+    report = (tmp_path / "report.md").read_text()
+    for title in ("## Table 4.1", "## Table 4.2", "## Figure 4.10", "## Differences from the thesis"):
+        assert title in report
+    assert report.count("no solve of") >= 6
+    out = capsys.readouterr()
+    assert "total wall time" in out.out
+    assert "failed" in out.err
+
+
+def test_figures_on_synthetic_arrays(tmp_path):
+    import matplotlib.image as mpimg
+
+    from codesign_nlp import figures
+
+    t = np.linspace(0, 1, 11)
+    frames = np.repeat(np.eye(4)[None], 3, axis=0)
+    frames[1, :3, 3] = [0, 0, -0.3]
+    frames[2, :3, 3] = [0.1, 0, -0.6]
+    arrays = {
+        "frame_names": np.array(["base", "j", "ee"]), "frames_initial": frames, "frames": frames * 1.0,
+        "leg/times": t, "leg/q": np.c_[t, t ** 2], "leg/initial_q": np.c_[t, -t], "leg/joints": np.array(["a", "b"]),
+    }
+    topology = {"base": (None, "base"), "j": ("base", "joint"), "ee": ("j", "end_effector")}
+    paths = [
+        figures.plot_task_trajectories(arrays, "q", tmp_path / "q.png"),
+        figures.plot_morphology(arrays, topology, tmp_path / "m.png", views=("xz", "yz"), show_axes=True),
+        figures.plot_effort_histories({"a": [{"iteration": 0, "effort": 2.0}, {"iteration": 1, "effort": 1.0}]},
+                                      tmp_path / "e.png", reference=(2.0, 1.5)),
+    ]
+    for path in paths:
+        assert mpimg.imread(path).shape[2] in (3, 4)
+    with pytest.raises(ValueError):
+        figures.plot_task_trajectories(arrays, "tau", tmp_path / "none.png")
+
+
+def test_time_limit_kills_the_solver_process(tmp_path, monkeypatch):
+    """An isolated solve beyond the time limit is a failed step; the run goes on (and stays short)."""
+    import time as _time
+
+    monkeypatch.setattr(reproduce, "TWO_R_VARIANTS", reproduce.TWO_R_VARIANTS[:1])
+    monkeypatch.setattr(reproduce, "TWO_R_SOLVERS", ("ipopt", "pg"))
+    start = _time.perf_counter()
+    run = reproduce.run_reproduction("table-4.1", tmp_path, quick=True, time_limit_s=0.3)
+    assert _time.perf_counter() - start < 20
+    steps = run.sections[0].steps
+    assert not run.ok and len(steps) == 2
+    assert all("time limit" in step.error for step in steps)
+    assert "time limit of 0.3 s exceeded" in (tmp_path / "report.md").read_text()
+
+
+def test_isolated_solve_reports_the_child_error(tmp_path, monkeypatch):
+    monkeypatch.setattr(reproduce, "TWO_R_VARIANTS", (("free", "no_such_file.toml"),))
+    monkeypatch.setattr(reproduce, "TWO_R_SOLVERS", ("ipopt",))
+    run = reproduce.run_reproduction("table-4.1", tmp_path, quick=True)
+    step = run.sections[0].steps[0]
+    assert not step.ok and "no_such_file.toml" in step.error
+
+
+def test_bounds_note_marks_lengths_on_a_bound():
+    from types import SimpleNamespace
+
+    spec = SimpleNamespace(kind="link_length", parent="FR_T2", child="FR_T3", lower=0.2, upper=0.3)
+    problem = SimpleNamespace(design_variables=(spec,))
+    record = {"leg_lengths_m": {"FR": {"FR_T1->FR_T2": 0.05, "FR_T2->FR_T3": 0.2, "FR_T3->FR_foot": 0.25}}}
+    rows = [reproduce.Row(name, 0.25, 0.2) for name, _, _ in reproduce._LEG_ROWS]
+    note = reproduce._bounds_note(problem, record, rows)
+    assert "front upper leg [0.2000, 0.3000]" in note and "front upper leg on its lower bound" in note
+    assert reproduce._bounds_note(SimpleNamespace(), record, rows) == ""
