@@ -66,7 +66,7 @@ def _command_solve(args: argparse.Namespace) -> int:
         settings = dataclasses.replace(
             settings, max_iterations=args.max_iterations, pg_max_iterations=args.max_iterations
         )
-    nlp = transcribe(problem)
+    nlp = transcribe(problem, settings)
     x0 = nlp.initial_guess()
     solver = make_solver(args.solver, settings, nlp)
     print(f"codesign solve: {problem.name} with {args.solver} ({nlp.n_variables} variables, "

@@ -229,7 +229,7 @@ def run_comparison(
     settings = dataclasses.replace(load_solver_settings(problem_path), print_level=print_level)
     if max_iterations is not None:
         settings = dataclasses.replace(settings, max_iterations=max_iterations, pg_max_iterations=max_iterations)
-    nlp = transcribe(problem)
+    nlp = transcribe(problem, settings)
     x0 = nlp.initial_guess()
     log = log or (lambda *args, **kwargs: None)
     log(f"codesign compare: {problem.name} ({nlp.n_variables} variables, {nlp.constraint_lower.size} constraints, "

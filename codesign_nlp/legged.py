@@ -97,7 +97,9 @@ kinematic curvature ``lam^T d2p/dx2`` alone is indefinite, and Ipopt's
 regularisation (probably) then damps the weakly-curved force directions; dropping it
 (Ipopt's filter line search keeps global convergence, only the local rate
 can suffer) was the change that helped. On laikago_quasistatic_free.toml
-no variant converged in the time box (see that file). A separate
+(48 frame twists, most ending on a bound) only ``"full"`` converged
+(Solve_Succeeded, 255 iterations / 1128 s loaded); ``"none"`` stops at 500
+iterations (see that file). A separate
 ``design_damping`` (default 0) adds a constant to the design block's
 diagonal of the Hessian approximation (steps in the weakly-curved design
 directions, e.g. a joint frame sliding along its own axis, are damped; the

@@ -389,7 +389,7 @@ def _solve(path: Path, solver_name: str, out_dir: Path, quick: bool, legged: boo
         limit = QUICK_ITERATIONS["legged" if legged else solver_name]
         settings = dataclasses.replace(settings, max_iterations=limit, pg_max_iterations=limit)
     start = time.perf_counter()
-    nlp = transcribe(problem)
+    nlp = transcribe(problem, settings)
     x0 = nlp.initial_guess()
     _print(f"    {problem.name}: transcribed in {time.perf_counter() - start:.1f} s "
            f"({nlp.n_variables} variables, {nlp.constraint_lower.size} constraints); solving with {solver_name} "

@@ -5,8 +5,14 @@ from __future__ import annotations
 __all__ = ["transcribe"]
 
 
-def transcribe(problem):
+def transcribe(problem, settings=None):
     """The NLP of a loaded problem.
+
+    Args:
+        problem: A loaded :class:`~codesign_nlp.problem.Problem`.
+        settings: Optional :class:`~codesign_nlp.solver_settings.SolverSettings`;
+            its ``constraint_curvature`` selects the Hessian variant of legged
+            NLPs.
 
     Returns:
         :class:`~codesign_nlp.legged.LeggedCodesignNLP` for a floating-base
@@ -16,7 +22,8 @@ def transcribe(problem):
     if getattr(problem, "gait", None) is not None:
         from .legged import LeggedCodesignNLP
 
-        return LeggedCodesignNLP(problem)
+        curvature = getattr(settings, "constraint_curvature", "none")
+        return LeggedCodesignNLP(problem, constraint_curvature=curvature)
     from .transcription import CodesignNLP
 
     return CodesignNLP(problem)
