@@ -74,3 +74,25 @@ def write_small_2r(folder: Path, text: str = SMALL_2R) -> Path:
     path = Path(folder) / "small_2r.toml"
     path.write_text(text)
     return path
+
+
+LEGS_FILE = Path(__file__).resolve().parents[1] / "problems" / "laikago_quasistatic_legs.toml"
+REDUCED_LEGS_EDITS = [
+    ("duration = 8.0", "duration = 2.0"),
+    ("n_cycles = 2", "n_cycles = 1"),
+    ("n_control = 121", "n_control = 31"),
+    ("tolerance = 1e-4", "tolerance = 1e-3"),
+    ("print_level = 5", "print_level = 0"),
+]
+
+
+def write_reduced_legs(folder: Path) -> Path:
+    """Write the Laikago legs problem reduced to a 2 s, one-cycle gait with
+    31 control points and a 1e-3 m tracking band into folder."""
+    text = LEGS_FILE.read_text()
+    for old, new in REDUCED_LEGS_EDITS:
+        assert text.count(old) == 1, old
+        text = text.replace(old, new)
+    path = Path(folder) / "reduced_legs.toml"
+    path.write_text(text)
+    return path

@@ -6,7 +6,7 @@ import json
 
 import numpy as np
 import pytest
-from small_problems import write_small_2r
+from small_problems import write_reduced_legs, write_small_2r
 
 from codesign_nlp import comparison
 from codesign_nlp.cli import main
@@ -132,18 +132,9 @@ def test_solve_with_pg_writes_result_schema_and_history(small, tmp_path):
 @pytest.fixture(scope="module")
 def reduced_legs(tmp_path_factory):
     """A 2 s, one-cycle Laikago gait (31 control points): (path, nlp, x0)."""
-    from pathlib import Path
-
     from codesign_nlp.transcribe import transcribe
 
-    text = (Path(__file__).resolve().parents[1] / "problems" / "laikago_quasistatic_legs.toml").read_text()
-    for old, new in [("duration = 8.0", "duration = 2.0"), ("n_cycles = 2", "n_cycles = 1"),
-                     ("n_control = 121", "n_control = 31"), ("tolerance = 1e-4", "tolerance = 1e-3"),
-                     ("print_level = 5", "print_level = 0")]:
-        assert text.count(old) == 1, old
-        text = text.replace(old, new)
-    path = tmp_path_factory.mktemp("compare_legs") / "reduced_legs.toml"
-    path.write_text(text)
+    path = write_reduced_legs(tmp_path_factory.mktemp("compare_legs"))
     nlp = transcribe(load_problem(path))
     return path, nlp, nlp.initial_guess()
 

@@ -8,7 +8,7 @@ import json
 import numpy as np
 import pytest
 from finite_differences import central_difference
-from small_problems import SMALL_2R, write_small_2r
+from small_problems import SMALL_2R, write_reduced_legs, write_small_2r
 
 from codesign_nlp.problem import load_problem, load_solver_settings
 from codesign_nlp.projected_gradient import (
@@ -245,18 +245,9 @@ def test_band_projection_returns_inside_the_band(small_feasible):
 @pytest.fixture(scope="module")
 def reduced_legs(tmp_path_factory):
     """A 2 s, one-cycle Laikago gait with 31 control points and a 1e-3 m band: (nlp, x0, settings)."""
-    from pathlib import Path
-
     from codesign_nlp.transcribe import transcribe
 
-    text = (Path(__file__).resolve().parents[1] / "problems" / "laikago_quasistatic_legs.toml").read_text()
-    for old, new in [("duration = 8.0", "duration = 2.0"), ("n_cycles = 2", "n_cycles = 1"),
-                     ("n_control = 121", "n_control = 31"), ("tolerance = 1e-4", "tolerance = 1e-3"),
-                     ("print_level = 5", "print_level = 0")]:
-        assert text.count(old) == 1, old
-        text = text.replace(old, new)
-    path = tmp_path_factory.mktemp("legs") / "reduced_legs.toml"
-    path.write_text(text)
+    path = write_reduced_legs(tmp_path_factory.mktemp("legs"))
     nlp = transcribe(load_problem(path))
     return nlp, nlp.initial_guess(), dataclasses.replace(load_solver_settings(path), pg_max_iterations=2)
 
