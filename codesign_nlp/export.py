@@ -20,7 +20,7 @@ name, so a loaded model may list the joints of a branching design in another
 order than :attr:`Design.joint_names`; serial chains and name-sorted siblings
 (e.g. FL, FR, RL, RR legs) keep it. Match joints by name.
 
-MJCF is the :func:`~codesign_nlp.mujoco_model.build_mujoco_spec` spec saved
+MJCF is the :func:`~codesign_nlp.verify.mujoco_model.build_mujoco_spec` spec saved
 with ``MjSpec.to_xml`` (written as specified, every number exact).
 """
 
@@ -32,9 +32,9 @@ from typing import Mapping, Sequence
 import numpy as np
 import pinocchio as pin
 
-from .design import Design
-from .exceptions import DesignError
-from .mujoco_model import MujocoSettings, build_mujoco_spec, compile_spec, relative_placement
+from codesign_nlp.model.design import Design
+from codesign_nlp.exceptions import DesignError
+from codesign_nlp.verify.mujoco_model import MujocoSettings, build_mujoco_spec, compile_spec, relative_placement
 
 __all__ = [
     "EFFORT_LIMIT",
@@ -178,7 +178,7 @@ def design_to_mjcf(
     floor: bool = False,
 ) -> str:
     """MJCF text of a design; arguments as
-    :func:`~codesign_nlp.mujoco_model.build_mujoco_spec`.
+    :func:`~codesign_nlp.verify.mujoco_model.build_mujoco_spec`.
 
     The spec is compiled first, so a design MuJoCo rejects raises
     :class:`DesignError` here rather than when the file is loaded.

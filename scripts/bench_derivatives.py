@@ -1,14 +1,14 @@
 """Benchmark the torque Jacobian of a serial chain three ways.
 
 (i) the analytic differential dynamics
-:func:`codesign_nlp.dynamics.serial_chain_derivatives` (one batched call; it
+:func:`codesign_nlp.dynamics.chain.serial_chain_derivatives` (one batched call; it
 also returns the regressor and the base-wrench blocks), default
 ``method="closed_form"``, and (i') the same with ``method="recursive"`` (the
 link-frame recursion of Prop. 2.3.1, a Python loop over the joints),
 (ii) central finite differences of ``pin.rnea`` on rebuilt, perturbed models
 (joint frame ``T_i <- exp(eta) T_i``, link inertias fixed in the base frame),
 (iii) CasADi automatic differentiation of the SX inverse dynamics
-(:func:`codesign_nlp.dynamics_casadi.casadi_chain_jacobian_function`,
+(:func:`codesign_nlp.dynamics.symbolic.casadi_chain_jacobian_function`,
 ``.map(T)``, evaluated in CasADi's SX virtual machine, not compiled).
 
 Jacobian columns: ``[eta (6n), q (n), dq (n), ddq (n)]``. Chains: the 2-R
@@ -35,9 +35,9 @@ import example_robot_data
 import numpy as np
 import pinocchio as pin
 
-from codesign_nlp.design import Design, Frame, design_from_pinocchio_model
-from codesign_nlp.dynamics import base_frame_inertias, chain_model, serial_chain_derivatives
-from codesign_nlp.dynamics_casadi import casadi_chain_jacobian_function
+from codesign_nlp.model.design import Design, Frame, design_from_pinocchio_model
+from codesign_nlp.dynamics.chain import base_frame_inertias, chain_model, serial_chain_derivatives
+from codesign_nlp.dynamics.symbolic import casadi_chain_jacobian_function
 
 GRAVITY = np.array([0.0, 0.0, -9.81])
 

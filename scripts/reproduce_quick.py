@@ -2,7 +2,7 @@
 
 Usage: ``python scripts/reproduce_quick.py [OUT_DIR]`` (default
 ``results/reproduce_quick``). Every solve runs with the reduced iteration
-limits of ``codesign_nlp.reproduce.QUICK_ITERATIONS`` (the numbers are not
+limits of ``codesign_nlp.app.reproduce.QUICK_ITERATIONS`` (the numbers are not
 converged); exit 0 when every step ran, 2 when one failed.
 """
 
@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import sys
 
-from codesign_nlp.cli import main as codesign_main
+from codesign_nlp.app.cli import main as codesign_main
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1,9 +1,9 @@
-"""Tests of codesign_nlp.bspline (thesis eqs. 3.2.8-3.2.14)."""
+"""Tests of codesign_nlp.model.bspline (thesis eqs. 3.2.8-3.2.14)."""
 
 import numpy as np
 import pytest
 
-from codesign_nlp.bspline import ClampedBSpline
+from codesign_nlp.model.bspline import ClampedBSpline
 from codesign_nlp.exceptions import InputShapeError
 from finite_differences import central_difference
 

@@ -1,11 +1,11 @@
-"""Tests of the ``codesign`` command line (codesign_nlp.cli)."""
+"""Tests of the ``codesign`` command line (codesign_nlp.app.cli)."""
 
 import json
 
 import pytest
 
 from codesign_nlp import __version__
-from codesign_nlp.cli import EXIT_INVALID_INPUT, EXIT_SOLVER_FAILED, main
+from codesign_nlp.app.cli import EXIT_INVALID_INPUT, EXIT_SOLVER_FAILED, main
 from small_problems import SMALL_2R, write_small_2r
 
 

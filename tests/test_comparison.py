@@ -8,16 +8,16 @@ import numpy as np
 import pytest
 from small_problems import write_reduced_legs, write_small_2r
 
-from codesign_nlp import comparison
-from codesign_nlp.cli import main
-from codesign_nlp.jacobian_variants import (
+from codesign_nlp.app import comparison
+from codesign_nlp.app.cli import main
+from codesign_nlp.solvers.jacobian_providers import (
     IpoptWithJacobianProvider,
     automatic_differentiation_jacobian,
     finite_difference_jacobian,
 )
-from codesign_nlp.problem import load_problem, load_solver_settings
-from codesign_nlp.solvers import make_solver
-from codesign_nlp.transcription import CodesignNLP
+from codesign_nlp.problem.load import load_problem, load_solver_settings
+from codesign_nlp.solvers.registry import make_solver
+from codesign_nlp.nlp.transcription import CodesignNLP
 
 
 @pytest.fixture(scope="module")
@@ -132,7 +132,7 @@ def test_solve_with_pg_writes_result_schema_and_history(small, tmp_path):
 @pytest.fixture(scope="module")
 def reduced_legs(tmp_path_factory):
     """A 2 s, one-cycle Laikago gait (31 control points): (path, nlp, x0)."""
-    from codesign_nlp.transcribe import transcribe
+    from codesign_nlp.nlp.transcribe import transcribe
 
     path = write_reduced_legs(tmp_path_factory.mktemp("compare_legs"))
     nlp = transcribe(load_problem(path))
@@ -154,7 +154,7 @@ def test_generic_finite_differences_on_the_legged_nlp(reduced_legs):
 
 def test_ad_on_the_legged_nlp_is_a_not_supported_row(reduced_legs):
     """ipopt-ad does not exist for the legged NLP: a row with status not_supported, no crash."""
-    from codesign_nlp.comparison import solve_and_record
+    from codesign_nlp.app.comparison import solve_and_record
 
     path, nlp, x0 = reduced_legs
     record = solve_and_record("ipopt-ad", load_solver_settings(path), load_problem(path), nlp, x0)

@@ -1,13 +1,13 @@
-"""Tests of codesign_nlp.design: Design <-> Pinocchio model, perturbations, validation."""
+"""Tests of codesign_nlp.model.design: Design <-> Pinocchio model, perturbations, validation."""
 
 import example_robot_data as erd
 import numpy as np
 import pinocchio as pin
 import pytest
 
-from codesign_nlp.design import Design, Frame, design_from_pinocchio_model
+from codesign_nlp.model.design import Design, Frame, design_from_pinocchio_model
 from codesign_nlp.exceptions import DesignError
-from codesign_nlp.spatial import Ad, exp6
+from codesign_nlp.model.spatial import Ad, exp6
 
 LAIKAGO_FEET = ("FL_foot", "FR_foot", "RL_foot", "RR_foot")
 

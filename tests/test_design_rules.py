@@ -1,4 +1,4 @@
-"""Tests of codesign_nlp.design_rules (thesis eqs. 3.2.20, A.2.4-A.2.5)."""
+"""Tests of codesign_nlp.model.design_rules (thesis eqs. 3.2.20, A.2.4-A.2.5)."""
 
 import example_robot_data as erd
 import numpy as np
@@ -6,8 +6,8 @@ import pinocchio as pin
 import pytest
 from scipy.integrate import quad_vec
 
-from codesign_nlp.design import design_from_pinocchio_model
-from codesign_nlp.design_rules import ModelInertiaRule, PointMassRodRule
+from codesign_nlp.model.design import design_from_pinocchio_model
+from codesign_nlp.model.design_rules import ModelInertiaRule, PointMassRodRule
 from codesign_nlp.exceptions import DesignError
 from finite_differences import central_difference
 

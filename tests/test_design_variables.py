@@ -1,13 +1,13 @@
-"""Tests of codesign_nlp.design_variables (eta = B (xi - xi0), mirror ties)."""
+"""Tests of codesign_nlp.model.design_variables (eta = B (xi - xi0), mirror ties)."""
 
 import example_robot_data as erd
 import numpy as np
 import pytest
 
-from codesign_nlp.design import design_from_pinocchio_model
-from codesign_nlp.design_variables import DesignParametrization, FramePerturbation, FrameTranslation, LinkLength
+from codesign_nlp.model.design import design_from_pinocchio_model
+from codesign_nlp.model.design_variables import DesignParametrization, FramePerturbation, FrameTranslation, LinkLength
 from codesign_nlp.exceptions import DesignError, InputShapeError
-from codesign_nlp.spatial import log6
+from codesign_nlp.model.spatial import log6
 from finite_differences import central_difference
 
 LAIKAGO_FEET = ("FL_foot", "FR_foot", "RL_foot", "RR_foot")

@@ -17,8 +17,8 @@ import pinocchio as pin
 import pytest
 from finite_differences import assert_jacobian_close, central_difference, samplewise_central_difference
 
-from codesign_nlp.design import Design, Frame, design_from_pinocchio_model
-from codesign_nlp.dynamics import (
+from codesign_nlp.model.design import Design, Frame, design_from_pinocchio_model
+from codesign_nlp.dynamics.chain import (
     METHODS,
     base_frame_inertias,
     chain_frames,
@@ -27,9 +27,9 @@ from codesign_nlp.dynamics import (
     serial_chain_derivatives,
     serial_chain_inverse_dynamics,
 )
-from codesign_nlp.dynamics_casadi import casadi_chain_jacobian_function, casadi_chain_torque_function
+from codesign_nlp.dynamics.symbolic import casadi_chain_jacobian_function, casadi_chain_torque_function
 from codesign_nlp.exceptions import InputShapeError
-from codesign_nlp.spatial import Ad, exp6
+from codesign_nlp.model.spatial import Ad, exp6
 
 GRAVITY = np.array([0.0, 0.0, -9.81])
 FD_STEP = 1e-6

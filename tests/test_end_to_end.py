@@ -5,7 +5,7 @@ from pathlib import Path
 
 import pytest
 
-from codesign_nlp.cli import main
+from codesign_nlp.app.cli import main
 
 PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
 THESIS_FINAL_EFFORT = 789.453  # Table 4.1

@@ -12,12 +12,12 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from codesign_nlp import io_utils
-from codesign_nlp.design import Design, Frame, design_from_pinocchio_model
+from codesign_nlp import io as io_utils
+from codesign_nlp.model.design import Design, Frame, design_from_pinocchio_model
 from codesign_nlp.exceptions import DesignError
 from codesign_nlp.export import design_to_mjcf, design_to_urdf, urdf_link_name
-from codesign_nlp.io_utils import write_json_atomic, write_npz_atomic, write_text_atomic
-from codesign_nlp.mujoco_model import (
+from codesign_nlp.io import write_json_atomic, write_npz_atomic, write_text_atomic
+from codesign_nlp.verify.mujoco_model import (
     mujoco_to_pinocchio_acceleration,
     mujoco_to_pinocchio_velocity_map,
     pinocchio_to_mujoco_force,

@@ -1,10 +1,10 @@
-"""Tests of codesign_nlp.gait: the quasi-static crawl gait of thesis section 4.2.1."""
+"""Tests of codesign_nlp.problem.gait: the quasi-static crawl gait of thesis section 4.2.1."""
 
 import numpy as np
 import pytest
 
 from codesign_nlp.exceptions import GaitError, InputShapeError
-from codesign_nlp.gait import LEGS, QuasiStaticGaitParameters, quasi_static_gait
+from codesign_nlp.problem.gait import LEGS, QuasiStaticGaitParameters, quasi_static_gait
 
 # Table A.1: Laikago feet in the base frame, trunk 0.436 m above the ground.
 LAIKAGO_FEET = {

@@ -1,4 +1,4 @@
-"""Tests of the Ipopt solver on transcribed problems (codesign_nlp.ipopt_solver)."""
+"""Tests of the Ipopt solver on transcribed problems (codesign_nlp.solvers.ipopt)."""
 
 import dataclasses
 
@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from codesign_nlp.exceptions import SolverError
-from codesign_nlp.ipopt_solver import IpoptSolver
-from codesign_nlp.problem import load_problem, load_solver_settings
-from codesign_nlp.transcription import CodesignNLP
+from codesign_nlp.solvers.ipopt import IpoptSolver
+from codesign_nlp.problem.load import load_problem, load_solver_settings
+from codesign_nlp.nlp.transcription import CodesignNLP
 from small_problems import write_small_2r
 
 

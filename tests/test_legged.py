@@ -1,4 +1,4 @@
-"""Tests of the legged NLP (codesign_nlp.legged, thesis section 4.2) on the Laikago problems."""
+"""Tests of the legged NLP (codesign_nlp.nlp.legged, thesis section 4.2) on the Laikago problems."""
 
 from __future__ import annotations
 
@@ -11,9 +11,9 @@ import pytest
 import scipy.sparse as sp
 
 from codesign_nlp.exceptions import ProblemFileError
-from codesign_nlp.legged import LeggedCodesignNLP
-from codesign_nlp.problem import load_problem
-from codesign_nlp.spatial import MIRROR_XZ
+from codesign_nlp.nlp.legged import LeggedCodesignNLP
+from codesign_nlp.problem.load import load_problem
+from codesign_nlp.model.spatial import MIRROR_XZ
 
 ROOT = Path(__file__).resolve().parents[1]
 LEGS = ROOT / "problems" / "laikago_quasistatic_legs.toml"

@@ -11,9 +11,9 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from codesign_nlp import cli
-from codesign_nlp.legged import LeggedCodesignNLP
-from codesign_nlp.legged_verification import (
+from codesign_nlp.app import cli
+from codesign_nlp.nlp.legged import LeggedCodesignNLP
+from codesign_nlp.verify.legged_verification import (
     DEFAULT_LEGGED_SETTINGS,
     LeggedController,
     LeggedThresholds,
@@ -24,10 +24,10 @@ from codesign_nlp.legged_verification import (
     trunk_state_fell,
     verify_legged,
 )
-from codesign_nlp.mujoco_model import pinocchio_to_mujoco_acceleration, pinocchio_to_mujoco_state
-from codesign_nlp.problem import load_problem
-from codesign_nlp.results import solution_arrays, write_result
-from codesign_nlp.verification import load_result, verify_result
+from codesign_nlp.verify.mujoco_model import pinocchio_to_mujoco_acceleration, pinocchio_to_mujoco_state
+from codesign_nlp.problem.load import load_problem
+from codesign_nlp.results.store import solution_arrays, write_result
+from codesign_nlp.verify.verification import load_result, verify_result
 
 ROOT = Path(__file__).resolve().parents[1]
 LEGS = ROOT / "problems" / "laikago_quasistatic_legs.toml"

@@ -8,9 +8,9 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from codesign_nlp.design import Design, Frame, design_from_pinocchio_model
+from codesign_nlp.model.design import Design, Frame, design_from_pinocchio_model
 from codesign_nlp.exceptions import DesignError, InputShapeError
-from codesign_nlp.mujoco_model import (
+from codesign_nlp.verify.mujoco_model import (
     MujocoSettings,
     build_mujoco_model,
     build_mujoco_spec,

@@ -9,11 +9,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from codesign_nlp.bspline import ClampedBSpline
-from codesign_nlp.design import Design
-from codesign_nlp.design_rules import ModelInertiaRule, PointMassRodRule
+from codesign_nlp.model.bspline import ClampedBSpline
+from codesign_nlp.model.design import Design
+from codesign_nlp.model.design_rules import ModelInertiaRule, PointMassRodRule
 from codesign_nlp.exceptions import ProblemFileError
-from codesign_nlp.problem import (
+from codesign_nlp.problem.load import (
     CircleTrajectory,
     CsvTrajectory,
     PolygonTrajectory,
@@ -22,7 +22,7 @@ from codesign_nlp.problem import (
     load_problem_with_settings,
     load_solver_settings,
 )
-from codesign_nlp.solver_settings import SolverSettings
+from codesign_nlp.solvers.settings import SolverSettings
 
 ROOT = Path(__file__).resolve().parents[1]
 SHIPPED = ROOT / "problems" / "planar_2r_three_tasks.toml"

@@ -10,8 +10,8 @@ import pytest
 from finite_differences import central_difference
 from small_problems import SMALL_2R, write_reduced_legs, write_small_2r
 
-from codesign_nlp.problem import load_problem, load_solver_settings
-from codesign_nlp.projected_gradient import (
+from codesign_nlp.problem.load import load_problem, load_solver_settings
+from codesign_nlp.solvers.projected_gradient import (
     ProjectedGradientSolver,
     project_forces,
     project_motion_into_bands,
@@ -20,7 +20,7 @@ from codesign_nlp.projected_gradient import (
     smoothed_l1_penalty_derivative,
     tangent_basis,
 )
-from codesign_nlp.transcription import CodesignNLP
+from codesign_nlp.nlp.transcription import CodesignNLP
 
 WITH_JOINT_LIMITS = SMALL_2R.replace("[solver]", "[constraints]\njoint_limits = { joint2 = [-1.9, -1.35] }\n\n[solver]")
 
@@ -245,7 +245,7 @@ def test_band_projection_returns_inside_the_band(small_feasible):
 @pytest.fixture(scope="module")
 def reduced_legs(tmp_path_factory):
     """A 2 s, one-cycle Laikago gait with 31 control points and a 1e-3 m band: (nlp, x0, settings)."""
-    from codesign_nlp.transcribe import transcribe
+    from codesign_nlp.nlp.transcribe import transcribe
 
     path = write_reduced_legs(tmp_path_factory.mktemp("legs"))
     nlp = transcribe(load_problem(path))

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from codesign_nlp import reproduce
-from codesign_nlp.cli import main
+from codesign_nlp.app import reproduce
+from codesign_nlp.app.cli import main
 
 
 def test_thesis_constants():
@@ -52,7 +52,7 @@ def quick_2r(tmp_path_factory):
     mp = pytest.MonkeyPatch()
     mp.setitem(reproduce.QUICK_ITERATIONS, "ipopt", 3)
     mp.setattr(reproduce, "TWO_R_VARIANTS", reproduce.TWO_R_VARIANTS[1:])  # the bounded file only: fast
-    import codesign_nlp.solvers as solvers
+    import codesign_nlp.solvers.registry as solvers
 
     real = solvers.make_solver
 
@@ -117,7 +117,7 @@ def test_all_sections_present_when_every_solve_fails(tmp_path, monkeypatch, caps
 def test_figures_on_synthetic_arrays(tmp_path):
     import matplotlib.image as mpimg
 
-    from codesign_nlp import figures
+    from codesign_nlp.app import figures
 
     t = np.linspace(0, 1, 11)
     frames = np.repeat(np.eye(4)[None], 3, axis=0)

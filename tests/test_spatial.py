@@ -1,10 +1,10 @@
-"""Tests of codesign_nlp.spatial against Pinocchio."""
+"""Tests of codesign_nlp.model.spatial against Pinocchio."""
 
 import numpy as np
 import pinocchio as pin
 import pytest
 
-from codesign_nlp import spatial
+from codesign_nlp.model import spatial
 
 MIRROR = np.diag([1.0, -1.0, 1.0, 1.0])  # homogeneous x-z plane reflection
 

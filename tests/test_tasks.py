@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from codesign_nlp.exceptions import CodesignError, InputShapeError
-from codesign_nlp.tasks import (
+from codesign_nlp.problem.trajectories import (
     TrajectoryError,
     circle_trajectory,
     csv_trajectory,

@@ -1,12 +1,12 @@
-"""Tests of the B-spline NLP transcription (codesign_nlp.transcription)."""
+"""Tests of the B-spline NLP transcription (codesign_nlp.nlp.transcription)."""
 
 import numpy as np
 import pinocchio as pin
 import pytest
 
 from codesign_nlp.exceptions import InputShapeError, UnreachableTaskError
-from codesign_nlp.problem import load_problem
-from codesign_nlp.transcription import CodesignNLP
+from codesign_nlp.problem.load import load_problem
+from codesign_nlp.nlp.transcription import CodesignNLP
 from finite_differences import central_difference
 from small_problems import SMALL_2R, write_small_2r
 

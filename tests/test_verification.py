@@ -9,15 +9,15 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from codesign_nlp import cli
-from codesign_nlp.bspline import ClampedBSpline
-from codesign_nlp.design import Design, Frame
-from codesign_nlp.design_rules import PointMassRodRule
+from codesign_nlp.app import cli
+from codesign_nlp.model.bspline import ClampedBSpline
+from codesign_nlp.model.design import Design, Frame
+from codesign_nlp.model.design_rules import PointMassRodRule
 from codesign_nlp.exceptions import CodesignError, InputShapeError
-from codesign_nlp.io_utils import write_json_atomic, write_npz_atomic
-from codesign_nlp.mujoco_model import MujocoSettings
-from codesign_nlp.problem import load_problem
-from codesign_nlp.verification import (
+from codesign_nlp.io import write_json_atomic, write_npz_atomic
+from codesign_nlp.verify.mujoco_model import MujocoSettings
+from codesign_nlp.problem.load import load_problem
+from codesign_nlp.verify.verification import (
     ComputedTorqueController,
     JointPlan,
     load_result,

@@ -1,0 +1,308 @@
+"""The ``codesign`` command line.
+
+Subcommands:
+    demo     Build the Table A.1 Laikago design and the 2-R design; print their
+             frames and link lengths.
+    solve    Solve a problem file and write result.json and solution.npz.
+    compare  Run several solvers from one initial point; write compare.json
+             and effort_history.png and print a table.
+    verify   Replay a solve's motions in MuJoCo; write verify.json.
+    export   Write a solve's initial or optimised design as URDF or MJCF.
+    reproduce  Reproduce Tables 4.1, 4.2 and Figure 4.10 of the thesis; write
+             report.md and figures (exit 2 if a step failed).
+
+Exit codes: 0 success, 1 invalid input (problem file, arguments, missing or
+invalid result files), 2 solver failure (the result is still written, with
+``success: false``) or, for ``verify``, a threshold not met (verify.json is
+still written).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from codesign_nlp.version import __version__
+from codesign_nlp.exceptions import CodesignError, SolverError
+
+__all__ = ["main"]
+
+EXIT_INVALID_INPUT = 1
+EXIT_SOLVER_FAILED = 2
+
+
+def _print_design(title: str, design) -> None:
+    print(f"== {title}")
+    for frame in design.frames:
+        p = np.round(frame.position, 4).tolist()
+        z = np.round(frame.axis, 4).tolist()
+        print(f"  {frame.name:<18} {frame.kind:<12} parent={str(frame.parent):<12} position={p} z_axis={z}")
+    for name, length in design.link_lengths().items():
+        print(f"  link {name:<34} {length:.4f} m")
+
+
+def _command_demo(args: argparse.Namespace) -> int:
+    from codesign_nlp.problem.load import load_problem
+
+    for path in args.problems:
+        problem = load_problem(path)
+        _print_design(f"{problem.name} ({path})", problem.build_design())
+    return 0
+
+
+def _command_solve(args: argparse.Namespace) -> int:
+    from codesign_nlp.problem.load import load_problem, load_solver_settings
+    from codesign_nlp.solvers.registry import make_solver
+    from codesign_nlp.nlp.transcribe import transcribe
+    from codesign_nlp.results.store import result_record, solution_arrays, write_result
+
+    problem = load_problem(args.problem)
+    settings = load_solver_settings(args.problem)
+    if args.max_iterations is not None:
+        settings = dataclasses.replace(
+            settings, max_iterations=args.max_iterations, pg_max_iterations=args.max_iterations
+        )
+    nlp = transcribe(problem, settings)
+    x0 = nlp.initial_guess()
+    solver = make_solver(args.solver, settings, nlp)
+    print(f"codesign solve: {problem.name} with {args.solver} ({nlp.n_variables} variables, "
+          f"{nlp.constraint_lower.size} constraints, {nlp.n_residuals} torque residuals)", flush=True)
+    result = solver.solve(nlp, x0)
+    record = result_record(problem, nlp, result, x0)
+    out = Path(args.out) if args.out else Path("results") / problem.name / args.solver
+    write_result(out, record, solution_arrays(nlp, result.x, x0))
+    print(f"status: {result.status}  iterations: {result.iterations}  wall time: {result.wall_time_s:.2f} s")
+    print(f"effort: {record['effort_initial']:.3f} -> {record['effort_final']:.3f}")
+    print(f"tracking RMS: {record['tracking_rms_m']} m  max violation: {record['max_constraint_violation']}")
+    for name, value in (record["link_lengths_m"] or {}).items():
+        print(f"  link {name}: {record['link_lengths_initial_m'][name]:.4f} -> {value:.4f} m")
+    print(f"wrote {out / 'result.json'} and {out / 'solution.npz'}")
+    if not result.success:
+        print(f"codesign: error: solver {args.solver} did not converge: {result.status}", file=sys.stderr)
+        return EXIT_SOLVER_FAILED
+    return 0
+
+
+def _format_number(value, spec: str) -> str:
+    return "n/a" if value is None else format(value, spec)
+
+
+def _print_legged_verify(report: dict, result_dir: Path) -> int:
+    """Table of a legged verify.json; exit 0 if both designs walked the gait (no fall, no
+    divergence, trunk drift within the threshold), 2 otherwise."""
+    designs = report["designs"]
+    rows = [
+        ("planned effort [N^2 m^2 s]", "planned_effort", "12.3f"),
+        ("simulated effort (sampled)", "simulated_effort", "12.3f"),
+        ("simulated effort (integral)", "simulated_effort_integral", "12.3f"),
+        ("sim/planned - 1 [%]", "effort_relative_difference", "pct"),
+        ("joint tracking RMS [rad]", "joint_tracking_rms_rad", "12.2e"),
+        ("joint tracking max [rad]", "joint_tracking_max_rad", "12.2e"),
+        ("foot tracking RMS [m]", "foot_tracking_rms_m", "12.2e"),
+        ("foot tracking max [m]", "foot_tracking_max_m", "12.2e"),
+        ("foot force error RMS [N]", "foot_force_error_rms_n", "12.2f"),
+        ("trunk drift final [m]", "trunk_position_error_final_m", "12.2e"),
+        ("trunk drift max [m]", "trunk_position_error_max_m", "12.2e"),
+        ("trunk tilt max [rad]", "trunk_tilt_max_rad", "12.2e"),
+        ("max |torque| [N m]", "max_abs_torque_Nm", "12.2f"),
+    ]
+    print(f"{'':<30} {'initial':>12} {'optimised':>12}")
+    for title, key, spec in rows:
+        cells = []
+        for label in ("initial", "optimised"):
+            value = designs[label][key]
+            if spec == "pct":
+                cells.append(_format_number(None if value is None else 100 * value, "+12.2f"))
+            else:
+                cells.append(_format_number(value, spec))
+        print(f"{title:<30} {cells[0]:>12} {cells[1]:>12}")
+    fell = ["yes, t = %.3f s: %s" % (designs[l]["fell_at_s"], designs[l]["fall_reason"]) if designs[l]["fell"] else "no"
+            for l in ("initial", "optimised")]
+    print(f"{'fell':<30} {fell[0]:>12} {fell[1]:>12}")
+    passed = ["yes" if designs[l]["passed"] else "NO (" + ", ".join(k for k, ok in designs[l]["checks"].items() if not ok) + ")"
+              for l in ("initial", "optimised")]
+    print(f"{'passed':<30} {passed[0]:>12} {passed[1]:>12}")
+    comparison = report["comparison"]
+    thesis = comparison["thesis_table_4_2"]
+
+    def pct(value):
+        return _format_number(None if value is None else 100 * value, "+.1f") + "%"
+
+    print(f"effort change optimised vs initial: planned {pct(comparison['planned_effort_change'])}, "
+          f"simulated {pct(comparison['simulated_effort_change'])}; thesis Table 4.2: Matlab "
+          f"{thesis['effort_matlab']['initial']} -> {thesis['effort_matlab']['optimised']} "
+          f"({pct(thesis['effort_matlab_change'])}), MuJoCo {thesis['effort_mujoco']['initial']} -> "
+          f"{thesis['effort_mujoco']['optimised']} ({pct(thesis['effort_mujoco_change'])})")
+    controller, simulator = report["controller"], report["simulator"]
+    print(f"controller: {controller['law']}; kp {controller['kp_Nm_per_rad']} N m/rad, kd {controller['kd_Nms_per_rad']} "
+          f"N m s/rad, kf {controller['kf']}; MuJoCo {simulator['mujoco']}, step {simulator['timestep_s']} s, "
+          f"{simulator['integrator']}, friction {simulator['friction']}")
+    for warning in report["warnings"]:
+        print(f"warning: {warning}", file=sys.stderr)
+    print(f"wrote {Path(result_dir) / 'verify.json'}")
+    if not report["passed"]:
+        print("codesign: error: a design fell, diverged or drifted off the gait in the simulation", file=sys.stderr)
+        return EXIT_SOLVER_FAILED
+    return 0
+
+
+def _command_verify(args: argparse.Namespace) -> int:
+    """Simulate a solve in MuJoCo; exit 0 if every threshold passes, 2 if not."""
+    from codesign_nlp.verify.verification import verify_result
+
+    legged_controller = None
+    if args.kp is not None or args.kd is not None or args.kf is not None:
+        from codesign_nlp.verify.legged_verification import LeggedController
+
+        defaults = LeggedController()
+        legged_controller = LeggedController(
+            kp=defaults.kp if args.kp is None else args.kp,
+            kd=defaults.kd if args.kd is None else args.kd,
+            kf=defaults.kf if args.kf is None else args.kf,
+        )
+    report = verify_result(args.result_dir, render=args.render, legged_controller=legged_controller)
+    print(f"codesign verify: {report['problem']['name']} ({args.result_dir})")
+    if report.get("kind") == "legged":
+        return _print_legged_verify(report, args.result_dir)
+    header = (f"{'design':<10} {'task':<14} {'planned':>12} {'simulated':>12} {'rel.diff':>9} "
+              f"{'joint RMS':>10} {'EE RMS':>10} {'pass':>5}")
+    print(header)
+    print("-" * len(header))
+    for label, design in report["designs"].items():
+        for task, row in design["tasks"].items():
+            rel = row["effort_relative_difference"]
+            print(f"{label:<10} {task:<14} {_format_number(row['planned_effort'], '12.3f')} "
+                  f"{_format_number(row['simulated_effort'], '12.3f')} "
+                  f"{_format_number(None if rel is None else 100 * rel, '+8.3f')}% "
+                  f"{_format_number(row['joint_tracking_rms_rad'], '10.2e')} "
+                  f"{_format_number(row['end_effector_tracking_rms_m'], '10.2e')} "
+                  f"{'yes' if row['passed'] else 'NO':>5}")
+        rel = design["effort_relative_difference"]
+        print(f"{label:<10} {'(total)':<14} {_format_number(design['planned_effort'], '12.3f')} "
+              f"{_format_number(design['simulated_effort'], '12.3f')} "
+              f"{_format_number(None if rel is None else 100 * rel, '+8.3f')}% {'':>10} {'':>10} "
+              f"{'yes' if design['passed'] else 'NO':>5}")
+    print("efforts [N^2 m^2 s] sampled as the planner's 1/2 dt sum tau^T tau; joint RMS [rad]; EE RMS vs reference [m]")
+    thresholds = report["thresholds"]
+    print(f"thresholds: |rel.diff| <= {100 * thresholds['effort_relative_tolerance']:g}%, "
+          f"EE RMS <= {thresholds['max_end_effector_rms_m']:g} m")
+    for warning in report["warnings"]:
+        print(f"warning: {warning}", file=sys.stderr)
+    for path in report["render"]["files"]:
+        print(f"wrote {path}")
+    print(f"wrote {Path(args.result_dir) / 'verify.json'}")
+    if not report["passed"]:
+        print("codesign: error: the simulation does not meet the thresholds", file=sys.stderr)
+        return EXIT_SOLVER_FAILED
+    return 0
+
+
+def _command_export(args: argparse.Namespace) -> int:
+    """Write a design of a solve (with its design-rule inertias) as URDF or MJCF."""
+    from codesign_nlp.verify.verification import export_result_design
+
+    path = export_result_design(args.result_dir, args.format, args.design, args.output)
+    print(f"wrote {path}")
+    return 0
+
+
+def _command_compare(args: argparse.Namespace) -> int:
+    from codesign_nlp.app.comparison import format_table, run_comparison
+    from codesign_nlp.problem.load import load_problem
+    from codesign_nlp.solvers.registry import SOLVER_NAMES
+
+    names = [n.strip() for n in args.solvers.split(",") if n.strip()]
+    unknown = [n for n in names if n not in SOLVER_NAMES]
+    if not names or unknown:
+        print(f"codesign: error: unknown solver(s) {unknown} (choose from {', '.join(SOLVER_NAMES)})", file=sys.stderr)
+        return EXIT_INVALID_INPUT
+    out = Path(args.out) if args.out else Path("results") / load_problem(args.problem).name / "compare"
+    records = run_comparison(args.problem, names, out, max_iterations=args.max_iterations)
+    print(format_table(records))
+    print(f"wrote {out / 'compare.json'} and {out / 'effort_history.png'}")
+    return 0
+
+
+def _command_reproduce(args: argparse.Namespace) -> int:
+    """Reproduce chapter 4; exit 0 when every step ran, 2 when one failed."""
+    from codesign_nlp.app.reproduce import run_reproduction
+
+    argv = ["reproduce", *args.targets] + (["--out", str(args.out)] if args.out else []) + (["--quick"] if args.quick else [])
+    out = args.out if args.out else Path("results") / "reproduce"
+    run = run_reproduction(args.targets, out, quick=args.quick, argv=argv, time_limit_s=args.time_limit)
+    print(f"wrote {run.report_path}")
+    print(f"total wall time: {run.wall_time_s:.1f} s")
+    for section in run.sections:
+        for step in section.steps:
+            if not step.ok:
+                print(f"codesign: error: {section.target}: {step.name} failed: {step.error}", file=sys.stderr)
+    return 0 if run.ok else EXIT_SOLVER_FAILED
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``codesign``."""
+    parser = argparse.ArgumentParser(prog="codesign", description="Simultaneous design and motion optimization of robots.")
+    parser.add_argument("--version", action="version", version=f"codesign_nlp {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True)
+    demo = sub.add_parser("demo", help="print the frames and link lengths of designs")
+    demo.add_argument("problems", nargs="*", type=Path, default=[Path("problems/planar_2r_three_tasks.toml")])
+    demo.set_defaults(func=_command_demo)
+    solve = sub.add_parser("solve", help="solve a problem file")
+    solve.add_argument("problem", type=Path)
+    solve.add_argument("--solver", default="ipopt", help="ipopt (default), ipopt-lbfgs, pg, ipopt-fd, ipopt-ad")
+    solve.add_argument("--out", type=Path, default=None, help="output folder (default results/<problem>/<solver>)")
+    solve.add_argument("--max-iterations", type=int, default=None, help="override the file's max_iterations")
+    solve.set_defaults(func=_command_solve)
+    compare = sub.add_parser("compare", help="run several solvers from one initial point and tabulate them")
+    compare.add_argument("problem", type=Path)
+    compare.add_argument("--solvers", default="ipopt,pg,ipopt-fd,ipopt-ad",
+                         help="comma-separated solver names (default ipopt,pg,ipopt-fd,ipopt-ad)")
+    compare.add_argument("--out", type=Path, default=None, help="output folder (default results/<problem>/compare)")
+    compare.add_argument("--max-iterations", type=int, default=None,
+                         help="override max_iterations and pg_max_iterations of the file")
+    compare.set_defaults(func=_command_compare)
+    verify = sub.add_parser("verify", help="simulate a solve's motions in MuJoCo and write verify.json")
+    verify.add_argument("result_dir", type=Path, help="folder with result.json and solution.npz")
+    verify.add_argument("--render", action="store_true", help="also save PNG frames to DIR/frames (needs MUJOCO_GL)")
+    verify.add_argument("--kp", type=float, default=None, help="legged: joint stiffness [N m/rad] (default 300)")
+    verify.add_argument("--kd", type=float, default=None, help="legged: joint damping [N m s/rad] (default 3)")
+    verify.add_argument("--kf", type=float, default=None, help="legged: foot-force feedback gain [-] (default 0.5)")
+    verify.set_defaults(func=_command_verify)
+    export = sub.add_parser("export", help="write a solve's design with its inertias as URDF or MJCF")
+    export.add_argument("result_dir", type=Path, help="folder with result.json and solution.npz")
+    export.add_argument("--format", required=True, choices=["urdf", "mjcf"])
+    export.add_argument("--design", default="optimised", choices=["initial", "optimised"])
+    export.add_argument("--output", type=Path, default=None, help="output file (default DIR/design_<design>.urdf or .xml)")
+    export.set_defaults(func=_command_export)
+    reproduce = sub.add_parser("reproduce", help="reproduce Tables 4.1, 4.2 and Figure 4.10 of the thesis")
+    reproduce.add_argument("targets", nargs="*", default=["all"],
+                           choices=["all", "table-4.1", "table-4.2", "figure-4.10"],
+                           help="what to reproduce (default all)")
+    reproduce.add_argument("--out", type=Path, default=None, help="output folder (default results/reproduce)")
+    reproduce.add_argument("--quick", action="store_true",
+                           help="reduced iteration limits, for CI (numbers not converged)")
+    reproduce.add_argument("--time-limit", type=float, default=1800.0,
+                           help="wall-time limit of every solve in s (default 1800; 0: none)")
+    reproduce.set_defaults(func=_command_reproduce)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``codesign`` console script."""
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except SolverError as error:
+        print(f"codesign: error: {error}", file=sys.stderr)
+        return EXIT_SOLVER_FAILED
+    except (CodesignError, OSError) as error:
+        print(f"codesign: error: {error}", file=sys.stderr)
+        return EXIT_INVALID_INPUT
+
+
+if __name__ == "__main__":
+    sys.exit(main())

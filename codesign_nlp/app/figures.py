@@ -1,0 +1,250 @@
+"""Figures of the reproduction of chapter 4 (matplotlib, Agg; no display needed).
+
+* :func:`plot_effort_histories`: effort against iteration (Figure 4.2);
+* :func:`plot_task_trajectories`: joint angles or torques of every task/leg
+  before (dashed) and after (solid) the optimisation (Figures 4.3, 4.4, 4.8,
+  4.9), from the arrays of ``solution.npz`` (:func:`codesign_nlp.results.store.solution_arrays`);
+* :func:`plot_morphology`: the design before and after as stick figures,
+  motors (discs) at the joint frames, projected on coordinate planes
+  (Figures 4.7, 4.10).
+
+Every function writes one PNG atomically and returns its path.
+"""
+
+from __future__ import annotations
+
+import io
+from pathlib import Path
+from typing import Mapping, Sequence
+
+import numpy as np
+
+from codesign_nlp.io import write_bytes_atomic
+
+__all__ = ["plot_effort_histories", "plot_morphology", "plot_task_trajectories", "task_names"]
+
+_AXES = {"x": 0, "y": 1, "z": 2}
+_QUANTITIES = {"q": ("joint angle [rad]", "joint angles"), "dq": ("joint rate [rad/s]", "joint rates"),
+               "tau": ("joint torque [N m]", "joint torques")}
+
+
+def _new_figure(width: float, height: float):
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    figure = Figure(figsize=(width, height), dpi=100)
+    FigureCanvasAgg(figure)
+    return figure
+
+
+def _save(figure, path: str | Path) -> Path:
+    buffer = io.BytesIO()
+    figure.savefig(buffer, format="png")
+    return write_bytes_atomic(path, buffer.getvalue())
+
+
+def plot_effort_histories(
+    histories: Mapping[str, Sequence[dict]],
+    path: str | Path,
+    *,
+    title: str = "",
+    reference: tuple[float, float] | None = None,
+) -> Path:
+    """Effort against iteration for several runs (thesis Figure 4.2).
+
+    Args:
+        histories: label -> history (``{"iteration", "effort", ...}`` records,
+            as in ``result.json``).
+        path: PNG to write.
+        title: Figure title.
+        reference: Optional (initial, final) effort of the thesis, drawn as
+            dashed horizontal lines.
+    """
+    figure = _new_figure(8, 4.5)
+    ax = figure.subplots()
+    for label, history in histories.items():
+        points = [(h["iteration"], h["effort"]) for h in history or [] if h.get("effort") is not None]
+        if points:
+            it, effort = zip(*points)
+            ax.plot(it, effort, marker=".", markersize=4, label=label)
+    if reference is not None:
+        for value, name in zip(reference, ("thesis initial", "thesis final")):
+            ax.axhline(value, linestyle="--", color="grey", linewidth=1)
+            ax.annotate(f"{name} {value:g}", (0, value), xytext=(2, 2), textcoords="offset points",
+                        fontsize=8, color="grey", xycoords=("axes fraction", "data"))
+    from matplotlib.ticker import MaxNLocator
+
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    ax.set_xlabel("iteration")
+    ax.set_ylabel("effort [N$^2$ m$^2$ s]")
+    ax.grid(True, alpha=0.3)
+    if ax.lines:
+        handles = [line for line in ax.lines if line.get_label() and not line.get_label().startswith("_")]
+        if handles:
+            ax.legend(handles=handles, fontsize=8)
+    if title:
+        ax.set_title(title)
+    figure.tight_layout()
+    return _save(figure, path)
+
+
+def task_names(arrays: Mapping[str, np.ndarray]) -> list[str]:
+    """Task (or leg) names of solution arrays, in their order."""
+    names = []
+    for key in arrays:
+        if key.endswith("/times"):
+            names.append(key[: -len("/times")])
+    return names
+
+
+def plot_task_trajectories(
+    arrays: Mapping[str, np.ndarray],
+    quantity: str,
+    path: str | Path,
+    *,
+    title: str = "",
+    tasks: Sequence[str] | None = None,
+) -> Path:
+    """Joint angles (``"q"``), rates (``"dq"``) or torques (``"tau"``) before and after.
+
+    One subplot per task (rows) and joint (columns); dashed: before
+    (``<task>/initial_<quantity>``), solid: after (``<task>/<quantity>``),
+    against ``<task>/times``.
+    """
+    if quantity not in _QUANTITIES:
+        raise ValueError(f"unknown quantity '{quantity}' (choose from {', '.join(_QUANTITIES)})")
+    tasks = list(tasks) if tasks is not None else task_names(arrays)
+    tasks = [t for t in tasks if f"{t}/{quantity}" in arrays or f"{t}/initial_{quantity}" in arrays]
+    if not tasks:
+        raise ValueError(f"no '{quantity}' arrays to plot")
+    n_joints = max(np.atleast_2d(arrays.get(f"{t}/{quantity}", arrays.get(f"{t}/initial_{quantity}"))).shape[1]
+                   for t in tasks)
+    figure = _new_figure(3.2 * n_joints + 1, 2.2 * len(tasks) + 0.8)
+    axes = np.atleast_2d(figure.subplots(len(tasks), n_joints, squeeze=False, sharex="row"))
+    ylabel, what = _QUANTITIES[quantity]
+    for i, task in enumerate(tasks):
+        times = np.asarray(arrays[f"{task}/times"])
+        joints = [str(j) for j in arrays.get(f"{task}/joints", [])]
+        for j in range(n_joints):
+            ax = axes[i, j]
+            for prefix, style, label in (("initial_", "--", "before"), ("", "-", "after")):
+                values = arrays.get(f"{task}/{prefix}{quantity}")
+                if values is None:
+                    continue
+                values = np.atleast_2d(values)
+                if j < values.shape[1]:
+                    ax.plot(times[: values.shape[0]], values[:, j], style, label=label, linewidth=1.2,
+                            color="tab:grey" if prefix else "tab:blue")
+            name = joints[j] if j < len(joints) else f"joint {j + 1}"
+            ax.set_title(f"{task}: {name}", fontsize=9)
+            ax.grid(True, alpha=0.3)
+            ax.tick_params(labelsize=8)
+            if j == 0:
+                ax.set_ylabel(ylabel, fontsize=8)
+            if i == len(tasks) - 1:
+                ax.set_xlabel("time [s]", fontsize=8)
+    axes[0, 0].legend(fontsize=8)
+    figure.suptitle(title or what.capitalize())
+    figure.tight_layout()
+    return _save(figure, path)
+
+
+def _trunk_outline(points: np.ndarray) -> np.ndarray:
+    """The points ordered by angle around their centroid, closed."""
+    centre = points.mean(axis=0)
+    order = np.argsort(np.arctan2(points[:, 1] - centre[1], points[:, 0] - centre[0]))
+    ordered = points[order]
+    return np.vstack([ordered, ordered[:1]])
+
+
+def _draw_design(ax, frames: np.ndarray, names: Sequence[str], topology, view: str, color: str, alpha: float,
+                 label: str, show_axes: bool, axis_length: float) -> None:
+    a, b = _AXES[view[0]], _AXES[view[1]]
+    index = {n: i for i, n in enumerate(names)}
+    positions = frames[:, :3, 3]
+    base = next((n for n in names if topology.get(n, (None, ""))[1] == "base"), names[0])
+    base_children = [n for n in names if topology.get(n, (None, ""))[0] == base]
+    first = True
+    for name in names:
+        parent, kind = topology.get(name, (None, ""))
+        if parent is None or parent not in index:
+            continue
+        if parent == base and len(base_children) >= 3:
+            continue  # drawn as the trunk outline
+        p, c = positions[index[parent]], positions[index[name]]
+        ax.plot([p[a], c[a]], [p[b], c[b]], "-", color=color, alpha=alpha, linewidth=2.2,
+                label=label if first else None)
+        first = False
+    if len(base_children) >= 3:
+        outline = _trunk_outline(positions[[index[n] for n in base_children]][:, [a, b]])
+        ax.plot(outline[:, 0], outline[:, 1], "-", color=color, alpha=alpha * 0.8, linewidth=1.2)
+    else:
+        p = positions[index[base]]
+        ax.plot([p[a]], [p[b]], "s", color=color, alpha=alpha, markersize=8)
+    for name in names:
+        kind = topology.get(name, (None, ""))[1]
+        p = positions[index[name]]
+        if kind == "joint":
+            ax.plot([p[a]], [p[b]], "o", markersize=9, markerfacecolor="white", markeredgecolor=color,
+                    markeredgewidth=2, alpha=alpha)
+            if show_axes:
+                z = frames[index[name], :3, 2] * axis_length
+                ax.plot([p[a] - z[a], p[a] + z[a]], [p[b] - z[b], p[b] + z[b]], "-", color=color,
+                        alpha=alpha, linewidth=1)
+        elif kind == "end_effector":
+            ax.plot([p[a]], [p[b]], "v", markersize=6, color=color, alpha=alpha)
+
+
+def plot_morphology(
+    arrays: Mapping[str, np.ndarray],
+    topology: Mapping[str, tuple[str | None, str]],
+    path: str | Path,
+    *,
+    views: Sequence[str] = ("xy",),
+    title: str = "",
+    references: Sequence[np.ndarray] = (),
+    show_axes: bool = False,
+) -> Path:
+    """Stick figures of the design before (grey) and after (colour) at the zero configuration.
+
+    Args:
+        arrays: ``frame_names``, ``frames_initial`` and ``frames`` ((n, 4, 4)
+            placements in the base frame) of ``solution.npz``.
+        topology: frame name -> (parent, kind) (kind ``"base"``, ``"joint"``,
+            ``"end_effector"``).
+        path: PNG to write.
+        views: Coordinate planes, e.g. ``("xy",)`` (2-R arm) or ``("xz",
+            "yz")`` (side and front view of a quadruped).
+        title: Figure title.
+        references: Optional (N, 3) task paths drawn thinly (dotted).
+        show_axes: Draw every joint axis as a short line through the motor.
+
+    Links join each frame to its parent; motors are discs at the joint
+    frames; end effectors are triangles. Children of a base with three or
+    more children (a trunk) are joined by its outline instead.
+    """
+    names = [str(n) for n in arrays["frame_names"]]
+    before = np.asarray(arrays["frames_initial"])
+    after = np.asarray(arrays["frames"])
+    extent = float(np.ptp(np.vstack([before[:, :3, 3], after[:, :3, 3]]), axis=0).max()) or 1.0
+    figure = _new_figure(5.5 * len(views) + 0.5, 5.5)
+    axes = np.atleast_1d(figure.subplots(1, len(views), squeeze=False)[0])
+    for ax, view in zip(axes, views):
+        a, b = _AXES[view[0]], _AXES[view[1]]
+        for k, ref in enumerate(references):
+            ref = np.asarray(ref)
+            ax.plot(ref[:, a], ref[:, b], ":", color="tab:green", linewidth=1,
+                    label="task paths" if k == 0 else None)
+        _draw_design(ax, before, names, topology, view, "0.55", 0.9, "before", show_axes, 0.06 * extent)
+        _draw_design(ax, after, names, topology, view, "tab:red", 0.9, "after", show_axes, 0.06 * extent)
+        ax.set_xlabel(f"{view[0]} [m]")
+        ax.set_ylabel(f"{view[1]} [m]")
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.grid(True, alpha=0.3)
+        ax.set_title({"xy": "x-y plane", "xz": "side view (x-z)", "yz": "front view (y-z)"}.get(view, view),
+                     fontsize=10)
+        ax.legend(fontsize=8, loc="best")
+    if title:
+        figure.suptitle(title)
+    figure.tight_layout()
+    return _save(figure, path)

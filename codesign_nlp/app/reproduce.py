@@ -1,0 +1,1071 @@
+"""Reproduce chapter 4 of the thesis: Tables 4.1, 4.2 and Figure 4.10.
+
+``codesign reproduce [table-4.1 | table-4.2 | figure-4.10 | all] [--out DIR]
+[--quick]`` (:func:`run_reproduction`) solves the problem files of the
+experiments, replays them in MuJoCo where that is possible, prints every
+table row by row next to the thesis's numbers, and writes into DIR
+
+* ``report.md``: the tables (thesis, ours, relative difference), the
+  commands that reproduce each step, the wall time of every step, the
+  library versions and a section "Differences from the thesis" listing every
+  row that differs by more than :data:`DIFFERENCE_THRESHOLD` with its
+  explanation (:data:`EXPLANATIONS`);
+* PNG figures (:mod:`codesign_nlp.app.figures`): the effort against iteration
+  (Figure 4.2), joint angles and torques before/after (Figures 4.3, 4.4,
+  4.8), morphologies (Figures 4.7, 4.10);
+* one ``codesign solve`` folder (``result.json``, ``solution.npz``, and
+  ``verify.json`` where verified) per solve, under ``DIR/<target>/...``.
+
+Every solve, check and figure is a *step*: a step that raises is reported as
+failed (with the error) and the run goes on; a solver that stops without
+converging (e.g. at the iteration limit of ``--quick``) still *ran*, its
+status is in the report. Solves run in a spawned child process
+(:func:`_solve_isolated`) that is killed after ``--time-limit`` seconds
+(default :data:`DEFAULT_TIME_LIMIT_S`), so that a solver hanging in compiled
+code or crashing the interpreter is a failed step, not a stuck run; the
+child prints the progress (problem, solver, iteration, effort) every 10 s.
+:func:`run_reproduction` returns a :class:`Reproduction`; the command exits
+0 when every step ran, 2 otherwise.
+
+MuJoCo checks: :func:`codesign_nlp.verify.verification.verify_result` for the 2-R
+arm; :func:`codesign_nlp.verify.legged_verification.verify_legged` for Laikago
+(Table 4.2 "Effort (MuJoCo)"), plus a second walk of both designs with
+:func:`~codesign_nlp.verify.legged_verification.simulate_legged_plan` for the torque
+series of Figure 4.9. ``--quick`` walks only the first
+:data:`QUICK_MUJOCO_DURATION_S` s and reports no MuJoCo effort. The free
+Laikago design (Figure 4.10) is not simulated (nor was it in the thesis).
+
+The thesis's numbers live only here, in :data:`THESIS`; the explanations of
+the differences in :data:`EXPLANATIONS`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import platform
+import sys
+import time
+import traceback
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+__all__ = [
+    "DIFFERENCE_THRESHOLD",
+    "EXPLANATIONS",
+    "QUICK_ITERATIONS",
+    "Reproduction",
+    "Row",
+    "Section",
+    "Step",
+    "TARGETS",
+    "THESIS",
+    "explanation",
+    "relative_difference",
+    "run_reproduction",
+    "thesis_value",
+]
+
+TARGETS = ("table-4.1", "table-4.2", "figure-4.10")
+DIFFERENCE_THRESHOLD = 0.05  # relative; rows differing more are listed with an explanation
+
+# ------------------------------------------------------------------ thesis numbers
+# Kim (2020), chapter 4: target -> row -> (before optimisation, after optimisation).
+THESIS: dict[str, dict[str, tuple[float, float]]] = {
+    "table-4.1": {  # Table 4.1: the 2-R planar manipulator, three tasks
+        "link 1 length (m)": (1.5, 0.994),
+        "link 2 length (m)": (1.5, 1.844),  # the text of 4.1.2 says 1.884
+        "effort": (978.649, 789.453),
+        "tracking error (m)": (1.2412e-06, 2.5739e-06),
+    },
+    "table-4.2": {  # Table 4.2: Laikago, quasi-static gait, leg lengths only
+        "front upper leg length (m)": (0.253, 0.269),
+        "front lower leg length (m)": (0.278, 0.237),
+        "rear upper leg length (m)": (0.253, 0.278),
+        "rear lower leg length (m)": (0.278, 0.230),
+        "effort (Matlab)": (4477.644, 3660.171),
+        "effort (MuJoCo)": (5599.212, 4025.264),
+    },
+    "figure-4.10": {  # Figure 4.10 (text of 4.2.2): every joint frame free, left-right symmetric
+        "effort": (4477.644, 2910.441),
+    },
+}
+
+# Why a row differs from the thesis: (target, row, "before" | "after" | "*") -> text.
+EXPLANATIONS: dict[tuple[str, str, str], str] = {
+    ("table-4.1", "effort", "before"): (
+        "The placement of the three shapes is only in Figure 4.1, which is missing from the text; "
+        "the problem file centres them 2 m from the base along +y with gravity along -y. The triangle "
+        "and the square are traced rest-to-rest on each edge (so that a spline can follow the corners), "
+        "which adds dynamic effort; the circle alone is within 1 % of a third of 978.649."
+    ),
+    ("table-4.1", "effort", "after"): (
+        "Without bounds the optimum is a reach-limited design (the arm just reaches the triangle's apex, "
+        "the singular design the thesis warns about at the end of 4.1.2), far below the thesis's 789.453; "
+        "the bounded file limits each link to [1, 2] m (+-1/3 of 1.5 m) and stops at the lower bound of "
+        "link 1. The initial effort differs as well (see 'effort, before')."
+    ),
+    ("table-4.1", "link 1 length (m)", "after"): (
+        "Reach-limited design of the unbounded file (link 1 shrinks until link 2 alone nearly reaches the "
+        "farthest point); the bounded file limits the links to [1, 2] m and link 1 ends on its bound."
+    ),
+    ("table-4.1", "link 2 length (m)", "after"): (
+        "Follows link 1: the arm must still reach every task point (see link 1). Table 4.1 prints 1.844, "
+        "the text 1.884."
+    ),
+    ("table-4.1", "tracking error (m)", "*"): (
+        "Tracking is a constraint band of 7e-5 m per axis on 81 samples (problem file), not an exact "
+        "inverse-kinematics fit: a cubic B-spline cannot pass through a polygon's corners, so our RMS is "
+        "set by the band (1e-5..1e-4 m) while the thesis reports 1e-6 m without saying how it was measured."
+    ),
+    ("table-4.1", "effort (MuJoCo)", "*"): "Not in the thesis for the 2-R arm (no reference value).",
+    ("table-4.2", "effort (Matlab)", "*"): (
+        "The gait parameters (step length, step height, trunk path, shift timing) are not given in the "
+        "thesis; ours are gait.py's defaults written out in the problem file (step 0.10 m, clearance "
+        "0.06 m, trunk 0.436 m high), so the effort scale differs accordingly."
+    ),
+    ("table-4.2", "effort (MuJoCo)", "*"): (
+        "Same gait as the optimiser row; the MuJoCo check of a legged result depends on the legged "
+        "verification (controller with foot-force feedback), see the step's status."
+    ),
+    ("table-4.2", "*", "after"): (
+        "Leg lengths: the optimum depends on our gait (not given in the thesis) and on the leg-length "
+        "bounds of the problem file (listed under the table, with the lengths that end on a bound)."
+    ),
+    ("figure-4.10", "effort", "*"): (
+        "Gait parameters not given in the thesis (ours from gait.py), so the effort scale differs; the "
+        "free design is bounded only by the frame-twist bounds of the problem file."
+    ),
+}
+
+# Table 4.1: (label, problem file) and the solvers run on each.
+TWO_R_VARIANTS = (("free", "planar_2r_three_tasks.toml"), ("bounded", "planar_2r_three_tasks_bounded.toml"))
+TWO_R_SOLVERS = ("ipopt", "pg")
+
+# --quick: iteration limits (CI); the full run uses the problem files' own limits.
+QUICK_ITERATIONS = {"ipopt": 12, "pg": 1, "legged": 2}
+QUICK_MUJOCO_DURATION_S = 0.25  # --quick: seconds of the Laikago gait walked in MuJoCo
+
+
+def thesis_value(target: str, row: str, phase: str) -> float | None:
+    """The thesis's number of a row (phase ``"before"`` or ``"after"``), None if it has none."""
+    values = THESIS.get(target, {}).get(row)
+    if values is None:
+        return None
+    return values[0 if phase == "before" else 1]
+
+
+def explanation(target: str, row: str, phase: str) -> str:
+    """The explanation of a row's difference from the thesis (most specific key first)."""
+    for key in ((target, row, phase), (target, row, "*"), (target, "*", phase), (target, "*", "*")):
+        if key in EXPLANATIONS:
+            return EXPLANATIONS[key]
+    return "No explanation recorded."
+
+
+def relative_difference(ours: float | None, thesis: float | None) -> float | None:
+    """(ours - thesis) / |thesis|, None when either is missing or not finite."""
+    if ours is None or thesis is None or not math.isfinite(ours) or thesis == 0:
+        return None
+    return (ours - thesis) / abs(thesis)
+
+
+# ------------------------------------------------------------------ data model
+@dataclass
+class Step:
+    """One solve or check of the reproduction."""
+
+    name: str
+    command: str
+    ok: bool = False
+    status: str = ""
+    wall_time_s: float = 0.0
+    error: str | None = None
+
+
+@dataclass
+class Row:
+    """One row of a table: ours against the thesis, before and after."""
+
+    name: str
+    ours_before: float | None
+    ours_after: float | None
+    thesis_before: float | None = None
+    thesis_after: float | None = None
+    fmt: str = ".4g"
+
+    def differences(self) -> tuple[float | None, float | None]:
+        return (relative_difference(self.ours_before, self.thesis_before),
+                relative_difference(self.ours_after, self.thesis_after))
+
+
+@dataclass
+class Table:
+    caption: str
+    rows: list[Row] = field(default_factory=list)
+    note: str = ""
+
+
+@dataclass
+class Section:
+    """The part of the report of one target."""
+
+    target: str
+    title: str
+    tables: list[Table] = field(default_factory=list)
+    steps: list[Step] = field(default_factory=list)
+    figures: list[tuple[str, str]] = field(default_factory=list)  # (file name, caption)
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def ok(self) -> bool:
+        return all(s.ok for s in self.steps)
+
+
+@dataclass
+class Reproduction:
+    """What :func:`run_reproduction` did."""
+
+    out_dir: Path
+    sections: list[Section]
+    quick: bool
+    wall_time_s: float
+    report_path: Path
+
+    @property
+    def ok(self) -> bool:
+        return all(s.ok for s in self.sections)
+
+
+def _print(*args, **kwargs) -> None:
+    print(*args, **kwargs, flush=True)
+
+
+# ------------------------------------------------------------------ steps
+def _run_step(section: Section, name: str, command: str, function: Callable[[], Any]) -> Any:
+    """Run one step; record its wall time and status; never raise (returns None on failure)."""
+    step = Step(name=name, command=command)
+    section.steps.append(step)
+    _print(f"[{section.target}] {name} ...")
+    start = time.perf_counter()
+    try:
+        value = function()
+    except Exception as error:  # noqa: BLE001 - a failing step is reported, never a crash
+        step.wall_time_s = time.perf_counter() - start
+        step.ok = False
+        step.error = f"{type(error).__name__}: {error}"
+        step.status = "failed"
+        _print(f"[{section.target}] {name} FAILED after {step.wall_time_s:.1f} s: {step.error}")
+        if not isinstance(error, (StepTimeout, SolveFailed)):  # those carry their whole story
+            tb = traceback.format_exc(limit=4).rstrip().splitlines()
+            _print("    " + "\n    ".join(tb[-6:]))
+        return None
+    step.wall_time_s = time.perf_counter() - start
+    step.ok = True
+    if not step.status:
+        step.status = "ok"
+    _print(f"[{section.target}] {name} done in {step.wall_time_s:.1f} s ({step.status})")
+    return value
+
+
+class _Progress:
+    """Prints a solver's progress (iteration, effort, time) every ``interval`` s while it runs.
+
+    ``__call__`` is fed every residual evaluation (``nlp.residual_and_jacobian``
+    is wrapped on the instance: every solver used here evaluates the effort
+    through it); a daemon thread prints the latest state, with the Ipopt
+    iteration count read from the solver's recorder when it has one (else
+    the number of effort evaluations).
+    """
+
+    def __init__(self, label: str, solver, interval: float = 10.0):
+        import threading
+
+        self.label, self.solver, self.interval = label, solver, interval
+        self.start = time.perf_counter()
+        self.evaluations = 0
+        self.objective = float("nan")
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+
+    def iteration(self) -> str:
+        recorder = getattr(self.solver, "_recorder", None)
+        history = getattr(recorder, "history", None)
+        if history:
+            return f"iteration {len(history) - 1}"
+        return f"{self.evaluations} effort evaluations"
+
+    def __call__(self, residual) -> None:
+        self.evaluations += 1
+        try:
+            self.objective = 0.5 * float(np.dot(residual, residual))
+        except Exception:  # noqa: BLE001
+            pass
+
+    def _run(self) -> None:
+        printed_at, printed_state = time.perf_counter(), None
+        while not self._stop.wait(self.interval):
+            state = (self.iteration(), self.evaluations)
+            now = time.perf_counter()
+            if state == printed_state and now - printed_at < 6 * self.interval:
+                continue  # nothing new: only a heartbeat every 6 intervals
+            printed_at, printed_state = now, state
+            _print(f"    {self.label}: {state[0]}, effort {self.objective:.3f}, {now - self.start:.0f} s")
+
+    def __enter__(self):
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc):
+        self._stop.set()
+        self._thread.join(timeout=1.0)
+        return False
+
+
+class StepTimeout(Exception):
+    """A solve ran longer than the reproduction's per-solve time limit."""
+
+
+class _TimeLimit:
+    """Raise :class:`StepTimeout` in the main thread after ``seconds`` (SIGALRM; no-op elsewhere)."""
+
+    def __init__(self, seconds: float | None):
+        self.seconds = seconds
+        self.active = False
+
+    def _handler(self, signum, frame):
+        import signal
+
+        signal.setitimer(signal.ITIMER_REAL, 5.0)  # again in 5 s, should a solver swallow this one
+        raise StepTimeout(f"time limit of {self.seconds:g} s exceeded")
+
+    def __enter__(self):
+        import signal
+        import threading
+
+        if (self.seconds and self.seconds > 0 and hasattr(signal, "setitimer")
+                and threading.current_thread() is threading.main_thread()):
+            self.previous = signal.signal(signal.SIGALRM, self._handler)
+            signal.setitimer(signal.ITIMER_REAL, float(self.seconds))
+            self.active = True
+        return self
+
+    def __exit__(self, *exc):
+        if self.active:
+            import signal
+
+            signal.setitimer(signal.ITIMER_REAL, 0.0)
+            signal.signal(signal.SIGALRM, self.previous)
+        return False
+
+
+# Per-solve wall-time limit [s] (a solve that exceeds it is a failed step); run_reproduction(time_limit_s=...).
+DEFAULT_TIME_LIMIT_S = 1800.0
+_time_limit_s: float | None = DEFAULT_TIME_LIMIT_S
+
+
+@dataclass
+class SolveOutcome:
+    problem: Any
+    nlp: Any
+    record: dict
+    arrays: dict
+    out_dir: Path
+
+
+def _solve(path: Path, solver_name: str, out_dir: Path, quick: bool, legged: bool = False) -> SolveOutcome:
+    """Solve one problem file with one solver; write result.json and solution.npz."""
+    from codesign_nlp.problem.load import load_problem, load_solver_settings
+    from codesign_nlp.results.store import result_record, solution_arrays, write_result
+    from codesign_nlp.solvers.registry import make_solver
+    from codesign_nlp.nlp.transcribe import transcribe
+
+    problem = load_problem(path)
+    settings = dataclasses.replace(load_solver_settings(path), print_level=0)
+    if quick:
+        limit = QUICK_ITERATIONS["legged" if legged else solver_name]
+        settings = dataclasses.replace(settings, max_iterations=limit, pg_max_iterations=limit)
+    start = time.perf_counter()
+    nlp = transcribe(problem, settings)
+    x0 = nlp.initial_guess()
+    _print(f"    {problem.name}: transcribed in {time.perf_counter() - start:.1f} s "
+           f"({nlp.n_variables} variables, {nlp.constraint_lower.size} constraints); solving with {solver_name} "
+           f"(at most {settings.pg_max_iterations if solver_name == 'pg' else settings.max_iterations} iterations)")
+    solver = make_solver(solver_name, settings, nlp)
+    progress = _Progress(f"{problem.name}/{solver_name}", solver)
+    original = nlp.residual_and_jacobian
+
+    def residual_and_jacobian(x):
+        out = original(x)
+        progress(out[0])
+        return out
+
+    nlp.residual_and_jacobian = residual_and_jacobian
+    try:
+        with progress, _TimeLimit(_time_limit_s):
+            result = solver.solve(nlp, x0)
+    finally:
+        try:
+            del nlp.residual_and_jacobian
+        except AttributeError:
+            pass
+    record = result_record(problem, nlp, result, x0)
+    arrays = solution_arrays(nlp, result.x, x0) if np.all(np.isfinite(result.x)) else {}
+    if arrays:
+        write_result(out_dir, record, arrays)
+    _print(f"    {problem.name}/{solver_name}: {result.status} after {result.iterations} iterations, "
+           f"{result.wall_time_s:.1f} s; effort {record['effort_initial']:.3f} -> {record['effort_final']}")
+    return SolveOutcome(problem, nlp, record, arrays, out_dir)
+
+
+class SolveFailed(Exception):
+    """A solve in the child process raised; the message is the child's error."""
+
+
+def _solve_child(connection, path: str, solver_name: str, out_dir: str, quick: bool, legged: bool,
+                 quick_iterations: dict, time_limit_s: float | None) -> None:
+    """Target of the solver process: :func:`_solve`, then its record (or its error) through the pipe."""
+    global _time_limit_s
+    try:
+        QUICK_ITERATIONS.update(quick_iterations)
+        _time_limit_s = time_limit_s
+        outcome = _solve(Path(path), solver_name, Path(out_dir), quick, legged)
+        connection.send({"ok": True, "record": outcome.record, "written": bool(outcome.arrays)})
+    except BaseException as error:  # noqa: BLE001 - everything goes back to the parent
+        text = traceback.format_exc(limit=6)
+        print(text.rstrip(), file=sys.stderr, flush=True)
+        connection.send({"ok": False, "error": f"{type(error).__name__}: {error}", "traceback": text})
+    finally:
+        connection.close()
+
+
+def _solve_isolated(path: Path, solver_name: str, out_dir: Path, quick: bool, legged: bool = False) -> SolveOutcome:
+    """:func:`_solve` in a separate (spawned) process, killed after the time limit.
+
+    A solver that hangs in compiled code (where no Python signal reaches it)
+    or crashes the interpreter is then a failed step, not a stuck run.
+    """
+    import multiprocessing
+
+    from codesign_nlp.problem.load import load_problem
+
+    context = multiprocessing.get_context("spawn")
+    receiver, sender = context.Pipe(duplex=False)
+    process = context.Process(target=_solve_child, daemon=True,
+                              args=(sender, str(path), solver_name, str(out_dir), quick, legged, dict(QUICK_ITERATIONS),
+                                    _time_limit_s))
+    process.start()
+    sender.close()
+    deadline = None if not _time_limit_s else time.monotonic() + float(_time_limit_s)
+    message = None
+    try:
+        while True:
+            remaining = None if deadline is None else deadline - time.monotonic()
+            if remaining is not None and remaining <= 0:
+                raise StepTimeout(f"time limit of {_time_limit_s:g} s exceeded (solver process killed)")
+            try:
+                ready = receiver.poll(1.0 if remaining is None else max(0.0, min(1.0, remaining)))
+            except (EOFError, OSError):
+                ready = False
+            if ready:
+                try:
+                    message = receiver.recv()
+                except (EOFError, OSError):
+                    message = None
+                break
+            if not process.is_alive():
+                break
+    finally:
+        if process.is_alive() and message is None:
+            process.kill()
+        process.join(timeout=30)
+        if process.is_alive():
+            process.kill()
+            process.join(timeout=5)
+        receiver.close()
+    if message is None:
+        raise SolveFailed(f"the solver process ended without a result (exit code {process.exitcode})")
+    if not message["ok"]:
+        raise SolveFailed(message["error"])
+    arrays = {}
+    if message["written"]:
+        with np.load(Path(out_dir) / "solution.npz") as data:
+            arrays = {k: data[k] for k in data.files}
+    return SolveOutcome(load_problem(path), None, message["record"], arrays, Path(out_dir))
+
+
+# Run solves in a child process (True, default of run_reproduction) or in this one.
+_isolate = True
+
+
+def _run_solve(path: Path, solver_name: str, out_dir: Path, quick: bool, legged: bool = False) -> SolveOutcome:
+    """One solve, isolated in a child process or not (run_reproduction(isolate=...))."""
+    if _isolate:
+        return _solve_isolated(path, solver_name, out_dir, quick, legged)
+    return _solve(path, solver_name, out_dir, quick, legged)
+
+
+def _mark_solver_status(section: Section, outcome: SolveOutcome | None) -> None:
+    if outcome is not None:
+        r = outcome.record
+        section.steps[-1].status = f"{r['status']}, {r['iterations']} iterations"
+
+
+def _verify(out_dir: Path) -> dict:
+    """The MuJoCo check of a solve folder (raises when unavailable)."""
+    from codesign_nlp.verify.verification import verify_result
+
+    return verify_result(out_dir)
+
+
+def _rms(values: Sequence[float | None]) -> float | None:
+    vals = [v for v in values if v is not None]
+    if not vals or len(vals) != len(values):
+        return None
+    return float(np.sqrt(np.mean(np.square(vals))))
+
+
+def _figure(section: Section, out: Path, name: str, caption: str, function: Callable[[Path], Any]) -> None:
+    """Draw one figure; a figure that fails is a note (and a failed step), never a crash."""
+    path = out / name
+    value = _run_step(section, f"figure {name}", "(drawn by codesign reproduce)", lambda: function(path))
+    if value is not None or path.exists():
+        section.figures.append((name, caption))
+
+
+# ------------------------------------------------------------------ table 4.1
+def _two_r_rows(record: dict, verify: dict | None) -> list[Row]:
+    target = "table-4.1"
+    before = list((record.get("link_lengths_initial_m") or {}).values())
+    after = list((record.get("link_lengths_m") or {}).values())
+
+    def get(values, i):
+        return values[i] if len(values) > i else None
+
+    rows = [
+        Row("link 1 length (m)", get(before, 0), get(after, 0), fmt=".4f"),
+        Row("link 2 length (m)", get(before, 1), get(after, 1), fmt=".4f"),
+        Row("effort", record.get("effort_initial"), record.get("effort_final"), fmt=".3f"),
+        Row("tracking error (m)", record.get("tracking_rms_initial_m"), record.get("tracking_rms_m"), fmt=".4e"),
+    ]
+    if verify is not None:
+        designs = verify["designs"]
+        rows.append(Row("effort (MuJoCo)", designs["initial"]["simulated_effort"],
+                        designs["optimised"]["simulated_effort"], fmt=".3f"))
+        rows.append(Row("tracking error in MuJoCo (m)",
+                        _rms([t["end_effector_tracking_rms_m"] for t in designs["initial"]["tasks"].values()]),
+                        _rms([t["end_effector_tracking_rms_m"] for t in designs["optimised"]["tasks"].values()]),
+                        fmt=".4e"))
+    for row in rows:
+        row.thesis_before = thesis_value(target, row.name, "before")
+        row.thesis_after = thesis_value(target, row.name, "after")
+    return rows
+
+
+def _table_4_1(out: Path, problems: Path, quick: bool) -> Section:
+    from codesign_nlp.app import figures
+
+    section = Section("table-4.1", "Table 4.1: the 2-R planar manipulator (three tasks)")
+    variants = TWO_R_VARIANTS
+    solvers = TWO_R_SOLVERS
+    outcomes: dict[tuple[str, str], SolveOutcome] = {}
+    for variant, file in variants:
+        for solver in solvers:
+            flag = f" --max-iterations {QUICK_ITERATIONS[solver]}" if quick and solver in QUICK_ITERATIONS else ""
+            folder = out / "table-4.1" / variant / solver
+            outcome = _run_step(
+                section, f"solve {file} with {solver}",
+                f"codesign solve problems/{file} --solver {solver} --out {folder}{flag}",
+                lambda: _run_solve(problems / file, solver, folder, quick),
+            )
+            _mark_solver_status(section, outcome)
+            verify = None
+            if outcome is not None and outcome.arrays:
+                verify = _run_step(section, f"MuJoCo check of {variant}/{solver}", f"codesign verify {folder}",
+                                   lambda: _verify(folder))
+                if verify is not None:
+                    section.steps[-1].status = "passed" if verify.get("passed") else "thresholds not met"
+            if outcome is not None:
+                outcomes[(variant, solver)] = outcome
+                table = Table(f"{file} ({variant}), solver {solver}: {outcome.record['status']}, "
+                              f"{outcome.record['iterations']} iterations, {outcome.record['wall_time_s']:.2f} s",
+                              _two_r_rows(outcome.record, verify))
+                if verify is None:
+                    table.note = "MuJoCo check not available (see the steps)."
+                section.tables.append(table)
+                _print(format_table(table, section.target))
+    # Figures
+    histories = {f"{v}/{s}": o.record.get("history") or [] for (v, s), o in outcomes.items()}
+    if histories:
+        _figure(section, out, "figure_4_2_effort_history.png",
+                "Figure 4.2: effort against iteration, Ipopt and the projected gradient (pg), both files; "
+                "dashed: the thesis's initial and final effort. Ipopt's intermediate iterates need not satisfy "
+                "the tracking constraints (its curve may dip below its final value); the projected gradient's "
+                "iterates are re-projected onto them.",
+                lambda p: figures.plot_effort_histories(histories, p, title="2-R arm: effort during the optimisation",
+                                                        reference=THESIS["table-4.1"]["effort"]))
+    for variant, _ in variants:
+        o = outcomes.get((variant, "ipopt")) or outcomes.get((variant, "pg"))
+        if o is None or not o.arrays:
+            continue
+        label = f"{variant}, {o.record['solver']}"
+        _figure(section, out, f"figure_4_3_joint_angles_{variant}.png",
+                f"Figure 4.3 ({label}): joint angles of each task before (dashed) and after (solid) the optimisation.",
+                lambda p, o=o: figures.plot_task_trajectories(o.arrays, "q", p, title=f"2-R joint angles ({label})"))
+        _figure(section, out, f"figure_4_4_joint_torques_{variant}.png",
+                f"Figure 4.4 ({label}): joint torques of each task before (dashed) and after (solid).",
+                lambda p, o=o: figures.plot_task_trajectories(o.arrays, "tau", p, title=f"2-R joint torques ({label})"))
+        _figure(section, out, f"morphology_2r_{variant}.png",
+                f"2-R morphology ({label}) before and after, x-y plane, motors at the joint frames, "
+                "with the three task paths.",
+                lambda p, o=o: figures.plot_morphology(o.arrays, _design_topology(o.problem), p,
+                                                       views=("xy",), title=f"2-R design ({label})",
+                                                       references=_references(o.arrays)))
+    return section
+
+
+def _design_topology(problem) -> dict[str, tuple[str | None, str]]:
+    """frame name -> (parent, kind) of a problem's initial design."""
+    return {f.name: (f.parent, f.kind) for f in problem.build_design().frames}
+
+
+def _references(arrays: dict) -> list[np.ndarray]:
+    return [arrays[k] for k in arrays if k.endswith("/reference")]
+
+
+# ------------------------------------------------------------------ table 4.2 and figure 4.10
+_LEG_ROWS = (  # row -> (leg, link index in the leg's chain: 1 = T2->T3 (upper), 2 = T3->foot (lower))
+    ("front upper leg length (m)", "FR", 1),
+    ("front lower leg length (m)", "FR", 2),
+    ("rear upper leg length (m)", "RR", 1),
+    ("rear lower leg length (m)", "RR", 2),
+)
+
+
+def _leg_length(lengths: dict | None, leg: str, index: int) -> float | None:
+    if not lengths or leg not in lengths:
+        return None
+    values = list(lengths[leg].values())
+    return values[index] if len(values) > index else None
+
+
+def _legged_verify(folder: Path, duration: float | None = None) -> dict:
+    """The MuJoCo check of a legged solve (writes ``verify.json``).
+
+    :func:`codesign_nlp.verify.legged_verification.verify_legged` (with
+    ``duration``: only the first seconds of the gait, for ``--quick``), else
+    :func:`codesign_nlp.verify.verification.verify_result`. Raises when the check is
+    not available.
+    """
+    try:
+        from codesign_nlp.verify.legged_verification import verify_legged
+    except ImportError:
+        verify_legged = None
+    if verify_legged is None:
+        return _verify(folder)
+    from codesign_nlp.verify.verification import load_result
+
+    report = verify_legged(load_result(folder), duration=duration)
+    if duration is not None:
+        report = dict(report, partial=True,
+                      method=f"--quick: only the first {duration:g} s of the gait walked, no MuJoCo effort reported")
+    return report
+
+
+def _legged_torque_series(folder: Path, duration: float | None = None) -> dict:
+    """Per-leg MuJoCo torques at the plan's samples, both designs (Figure 4.9).
+
+    Walks both designs again with
+    :func:`~codesign_nlp.verify.legged_verification.simulate_legged_plan` (its
+    default settings and controller, as the check) and returns arrays shaped
+    like ``solution.npz``: ``<leg>/times``, ``<leg>/joints``,
+    ``<leg>/initial_tau`` and ``<leg>/tau`` (NaN after a fall).
+    """
+    import pinocchio as pin
+
+    from codesign_nlp.verify import legged_verification as lv
+    from codesign_nlp.verify.verification import DESIGN_LABELS, load_result
+
+    loaded = load_result(folder)
+    arrays: dict[str, np.ndarray] = {}
+    for label, prefix in DESIGN_LABELS.items():
+        design = loaded.designs[label]
+        plan = lv.legged_plan_from_result(loaded, label)
+        base = pin.Inertia.FromDynamicParameters(np.asarray(loaded.rule.base_inertia(design), dtype=float))
+        walked = plan.times[-1] if duration is None else min(duration, plan.times[-1])
+        _print(f"    MuJoCo: walking the {label} design for the torque series ({walked:.1f} of {plan.times[-1]:.1f} s)")
+        sim = lv.simulate_legged_plan(design, loaded.rule.joint_inertias(design), base, loaded.problem.gravity, plan,
+                                      duration=duration)
+        tau = np.asarray(sim.tau_at_samples, dtype=float)
+        column = 0
+        for leg in plan.legs:
+            n = len(leg.joints)
+            arrays[f"{leg.name}/times"] = np.asarray(plan.times)[: tau.shape[0]]
+            arrays[f"{leg.name}/joints"] = np.asarray(leg.joints)
+            arrays[f"{leg.name}/{prefix}tau"] = tau[:, column:column + n]
+            column += n
+    return arrays
+
+
+def _legged_note(verify: dict | None) -> str:
+    if not verify:
+        return ""
+    notes = []
+    for label, d in verify.get("designs", {}).items():
+        if d.get("fell") or d.get("diverged"):
+            what = "fell" if d.get("fell") else "diverged"
+            fell_at = d.get("fell_at_s", d.get("fell_at"))
+            when = "" if fell_at is None else f" at {fell_at:.2f} s"
+            reason = d.get("fall_reason") or "no reason given"
+            notes.append(f"the {label} design {what}{when} ({reason}); its MuJoCo effort is not reported")
+    method = verify.get("method")
+    return (f" MuJoCo check: {method}." if method else "") + ("" if not notes else " " + "; ".join(notes) + ".")
+
+
+def _bounds_note(problem, record: dict, rows: Sequence[Row]) -> str:
+    """The leg-length bounds of the problem file and which rows end on one (never raises)."""
+    try:
+        specs = {f"{v.parent}->{v.child}": v for v in problem.design_variables if getattr(v, "kind", "") == "link_length"}
+        parts, on_bound = [], []
+        for (name, leg, index), row in zip(_LEG_ROWS, rows):
+            keys = list((record.get("leg_lengths_m") or record.get("leg_lengths_initial_m") or {}).get(leg, {}))
+            spec = specs.get(keys[index]) if len(keys) > index else None
+            if spec is None:
+                continue
+            parts.append(f"{name.replace(' length (m)', '')} [{spec.lower:.4f}, {spec.upper:.4f}]")
+            value = row.ours_after
+            if value is not None:
+                for bound, label in ((spec.lower, "lower"), (spec.upper, "upper")):
+                    if abs(value - bound) <= 1e-3 * max(abs(bound), 1e-9):
+                        on_bound.append(f"{name.replace(' length (m)', '')} on its {label} bound")
+        if not parts:
+            return ""
+        return (f" Leg-length bounds of the file (m): {'; '.join(parts)}."
+                + (f" After the solve: {', '.join(on_bound)}." if on_bound else " No length ends on a bound."))
+    except Exception:  # noqa: BLE001 - a note, never a failure
+        return ""
+
+
+def _verify_totals(verify: dict | None) -> tuple[float | None, float | None]:
+    if verify is None:
+        return None, None
+    if verify.get("partial"):
+        return None, None
+    designs = verify.get("designs", {})
+
+    def total(label):
+        d = designs.get(label, {})
+        return None if d.get("fell") or d.get("diverged") else d.get("simulated_effort")
+
+    return total("initial"), total("optimised")
+
+
+def _table_4_2(out: Path, problems: Path, quick: bool) -> Section:
+    from codesign_nlp.app import figures
+
+    target = "table-4.2"
+    section = Section(target, "Table 4.2: Laikago on the quasi-static gait (leg lengths, left-right symmetric)")
+    file = "laikago_quasistatic_legs.toml"
+    folder = out / target / "ipopt"
+    flag = f" --max-iterations {QUICK_ITERATIONS['legged']}" if quick else ""
+    outcome = _run_step(section, f"solve {file} with ipopt",
+                        f"codesign solve problems/{file} --solver ipopt --out {folder}{flag}",
+                        lambda: _run_solve(problems / file, "ipopt", folder, quick, legged=True))
+    _mark_solver_status(section, outcome)
+    verify = None
+    verify_reason = "the solve failed"
+    if outcome is not None and outcome.arrays:
+        step_count = len(section.steps)
+        duration = QUICK_MUJOCO_DURATION_S if quick else None
+        verify = _run_step(section, "MuJoCo check (legged)", f"codesign verify {folder}",
+                           lambda: _legged_verify(folder, duration))
+        if verify is None:
+            verify_reason = section.steps[step_count].error or "unknown"
+        else:
+            section.steps[-1].status = "passed (no fall)" if verify.get("passed") else "a design fell or diverged"
+            if verify.get("partial"):
+                section.steps[-1].status += f", first {duration:g} s only"
+    if outcome is not None:
+        r = outcome.record
+        rows = [Row(name, _leg_length(r.get("leg_lengths_initial_m"), leg, i),
+                    _leg_length(r.get("leg_lengths_m"), leg, i), fmt=".4f") for name, leg, i in _LEG_ROWS]
+        rows.append(Row("effort (Matlab)", r.get("effort_initial"), r.get("effort_final"), fmt=".3f"))
+        mj_before, mj_after = _verify_totals(verify)
+        rows.append(Row("effort (MuJoCo)", mj_before, mj_after, fmt=".3f"))
+        for row in rows:
+            row.thesis_before = thesis_value(target, row.name, "before")
+            row.thesis_after = thesis_value(target, row.name, "after")
+        table = Table(f"{file}, solver ipopt: {r['status']}, {r['iterations']} iterations, {r['wall_time_s']:.1f} s", rows)
+        ratios = ""
+        if None not in (mj_before, mj_after, r.get("effort_initial"), r.get("effort_final")):
+            (tb, ta), (mb, ma) = THESIS[target]["effort (Matlab)"], THESIS[target]["effort (MuJoCo)"]
+            ratios = (f" Ratio MuJoCo / optimiser effort: ours {mj_before / r['effort_initial']:.3f} (before), "
+                      f"{mj_after / r['effort_final']:.3f} (after); thesis {mb / tb:.3f}, {ma / ta:.3f}.")
+        table.note = ("'effort (Matlab)' is our optimiser's effort (the thesis's optimiser ran in Matlab)."
+                      + (_legged_note(verify) + ratios if verify is not None
+                         else f" Effort (MuJoCo): not available ({verify_reason})."))
+        table.note += _bounds_note(outcome.problem, r, rows)
+        section.tables.append(table)
+        _print(format_table(table, target))
+        if outcome.arrays:
+            topology = _design_topology(outcome.problem)
+            _figure(section, out, "figure_4_7_morphology_legs.png",
+                    "Figure 4.7: Laikago morphology before (grey) and after (colour), side view (x-z) and front "
+                    "view (y-z), motors at the joint frames.",
+                    lambda p: figures.plot_morphology(outcome.arrays, topology, p, views=("xz", "yz"),
+                                                      title="Laikago, leg lengths optimised"))
+            _figure(section, out, "figure_4_8_joint_torques.png",
+                    "Figure 4.8: joint torques of every leg before (dashed) and after (solid), from the optimiser.",
+                    lambda p: figures.plot_task_trajectories(outcome.arrays, "tau", p,
+                                                             title="Laikago joint torques (optimiser)"))
+            _figure(section, out, "laikago_joint_angles.png",
+                    "Joint angles of every leg before (dashed) and after (solid).",
+                    lambda p: figures.plot_task_trajectories(outcome.arrays, "q", p, title="Laikago joint angles"))
+            _figure(section, out, "laikago_effort_history.png", "Effort against iteration (Ipopt, Laikago legs).",
+                    lambda p: figures.plot_effort_histories({"ipopt": r.get("history") or []}, p,
+                                                            title="Laikago (legs): effort during the optimisation",
+                                                            reference=THESIS[target]["effort (Matlab)"]))
+        series = None
+        if outcome.arrays:
+            series = _run_step(section, "MuJoCo torque series (Figure 4.9)",
+                               "(codesign_nlp.verify.legged_verification.simulate_legged_plan, both designs)",
+                               lambda: _legged_torque_series(folder, QUICK_MUJOCO_DURATION_S if quick else None))
+        if series:
+            _figure(section, out, "figure_4_9_joint_torques_mujoco.png",
+                    "Figure 4.9: joint torques of every leg in MuJoCo before (dashed) and after (solid)"
+                    + (f" (--quick: first {QUICK_MUJOCO_DURATION_S:g} s only)." if quick else "."),
+                    lambda p: figures.plot_task_trajectories(series, "tau", p, title="Laikago joint torques (MuJoCo)"))
+        else:
+            section.notes.append("Figure 4.9 (torques in MuJoCo): not available (see the steps).")
+    return section
+
+
+def _figure_4_10(out: Path, problems: Path, quick: bool) -> Section:
+    from codesign_nlp.app import figures
+
+    target = "figure-4.10"
+    section = Section(target, "Figure 4.10: Laikago without design limitation (left-right symmetric frames)")
+    file = "laikago_quasistatic_free.toml"
+    folder = out / target / "ipopt"
+    flag = f" --max-iterations {QUICK_ITERATIONS['legged']}" if quick else ""
+    outcome = _run_step(section, f"solve {file} with ipopt",
+                        f"codesign solve problems/{file} --solver ipopt --out {folder}{flag}",
+                        lambda: _run_solve(problems / file, "ipopt", folder, quick, legged=True))
+    _mark_solver_status(section, outcome)
+    if outcome is not None:
+        r = outcome.record
+        row = Row("effort", r.get("effort_initial"), r.get("effort_final"),
+                  *THESIS[target]["effort"], fmt=".3f")
+        rows = [row]
+        rows += [Row(name, _leg_length(r.get("leg_lengths_initial_m"), leg, i),
+                     _leg_length(r.get("leg_lengths_m"), leg, i), fmt=".4f") for name, leg, i in _LEG_ROWS]
+        table = Table(f"{file}, solver ipopt: {r['status']}, {r['iterations']} iterations, {r['wall_time_s']:.1f} s",
+                      rows, note="The thesis gives only the effort; the leg lengths are ours, for reference. "
+                                 "The thesis did not verify this design in MuJoCo, nor do we.")
+        section.tables.append(table)
+        _print(format_table(table, target))
+        if outcome.arrays:
+            topology = _design_topology(outcome.problem)
+            _figure(section, out, "figure_4_10_morphology_free.png",
+                    "Figure 4.10: Laikago morphology without design limitation before (grey) and after (colour), "
+                    "side view (x-z) and front view (y-z); motors at the joint frames, short lines: joint axes.",
+                    lambda p: figures.plot_morphology(outcome.arrays, topology, p, views=("xz", "yz"),
+                                                      title="Laikago, every joint frame free", show_axes=True))
+            _figure(section, out, "figure_4_10_joint_torques.png",
+                    "Joint torques of every leg, free design, before (dashed) and after (solid).",
+                    lambda p: figures.plot_task_trajectories(outcome.arrays, "tau", p,
+                                                             title="Laikago (free design) joint torques"))
+    return section
+
+
+# ------------------------------------------------------------------ formatting
+def _cell(value: float | None, fmt: str) -> str:
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+        return "–"
+    return format(value, fmt)
+
+
+def _percent(value: float | None) -> str:
+    return "–" if value is None else f"{100 * value:+.1f} %"
+
+
+_HEADER = ("row", "thesis before", "ours before", "rel. diff", "thesis after", "ours after", "rel. diff")
+
+
+def _table_cells(table: Table) -> list[tuple[str, ...]]:
+    rows = []
+    for row in table.rows:
+        d_before, d_after = row.differences()
+        rows.append((row.name, _cell(row.thesis_before, row.fmt), _cell(row.ours_before, row.fmt), _percent(d_before),
+                     _cell(row.thesis_after, row.fmt), _cell(row.ours_after, row.fmt), _percent(d_after)))
+    return rows
+
+
+def format_table(table: Table, target: str = "") -> str:
+    """A plain-text table for the terminal."""
+    cells = [_HEADER] + _table_cells(table)
+    widths = [max(len(r[k]) for r in cells) for k in range(len(_HEADER))]
+    lines = [f"  {target}: {table.caption}"]
+    for i, r in enumerate(cells):
+        lines.append("  " + "  ".join(c.ljust(w) if k == 0 else c.rjust(w) for k, (c, w) in enumerate(zip(r, widths))))
+        if i == 0:
+            lines.append("  " + "  ".join("-" * w for w in widths))
+    if table.note:
+        lines.append(f"  note: {table.note}")
+    return "\n".join(lines)
+
+
+def _markdown_table(table: Table) -> str:
+    lines = [f"**{table.caption}**", "", "| " + " | ".join(_HEADER) + " |", "|" + " --- |" * len(_HEADER)]
+    for cells in _table_cells(table):
+        lines.append("| " + " | ".join(cells) + " |")
+    if table.note:
+        lines += ["", table.note]
+    return "\n".join(lines)
+
+
+def _versions() -> dict[str, str]:
+    from codesign_nlp.results.store import versions
+
+    out = dict(versions())
+    for module in ("mujoco", "matplotlib", "scipy"):
+        try:
+            out[module] = __import__(module).__version__
+        except Exception:  # noqa: BLE001
+            out[module] = "not available"
+    out["platform"] = platform.platform()
+    return out
+
+
+def _differences(sections: Sequence[Section]) -> list[str]:
+    """Markdown bullets: per table, the rows beyond the threshold grouped by their explanation."""
+    lines = []
+    for section in sections:
+        for table in section.tables:
+            groups: dict[str, list[str]] = {}
+            for row in table.rows:
+                for phase, diff, ours, thesis in (("before", row.differences()[0], row.ours_before, row.thesis_before),
+                                                  ("after", row.differences()[1], row.ours_after, row.thesis_after)):
+                    if thesis is None:
+                        continue
+                    if diff is not None and abs(diff) <= DIFFERENCE_THRESHOLD:
+                        continue
+                    what = "not available" if diff is None else f"{100 * diff:+.1f} %"
+                    groups.setdefault(explanation(section.target, row.name, phase), []).append(
+                        f"{row.name}, {phase} (thesis {_cell(thesis, row.fmt)}, ours {_cell(ours, row.fmt)}, {what})")
+            if groups:
+                lines.append(f"- **{section.target}, {table.caption}**")
+                for text, rows in groups.items():
+                    lines.append(f"  - {'; '.join(rows)}: {text}")
+    return lines
+
+
+def write_report(path: Path, sections: Sequence[Section], argv: Sequence[str], quick: bool, wall: float) -> Path:
+    """Write report.md (atomically)."""
+    from codesign_nlp.io import write_text_atomic
+
+    lines = ["# Reproduction of the thesis's chapter 4", "",
+             f"Command: `codesign {' '.join(argv)}`" if argv else "Command: `codesign reproduce`", "",
+             f"Mode: {'quick (reduced iteration limits, for CI: the numbers are NOT converged)' if quick else 'full'}. "
+             f"Total wall time: {wall:.1f} s. Status: "
+             f"{'every step ran' if all(s.ok for s in sections) else 'SOME STEPS FAILED'}.", "",
+             "Relative difference = (ours - thesis) / |thesis|. Efforts in N^2 m^2 s (1/2 sum dt tau^T tau).", ""]
+    for section in sections:
+        lines += [f"## {section.title}", ""]
+        for table in section.tables:
+            lines += [_markdown_table(table), ""]
+        if not section.tables:
+            lines += ["No results: the solve failed (see the steps below).", ""]
+        for note in section.notes:
+            lines += [note, ""]
+        for name, caption in section.figures:
+            lines += [f"![{name}]({name})", "", f"*{name}*: {caption}", ""]
+        lines += ["Steps:", "", "| step | status | wall time (s) | command |", "| --- | --- | --- | --- |"]
+        for step in section.steps:
+            status = step.status if step.ok else f"FAILED: {step.error}"
+            status = status.replace("|", "/").replace("\n", " ")
+            lines.append(f"| {step.name} | {status} | {step.wall_time_s:.2f} | `{step.command}` |")
+        lines.append("")
+    lines += ["## Differences from the thesis", "",
+              f"Every row that differs from the thesis by more than {100 * DIFFERENCE_THRESHOLD:g} % (or that we could "
+              "not compute):", ""]
+    lines += _differences(sections) or ["None."]
+    lines += ["", "## Versions", ""]
+    lines += [f"- {k}: {v}" for k, v in _versions().items()]
+    return write_text_atomic(path, "\n".join(lines) + "\n")
+
+
+# ------------------------------------------------------------------ entry point
+_RUNNERS = {"table-4.1": _table_4_1, "table-4.2": _table_4_2, "figure-4.10": _figure_4_10}
+
+
+def _default_problems_dir() -> Path:
+    return Path(__file__).resolve().parents[2] / "problems"
+
+
+def run_reproduction(
+    targets: Sequence[str] | str = "all",
+    out_dir: str | Path = "results/reproduce",
+    *,
+    quick: bool = False,
+    problems_dir: str | Path | None = None,
+    argv: Sequence[str] = (),
+    time_limit_s: float | None = DEFAULT_TIME_LIMIT_S,
+    isolate: bool = True,
+) -> Reproduction:
+    """Run the selected reproductions and write ``out_dir/report.md``.
+
+    Args:
+        targets: ``"all"`` or some of :data:`TARGETS`.
+        out_dir: Output folder (created).
+        quick: Reduced iteration limits (:data:`QUICK_ITERATIONS`), for CI.
+        problems_dir: Folder of the problem files (default: the repository's
+            ``problems/``).
+        argv: The command line, for the report.
+        time_limit_s: Wall-time limit of every solve [s] (None: none); a
+            solve that exceeds it is a failed step (its process is killed;
+            in-process: SIGALRM, main thread only, which cannot interrupt
+            compiled code).
+        isolate: Run every solve in a spawned child process (default), so
+            that a hang or a crash of a solver is a failed step.
+
+    Returns:
+        The :class:`Reproduction`; ``ok`` is False when any step failed.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    if isinstance(targets, str):
+        targets = [targets]
+    selected = list(TARGETS) if "all" in targets else [t for t in TARGETS if t in targets]
+    unknown = [t for t in targets if t != "all" and t not in TARGETS]
+    if unknown or not selected:
+        from codesign_nlp.exceptions import CodesignError
+
+        raise CodesignError(f"unknown target(s) {unknown} (choose from all, {', '.join(TARGETS)})")
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    problems = Path(problems_dir) if problems_dir is not None else _default_problems_dir()
+    global _time_limit_s, _isolate
+    _time_limit_s, _isolate = time_limit_s, bool(isolate)
+    start = time.perf_counter()
+    sections = []
+    for target in selected:
+        _print(f"== {target}{' (quick)' if quick else ''}")
+        section_start = time.perf_counter()
+        try:
+            section = _RUNNERS[target](out, problems, quick)
+        except Exception as error:  # noqa: BLE001 - belt and braces: a section never crashes the run
+            section = Section(target, target)
+            section.steps.append(Step(f"{target}", "", ok=False, status="failed",
+                                      wall_time_s=time.perf_counter() - section_start,
+                                      error=f"{type(error).__name__}: {error}"))
+            _print(f"[{target}] FAILED: {type(error).__name__}: {error}")
+        sections.append(section)
+        _print(f"== {target}: {'ok' if section.ok else 'FAILED'} in {time.perf_counter() - section_start:.1f} s")
+    wall = time.perf_counter() - start
+    report = write_report(out / "report.md", sections, list(argv), quick, wall)
+    return Reproduction(out, sections, quick, wall, Path(report))

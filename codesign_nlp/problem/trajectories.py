@@ -1,0 +1,356 @@
+"""Task trajectories: desired end-effector positions at the sample times.
+
+Pure functions of the sample times and the shape parameters; the problem
+file's ``[tasks.trajectory]`` tables (see ``docs/problem-files.md``) call them.
+Every function returns an ``(N, 3)`` array of positions [m] in the frame the
+shape parameters are given in (the robot's base frame for the problem files).
+
+Plane of a shape
+    A planar shape lies in the plane through ``center`` with unit normal
+    ``n = normal / |normal|``. Its in-plane axes are :func:`plane_basis`:
+    the reference axis ``u`` is the world x axis projected onto the plane
+    (the world y axis if the normal is parallel to x), and ``v = n x u``.
+    For the default normal ``(0, 0, 1)``, ``u = x`` and ``v = y``. Angles
+    (``start_angle`` of a circle, ``rotation`` of a polygon's first vertex)
+    are measured from ``u`` towards ``v``; ``direction = "ccw"`` moves
+    counter-clockwise about ``n`` (right-hand rule: from ``u`` towards
+    ``v``), ``"cw"`` the other way.
+
+Time laws
+    A closed shape is traversed exactly once in ``[0, duration]``, starting
+    and ending at its first point.
+
+    * ``"uniform"``: constant speed along the path (arc length proportional
+      to time).
+    * ``"smooth"``: for a circle, the angle follows ``start + 2 pi s(t/T)``
+      with the degree-7 smootherstep :func:`smootherstep` over the whole
+      period (rest to rest); for a polygon, every edge is traversed rest to
+      rest in ``duration / sides`` with the same ``s``, so velocity,
+      acceleration and jerk are zero at every vertex. A corner taken at
+      constant speed makes the velocity jump, so the joint acceleration is
+      a Dirac at the corner, which a C2 (cubic) joint spline cannot follow;
+      the smooth law makes the path C3 in time.
+"""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from codesign_nlp.exceptions import CodesignError, InputShapeError
+
+__all__ = [
+    "DIRECTIONS",
+    "TIME_LAWS",
+    "TrajectoryError",
+    "circle_trajectory",
+    "csv_trajectory",
+    "plane_basis",
+    "polygon_trajectory",
+    "polygon_vertices",
+    "smootherstep",
+]
+
+DIRECTIONS = ("ccw", "cw")
+TIME_LAWS = ("uniform", "smooth")
+_TIME_TOLERANCE = 1e-9  # [s]: sample times this far outside [0, duration] are clipped
+
+
+class TrajectoryError(CodesignError, ValueError):
+    """Invalid trajectory parameters or trajectory file (a value, not a shape)."""
+
+
+# --------------------------------------------------------------------- helpers
+def smootherstep(x: np.ndarray) -> np.ndarray:
+    """Degree-7 rest-to-rest profile ``s(x) = 35x^4 - 84x^5 + 70x^6 - 20x^7``.
+
+    ``s(0) = 0``, ``s(1) = 1``, and the first three derivatives (velocity,
+    acceleration, jerk) vanish at both ends.
+
+    Args:
+        x: Normalised time(s) in [0, 1] (values outside are clipped).
+
+    Returns:
+        s(x), same shape as ``x``, in [0, 1].
+    """
+    x = np.clip(np.asarray(x, dtype=float), 0.0, 1.0)
+    return x**4 * (35.0 + x * (-84.0 + x * (70.0 - 20.0 * x)))
+
+
+def plane_basis(normal: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
+    """In-plane reference axes ``(u, v)`` of the plane with the given normal.
+
+    ``u`` is the world x axis projected onto the plane and normalised (the
+    world y axis if the normal is parallel to x); ``v = n x u``, so that
+    ``(u, v, n)`` is a right-handed orthonormal frame. The same rule chooses
+    the x axis of a problem-file frame given by its ``z_axis``.
+
+    Args:
+        normal: (3,) non-zero normal (any length).
+
+    Returns:
+        ``(u, v)``, two (3,) unit vectors.
+
+    Raises:
+        InputShapeError: not a finite 3-vector.
+        TrajectoryError: a zero normal.
+    """
+    n = _vector3(normal, "normal")
+    norm = np.linalg.norm(n)
+    if norm < 1e-12:
+        raise TrajectoryError("normal must be a non-zero vector, got [0, 0, 0]")
+    n = n / norm
+    for guess in (np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0])):
+        u = guess - n * (guess @ n)
+        if np.linalg.norm(u) > 1e-6:
+            break
+    u = u / np.linalg.norm(u)
+    return u, np.cross(n, u)
+
+
+def _vector3(value: Sequence[float], name: str) -> np.ndarray:
+    v = np.asarray(value, dtype=float)
+    if v.shape != (3,):
+        raise InputShapeError(f"{name} must be a 3-vector, got shape {v.shape}")
+    if not np.all(np.isfinite(v)):
+        raise InputShapeError(f"{name} holds NaN or inf")
+    return v
+
+
+def _positive(value: float, name: str, unit: str) -> float:
+    value = float(value)
+    if not np.isfinite(value) or value <= 0.0:
+        raise TrajectoryError(f"{name} must be > 0 [{unit}], got {value!r}")
+    return value
+
+
+def _choice(value: str, name: str, choices: Sequence[str]) -> str:
+    if value not in choices:
+        raise TrajectoryError(f"{name} must be one of {list(choices)}, got {value!r}")
+    return value
+
+
+def _normalised_times(times: np.ndarray, duration: float) -> np.ndarray:
+    """Check the sample times and return ``t / duration`` in [0, 1]."""
+    duration = _positive(duration, "duration", "s")
+    t = np.asarray(times, dtype=float)
+    if t.ndim != 1:
+        raise InputShapeError(f"times must be a 1-D array [s], got shape {t.shape}")
+    if not np.all(np.isfinite(t)):
+        raise InputShapeError("times hold NaN or inf")
+    if t.size and (t.min() < -_TIME_TOLERANCE or t.max() > duration + _TIME_TOLERANCE):
+        raise TrajectoryError(f"times must lie in [0, duration = {duration}] s, got [{t.min()}, {t.max()}]")
+    return np.clip(t, 0.0, duration) / duration
+
+
+# ---------------------------------------------------------------------- shapes
+def circle_trajectory(
+    times: np.ndarray,
+    *,
+    center: Sequence[float],
+    diameter: float,
+    duration: float,
+    normal: Sequence[float] = (0.0, 0.0, 1.0),
+    start_angle: float = 0.0,
+    direction: str = "ccw",
+    time_law: str = "uniform",
+) -> np.ndarray:
+    """Points of a circle traversed once in ``[0, duration]``.
+
+    ``p(t) = center + r (cos phi(t) u + sin phi(t) v)`` with ``r = diameter / 2``,
+    ``(u, v) = plane_basis(normal)`` and ``phi(t) = start_angle +/- 2 pi s(t)``
+    (``+`` for ``"ccw"`` about the normal), ``s(t) = t / duration``
+    (``"uniform"``) or ``smootherstep(t / duration)`` (``"smooth"``).
+
+    Args:
+        times: (N,) sample times in [0, duration] [s].
+        center: (3,) centre [m].
+        diameter: Diameter > 0 [m].
+        duration: Time of one revolution > 0 [s].
+        normal: (3,) plane normal (normalised here).
+        start_angle: Angle of the point at t = 0, from ``u`` towards ``v`` [rad].
+        direction: ``"ccw"`` or ``"cw"`` about the normal.
+        time_law: ``"uniform"`` or ``"smooth"``.
+
+    Returns:
+        (N, 3) positions [m].
+
+    Raises:
+        InputShapeError: badly shaped or non-finite arrays.
+        TrajectoryError: a non-positive diameter or duration, times outside
+            [0, duration], an unknown direction or time law.
+    """
+    c = _vector3(center, "center")
+    radius = 0.5 * _positive(diameter, "diameter", "m")
+    u, v = plane_basis(normal)
+    sign = 1.0 if _choice(direction, "direction", DIRECTIONS) == "ccw" else -1.0
+    x = _normalised_times(times, duration)
+    s = x if _choice(time_law, "time_law", TIME_LAWS) == "uniform" else smootherstep(x)
+    phi = float(start_angle) + sign * 2.0 * np.pi * s
+    return c + radius * (np.cos(phi)[:, None] * u + np.sin(phi)[:, None] * v)
+
+
+def polygon_vertices(
+    *,
+    center: Sequence[float],
+    side_length: float,
+    sides: int,
+    normal: Sequence[float] = (0.0, 0.0, 1.0),
+    rotation: float = 0.0,
+    direction: str = "ccw",
+) -> np.ndarray:
+    """Vertices of a regular polygon, in the order they are visited.
+
+    Vertex k is at ``center + R (cos a_k u + sin a_k v)`` with circumradius
+    ``R = side_length / (2 sin(pi / sides))`` and
+    ``a_k = rotation +/- 2 pi k / sides`` (``+`` for ``"ccw"``). ``center`` is
+    the centroid (= circumcentre).
+
+    Args:
+        center: (3,) centroid [m].
+        side_length: Edge length > 0 [m].
+        sides: Number of edges >= 3 (3 = equilateral triangle, 4 = square).
+        normal: (3,) plane normal.
+        rotation: Angle of the first vertex from ``u`` towards ``v`` [rad].
+        direction: ``"ccw"`` or ``"cw"`` about the normal.
+
+    Returns:
+        (sides, 3) vertices [m].
+
+    Raises:
+        TrajectoryError: fewer than 3 sides, a non-positive side length, an
+            unknown direction.
+    """
+    if isinstance(sides, bool) or int(sides) != sides or sides < 3:
+        raise TrajectoryError(f"sides must be an integer >= 3, got {sides!r}")
+    sides = int(sides)
+    c = _vector3(center, "center")
+    radius = _positive(side_length, "side_length", "m") / (2.0 * np.sin(np.pi / sides))
+    u, v = plane_basis(normal)
+    sign = 1.0 if _choice(direction, "direction", DIRECTIONS) == "ccw" else -1.0
+    a = float(rotation) + sign * 2.0 * np.pi * np.arange(sides) / sides
+    return c + radius * (np.cos(a)[:, None] * u + np.sin(a)[:, None] * v)
+
+
+def polygon_trajectory(
+    times: np.ndarray,
+    *,
+    center: Sequence[float],
+    side_length: float,
+    sides: int,
+    duration: float,
+    normal: Sequence[float] = (0.0, 0.0, 1.0),
+    rotation: float = 0.0,
+    direction: str = "ccw",
+    time_law: str = "smooth",
+) -> np.ndarray:
+    """Points of a regular polygon traversed once in ``[0, duration]``.
+
+    The path starts at the first vertex of :func:`polygon_vertices`, visits
+    the others in order and returns to the first. ``"uniform"``: constant
+    speed ``sides * side_length / duration`` [m/s]. ``"smooth"``: every edge
+    takes ``duration / sides`` and is traversed rest to rest with
+    :func:`smootherstep` (zero velocity, acceleration and jerk at every
+    vertex).
+
+    Args:
+        times: (N,) sample times in [0, duration] [s].
+        center: (3,) centroid [m].
+        side_length: Edge length > 0 [m].
+        sides: Number of edges >= 3.
+        duration: Time of one lap > 0 [s].
+        normal: (3,) plane normal.
+        rotation: Angle of the first vertex from ``u`` towards ``v`` [rad].
+        direction: ``"ccw"`` or ``"cw"`` about the normal.
+        time_law: ``"uniform"`` or ``"smooth"``.
+
+    Returns:
+        (N, 3) positions [m].
+
+    Raises:
+        InputShapeError: badly shaped or non-finite arrays.
+        TrajectoryError: invalid values (see :func:`polygon_vertices`), times
+            outside [0, duration], an unknown time law.
+    """
+    vertices = polygon_vertices(
+        center=center, side_length=side_length, sides=sides, normal=normal, rotation=rotation, direction=direction
+    )
+    n = len(vertices)
+    law = _choice(time_law, "time_law", TIME_LAWS)
+    x = _normalised_times(times, duration) * n  # edge coordinate in [0, n]
+    edge = np.minimum(np.floor(x).astype(int), n - 1)
+    fraction = x - edge
+    if law == "smooth":
+        fraction = smootherstep(fraction)
+    start = vertices[edge]
+    end = vertices[(edge + 1) % n]
+    return start + fraction[:, None] * (end - start)
+
+
+def csv_trajectory(times: np.ndarray, path: str | Path) -> np.ndarray:
+    """Positions read from a CSV file, linearly interpolated at the sample times.
+
+    The file has a header row ``t,x,y,z`` (spaces around names allowed),
+    then one row per point: time [s] (strictly increasing) and position [m].
+    Blank lines and lines starting with ``#`` are skipped. Each coordinate is
+    interpolated linearly in time (``numpy.interp``), so sample times that
+    equal file times reproduce the file's rows exactly. Every sample time must
+    lie within the file's time range (up to 1e-9 s): no extrapolation.
+
+    Args:
+        times: (N,) sample times [s].
+        path: CSV file.
+
+    Returns:
+        (N, 3) positions [m].
+
+    Raises:
+        InputShapeError: badly shaped or non-finite ``times``.
+        TrajectoryError: an unreadable or malformed file (message names the
+            file and the line), times not increasing, or sample times outside
+            the file's range.
+    """
+    path = Path(path)
+    t = np.asarray(times, dtype=float)
+    if t.ndim != 1:
+        raise InputShapeError(f"times must be a 1-D array [s], got shape {t.shape}")
+    if not np.all(np.isfinite(t)):
+        raise InputShapeError("times hold NaN or inf")
+    try:
+        text = path.read_text()
+    except OSError as error:
+        raise TrajectoryError(f"{path}: cannot read trajectory file ({error.strerror or error})") from None
+    rows: list[tuple[int, list[str]]] = []
+    for line_number, row in enumerate(csv.reader(text.splitlines()), start=1):
+        if not row or all(not cell.strip() for cell in row) or row[0].lstrip().startswith("#"):
+            continue
+        rows.append((line_number, [cell.strip() for cell in row]))
+    if not rows or [name.lower() for name in rows[0][1]] != ["t", "x", "y", "z"]:
+        found = rows[0][1] if rows else []
+        raise TrajectoryError(f"{path}: the first row must be the header t,x,y,z, got {','.join(found)!r}")
+    values = []
+    for line_number, row in rows[1:]:
+        if len(row) != 4:
+            raise TrajectoryError(f"{path}: line {line_number} has {len(row)} columns, expected 4 (t,x,y,z)")
+        try:
+            numbers = [float(cell) for cell in row]
+        except ValueError:
+            raise TrajectoryError(f"{path}: line {line_number} holds a value that is not a number: {row}") from None
+        if not all(np.isfinite(numbers)):
+            raise TrajectoryError(f"{path}: line {line_number} holds NaN or inf")
+        values.append(numbers)
+    data = np.array(values, dtype=float).reshape(-1, 4)
+    if len(data) < 2:
+        raise TrajectoryError(f"{path}: needs at least 2 rows of data, got {len(data)}")
+    if np.any(np.diff(data[:, 0]) <= 0.0):
+        raise TrajectoryError(f"{path}: times (column t) must be strictly increasing")
+    t0, t1 = data[0, 0], data[-1, 0]
+    if t.size and (t.min() < t0 - _TIME_TOLERANCE or t.max() > t1 + _TIME_TOLERANCE):
+        raise TrajectoryError(
+            f"{path}: the file covers t in [{t0}, {t1}] s but samples are needed in [{t.min()}, {t.max()}] s"
+        )
+    tc = np.clip(t, t0, t1)
+    return np.column_stack([np.interp(tc, data[:, 0], data[:, k]) for k in (1, 2, 3)])

@@ -1,0 +1,444 @@
+"""Other ways to get the torque residual's Jacobian, for the solver comparison.
+
+Both providers have the signature of
+:meth:`CodesignNLP.residual_and_jacobian <codesign_nlp.nlp.transcription.CodesignNLP.residual_and_jacobian>`:
+``provider(x) -> (r, J)`` with ``r = stack_k sqrt(w dt_k) tau_k`` (eq. 3.3.22)
+and J a ``scipy.sparse.csc_matrix`` with exactly the NLP's residual sparsity
+(``nlp.residual_sparsity``: same indices and index pointers, so that Ipopt's
+callbacks can use ``J.data`` as it is). Both cache the last point (Ipopt asks
+for r and J at the same x separately) and count their Jacobian evaluations in
+``jacobian_evaluations``.
+
+* :class:`FiniteDifferenceJacobian` -- "what earlier work did": central
+  differences of the torques computed independently by ``pin.rnea`` on
+  Pinocchio models rebuilt for every perturbed design. Design columns are
+  perturbed one by one (a rebuilt model each); a control point only changes
+  the samples in its B-spline support, so its column re-runs RNEA on those
+  samples only.
+* :class:`AutomaticDifferentiationJacobian` -- CasADi automatic
+  differentiation of one SX expression of r(x) for the whole NLP: the design
+  frames ``T_k = exp(eta_k) T_k0`` with ``eta = B (xi - xi0)`` (eq. 3.2.7),
+  the design rule's inertias written symbolically (point masses and thin
+  rods, eq. A.2.5, or rigidly carried model inertias), the B-spline motion
+  (eq. 3.2.10) and Algorithm 1 in CasADi
+  (:func:`codesign_nlp.dynamics.symbolic.chain_inverse_dynamics_symbolic`);
+  ``casadi.jacobian`` of it, evaluated by a ``casadi.Function`` (SX virtual
+  machine). Exact up to rounding.
+
+:class:`IpoptWithJacobianProvider` runs Ipopt with such a provider and reports
+the provider's Jacobian count (``ipopt-fd``, ``ipopt-ad``).
+"""
+
+from __future__ import annotations
+
+import time
+
+import casadi as ca
+import numpy as np
+import pinocchio as pin
+import scipy.sparse as sp
+
+from codesign_nlp.model.symbolic_spatial import exp6_casadi
+from codesign_nlp.model.design_rules import ModelInertiaRule, PointMassRodRule
+from codesign_nlp.dynamics.chain import chain_model
+from codesign_nlp.dynamics.symbolic import chain_inverse_dynamics_symbolic
+from codesign_nlp.exceptions import SolverError
+from codesign_nlp.solvers.ipopt import IpoptSolver, SolveResult
+
+__all__ = [
+    "AutomaticDifferentiationJacobian",
+    "FiniteDifferenceJacobian",
+    "GenericFiniteDifferenceJacobian",
+    "NotSupportedError",
+    "IpoptWithJacobianProvider",
+    "automatic_differentiation_jacobian",
+    "finite_difference_jacobian",
+    "residual_expression",
+]
+
+_FD_RELATIVE_STEP = 6e-6  # ~ cbrt(machine eps): central-difference step h = 6e-6 max(1, |x_j|)
+
+
+def _pattern(nlp) -> tuple[np.ndarray, np.ndarray]:
+    """(indptr, indices) of the NLP's residual sparsity (CSC, sorted rows)."""
+    s = nlp.residual_sparsity
+    return np.asarray(s.colind(), dtype=np.int64), np.asarray(s.row(), dtype=np.int64)
+
+
+class _CachedProvider:
+    """Caches (r, J) at the last x and counts Jacobian evaluations."""
+
+    def __init__(self, nlp):
+        self.nlp = nlp
+        self.indptr, self.indices = _pattern(nlp)
+        self.jacobian_evaluations = 0
+        self._x = None
+        self._value = None
+
+    def __call__(self, x: np.ndarray) -> tuple[np.ndarray, sp.csc_matrix]:
+        """``(r, J)`` at x, J with the NLP's residual sparsity."""
+        x = self.nlp.check_shape(x)
+        if self._x is not None and np.array_equal(x, self._x):
+            return self._value
+        self.jacobian_evaluations += 1
+        r, data = self._evaluate(x)
+        J = sp.csc_matrix((data, self.indices, self.indptr), shape=(self.nlp.n_residuals, self.nlp.n_variables))
+        self._x, self._value = x.copy(), (r, J)
+        return self._value
+
+    def _evaluate(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover - interface
+        raise NotImplementedError
+
+
+# ------------------------------------------------------ finite differences
+class FiniteDifferenceJacobian(_CachedProvider):
+    """Central differences of ``pin.rnea`` torques on rebuilt models (the baseline).
+
+    Args:
+        nlp: The :class:`~codesign_nlp.nlp.transcription.CodesignNLP`.
+        relative_step: h_j = relative_step * max(1, |x_j|).
+
+    Per Jacobian: 2 n_design residuals on rebuilt models plus, per
+    control-point entry, 2 RNEA calls on each sample of its support.
+    """
+
+    def __init__(self, nlp, relative_step: float = _FD_RELATIVE_STEP):
+        super().__init__(nlp)
+        self.relative_step = float(relative_step)
+        self.gravity = pin.Motion(np.asarray(nlp.gravity, dtype=float), np.zeros(3))
+        self._row0 = []
+        row = 0
+        for task in nlp.tasks:
+            self._row0.append(row)
+            row += len(task.times) * task.n_joints
+        # samples touched by each control point (value, velocity or acceleration basis)
+        self._support = [
+            [np.flatnonzero(np.any(task.basis[:, :, m] != 0.0, axis=0)) for m in range(task.n_control)]
+            for task in nlp.tasks
+        ]
+
+    def _models(self, x: np.ndarray) -> list:
+        """Per task, a (model, data) of its chain on the design of x (rebuilt)."""
+        design = self.nlp.design(x)
+        phi = self.nlp.rule.link_inertias(design)
+        out = []
+        for task in self.nlp.tasks:
+            model = chain_model(design, phi[list(task.joint_indices)], task.chain)
+            model.gravity = self.gravity
+            out.append((model, model.createData()))
+        return out
+
+    @staticmethod
+    def _rnea(model, data, q, dq, ddq) -> np.ndarray:
+        """(N, n) torques by pin.rnea at every row of q, dq, ddq [N m]."""
+        return np.array([pin.rnea(model, data, q[j], dq[j], ddq[j]) for j in range(q.shape[0])])
+
+    def residual(self, x: np.ndarray, models: list | None = None) -> np.ndarray:
+        """r(x) by pin.rnea on the design of x (model rebuilt unless given)."""
+        models = models if models is not None else self._models(x)
+        parts = []
+        for task, (model, data) in zip(self.nlp.tasks, models):
+            q, dq, ddq = self.nlp.motion(x, task)
+            parts.append(np.sqrt(task.weight * task.dt) * self._rnea(model, data, q, dq, ddq).ravel())
+        return np.concatenate(parts)
+
+    def _evaluate(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        nlp = self.nlp
+        models = self._models(x)
+        r = self.residual(x, models)
+        data = np.zeros(self.indices.size)
+        column = np.zeros(nlp.n_residuals)
+
+        def store(c: int, values: np.ndarray) -> None:
+            lo, hi = self.indptr[c], self.indptr[c + 1]
+            data[lo:hi] = values[self.indices[lo:hi]]
+
+        for c in range(nlp.n_design):
+            h = self.relative_step * max(1.0, abs(x[c]))
+            plus, minus = x.copy(), x.copy()
+            plus[c] += h
+            minus[c] -= h
+            store(c, (self.residual(plus) - self.residual(minus)) / (2.0 * h))
+        for task, (model, rdata), row0, support in zip(nlp.tasks, models, self._row0, self._support):
+            n = task.n_joints
+            q, dq, ddq = nlp.motion(x, task)
+            scale = np.sqrt(task.weight * task.dt)
+            for m in range(task.n_control):
+                samples = support[m]
+                if samples.size == 0:
+                    continue
+                b = task.basis[:, samples, m]  # (3, S)
+                rows = row0 + (samples[:, None] * n + np.arange(n)[None, :]).ravel()
+                for i in range(n):
+                    c = task.offset + m * n + i
+                    h = self.relative_step * max(1.0, abs(x[c]))
+                    shifted = []
+                    for sign in (1.0, -1.0):
+                        qs, dqs, ddqs = q[samples].copy(), dq[samples].copy(), ddq[samples].copy()
+                        qs[:, i] += sign * h * b[0]
+                        dqs[:, i] += sign * h * b[1]
+                        ddqs[:, i] += sign * h * b[2]
+                        shifted.append(self._rnea(model, rdata, qs, dqs, ddqs).ravel())
+                    column[:] = 0.0
+                    column[rows] = scale * (shifted[0] - shifted[1]) / (2.0 * h)
+                    store(c, column)
+        return r, data
+
+
+def _column_groups(indptr: np.ndarray, indices: np.ndarray, n_rows: int) -> list[np.ndarray]:
+    """Greedy colouring of the columns of a CSC pattern: columns of one group share no row (Curtis-Powell-Reed)."""
+    n_cols = indptr.size - 1
+    groups: list[list[int]] = []
+    used: list[np.ndarray] = []  # per group, rows already touched
+    order = np.argsort(-np.diff(indptr), kind="stable")  # densest columns first
+    for c in order:
+        rows = indices[indptr[c] : indptr[c + 1]]
+        for g, mask in enumerate(used):
+            if not mask[rows].any():
+                groups[g].append(int(c))
+                mask[rows] = True
+                break
+        else:
+            mask = np.zeros(n_rows, dtype=bool)
+            mask[rows] = True
+            used.append(mask)
+            groups.append([int(c)])
+    return [np.array(sorted(g), dtype=int) for g in groups]
+
+
+class GenericFiniteDifferenceJacobian(_CachedProvider):
+    """Central differences of ``nlp.residual_and_jacobian(x)[0]`` with the NLP's fixed sparsity (any NLP).
+
+    Used for the legged NLP (the rebuilt-model baseline of
+    :class:`FiniteDifferenceJacobian` is for fixed-base chains). Columns
+    that share no residual row are perturbed together (greedy colouring of
+    ``nlp.residual_sparsity``), so one Jacobian costs ``2 n_groups + 1``
+    residual evaluations instead of ``2 n_variables + 1``; every entry is
+    still the central difference of its own column.
+
+    Args:
+        nlp: Any NLP with ``residual_and_jacobian`` and ``residual_sparsity``.
+        relative_step: h_j = relative_step * max(1, |x_j|).
+    """
+
+    def __init__(self, nlp, relative_step: float = _FD_RELATIVE_STEP):
+        super().__init__(nlp)
+        self.relative_step = float(relative_step)
+        self.groups = _column_groups(self.indptr, self.indices, nlp.n_residuals)
+
+    def residual(self, x: np.ndarray) -> np.ndarray:
+        """r(x) (the NLP's own evaluation; its derivatives are not used)."""
+        return np.array(self.nlp.residual_and_jacobian(x)[0], dtype=float)
+
+    def _evaluate(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        r = self.residual(x)
+        data = np.zeros(self.indices.size)
+        for group in self.groups:
+            h = self.relative_step * np.maximum(1.0, np.abs(x[group]))
+            plus, minus = x.copy(), x.copy()
+            plus[group] += h
+            minus[group] -= h
+            difference = self.residual(plus) - self.residual(minus)
+            for c, hc in zip(group, h):
+                lo, hi = self.indptr[c], self.indptr[c + 1]
+                data[lo:hi] = difference[self.indices[lo:hi]] / (2.0 * hc)
+        return r, data
+
+
+def _is_legged(nlp) -> bool:
+    return hasattr(nlp, "base_equation") and hasattr(nlp, "stance_forces")
+
+
+def finite_difference_jacobian(nlp, relative_step: float = _FD_RELATIVE_STEP):
+    """A finite-difference provider for nlp.
+
+    :class:`FiniteDifferenceJacobian` (RNEA on rebuilt models) for the
+    fixed-base :class:`~codesign_nlp.nlp.transcription.CodesignNLP`,
+    :class:`GenericFiniteDifferenceJacobian` (coloured central differences of
+    the NLP's residual) for the legged NLP.
+    """
+    if _is_legged(nlp):
+        return GenericFiniteDifferenceJacobian(nlp, relative_step)
+    return FiniteDifferenceJacobian(nlp, relative_step)
+
+
+# ---------------------------------------------------- automatic differentiation
+def _symbolic_frames(nlp, xi) -> dict:
+    """Frame placements ``T_k(xi) = exp(eta_k) T_k0``, ``eta = B (xi - xi0)`` (eq. 3.2.7), SX."""
+    B = np.asarray(nlp.parametrization.B)
+    eta = ca.mtimes(ca.DM(B), xi - ca.DM(np.asarray(nlp.parametrization.initial)))
+    frames = {}
+    for k, name in enumerate(nlp.design0.names):
+        T0 = ca.DM(nlp.design0.placement(name))
+        block = B[6 * k : 6 * k + 6]
+        if not np.any(block):
+            frames[name] = T0
+        elif not np.any(block[3:]):  # translation only: exp(eta) is a pure shift
+            shift = ca.vertcat(ca.horzcat(ca.DM.eye(3), eta[6 * k : 6 * k + 3]), ca.DM([[0, 0, 0, 1]]))
+            frames[name] = shift @ T0
+        else:
+            frames[name] = exp6_casadi(eta[6 * k : 6 * k + 6]) @ T0
+    return frames
+
+
+def _rotational(S):
+    """[I_xx, I_xy, I_yy, I_xz, I_yz, I_zz] of ``tr(S) 1 - S`` (S symmetric, SX)."""
+    I = ca.trace(S) * ca.DM.eye(3) - S
+    return ca.vertcat(I[0, 0], I[0, 1], I[1, 1], I[0, 2], I[1, 2], I[2, 2])
+
+
+def _point_mass_symbolic(mass: float, p):
+    """phi = (M, M p, M (|p|^2 1 - p p^T)) of a point mass (eq. A.2.5), SX."""
+    return ca.vertcat(mass, mass * p, _rotational(mass * (p @ p.T)))
+
+
+def _rod_symbolic(density: float, a, b):
+    """phi of a thin rod a -> b of linear density rho [kg/m] (eq. A.2.5), SX."""
+    d = b - a
+    mass = density * ca.sqrt(ca.dot(d, d))
+    S = a @ a.T + 0.5 * (a @ d.T + d @ a.T) + (d @ d.T) / 3.0
+    return ca.vertcat(mass, 0.5 * mass * (a + b), _rotational(mass * S))
+
+
+def _carried_inertia_symbolic(inertia: pin.Inertia, T):
+    """phi of ``SE3(T).act(inertia)``: a body carried rigidly by frame T, SX."""
+    R, p = T[0:3, 0:3], T[0:3, 3]
+    m = float(inertia.mass)
+    c = R @ ca.DM(np.asarray(inertia.lever)) + p
+    I_o = R @ ca.DM(np.asarray(inertia.inertia)) @ R.T + m * (ca.dot(c, c) * ca.DM.eye(3) - c @ c.T)
+    return ca.vertcat(m, m * c, I_o[0, 0], I_o[0, 1], I_o[1, 1], I_o[0, 2], I_o[1, 2], I_o[2, 2])
+
+
+def _link_inertia_symbolic(rule, design0, frames, joint: str):
+    """phi_i of the body joint i moves, base frame, as a function of the frames (SX)."""
+    if isinstance(rule, PointMassRodRule):
+        phi = ca.SX.zeros(10)
+        a = frames[joint][0:3, 3]
+        for child in design0.children(joint):
+            b = frames[child][0:3, 3]
+            mass = rule.point_masses.get(child, 0.0)
+            if mass:
+                phi += _point_mass_symbolic(mass, b)
+            if rule.linear_density:
+                phi += _rod_symbolic(rule.linear_density, a, b)
+        return phi
+    if isinstance(rule, ModelInertiaRule):
+        return _carried_inertia_symbolic(rule.inertias[joint], frames[joint])
+    raise SolverError(f"automatic differentiation does not know the design rule {type(rule).__name__}")
+
+
+def residual_expression(nlp):
+    """``(x, r)``: an SX symbol x of the NLP's variables and the SX residual r(x)."""
+    x = ca.SX.sym("x", nlp.n_variables)
+    frames = _symbolic_frames(nlp, x[: nlp.n_design])
+    base_acceleration = ca.DM(np.asarray(nlp.base_acceleration, dtype=float))
+    zero6 = ca.DM.zeros(6)
+    parts = []
+    for task in nlp.tasks:
+        n = task.n_joints
+        screws, inertias = [], []
+        for joint in task.chain:
+            T = frames[joint]
+            z, p = T[0:3, 2], T[0:3, 3]
+            screws.append(ca.vertcat(ca.cross(p, z), z))  # A_i = (p x z, z), eq. A.1.2
+            inertias.append(_link_inertia_symbolic(nlp.rule, nlp.design0, frames, joint))
+        screws, inertias = ca.vertcat(*screws), ca.vertcat(*inertias)
+        C = ca.reshape(x[task.offset : task.offset + task.n_variables], n, task.n_control).T
+        Q, dQ, ddQ = (ca.mtimes(ca.sparsify(ca.DM(task.basis[d])), C) for d in range(3))
+        scale = float(np.sqrt(task.weight * task.dt))
+        eta = ca.DM.zeros(6 * n)
+        for j in range(len(task.times)):
+            tau, _ = chain_inverse_dynamics_symbolic(
+                screws, inertias, Q[j, :].T, dQ[j, :].T, ddQ[j, :].T, base_acceleration, zero6, zero6, eta,
+            )
+            parts.append(scale * tau)
+    return x, ca.vertcat(*parts)
+
+
+class AutomaticDifferentiationJacobian(_CachedProvider):
+    """CasADi AD (SX) of the whole torque residual r(x).
+
+    Args:
+        nlp: The :class:`~codesign_nlp.nlp.transcription.CodesignNLP`.
+
+    Attributes:
+        function: ``casadi.Function("torque_residual_ad", [x], [r, dr/dx])``.
+        setup_time_s: Time to build the expression and its Jacobian [s].
+
+    Raises:
+        SolverError: a design rule without a symbolic form, or an AD
+            structural nonzero outside the NLP's residual sparsity.
+    """
+
+    def __init__(self, nlp):
+        super().__init__(nlp)
+        start = time.perf_counter()
+        x, r = residual_expression(nlp)
+        J = ca.jacobian(r, x)
+        self.function = ca.Function("torque_residual_ad", [x], [r, J], ["x"], ["r", "jacobian"])
+        pattern = self.function.sparsity_out(1)
+        ad_rows = np.asarray(pattern.row(), dtype=np.int64)
+        ad_cols = np.repeat(np.arange(nlp.n_variables), np.diff(np.asarray(pattern.colind())))
+        n_rows = nlp.n_residuals
+        keys_nlp = np.repeat(np.arange(nlp.n_variables), np.diff(self.indptr)) * n_rows + self.indices
+        keys_ad = ad_cols * n_rows + ad_rows
+        position = np.searchsorted(keys_nlp, keys_ad)
+        position = np.minimum(position, keys_nlp.size - 1)
+        outside = keys_nlp[position] != keys_ad
+        if np.any(outside):
+            k = int(np.flatnonzero(outside)[0])
+            raise SolverError(
+                f"AD Jacobian has {int(outside.sum())} structural nonzeros outside the NLP's residual sparsity "
+                f"(first: row {ad_rows[k]}, column {ad_cols[k]})"
+            )
+        self._position = position
+        self.setup_time_s = time.perf_counter() - start
+
+    def _evaluate(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        r, J = self.function(x)
+        data = np.zeros(self.indices.size)
+        data[self._position] = np.asarray(J.nonzeros())
+        return np.asarray(r).ravel(), data
+
+
+class NotSupportedError(SolverError):
+    """A solver variant that does not exist for this kind of NLP (a comparison row ``not_supported: ...``)."""
+
+
+def automatic_differentiation_jacobian(nlp) -> AutomaticDifferentiationJacobian:
+    """An :class:`AutomaticDifferentiationJacobian` provider for nlp.
+
+    Raises:
+        NotSupportedError: a legged NLP (the symbolic residual covers fixed-base
+            chains only: the legged torques ``tau = ID - J^T F_tip`` with the
+            trunk's motion and the foot forces are not written in CasADi).
+    """
+    if _is_legged(nlp):
+        # the symbolic residual covers fixed-base chains only (not the foot forces and the moving trunk)
+        raise NotSupportedError("legged NLP, AD is fixed-base only")
+    return AutomaticDifferentiationJacobian(nlp)
+
+
+# ---------------------------------------------------------------- solver
+class IpoptWithJacobianProvider:
+    """Ipopt fed by a residual/Jacobian provider, reporting the provider's count.
+
+    Args:
+        settings: :class:`~codesign_nlp.solvers.settings.SolverSettings`.
+        name: Solver name written to results (``ipopt-fd``, ``ipopt-ad``).
+        provider: A :class:`FiniteDifferenceJacobian` or
+            :class:`AutomaticDifferentiationJacobian` (anything callable
+            ``x -> (r, J)`` with a ``jacobian_evaluations`` counter).
+    """
+
+    def __init__(self, settings, name: str, provider):
+        self.provider = provider
+        self.name = name
+        self.ipopt = IpoptSolver(settings, name=name, residual_and_jacobian=provider)
+
+    def solve(self, nlp, x0: np.ndarray | None = None) -> SolveResult:
+        """Ipopt's result with ``jacobian_evaluations`` counted by the provider."""
+        before = self.provider.jacobian_evaluations
+        result = self.ipopt.solve(nlp, x0)
+        result.jacobian_evaluations = self.provider.jacobian_evaluations - before
+        return result

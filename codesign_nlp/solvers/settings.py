@@ -1,0 +1,167 @@
+"""Solver settings, kept apart from the problem statement.
+
+Like rockit, the :class:`~codesign_nlp.problem.load.Problem` says *what* is
+optimised and :class:`SolverSettings` says *how*: the same problem can be
+solved with other settings without touching it. A problem file's
+``[solver]`` table is read into a ``SolverSettings`` by
+:func:`codesign_nlp.problem.load.load_solver_settings`; every key and its default
+is in ``docs/problem-files.md``.
+
+Two solvers read these settings:
+
+* the Ipopt NLP (``max_iterations``, ``tolerance``, ``hessian``,
+  ``linear_solver``, ``print_level``), see :meth:`SolverSettings.ipopt_options`;
+* the thesis's projected-gradient method (Algorithm 2, eqs. 3.3.23-3.3.25):
+  ``penalty_weight`` (lambda), ``penalty_smoothing`` (epsilon),
+  ``step_size``, ``pg_max_iterations``, ``pg_relative_decrease``.
+
+Only the linear solvers shipped in the casadi wheel are accepted (MUMPS and
+SPRAL); the HSL solvers (``ma27``, ``ma57``, ``ma77``, ``ma86``, ``ma97``) are
+not in it, and asking Ipopt for ``ma97`` there crashes the process instead of
+raising an error.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Any
+
+from codesign_nlp.exceptions import SolverError
+
+__all__ = [
+    "CONSTRAINT_CURVATURES",
+    "HESSIANS",
+    "LINEAR_SOLVERS",
+    "SolverSettings",
+]
+
+HESSIANS = ("gauss-newton", "lbfgs")
+LINEAR_SOLVERS = ("mumps", "spral")
+CONSTRAINT_CURVATURES = ("none", "kinematic", "kinematic-convex", "full")
+_HSL_SOLVERS = ("ma27", "ma57", "ma77", "ma86", "ma97", "pardiso", "pardisomkl", "wsmp")
+
+
+@dataclass(frozen=True)
+class SolverSettings:
+    """How to solve a problem (never part of the Problem itself).
+
+    Attributes:
+        max_iterations: Ipopt iteration limit (``max_iter``), >= 1.
+        tolerance: Ipopt convergence tolerance (``tol``), > 0.
+        hessian: ``"gauss-newton"`` (the NLP supplies the Gauss-Newton
+            Hessian ``J^T J`` of the effort; Ipopt ``hessian_approximation =
+            exact``) or ``"lbfgs"`` (Ipopt ``limited-memory``).
+        linear_solver: Ipopt's sparse linear solver, ``"mumps"`` or
+            ``"spral"`` (HSL solvers are refused: not in the casadi wheel).
+        print_level: Ipopt verbosity 0-12.
+        penalty_weight: Projected gradient: weight lambda > 0 of the smoothed
+            exact penalty of the inequalities (eq. 3.3.23).
+        penalty_smoothing: Projected gradient: smoothing epsilon > 0 of the
+            penalty p_eps (eq. 3.3.23), in the units of the constraint.
+        step_size: Projected gradient: initial step size > 0 (backtracked).
+        pg_max_iterations: Projected gradient: iteration limit >= 1.
+        pg_relative_decrease: Projected gradient: stop when the objective
+            decreases by less than this fraction in an iteration, >= 0.
+        constraint_curvature: Legged problems: the constraint curvature added
+            to the Gauss-Newton Hessian (``"none"``, ``"kinematic"``,
+            ``"kinematic-convex"`` or ``"full"``, which adds the trunk
+            equation's curvature by differences of its analytic Jacobian;
+            see :class:`~codesign_nlp.nlp.legged.LeggedCodesignNLP`). Fixed-base
+            problems always use the exact kinematic constraint Hessian.
+
+    Raises:
+        SolverError: a value of the wrong type or out of range (message names
+            the field).
+    """
+
+    max_iterations: int = 500
+    tolerance: float = 1e-8
+    hessian: str = "gauss-newton"
+    linear_solver: str = "mumps"
+    print_level: int = 5
+    penalty_weight: float = 1e3
+    penalty_smoothing: float = 1e-3
+    step_size: float = 1.0
+    pg_max_iterations: int = 200
+    pg_relative_decrease: float = 1e-8
+    constraint_curvature: str = "none"
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            problem = self.check_value(f.name, value)
+            if problem is not None:
+                raise SolverError(f"SolverSettings.{f.name} {problem}")
+            if f.type == "float" or f.type is float:
+                object.__setattr__(self, f.name, float(value))
+
+    @staticmethod
+    def check_value(name: str, value: Any) -> str | None:
+        """Why ``value`` is not valid for the setting ``name`` (None if it is).
+
+        Args:
+            name: A field name of :class:`SolverSettings`.
+            value: Candidate value.
+
+        Returns:
+            A message fragment such as ``"must be > 0, got -1.0"``, or None.
+        """
+        rule = _RULES.get(name)
+        if rule is None:
+            return f"is not a solver setting (known: {sorted(_RULES)})"
+        kind, check, text = rule
+        if kind is int:
+            if isinstance(value, bool) or not isinstance(value, int):
+                return f"must be an integer, got {value!r} ({type(value).__name__})"
+        elif kind is float:
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                return f"must be a number, got {value!r} ({type(value).__name__})"
+            if value != value or value in (float("inf"), float("-inf")):
+                return f"must be finite, got {value!r}"
+        elif not isinstance(value, str):
+            return f"must be a string, got {value!r} ({type(value).__name__})"
+        if name == "linear_solver" and isinstance(value, str) and value.lower() in _HSL_SOLVERS:
+            return (
+                f"must be one of {list(LINEAR_SOLVERS)}, got {value!r}: the HSL/commercial solvers are not "
+                "in the casadi wheel (asking Ipopt for ma97 there crashes the process)"
+            )
+        if not check(value):
+            return f"{text}, got {value!r}"
+        return None
+
+    def ipopt_options(self) -> dict[str, Any]:
+        """Ipopt options (names without casadi's ``ipopt.`` prefix).
+
+        Returns:
+            ``max_iter``, ``tol``, ``linear_solver``, ``print_level`` and
+            ``hessian_approximation`` (``"exact"`` for Gauss-Newton, where the
+            caller supplies the Gauss-Newton Hessian; ``"limited-memory"`` for
+            L-BFGS).
+        """
+        return {
+            "max_iter": self.max_iterations,
+            "tol": self.tolerance,
+            "linear_solver": self.linear_solver,
+            "print_level": self.print_level,
+            "hessian_approximation": "exact" if self.hessian == "gauss-newton" else "limited-memory",
+        }
+
+
+_RULES: dict[str, tuple[type, Any, str]] = {
+    "max_iterations": (int, lambda v: v >= 1, "must be >= 1"),
+    "tolerance": (float, lambda v: v > 0, "must be > 0"),
+    "hessian": (str, lambda v: v in HESSIANS, f"must be one of {list(HESSIANS)}"),
+    "linear_solver": (str, lambda v: v in LINEAR_SOLVERS, f"must be one of {list(LINEAR_SOLVERS)}"),
+    "print_level": (int, lambda v: 0 <= v <= 12, "must be in 0..12"),
+    "penalty_weight": (float, lambda v: v > 0, "must be > 0"),
+    "penalty_smoothing": (float, lambda v: v > 0, "must be > 0"),
+    "step_size": (float, lambda v: v > 0, "must be > 0"),
+    "pg_max_iterations": (int, lambda v: v >= 1, "must be >= 1"),
+    "pg_relative_decrease": (float, lambda v: v >= 0, "must be >= 0"),
+    "constraint_curvature": (
+        str,
+        lambda v: v in CONSTRAINT_CURVATURES,
+        f"must be one of {list(CONSTRAINT_CURVATURES)}",
+    ),
+}
