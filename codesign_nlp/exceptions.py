@@ -13,6 +13,7 @@ __all__ = [
     "InputShapeError",
     "ProblemFileError",
     "SolverError",
+    "TranscriptionError",
     "UnreachableTaskError",
 ]
 
@@ -43,3 +44,7 @@ class GaitError(CodesignError):
 
 class SolverError(CodesignError):
     """A solver failed (iteration limit, infeasible restoration, NaN)."""
+
+
+class TranscriptionError(CodesignError, ValueError):
+    """Invalid transcription options, or a problem the NLP cannot transcribe."""
