@@ -55,7 +55,7 @@ def _command_demo(args: argparse.Namespace) -> int:
 
 
 def _command_solve(args: argparse.Namespace) -> int:
-    from codesign_nlp.problem.load import load_problem, load_solver_settings
+    from codesign_nlp.problem.load import load_problem, load_solver_settings, load_transcription_options
     from codesign_nlp.solvers.registry import make_solver
     from codesign_nlp.nlp.transcribe import transcribe
     from codesign_nlp.results.store import result_record, solution_arrays, write_result
@@ -66,7 +66,7 @@ def _command_solve(args: argparse.Namespace) -> int:
         settings = dataclasses.replace(
             settings, max_iterations=args.max_iterations, pg_max_iterations=args.max_iterations
         )
-    nlp = transcribe(problem, settings)
+    nlp = transcribe(problem, load_transcription_options(args.problem))
     x0 = nlp.initial_guess()
     solver = make_solver(args.solver, settings, nlp)
     print(f"codesign solve: {problem.name} with {args.solver} ({nlp.n_variables} variables, "

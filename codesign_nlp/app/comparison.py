@@ -222,14 +222,14 @@ def run_comparison(
     Returns:
         The result records, one per solver, in order.
     """
-    from codesign_nlp.problem.load import load_problem, load_solver_settings
+    from codesign_nlp.problem.load import load_problem, load_solver_settings, load_transcription_options
     from codesign_nlp.nlp.transcribe import transcribe
 
     problem = load_problem(problem_path)
     settings = dataclasses.replace(load_solver_settings(problem_path), print_level=print_level)
     if max_iterations is not None:
         settings = dataclasses.replace(settings, max_iterations=max_iterations, pg_max_iterations=max_iterations)
-    nlp = transcribe(problem, settings)
+    nlp = transcribe(problem, load_transcription_options(problem_path))
     x0 = nlp.initial_guess()
     log = log or (lambda *args, **kwargs: None)
     log(f"codesign compare: {problem.name} ({nlp.n_variables} variables, {nlp.constraint_lower.size} constraints, "

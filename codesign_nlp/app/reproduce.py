@@ -378,7 +378,7 @@ class SolveOutcome:
 
 def _solve(path: Path, solver_name: str, out_dir: Path, quick: bool, legged: bool = False) -> SolveOutcome:
     """Solve one problem file with one solver; write result.json and solution.npz."""
-    from codesign_nlp.problem.load import load_problem, load_solver_settings
+    from codesign_nlp.problem.load import load_problem, load_solver_settings, load_transcription_options
     from codesign_nlp.results.store import result_record, solution_arrays, write_result
     from codesign_nlp.solvers.registry import make_solver
     from codesign_nlp.nlp.transcribe import transcribe
@@ -389,7 +389,7 @@ def _solve(path: Path, solver_name: str, out_dir: Path, quick: bool, legged: boo
         limit = QUICK_ITERATIONS["legged" if legged else solver_name]
         settings = dataclasses.replace(settings, max_iterations=limit, pg_max_iterations=limit)
     start = time.perf_counter()
-    nlp = transcribe(problem, settings)
+    nlp = transcribe(problem, load_transcription_options(path))
     x0 = nlp.initial_guess()
     _print(f"    {problem.name}: transcribed in {time.perf_counter() - start:.1f} s "
            f"({nlp.n_variables} variables, {nlp.constraint_lower.size} constraints); solving with {solver_name} "

@@ -1,29 +1,26 @@
-"""Choose the transcription of a problem: fixed-base tasks or a legged gait."""
+"""Transcribe a loaded problem into its NLP."""
 
 from __future__ import annotations
+
+from codesign_nlp.nlp.legged import LeggedCodesignNLP
+from codesign_nlp.nlp.options import TranscriptionOptions
+from codesign_nlp.nlp.transcription import CodesignNLP
 
 __all__ = ["transcribe"]
 
 
-def transcribe(problem, settings=None):
+def transcribe(problem, options: TranscriptionOptions | None = None):
     """The NLP of a loaded problem.
 
     Args:
         problem: A loaded :class:`~codesign_nlp.problem.load.Problem`.
-        settings: Optional :class:`~codesign_nlp.solvers.settings.SolverSettings`;
-            its ``constraint_curvature`` selects the Hessian variant of legged
-            NLPs.
+        options: :class:`~codesign_nlp.nlp.options.TranscriptionOptions`
+            (defaults if None).
 
     Returns:
-        :class:`~codesign_nlp.nlp.legged.LeggedCodesignNLP` for a floating-base
-        problem with a ``[gait]``, else
-        :class:`~codesign_nlp.nlp.transcription.CodesignNLP`.
+        The transcribed NLP.
     """
-    if getattr(problem, "gait", None) is not None:
-        from codesign_nlp.nlp.legged import LeggedCodesignNLP
-
-        curvature = getattr(settings, "constraint_curvature", "none")
-        return LeggedCodesignNLP(problem, constraint_curvature=curvature)
-    from codesign_nlp.nlp.transcription import CodesignNLP
-
+    options = options or TranscriptionOptions()
+    if problem.gait is not None:
+        return LeggedCodesignNLP(problem, constraint_curvature=options.resolved_curvature(True))
     return CodesignNLP(problem)

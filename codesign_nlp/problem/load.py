@@ -40,6 +40,7 @@ import pinocchio as pin
 from codesign_nlp.model.design import FRAME_KINDS, Design, Frame, design_from_pinocchio_model
 from codesign_nlp.exceptions import CodesignError, DesignError, GaitError, InputShapeError, ProblemFileError
 from codesign_nlp.problem.gait import LEGS, QuasiStaticGaitParameters
+from codesign_nlp.nlp.options import CONSTRAINT_CURVATURES, TranscriptionOptions
 from codesign_nlp.solvers.settings import SolverSettings
 from codesign_nlp.problem.trajectories import (
     DIRECTIONS,
@@ -71,6 +72,7 @@ __all__ = [
     "load_problem",
     "load_problem_with_settings",
     "load_solver_settings",
+    "load_transcription_options",
 ]
 
 AXES = ("x", "y", "z")
@@ -760,7 +762,7 @@ class Problem:
 # ================================================================ parsing
 _TOP_KEYS = (
     "name", "description", "gravity", "robot", "design_variables", "tasks", "gait", "objective", "constraints",
-    "solver",
+    "solver", "transcription",
 )
 
 
@@ -799,6 +801,7 @@ def load_problem(path: str | Path) -> Problem:
     root = _Table(data, "", file)
     root.check_keys(_TOP_KEYS, " at the top level")
     _parse_solver(root.table("solver"))
+    _parse_transcription(root.table("transcription"), root.table("solver"))
     name = root.string("name")
     description = root.string("description", "")
     gravity = root.vector("gravity", 3, DEFAULT_GRAVITY)
@@ -869,14 +872,40 @@ def load_solver_settings(path: str | Path) -> SolverSettings:
     return _parse_solver(root.table("solver"))
 
 
+def load_transcription_options(path: str | Path) -> TranscriptionOptions:
+    """Read the ``[transcription]`` table of a problem file (defaults if absent).
+
+    ``[solver] constraint_curvature`` (where it was documented before) is read
+    as the same option; giving it in both tables is an error.
+
+    Raises:
+        ProblemFileError: unreadable or invalid TOML, or an invalid option.
+    """
+    _, file, _, data = _read(path)
+    root = _Table(data, "", file)
+    return _parse_transcription(root.table("transcription"), root.table("solver"))
+
+
 def load_problem_with_settings(path: str | Path) -> tuple[Problem, SolverSettings]:
     """:func:`load_problem` and :func:`load_solver_settings` of one file."""
     return load_problem(path), load_solver_settings(path)
 
 
+def _parse_transcription(t: _Table, solver: _Table) -> TranscriptionOptions:
+    t.check_keys(("constraint_curvature",), " of [transcription]")
+    values = {}
+    if "constraint_curvature" in solver:
+        if "constraint_curvature" in t:
+            solver.fail("constraint_curvature", "is also given as transcription.constraint_curvature (give it once)")
+        values["constraint_curvature"] = solver.string("constraint_curvature", choices=CONSTRAINT_CURVATURES)
+    if "constraint_curvature" in t:
+        values["constraint_curvature"] = t.string("constraint_curvature", choices=CONSTRAINT_CURVATURES)
+    return TranscriptionOptions(**values)
+
+
 def _parse_solver(t: _Table) -> SolverSettings:
     known = [f.name for f in fields(SolverSettings)]
-    t.check_keys(known, " of [solver]")
+    t.check_keys(known + ["constraint_curvature"], " of [solver]")  # the latter: a transcription option
     values = {}
     for key in known:
         if key in t:

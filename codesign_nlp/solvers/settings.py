@@ -30,7 +30,6 @@ from typing import Any
 from codesign_nlp.exceptions import SolverError
 
 __all__ = [
-    "CONSTRAINT_CURVATURES",
     "HESSIANS",
     "LINEAR_SOLVERS",
     "SolverSettings",
@@ -38,7 +37,6 @@ __all__ = [
 
 HESSIANS = ("gauss-newton", "lbfgs")
 LINEAR_SOLVERS = ("mumps", "spral")
-CONSTRAINT_CURVATURES = ("none", "kinematic", "kinematic-convex", "full")
 _HSL_SOLVERS = ("ma27", "ma57", "ma77", "ma86", "ma97", "pardiso", "pardisomkl", "wsmp")
 
 
@@ -63,12 +61,6 @@ class SolverSettings:
         pg_max_iterations: Projected gradient: iteration limit >= 1.
         pg_relative_decrease: Projected gradient: stop when the objective
             decreases by less than this fraction in an iteration, >= 0.
-        constraint_curvature: Legged problems: the constraint curvature added
-            to the Gauss-Newton Hessian (``"none"``, ``"kinematic"``,
-            ``"kinematic-convex"`` or ``"full"``, which adds the trunk
-            equation's curvature by differences of its analytic Jacobian;
-            see :class:`~codesign_nlp.nlp.legged.LeggedCodesignNLP`). Fixed-base
-            problems always use the exact kinematic constraint Hessian.
 
     Raises:
         SolverError: a value of the wrong type or out of range (message names
@@ -85,7 +77,6 @@ class SolverSettings:
     step_size: float = 1.0
     pg_max_iterations: int = 200
     pg_relative_decrease: float = 1e-8
-    constraint_curvature: str = "none"
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
@@ -159,9 +150,4 @@ _RULES: dict[str, tuple[type, Any, str]] = {
     "step_size": (float, lambda v: v > 0, "must be > 0"),
     "pg_max_iterations": (int, lambda v: v >= 1, "must be >= 1"),
     "pg_relative_decrease": (float, lambda v: v >= 0, "must be >= 0"),
-    "constraint_curvature": (
-        str,
-        lambda v: v in CONSTRAINT_CURVATURES,
-        f"must be one of {list(CONSTRAINT_CURVATURES)}",
-    ),
 }
