@@ -17,7 +17,7 @@ from codesign_nlp.solvers.jacobian_providers import (
 )
 from codesign_nlp.problem.load import load_problem, load_solver_settings
 from codesign_nlp.solvers.registry import make_solver
-from codesign_nlp.nlp.transcription import CodesignNLP
+from codesign_nlp.nlp.robot import CodesignNLP
 
 
 @pytest.fixture(scope="module")

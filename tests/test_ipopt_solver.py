@@ -8,7 +8,7 @@ import pytest
 from codesign_nlp.exceptions import SolverError
 from codesign_nlp.solvers.ipopt import IpoptSolver
 from codesign_nlp.problem.load import load_problem, load_solver_settings
-from codesign_nlp.nlp.transcription import CodesignNLP
+from codesign_nlp.nlp.robot import CodesignNLP
 from small_problems import write_small_2r
 
 

@@ -11,7 +11,8 @@ import pytest
 import scipy.sparse as sp
 
 from codesign_nlp.exceptions import ProblemFileError
-from codesign_nlp.nlp.legged import LeggedCodesignNLP
+from codesign_nlp.nlp.robot import CodesignNLP
+from codesign_nlp.nlp.options import TranscriptionOptions
 from codesign_nlp.problem.load import load_problem
 from codesign_nlp.model.spatial import MIRROR_XZ
 
@@ -24,14 +25,14 @@ SAMPLES = (0, 12, 30, 47, 80, 115, 160)  # includes a swing sample of every leg
 @pytest.fixture(scope="module")
 def legs():
     """The leg-length problem and its initial guess."""
-    nlp = LeggedCodesignNLP(load_problem(LEGS))
+    nlp = CodesignNLP(load_problem(LEGS))
     return nlp, nlp.initial_guess()
 
 
 @pytest.fixture(scope="module")
 def free():
     """The free-frame problem and its initial guess."""
-    nlp = LeggedCodesignNLP(load_problem(FREE))
+    nlp = CodesignNLP(load_problem(FREE))
     return nlp, nlp.initial_guess()
 
 
@@ -64,7 +65,7 @@ def _pinocchio_reference(nlp, x, samples):
     model.gravity = pin.Motion(nlp.gravity, np.zeros(3))
     data = model.createData()
     n = len(design.joint_names)
-    q, dq, ddq = (np.zeros((nlp.n_samples, n)) for _ in range(3))
+    q, dq, ddq = (np.zeros((nlp.scenarios[0].n_samples, n)) for _ in range(3))
     forces = {}
     for task in nlp.tasks:
         for array, value in zip((q, dq, ddq), nlp.motion(x, task)):
@@ -95,11 +96,11 @@ def _pinocchio_reference(nlp, x, samples):
 def _analytic(nlp, x, samples):
     """(tau (S, 12), h (S, 6), dtau/dx (S, 12, nx), dh/dx (S, 6, nx)) from the NLP."""
     r, J = nlp.residual_and_jacobian(x)
-    J = J.toarray() / np.sqrt(nlp.dt)
-    N = nlp.n_samples
+    J = J.toarray() / np.sqrt(nlp.tasks[0].dt)
+    N = nlp.scenarios[0].n_samples
     tau = np.hstack([nlp.torques(x, t) for t in nlp.tasks])[list(samples)]
     dtau = np.concatenate(
-        [J[row0 : row0 + N * t.n_joints].reshape(N, t.n_joints, -1) for row0, t in zip(nlp._leg_rows, nlp.tasks)],
+        [J[row0 : row0 + N * t.n_joints].reshape(N, t.n_joints, -1) for row0, t in zip(nlp._chain_rows, nlp.tasks)],
         axis=1,
     )[list(samples)]
     h = nlp.base_equation(x)[list(samples)]
@@ -219,7 +220,7 @@ def test_foot_kinematics_match_pinocchio(free):
     model = design.to_model()
     data = model.createData()
     g = nlp.constraints(x)
-    N = nlp.n_samples
+    N = nlp.scenarios[0].n_samples
     for k, task in enumerate(nlp.tasks):
         q, _, _ = nlp.motion(x, task)
         full = np.zeros(model.nq)
@@ -268,7 +269,7 @@ def test_jacobian_patterns_are_fixed(legs):
     assert np.array_equal(J0.indices, J1.indices) and np.array_equal(J0.indptr, J1.indptr)
     assert np.array_equal(J0.indptr, np.asarray(nlp.residual_sparsity.colind()))
     Jb = nlp.base_equation_jacobian(x0)
-    assert np.array_equal(Jb.indices, np.asarray(nlp.base_sparsity.row()))
+    assert np.array_equal(Jb.indices, np.asarray(nlp.trunk_equations[0].sparsity.row()))
 
 
 def test_casadi_constraint_function_and_hessian(legs):
@@ -295,7 +296,7 @@ def test_casadi_constraint_function_and_hessian(legs):
 @pytest.fixture(scope="module")
 def legs_full(legs):
     """The leg-length problem with the full constraint curvature (kinematic + finite-difference trunk)."""
-    return LeggedCodesignNLP(load_problem(LEGS), constraint_curvature="full"), legs[1]
+    return CodesignNLP(load_problem(LEGS), TranscriptionOptions("full")), legs[1]
 
 
 def test_constraint_hessian_full(legs_full):
@@ -312,7 +313,7 @@ def test_constraint_hessian_full(legs_full):
         "kinematic_hess", [xs, ls], [ca.triu(ca.hessian(ca.dot(ls, nlp.kinematic_constraint_function(xs)), xs)[0])]
     )
     expected_kin = hess(x, lam[:nk]).sparse()
-    keys = nlp._hessian_keys
+    keys = nlp.kinematic_rows.keys
     got_kin = sp.csc_matrix((nlp.kinematic_hessian_values(x, lam), (keys % n, keys // n)), shape=(n, n))
     assert abs(expected_kin - got_kin).max() < 1e-10 * (1 + abs(expected_kin).max())
     count = nlp.jacobian_evaluations
@@ -336,7 +337,7 @@ def test_convexified_kinematic_hessian(legs_full):
     nlp, x0 = legs_full
     x = _perturbed(nlp, x0, seed=9)
     n = nlp.n_variables
-    keys = nlp._hessian_keys
+    keys = nlp.kinematic_rows.keys
     lam = np.random.default_rng(9).standard_normal(nlp.constraint_lower.size)
 
     def matrix(values):

@@ -12,7 +12,8 @@ import pinocchio as pin
 import pytest
 
 from codesign_nlp.app import cli
-from codesign_nlp.nlp.legged import LeggedCodesignNLP
+from codesign_nlp.nlp.robot import CodesignNLP
+from codesign_nlp.nlp.options import TranscriptionOptions
 from codesign_nlp.verify.legged_verification import (
     DEFAULT_LEGGED_SETTINGS,
     LeggedController,
@@ -55,7 +56,7 @@ def short_result(tmp_path_factory):
     path = folder / "short.toml"
     path.write_text(text)
     problem = load_problem(path)
-    nlp = LeggedCodesignNLP(problem)
+    nlp = CodesignNLP(problem)
     x0 = nlp.initial_guess()
     assert nlp.friction_margin(x0) > 0.0 and np.abs(nlp.base_equation(x0)).max() < 1e-8
     effort = nlp.effort(x0)

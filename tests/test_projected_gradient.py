@@ -20,7 +20,7 @@ from codesign_nlp.solvers.projected_gradient import (
     smoothed_l1_penalty_derivative,
     tangent_basis,
 )
-from codesign_nlp.nlp.transcription import CodesignNLP
+from codesign_nlp.nlp.robot import CodesignNLP
 
 WITH_JOINT_LIMITS = SMALL_2R.replace("[solver]", "[constraints]\njoint_limits = { joint2 = [-1.9, -1.35] }\n\n[solver]")
 

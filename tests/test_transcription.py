@@ -6,7 +6,7 @@ import pytest
 
 from codesign_nlp.exceptions import InputShapeError, UnreachableTaskError
 from codesign_nlp.problem.load import load_problem
-from codesign_nlp.nlp.transcription import CodesignNLP
+from codesign_nlp.nlp.robot import CodesignNLP
 from finite_differences import central_difference
 from small_problems import SMALL_2R, write_small_2r
 

@@ -9,8 +9,10 @@ it.
 from __future__ import annotations
 
 import casadi as ca
+import numpy as np
 
 __all__ = [
+    "design_frames_casadi",
     "exp6_casadi",
     "hat3_casadi",
     "revolute_z_casadi",
@@ -63,3 +65,48 @@ def revolute_z_casadi(theta):
         ca.horzcat(s, c, 0, 0),
         ca.DM([[0, 0, 1, 0], [0, 0, 0, 1]]),
     )
+
+
+def design_frames_casadi(parametrization, design0, xi) -> dict:
+    """Frame placements ``T_k(xi) = exp(eta_k) T_k0``, ``eta = B (xi - xi0)`` (eq. 3.2.7), symbolic.
+
+    Args:
+        parametrization: The :class:`~codesign_nlp.model.design_variables.DesignParametrization`
+            (its ``B`` (6 n_frames, n_design) and ``initial`` xi0).
+        design0: The initial :class:`~codesign_nlp.model.design.Design`.
+        xi: (n_design,) CasADi SX/MX design variables.
+
+    Returns:
+        Frame name -> (4, 4) pose in the base frame at the zero configuration
+        (:meth:`Design.placement`): a constant DM for a frame no variable
+        moves, a pure shift for translation-only variables.
+    """
+    B = np.asarray(parametrization.B)
+    eta = ca.mtimes(ca.DM(B), xi - ca.DM(np.asarray(parametrization.initial)))
+    frames = {}
+    for k, name in enumerate(design0.names):
+        T0 = ca.DM(design0.placement(name))
+        block = B[6 * k : 6 * k + 6]
+        if not np.any(block):
+            frames[name] = T0
+        elif not np.any(block[3:]):  # translation only: exp(eta) is a pure shift
+            shift = ca.vertcat(ca.horzcat(ca.DM.eye(3), eta[6 * k : 6 * k + 3]), ca.DM([[0, 0, 0, 1]]))
+            frames[name] = shift @ T0
+        else:
+            frames[name] = exp6_casadi(eta[6 * k : 6 * k + 6]) @ T0
+    return frames
+
+
+def chain_point_casadi(frames: dict, chain, end_effector: str, q):
+    """Position of ``end_effector`` in the base frame (eq. A.3.11), symbolic.
+
+    ``p = (prod_i T_i Rz(q_i) T_i^-1) p_ee0`` over the joints of ``chain``
+    (each joint frame's placement ``T_i`` from :func:`design_frames_casadi`
+    composed with its parents', revolute about its local z axis).
+    """
+    T = ca.DM.eye(4)
+    for a, name in enumerate(chain):
+        Ti = frames[name]
+        Ti_inv = ca.vertcat(ca.horzcat(Ti[:3, :3].T, -Ti[:3, :3].T @ Ti[:3, 3]), ca.DM([[0, 0, 0, 1]]))
+        T = T @ Ti @ revolute_z_casadi(q[a]) @ Ti_inv
+    return (T @ frames[end_effector][:, 3])[:3]

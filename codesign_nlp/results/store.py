@@ -43,7 +43,10 @@ def result_record(problem, nlp, result, x_initial: np.ndarray) -> dict:
     (final) and tracking_rms_initial_m [m], max_constraint_violation, design
     (variable name -> value), design_initial, link_lengths_m and
     link_lengths_initial_m (``"parent->child"`` -> [m]),
-    jacobian_evaluations, history (per-iteration effort), versions.
+    jacobian_evaluations, history (per-iteration effort), versions; for
+    robots with contacts leg_lengths_initial_m and leg_lengths_m (chain ->
+    ``"parent->child"`` -> [m]); and the NLP's :meth:`metrics` (e.g.
+    base_equation_residual_max, friction_margin_min_n).
     """
     names = list(nlp.parametrization.names)
     x = result.x
@@ -68,8 +71,10 @@ def result_record(problem, nlp, result, x_initial: np.ndarray) -> dict:
         "history": result.history,
         "versions": versions(),
     }
-    if hasattr(nlp, "base_equation"):  # legged problems (thesis 4.2)
-        record.update(legged_metrics(nlp, x, x_initial, finite))
+    if nlp.has_contacts:  # per-leg link lengths of legged robots (thesis Table 4.2)
+        record["leg_lengths_initial_m"] = leg_lengths(nlp, x_initial)
+        record["leg_lengths_m"] = leg_lengths(nlp, x) if finite else None
+    record.update(nlp.metrics(x) if finite else dict.fromkeys(nlp.metric_names))
     return _finite_or_none(record)
 
 
@@ -83,16 +88,6 @@ def leg_lengths(nlp, x: np.ndarray) -> dict[str, dict[str, float]]:
             f"{a}->{b}": lengths[f"{a}->{b}"] for a, b in zip(frames[:-1], frames[1:]) if f"{a}->{b}" in lengths
         }
     return out
-
-
-def legged_metrics(nlp, x: np.ndarray, x_initial: np.ndarray, finite: bool) -> dict:
-    """Leg lengths, base-equation residual [N, N m] and friction margin [N] of a legged result."""
-    return {
-        "leg_lengths_initial_m": leg_lengths(nlp, x_initial),
-        "leg_lengths_m": leg_lengths(nlp, x) if finite else None,
-        "base_equation_residual_max": float(np.abs(nlp.base_equation(x)).max()) if finite else None,
-        "friction_margin_min_n": nlp.friction_margin(x) if finite else None,
-    }
 
 
 def _finite_or_none(value):
@@ -126,7 +121,7 @@ def solution_arrays(nlp, x: np.ndarray, x_initial: np.ndarray) -> dict[str, np.n
         arrays[f"{task.name}/times"] = task.times
         arrays[f"{task.name}/reference"] = task.reference
         arrays[f"{task.name}/joints"] = np.array(task.chain)
-        if hasattr(nlp, "forces"):  # legged: ground reaction on the foot, world frame [N]
+        if nlp.has_contacts:  # ground reaction on the foot, world frame [N]
             arrays[f"{task.name}/forces"] = nlp.forces(x, task)
             arrays[f"{task.name}/initial_forces"] = nlp.forces(x_initial, task)
             arrays[f"{task.name}/stance"] = np.asarray(task.stance)

@@ -1,7 +1,7 @@
 """Other ways to get the torque residual's Jacobian, for the solver comparison.
 
 Both providers have the signature of
-:meth:`CodesignNLP.residual_and_jacobian <codesign_nlp.nlp.transcription.CodesignNLP.residual_and_jacobian>`:
+:meth:`CodesignNLP.residual_and_jacobian <codesign_nlp.nlp.robot.CodesignNLP.residual_and_jacobian>`:
 ``provider(x) -> (r, J)`` with ``r = stack_k sqrt(w dt_k) tau_k`` (eq. 3.3.22)
 and J a ``scipy.sparse.csc_matrix`` with exactly the NLP's residual sparsity
 (``nlp.residual_sparsity``: same indices and index pointers, so that Ipopt's
@@ -38,7 +38,7 @@ import numpy as np
 import pinocchio as pin
 import scipy.sparse as sp
 
-from codesign_nlp.model.symbolic_spatial import exp6_casadi
+from codesign_nlp.model.symbolic_spatial import design_frames_casadi
 from codesign_nlp.model.design_rules import ModelInertiaRule, PointMassRodRule
 from codesign_nlp.dynamics.chain import chain_model
 from codesign_nlp.dynamics.symbolic import chain_inverse_dynamics_symbolic
@@ -95,7 +95,7 @@ class FiniteDifferenceJacobian(_CachedProvider):
     """Central differences of ``pin.rnea`` torques on rebuilt models (the baseline).
 
     Args:
-        nlp: The :class:`~codesign_nlp.nlp.transcription.CodesignNLP`.
+        nlp: The :class:`~codesign_nlp.nlp.robot.CodesignNLP`.
         relative_step: h_j = relative_step * max(1, |x_j|).
 
     Per Jacobian: 2 n_design residuals on rebuilt models plus, per
@@ -245,42 +245,25 @@ class GenericFiniteDifferenceJacobian(_CachedProvider):
         return r, data
 
 
-def _is_legged(nlp) -> bool:
-    return hasattr(nlp, "base_equation") and hasattr(nlp, "stance_forces")
+def _fixed_base_without_contacts(nlp) -> bool:
+    """True if every chain is on a fixed base and touches nothing (the torques are plain RNEA)."""
+    return not nlp.has_contacts and all(s.base_velocity is None for s in nlp.scenarios)
 
 
 def finite_difference_jacobian(nlp, relative_step: float = _FD_RELATIVE_STEP):
     """A finite-difference provider for nlp.
 
     :class:`FiniteDifferenceJacobian` (RNEA on rebuilt models) for the
-    fixed-base :class:`~codesign_nlp.nlp.transcription.CodesignNLP`,
+    fixed-base :class:`~codesign_nlp.nlp.robot.CodesignNLP`,
     :class:`GenericFiniteDifferenceJacobian` (coloured central differences of
     the NLP's residual) for the legged NLP.
     """
-    if _is_legged(nlp):
-        return GenericFiniteDifferenceJacobian(nlp, relative_step)
-    return FiniteDifferenceJacobian(nlp, relative_step)
+    if _fixed_base_without_contacts(nlp):
+        return FiniteDifferenceJacobian(nlp, relative_step)
+    return GenericFiniteDifferenceJacobian(nlp, relative_step)
 
 
 # ---------------------------------------------------- automatic differentiation
-def _symbolic_frames(nlp, xi) -> dict:
-    """Frame placements ``T_k(xi) = exp(eta_k) T_k0``, ``eta = B (xi - xi0)`` (eq. 3.2.7), SX."""
-    B = np.asarray(nlp.parametrization.B)
-    eta = ca.mtimes(ca.DM(B), xi - ca.DM(np.asarray(nlp.parametrization.initial)))
-    frames = {}
-    for k, name in enumerate(nlp.design0.names):
-        T0 = ca.DM(nlp.design0.placement(name))
-        block = B[6 * k : 6 * k + 6]
-        if not np.any(block):
-            frames[name] = T0
-        elif not np.any(block[3:]):  # translation only: exp(eta) is a pure shift
-            shift = ca.vertcat(ca.horzcat(ca.DM.eye(3), eta[6 * k : 6 * k + 3]), ca.DM([[0, 0, 0, 1]]))
-            frames[name] = shift @ T0
-        else:
-            frames[name] = exp6_casadi(eta[6 * k : 6 * k + 6]) @ T0
-    return frames
-
-
 def _rotational(S):
     """[I_xx, I_xy, I_yy, I_xz, I_yz, I_zz] of ``tr(S) 1 - S`` (S symmetric, SX)."""
     I = ca.trace(S) * ca.DM.eye(3) - S
@@ -330,11 +313,11 @@ def _link_inertia_symbolic(rule, design0, frames, joint: str):
 def residual_expression(nlp):
     """``(x, r)``: an SX symbol x of the NLP's variables and the SX residual r(x)."""
     x = ca.SX.sym("x", nlp.n_variables)
-    frames = _symbolic_frames(nlp, x[: nlp.n_design])
-    base_acceleration = ca.DM(np.asarray(nlp.base_acceleration, dtype=float))
+    frames = design_frames_casadi(nlp.parametrization, nlp.design0, x[: nlp.n_design])
     zero6 = ca.DM.zeros(6)
     parts = []
     for task in nlp.tasks:
+        base_acceleration = ca.DM(np.asarray(nlp.scenarios[task.scenario].base_acceleration, dtype=float))
         n = task.n_joints
         screws, inertias = [], []
         for joint in task.chain:
@@ -359,7 +342,7 @@ class AutomaticDifferentiationJacobian(_CachedProvider):
     """CasADi AD (SX) of the whole torque residual r(x).
 
     Args:
-        nlp: The :class:`~codesign_nlp.nlp.transcription.CodesignNLP`.
+        nlp: The :class:`~codesign_nlp.nlp.robot.CodesignNLP`.
 
     Attributes:
         function: ``casadi.Function("torque_residual_ad", [x], [r, dr/dx])``.
@@ -413,7 +396,7 @@ def automatic_differentiation_jacobian(nlp) -> AutomaticDifferentiationJacobian:
             chains only: the legged torques ``tau = ID - J^T F_tip`` with the
             trunk's motion and the foot forces are not written in CasADi).
     """
-    if _is_legged(nlp):
+    if not _fixed_base_without_contacts(nlp):
         # the symbolic residual covers fixed-base chains only (not the foot forces and the moving trunk)
         raise NotSupportedError("legged NLP, AD is fixed-base only")
     return AutomaticDifferentiationJacobian(nlp)

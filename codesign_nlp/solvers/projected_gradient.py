@@ -36,12 +36,12 @@ The baseline the Ipopt NLP is compared with. One iteration at a feasible x:
    bands, a trial whose re-projection cannot get back inside is rejected
    (the step shrinks), so the iterates stay feasible.
 
-The legged NLP (:class:`~codesign_nlp.nlp.legged.LeggedCodesignNLP`) is handled
+An NLP with a trunk equation (a legged robot) is handled
 by the same iteration: its equalities are the foot tracking rows and the
 trunk equation; the tangent basis adds, per sample, the force change that
 keeps the linearised trunk equation and the force redistributions that leave
 the trunk wrench unchanged (:func:`_add_force_columns`); the friction faces
-are penalised inequalities; the effort is the NLP's own.
+are penalised inequalities.
 
 The step size alpha follows a backtracking (Armijo) rule on F along the
 projected-and-re-projected path; the next iteration starts from twice the
@@ -70,7 +70,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from codesign_nlp.dynamics.chain import serial_chain_inverse_dynamics
 from codesign_nlp.exceptions import CodesignError
 from codesign_nlp.model.kinematics import track_positions
 from codesign_nlp.solvers.ipopt import SolveResult
@@ -427,8 +426,9 @@ def project_motion_into_bands(nlp, x: np.ndarray, task_rows: list[np.ndarray] | 
 
 def _sample_force_columns(nlp) -> list[np.ndarray]:
     """Per sample of a legged NLP, the x indices of the stance forces at that sample (leg order)."""
-    columns = [[] for _ in range(nlp.n_samples)]
-    for task in nlp.tasks:
+    trunk = nlp.trunk_equations[0]
+    columns = [[] for _ in range(trunk.n_samples)]
+    for task in trunk.chains:
         for i, j in enumerate(task.stance_samples):
             columns[j].extend(task.force_offset + 3 * i + np.arange(3))
     return [np.array(c, dtype=int) for c in columns]
@@ -447,7 +447,7 @@ def project_forces(nlp, x: np.ndarray, sample_columns: list[np.ndarray] | None =
     pyramid (eq. 3.3.26 for the force variables).
 
     Args:
-        nlp: :class:`~codesign_nlp.nlp.legged.LeggedCodesignNLP`.
+        nlp: :class:`~codesign_nlp.nlp.robot.CodesignNLP`.
         x: (n_variables,) point.
         sample_columns: :func:`_sample_force_columns` of nlp.
 
@@ -461,7 +461,7 @@ def project_forces(nlp, x: np.ndarray, sample_columns: list[np.ndarray] | None =
     sample_columns = sample_columns if sample_columns is not None else _sample_force_columns(nlp)
     b = nlp.base_equation(x)
     B = nlp.base_equation_jacobian(x).tocsr()
-    mu = nlp.friction_coefficient
+    mu = nlp.contacts.friction_coefficient
     face = np.array([[-1.0, 0.0, mu], [1.0, 0.0, mu], [0.0, -1.0, mu], [0.0, 1.0, mu], [0.0, 0.0, 1.0]])
     for j, columns in enumerate(sample_columns):
         if columns.size == 0:
@@ -483,10 +483,6 @@ def project_forces(nlp, x: np.ndarray, sample_columns: list[np.ndarray] | None =
     return x
 
 
-def _is_legged(nlp) -> bool:
-    return hasattr(nlp, "base_equation") and hasattr(nlp, "stance_forces")
-
-
 def reproject_motion(nlp, x: np.ndarray, fit_matrices: list[np.ndarray] | None = None, *,
                      task_rows: list[np.ndarray] | None = None,
                      force_columns: list[np.ndarray] | None = None) -> np.ndarray:
@@ -506,8 +502,8 @@ def reproject_motion(nlp, x: np.ndarray, fit_matrices: list[np.ndarray] | None =
        satisfying the trunk equation and the friction pyramid.
 
     Args:
-        nlp: :class:`~codesign_nlp.nlp.transcription.CodesignNLP` or
-            :class:`~codesign_nlp.nlp.legged.LeggedCodesignNLP`.
+        nlp: :class:`~codesign_nlp.nlp.robot.CodesignNLP` or
+            :class:`~codesign_nlp.nlp.robot.CodesignNLP`.
         x: (n_variables,) point; its design is kept.
         fit_matrices: Per task the (n_control, N) pseudo-inverse of the value
             basis (computed if None).
@@ -536,7 +532,7 @@ def reproject_motion(nlp, x: np.ndarray, fit_matrices: list[np.ndarray] | None =
         fit = fit_matrices[k] if fit_matrices is not None else np.linalg.pinv(task.basis[0])
         x[task.offset : task.offset + task.n_variables] = (fit @ q_ik).ravel()
     x = project_motion_into_bands(nlp, x, task_rows)
-    if _is_legged(nlp):
+    if nlp.has_trunk_equation:
         x = project_forces(nlp, x, force_columns)
     return x
 
@@ -577,7 +573,7 @@ class ProjectedGradientSolver:
         """Row sets and fit matrices of the NLP (once per solve)."""
         names = list(nlp.constraint_names)
         tracking = np.array([".tracking[" in n for n in names], dtype=bool)
-        self._legged = _is_legged(nlp)
+        self._legged = nlp.has_trunk_equation  # stance forces projected onto the trunk equation
         trunk = np.array([n.startswith("trunk_equation[") for n in names], dtype=bool)
         self._tracking_rows = np.flatnonzero(tracking)
         self._trunk_rows = np.flatnonzero(trunk)
@@ -618,19 +614,8 @@ class ProjectedGradientSolver:
         return float(s.penalty_weight * np.sum(smoothed_l1_penalty(values, s.penalty_smoothing)))
 
     def _effort(self, nlp, x: np.ndarray) -> float:
-        """Effort without derivatives (the same recursion as the NLP's residual; the NLP's own for legs)."""
-        if self._legged:
-            return float(nlp.effort(x))
-        design = nlp.design(x)
-        phi = nlp.rule.link_inertias(design)
-        total = 0.0
-        for task in nlp.tasks:
-            q, dq, ddq = nlp.motion(x, task)
-            tau, _ = serial_chain_inverse_dynamics(
-                design.screws(task.chain), phi[list(task.joint_indices)], q, dq, ddq, nlp.base_acceleration,
-            )
-            total += 0.5 * task.weight * task.dt * float(np.sum(tau * tau))
-        return total
+        """Effort without derivatives (:meth:`CodesignNLP.effort_only`)."""
+        return nlp.effort_only(x)
 
     def _evaluate(self, nlp, x: np.ndarray) -> _Point | None:
         """Effort and penalised objective at x, None if not finite."""
@@ -722,7 +707,7 @@ class ProjectedGradientSolver:
         """Run Algorithm 2 from x0 (default ``nlp.initial_guess()``).
 
         Args:
-            nlp: The :class:`~codesign_nlp.nlp.transcription.CodesignNLP`.
+            nlp: The :class:`~codesign_nlp.nlp.robot.CodesignNLP`.
             x0: (n_variables,) start; it is re-projected onto the task
                 constraints first (a no-op for ``nlp.initial_guess()``).
 

@@ -1,0 +1,661 @@
+"""One NLP for every robot: arms on a fixed base and legged robots on a gait.
+
+The problem's scenarios (:mod:`codesign_nlp.nlp.scenarios`) give the chains,
+their samples and the base's motion; this class transcribes them into a
+collocation-free B-spline NLP (variable layout in :mod:`codesign_nlp.nlp.base`).
+
+Objective (thesis eq. 3.1.3 discretised as eq. 3.3.22, eq. 4.2.1)::
+
+    effort(x) = sum_chains 1/2 w dt sum_j tau_j^T tau_j = 1/2 r(x)^T r(x),
+    r = stack_chains sqrt(w dt) tau          (chain-major, sample, joint)
+
+Torques of chain l at sample t_j (docs/conventions.md): base velocity =
+the scenario's base body twist ``V_b`` (none on a fixed base), base
+acceleration ``a_0 = dV_b - (R_b^T g, 0)``, and, where the chain touches the
+ground, the tip wrench of the contact force
+(:mod:`codesign_nlp.nlp.contacts`): ``tau = ID - J_n^T F_tip``. Their
+Jacobian comes from the recursive differential dynamics
+(:func:`codesign_nlp.dynamics.chain.serial_chain_derivatives`): the design
+derivative is ``dtau/dxi = (S_eta + Y D) E(xi)`` (thesis eq. 3.2.21), with
+``D = dPhi/deta`` from the design rule and ``E = deta/dxi`` the
+left-trivialised derivative of the design parametrisation, completed by the
+chain rule through the tip wrench; the motion derivative goes through the
+B-spline basis matrices (eq. 3.2.12): each sample depends on ``degree + 1``
+control points only, and the Jacobian has a fixed sparsity.
+
+Constraints, in row order:
+
+1. per chain, its tracking bands and joint limits
+   (:class:`codesign_nlp.nlp.tracking.KinematicRows`, CasADi);
+2. the friction pyramid of every stance sample (linear;
+   :class:`codesign_nlp.nlp.contacts.ContactForces`);
+3. per floating-base scenario, the trunk's Newton-Euler equation, 6 rows per
+   sample (:class:`codesign_nlp.nlp.trunk.TrunkEquation`), an external CasADi
+   function (:class:`codesign_nlp.nlp.callbacks.SparseFunction`) with an
+   analytic sparse Jacobian.
+
+``constraint_hessian_function(x, lam)`` is the upper triangle of the
+constraint part of Ipopt's ``hess_lag`` (the solver adds ``lam_f J_r^T
+J_r``), chosen by :attr:`TranscriptionOptions.constraint_curvature
+<codesign_nlp.nlp.options.TranscriptionOptions.constraint_curvature>`:
+``"none"``, ``"kinematic"`` (exact Hessian of the tracking rows),
+``"kinematic-convex"`` (its positive part per sample) or ``"full"`` (that plus
+the trunk equation's Hessian by structured forward differences of its analytic
+Jacobian: one dynamics evaluation per design variable and per (chain, joint,
+control point mod p1) colour).
+
+Measured on laikago_quasistatic_legs.toml (+-30 % bounds; a loaded 2-core
+machine, OPENBLAS_NUM_THREADS=1): ``"none"`` Solve_Succeeded in 36 iterations /
+18 s (3.7 s once the machine was quiet), effort 1803.45 -> 956.37;
+``"kinematic-convex"`` the same optimum in 131 iterations / 95 s;
+``"kinematic"`` 279 iterations (old bounds) with an inertia correction at
+every iteration and a worse local optimum (980.35 against 966.92 with pure
+Gauss-Newton on the same old bounds); ``"full"`` the same optimum in 38
+iterations / 142 s. The kinematic curvature ``lam^T d2p/dx2`` alone is
+indefinite, and Ipopt's regularisation then (probably) damps the weakly-curved
+force directions; so ``"auto"`` uses ``"none"`` with a trunk equation. On
+laikago_quasistatic_free.toml (48 frame twists, most ending on a bound) only
+``"full"`` converged (Solve_Succeeded, 255 iterations); ``"none"`` stops at
+500 iterations. On the fixed-base 2-R files the exact kinematic curvature
+(``"auto"`` there) is what the published numbers use. A separate
+:attr:`CodesignNLP.design_damping` (default 0) adds a constant to the design
+block's diagonal of the Hessian approximation (steps in weakly-curved design
+directions are damped; the solution is unchanged).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Sequence
+
+import casadi as ca
+import numpy as np
+import scipy.sparse as sp
+
+from codesign_nlp.dynamics.chain import (
+    chain_frames,
+    serial_chain_derivatives,
+    serial_chain_inverse_dynamics,
+    spatial_inertia_matrix,
+)
+from codesign_nlp.exceptions import InputShapeError
+from codesign_nlp.model.design import Design
+from codesign_nlp.model.kinematics import track_positions
+from codesign_nlp.nlp.base import ChainTranscription, Scenario
+from codesign_nlp.nlp.callbacks import FixedPattern, SparseFunction
+from codesign_nlp.nlp.contacts import ContactForces, TipWrench
+from codesign_nlp.nlp.options import TranscriptionOptions
+from codesign_nlp.nlp.scenarios import build_scenarios
+from codesign_nlp.nlp.tracking import KinematicRows, basis_window
+from codesign_nlp.nlp.trunk import TrunkEquation
+
+__all__ = [
+    "CodesignNLP",
+    "Evaluation",
+]
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """Everything the dynamics give at one x (cached by :meth:`CodesignNLP.evaluate`).
+
+    Attributes:
+        residual: (n_residuals,) ``r`` [N m s^0.5].
+        residual_jacobian: Sparse ``dr/dx``.
+        trunk: Per trunk equation, (6 N,) its residual (2) [N, N m].
+        trunk_jacobians: Per trunk equation, sparse ``dh/dx``.
+        torques: Per chain, (N, n) joint torques [N m].
+    """
+
+    residual: np.ndarray
+    residual_jacobian: sp.csc_matrix
+    trunk: tuple[np.ndarray, ...]
+    trunk_jacobians: tuple[sp.csc_matrix, ...]
+    torques: tuple[np.ndarray, ...]
+
+
+class _ConstraintHessian(ca.Callback):
+    """Upper triangle of the constraint curvature ``(x, lam) -> (n, n)``, fixed sparsity."""
+
+    def __init__(self, nlp: "CodesignNLP"):
+        ca.Callback.__init__(self)
+        self.nlp = nlp
+        self.construct("constraints_hess", {})
+
+    def get_n_in(self):
+        return 2
+
+    def get_n_out(self):
+        return 1
+
+    def get_sparsity_in(self, i):
+        n = self.nlp.n_variables if i == 0 else self.nlp.constraint_lower.size
+        return ca.Sparsity.dense(n, 1)
+
+    def get_sparsity_out(self, i):
+        return self.nlp.constraint_hessian_sparsity
+
+    def eval(self, arg):
+        values = self.nlp.constraint_hessian_values(np.asarray(arg[0]).ravel(), np.asarray(arg[1]).ravel())
+        return [ca.DM(self.nlp.constraint_hessian_sparsity, values)]
+
+
+class CodesignNLP:
+    """A co-design problem transcribed to an NLP (no solver options here).
+
+    Args:
+        problem: A loaded :class:`~codesign_nlp.problem.load.Problem`.
+        options: :class:`~codesign_nlp.nlp.options.TranscriptionOptions`
+            (defaults if None).
+
+    Attributes:
+        tasks: One :class:`~codesign_nlp.nlp.base.ChainTranscription` per
+            chain (a task of an arm, a leg of a legged robot), in x order.
+        scenarios: The :class:`~codesign_nlp.nlp.base.Scenario` records.
+        contacts: The contact-force component (None without stance samples).
+        trunk_equations: One :class:`~codesign_nlp.nlp.trunk.TrunkEquation`
+            per floating-base scenario.
+        gait: The built gait of a ``[gait]`` problem, else None.
+        constraint_curvature: The resolved curvature option.
+
+    The numerical pieces (``residual_and_jacobian``, ``constraints``,
+    ``constraint_jacobian``) are shared by every solver: Ipopt through CasADi
+    and the projected-gradient baseline.
+    """
+
+    def __init__(self, problem, options: TranscriptionOptions | None = None):
+        options = options or TranscriptionOptions()
+        self.problem = problem
+        self.options = options
+        self.design0: Design = problem.build_design()
+        self.rule = problem.build_design_rule()
+        self.parametrization = problem.build_parametrization(self.design0)
+        self.gravity = np.asarray(problem.gravity, dtype=float)
+        self.n_design = len(self.parametrization.names)
+        self.scenarios, self.tasks, self.n_variables, self.gait = build_scenarios(
+            problem, self.design0, self.n_design
+        )
+        self.has_contacts = any(chain.has_contact for chain in self.tasks)
+        self.has_trunk_equation = any(s.trunk_equation for s in self.scenarios)
+        self.constraint_curvature = options.resolved_curvature(self.has_trunk_equation)
+        self.contacts = (
+            ContactForces(self.tasks, self.n_variables, problem.constraints.friction_coefficient)
+            if self.has_contacts else None
+        )
+        self._frame_index = {name: i for i, name in enumerate(self.design0.names)}
+        self._windows = [basis_window(chain.basis, chain.n_control) for chain in self.tasks]
+        self.trunk_equations = [
+            TrunkEquation(s, [self.tasks[k] for k in s.chains], self.n_design, self.n_variables,
+                          [self._windows[k] for k in s.chains])
+            for s in self.scenarios if s.trunk_equation
+        ]
+        self._trunk_of_scenario = {}
+        for t, trunk in enumerate(self.trunk_equations):
+            self._trunk_of_scenario[self.scenarios.index(trunk.scenario)] = t
+        self.design_damping = 0.0
+        self.trunk_hessian_step = 1e-7
+        self.hessian_evaluations = 0
+        self.jacobian_evaluations = 0
+        self._cache_x: np.ndarray | None = None
+        self._cache: Evaluation | None = None
+        self._build_residual_pattern()
+        self._build_constraints()
+        self._build_constraint_hessian()
+
+    # ------------------------------------------------------------ unpacking
+    def check_shape(self, x: np.ndarray) -> np.ndarray:
+        """x as a float vector of the right length, or InputShapeError."""
+        x = np.asarray(x, dtype=float).ravel()
+        if x.shape != (self.n_variables,):
+            raise InputShapeError(f"x has {x.size} entries, the NLP has {self.n_variables} variables")
+        if not np.all(np.isfinite(x)):
+            raise InputShapeError("x holds NaN or inf")
+        return x
+
+    def design_values(self, x: np.ndarray) -> np.ndarray:
+        """The reduced design variables xi."""
+        return np.asarray(x)[: self.n_design]
+
+    def design(self, x: np.ndarray) -> Design:
+        """The design at x."""
+        return self.parametrization.design(self.design_values(x))
+
+    def control_points(self, x: np.ndarray, task: ChainTranscription) -> np.ndarray:
+        """(n_control, n_joints) control points of a chain."""
+        return np.asarray(x)[task.offset : task.offset + task.n_variables].reshape(task.n_control, task.n_joints)
+
+    def motion(self, x: np.ndarray, task: ChainTranscription) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Sampled (q, dq, ddq) of a chain, each (N, n_joints) [rad, rad/s, rad/s^2] (eq. 3.2.10)."""
+        c = self.control_points(x, task)
+        return tuple(task.basis[d] @ c for d in range(3))
+
+    def forces(self, x: np.ndarray, task: ChainTranscription) -> np.ndarray:
+        """(N, 3) world ground reaction force on the chain's end-effector at every sample [N] (zero in swing)."""
+        if self.contacts is None:
+            return np.zeros((len(task.times), 3))
+        return self.contacts.forces(x, task)
+
+    def scenario_of(self, task: ChainTranscription) -> Scenario:
+        """The scenario a chain belongs to."""
+        return self.scenarios[task.scenario]
+
+    # -------------------------------------------------------- initial guess
+    def initial_guess(self) -> np.ndarray:
+        """x0: initial design; per chain IK at the samples + B-spline fit; least-torque stance forces.
+
+        The forces at every sample minimise ``sum_chains |tau|^2`` of the
+        fitted motion subject to the trunk equation and the friction pyramid
+        (:meth:`codesign_nlp.nlp.trunk.TrunkEquation.least_torque_forces`).
+
+        Raises:
+            UnreachableTaskError: a reference sample the initial design
+                cannot reach (names the task or leg and the sample).
+        """
+        x0 = np.zeros(self.n_variables)
+        x0[: self.n_design] = self.parametrization.initial
+        design = self.design0
+        model = design.to_model(self.rule.joint_inertias(design))
+        for task in self.tasks:
+            seed = np.zeros(model.nq)
+            if task.initial_q.size:
+                seed[list(task.joint_indices)[: task.initial_q.size]] = task.initial_q
+            q = track_positions(
+                model, task.end_effector, task.reference, seed, axes=task.axes,
+                task_name=task.label, times=task.times,
+            )[:, list(task.joint_indices)]
+            control, *_ = np.linalg.lstsq(task.basis[0], q, rcond=None)  # eq. 3.2.14
+            x0[task.offset : task.offset + task.n_variables] = control.ravel()
+        for trunk in self.trunk_equations:
+            self._initial_forces(x0, trunk)
+        return x0
+
+    def _initial_forces(self, x: np.ndarray, trunk: TrunkEquation) -> None:
+        """Fill the force entries of one trunk equation's chains with the least-torque distribution (in place)."""
+        design = self.design(x)
+        phi_all = self.rule.link_inertias(design)
+        scenario = trunk.scenario
+        h0 = trunk.trunk_terms(self.rule.base_inertia(design))[0]
+        tau0, K_tau, K_base = [], [], []
+        for task in trunk.chains:
+            q, dq, ddq = self.motion(x, task)
+            out = serial_chain_derivatives(
+                design.screws(task.chain), phi_all[list(task.joint_indices)], q, dq, ddq,
+                scenario.base_acceleration, scenario.base_velocity,
+            )
+            h0 = h0 + out.base_wrench
+            tip = TipWrench.at(design, task, q, np.zeros((len(q), 3)), scenario.base_rotation)
+            tau0.append(out.tau)
+            K_tau.append(out.tip_jacobian @ tip.d_force)
+            K_base.append(out.base_wrench_tip_jacobian @ tip.d_force)
+        forces = trunk.least_torque_forces(h0, tau0, K_tau, K_base, self.contacts.friction_coefficient)
+        for task, f in zip(trunk.chains, forces):
+            if task.has_contact:
+                x[task.force_offset : task.force_offset + task.n_forces] = f[task.stance_samples].ravel()
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Variable bounds: design bounds, control points free, ``f_z >= 0`` (eq. 4.2.1)."""
+        lower = np.full(self.n_variables, -np.inf)
+        upper = np.full(self.n_variables, np.inf)
+        lower[: self.n_design] = self.parametrization.lower
+        upper[: self.n_design] = self.parametrization.upper
+        if self.contacts is not None:
+            self.contacts.apply_bounds(lower, upper)
+        return lower, upper
+
+    # ------------------------------------------------------------- dynamics
+    def _build_residual_pattern(self) -> None:
+        """Fixed (row, col) pattern of dr/dx: per chain design (dense), motion window, stance forces."""
+        nd = self.n_design
+        pattern = FixedPattern(sum(len(t.times) * t.n_joints for t in self.tasks), self.n_variables)
+        row0 = 0
+        self._chain_rows = []
+        for task, (start, p1) in zip(self.tasks, self._windows):
+            N, n = len(task.times), task.n_joints
+            rows = row0 + np.arange(N * n).reshape(N, n)
+            m_idx = start[:, None] + np.arange(p1)[None, :]  # (N, p1)
+            motion_cols = task.offset + m_idx[:, :, None] * n + np.arange(n)[None, None, :]  # (N, p1, n)
+            pattern.add(rows[:, :, None], np.arange(nd)[None, None, :])
+            pattern.add(rows[:, :, None, None], motion_cols[:, None, :, :])
+            if task.has_contact:
+                force_cols = task.force_offset + np.arange(task.n_forces).reshape(-1, 3)  # (S, 3)
+                pattern.add(rows[task.stance_samples][:, :, None], force_cols[:, None, :])
+            self._chain_rows.append(row0)
+            row0 += N * n
+        pattern.finish()
+        self._residual_pattern = pattern
+        self.n_residuals = row0
+        self.residual_sparsity = pattern.sparsity
+
+    def evaluate(self, x: np.ndarray) -> Evaluation:
+        """Torque residuals, trunk equations and their Jacobians at x (cached for the last x)."""
+        x = self.check_shape(x)
+        if self._cache_x is not None and np.array_equal(x, self._cache_x):
+            return self._cache
+        self.jacobian_evaluations += 1
+        xi = self.design_values(x)
+        design = self.parametrization.design(xi)
+        phi_all = self.rule.link_inertias(design)  # (n_joints, 10)
+        dphi_all = self.rule.link_inertias_derivative(design)  # (n_joints, 10, 6 nf)
+        eta_jac = self.parametrization.eta_jacobian(xi)  # (6 nf, n_design)
+        nf6 = eta_jac.shape[0]
+        trunk_h, trunk_s, trunk_values = [], [], []
+        if self.trunk_equations:
+            phi_base = self.rule.base_inertia(design)
+            dphi_base = self.rule.base_inertia_derivative(design)
+            for trunk in self.trunk_equations:
+                h, Y_base = trunk.trunk_terms(phi_base)
+                trunk_h.append(h)
+                trunk_s.append(Y_base @ dphi_base)  # (N, 6, nf6)
+                trunk_values.append([])
+        residuals, values, torques = [], [], []
+        for task, (start, p1) in zip(self.tasks, self._windows):
+            scenario = self.scenarios[task.scenario]
+            idx = list(task.joint_indices)
+            n = task.n_joints
+            N = len(task.times)
+            q, dq, ddq = self.motion(x, task)
+            screws = design.screws(task.chain)
+            tip = None
+            if task.has_contact:
+                tip = TipWrench.at(design, task, q, self.contacts.forces(x, task), scenario.base_rotation)
+            out = serial_chain_derivatives(
+                screws, phi_all[idx], q, dq, ddq, scenario.base_acceleration, scenario.base_velocity,
+                None if tip is None else tip.wrench,
+            )
+            scale = np.sqrt(task.weight * task.dt)
+            residuals.append(scale * out.tau.ravel())
+            torques.append(out.tau)
+            jac = out.jacobian  # (N, n, 9n)
+            # design: (S_eta scattered to frames + Y D) E (eq. 3.2.21), through the tip wrench where in contact
+            eta_tau = jac[:, :, : 6 * n]
+            if tip is not None:
+                eta_tau = eta_tau + out.tip_jacobian @ tip.d_eta
+            s_tau = out.regressor @ dphi_all[idx].reshape(10 * n, nf6)
+            for a, name in enumerate(task.chain):
+                f = self._frame_index[name]
+                s_tau[:, :, 6 * f : 6 * f + 6] += eta_tau[:, :, 6 * a : 6 * a + 6]
+            motion_tau = [jac[:, :, 6 * n + d * n : 6 * n + (d + 1) * n] for d in range(3)]
+            if tip is not None:
+                f = self._frame_index[task.end_effector]
+                s_tau[:, :, 6 * f : 6 * f + 6] += out.tip_jacobian @ tip.d_foot
+                d_q = tip.d_q(out.tip_jacobian)
+                motion_tau[0] = motion_tau[0] + out.tip_jacobian @ d_q
+            # motion through the B-spline basis (eq. 3.2.12): sum_d S_d[:, :, i] N_d[j, m]
+            m_idx = start[:, None] + np.arange(p1)[None, :]
+            rows = np.arange(N)[:, None]
+            basis = [task.basis[d][rows, m_idx] for d in range(3)]  # (N, p1)
+            d_motion = np.zeros((N, n, p1, n))
+            for d in range(3):
+                d_motion += motion_tau[d][:, :, None, :] * basis[d][:, None, :, None]
+            values += [scale * (s_tau @ eta_jac), scale * d_motion]
+            if tip is not None:
+                values.append(scale * (out.tip_jacobian @ tip.d_force)[task.stance_samples])
+            t = self._trunk_of_scenario.get(task.scenario)
+            if t is not None:
+                trunk_h[t] = trunk_h[t] + out.base_wrench
+                eta_base = out.base_wrench_jacobian[:, :, : 6 * n]
+                baseJ = out.base_wrench_tip_jacobian
+                if tip is not None:
+                    eta_base = eta_base + baseJ @ tip.d_eta
+                s_base = trunk_s[t] + out.base_wrench_regressor @ dphi_all[idx].reshape(10 * n, nf6)
+                for a, name in enumerate(task.chain):
+                    f = self._frame_index[name]
+                    s_base[:, :, 6 * f : 6 * f + 6] += eta_base[:, :, 6 * a : 6 * a + 6]
+                jb = out.base_wrench_jacobian
+                motion_base = [jb[:, :, 6 * n + d * n : 6 * n + (d + 1) * n] for d in range(3)]
+                if tip is not None:
+                    f = self._frame_index[task.end_effector]
+                    s_base[:, :, 6 * f : 6 * f + 6] += baseJ @ tip.d_foot
+                    motion_base[0] = motion_base[0] + baseJ @ d_q
+                trunk_s[t] = s_base
+                d_base = np.zeros((N, 6, p1, n))
+                for d in range(3):
+                    d_base += motion_base[d][:, :, None, :] * basis[d][:, None, :, None]
+                trunk_values[t].append(d_base)
+                if tip is not None:
+                    trunk_values[t].append((baseJ @ tip.d_force)[task.stance_samples])
+        J = self._residual_pattern.matrix(values)
+        trunk_jacobians = tuple(
+            trunk.pattern.matrix([s @ eta_jac] + blocks)
+            for trunk, s, blocks in zip(self.trunk_equations, trunk_s, trunk_values)
+        )
+        evaluation = Evaluation(
+            np.concatenate(residuals), J, tuple(h.ravel() for h in trunk_h), trunk_jacobians, tuple(torques)
+        )
+        self._cache_x = x.copy()
+        self._cache = evaluation
+        return evaluation
+
+    def residual_and_jacobian(self, x: np.ndarray) -> tuple[np.ndarray, sp.csc_matrix]:
+        """r(x) = stack_chains sqrt(w dt) tau and its sparse Jacobian dr/dx (fixed pattern).
+
+        Returns:
+            ``(r, J)`` with r of shape (n_residuals,) [N m s^0.5] and J a
+            ``scipy.sparse.csc_matrix`` of shape (n_residuals, n_variables).
+        """
+        e = self.evaluate(x)
+        return e.residual, e.residual_jacobian
+
+    def effort(self, x: np.ndarray) -> float:
+        """Effort 1/2 sum_chains w dt sum_j |tau_j|^2 [N^2 m^2 s] (eqs. 3.3.22, 4.2.1)."""
+        r = self.evaluate(x).residual
+        return 0.5 * float(r @ r)
+
+    def effort_only(self, x: np.ndarray) -> float:
+        """The same effort from the torques alone: no derivatives, no cache (for line searches)."""
+        x = self.check_shape(x)
+        design = self.design(x)
+        phi = self.rule.link_inertias(design)
+        total = 0.0
+        for task in self.tasks:
+            scenario = self.scenarios[task.scenario]
+            q, dq, ddq = self.motion(x, task)
+            wrench = None
+            if task.has_contact:
+                wrench = TipWrench.at(design, task, q, self.contacts.forces(x, task), scenario.base_rotation).wrench
+            tau, _ = serial_chain_inverse_dynamics(
+                design.screws(task.chain), phi[list(task.joint_indices)], q, dq, ddq,
+                scenario.base_acceleration, scenario.base_velocity, wrench,
+            )
+            total += 0.5 * task.weight * task.dt * float(np.sum(tau * tau))
+        return total
+
+    def torques(self, x: np.ndarray, task: ChainTranscription) -> np.ndarray:
+        """(N, n_joints) joint torques of a chain [N m] (``tau = ID - J_n^T F_tip`` in contact)."""
+        return self.evaluate(x).torques[self.tasks.index(task)]
+
+    def base_equation(self, x: np.ndarray, trunk: int = 0) -> np.ndarray:
+        """(N, 6) trunk-equation residual (2) [N, N m], trunk frame (eq. A.3.16), of trunk equation ``trunk``."""
+        return self.evaluate(x).trunk[trunk].reshape(-1, 6)
+
+    def base_equation_jacobian(self, x: np.ndarray, trunk: int = 0) -> sp.csc_matrix:
+        """Sparse (6N, n_variables) derivative of :meth:`base_equation` (eq. A.3.17, completed)."""
+        return self.evaluate(x).trunk_jacobians[trunk]
+
+    def trunk_inertia(self, x: np.ndarray) -> np.ndarray:
+        """(6, 6) spatial inertia G_b of the trunk body (trunk + motors on it), trunk frame."""
+        return spatial_inertia_matrix(self.rule.base_inertia(self.design(x)))
+
+    # ---------------------------------------------------------- constraints
+    def _build_constraints(self) -> None:
+        """Kinematic rows (CasADi), friction rows (linear), trunk equations (Callbacks), and their bounds."""
+        x = ca.MX.sym("x", self.n_variables)
+        self.kinematic_rows = KinematicRows(
+            self.tasks, self._windows, self.parametrization, self.design0, self.n_design, self.n_variables, x
+        )
+        g = [self.kinematic_rows.expression]
+        lower, upper = [self.kinematic_rows.lower], [self.kinematic_rows.upper]
+        names = list(self.kinematic_rows.names)
+        if self.contacts is not None:
+            friction, friction_names = self.contacts.friction_rows()
+            g.append(ca.mtimes(ca.DM(friction), x))
+            lower.append(np.zeros(friction.shape[0]))
+            upper.append(np.full(friction.shape[0], np.inf))
+            names += friction_names
+        g = ca.vertcat(*g)
+        self.n_kinematic_rows = int(g.shape[0])
+        self.kinematic_constraint_function = ca.Function("kinematic_constraints", [x], [g])
+        self.kinematic_jacobian_function = ca.Function("kinematic_constraints_jac", [x], [ca.jacobian(g, x)])
+        # The trunk equations are external functions of the recursive dynamics (kept alive here).
+        self._trunk_callbacks = [
+            SparseFunction(
+                f"trunk_equation_{t}", self.n_variables, trunk.n_rows,
+                lambda x, t=t: self.evaluate(x).trunk[t], lambda x, t=t: self.evaluate(x).trunk_jacobians[t],
+                trunk.sparsity,
+            )
+            for t, trunk in enumerate(self.trunk_equations)
+        ]
+        self.constraint_function = ca.Function(
+            "constraints", [x], [ca.vertcat(g, *[callback(x) for callback in self._trunk_callbacks])]
+        )
+        for trunk in self.trunk_equations:
+            names += trunk.names
+            lower.append(np.zeros(trunk.n_rows))
+            upper.append(np.zeros(trunk.n_rows))
+        self.n_trunk_rows = sum(trunk.n_rows for trunk in self.trunk_equations)
+        self.constraint_lower = np.concatenate(lower)
+        self.constraint_upper = np.concatenate(upper)
+        self.constraint_names = names
+
+    def constraints(self, x: np.ndarray) -> np.ndarray:
+        """g(x): tracking errors [m], joint angles [rad], friction faces [N], trunk equations [N, N m]."""
+        x = self.check_shape(x)
+        kinematic = self.kinematic_constraint_function(x).full().ravel()
+        return np.concatenate([kinematic] + [self.evaluate(x).trunk[t] for t in range(len(self.trunk_equations))])
+
+    def constraint_jacobian(self, x: np.ndarray) -> sp.csc_matrix:
+        """Sparse dg/dx (kinematic rows from CasADi, trunk rows analytic)."""
+        x = self.check_shape(x)
+        J = self.kinematic_jacobian_function(x)
+        sparsity = J.sparsity()
+        Jk = sp.csc_matrix(
+            (np.asarray(J.nonzeros()), np.asarray(sparsity.row()), np.asarray(sparsity.colind())), shape=J.shape
+        )
+        if not self.trunk_equations:
+            return Jk
+        return sp.vstack([Jk, *self.evaluate(x).trunk_jacobians]).tocsc()
+
+    def constraint_violation(self, x: np.ndarray) -> float:
+        """Largest violation of the constraint bounds and variable bounds."""
+        x = self.check_shape(x)
+        g = self.constraints(x)
+        lower, upper = self.bounds()
+        v = [np.max(np.maximum(self.constraint_lower - g, g - self.constraint_upper), initial=0.0)]
+        v.append(np.max(np.maximum(lower - x, x - upper), initial=0.0))
+        return float(max(v))
+
+    # -------------------------------------------------- constraint curvature
+    def _build_constraint_hessian(self) -> None:
+        """The sparsity of :attr:`constraint_hessian_function` for the chosen curvature."""
+        n_var, nd = self.n_variables, self.n_design
+        diagonal = np.arange(nd, dtype=np.int64) * (n_var + 1)  # design block diagonal (for design_damping)
+        kinematic = self.kinematic_rows.keys if self.constraint_curvature != "none" else np.zeros(0, np.int64)
+        self._trunk_colors = []
+        trunk_keys = []
+        if self.constraint_curvature == "full":
+            fixed = np.asarray(self.parametrization.lower) == np.asarray(self.parametrization.upper)
+            self._trunk_colors = [trunk.hessian_colors(nd, n_var, fixed) for trunk in self.trunk_equations]
+            trunk_keys = [k for colors in self._trunk_colors for k in colors.keys]
+        keys = np.unique(np.concatenate([kinematic, diagonal] + trunk_keys))
+        self._kinematic_targets = np.searchsorted(keys, kinematic)
+        self._trunk_targets = [[np.searchsorted(keys, k).astype(np.int64) for k in c.keys] for c in self._trunk_colors]
+        self._constraint_hessian_keys = keys
+        self._design_diagonal_targets = np.searchsorted(keys, diagonal)
+        self.constraint_hessian_sparsity = ca.Sparsity.triplet(
+            n_var, n_var, (keys % n_var).tolist(), (keys // n_var).tolist()
+        )
+        self.constraint_hessian_function = _ConstraintHessian(self)
+
+    def kinematic_hessian_values(self, x: np.ndarray, lam: np.ndarray, convex: bool = False) -> np.ndarray:
+        """Values at ``kinematic_rows.keys`` of the upper triangle of ``d2/dx2 lam_kin^T g_kin`` (eq. A.3.11)."""
+        x = np.asarray(x, dtype=float).ravel()
+        motions = [self.motion(x, task)[0] for task in self.tasks]
+        return self.kinematic_rows.hessian_values(self.tasks, motions, x, np.asarray(lam, dtype=float).ravel(), convex)
+
+    def trunk_hessian_values(self, x: np.ndarray, lam_h: np.ndarray) -> np.ndarray:
+        """Values (:attr:`constraint_hessian_sparsity`) of the upper triangle of ``d2/dx2 lam_h^T h(x)``.
+
+        Forward differences of the analytic ``dh/dx``, one dynamics evaluation
+        per colour (design variables + chains x joints x p1); the cached
+        evaluation at x is kept, and these evaluations are counted in
+        :attr:`hessian_evaluations`, not :attr:`jacobian_evaluations`.
+        """
+        x = self.check_shape(x)
+        lam_h = np.asarray(lam_h, dtype=float).ravel()
+        count = self.jacobian_evaluations
+        self.evaluate(x)
+        cache_x, cache = self._cache_x, self._cache
+        values = np.zeros(self._constraint_hessian_keys.size)
+        row = 0
+        for t, (trunk, colors, targets) in enumerate(zip(self.trunk_equations, self._trunk_colors, self._trunk_targets)):
+            values += TrunkEquation.hessian_values(
+                colors, targets, values.size, x, lam_h[row : row + trunk.n_rows], self.trunk_hessian_step,
+                lambda xp, t=t: self.evaluate(xp).trunk_jacobians[t].data,
+            )
+            row += trunk.n_rows
+        self.hessian_evaluations += self.jacobian_evaluations - count
+        self.jacobian_evaluations = count
+        self._cache_x, self._cache = cache_x, cache
+        return values
+
+    def constraint_hessian_values(self, x: np.ndarray, lam: np.ndarray) -> np.ndarray:
+        """Values (:attr:`constraint_hessian_sparsity`) of the upper triangle of the chosen constraint curvature.
+
+        Nothing (``"none"``), the tracking rows' exact ``d2/dx2 lam_kin^T
+        g_kin`` (``"kinematic"``, or its per-sample positive part with
+        ``"kinematic-convex"``), or that plus the trunk equations'
+        finite-difference Hessian (``"full"``); plus :attr:`design_damping`
+        on the design diagonal.
+        """
+        lam = np.asarray(lam, dtype=float).ravel()
+        values = np.zeros(self._constraint_hessian_keys.size)
+        values[self._design_diagonal_targets] = self.design_damping
+        if self.constraint_curvature == "none":
+            return values
+        values[self._kinematic_targets] += self.kinematic_hessian_values(
+            x, lam, convex=self.constraint_curvature == "kinematic-convex"
+        )
+        if self.constraint_curvature == "full" and self.trunk_equations:
+            values += self.trunk_hessian_values(x, lam[self.n_kinematic_rows :])
+        return values
+
+    # ----------------------------------------------------------- kinematics
+    def end_effector_positions(self, x: np.ndarray, task: ChainTranscription) -> np.ndarray:
+        """(N, 3) end-effector positions in the base frame [m] (numerical forward kinematics)."""
+        design = self.design(x)
+        q, _, _ = self.motion(x, task)
+        frames = chain_frames(design.screws(task.chain), q)
+        p = np.append(design[task.end_effector].position, 1.0)
+        return (frames[:, -1] @ p)[:, :3]
+
+    def tracking_errors(self, x: np.ndarray, task: ChainTranscription) -> np.ndarray:
+        """(N, 3) end-effector position errors p(t_j) - p_ref(t_j) in the base frame [m] (all axes)."""
+        return self.end_effector_positions(x, task) - task.reference
+
+    def tracking_rms(self, x: np.ndarray, tasks: Sequence[ChainTranscription] | None = None) -> float:
+        """RMS of the end-effector position error over all samples (and chains) [m] (Table 4.1)."""
+        errors = np.concatenate([self.tracking_errors(x, t) for t in (tasks or self.tasks)])
+        return float(np.sqrt(np.mean(np.sum(errors**2, axis=1))))
+
+    def friction_margin(self, x: np.ndarray) -> float:
+        """Least friction-pyramid margin over all stance samples [N] (>= 0: inside); needs contacts."""
+        return self.contacts.friction_margin(x)
+
+    @property
+    def metric_names(self) -> tuple[str, ...]:
+        """Keys of :meth:`metrics`."""
+        return (("base_equation_residual_max",) if self.trunk_equations else ()) + (
+            ("friction_margin_min_n",) if self.contacts is not None else ()
+        )
+
+    def metrics(self, x: np.ndarray) -> dict:
+        """Figures of the components at x: the largest trunk-equation residual [N, N m] and the
+        smallest friction margin [N] (empty for a robot without them)."""
+        out = {}
+        if self.trunk_equations:
+            out["base_equation_residual_max"] = float(
+                max(np.abs(self.base_equation(x, t)).max() for t in range(len(self.trunk_equations)))
+            )
+        if self.contacts is not None:
+            out["friction_margin_min_n"] = self.friction_margin(x)
+        return out

@@ -1,0 +1,173 @@
+"""Kinematic constraint rows: tracking bands and joint limits, with their curvature.
+
+Rows, per chain in chain order (sample-major, axis-minor; then joint-major):
+
+* tracking: ``|p_a(t_j) - p_ref,a(t_j)| <= tolerance`` on the tracked axes a,
+  both in the base frame (eq. 3.3.21), with ``p`` the end-effector position
+  through the design frames (eq. A.3.11);
+* joint limits: ``lo_i <= q_i(t_j) <= hi_i`` where a limit is finite.
+
+The end-effector kinematics are one small CasADi SX function of ``(xi, q)``
+per chain, mapped over the samples inside an MX graph, so the Jacobian and
+the Hessian keep the per-sample structure. Curvature: with ``z_j = (xi,
+q_j)`` and ``q_j = sum_m N_m(t_j) c_m`` (linear in x),
+``d2/dx2 sum_a lam_ja p_a(z_j) = L_j^T H_j L_j`` where ``H_j`` is the small
+SX Hessian in z and ``L_j = dz_j/dx`` (B-spline basis); the joint-limit rows
+are linear.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Sequence
+
+import casadi as ca
+import numpy as np
+import scipy.sparse as sp
+
+from codesign_nlp.model.symbolic_spatial import chain_point_casadi, design_frames_casadi
+from codesign_nlp.nlp.base import ChainTranscription
+
+__all__ = [
+    "KinematicRows",
+    "basis_window",
+]
+
+
+def basis_window(basis: np.ndarray, n_control: int) -> tuple[np.ndarray, int]:
+    """First control point of every sample's B-spline window (N,) and the window size p1.
+
+    Sample j depends on the control points ``start_j ... start_j + p1 - 1``
+    only (``p1 = degree + 1``; eq. 3.2.12).
+    """
+    support = np.abs(basis).sum(axis=0) > 0  # (N, n_control)
+    p1 = int(support.sum(axis=1).max())
+    start = np.array([np.flatnonzero(s)[0] for s in support])
+    return np.minimum(start, n_control - p1), p1
+
+
+@dataclass
+class _ChainRows:
+    """Where one chain's rows and Hessian blocks are."""
+
+    tracking_row: int
+    hessian: ca.Function
+    lift: np.ndarray  # (N, nd + n, K) L_j
+    columns: np.ndarray  # (N, K) x index of each local coordinate
+
+
+class KinematicRows:
+    """The tracking and joint-limit rows of every chain (CasADi) and their exact Hessian.
+
+    Args:
+        chains: The NLP's chains.
+        windows: Per chain :func:`basis_window`.
+        parametrization: The design parametrization (symbolic frames).
+        design0: The initial design.
+        n_design, n_variables: Sizes of xi and x.
+        x: The MX symbol of x the rows are built on.
+    """
+
+    def __init__(self, chains: Sequence[ChainTranscription], windows, parametrization, design0, n_design: int,
+                 n_variables: int, x: ca.MX):
+        self.n_variables = n_variables
+        self.n_design = n_design
+        xi_s = ca.SX.sym("xi", n_design)
+        frames = design_frames_casadi(parametrization, design0, xi_s)
+        g, lower, upper, names = [], [], [], []
+        self._chains: list[_ChainRows] = []
+        row = 0
+        for chain, (start, p1) in zip(chains, windows):
+            N, n = len(chain.times), chain.n_joints
+            axes = list(chain.axes)
+            q_s = ca.SX.sym("q", n)
+            point = chain_point_casadi(frames, chain.chain, chain.end_effector, q_s)
+            end_effector = ca.Function(f"end_effector_{chain.name}", [xi_s, q_s], [point[axes]])
+            c = ca.reshape(x[chain.offset : chain.offset + chain.n_variables], n, chain.n_control)
+            Q = ca.mtimes(c, ca.DM(sp.csc_matrix(chain.basis[0].T)))  # (n, N) joint angles at the samples
+            P = end_effector.map(N)(x[:n_design], Q)  # (len(axes), N)
+            reference = ca.DM(chain.reference[:, axes].T)
+            g.append(ca.reshape(P - reference, len(axes) * N, 1))  # sample-major, axis-minor
+            lower.append(np.full(len(axes) * N, -chain.tolerance))
+            upper.append(np.full(len(axes) * N, chain.tolerance))
+            names += [f"{chain.name}.tracking[{j}].{'xyz'[a]}" for j in range(N) for a in axes]
+            self._chains.append(self._hessian_blocks(chain, start, p1, xi_s, q_s, end_effector, row))
+            row += len(axes) * N
+            if chain.joint_limits is not None:
+                for i, (lo, hi) in enumerate(chain.joint_limits):
+                    if np.isfinite(lo) or np.isfinite(hi):
+                        g.append(Q[i, :].T)
+                        lower.append(np.full(N, lo))
+                        upper.append(np.full(N, hi))
+                        names += [f"{chain.name}.joint_limit[{j}].{chain.chain[i]}" for j in range(N)]
+                        row += N
+        self.expression = ca.vertcat(*g) if g else ca.MX(0, 1)
+        self.n_rows = row
+        self.lower = np.concatenate(lower) if lower else np.zeros(0)
+        self.upper = np.concatenate(upper) if upper else np.zeros(0)
+        self.names = names
+        self._scatter()
+
+    def _hessian_blocks(self, chain, start, p1, xi_s, q_s, end_effector, row) -> _ChainRows:
+        """Per-sample Hessian function of the chain's tracking rows and its lift to x."""
+        N, n, nd = len(chain.times), chain.n_joints, self.n_design
+        lam = ca.SX.sym("lam", len(chain.axes))
+        z = ca.vertcat(xi_s, q_s)
+        H = ca.densify(ca.hessian(ca.dot(lam, end_effector(xi_s, q_s)), z)[0])
+        hessian = ca.Function(f"end_effector_hessian_{chain.name}", [xi_s, q_s, lam], [H]).map(N)
+        m_idx = start[:, None] + np.arange(p1)[None, :]
+        K = nd + p1 * n
+        L = np.zeros((N, nd + n, K))
+        L[:, np.arange(nd), np.arange(nd)] = 1.0
+        X = np.empty((N, K), dtype=np.int64)
+        X[:, :nd] = np.arange(nd)
+        B = chain.basis[0][np.arange(N)[:, None], m_idx]  # (N, p1)
+        for s in range(p1):
+            for i in range(n):
+                L[:, nd + i, nd + s * n + i] = B[:, s]
+                X[:, nd + s * n + i] = chain.offset + m_idx[:, s] * n + i
+        return _ChainRows(row, hessian, L, X)
+
+    def _scatter(self) -> None:
+        """Fixed scatter of the per-sample blocks into the upper triangle (column-major keys)."""
+        n_var = self.n_variables
+        rows, cols = [], []
+        for block in self._chains:
+            N, K = block.columns.shape
+            rows.append(np.broadcast_to(block.columns[:, :, None], (N, K, K)).ravel())
+            cols.append(np.broadcast_to(block.columns[:, None, :], (N, K, K)).ravel())
+        rows = np.concatenate(rows) if rows else np.zeros(0, np.int64)
+        cols = np.concatenate(cols) if cols else np.zeros(0, np.int64)
+        self._upper = rows <= cols
+        keys = cols[self._upper] * n_var + rows[self._upper]
+        self.keys, self._inverse = np.unique(keys, return_inverse=True)
+
+    def hessian_values(self, chains: Sequence[ChainTranscription], motions, x: np.ndarray, lam: np.ndarray,
+                       convex: bool = False) -> np.ndarray:
+        """Values at :attr:`keys` of the upper triangle of ``d2/dx2 lam^T g_kin``.
+
+        Args:
+            chains: The NLP's chains (as given to the constructor).
+            motions: Per chain its sampled joint angles q (N, n).
+            x: The point.
+            lam: Multipliers of these rows (the first :attr:`n_rows` of the NLP's).
+            convex: Replace every per-sample Hessian ``H_j`` (in ``z_j = (xi,
+                q_j)``) by its positive part ``V max(w, 0) V^T`` before the
+                scatter, so that the sum is positive semi-definite.
+        """
+        blocks = []
+        for chain, q, block in zip(chains, motions, self._chains):
+            N, na = len(chain.times), len(chain.axes)
+            lam_axes = lam[block.tracking_row : block.tracking_row + na * N].reshape(N, na)
+            H = np.asarray(block.hessian(x[: self.n_design], q.T, lam_axes.T))  # (nz, nz N)
+            nz = H.shape[0]
+            H = H.reshape(nz, N, nz).transpose(1, 0, 2)  # (N, nz, nz)
+            if convex:
+                w, V = np.linalg.eigh(0.5 * (H + H.transpose(0, 2, 1)))
+                H = (V * np.maximum(w, 0.0)[:, None, :]) @ V.transpose(0, 2, 1)
+            L = block.lift
+            blocks.append(np.einsum("jzk,jzw,jwl->jkl", L, H, L, optimize=True).ravel())
+        if not blocks:
+            return np.zeros(0)
+        values = np.concatenate(blocks)[self._upper]
+        return np.bincount(self._inverse, weights=values, minlength=self.keys.size)
