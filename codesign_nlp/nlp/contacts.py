@@ -39,8 +39,8 @@ from codesign_nlp.model.spatial import Ad, hat3
 from codesign_nlp.nlp.base import ChainTranscription
 
 __all__ = [
-    "FRICTION_FACE_LABELS",
     "ContactForces",
+    "FRICTION_FACE_LABELS",
     "TipWrench",
     "friction_faces",
     "tip_force_map",

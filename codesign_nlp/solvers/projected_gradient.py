@@ -63,12 +63,15 @@ evaluation (no derivatives).
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import os
 import sys
 import time
 from dataclasses import dataclass
 
+import casadi as ca
 import numpy as np
+import scipy.linalg as sl
 
 from codesign_nlp.exceptions import CodesignError
 from codesign_nlp.model.kinematics import track_positions
@@ -212,8 +215,6 @@ def _full_column_rank_solve(block: np.ndarray, rhs: np.ndarray) -> np.ndarray | 
     busy multi-threaded BLAS). A block near rank deficiency returns None
     and the caller takes the SVD path.
     """
-    import scipy.linalg as sl
-
     gram = block.T @ block
     scale = float(np.max(np.diag(gram), initial=0.0))
     if scale <= 0.0:
@@ -302,8 +303,6 @@ def _qp_solver(n_variables: int, n_rows: int, plugin: str = "qpoases"):
     previous QP's active set, and with a different constraint matrix its
     homotopy can stop early declaring a feasible QP infeasible.
     """
-    import casadi as ca
-
     options = {"error_on_fail": False}
     if plugin == "qpoases":
         options["printLevel"] = "none"
@@ -335,8 +334,6 @@ def _quiet_stdout():
 def _flush_c_stdout() -> None:
     """fflush(NULL) of the C library (no-op where it is not available)."""
     try:
-        import ctypes
-
         ctypes.CDLL(None).fflush(None)
     except (OSError, AttributeError):
         pass
