@@ -18,8 +18,10 @@ import numpy as np
 __all__ = [
     "assert_jacobian_close",
     "central_difference",
+    "directional_difference",
     "relative_error",
     "samplewise_central_difference",
+    "unit_vector",
 ]
 
 
@@ -44,6 +46,33 @@ def central_difference(f: Callable[[np.ndarray], np.ndarray], x: np.ndarray, ste
         minus = np.asarray(f(x - e), dtype=float).ravel()
         columns.append((plus - minus) / (2.0 * step))
     return np.stack(columns, axis=1) if columns else np.zeros((np.asarray(f(x)).size, 0))
+
+
+def directional_difference(f: Callable[[np.ndarray], object], x: np.ndarray, direction: np.ndarray,
+                           step: float = 1e-6):
+    """Central difference of f along a direction: ``(f(x + h v) - f(x - h v)) / (2 h)``.
+
+    Args:
+        f: Function of an array like x; it may return an array or a tuple of
+            arrays (each differenced, shapes kept).
+        x: Point.
+        direction: v, same shape as x (a unit vector e_j gives column j; ones
+            give the derivative of an elementwise function).
+        step: Difference step h.
+    """
+    x = np.asarray(x, dtype=float)
+    v = np.asarray(direction, dtype=float)
+    plus, minus = f(x + step * v), f(x - step * v)
+    if isinstance(plus, tuple):
+        return tuple((np.asarray(p) - np.asarray(m)) / (2.0 * step) for p, m in zip(plus, minus))
+    return (np.asarray(plus) - np.asarray(minus)) / (2.0 * step)
+
+
+def unit_vector(size: int, index: int) -> np.ndarray:
+    """e_index of length size."""
+    e = np.zeros(size)
+    e[index] = 1.0
+    return e
 
 
 def samplewise_central_difference(

@@ -7,7 +7,7 @@ import json
 
 import numpy as np
 import pytest
-from finite_differences import central_difference
+from finite_differences import central_difference, directional_difference
 from small_problems import SMALL_2R, write_reduced_legs, write_small_2r
 
 from codesign_nlp.problem.load import load_problem, load_solver_settings
@@ -57,7 +57,7 @@ def test_penalty_derivative_matches_eq_3_3_25_and_finite_differences():
     expected = np.where(t <= 0, 1.5 * np.exp(t / eps), 1.0 + 0.5 * np.exp(-t / eps))
     np.testing.assert_allclose(smoothed_l1_penalty_derivative(t, eps), expected, rtol=1e-14)
     h = 1e-7
-    numeric = (smoothed_l1_penalty(t + h, eps) - smoothed_l1_penalty(t - h, eps)) / (2 * h)
+    numeric = directional_difference(lambda s: smoothed_l1_penalty(s, eps), t, np.ones_like(t), h)
     np.testing.assert_allclose(smoothed_l1_penalty_derivative(t, eps), numeric, rtol=1e-6)
     np.testing.assert_allclose(smoothed_l1_penalty_derivative(np.array([-1e-14, 1e-14]), eps), 1.5, rtol=1e-10)
 

@@ -1,4 +1,9 @@
-"""Tests of the legged NLP (codesign_nlp.nlp.legged, thesis section 4.2) on the Laikago problems."""
+"""Tests of the one NLP (codesign_nlp.nlp.robot): a fixed-base 2-R arm and the Laikago on its gait (thesis 4.1, 4.2).
+
+Both robots go through the same CodesignNLP; the arm has three fixed-base
+scenarios of one chain, the Laikago one gait scenario of four chains with
+contact forces and the trunk equation.
+"""
 
 from __future__ import annotations
 
@@ -10,11 +15,13 @@ import pinocchio as pin
 import pytest
 import scipy.sparse as sp
 
-from codesign_nlp.exceptions import ProblemFileError
-from codesign_nlp.nlp.robot import CodesignNLP
-from codesign_nlp.nlp.options import TranscriptionOptions
-from codesign_nlp.problem.load import load_problem
+from codesign_nlp.exceptions import InputShapeError, ProblemFileError, UnreachableTaskError
 from codesign_nlp.model.spatial import MIRROR_XZ
+from codesign_nlp.nlp.options import TranscriptionOptions
+from codesign_nlp.nlp.robot import CodesignNLP
+from codesign_nlp.problem.load import load_problem
+from finite_differences import central_difference, directional_difference, unit_vector
+from small_problems import SMALL_2R, write_small_2r
 
 ROOT = Path(__file__).resolve().parents[1]
 LEGS = ROOT / "problems" / "laikago_quasistatic_legs.toml"
@@ -22,6 +29,83 @@ FREE = ROOT / "problems" / "laikago_quasistatic_free.toml"
 SAMPLES = (0, 12, 30, 47, 80, 115, 160)  # includes a swing sample of every leg
 
 
+@pytest.fixture(scope="module")
+def nlp(tmp_path_factory):
+    """The NLP of the small 2-R arm (three fixed-base scenarios of one chain)."""
+    return CodesignNLP(load_problem(write_small_2r(tmp_path_factory.mktemp("p"))))
+
+
+def _random_point(nlp, seed=0):
+    rng = np.random.default_rng(seed)
+    x = nlp.initial_guess()
+    return x + 0.01 * rng.normal(size=x.size)
+
+
+def test_residual_jacobian_matches_finite_differences(nlp):
+    """dr/dx (design and control points) matches central differences of r."""
+    x = _random_point(nlp)
+    _, J = nlp.residual_and_jacobian(x)
+    numeric = central_difference(lambda y: nlp.residual_and_jacobian(y)[0], x, step=1e-6)
+    assert np.abs(J.toarray() - numeric).max() <= 1e-6 * max(1.0, np.abs(numeric).max())
+
+
+def test_objective_gradient_matches_finite_differences(nlp):
+    """The effort's gradient J^T r matches central differences of the effort."""
+    x = _random_point(nlp, seed=1)
+    r, J = nlp.residual_and_jacobian(x)
+    numeric = central_difference(lambda y: np.array([nlp.effort(y)]), x, step=1e-6).ravel()
+    assert np.abs(J.T @ r - numeric).max() <= 1e-6 * max(1.0, np.abs(numeric).max())
+
+
+def test_constraint_jacobian_matches_finite_differences(nlp):
+    """dg/dx of the tracking constraints matches central differences of g."""
+    x = _random_point(nlp, seed=2)
+    numeric = central_difference(nlp.constraints, x, step=1e-6)
+    assert np.abs(nlp.constraint_jacobian(x).toarray() - numeric).max() < 1e-7
+
+
+def test_residual_is_scaled_torque_of_pinocchio_model(nlp):
+    """r / sqrt(dt) equals pin.rnea of the design's model with gravity."""
+    x = _random_point(nlp, seed=3)
+    design = nlp.design(x)
+    model = design.to_model(nlp.rule.joint_inertias(design))
+    model.gravity = pin.Motion(np.r_[nlp.gravity, 0, 0, 0])
+    data = model.createData()
+    task = nlp.tasks[0]
+    q, dq, ddq = nlp.motion(x, task)
+    expected = np.array([pin.rnea(model, data, q[j], dq[j], ddq[j]) for j in range(len(q))])
+    r, _ = nlp.residual_and_jacobian(x)
+    assert np.allclose(r / np.sqrt(task.dt), expected.ravel(), atol=1e-10)
+
+
+def test_kinematic_constraints_match_pinocchio(nlp):
+    """The symbolic tracking constraints equal Pinocchio's forward kinematics."""
+    x = _random_point(nlp, seed=4)
+    errors = nlp.tracking_errors(x, nlp.tasks[0])[:, list(nlp.tasks[0].axes)]
+    assert np.allclose(nlp.constraints(x), errors.ravel(), atol=1e-12)
+
+
+def test_initial_guess_interpolates_ik_with_one_control_point_per_sample(tmp_path):
+    """With as many control points as samples, IK + fit tracks the path exactly."""
+    path = write_small_2r(tmp_path, SMALL_2R.replace("n_control = 8", "n_control = 11"))
+    nlp = CodesignNLP(load_problem(path))
+    assert nlp.tracking_rms(nlp.initial_guess()) < 1e-9
+
+
+def test_wrong_shape_is_rejected(nlp):
+    """An x of the wrong length raises InputShapeError naming x."""
+    with pytest.raises(InputShapeError, match="x has 3 entries"):
+        nlp.effort(np.zeros(3))
+
+
+def test_unreachable_task_is_rejected(tmp_path):
+    """A circle beyond the arm's reach raises UnreachableTaskError naming the task."""
+    path = write_small_2r(tmp_path, SMALL_2R.replace("center = [0.0, 1.4, 0.0]", "center = [0.0, 2.5, 0.0]"))
+    with pytest.raises(UnreachableTaskError, match="task 'circle': sample 0"):
+        CodesignNLP(load_problem(path)).initial_guess()
+
+
+# ------------------------------------------------------------------ legged robot
 @pytest.fixture(scope="module")
 def legs():
     """The leg-length problem and its initial guess."""
@@ -123,11 +207,9 @@ def _check_against_pinocchio_differences(nlp, x, columns, step=1e-6):
     """Central differences of the pin.rnea reference match the analytic columns."""
     _, _, dtau, dh = _analytic(nlp, x, SAMPLES)
     for c in columns:
-        e = np.zeros_like(x)
-        e[c] = step
-        tp, hp = _pinocchio_reference(nlp, x + e, SAMPLES)
-        tm, hm = _pinocchio_reference(nlp, x - e, SAMPLES)
-        fd_tau, fd_h = (tp - tm) / (2 * step), (hp - hm) / (2 * step)
+        fd_tau, fd_h = directional_difference(
+            lambda y: _pinocchio_reference(nlp, y, SAMPLES), x, unit_vector(x.size, c), step
+        )
         np.testing.assert_allclose(
             dtau[:, :, c], fd_tau, atol=1e-6 * (1 + np.abs(fd_tau).max()), err_msg=f"tau col {c}"
         )
@@ -254,10 +336,9 @@ def test_jacobians_match_own_differences_all_rows(legs):
     Jb = nlp.base_equation_jacobian(x)
     step = 1e-6
     for c in _columns(nlp, seed=5, n_motion=10, n_force=10):
-        e = np.zeros_like(x)
-        e[c] = step
-        fd_r = (nlp.residual_and_jacobian(x + e)[0] - nlp.residual_and_jacobian(x - e)[0]) / (2 * step)
-        fd_h = (nlp.base_equation(x + e) - nlp.base_equation(x - e)).ravel() / (2 * step)
+        fd_r, fd_h = directional_difference(
+            lambda y: (nlp.residual_and_jacobian(y)[0], nlp.base_equation(y).ravel()), x, unit_vector(x.size, c), step
+        )
         np.testing.assert_allclose(J[:, c].toarray().ravel(), fd_r, atol=1e-6 * (1 + np.abs(fd_r).max()))
         np.testing.assert_allclose(Jb[:, c].toarray().ravel(), fd_h, atol=1e-6 * (1 + np.abs(fd_h).max()))
 
@@ -324,9 +405,7 @@ def test_constraint_hessian_full(legs_full):
     step = 1e-5
     for seed in range(2):
         v = np.random.default_rng(seed).standard_normal(n)
-        Hv = (
-            nlp.base_equation_jacobian(x + step * v).T @ lam_h - nlp.base_equation_jacobian(x - step * v).T @ lam_h
-        ) / (2 * step)
+        Hv = directional_difference(lambda y: nlp.base_equation_jacobian(y).T @ lam_h, x, v, step)
         full = (expected_kin + sp.triu(expected_kin, 1).T) @ v + Hv
         assert np.abs(H @ v - full).max() < 1e-5 * np.abs(full).max()
 

@@ -1,0 +1,107 @@
+"""Tests of the contact-force component (codesign_nlp.nlp.contacts): the tip wrench (1), its derivatives, the pyramid."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from codesign_nlp.dynamics.chain import chain_frames, serial_chain_derivatives
+from codesign_nlp.nlp.contacts import FRICTION_FACE_LABELS, TipWrench, friction_faces, tip_wrench
+from codesign_nlp.nlp.robot import CodesignNLP
+from codesign_nlp.problem.load import load_problem
+from finite_differences import assert_jacobian_close, central_difference
+
+LEGS = Path(__file__).resolve().parents[1] / "problems" / "laikago_quasistatic_legs.toml"
+
+
+@pytest.fixture(scope="module")
+def leg():
+    """The Laikago NLP, its front-right leg, a random leg motion and random world foot forces at 5 samples."""
+    nlp = CodesignNLP(load_problem(LEGS))
+    chain = nlp.tasks[0]
+    rng = np.random.default_rng(3)
+    q = rng.uniform(-1.0, 1.0, (5, chain.n_joints))
+    forces = rng.normal(0.0, 30.0, (5, 3))
+    rotations = np.stack([_rotation(rng.normal(size=3)) for _ in range(5)])
+    return nlp, chain, q, forces, rotations
+
+
+def _rotation(w: np.ndarray) -> np.ndarray:
+    """exp([w]) by Rodrigues' formula."""
+    angle = np.linalg.norm(w)
+    k = w / angle
+    K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+    return np.eye(3) + np.sin(angle) * K + (1 - np.cos(angle)) * K @ K
+
+
+def test_tip_wrench_is_the_foot_force_in_link_frame(leg):
+    """F_tip = (f_n, p x f_n) with f_n = R_n^T R_b^T f and p the foot in link frame {n} (eq. (1))."""
+    nlp, chain, q, forces, R_b = leg
+    design = nlp.design0
+    frames = chain_frames(design.screws(chain.chain), q)
+    wrench = tip_wrench(design, chain, q, forces, R_b)
+    for j in range(len(q)):
+        T = frames[j, -1]
+        f_n = T[:3, :3].T @ R_b[j].T @ forces[j]
+        foot_in_link = design[chain.end_effector].position  # {n} coincides with the base frame at q = 0
+        np.testing.assert_allclose(wrench[j, :3], f_n, atol=1e-12)
+        np.testing.assert_allclose(wrench[j, 3:], np.cross(foot_in_link, f_n), atol=1e-12)
+
+
+def test_tip_wrench_derivatives_match_central_differences(leg):
+    """d_force, d_q, d_eta and d_foot of TipWrench equal central differences of tip_wrench."""
+    nlp, chain, q, forces, R_b = leg
+    design = nlp.design0
+    tip = TipWrench.at(design, chain, q, forces, R_b)
+    out = serial_chain_derivatives(
+        design.screws(chain.chain), nlp.rule.link_inertias(design)[list(chain.joint_indices)], q,
+        np.zeros_like(q), np.zeros_like(q), np.zeros(6), None, tip.wrench,
+    )
+    d_q = tip.d_q(out.tip_jacobian)
+    n = chain.n_joints
+    for j in range(len(q)):
+        wrench_of = lambda f, j=j: tip_wrench(design, chain, q[j : j + 1], f[None], R_b[j : j + 1])[0]  # noqa: E731
+        assert_jacobian_close(tip.d_force[j], central_difference(wrench_of, forces[j]), 1e-8, "d_force")
+        of_q = lambda qj, j=j: tip_wrench(design, chain, qj[None], forces[j : j + 1], R_b[j : j + 1])[0]  # noqa: E731
+        assert_jacobian_close(d_q[j], central_difference(of_q, q[j]), 1e-7, "d_q")
+        for a, name in enumerate(chain.chain + (chain.end_effector,)):
+            def of_eta(eta, j=j, name=name):
+                moved = design.perturbed({name: eta})
+                return tip_wrench(moved, chain, q[j : j + 1], forces[j : j + 1], R_b[j : j + 1])[0]
+
+            numeric = central_difference(of_eta, np.zeros(6))
+            analytic = tip.d_eta[j][:, 6 * a : 6 * a + 6] if a < n else tip.d_foot[j]
+            assert_jacobian_close(analytic, numeric, 1e-7, f"d_eta {name}", scale=np.abs(numeric).max() + 1.0)
+
+
+def test_friction_rows_are_the_pyramid_faces(leg):
+    """The friction rows of the NLP evaluate mu f_z -+ f_x, mu f_z -+ f_y at every stance sample, named by face."""
+    nlp, *_ = leg
+    rows, names = nlp.contacts.friction_rows()
+    x = np.random.default_rng(0).normal(size=nlp.n_variables)
+    values = rows @ x
+    mu = nlp.contacts.friction_coefficient
+    faces = friction_faces(mu)
+    k = 0
+    for chain in nlp.contacts.chains:
+        for s, j in enumerate(chain.stance_samples):
+            f = x[chain.force_offset + 3 * s : chain.force_offset + 3 * s + 3]
+            np.testing.assert_allclose(values[k : k + 4], faces @ f, atol=1e-12)
+            assert names[k : k + 4] == [f"{chain.name}.friction[{j}].{label}" for label in FRICTION_FACE_LABELS]
+            k += 4
+    assert k == rows.shape[0]
+
+
+def test_forces_are_zero_in_swing_and_bounded_below_in_stance(leg):
+    """forces() is zero at swing samples; bounds put f_z >= 0 on every stance force and nothing else on forces."""
+    nlp, *_ = leg
+    x = np.random.default_rng(1).normal(size=nlp.n_variables)
+    lower, upper = nlp.bounds()
+    for chain in nlp.tasks:
+        f = nlp.forces(x, chain)
+        assert np.all(f[~chain.stance] == 0.0)
+        block = slice(chain.force_offset, chain.force_offset + chain.n_forces)
+        np.testing.assert_array_equal(lower[block].reshape(-1, 3), np.tile([-np.inf, -np.inf, 0.0], (len(chain.stance_samples), 1)))
+        assert np.all(np.isinf(upper[block]))
