@@ -11,8 +11,11 @@ __all__ = [
     "DesignError",
     "GaitError",
     "InputShapeError",
+    "NotSupportedError",
     "ProblemFileError",
+    "SolveFailed",
     "SolverError",
+    "StepTimeout",
     "TranscriptionError",
     "UnreachableTaskError",
 ]
@@ -48,3 +51,15 @@ class SolverError(CodesignError):
 
 class TranscriptionError(CodesignError, ValueError):
     """Invalid transcription options, or a problem the NLP cannot transcribe."""
+
+
+class NotSupportedError(SolverError):
+    """A solver variant that does not exist for this kind of NLP (a comparison row ``not_supported: ...``)."""
+
+
+class StepTimeout(SolverError):
+    """A solve ran longer than its wall-time limit (the reproduction's per-solve limit)."""
+
+
+class SolveFailed(SolverError):
+    """A solve in a separate process failed or ended without a result; the message is its error."""

@@ -10,14 +10,16 @@ from small_problems import write_reduced_legs, write_small_2r
 
 from codesign_nlp.app import comparison
 from codesign_nlp.app.cli import main
+from codesign_nlp.app.pipeline import load_and_transcribe
+from codesign_nlp.nlp.transcribe import transcribe
+from codesign_nlp.nlp.transcription import CodesignNLP
+from codesign_nlp.problem.load import load_problem, load_solver_settings
 from codesign_nlp.solvers.jacobian_providers import (
     IpoptWithJacobianProvider,
     automatic_differentiation_jacobian,
     finite_difference_jacobian,
 )
-from codesign_nlp.problem.load import load_problem, load_solver_settings
-from codesign_nlp.solvers.registry import make_solver
-from codesign_nlp.nlp.transcription import CodesignNLP
+from codesign_nlp.solvers.registry import SOLVERS
 
 
 @pytest.fixture(scope="module")
@@ -57,12 +59,12 @@ def test_providers_cache_and_count(small):
 
 
 def test_registry_builds_every_solver(small):
-    """make_solver knows pg, ipopt-fd and ipopt-ad."""
+    """The registry builds pg, ipopt-fd and ipopt-ad under their names."""
     path, nlp, _ = small
     settings = load_solver_settings(path)
-    assert make_solver("pg", settings, nlp).name == "pg"
+    assert SOLVERS.create("pg", settings, nlp).name == "pg"
     for name in ("ipopt-fd", "ipopt-ad"):
-        solver = make_solver(name, settings, nlp)
+        solver = SOLVERS.create(name, settings, nlp)
         assert isinstance(solver, IpoptWithJacobianProvider) and solver.name == name
 
 
@@ -87,19 +89,19 @@ def test_compare_writes_all_rows_and_the_plot(small, tmp_path, capsys):
     assert "tracking RMS" in table and "jac evals" in table
 
 
-def test_failing_solver_is_a_row_not_a_crash(small, tmp_path, monkeypatch):
+def test_failing_solver_is_a_row_not_a_crash(small, tmp_path):
     """A solver that raises, and one that hits its iteration limit, are rows with their status."""
     path, _, _ = small
-    real_make_solver = comparison.make_solver
 
     class Exploding:
-        def solve(self, nlp, x0):
+        name = "pg"
+        description = "raises"
+
+        def solve(self, nlp, x0=None, observer=None):
             raise RuntimeError("boom")
 
-    monkeypatch.setattr(
-        comparison, "make_solver", lambda name, s, nlp: Exploding() if name == "pg" else real_make_solver(name, s, nlp)
-    )
-    records = comparison.run_comparison(path, ["pg", "ipopt"], tmp_path, max_iterations=1, log=None)
+    with SOLVERS.temporarily("pg", "raises", lambda settings, nlp: Exploding()):
+        records = comparison.run_comparison(path, ["pg", "ipopt"], tmp_path, max_iterations=1, log=None)
     assert [r["solver"] for r in records] == ["pg", "ipopt"]
     assert records[0]["status"] == "error: RuntimeError: boom" and records[0]["success"] is False
     assert records[0]["effort_final"] is None and records[0]["effort_initial"] > 0
@@ -132,8 +134,6 @@ def test_solve_with_pg_writes_result_schema_and_history(small, tmp_path):
 @pytest.fixture(scope="module")
 def reduced_legs(tmp_path_factory):
     """A 2 s, one-cycle Laikago gait (31 control points): (path, nlp, x0)."""
-    from codesign_nlp.nlp.transcribe import transcribe
-
     path = write_reduced_legs(tmp_path_factory.mktemp("compare_legs"))
     nlp = transcribe(load_problem(path))
     return path, nlp, nlp.initial_guess()
@@ -154,9 +154,7 @@ def test_generic_finite_differences_on_the_legged_nlp(reduced_legs):
 
 def test_ad_on_the_legged_nlp_is_a_not_supported_row(reduced_legs):
     """ipopt-ad does not exist for the legged NLP: a row with status not_supported, no crash."""
-    from codesign_nlp.app.comparison import solve_and_record
-
-    path, nlp, x0 = reduced_legs
-    record = solve_and_record("ipopt-ad", load_solver_settings(path), load_problem(path), nlp, x0)
+    path, _, _ = reduced_legs
+    record = comparison.solve_and_record(load_and_transcribe(path), "ipopt-ad")
     assert record["status"].startswith("not_supported: ") and record["success"] is False
     assert record["effort_final"] is None

@@ -5,11 +5,13 @@ import dataclasses
 import numpy as np
 import pytest
 
-from codesign_nlp.exceptions import SolverError
-from codesign_nlp.solvers.ipopt import IpoptSolver
-from codesign_nlp.problem.load import load_problem, load_solver_settings
-from codesign_nlp.nlp.transcription import CodesignNLP
 from small_problems import write_small_2r
+
+from codesign_nlp.exceptions import SolverError
+from codesign_nlp.nlp.transcription import CodesignNLP
+from codesign_nlp.problem.load import load_problem, load_solver_settings
+from codesign_nlp.solvers.base import HistoryObserver
+from codesign_nlp.solvers.ipopt import IpoptSolver
 
 
 @pytest.fixture(scope="module")
@@ -43,3 +45,15 @@ def test_hsl_linear_solver_is_refused(problem_path):
     object.__setattr__(settings, "linear_solver", "ma97")
     with pytest.raises(SolverError, match="ma97"):
         IpoptSolver(settings)
+
+
+def test_iteration_history_reports_the_violation(problem_path):
+    """Every Ipopt iterate is recorded with its bound violation; the last one is the result's."""
+    nlp = CodesignNLP(load_problem(problem_path))
+    history = HistoryObserver()
+    result = IpoptSolver(dataclasses.replace(load_solver_settings(problem_path), print_level=0)).solve(
+        nlp, observer=history)
+    assert history.history() == result.history and history.result is result
+    assert history.records[0].constraint_violation == pytest.approx(nlp.constraint_violation(nlp.initial_guess()))
+    assert history.records[-1].constraint_violation == pytest.approx(nlp.constraint_violation(result.x), abs=1e-12)
+    assert set(result.history[0]) == {"iteration", "effort", "time_s", "constraint_violation"}

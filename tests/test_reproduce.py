@@ -2,14 +2,21 @@
 
 from __future__ import annotations
 
+import time
+from types import SimpleNamespace
+
+import matplotlib.image as mpimg
 import numpy as np
 import pytest
 
-from codesign_nlp.app import reproduce
+from codesign_nlp.app import figures, reproduce
 from codesign_nlp.app.cli import main
+from codesign_nlp.solvers.base import IterationRecord, SolveStart
+from codesign_nlp.solvers.registry import SOLVERS
 
 
 def test_thesis_constants():
+    """The thesis's numbers of Tables 4.1, 4.2 and Figure 4.10 are the printed ones."""
     t = reproduce.THESIS
     assert t["table-4.1"] == {
         "link 1 length (m)": (1.5, 0.994),
@@ -33,6 +40,7 @@ def test_thesis_constants():
 
 
 def test_every_row_that_can_differ_has_an_explanation():
+    """Every thesis row that may differ from ours has a recorded explanation."""
     # The initial link and leg lengths are the thesis's own (Table A.1); everything else may differ.
     for target, rows in reproduce.THESIS.items():
         for row in rows:
@@ -50,28 +58,22 @@ def quick_2r(tmp_path_factory):
     """A quick table-4.1 run with tiny iteration limits and a projected gradient that raises."""
     out = tmp_path_factory.mktemp("repro")
     mp = pytest.MonkeyPatch()
-    mp.setitem(reproduce.QUICK_ITERATIONS, "ipopt", 3)
     mp.setattr(reproduce, "TWO_R_VARIANTS", reproduce.TWO_R_VARIANTS[1:])  # the bounded file only: fast
-    import codesign_nlp.solvers.registry as solvers
 
-    real = solvers.make_solver
+    def broken_pg(settings, nlp):
+        raise RuntimeError("pg deliberately broken by the test")
 
-    def make_solver(name, settings, nlp):
-        if name == "pg":
-            raise RuntimeError("pg deliberately broken by the test")
-        return real(name, settings, nlp)
-
-    mp.setattr(solvers, "make_solver", make_solver)
+    limits = dict(reproduce.QUICK_ITERATIONS, ipopt=3)
     try:
-        run = reproduce.run_reproduction("table-4.1", out, quick=True, isolate=False)  # the patch must apply
+        with SOLVERS.temporarily("pg", "broken", broken_pg):  # in-process: the registration must apply
+            run = reproduce.run_reproduction("table-4.1", out, quick=True, isolate=False, quick_iterations=limits)
     finally:
         mp.undo()
     return run
 
 
 def test_quick_table_4_1_report_and_figures(quick_2r):
-    import matplotlib.image as mpimg
-
+    """A quick table-4.1 run writes its report section and readable figures, and verifies in MuJoCo."""
     report = (quick_2r.out_dir / "report.md").read_text()
     assert "## Table 4.1" in report
     assert "## Table 4.2" not in report and "## Figure 4.10" not in report
@@ -88,6 +90,7 @@ def test_quick_table_4_1_report_and_figures(quick_2r):
 
 
 def test_failing_step_is_reported_not_raised(quick_2r):
+    """A solver that raises is a failed step in the report; the other steps still run."""
     assert not quick_2r.ok
     steps = quick_2r.sections[0].steps
     failed = [s for s in steps if not s.ok]
@@ -99,8 +102,9 @@ def test_failing_step_is_reported_not_raised(quick_2r):
 
 
 def test_all_sections_present_when_every_solve_fails(tmp_path, monkeypatch, capsys):
-    def broken(path, solver_name, out_dir, quick, legged=False):
-        raise RuntimeError(f"no solve of {path.name}")
+    """When every solve fails, the report still has every section and the command exits non-zero."""
+    def broken(request, isolate):
+        raise RuntimeError(f"no solve of {request.path.name}")
 
     monkeypatch.setattr(reproduce, "_run_solve", broken)
     code = main(["reproduce", "all", "--quick", "--out", str(tmp_path)])
@@ -115,10 +119,7 @@ def test_all_sections_present_when_every_solve_fails(tmp_path, monkeypatch, caps
 
 
 def test_figures_on_synthetic_arrays(tmp_path):
-    import matplotlib.image as mpimg
-
-    from codesign_nlp.app import figures
-
+    """The figure functions draw PNGs from solution-like arrays and refuse a missing quantity."""
     t = np.linspace(0, 1, 11)
     frames = np.repeat(np.eye(4)[None], 3, axis=0)
     frames[1, :3, 3] = [0, 0, -0.3]
@@ -142,13 +143,11 @@ def test_figures_on_synthetic_arrays(tmp_path):
 
 def test_time_limit_kills_the_solver_process(tmp_path, monkeypatch):
     """An isolated solve beyond the time limit is a failed step; the run goes on (and stays short)."""
-    import time as _time
-
     monkeypatch.setattr(reproduce, "TWO_R_VARIANTS", reproduce.TWO_R_VARIANTS[:1])
     monkeypatch.setattr(reproduce, "TWO_R_SOLVERS", ("ipopt", "pg"))
-    start = _time.perf_counter()
+    start = time.perf_counter()
     run = reproduce.run_reproduction("table-4.1", tmp_path, quick=True, time_limit_s=0.3)
-    assert _time.perf_counter() - start < 20
+    assert time.perf_counter() - start < 20
     steps = run.sections[0].steps
     assert not run.ok and len(steps) == 2
     assert all("time limit" in step.error for step in steps)
@@ -156,6 +155,7 @@ def test_time_limit_kills_the_solver_process(tmp_path, monkeypatch):
 
 
 def test_isolated_solve_reports_the_child_error(tmp_path, monkeypatch):
+    """The error of a solve in the child process is the step's error."""
     monkeypatch.setattr(reproduce, "TWO_R_VARIANTS", (("free", "no_such_file.toml"),))
     monkeypatch.setattr(reproduce, "TWO_R_SOLVERS", ("ipopt",))
     run = reproduce.run_reproduction("table-4.1", tmp_path, quick=True)
@@ -164,8 +164,7 @@ def test_isolated_solve_reports_the_child_error(tmp_path, monkeypatch):
 
 
 def test_bounds_note_marks_lengths_on_a_bound():
-    from types import SimpleNamespace
-
+    """The bounds note lists the leg-length bounds and the lengths that end on one."""
     spec = SimpleNamespace(kind="link_length", parent="FR_T2", child="FR_T3", lower=0.2, upper=0.3)
     problem = SimpleNamespace(design_variables=(spec,))
     record = {"leg_lengths_m": {"FR": {"FR_T1->FR_T2": 0.05, "FR_T2->FR_T3": 0.2, "FR_T3->FR_foot": 0.25}}}
@@ -173,3 +172,31 @@ def test_bounds_note_marks_lengths_on_a_bound():
     note = reproduce._bounds_note(problem, record, rows)
     assert "front upper leg [0.2000, 0.3000]" in note and "front upper leg on its lower bound" in note
     assert reproduce._bounds_note(SimpleNamespace(), record, rows) == ""
+
+
+def test_progress_printer_prints_the_latest_iterate(capsys):
+    """The progress observer prints the solver's start and, every interval, its latest iterate."""
+    printer = reproduce._ProgressPrinter("file/ipopt", interval=0.05)
+    with printer:
+        printer.on_start(SolveStart("ipopt", 3, 1, 2.0, 5))
+        printer.on_iteration(IterationRecord(3, 1.5, 0.1, constraint_violation=1e-3))
+        time.sleep(0.3)
+    out = capsys.readouterr().out
+    assert "file/ipopt: ipopt started (at most 5 iterations), initial effort 2.000" in out
+    assert "file/ipopt: iteration 3, effort 1.500, violation 1.0e-03" in out
+
+
+def test_in_process_time_limit_is_a_failed_step(tmp_path, monkeypatch):
+    """In-process, the time limit is an observer of the solve: a solve beyond it is a failed step."""
+    monkeypatch.setattr(reproduce, "TWO_R_VARIANTS", reproduce.TWO_R_VARIANTS[1:])
+    run = reproduce.run_reproduction("table-4.1", tmp_path, quick=True, isolate=False, time_limit_s=1e-6)
+    solves = [s for s in run.sections[0].steps if s.name.startswith("solve")]
+    assert len(solves) == 2 and not any(s.ok for s in solves)
+    assert all(s.error == "StepTimeout: time limit of 1e-06 s exceeded" for s in solves)
+
+
+def test_quick_iterations_are_read_only():
+    """The --quick iteration limits are a constant; a run takes others as a parameter."""
+    with pytest.raises(TypeError):
+        reproduce.QUICK_ITERATIONS["ipopt"] = 1
+    assert dict(reproduce.QUICK_ITERATIONS) == {"ipopt": 12, "pg": 1, "legged": 2}

@@ -20,14 +20,18 @@ still written).
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import sys
 from pathlib import Path
 
 import numpy as np
 
-from codesign_nlp.version import __version__
+from codesign_nlp.app.comparison import DEFAULT_SOLVERS, compare_transcribed, format_table
+from codesign_nlp.app.pipeline import iteration_limit_overrides, load_and_transcribe, solve_transcribed, write_outcome
+from codesign_nlp.app.reproduce import DEFAULT_TIME_LIMIT_S, TARGETS, run_reproduction
 from codesign_nlp.exceptions import CodesignError, SolverError
+from codesign_nlp.problem.load import load_problem
+from codesign_nlp.solvers.registry import SOLVERS
+from codesign_nlp.version import __version__
 
 __all__ = ["main"]
 
@@ -46,8 +50,6 @@ def _print_design(title: str, design) -> None:
 
 
 def _command_demo(args: argparse.Namespace) -> int:
-    from codesign_nlp.problem.load import load_problem
-
     for path in args.problems:
         problem = load_problem(path)
         _print_design(f"{problem.name} ({path})", problem.build_design())
@@ -55,26 +57,15 @@ def _command_demo(args: argparse.Namespace) -> int:
 
 
 def _command_solve(args: argparse.Namespace) -> int:
-    from codesign_nlp.problem.load import load_problem, load_solver_settings, load_transcription_options
-    from codesign_nlp.solvers.registry import make_solver
-    from codesign_nlp.nlp.transcribe import transcribe
-    from codesign_nlp.results.store import result_record, solution_arrays, write_result
-
-    problem = load_problem(args.problem)
-    settings = load_solver_settings(args.problem)
-    if args.max_iterations is not None:
-        settings = dataclasses.replace(
-            settings, max_iterations=args.max_iterations, pg_max_iterations=args.max_iterations
-        )
-    nlp = transcribe(problem, load_transcription_options(args.problem))
-    x0 = nlp.initial_guess()
-    solver = make_solver(args.solver, settings, nlp)
-    print(f"codesign solve: {problem.name} with {args.solver} ({nlp.n_variables} variables, "
-          f"{nlp.constraint_lower.size} constraints, {nlp.n_residuals} torque residuals)", flush=True)
-    result = solver.solve(nlp, x0)
-    record = result_record(problem, nlp, result, x0)
-    out = Path(args.out) if args.out else Path("results") / problem.name / args.solver
-    write_result(out, record, solution_arrays(nlp, result.x, x0))
+    """Solve a problem file with one solver; exit 0 if it converged, 2 if not (the result is written)."""
+    transcribed = load_and_transcribe(args.problem, iteration_limit_overrides(args.max_iterations))
+    nlp = transcribed.nlp
+    print(f"codesign solve: {transcribed.problem.name} with {args.solver} ({nlp.n_variables} variables, "
+          f"{nlp.constraint_lower.size} constraints, {transcribed.n_residuals} torque residuals)", flush=True)
+    outcome = solve_transcribed(transcribed, args.solver)
+    result, record = outcome.result, outcome.record
+    out = Path(args.out) if args.out else Path("results") / transcribed.problem.name / args.solver
+    write_outcome(outcome, out)
     print(f"status: {result.status}  iterations: {result.iterations}  wall time: {result.wall_time_s:.2f} s")
     print(f"effort: {record['effort_initial']:.3f} -> {record['effort_final']:.3f}")
     print(f"tracking RMS: {record['tracking_rms_m']} m  max violation: {record['max_constraint_violation']}")
@@ -211,17 +202,17 @@ def _command_export(args: argparse.Namespace) -> int:
 
 
 def _command_compare(args: argparse.Namespace) -> int:
-    from codesign_nlp.app.comparison import format_table, run_comparison
-    from codesign_nlp.problem.load import load_problem
-    from codesign_nlp.solvers.registry import SOLVER_NAMES
-
+    """Run several solvers from one initial point; exit 1 for an unknown solver name."""
     names = [n.strip() for n in args.solvers.split(",") if n.strip()]
-    unknown = [n for n in names if n not in SOLVER_NAMES]
+    unknown = [n for n in names if n not in SOLVERS]
     if not names or unknown:
-        print(f"codesign: error: unknown solver(s) {unknown} (choose from {', '.join(SOLVER_NAMES)})", file=sys.stderr)
+        print(f"codesign: error: unknown solver(s) {unknown} (choose from {', '.join(SOLVERS.names())})",
+              file=sys.stderr)
         return EXIT_INVALID_INPUT
-    out = Path(args.out) if args.out else Path("results") / load_problem(args.problem).name / "compare"
-    records = run_comparison(args.problem, names, out, max_iterations=args.max_iterations)
+    overrides = {"print_level": 0, **iteration_limit_overrides(args.max_iterations)}
+    transcribed = load_and_transcribe(args.problem, overrides)
+    out = Path(args.out) if args.out else Path("results") / transcribed.problem.name / "compare"
+    records = compare_transcribed(transcribed, names, out)
     print(format_table(records))
     print(f"wrote {out / 'compare.json'} and {out / 'effort_history.png'}")
     return 0
@@ -229,8 +220,6 @@ def _command_compare(args: argparse.Namespace) -> int:
 
 def _command_reproduce(args: argparse.Namespace) -> int:
     """Reproduce chapter 4; exit 0 when every step ran, 2 when one failed."""
-    from codesign_nlp.app.reproduce import run_reproduction
-
     argv = ["reproduce", *args.targets] + (["--out", str(args.out)] if args.out else []) + (["--quick"] if args.quick else [])
     out = args.out if args.out else Path("results") / "reproduce"
     run = run_reproduction(args.targets, out, quick=args.quick, argv=argv, time_limit_s=args.time_limit)
@@ -253,14 +242,17 @@ def build_parser() -> argparse.ArgumentParser:
     demo.set_defaults(func=_command_demo)
     solve = sub.add_parser("solve", help="solve a problem file")
     solve.add_argument("problem", type=Path)
-    solve.add_argument("--solver", default="ipopt", help="ipopt (default), ipopt-lbfgs, pg, ipopt-fd, ipopt-ad")
+    solve.add_argument("--solver", default="ipopt", choices=SOLVERS.names(), metavar="SOLVER",
+                       help=f"solver (default ipopt): {SOLVERS.help_text()}")
     solve.add_argument("--out", type=Path, default=None, help="output folder (default results/<problem>/<solver>)")
-    solve.add_argument("--max-iterations", type=int, default=None, help="override the file's max_iterations")
+    solve.add_argument("--max-iterations", type=int, default=None,
+                       help="override max_iterations and pg_max_iterations of the file")
     solve.set_defaults(func=_command_solve)
     compare = sub.add_parser("compare", help="run several solvers from one initial point and tabulate them")
     compare.add_argument("problem", type=Path)
-    compare.add_argument("--solvers", default="ipopt,pg,ipopt-fd,ipopt-ad",
-                         help="comma-separated solver names (default ipopt,pg,ipopt-fd,ipopt-ad)")
+    compare.add_argument("--solvers", default=",".join(DEFAULT_SOLVERS),
+                         help=f"comma-separated solver names (default {','.join(DEFAULT_SOLVERS)}); "
+                              f"{SOLVERS.help_text()}")
     compare.add_argument("--out", type=Path, default=None, help="output folder (default results/<problem>/compare)")
     compare.add_argument("--max-iterations", type=int, default=None,
                          help="override max_iterations and pg_max_iterations of the file")
@@ -280,13 +272,13 @@ def build_parser() -> argparse.ArgumentParser:
     export.set_defaults(func=_command_export)
     reproduce = sub.add_parser("reproduce", help="reproduce Tables 4.1, 4.2 and Figure 4.10 of the thesis")
     reproduce.add_argument("targets", nargs="*", default=["all"],
-                           choices=["all", "table-4.1", "table-4.2", "figure-4.10"],
+                           choices=["all", *TARGETS],
                            help="what to reproduce (default all)")
     reproduce.add_argument("--out", type=Path, default=None, help="output folder (default results/reproduce)")
     reproduce.add_argument("--quick", action="store_true",
                            help="reduced iteration limits, for CI (numbers not converged)")
-    reproduce.add_argument("--time-limit", type=float, default=1800.0,
-                           help="wall-time limit of every solve in s (default 1800; 0: none)")
+    reproduce.add_argument("--time-limit", type=float, default=DEFAULT_TIME_LIMIT_S,
+                           help=f"wall-time limit of every solve in s (default {DEFAULT_TIME_LIMIT_S:g}; 0: none)")
     reproduce.set_defaults(func=_command_reproduce)
     return parser
 

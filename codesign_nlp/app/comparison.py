@@ -1,10 +1,13 @@
 """Solver comparison: the same problem and start point through several solvers.
 
-``codesign compare FILE`` (:func:`run_comparison`) transcribes the problem
-once, computes the initial point ``nlp.initial_guess()`` once and runs every
-requested solver from it (default: Ipopt with analytic derivatives, the
-thesis's projected gradient, Ipopt with finite-difference and with CasADi-AD
-torque Jacobians). It writes into the output folder
+``codesign compare FILE`` (:func:`run_comparison`) loads and transcribes the
+problem once and computes the initial point ``nlp.initial_guess()`` once
+(:func:`codesign_nlp.app.pipeline.load_and_transcribe`), then runs every
+requested solver of the registry from it
+(:func:`codesign_nlp.app.pipeline.solve_transcribed`; default: Ipopt with
+analytic derivatives, the thesis's projected gradient, Ipopt with
+finite-difference and with CasADi-AD torque Jacobians). It writes into the
+output folder
 
 * ``compare.json``: the list of result records, one per solver, in the
   schema of ``result.json`` (:func:`codesign_nlp.results.store.result_record`)
@@ -25,17 +28,30 @@ import io
 import math
 import time
 from pathlib import Path
-from typing import Any, Sequence
+from typing import TYPE_CHECKING, Any, Callable, Sequence
 
 import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
 
+from codesign_nlp.app.pipeline import (
+    Transcribed,
+    iteration_limit_overrides,
+    load_and_transcribe,
+    solve_transcribed,
+)
+from codesign_nlp.exceptions import NotSupportedError
 from codesign_nlp.io import write_bytes_atomic, write_json_atomic
-from codesign_nlp.solvers.ipopt import SolveResult
 from codesign_nlp.results.store import result_record
-from codesign_nlp.solvers.registry import make_solver
+from codesign_nlp.solvers.base import SolveResult, SolverRegistry
+from codesign_nlp.solvers.registry import SOLVERS
+
+if TYPE_CHECKING:
+    from codesign_nlp.nlp.base import NLP
 
 __all__ = [
     "DEFAULT_SOLVERS",
+    "compare_transcribed",
     "format_table",
     "plot_effort_history",
     "run_comparison",
@@ -56,7 +72,7 @@ def _finite_or_none(value: Any) -> Any:
     return value
 
 
-def _effort_or_nan(nlp, x: np.ndarray) -> float:
+def _effort_or_nan(nlp: NLP, x: np.ndarray) -> float:
     """nlp.effort(x), NaN if it cannot be evaluated."""
     try:
         return float(nlp.effort(x))
@@ -64,15 +80,37 @@ def _effort_or_nan(nlp, x: np.ndarray) -> float:
         return float("nan")
 
 
-def solve_and_record(name: str, settings, problem, nlp, x0: np.ndarray) -> dict:
+def _failed_result(name: str, error: Exception, nlp: NLP, x0: np.ndarray, wall_time_s: float) -> SolveResult:
+    """The result of a solver that raised: its status names the error, the final values are NaN."""
+    status = (f"not_supported: {error}" if isinstance(error, NotSupportedError)
+              else f"error: {type(error).__name__}: {error}")
+    return SolveResult(
+        solver=name,
+        status=status,
+        success=False,
+        iterations=0,
+        wall_time_s=wall_time_s,
+        x=np.full(nlp.n_variables, np.nan),
+        effort_initial=_effort_or_nan(nlp, x0),
+        effort_final=float("nan"),
+        jacobian_evaluations=0,
+        history=[],
+    )
+
+
+def solve_and_record(
+    transcribed: Transcribed, name: str, x0: np.ndarray | None = None, registry: SolverRegistry = SOLVERS
+) -> dict:
     """Run one solver from x0 and return its result record (never raises for a solver failure).
 
     Args:
-        name: Solver name (:data:`codesign_nlp.solvers.registry.SOLVER_NAMES`).
-        settings: :class:`~codesign_nlp.solvers.settings.SolverSettings`.
-        problem: The loaded problem (for the record's problem fields).
-        nlp: The transcribed problem, shared by all solvers.
-        x0: (n_variables,) start point (copied for the solver).
+        transcribed: The loaded and transcribed problem
+            (:func:`codesign_nlp.app.pipeline.load_and_transcribe`), shared
+            by all solvers.
+        name: Solver name (a name of the registry).
+        x0: (n_variables,) start point (default ``transcribed.x0``; copied
+            for the solver).
+        registry: Where the solver is looked up (default the package's).
 
     Returns:
         The :func:`~codesign_nlp.results.store.result_record` dictionary with
@@ -81,35 +119,22 @@ def solve_and_record(name: str, settings, problem, nlp, x0: np.ndarray) -> dict:
         for a variant that does not exist for this NLP, e.g. ``ipopt-ad`` on
         the legged NLP), ``success`` false and the final values are null.
     """
+    problem, nlp = transcribed.problem, transcribed.nlp
+    x0 = transcribed.x0 if x0 is None else x0
     start = time.perf_counter()
-    setup_time = 0.0
     try:
-        solver = make_solver(name, settings, nlp)
-        setup_time = time.perf_counter() - start
-        result = solver.solve(nlp, x0.copy())
+        outcome = solve_transcribed(transcribed, name, x0=x0, registry=registry)
     except Exception as error:  # noqa: BLE001 - any solver failure becomes a row
-        from codesign_nlp.solvers.jacobian_providers import NotSupportedError
-
-        status = (f"not_supported: {error}" if isinstance(error, NotSupportedError)
-                  else f"error: {type(error).__name__}: {error}")
-        result = SolveResult(
-            solver=name,
-            status=status,
-            success=False,
-            iterations=0,
-            wall_time_s=time.perf_counter() - start - setup_time,
-            x=np.full(nlp.n_variables, np.nan),
-            effort_initial=_effort_or_nan(nlp, x0),
-            effort_final=float("nan"),
-            jacobian_evaluations=0,
-            history=[],
-        )
-    try:
-        record = result_record(problem, nlp, result, x0)
-    except Exception as error:  # noqa: BLE001 - e.g. a final design the rule rejects
-        record = result_record(problem, nlp, dataclasses.replace(result, x=np.full(nlp.n_variables, np.nan)), x0)
-        record["status"] = f"{result.status} (final point unusable: {type(error).__name__}: {error})"
-        record["success"] = False
+        result = _failed_result(name, error, nlp, x0, time.perf_counter() - start)
+        record, setup_time = result_record(problem, nlp, result, x0), 0.0
+    else:
+        result, setup_time = outcome.result, outcome.setup_time_s
+        try:
+            record = outcome.record
+        except Exception as error:  # noqa: BLE001 - e.g. a final design the rule rejects
+            record = result_record(problem, nlp, dataclasses.replace(result, x=np.full(nlp.n_variables, np.nan)), x0)
+            record["status"] = f"{result.status} (final point unusable: {type(error).__name__}: {error})"
+            record["success"] = False
     record["setup_time_s"] = setup_time
     return _finite_or_none(record)
 
@@ -164,9 +189,6 @@ def plot_effort_history(records: Sequence[dict], path: str | Path, title: str = 
     Returns:
         The path written.
     """
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
     figure = Figure(figsize=(11, 4.2), dpi=110)
     FigureCanvasAgg(figure)
     by_iteration, by_time = figure.subplots(1, 2)
@@ -203,7 +225,8 @@ def run_comparison(
     out_dir: str | Path | None = None,
     max_iterations: int | None = None,
     print_level: int = 0,
-    log=print,
+    log: Callable[..., None] | None = print,
+    registry: SolverRegistry = SOLVERS,
 ) -> list[dict]:
     """Run several solvers on one problem from one initial point.
 
@@ -218,26 +241,31 @@ def run_comparison(
         print_level: Ipopt verbosity during the comparison (default 0: only
             the table; use ``codesign solve`` for Ipopt's log).
         log: Progress printer (``print``; None for silence).
+        registry: Where the solvers are looked up (default the package's).
 
     Returns:
         The result records, one per solver, in order.
     """
-    from codesign_nlp.problem.load import load_problem, load_solver_settings, load_transcription_options
-    from codesign_nlp.nlp.transcribe import transcribe
+    overrides = {"print_level": print_level, **iteration_limit_overrides(max_iterations)}
+    return compare_transcribed(load_and_transcribe(problem_path, overrides), solvers, out_dir, log, registry)
 
-    problem = load_problem(problem_path)
-    settings = dataclasses.replace(load_solver_settings(problem_path), print_level=print_level)
-    if max_iterations is not None:
-        settings = dataclasses.replace(settings, max_iterations=max_iterations, pg_max_iterations=max_iterations)
-    nlp = transcribe(problem, load_transcription_options(problem_path))
-    x0 = nlp.initial_guess()
+
+def compare_transcribed(
+    transcribed: Transcribed,
+    solvers: Sequence[str] = DEFAULT_SOLVERS,
+    out_dir: str | Path | None = None,
+    log: Callable[..., None] | None = print,
+    registry: SolverRegistry = SOLVERS,
+) -> list[dict]:
+    """Run several solvers on a transcribed problem from its initial point (see :func:`run_comparison`)."""
+    problem, nlp, x0 = transcribed.problem, transcribed.nlp, transcribed.x0
     log = log or (lambda *args, **kwargs: None)
     log(f"codesign compare: {problem.name} ({nlp.n_variables} variables, {nlp.constraint_lower.size} constraints, "
-        f"{nlp.n_residuals} torque residuals); initial effort {nlp.effort(x0):.3f}", flush=True)
+        f"{transcribed.n_residuals} torque residuals); initial effort {nlp.effort(x0):.3f}", flush=True)
     records = []
     for name in solvers:
         log(f"  running {name} ...", flush=True)
-        record = solve_and_record(name, settings, problem, nlp, x0)
+        record = solve_and_record(transcribed, name, x0, registry)
         log(f"  {name}: {record['status']} in {_cell(record['wall_time_s'], '.2f')} s", flush=True)
         records.append(record)
     if out_dir is not None:

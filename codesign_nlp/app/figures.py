@@ -18,6 +18,9 @@ from pathlib import Path
 from typing import Mapping, Sequence
 
 import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
 
 from codesign_nlp.io import write_bytes_atomic
 
@@ -28,10 +31,7 @@ _QUANTITIES = {"q": ("joint angle [rad]", "joint angles"), "dq": ("joint rate [r
                "tau": ("joint torque [N m]", "joint torques")}
 
 
-def _new_figure(width: float, height: float):
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
+def _new_figure(width: float, height: float) -> Figure:
     figure = Figure(figsize=(width, height), dpi=100)
     FigureCanvasAgg(figure)
     return figure
@@ -72,8 +72,6 @@ def plot_effort_histories(
             ax.axhline(value, linestyle="--", color="grey", linewidth=1)
             ax.annotate(f"{name} {value:g}", (0, value), xytext=(2, 2), textcoords="offset points",
                         fontsize=8, color="grey", xycoords=("axes fraction", "data"))
-    from matplotlib.ticker import MaxNLocator
-
     ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_xlabel("iteration")
     ax.set_ylabel("effort [N$^2$ m$^2$ s]")

@@ -19,11 +19,15 @@ table row by row next to the thesis's numbers, and writes into DIR
 Every solve, check and figure is a *step*: a step that raises is reported as
 failed (with the error) and the run goes on; a solver that stops without
 converging (e.g. at the iteration limit of ``--quick``) still *ran*, its
-status is in the report. Solves run in a spawned child process
+status is in the report. Every solve goes through the solve pipeline
+(:mod:`codesign_nlp.app.pipeline`) with the solvers of the registry
+(:data:`codesign_nlp.solvers.registry.SOLVERS`), in a spawned child process
 (:func:`_solve_isolated`) that is killed after ``--time-limit`` seconds
-(default :data:`DEFAULT_TIME_LIMIT_S`), so that a solver hanging in compiled
-code or crashing the interpreter is a failed step, not a stuck run; the
-child prints the progress (problem, solver, iteration, effort) every 10 s.
+(default :data:`DEFAULT_TIME_LIMIT_S`; the limit is part of the request sent
+to the child), so that a solver hanging in compiled code or crashing the
+interpreter is a failed step, not a stuck run. Observers of the solve print
+its progress (problem, solver, iteration, effort, violation) every 10 s and,
+in-process, enforce the time limit between iterations.
 :func:`run_reproduction` returns a :class:`Reproduction`; the command exits
 0 when every step ran, 2 otherwise.
 
@@ -41,17 +45,30 @@ the differences in :data:`EXPLANATIONS`.
 
 from __future__ import annotations
 
-import dataclasses
+import importlib.metadata
 import math
+import multiprocessing
 import platform
 import sys
+import threading
 import time
 import traceback
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from types import MappingProxyType
+from typing import Any, Callable, Mapping, Sequence
 
+import matplotlib
 import numpy as np
+
+from codesign_nlp.app import figures
+from codesign_nlp.app.pipeline import iteration_limit_overrides, load_and_transcribe, solve_transcribed, write_outcome
+from codesign_nlp.exceptions import CodesignError, SolveFailed, StepTimeout
+from codesign_nlp.io import write_text_atomic
+from codesign_nlp.problem.load import load_problem
+from codesign_nlp.results.store import versions
+from codesign_nlp.solvers.base import CompositeObserver, IterationRecord, SolveObserver, SolverEntry, SolveStart
+from codesign_nlp.solvers.registry import SOLVERS
 
 __all__ = [
     "DIFFERENCE_THRESHOLD",
@@ -144,9 +161,10 @@ EXPLANATIONS: dict[tuple[str, str, str], str] = {
 # Table 4.1: (label, problem file) and the solvers run on each.
 TWO_R_VARIANTS = (("free", "planar_2r_three_tasks.toml"), ("bounded", "planar_2r_three_tasks_bounded.toml"))
 TWO_R_SOLVERS = ("ipopt", "pg")
+LEGGED_SOLVERS = ("ipopt",)  # Table 4.2 and Figure 4.10
 
 # --quick: iteration limits (CI); the full run uses the problem files' own limits.
-QUICK_ITERATIONS = {"ipopt": 12, "pg": 1, "legged": 2}
+QUICK_ITERATIONS: Mapping[str, int] = MappingProxyType({"ipopt": 12, "pg": 1, "legged": 2})
 QUICK_MUJOCO_DURATION_S = 0.25  # --quick: seconds of the Laikago gait walked in MuJoCo
 
 
@@ -271,169 +289,167 @@ def _run_step(section: Section, name: str, command: str, function: Callable[[], 
     return value
 
 
-class _Progress:
-    """Prints a solver's progress (iteration, effort, time) every ``interval`` s while it runs.
+class _ProgressPrinter(SolveObserver):
+    """Prints a solver's progress (iteration, effort, violation, time) every ``interval`` s while it runs.
 
-    ``__call__`` is fed every residual evaluation (``nlp.residual_and_jacobian``
-    is wrapped on the instance: every solver used here evaluates the effort
-    through it); a daemon thread prints the latest state, with the Ipopt
-    iteration count read from the solver's recorder when it has one (else
-    the number of effort evaluations).
+    The solver tells it every iterate (:meth:`on_iteration`); a daemon
+    thread prints the latest one every ``interval`` s when it is new, else a
+    heartbeat every 6 intervals. Use as a context manager around the solve.
     """
 
-    def __init__(self, label: str, solver, interval: float = 10.0):
-        import threading
-
-        self.label, self.solver, self.interval = label, solver, interval
+    def __init__(self, label: str, interval: float = 10.0):
+        self.label, self.interval = label, interval
         self.start = time.perf_counter()
-        self.evaluations = 0
-        self.objective = float("nan")
+        self.latest: IterationRecord | None = None
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, daemon=True)
 
-    def iteration(self) -> str:
-        recorder = getattr(self.solver, "_recorder", None)
-        history = getattr(recorder, "history", None)
-        if history:
-            return f"iteration {len(history) - 1}"
-        return f"{self.evaluations} effort evaluations"
+    def on_start(self, start: SolveStart) -> None:
+        _print(f"    {self.label}: {start.solver} started (at most {start.iteration_limit} iterations), "
+               f"initial effort {start.effort_initial:.3f}")
 
-    def __call__(self, residual) -> None:
-        self.evaluations += 1
-        try:
-            self.objective = 0.5 * float(np.dot(residual, residual))
-        except Exception:  # noqa: BLE001
-            pass
+    def on_iteration(self, record: IterationRecord) -> None:
+        self.latest = record
+
+    def state(self) -> str:
+        """The latest iterate, as printed."""
+        record = self.latest
+        if record is None:
+            return "no iterate yet"
+        violation = "" if record.constraint_violation is None else f", violation {record.constraint_violation:.1e}"
+        return f"iteration {record.iteration}, effort {record.effort:.3f}{violation}"
 
     def _run(self) -> None:
         printed_at, printed_state = time.perf_counter(), None
         while not self._stop.wait(self.interval):
-            state = (self.iteration(), self.evaluations)
+            state = self.state()
             now = time.perf_counter()
             if state == printed_state and now - printed_at < 6 * self.interval:
                 continue  # nothing new: only a heartbeat every 6 intervals
             printed_at, printed_state = now, state
-            _print(f"    {self.label}: {state[0]}, effort {self.objective:.3f}, {now - self.start:.0f} s")
+            _print(f"    {self.label}: {state}, {now - self.start:.0f} s")
 
-    def __enter__(self):
+    def __enter__(self) -> _ProgressPrinter:
         self._thread.start()
         return self
 
-    def __exit__(self, *exc):
+    def __exit__(self, *exc) -> bool:
         self._stop.set()
         self._thread.join(timeout=1.0)
         return False
 
 
-class StepTimeout(Exception):
-    """A solve ran longer than the reproduction's per-solve time limit."""
+class _TimeLimit(SolveObserver):
+    """Raises :class:`~codesign_nlp.exceptions.StepTimeout` at the first iterate after ``seconds`` (None: never).
 
-
-class _TimeLimit:
-    """Raise :class:`StepTimeout` in the main thread after ``seconds`` (SIGALRM; no-op elsewhere)."""
+    Checked between iterations only: a solver stuck inside one iteration
+    (or in compiled code) is stopped by killing its process
+    (:func:`_solve_isolated`).
+    """
 
     def __init__(self, seconds: float | None):
         self.seconds = seconds
-        self.active = False
+        self.start = time.perf_counter()
 
-    def _handler(self, signum, frame):
-        import signal
+    def _check(self) -> None:
+        if self.seconds and time.perf_counter() - self.start > self.seconds:
+            raise StepTimeout(f"time limit of {self.seconds:g} s exceeded")
 
-        signal.setitimer(signal.ITIMER_REAL, 5.0)  # again in 5 s, should a solver swallow this one
-        raise StepTimeout(f"time limit of {self.seconds:g} s exceeded")
+    def on_start(self, start: SolveStart) -> None:
+        self._check()
 
-    def __enter__(self):
-        import signal
-        import threading
-
-        if (self.seconds and self.seconds > 0 and hasattr(signal, "setitimer")
-                and threading.current_thread() is threading.main_thread()):
-            self.previous = signal.signal(signal.SIGALRM, self._handler)
-            signal.setitimer(signal.ITIMER_REAL, float(self.seconds))
-            self.active = True
-        return self
-
-    def __exit__(self, *exc):
-        if self.active:
-            import signal
-
-            signal.setitimer(signal.ITIMER_REAL, 0.0)
-            signal.signal(signal.SIGALRM, self.previous)
-        return False
+    def on_iteration(self, record: IterationRecord) -> None:
+        self._check()
 
 
 # Per-solve wall-time limit [s] (a solve that exceeds it is a failed step); run_reproduction(time_limit_s=...).
 DEFAULT_TIME_LIMIT_S = 1800.0
-_time_limit_s: float | None = DEFAULT_TIME_LIMIT_S
+
+
+@dataclass(frozen=True)
+class _SolveRequest:
+    """One solve of the reproduction (sent to the solver process as it is).
+
+    Attributes:
+        path: Problem file.
+        solver: Registered solver name.
+        out_dir: Folder for result.json and solution.npz.
+        iteration_limit: Overrides the file's iteration limits (None: keep).
+        time_limit_s: Wall-time limit of the solve [s] (None or 0: none).
+    """
+
+    path: Path
+    solver: str
+    out_dir: Path
+    iteration_limit: int | None
+    time_limit_s: float | None
+
+
+@dataclass(frozen=True)
+class _RunOptions:
+    """How :func:`run_reproduction` runs its solves.
+
+    Attributes:
+        quick: Reduced iteration limits and MuJoCo walks (``--quick``).
+        quick_iterations: The iteration limits of ``--quick`` per solver
+            name, ``"legged"`` for the Laikago files.
+        time_limit_s: Wall-time limit of every solve [s] (None or 0: none).
+        isolate: Run every solve in a spawned child process.
+    """
+
+    quick: bool
+    quick_iterations: Mapping[str, int]
+    time_limit_s: float | None
+    isolate: bool
+
+    def iteration_limit(self, solver: str, legged: bool = False) -> int | None:
+        """The iteration limit of a solve (None: the problem file's own)."""
+        if not self.quick:
+            return None
+        return self.quick_iterations.get("legged" if legged else solver)
+
+    def iteration_flag(self, solver: str, legged: bool = False) -> str:
+        """`` --max-iterations N`` of the equivalent ``codesign solve`` command ("" without a limit)."""
+        limit = self.iteration_limit(solver, legged)
+        return "" if limit is None else f" --max-iterations {limit}"
+
+    def request(self, path: Path, solver: str, out_dir: Path, legged: bool = False) -> _SolveRequest:
+        """The :class:`_SolveRequest` of one solve under these options."""
+        return _SolveRequest(path, solver, out_dir, self.iteration_limit(solver, legged), self.time_limit_s)
 
 
 @dataclass
-class SolveOutcome:
+class _Solved:
+    """A finished solve of the reproduction: its record and, when written, its arrays."""
+
     problem: Any
-    nlp: Any
     record: dict
     arrays: dict
     out_dir: Path
 
 
-def _solve(path: Path, solver_name: str, out_dir: Path, quick: bool, legged: bool = False) -> SolveOutcome:
-    """Solve one problem file with one solver; write result.json and solution.npz."""
-    from codesign_nlp.problem.load import load_problem, load_solver_settings, load_transcription_options
-    from codesign_nlp.results.store import result_record, solution_arrays, write_result
-    from codesign_nlp.solvers.registry import make_solver
-    from codesign_nlp.nlp.transcribe import transcribe
-
-    problem = load_problem(path)
-    settings = dataclasses.replace(load_solver_settings(path), print_level=0)
-    if quick:
-        limit = QUICK_ITERATIONS["legged" if legged else solver_name]
-        settings = dataclasses.replace(settings, max_iterations=limit, pg_max_iterations=limit)
-    start = time.perf_counter()
-    nlp = transcribe(problem, load_transcription_options(path))
-    x0 = nlp.initial_guess()
-    _print(f"    {problem.name}: transcribed in {time.perf_counter() - start:.1f} s "
-           f"({nlp.n_variables} variables, {nlp.constraint_lower.size} constraints); solving with {solver_name} "
-           f"(at most {settings.pg_max_iterations if solver_name == 'pg' else settings.max_iterations} iterations)")
-    solver = make_solver(solver_name, settings, nlp)
-    progress = _Progress(f"{problem.name}/{solver_name}", solver)
-    original = nlp.residual_and_jacobian
-
-    def residual_and_jacobian(x):
-        out = original(x)
-        progress(out[0])
-        return out
-
-    nlp.residual_and_jacobian = residual_and_jacobian
-    try:
-        with progress, _TimeLimit(_time_limit_s):
-            result = solver.solve(nlp, x0)
-    finally:
-        try:
-            del nlp.residual_and_jacobian
-        except AttributeError:
-            pass
-    record = result_record(problem, nlp, result, x0)
-    arrays = solution_arrays(nlp, result.x, x0) if np.all(np.isfinite(result.x)) else {}
-    if arrays:
-        write_result(out_dir, record, arrays)
-    _print(f"    {problem.name}/{solver_name}: {result.status} after {result.iterations} iterations, "
+def _solve(request: _SolveRequest) -> _Solved:
+    """Solve one problem file with one solver (the pipeline); write result.json and solution.npz."""
+    overrides = {"print_level": 0, **iteration_limit_overrides(request.iteration_limit)}
+    transcribed = load_and_transcribe(request.path, overrides)
+    problem, nlp = transcribed.problem, transcribed.nlp
+    _print(f"    {problem.name}: transcribed in {transcribed.transcription_time_s:.1f} s "
+           f"({nlp.n_variables} variables, {nlp.constraint_lower.size} constraints); solving with {request.solver}")
+    with _ProgressPrinter(f"{problem.name}/{request.solver}") as progress:
+        observer = CompositeObserver([progress, _TimeLimit(request.time_limit_s)])
+        outcome = solve_transcribed(transcribed, request.solver, observer=observer)
+    result, record = outcome.result, outcome.record
+    arrays = write_outcome(outcome, request.out_dir) if np.all(np.isfinite(result.x)) else {}
+    _print(f"    {problem.name}/{request.solver}: {result.status} after {result.iterations} iterations, "
            f"{result.wall_time_s:.1f} s; effort {record['effort_initial']:.3f} -> {record['effort_final']}")
-    return SolveOutcome(problem, nlp, record, arrays, out_dir)
+    return _Solved(problem, record, arrays, request.out_dir)
 
 
-class SolveFailed(Exception):
-    """A solve in the child process raised; the message is the child's error."""
-
-
-def _solve_child(connection, path: str, solver_name: str, out_dir: str, quick: bool, legged: bool,
-                 quick_iterations: dict, time_limit_s: float | None) -> None:
+def _solve_child(connection, request: _SolveRequest) -> None:
     """Target of the solver process: :func:`_solve`, then its record (or its error) through the pipe."""
-    global _time_limit_s
     try:
-        QUICK_ITERATIONS.update(quick_iterations)
-        _time_limit_s = time_limit_s
-        outcome = _solve(Path(path), solver_name, Path(out_dir), quick, legged)
-        connection.send({"ok": True, "record": outcome.record, "written": bool(outcome.arrays)})
+        solved = _solve(request)
+        connection.send({"ok": True, "record": solved.record, "written": bool(solved.arrays)})
     except BaseException as error:  # noqa: BLE001 - everything goes back to the parent
         text = traceback.format_exc(limit=6)
         print(text.rstrip(), file=sys.stderr, flush=True)
@@ -442,30 +458,25 @@ def _solve_child(connection, path: str, solver_name: str, out_dir: str, quick: b
         connection.close()
 
 
-def _solve_isolated(path: Path, solver_name: str, out_dir: Path, quick: bool, legged: bool = False) -> SolveOutcome:
-    """:func:`_solve` in a separate (spawned) process, killed after the time limit.
+def _solve_isolated(request: _SolveRequest) -> _Solved:
+    """:func:`_solve` in a separate (spawned) process, killed after the request's time limit.
 
     A solver that hangs in compiled code (where no Python signal reaches it)
     or crashes the interpreter is then a failed step, not a stuck run.
     """
-    import multiprocessing
-
-    from codesign_nlp.problem.load import load_problem
-
     context = multiprocessing.get_context("spawn")
     receiver, sender = context.Pipe(duplex=False)
-    process = context.Process(target=_solve_child, daemon=True,
-                              args=(sender, str(path), solver_name, str(out_dir), quick, legged, dict(QUICK_ITERATIONS),
-                                    _time_limit_s))
+    process = context.Process(target=_solve_child, daemon=True, args=(sender, request))
     process.start()
     sender.close()
-    deadline = None if not _time_limit_s else time.monotonic() + float(_time_limit_s)
+    limit = request.time_limit_s
+    deadline = None if not limit else time.monotonic() + float(limit)
     message = None
     try:
         while True:
             remaining = None if deadline is None else deadline - time.monotonic()
             if remaining is not None and remaining <= 0:
-                raise StepTimeout(f"time limit of {_time_limit_s:g} s exceeded (solver process killed)")
+                raise StepTimeout(f"time limit of {limit:g} s exceeded (solver process killed)")
             try:
                 ready = receiver.poll(1.0 if remaining is None else max(0.0, min(1.0, remaining)))
             except (EOFError, OSError):
@@ -492,23 +503,19 @@ def _solve_isolated(path: Path, solver_name: str, out_dir: Path, quick: bool, le
         raise SolveFailed(message["error"])
     arrays = {}
     if message["written"]:
-        with np.load(Path(out_dir) / "solution.npz") as data:
+        with np.load(Path(request.out_dir) / "solution.npz") as data:
             arrays = {k: data[k] for k in data.files}
-    return SolveOutcome(load_problem(path), None, message["record"], arrays, Path(out_dir))
+    return _Solved(load_problem(request.path), message["record"], arrays, Path(request.out_dir))
 
 
-# Run solves in a child process (True, default of run_reproduction) or in this one.
-_isolate = True
-
-
-def _run_solve(path: Path, solver_name: str, out_dir: Path, quick: bool, legged: bool = False) -> SolveOutcome:
+def _run_solve(request: _SolveRequest, isolate: bool) -> _Solved:
     """One solve, isolated in a child process or not (run_reproduction(isolate=...))."""
-    if _isolate:
-        return _solve_isolated(path, solver_name, out_dir, quick, legged)
-    return _solve(path, solver_name, out_dir, quick, legged)
+    if isolate:
+        return _solve_isolated(request)
+    return _solve(request)
 
 
-def _mark_solver_status(section: Section, outcome: SolveOutcome | None) -> None:
+def _mark_solver_status(section: Section, outcome: _Solved | None) -> None:
     if outcome is not None:
         r = outcome.record
         section.steps[-1].status = f"{r['status']}, {r['iterations']} iterations"
@@ -565,21 +572,19 @@ def _two_r_rows(record: dict, verify: dict | None) -> list[Row]:
     return rows
 
 
-def _table_4_1(out: Path, problems: Path, quick: bool) -> Section:
-    from codesign_nlp.app import figures
-
+def _table_4_1(out: Path, problems: Path, options: _RunOptions) -> Section:
     section = Section("table-4.1", "Table 4.1: the 2-R planar manipulator (three tasks)")
     variants = TWO_R_VARIANTS
     solvers = TWO_R_SOLVERS
-    outcomes: dict[tuple[str, str], SolveOutcome] = {}
+    outcomes: dict[tuple[str, str], _Solved] = {}
     for variant, file in variants:
         for solver in solvers:
-            flag = f" --max-iterations {QUICK_ITERATIONS[solver]}" if quick and solver in QUICK_ITERATIONS else ""
+            flag = options.iteration_flag(solver)
             folder = out / "table-4.1" / variant / solver
             outcome = _run_step(
                 section, f"solve {file} with {solver}",
                 f"codesign solve problems/{file} --solver {solver} --out {folder}{flag}",
-                lambda: _run_solve(problems / file, solver, folder, quick),
+                lambda: _run_solve(options.request(problems / file, solver, folder), options.isolate),
             )
             _mark_solver_status(section, outcome)
             verify = None
@@ -763,17 +768,17 @@ def _verify_totals(verify: dict | None) -> tuple[float | None, float | None]:
     return total("initial"), total("optimised")
 
 
-def _table_4_2(out: Path, problems: Path, quick: bool) -> Section:
-    from codesign_nlp.app import figures
-
+def _table_4_2(out: Path, problems: Path, options: _RunOptions) -> Section:
+    quick = options.quick
     target = "table-4.2"
     section = Section(target, "Table 4.2: Laikago on the quasi-static gait (leg lengths, left-right symmetric)")
     file = "laikago_quasistatic_legs.toml"
     folder = out / target / "ipopt"
-    flag = f" --max-iterations {QUICK_ITERATIONS['legged']}" if quick else ""
+    flag = options.iteration_flag("ipopt", legged=True)
     outcome = _run_step(section, f"solve {file} with ipopt",
                         f"codesign solve problems/{file} --solver ipopt --out {folder}{flag}",
-                        lambda: _run_solve(problems / file, "ipopt", folder, quick, legged=True))
+                        lambda: _run_solve(options.request(problems / file, "ipopt", folder, legged=True),
+                                           options.isolate))
     _mark_solver_status(section, outcome)
     verify = None
     verify_reason = "the solve failed"
@@ -843,17 +848,16 @@ def _table_4_2(out: Path, problems: Path, quick: bool) -> Section:
     return section
 
 
-def _figure_4_10(out: Path, problems: Path, quick: bool) -> Section:
-    from codesign_nlp.app import figures
-
+def _figure_4_10(out: Path, problems: Path, options: _RunOptions) -> Section:
     target = "figure-4.10"
     section = Section(target, "Figure 4.10: Laikago without design limitation (left-right symmetric frames)")
     file = "laikago_quasistatic_free.toml"
     folder = out / target / "ipopt"
-    flag = f" --max-iterations {QUICK_ITERATIONS['legged']}" if quick else ""
+    flag = options.iteration_flag("ipopt", legged=True)
     outcome = _run_step(section, f"solve {file} with ipopt",
                         f"codesign solve problems/{file} --solver ipopt --out {folder}{flag}",
-                        lambda: _run_solve(problems / file, "ipopt", folder, quick, legged=True))
+                        lambda: _run_solve(options.request(problems / file, "ipopt", folder, legged=True),
+                                           options.isolate))
     _mark_solver_status(section, outcome)
     if outcome is not None:
         r = outcome.record
@@ -928,14 +932,12 @@ def _markdown_table(table: Table) -> str:
 
 
 def _versions() -> dict[str, str]:
-    from codesign_nlp.results.store import versions
-
     out = dict(versions())
-    for module in ("mujoco", "matplotlib", "scipy"):
+    for distribution in ("mujoco", "matplotlib", "scipy"):
         try:
-            out[module] = __import__(module).__version__
-        except Exception:  # noqa: BLE001
-            out[module] = "not available"
+            out[distribution] = importlib.metadata.version(distribution)
+        except importlib.metadata.PackageNotFoundError:
+            out[distribution] = "not available"
     out["platform"] = platform.platform()
     return out
 
@@ -963,16 +965,17 @@ def _differences(sections: Sequence[Section]) -> list[str]:
     return lines
 
 
-def write_report(path: Path, sections: Sequence[Section], argv: Sequence[str], quick: bool, wall: float) -> Path:
-    """Write report.md (atomically)."""
-    from codesign_nlp.io import write_text_atomic
-
+def write_report(path: Path, sections: Sequence[Section], argv: Sequence[str], quick: bool, wall: float,
+                 solvers: Sequence[SolverEntry] = ()) -> Path:
+    """Write report.md (atomically); ``solvers`` are listed with their descriptions."""
     lines = ["# Reproduction of the thesis's chapter 4", "",
              f"Command: `codesign {' '.join(argv)}`" if argv else "Command: `codesign reproduce`", "",
              f"Mode: {'quick (reduced iteration limits, for CI: the numbers are NOT converged)' if quick else 'full'}. "
              f"Total wall time: {wall:.1f} s. Status: "
              f"{'every step ran' if all(s.ok for s in sections) else 'SOME STEPS FAILED'}.", "",
              "Relative difference = (ours - thesis) / |thesis|. Efforts in N^2 m^2 s (1/2 sum dt tau^T tau).", ""]
+    if solvers:
+        lines += ["Solvers: " + "; ".join(f"`{entry.name}`: {entry.description}" for entry in solvers) + ".", ""]
     for section in sections:
         lines += [f"## {section.title}", ""]
         for table in section.tables:
@@ -1015,49 +1018,52 @@ def run_reproduction(
     argv: Sequence[str] = (),
     time_limit_s: float | None = DEFAULT_TIME_LIMIT_S,
     isolate: bool = True,
+    quick_iterations: Mapping[str, int] = QUICK_ITERATIONS,
 ) -> Reproduction:
     """Run the selected reproductions and write ``out_dir/report.md``.
 
     Args:
         targets: ``"all"`` or some of :data:`TARGETS`.
         out_dir: Output folder (created).
-        quick: Reduced iteration limits (:data:`QUICK_ITERATIONS`), for CI.
+        quick: Reduced iteration limits (``quick_iterations``), for CI.
         problems_dir: Folder of the problem files (default: the repository's
             ``problems/``).
         argv: The command line, for the report.
-        time_limit_s: Wall-time limit of every solve [s] (None: none); a
-            solve that exceeds it is a failed step (its process is killed;
-            in-process: SIGALRM, main thread only, which cannot interrupt
-            compiled code).
+        time_limit_s: Wall-time limit of every solve [s] (None or 0: none);
+            a solve that exceeds it is a failed step (its process is killed;
+            in-process the limit is checked between iterations, by an
+            observer of the solve).
         isolate: Run every solve in a spawned child process (default), so
             that a hang or a crash of a solver is a failed step.
+        quick_iterations: The iteration limits of ``quick`` per solver name
+            (``"legged"``: the Laikago files), default :data:`QUICK_ITERATIONS`.
 
     Returns:
         The :class:`Reproduction`; ``ok`` is False when any step failed.
-    """
-    import matplotlib
 
+    Raises:
+        CodesignError: an unknown target.
+        SolverError: a solver of the reproduction that is not registered.
+    """
     matplotlib.use("Agg", force=False)
     if isinstance(targets, str):
         targets = [targets]
     selected = list(TARGETS) if "all" in targets else [t for t in TARGETS if t in targets]
     unknown = [t for t in targets if t != "all" and t not in TARGETS]
     if unknown or not selected:
-        from codesign_nlp.exceptions import CodesignError
-
         raise CodesignError(f"unknown target(s) {unknown} (choose from all, {', '.join(TARGETS)})")
+    solvers = [SOLVERS.entry(name) for name in dict.fromkeys(TWO_R_SOLVERS + LEGGED_SOLVERS)]
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     problems = Path(problems_dir) if problems_dir is not None else _default_problems_dir()
-    global _time_limit_s, _isolate
-    _time_limit_s, _isolate = time_limit_s, bool(isolate)
+    options = _RunOptions(quick, MappingProxyType(dict(quick_iterations)), time_limit_s, bool(isolate))
     start = time.perf_counter()
     sections = []
     for target in selected:
         _print(f"== {target}{' (quick)' if quick else ''}")
         section_start = time.perf_counter()
         try:
-            section = _RUNNERS[target](out, problems, quick)
+            section = _RUNNERS[target](out, problems, options)
         except Exception as error:  # noqa: BLE001 - belt and braces: a section never crashes the run
             section = Section(target, target)
             section.steps.append(Step(f"{target}", "", ok=False, status="failed",
@@ -1067,5 +1073,5 @@ def run_reproduction(
         sections.append(section)
         _print(f"== {target}: {'ok' if section.ok else 'FAILED'} in {time.perf_counter() - section_start:.1f} s")
     wall = time.perf_counter() - start
-    report = write_report(out / "report.md", sections, list(argv), quick, wall)
+    report = write_report(out / "report.md", sections, list(argv), quick, wall, solvers)
     return Reproduction(out, sections, quick, wall, Path(report))

@@ -14,69 +14,79 @@ Hessian of the kinematic constraints; for
 
 (L-BFGS is available with ``hessian = "lbfgs"``). Callback objects are kept
 alive as attributes for as long as the solver exists.
+
+Ipopt's iteration callback tells the solve's
+:class:`~codesign_nlp.solvers.base.SolveObserver` the effort and the largest
+bound violation of every iterate (the history of the result is kept by a
+:class:`~codesign_nlp.solvers.base.HistoryObserver`); an observer that
+raises stops Ipopt and its exception leaves ``solve``. Registered as
+``ipopt`` and ``ipopt-lbfgs`` (:func:`register_ipopt_solvers`).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import time
-from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Protocol
 
 import casadi as ca
 import numpy as np
 import scipy.sparse as sp
 
-from codesign_nlp.nlp.callbacks import SparseFunction
 from codesign_nlp.exceptions import SolverError
+from codesign_nlp.nlp.callbacks import SparseFunction
+from codesign_nlp.solvers.base import (
+    CompositeObserver,
+    HistoryObserver,
+    IterationRecord,
+    SolveObserver,
+    SolveResult,
+    SolverRegistry,
+    SolveStart,
+    checked_start,
+    maximum_violation,
+)
+from codesign_nlp.solvers.settings import SolverSettings
+
+if TYPE_CHECKING:
+    from codesign_nlp.nlp.base import NLP
 
 __all__ = [
+    "IPOPT_DESCRIPTION",
+    "IPOPT_LBFGS_DESCRIPTION",
     "IpoptSolver",
-    "SolveResult",
+    "JacobianProvider",
+    "register_ipopt_solvers",
 ]
 
 _ALLOWED_LINEAR_SOLVERS = ("mumps", "spral")
+IPOPT_DESCRIPTION = "Ipopt, analytic torque Jacobians, Gauss-Newton Hessian"
+IPOPT_LBFGS_DESCRIPTION = "Ipopt, analytic torque Jacobians, L-BFGS Hessian approximation"
 
 
-@dataclass
-class SolveResult:
-    """Outcome of one solver run (the schema of ``result.json``).
+class JacobianProvider(Protocol):
+    """Another source of the torque residual and its Jacobian: ``provider(x) -> (r, J)``.
 
-    Attributes:
-        solver: Solver name (``ipopt``, ``pg``, ``ipopt-fd``, ``ipopt-ad``).
-        status: Solver's own return status.
-        success: True when the solver reports convergence.
-        iterations: Iterations taken.
-        wall_time_s: Wall time of the solve [s].
-        x: Final variables.
-        effort_initial: Effort at the initial point [N^2 m^2 s].
-        effort_final: Effort at the final point [N^2 m^2 s].
-        jacobian_evaluations: Torque-Jacobian evaluations.
-        history: Per-iteration records ``{"iteration", "effort", "time_s",
-            "constraint_violation"}``.
+    J is a ``scipy.sparse.csc_matrix`` with exactly the NLP's residual
+    sparsity; ``jacobian_evaluations`` counts the Jacobians computed.
     """
 
-    solver: str
-    status: str
-    success: bool
-    iterations: int
-    wall_time_s: float
-    x: np.ndarray
-    effort_initial: float
-    effort_final: float
     jacobian_evaluations: int
-    history: list[dict] = field(default_factory=list)
+
+    def __call__(self, x: np.ndarray) -> tuple[np.ndarray, sp.csc_matrix]: ...
 
 
 class _GaussNewtonHessian(ca.Callback):
     """Upper triangle of lam_f J^T J + Hessian of lam_g^T g (hess_lag)."""
 
-    def __init__(self, nlp, jacobian_of):
+    def __init__(self, nlp: NLP, jacobian_of):
         ca.Callback.__init__(self)
         self.nlp = nlp
         self.jacobian_of = jacobian_of
         n = nlp.n_variables
         pattern_r = sp.csc_matrix(
             (np.ones(nlp.residual_sparsity.nnz()), nlp.residual_sparsity.row(), nlp.residual_sparsity.colind()),
-            shape=(nlp.n_residuals, n),
+            shape=(nlp.residual_sparsity.size1(), n),
         )
         gn = sp.triu(pattern_r.T @ pattern_r).tocoo()
         hc = nlp.constraint_hessian_function.sparsity_out(0)
@@ -125,14 +135,25 @@ class _GaussNewtonHessian(ca.Callback):
         return [ca.DM(self.sparsity, values)]
 
 
-class _IterationRecorder(ca.Callback):
-    """Records effort and constraint violation at every Ipopt iteration."""
+class _IterationCallback(ca.Callback):
+    """Ipopt's iteration callback: tells the observer the effort and violation of every iterate.
 
-    def __init__(self, nx, ng, start):
+    An exception raised by the observer is kept in :attr:`error` and asks
+    Ipopt to stop (return value 1); the solver raises it once Ipopt has
+    returned.
+    """
+
+    def __init__(self, observer: SolveObserver, lower, upper, g_lower, g_upper):
         ca.Callback.__init__(self)
-        self.nx, self.ng, self.start = nx, ng, start
-        self.history: list[dict] = []
-        self.construct("iteration_recorder", {})
+        self.observer = observer
+        self.bounds = (np.asarray(lower, dtype=float), np.asarray(upper, dtype=float),
+                       np.asarray(g_lower, dtype=float), np.asarray(g_upper, dtype=float))
+        self.nx, self.ng = self.bounds[0].size, self.bounds[2].size
+        self.start = time.perf_counter()
+        self.iterations = 0
+        self.error: BaseException | None = None
+        self._x, self._f, self._g = (ca.nlpsol_out().index(name) for name in ("x", "f", "g"))
+        self.construct("iteration_callback", {})
 
     def get_n_in(self):
         return ca.nlpsol_n_out()
@@ -157,45 +178,79 @@ class _IterationRecorder(ca.Callback):
         return ca.Sparsity(0, 0)
 
     def eval(self, arg):
-        self.history.append(
-            {"iteration": len(self.history), "effort": float(arg[1]), "time_s": time.perf_counter() - self.start}
+        record = IterationRecord(
+            iteration=self.iterations,
+            effort=float(arg[self._f]),
+            elapsed_s=time.perf_counter() - self.start,
+            constraint_violation=maximum_violation(
+                np.asarray(arg[self._x]).ravel(), np.asarray(arg[self._g]).ravel(), *self.bounds
+            ),
         )
+        self.iterations += 1
+        try:
+            self.observer.on_iteration(record)
+        except Exception as error:  # noqa: BLE001 - re-raised by IpoptSolver.solve after Ipopt stops
+            self.error = error
+            return [1]
         return [0]
 
 
 class IpoptSolver:
-    """Ipopt with analytic torque Jacobians.
+    """Ipopt with analytic torque Jacobians (or those of a provider).
 
     Args:
         settings: :class:`codesign_nlp.solvers.settings.SolverSettings`.
         name: Name written to results.
-        jacobian: ``"analytic"`` (default) or a callable ``x -> (r, J)``
+        residual_and_jacobian: None (default: the NLP's analytic
+            ``residual_and_jacobian``) or a :class:`JacobianProvider`
             returning the residual and a CSC Jacobian with the NLP's
-            residual sparsity (used by ``ipopt-fd`` and ``ipopt-ad``).
+            residual sparsity, whose own count is then reported (used by
+            ``ipopt-fd`` and ``ipopt-ad``).
         extra_options: Further ``nlpsol`` options (e.g. ``{"ipopt.mu_strategy":
             "adaptive"}``), applied last.
+        description: One line for the help text.
     """
 
-    def __init__(self, settings, name: str = "ipopt", residual_and_jacobian=None, extra_options=None):
-        linear_solver = getattr(settings, "linear_solver", "mumps")
-        if linear_solver not in _ALLOWED_LINEAR_SOLVERS:
+    def __init__(
+        self,
+        settings: SolverSettings,
+        name: str = "ipopt",
+        residual_and_jacobian: JacobianProvider | None = None,
+        extra_options: dict | None = None,
+        description: str = IPOPT_DESCRIPTION,
+    ):
+        if settings.linear_solver not in _ALLOWED_LINEAR_SOLVERS:
             raise SolverError(
-                f"linear solver '{linear_solver}' is not available (the casadi wheel has {_ALLOWED_LINEAR_SOLVERS})"
+                f"linear solver '{settings.linear_solver}' is not available "
+                f"(the casadi wheel has {_ALLOWED_LINEAR_SOLVERS})"
             )
         self.settings = settings
         self.name = name
+        self.description = description
         self.residual_and_jacobian = residual_and_jacobian
         self.extra_options = dict(extra_options or {})
 
-    def solve(self, nlp, x0: np.ndarray | None = None) -> SolveResult:
-        """Solve the NLP from x0 (default: ``nlp.initial_guess()``)."""
+    def _jacobian_evaluations(self, nlp: NLP) -> int:
+        """The running count of torque-Jacobian evaluations (the provider's, else the NLP's)."""
+        if self.residual_and_jacobian is not None:
+            return self.residual_and_jacobian.jacobian_evaluations
+        return nlp.jacobian_evaluations
+
+    def solve(self, nlp: NLP, x0: np.ndarray | None = None, observer: SolveObserver | None = None) -> SolveResult:
+        """Solve the NLP from x0 (default: ``nlp.initial_guess()``), telling observer every iteration.
+
+        Raises:
+            SolverError: Ipopt failed (e.g. a callback raised).
+            Exception: whatever the observer raised (Ipopt is stopped first).
+        """
         evaluate = self.residual_and_jacobian or nlp.residual_and_jacobian
-        x0 = nlp.initial_guess() if x0 is None else nlp.check_shape(x0)
+        x0 = checked_start(nlp, x0)
         residual_of = lambda x: evaluate(x)[0]  # noqa: E731
         jacobian_of = lambda x: evaluate(x)[1]  # noqa: E731
-        evaluations_before = nlp.jacobian_evaluations
+        evaluations_before = self._jacobian_evaluations(nlp)
+        n_residuals = nlp.residual_sparsity.size1()
         self._residual = SparseFunction(
-            "torque_residual", nlp.n_variables, nlp.n_residuals, residual_of, jacobian_of, nlp.residual_sparsity
+            "torque_residual", nlp.n_variables, n_residuals, residual_of, jacobian_of, nlp.residual_sparsity
         )
         x = ca.MX.sym("x", nlp.n_variables)
         r = self._residual(x)
@@ -210,36 +265,57 @@ class IpoptSolver:
             "print_time": False,
         }
         options.update(self.extra_options)
-        start = time.perf_counter()
-        self._recorder = _IterationRecorder(nlp.n_variables, nlp.constraint_lower.size, start)
-        options["iteration_callback"] = self._recorder
+        lower, upper = nlp.bounds()
+        history = HistoryObserver()
+        observers = CompositeObserver([history, observer])
+        self._callback = _IterationCallback(observers, lower, upper, nlp.constraint_lower, nlp.constraint_upper)
+        options["iteration_callback"] = self._callback
         if s.hessian == "gauss-newton":
             self._hessian = _GaussNewtonHessian(nlp, jacobian_of)
             options["hess_lag"] = self._hessian
         else:
             options["ipopt.hessian_approximation"] = "limited-memory"
         solver = ca.nlpsol("codesign", "ipopt", {"x": x, "f": f, "g": g}, options)
-        lower, upper = nlp.bounds()
         effort_initial = nlp.effort(x0)
+        observers.on_start(SolveStart(self.name, nlp.n_variables, nlp.constraint_lower.size, effort_initial,
+                                      int(s.max_iterations)))
         start = time.perf_counter()
-        self._recorder.start = start
+        self._callback.start = start
         try:
             solution = solver(x0=x0, lbx=lower, ubx=upper, lbg=nlp.constraint_lower, ubg=nlp.constraint_upper)
         except RuntimeError as error:  # a failing callback surfaces here
             raise SolverError(f"Ipopt failed: {error}") from error
+        if self._callback.error is not None:
+            raise self._callback.error
         wall = time.perf_counter() - start
         stats = solver.stats()
         x_final = np.asarray(solution["x"]).ravel()
-        history = self._recorder.history
-        return SolveResult(
+        result = SolveResult(
             solver=self.name,
             status=str(stats.get("return_status", "unknown")),
             success=bool(stats.get("success", False)),
-            iterations=int(stats.get("iter_count", len(history))),
+            iterations=int(stats.get("iter_count", len(history.records))),
             wall_time_s=wall,
             x=x_final,
             effort_initial=effort_initial,
             effort_final=nlp.effort(x_final) if np.all(np.isfinite(x_final)) else float("nan"),
-            jacobian_evaluations=nlp.jacobian_evaluations - evaluations_before,
-            history=history,
+            jacobian_evaluations=self._jacobian_evaluations(nlp) - evaluations_before,
+            history=history.history(),
         )
+        observers.on_finish(result)
+        return result
+
+
+def _make_ipopt(settings: SolverSettings, nlp: NLP) -> IpoptSolver:
+    return IpoptSolver(settings, name="ipopt", description=IPOPT_DESCRIPTION)
+
+
+def _make_ipopt_lbfgs(settings: SolverSettings, nlp: NLP) -> IpoptSolver:
+    return IpoptSolver(dataclasses.replace(settings, hessian="lbfgs"), name="ipopt-lbfgs",
+                       description=IPOPT_LBFGS_DESCRIPTION)
+
+
+def register_ipopt_solvers(registry: SolverRegistry) -> None:
+    """Register ``ipopt`` and ``ipopt-lbfgs``."""
+    registry.register("ipopt", IPOPT_DESCRIPTION, _make_ipopt)
+    registry.register("ipopt-lbfgs", IPOPT_LBFGS_DESCRIPTION, _make_ipopt_lbfgs)

@@ -32,6 +32,7 @@ the provider's Jacobian count (``ipopt-fd``, ``ipopt-ad``).
 from __future__ import annotations
 
 import time
+from typing import TYPE_CHECKING
 
 import casadi as ca
 import numpy as np
@@ -42,19 +43,29 @@ from codesign_nlp.model.symbolic_spatial import exp6_casadi
 from codesign_nlp.model.design_rules import ModelInertiaRule, PointMassRodRule
 from codesign_nlp.dynamics.chain import chain_model
 from codesign_nlp.dynamics.symbolic import chain_inverse_dynamics_symbolic
-from codesign_nlp.exceptions import SolverError
-from codesign_nlp.solvers.ipopt import IpoptSolver, SolveResult
+from codesign_nlp.exceptions import NotSupportedError, SolverError
+from codesign_nlp.solvers.base import SolveObserver, SolveResult, SolverRegistry
+from codesign_nlp.solvers.ipopt import IpoptSolver
+from codesign_nlp.solvers.settings import SolverSettings
+
+if TYPE_CHECKING:
+    from codesign_nlp.nlp.base import NLP
 
 __all__ = [
     "AutomaticDifferentiationJacobian",
     "FiniteDifferenceJacobian",
     "GenericFiniteDifferenceJacobian",
-    "NotSupportedError",
+    "IPOPT_AD_DESCRIPTION",
+    "IPOPT_FD_DESCRIPTION",
     "IpoptWithJacobianProvider",
     "automatic_differentiation_jacobian",
     "finite_difference_jacobian",
+    "register_jacobian_provider_solvers",
     "residual_expression",
 ]
+
+IPOPT_FD_DESCRIPTION = "Ipopt, finite-difference torque Jacobians, the earlier-work baseline"
+IPOPT_AD_DESCRIPTION = "Ipopt, CasADi automatic-differentiation torque Jacobians, fixed-base NLPs only"
 
 _FD_RELATIVE_STEP = 6e-6  # ~ cbrt(machine eps): central-difference step h = 6e-6 max(1, |x_j|)
 
@@ -401,10 +412,6 @@ class AutomaticDifferentiationJacobian(_CachedProvider):
         return np.asarray(r).ravel(), data
 
 
-class NotSupportedError(SolverError):
-    """A solver variant that does not exist for this kind of NLP (a comparison row ``not_supported: ...``)."""
-
-
 def automatic_differentiation_jacobian(nlp) -> AutomaticDifferentiationJacobian:
     """An :class:`AutomaticDifferentiationJacobian` provider for nlp.
 
@@ -427,18 +434,33 @@ class IpoptWithJacobianProvider:
         settings: :class:`~codesign_nlp.solvers.settings.SolverSettings`.
         name: Solver name written to results (``ipopt-fd``, ``ipopt-ad``).
         provider: A :class:`FiniteDifferenceJacobian` or
-            :class:`AutomaticDifferentiationJacobian` (anything callable
-            ``x -> (r, J)`` with a ``jacobian_evaluations`` counter).
+            :class:`AutomaticDifferentiationJacobian` (any
+            :class:`~codesign_nlp.solvers.ipopt.JacobianProvider`).
+        description: One line for the help text.
     """
 
-    def __init__(self, settings, name: str, provider):
+    def __init__(self, settings: SolverSettings, name: str, provider, description: str = ""):
         self.provider = provider
         self.name = name
-        self.ipopt = IpoptSolver(settings, name=name, residual_and_jacobian=provider)
+        self.description = description
+        self.ipopt = IpoptSolver(settings, name=name, residual_and_jacobian=provider, description=description)
 
-    def solve(self, nlp, x0: np.ndarray | None = None) -> SolveResult:
-        """Ipopt's result with ``jacobian_evaluations`` counted by the provider."""
-        before = self.provider.jacobian_evaluations
-        result = self.ipopt.solve(nlp, x0)
-        result.jacobian_evaluations = self.provider.jacobian_evaluations - before
-        return result
+    def solve(self, nlp: NLP, x0: np.ndarray | None = None, observer: SolveObserver | None = None) -> SolveResult:
+        """Ipopt's result, ``jacobian_evaluations`` counted by the provider."""
+        return self.ipopt.solve(nlp, x0, observer)
+
+
+def _make_ipopt_fd(settings: SolverSettings, nlp: NLP) -> IpoptWithJacobianProvider:
+    return IpoptWithJacobianProvider(settings, "ipopt-fd", finite_difference_jacobian(nlp), IPOPT_FD_DESCRIPTION)
+
+
+def _make_ipopt_ad(settings: SolverSettings, nlp: NLP) -> IpoptWithJacobianProvider:
+    return IpoptWithJacobianProvider(
+        settings, "ipopt-ad", automatic_differentiation_jacobian(nlp), IPOPT_AD_DESCRIPTION
+    )
+
+
+def register_jacobian_provider_solvers(registry: SolverRegistry) -> None:
+    """Register ``ipopt-fd`` and ``ipopt-ad``."""
+    registry.register("ipopt-fd", IPOPT_FD_DESCRIPTION, _make_ipopt_fd)
+    registry.register("ipopt-ad", IPOPT_AD_DESCRIPTION, _make_ipopt_ad)

@@ -67,24 +67,40 @@ import os
 import sys
 import time
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from codesign_nlp.dynamics.chain import serial_chain_inverse_dynamics
 from codesign_nlp.exceptions import CodesignError
 from codesign_nlp.model.kinematics import track_positions
-from codesign_nlp.solvers.ipopt import SolveResult
+from codesign_nlp.solvers.base import (
+    CompositeObserver,
+    HistoryObserver,
+    IterationRecord,
+    SolveObserver,
+    SolveResult,
+    SolverRegistry,
+    SolveStart,
+)
+from codesign_nlp.solvers.settings import SolverSettings
+
+if TYPE_CHECKING:
+    from codesign_nlp.nlp.base import NLP
 
 __all__ = [
+    "PROJECTED_GRADIENT_DESCRIPTION",
     "ProjectedGradientSolver",
     "project_forces",
     "project_motion_into_bands",
+    "register_projected_gradient",
     "reproject_motion",
     "smoothed_l1_penalty",
     "smoothed_l1_penalty_derivative",
     "tangent_basis",
 ]
 
+PROJECTED_GRADIENT_DESCRIPTION = "the thesis's projected gradient with IK re-projection, Algorithm 2"
 _ARMIJO_C1 = 1e-4  # sufficient-decrease fraction of the predicted decrease
 _BACKTRACK = 0.5  # step shrink factor
 _GROW = 2.0  # next iteration's first trial = _GROW * accepted step
@@ -561,16 +577,20 @@ class ProjectedGradientSolver:
             ``pg_relative_decrease`` and ``tolerance`` (projected-gradient
             stop).
         name: Solver name written to results.
+        description: One line for the help text.
 
-    ``solve`` returns a :class:`~codesign_nlp.solvers.ipopt.SolveResult`
+    ``solve`` returns a :class:`~codesign_nlp.solvers.base.SolveResult`
     whose history has one record per iterate, iterate 0 being the start:
     ``{"iteration", "effort", "objective", "time_s", "constraint_violation",
-    "step_size", "projected_gradient_norm"}`` (Figure 4.2).
+    "step_size", "projected_gradient_norm"}`` (Figure 4.2); the observer of
+    the solve is told every iterate.
     """
 
-    def __init__(self, settings, name: str = "pg"):
+    def __init__(self, settings: SolverSettings, name: str = "pg",
+                 description: str = PROJECTED_GRADIENT_DESCRIPTION):
         self.settings = settings
         self.name = name
+        self.description = description
 
     # -------------------------------------------------------------- pieces
     def _prepare(self, nlp) -> None:
@@ -718,13 +738,15 @@ class ProjectedGradientSolver:
         return None if point is None else (linear, point)
 
     # --------------------------------------------------------------- solve
-    def solve(self, nlp, x0: np.ndarray | None = None) -> SolveResult:
+    def solve(self, nlp: NLP, x0: np.ndarray | None = None, observer: SolveObserver | None = None) -> SolveResult:
         """Run Algorithm 2 from x0 (default ``nlp.initial_guess()``).
 
         Args:
             nlp: The :class:`~codesign_nlp.nlp.transcription.CodesignNLP`.
             x0: (n_variables,) start; it is re-projected onto the task
                 constraints first (a no-op for ``nlp.initial_guess()``).
+            observer: Told the start, every iterate and the result (an
+                exception it raises leaves ``solve``).
 
         Returns:
             A :class:`SolveResult`; status ``"converged_gradient"``,
@@ -738,19 +760,24 @@ class ProjectedGradientSolver:
         x0 = nlp.initial_guess() if x0 is None else nlp.check_shape(x0)
         evaluations_before = nlp.jacobian_evaluations
         self._prepare(nlp)
-        history: list[dict] = []
+        history = HistoryObserver()
+        observers = CompositeObserver([history, observer])
         try:
             effort_initial = self._effort(nlp, x0)
         except _TRIAL_FAILURES:
             effort_initial = float("nan")
+        observers.on_start(SolveStart(self.name, nlp.n_variables, nlp.constraint_lower.size, effort_initial,
+                                      int(s.pg_max_iterations)))
 
         def result(status: str, success: bool, point_x: np.ndarray, effort: float, iterations: int) -> SolveResult:
-            return SolveResult(
+            outcome = SolveResult(
                 solver=self.name, status=status, success=success, iterations=iterations,
                 wall_time_s=time.perf_counter() - start, x=point_x, effort_initial=effort_initial,
                 effort_final=effort, jacobian_evaluations=nlp.jacobian_evaluations - evaluations_before,
-                history=history,
+                history=history.history(),
             )
+            observers.on_finish(outcome)
+            return outcome
 
         x_start = x0.copy()
         n = nlp.n_design
@@ -770,15 +797,13 @@ class ProjectedGradientSolver:
         self._band_limit = _FEASIBILITY_TOL if self._band_violation(point.x) <= _FEASIBILITY_TOL else np.inf
 
         def record(iteration: int, p: _Point, alpha: float, gradient_norm: float | None) -> None:
-            history.append({
-                "iteration": iteration,
-                "effort": p.effort,
-                "objective": p.objective,
-                "time_s": time.perf_counter() - start,
-                "constraint_violation": nlp.constraint_violation(p.x),
-                "step_size": alpha,
-                "projected_gradient_norm": gradient_norm,
-            })
+            observers.on_iteration(IterationRecord(
+                iteration=iteration,
+                effort=p.effort,
+                elapsed_s=time.perf_counter() - start,
+                constraint_violation=nlp.constraint_violation(p.x),
+                details={"objective": p.objective, "step_size": alpha, "projected_gradient_norm": gradient_norm},
+            ))
 
         alpha = float(s.step_size)
         last_step = 0.0  # the step that reached the current iterate
@@ -823,3 +848,12 @@ class ProjectedGradientSolver:
                 record(iteration, point, last_step, None)
                 return result("converged_relative_decrease", True, point.x, point.effort, iteration)
             alpha *= _GROW
+
+
+def _make_projected_gradient(settings: SolverSettings, nlp: NLP) -> ProjectedGradientSolver:
+    return ProjectedGradientSolver(settings, name="pg")
+
+
+def register_projected_gradient(registry: SolverRegistry) -> None:
+    """Register ``pg``."""
+    registry.register("pg", PROJECTED_GRADIENT_DESCRIPTION, _make_projected_gradient)

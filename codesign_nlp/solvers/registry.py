@@ -1,48 +1,46 @@
-"""Solver registry: names used by ``codesign solve --solver`` and ``compare``."""
+"""The package's solver registry: the names of ``codesign solve --solver``, ``compare`` and ``reproduce``.
+
+:data:`SOLVERS` is created once, here, with the built-in solvers, each
+registered by its own module:
+
+* ``ipopt``, ``ipopt-lbfgs`` -- :func:`codesign_nlp.solvers.ipopt.register_ipopt_solvers`;
+* ``pg`` (the thesis's projected gradient, Algorithm 2) --
+  :func:`codesign_nlp.solvers.projected_gradient.register_projected_gradient`;
+* ``ipopt-fd``, ``ipopt-ad`` (Ipopt with finite-difference and CasADi-AD torque
+  Jacobians) -- :func:`codesign_nlp.solvers.jacobian_providers.register_jacobian_provider_solvers`.
+
+A new solver is a module with a class satisfying
+:class:`~codesign_nlp.solvers.base.Solver` and a registration function added
+to :data:`_BUILT_IN`; from outside the package (or a test),
+``SOLVERS.register(name, description, factory)`` (or
+``SOLVERS.temporarily(...)`` in a ``with`` block) adds one at run time.
+"""
 
 from __future__ import annotations
 
-import dataclasses
+from typing import Callable
 
-from codesign_nlp.exceptions import SolverError
-from codesign_nlp.solvers.ipopt import IpoptSolver
+from codesign_nlp.solvers.base import SolverRegistry
+from codesign_nlp.solvers.ipopt import register_ipopt_solvers
+from codesign_nlp.solvers.jacobian_providers import register_jacobian_provider_solvers
+from codesign_nlp.solvers.projected_gradient import register_projected_gradient
 
-__all__ = ["SOLVER_NAMES", "make_solver"]
+__all__ = ["SOLVERS", "built_in_registry"]
 
-SOLVER_NAMES = ("ipopt", "ipopt-lbfgs", "pg", "ipopt-fd", "ipopt-ad")
+_BUILT_IN: tuple[Callable[[SolverRegistry], None], ...] = (
+    register_ipopt_solvers,
+    register_projected_gradient,
+    register_jacobian_provider_solvers,
+)
 
 
-def make_solver(name: str, settings, nlp):
-    """A solver object with a ``solve(nlp, x0)`` method.
+def built_in_registry() -> SolverRegistry:
+    """A new registry holding the built-in solvers (ipopt, ipopt-lbfgs, pg, ipopt-fd, ipopt-ad)."""
+    registry = SolverRegistry()
+    for register in _BUILT_IN:
+        register(registry)
+    return registry
 
-    Args:
-        name: One of :data:`SOLVER_NAMES`.
-        settings: :class:`~codesign_nlp.solvers.settings.SolverSettings`.
-        nlp: The transcribed problem (some solvers precompute from it).
 
-    ``pg`` is the thesis's projected gradient (Algorithm 2,
-    :mod:`codesign_nlp.solvers.projected_gradient`); ``ipopt-fd`` and ``ipopt-ad``
-    are Ipopt with finite-difference and CasADi-AD torque Jacobians
-    (:mod:`codesign_nlp.solvers.jacobian_providers`; the AD expression is built here).
-
-    Raises:
-        SolverError: an unknown solver name.
-    """
-    if name == "ipopt":
-        return IpoptSolver(settings, name="ipopt")
-    if name == "ipopt-lbfgs":
-        return IpoptSolver(dataclasses.replace(settings, hessian="lbfgs"), name="ipopt-lbfgs")
-    if name == "pg":
-        from codesign_nlp.solvers.projected_gradient import ProjectedGradientSolver
-
-        return ProjectedGradientSolver(settings, name="pg")
-    if name in ("ipopt-fd", "ipopt-ad"):
-        from codesign_nlp.solvers.jacobian_providers import (
-            IpoptWithJacobianProvider,
-            automatic_differentiation_jacobian,
-            finite_difference_jacobian,
-        )
-
-        provider = finite_difference_jacobian(nlp) if name == "ipopt-fd" else automatic_differentiation_jacobian(nlp)
-        return IpoptWithJacobianProvider(settings, name, provider)
-    raise SolverError(f"unknown solver '{name}' (choose from {', '.join(SOLVER_NAMES)})")
+SOLVERS: SolverRegistry = built_in_registry()
+"""The registry every command uses."""

@@ -1,0 +1,228 @@
+"""The one solve pipeline: load a problem file, transcribe it, solve it, write the result.
+
+``codesign solve``, ``codesign compare`` and ``codesign reproduce`` all go
+through these steps:
+
+1. :func:`load_and_transcribe` -- the problem, its solver settings (with
+   overrides such as ``max_iterations`` or ``print_level``) and transcription
+   options from the file; the NLP (:func:`codesign_nlp.nlp.transcribe.transcribe`)
+   and its initial point. ``compare`` does this once for all its solvers.
+2. :func:`solve_transcribed` -- build a registered solver
+   (:data:`codesign_nlp.solvers.registry.SOLVERS`) and run it from x0,
+   telling a :class:`~codesign_nlp.solvers.base.SolveObserver` (progress,
+   time limits, histories).
+3. :func:`write_outcome` -- ``result.json`` and ``solution.npz``
+   (:mod:`codesign_nlp.results.store`).
+
+:func:`solve_file` is the three in a row.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from dataclasses import dataclass
+from functools import cached_property
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Mapping
+
+import numpy as np
+
+from codesign_nlp.exceptions import SolverError
+from codesign_nlp.nlp.transcribe import transcribe
+from codesign_nlp.problem.load import Problem, load_problem, load_solver_settings, load_transcription_options
+from codesign_nlp.results.store import result_record, solution_arrays, write_result
+from codesign_nlp.solvers.base import SolveObserver, SolveResult, SolverRegistry
+from codesign_nlp.solvers.registry import SOLVERS
+from codesign_nlp.solvers.settings import SolverSettings
+
+if TYPE_CHECKING:
+    from codesign_nlp.nlp.base import NLP
+
+__all__ = [
+    "SolveOutcome",
+    "Transcribed",
+    "apply_overrides",
+    "iteration_limit_overrides",
+    "load_and_transcribe",
+    "solve_file",
+    "solve_transcribed",
+    "write_outcome",
+]
+
+
+@dataclass(frozen=True, eq=False)
+class Transcribed:
+    """A loaded and transcribed problem file, ready for any solver.
+
+    Attributes:
+        path: The problem file.
+        problem: The loaded :class:`~codesign_nlp.problem.load.Problem`.
+        settings: Its solver settings, overrides applied.
+        nlp: The transcribed NLP.
+        x0: (n_variables,) initial point ``nlp.initial_guess()``.
+        transcription_time_s: Wall time of the transcription and the initial
+            guess [s].
+    """
+
+    path: Path
+    problem: Problem
+    settings: SolverSettings
+    nlp: NLP
+    x0: np.ndarray
+    transcription_time_s: float
+
+    @property
+    def n_residuals(self) -> int:
+        """Length of the torque residual r(x)."""
+        return int(self.nlp.residual_sparsity.size1())
+
+
+@dataclass(eq=False)
+class SolveOutcome:
+    """One solver's run on a transcribed problem.
+
+    Attributes:
+        transcribed: The problem and NLP it ran on.
+        solver: The solver's name.
+        x0: The start point it ran from.
+        result: Its :class:`~codesign_nlp.solvers.base.SolveResult`.
+        setup_time_s: Wall time of building the solver (e.g. the AD
+            expression of ``ipopt-ad``) [s].
+    """
+
+    transcribed: Transcribed
+    solver: str
+    x0: np.ndarray
+    result: SolveResult
+    setup_time_s: float
+
+    @property
+    def problem(self) -> Problem:
+        return self.transcribed.problem
+
+    @property
+    def nlp(self) -> NLP:
+        return self.transcribed.nlp
+
+    @cached_property
+    def record(self) -> dict:
+        """The ``result.json`` record (:func:`codesign_nlp.results.store.result_record`), computed once."""
+        return result_record(self.problem, self.nlp, self.result, self.x0)
+
+
+def iteration_limit_overrides(max_iterations: int | None) -> dict[str, int]:
+    """Settings overrides of one iteration limit for every solver (Ipopt's and the projected gradient's).
+
+    Returns:
+        ``{"max_iterations": n, "pg_max_iterations": n}``, empty for None.
+    """
+    if max_iterations is None:
+        return {}
+    return {"max_iterations": max_iterations, "pg_max_iterations": max_iterations}
+
+
+def apply_overrides(settings: SolverSettings, overrides: Mapping[str, Any] | None) -> SolverSettings:
+    """The settings with some fields replaced (validated as the file's own values).
+
+    Raises:
+        SolverError: an override that is not a setting, or an invalid value.
+    """
+    if not overrides:
+        return settings
+    for name, value in overrides.items():
+        problem = SolverSettings.check_value(name, value)
+        if problem is not None:
+            raise SolverError(f"solver setting override {name} {problem}")
+    return dataclasses.replace(settings, **overrides)
+
+
+def load_and_transcribe(path: str | Path, overrides: Mapping[str, Any] | None = None) -> Transcribed:
+    """Load a problem file and transcribe it.
+
+    Args:
+        path: Problem file (TOML).
+        overrides: Solver-settings fields replacing the file's ``[solver]``
+            values (e.g. ``{"print_level": 0}``, :func:`iteration_limit_overrides`).
+
+    Raises:
+        ProblemFileError, UnreachableTaskError, ...: the file's errors
+            (:mod:`codesign_nlp.problem.load`, the transcription).
+        SolverError: an invalid override.
+    """
+    path = Path(path)
+    problem = load_problem(path)
+    settings = apply_overrides(load_solver_settings(path), overrides)
+    start = time.perf_counter()
+    nlp = transcribe(problem, load_transcription_options(path))
+    x0 = nlp.initial_guess()
+    return Transcribed(path, problem, settings, nlp, x0, time.perf_counter() - start)
+
+
+def solve_transcribed(
+    transcribed: Transcribed,
+    solver_name: str,
+    *,
+    x0: np.ndarray | None = None,
+    observer: SolveObserver | None = None,
+    registry: SolverRegistry = SOLVERS,
+) -> SolveOutcome:
+    """Build a registered solver and run it on a transcribed problem.
+
+    Args:
+        transcribed: From :func:`load_and_transcribe`.
+        solver_name: A name of the registry.
+        x0: Start point (default ``transcribed.x0``; the solver gets a copy).
+        observer: Told the start, every iteration and the result.
+        registry: Where the solver is looked up (default the package's).
+
+    Returns:
+        The :class:`SolveOutcome` (also for a solver that did not converge).
+
+    Raises:
+        SolverError: an unknown solver name; a solver that cannot run.
+    """
+    x0 = transcribed.x0 if x0 is None else x0
+    start = time.perf_counter()
+    solver = registry.create(solver_name, transcribed.settings, transcribed.nlp)
+    setup_time = time.perf_counter() - start
+    result = solver.solve(transcribed.nlp, x0.copy(), observer)
+    return SolveOutcome(transcribed, solver_name, x0, result, setup_time)
+
+
+def write_outcome(outcome: SolveOutcome, out_dir: str | Path) -> dict[str, np.ndarray]:
+    """Write ``result.json`` and ``solution.npz`` of a solve into out_dir (created).
+
+    Returns:
+        The arrays written to ``solution.npz``.
+    """
+    arrays = solution_arrays(outcome.nlp, outcome.result.x, outcome.x0)
+    write_result(Path(out_dir), outcome.record, arrays)
+    return arrays
+
+
+def solve_file(
+    path: str | Path,
+    solver_name: str,
+    *,
+    overrides: Mapping[str, Any] | None = None,
+    observer: SolveObserver | None = None,
+    out_dir: str | Path | None = None,
+) -> SolveOutcome:
+    """Load, transcribe and solve a problem file; write the result when out_dir is given.
+
+    Args:
+        path: Problem file (TOML).
+        solver_name: A registered solver name.
+        overrides: Solver-settings overrides (see :func:`load_and_transcribe`).
+        observer: Told the start, every iteration and the result.
+        out_dir: Folder for ``result.json`` and ``solution.npz`` (None: write
+            nothing).
+
+    Returns:
+        The :class:`SolveOutcome`.
+    """
+    outcome = solve_transcribed(load_and_transcribe(path, overrides), solver_name, observer=observer)
+    if out_dir is not None:
+        write_outcome(outcome, out_dir)
+    return outcome

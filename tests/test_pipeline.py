@@ -1,0 +1,102 @@
+"""Tests of the solve pipeline (codesign_nlp.app.pipeline) and of the observers the solvers tell."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from small_problems import write_small_2r
+
+from codesign_nlp.app import pipeline
+from codesign_nlp.app.cli import main
+from codesign_nlp.exceptions import SolverError
+from codesign_nlp.solvers.base import HistoryObserver, SolveObserver
+
+
+@pytest.fixture(scope="module")
+def problem_path(tmp_path_factory):
+    return write_small_2r(tmp_path_factory.mktemp("pipeline"))
+
+
+@pytest.fixture(scope="module")
+def transcribed(problem_path):
+    """The small 2-R problem, loaded and transcribed once, Ipopt silent."""
+    return pipeline.load_and_transcribe(problem_path, {"print_level": 0})
+
+
+class _StopAt(SolveObserver):
+    """Raises at the given iteration (a user interrupt)."""
+
+    def __init__(self, iteration: int):
+        self.iteration = iteration
+        self.seen = 0
+
+    def on_iteration(self, record):
+        self.seen += 1
+        if record.iteration == self.iteration:
+            raise KeyError(f"stop at {record.iteration}")
+
+
+def test_solve_file_writes_what_codesign_solve_writes(problem_path, tmp_path):
+    """solve_file and codesign solve give the same result.json numbers (one pipeline)."""
+    outcome = pipeline.solve_file(problem_path, "ipopt", overrides={"print_level": 0}, out_dir=tmp_path / "lib")
+    assert main(["solve", str(problem_path), "--out", str(tmp_path / "cli")]) == 0
+    library, command = (json.loads((tmp_path / d / "result.json").read_text()) for d in ("lib", "cli"))
+    for key in ("status", "iterations", "effort_initial", "effort_final", "design", "jacobian_evaluations"):
+        assert library[key] == command[key], key
+    assert outcome.record["effort_final"] == library["effort_final"]
+    with np.load(tmp_path / "lib" / "solution.npz") as lib, np.load(tmp_path / "cli" / "solution.npz") as cli:
+        np.testing.assert_array_equal(lib["x"], cli["x"])
+
+
+def test_overrides_are_applied_and_validated(problem_path):
+    """Settings overrides replace the file's values; an unknown key or a bad value is a SolverError."""
+    loaded = pipeline.load_and_transcribe(problem_path, pipeline.iteration_limit_overrides(3))
+    assert (loaded.settings.max_iterations, loaded.settings.pg_max_iterations) == (3, 3)
+    assert pipeline.iteration_limit_overrides(None) == {}
+    with pytest.raises(SolverError, match="max_iteration is not a solver setting"):
+        pipeline.load_and_transcribe(problem_path, {"max_iteration": 3})
+    with pytest.raises(SolverError, match="print_level must be in 0..12"):
+        pipeline.load_and_transcribe(problem_path, {"print_level": 99})
+
+
+def test_solvers_share_one_transcription_and_start(transcribed):
+    """Several solvers run on one transcription from the same x0, which none of them changes."""
+    x0 = transcribed.x0.copy()
+    outcomes = [pipeline.solve_transcribed(transcribed, name) for name in ("ipopt", "ipopt-lbfgs")]
+    np.testing.assert_array_equal(transcribed.x0, x0)
+    assert all(o.x0 is transcribed.x0 and o.nlp is transcribed.nlp for o in outcomes)
+    assert outcomes[0].record["effort_initial"] == outcomes[1].record["effort_initial"]
+    assert [o.result.solver for o in outcomes] == ["ipopt", "ipopt-lbfgs"]
+    assert outcomes[0].setup_time_s >= 0.0
+
+
+def test_unknown_solver_is_a_solver_error(transcribed):
+    """solve_transcribed with an unregistered name raises the registry's SolverError."""
+    with pytest.raises(SolverError, match="unknown solver 'nope'"):
+        pipeline.solve_transcribed(transcribed, "nope")
+
+
+@pytest.mark.parametrize("solver, limit", [("ipopt", 4), ("pg", 2)])
+def test_history_observer_sees_every_iterate(problem_path, solver, limit):
+    """An observer is told the start, every iterate (0 = start point) and the result; its history is the result's."""
+    history = HistoryObserver()
+    outcome = pipeline.solve_file(problem_path, solver, observer=history,
+                                  overrides={"print_level": 0, **pipeline.iteration_limit_overrides(limit)})
+    result = outcome.result
+    assert history.start.solver == solver and history.start.iteration_limit == limit
+    assert history.start.effort_initial == result.effort_initial
+    assert [r.iteration for r in history.records] == list(range(result.iterations + 1))
+    assert history.history() == result.history and history.result is result
+    assert all(r.constraint_violation is not None and r.elapsed_s >= 0 for r in history.records)
+    assert history.records[-1].effort == pytest.approx(result.effort_final, rel=1e-9)
+
+
+@pytest.mark.parametrize("solver", ["ipopt", "pg"])
+def test_raising_observer_stops_the_solve(transcribed, solver):
+    """An exception raised by an observer stops the solver at that iterate and leaves solve unchanged."""
+    stop = _StopAt(1)
+    with pytest.raises(KeyError, match="stop at 1"):
+        pipeline.solve_transcribed(transcribed, solver, observer=stop)
+    assert stop.seen == 2

@@ -1,0 +1,103 @@
+"""Tests of the solver interface pieces (codesign_nlp.solvers.base): records, observers, start checks."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from codesign_nlp.exceptions import InputShapeError
+from codesign_nlp.solvers.base import (
+    CompositeObserver,
+    HistoryObserver,
+    IterationRecord,
+    SolveObserver,
+    SolveResult,
+    SolveStart,
+    checked_start,
+    maximum_violation,
+)
+
+
+class _Log(SolveObserver):
+    def __init__(self, name, calls):
+        self.name, self.calls = name, calls
+
+    def on_start(self, start):
+        self.calls.append((self.name, "start"))
+
+    def on_iteration(self, record):
+        self.calls.append((self.name, record.iteration))
+
+    def on_finish(self, result):
+        self.calls.append((self.name, "finish"))
+
+
+class _Layout:
+    """The two NLP members checked_start reads."""
+
+    n_variables = 3
+
+    def initial_guess(self):
+        return np.arange(3.0)
+
+
+def _result() -> SolveResult:
+    return SolveResult("s", "ok", True, 1, 0.1, np.zeros(3), 2.0, 1.0, 1)
+
+
+def test_history_entry_keys():
+    """A record becomes a result.json history entry; an unreported violation is left out, details follow."""
+    record = IterationRecord(2, 1.5, 0.25, details={"step_size": 0.5})
+    assert record.history_entry() == {"iteration": 2, "effort": 1.5, "time_s": 0.25, "step_size": 0.5}
+    entry = IterationRecord(0, 3.0, 0.0, constraint_violation=1e-9).history_entry()
+    assert list(entry) == ["iteration", "effort", "time_s", "constraint_violation"]
+
+
+def test_composite_observer_fans_out_in_order():
+    """The composite tells every observer (None skipped), in the order given."""
+    calls = []
+    composite = CompositeObserver([_Log("a", calls), None, _Log("b", calls)])
+    composite.on_start(SolveStart("s", 3, 0, 2.0, 5))
+    composite.on_iteration(IterationRecord(0, 2.0, 0.0))
+    composite.on_finish(_result())
+    assert calls == [("a", "start"), ("b", "start"), ("a", 0), ("b", 0), ("a", "finish"), ("b", "finish")]
+
+
+def test_history_observer_keeps_start_records_and_result():
+    """The history observer keeps the start, every record and the result."""
+    history = HistoryObserver()
+    start, result = SolveStart("s", 3, 0, 2.0, 5), _result()
+    history.on_start(start)
+    for k in range(3):
+        history.on_iteration(IterationRecord(k, 2.0 - k, 0.1 * k))
+    history.on_finish(result)
+    assert history.start is start and history.result is result
+    assert [h["effort"] for h in history.history()] == [2.0, 1.0, 0.0]
+
+
+def test_base_observer_does_nothing():
+    """The base observer accepts every call and does nothing."""
+    observer = SolveObserver()
+    observer.on_start(SolveStart("s", 3, 0, 2.0, 5))
+    observer.on_iteration(IterationRecord(0, 2.0, 0.0))
+    observer.on_finish(_result())
+
+
+def test_checked_start():
+    """No x0 is the initial guess; x0 is a float vector of the NLP's length without NaN."""
+    nlp = _Layout()
+    np.testing.assert_array_equal(checked_start(nlp, None), np.arange(3.0))
+    assert checked_start(nlp, [[1, 2, 3]]).dtype == float
+    with pytest.raises(InputShapeError, match="x has 2 entries, the NLP has 3 variables"):
+        checked_start(nlp, [1.0, 2.0])
+    with pytest.raises(InputShapeError, match="NaN or inf"):
+        checked_start(nlp, [1.0, np.nan, 2.0])
+
+
+def test_maximum_violation():
+    """The largest violation of the variable and constraint bounds, 0 inside them."""
+    x, lower, upper = np.array([0.0, 2.0]), np.zeros(2), np.array([1.0, 1.5])
+    g, g_lower, g_upper = np.array([0.5]), np.array([0.0]), np.array([1.0])
+    assert maximum_violation(x, g, lower, upper, g_lower, g_upper) == 0.5
+    assert maximum_violation(np.zeros(2), g, lower, upper, g_lower, g_upper) == 0.0
+    assert maximum_violation(np.zeros(2), np.array([-3.0]), lower, upper, g_lower, g_upper) == 3.0
