@@ -1,7 +1,6 @@
 """Shared CasADi external functions and a fixed-pattern sparse assembler.
 
-Both NLPs (:class:`codesign_nlp.nlp.transcription.CodesignNLP` and
-:class:`codesign_nlp.nlp.legged.LeggedCodesignNLP`) evaluate parts of their
+The NLP (:class:`codesign_nlp.nlp.robot.CodesignNLP`) evaluates parts of its
 problem in NumPy (the recursive dynamics) and hand them to CasADi/Ipopt as
 ``casadi.Callback`` objects:
 
