@@ -9,10 +9,12 @@ the offending item (frame, variable, argument, file key).
 __all__ = [
     "CodesignError",
     "DesignError",
+    "DynamicsError",
     "GaitError",
     "InputShapeError",
     "ProblemFileError",
     "SolverError",
+    "TrajectoryError",
     "TranscriptionError",
     "UnreachableTaskError",
 ]
@@ -48,3 +50,11 @@ class SolverError(CodesignError):
 
 class TranscriptionError(CodesignError, ValueError):
     """Invalid transcription options, or a problem the NLP cannot transcribe."""
+
+
+class TrajectoryError(CodesignError, ValueError):
+    """Invalid trajectory parameters or trajectory file (a value, not a shape)."""
+
+
+class DynamicsError(CodesignError, ValueError):
+    """An invalid request to the dynamics (e.g. an unknown method name)."""

@@ -142,6 +142,19 @@ def test_joint_inertias_consistent_with_link_inertias(ur5, rule_name):
         np.testing.assert_allclose(acted.toDynamicParameters(), phis[i], atol=1e-12)
 
 
+def test_joint_inertias_follow_the_zero_mass_rule(ur5):
+    """A massless body is pin.Inertia.Zero(); a massless model body keeps its rotational inertia."""
+    design, inertias, _ = ur5
+    last = design.joint_names[-1]
+    massless = PointMassRodRule({}, 0.0).joint_inertias(design)[last]
+    np.testing.assert_array_equal(massless.toDynamicParameters(), np.zeros(10))
+    flywheel = pin.Inertia(0.0, np.zeros(3), np.diag([0.1, 0.2, 0.3]))
+    rule = ModelInertiaRule({**inertias, last: flywheel})
+    np.testing.assert_allclose(
+        rule.joint_inertias(design)[last].toDynamicParameters(), flywheel.toDynamicParameters(), atol=1e-12
+    )
+
+
 def test_model_rule_reproduces_the_urdf_dynamics(laikago):
     """build_model with the model's own inertias gives the URDF model's inverse dynamics."""
     urdf, design, inertias, base, _ = laikago

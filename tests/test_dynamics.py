@@ -28,7 +28,7 @@ from codesign_nlp.dynamics.chain import (
     serial_chain_inverse_dynamics,
 )
 from codesign_nlp.dynamics.symbolic import casadi_chain_jacobian_function, casadi_chain_torque_function
-from codesign_nlp.exceptions import InputShapeError
+from codesign_nlp.exceptions import CodesignError, DesignError, DynamicsError, InputShapeError
 from codesign_nlp.model.spatial import Ad, exp6
 
 GRAVITY = np.array([0.0, 0.0, -9.81])
@@ -431,6 +431,18 @@ def test_inertia_frame_conversions_round_trip():
     np.testing.assert_allclose(back, phi, atol=1e-12)
 
 
+def test_inertia_frame_conversions_follow_the_zero_mass_rule():
+    """A massless link keeps its rotational inertia; a massless link with a first moment is refused."""
+    s = random_scenario(3, seed=44)
+    phi = s.inertias.copy()
+    phi[1, :4] = 0.0  # no mass, no first moment, rotational inertia kept
+    back = base_frame_inertias(s.design, joint_frame_inertias(s.design, phi))
+    np.testing.assert_allclose(back, phi, atol=1e-12)
+    phi[1, 2] = 0.1
+    with pytest.raises(DesignError, match="body of joint 'joint1' has zero mass but a non-zero first moment"):
+        joint_frame_inertias(s.design, phi)
+
+
 # ------------------------------------------------------------------ CasADi
 def _casadi_args(s: Scenario, t: int, eta=None):
     n = s.q.shape[1]
@@ -526,6 +538,7 @@ def test_bad_inputs_raise_input_shape_error(change, match):
 
 
 def test_unknown_method_raises():
-    """An unknown method name raises ValueError listing the methods."""
-    with pytest.raises(ValueError, match="method must be one of"):
+    """An unknown method name raises DynamicsError (a ValueError) listing the methods."""
+    with pytest.raises(DynamicsError, match="method must be one of"):
         serial_chain_derivatives(**_good_inputs(), method="fast")
+    assert issubclass(DynamicsError, CodesignError) and issubclass(DynamicsError, ValueError)

@@ -4,28 +4,40 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import tomllib
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+import codesign_nlp.problem
+import codesign_nlp.problem.load
+from codesign_nlp.exceptions import ProblemFileError, SolverError
 from codesign_nlp.model.bspline import ClampedBSpline
 from codesign_nlp.model.design import Design
 from codesign_nlp.model.design_rules import ModelInertiaRule, PointMassRodRule
-from codesign_nlp.exceptions import ProblemFileError
-from codesign_nlp.problem.load import (
+from codesign_nlp.model.design_variables import DesignVariable, FramePerturbation, FrameTranslation, LinkLength
+from codesign_nlp.nlp.options import TranscriptionOptions
+from codesign_nlp.problem import (
     CircleTrajectory,
     CsvTrajectory,
+    FrameVariableSpec,
+    LinkLengthVariableSpec,
     PolygonTrajectory,
     Problem,
+    TranslationVariableSpec,
     load_problem,
     load_problem_with_settings,
     load_solver_settings,
+    load_transcription_options,
 )
+from codesign_nlp.problem.load import DESIGN_VARIABLE_KINDS, TRAJECTORY_KINDS
+from codesign_nlp.problem.spec import DESIGN_RULE_KINDS
 from codesign_nlp.solvers.settings import SolverSettings
 
 ROOT = Path(__file__).resolve().parents[1]
 SHIPPED = ROOT / "problems" / "planar_2r_three_tasks.toml"
+FREE = ROOT / "problems" / "laikago_quasistatic_free.toml"
 
 MINIMAL = """\
 name = "mini"
@@ -347,7 +359,8 @@ def test_sample_step_must_divide_duration(tmp_path):
 def test_bounds_exclude_initial_design(tmp_path):
     """Bounds that exclude the initial coordinate name the variable."""
     _error(tmp_path, _variant("lower = 0.5\nupper = 2.5", "lower = 2.0\nupper = 2.5"),
-           r"design_variables\[0\] \('position_y:joint2'\): bounds \[2.0, 2.5\] exclude the initial value 1.5")
+           r"design_variables\[0\]: design variable 'position_y:joint2': initial value 1.5 is outside its bounds "
+           r"\[2.0, 2.5\]")
 
 
 def test_nonexistent_frames(tmp_path):
@@ -454,8 +467,6 @@ def test_structure_errors(tmp_path):
 
 def test_solver_settings_direct_validation():
     """SolverSettings refuses bad values when constructed directly too."""
-    from codesign_nlp.exceptions import SolverError
-
     with pytest.raises(SolverError, match="SolverSettings.linear_solver .*ma97"):
         SolverSettings(linear_solver="ma97")
     with pytest.raises(SolverError, match="SolverSettings.tolerance must be > 0"):
@@ -469,3 +480,140 @@ def test_design_is_a_design():
     design = load_problem(SHIPPED).build_design()
     assert isinstance(design, Design)
     np.testing.assert_allclose(design["ee"].position, [0, 3.0, 0])
+
+
+# ------------------------------------------------------------ package layout
+def test_package_exports():
+    """codesign_nlp.problem re-exports the statement and the loaders; problem.load keeps the loader names."""
+    assert codesign_nlp.problem.__all__ == sorted(codesign_nlp.problem.__all__)
+    for name in codesign_nlp.problem.__all__:
+        assert hasattr(codesign_nlp.problem, name), name
+    for name in ("load_problem", "load_solver_settings", "load_transcription_options", "load_problem_with_settings"):
+        assert getattr(codesign_nlp.problem.load, name) is getattr(codesign_nlp.problem, name)
+
+
+# ------------------------------------------------------------ kind registries
+_TRAJECTORIES = {
+    "circle": 'kind = "circle"\ncenter = [0, 2, 0]\ndiameter = 1.0',
+    "triangle": 'kind = "triangle"\ncenter = [0, 2, 0]\nside_length = 0.5',
+    "square": 'kind = "square"\ncenter = [0, 2, 0]\nside_length = 0.5',
+    "polygon": 'kind = "polygon"\nsides = 6\ncenter = [0, 2, 0]\nside_length = 0.3',
+    "csv": 'kind = "csv"\npath = "path.csv"',
+}
+_DESIGN_VARIABLES = {
+    "translation": ('kind = "translation"\nframe = "joint2"\naxis = "y"\nlower = 0.5\nupper = 2.5', FrameTranslation),
+    "link_length": ('kind = "link_length"\nparent = "joint2"\nchild = "ee"\nlower = 1.0\nupper = 2.0', LinkLength),
+    "frame": ('kind = "frame"\nframe = "joint1"\nlower = [-0.1, -0.1, -0.1, -0.2, -0.2, -0.2]\n'
+              "upper = [0.1, 0.1, 0.1, 0.2, 0.2, 0.2]", FramePerturbation),
+}
+
+
+@pytest.mark.parametrize("kind", TRAJECTORY_KINDS)
+def test_every_trajectory_kind_loads(tmp_path, kind):
+    """Each kind of the trajectory registry loads into a spec of that kind (the list of kinds is the registry's)."""
+    assert list(TRAJECTORY_KINDS) == list(_TRAJECTORIES) == ["circle", "triangle", "square", "polygon", "csv"]
+    times = np.arange(81) * 0.05
+    (tmp_path / "path.csv").write_text("t,x,y,z\n" + "\n".join(f"{t:.2f},0.3,2.0,0" for t in times) + "\n")
+    text = _variant('kind = "circle"\ncenter = [0, 2, 0]\ndiameter = 1.0', _TRAJECTORIES[kind])
+    (task,) = load_problem(_write(tmp_path, text)).tasks
+    assert task.trajectory.kind == kind
+    assert task.reference_positions().shape == (81, 3)
+
+
+@pytest.mark.parametrize("kind", DESIGN_VARIABLE_KINDS)
+def test_every_design_variable_kind_loads(tmp_path, kind):
+    """Each kind of the design-variable registry loads into its spec, which is the runtime variable itself."""
+    assert list(DESIGN_VARIABLE_KINDS) == list(_DESIGN_VARIABLES) == ["translation", "link_length", "frame"]
+    fragment, runtime_class = _DESIGN_VARIABLES[kind]
+    problem = load_problem(_write(tmp_path, _variant(_DESIGN_VARIABLES["translation"][0], fragment)))
+    (variable,) = problem.design_variables
+    assert variable.kind == kind and isinstance(variable, runtime_class) and isinstance(variable, DesignVariable)
+    assert problem.build_parametrization().variables == (variable,)
+
+
+@pytest.mark.parametrize("kind", DESIGN_RULE_KINDS)
+def test_every_design_rule_kind_loads(tmp_path, kind):
+    """Each design-rule kind the statement can build is read by the loader."""
+    assert list(DESIGN_RULE_KINDS) == ["point_mass_rod", "model_inertia"]
+    text = MINIMAL
+    if kind == "model_inertia":
+        (tmp_path / "two_r.urdf").write_text(URDF_2R)
+        start, end = MINIMAL.index("[robot]"), MINIMAL.index("[[design_variables]]")
+        text = MINIMAL[:start] + '[robot]\nurdf = "two_r.urdf"\nend_effectors = ["tool"]\n\n' + MINIMAL[end:]
+        text = text.replace('end_effector = "ee"', 'end_effector = "tool"')
+    problem = load_problem(_write(tmp_path, text))
+    assert problem.robot.design_rule.kind == kind
+    rule = problem.build_design_rule()
+    assert isinstance(rule, {"point_mass_rod": PointMassRodRule, "model_inertia": ModelInertiaRule}[kind])
+
+
+# --------------------------------------------------------- design variables
+def test_design_variable_specs_are_the_runtime_variables():
+    """A design-variable spec is its runtime variable (same attributes), with the name always filled in."""
+    spec = TranslationVariableSpec("joint2", "y", 0.5, 2.5)
+    assert spec.name == spec.label == "position_y:joint2" and spec.kind == "translation"
+    assert isinstance(spec, FrameTranslation)
+    assert LinkLengthVariableSpec("joint2", "ee", 1.0, 2.0, name="arm").name == "arm"
+    assert FrameVariableSpec("joint1", (-0.1,) * 6, (0.1,) * 6).name == "eta:joint1"
+    assert dataclasses.replace(spec, lower=0.4).name == "position_y:joint2"
+
+
+def test_design_variable_errors_name_their_table(tmp_path):
+    """What the runtime design variable refuses is reported under the key of the table it came from."""
+    _error(tmp_path, _variant("upper = 2.5", "upper = 0.4"),
+           r"design_variables\[0\]: design variable 'position_y:joint2': lower bound 0.5 > upper bound 0.4")
+    _error(tmp_path, _variant("upper = 2.5", 'upper = 2.5\nmirror = "ee"'),
+           r"design_variables\[0\]: design variable 'position_y:joint2': mirror frame 'ee' is of kind 'end_effector'")
+    second = '\n[[design_variables]]\nkind = "translation"\nframe = "ee"\naxis = "y"\nlower = 2.0\nupper = 4.0\n'
+    _error(tmp_path, _variant("upper = 2.5\n", "upper = 2.5\nname = \"a\"\n" + second + 'name = "a"\n'),
+           r"design_variables\[1\]: design variable 'a' is defined twice")
+    _error(tmp_path, _variant('frame = "joint2"\naxis = "y"', 'frame = "joint2"\naxis = "y"\nmirror = "elbow"'),
+           r"design_variables\[0\]\.mirror: frame 'elbow' does not exist")
+
+
+# -------------------------------------------------------- [transcription]
+def test_transcription_defaults_and_table(tmp_path):
+    """Without [transcription] the options are the defaults; the table sets constraint_curvature."""
+    assert load_transcription_options(_write(tmp_path, MINIMAL)) == TranscriptionOptions()
+    path = _write(tmp_path, MINIMAL + '\n[transcription]\nconstraint_curvature = "kinematic-convex"\n')
+    assert load_transcription_options(path) == TranscriptionOptions(constraint_curvature="kinematic-convex")
+    load_problem(path)  # the table is valid for load_problem too
+
+
+def test_transcription_option_read_from_the_solver_table(tmp_path):
+    """[solver] constraint_curvature (the former spelling) is read as the transcription option, not a solver setting."""
+    path = _write(tmp_path, MINIMAL + '\n[solver]\nconstraint_curvature = "full"\nmax_iterations = 7\n')
+    assert load_transcription_options(path) == TranscriptionOptions(constraint_curvature="full")
+    assert load_solver_settings(path) == SolverSettings(max_iterations=7)
+    assert "constraint_curvature" not in {f.name for f in dataclasses.fields(SolverSettings)}
+    load_problem(path)
+
+
+def test_transcription_option_given_twice_is_refused(tmp_path):
+    """constraint_curvature in both [solver] and [transcription] is a ProblemFileError naming the key."""
+    text = MINIMAL + '\n[solver]\nconstraint_curvature = "full"\n\n[transcription]\nconstraint_curvature = "full"\n'
+    match = r"solver\.constraint_curvature is also given as transcription\.constraint_curvature"
+    _error(tmp_path, text, match)
+    with pytest.raises(ProblemFileError, match=match):
+        load_transcription_options(_write(tmp_path, text))
+
+
+def test_transcription_unknown_value_or_key_is_refused(tmp_path):
+    """An unknown constraint_curvature (either table) or an unknown [transcription] key names the key."""
+    choices = r"must be one of \['auto', 'none', 'kinematic', 'kinematic-convex', 'full'\], got 'most'"
+    for table in ("transcription", "solver"):
+        text = MINIMAL + f'\n[{table}]\nconstraint_curvature = "most"\n'
+        _error(tmp_path, text, rf"{table}\.constraint_curvature {choices}")
+        with pytest.raises(ProblemFileError, match=rf"{table}\.constraint_curvature {choices}"):
+            load_transcription_options(_write(tmp_path, text))
+    _error(tmp_path, MINIMAL + "\n[transcription]\ncurvature = \"full\"\n",
+           r"transcription\.curvature is not a known key of \[transcription\].*did you mean 'constraint_curvature'")
+
+
+def test_shipped_free_gait_file_uses_the_transcription_table():
+    """laikago_quasistatic_free.toml states constraint_curvature = "full" in [transcription], not in [solver]."""
+    data = tomllib.loads(FREE.read_text())
+    assert data["transcription"] == {"constraint_curvature": "full"}
+    assert "constraint_curvature" not in data["solver"]
+    assert load_transcription_options(FREE) == TranscriptionOptions(constraint_curvature="full")
+

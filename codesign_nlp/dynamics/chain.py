@@ -102,7 +102,8 @@ import numpy as np
 import pinocchio as pin
 
 from codesign_nlp.model.design import Design, Frame
-from codesign_nlp.exceptions import DesignError, InputShapeError
+from codesign_nlp.exceptions import DesignError, DynamicsError, InputShapeError
+from codesign_nlp.model.inertia import inertia_from_parameters
 from codesign_nlp.model.spatial import ad, ad_wrench, hat3
 
 __all__ = [
@@ -829,10 +830,10 @@ def serial_chain_derivatives(
     Raises:
         InputShapeError: shapes that do not match (the message names the
             argument), NaN or inf, a screw whose rotational part is not unit.
-        ValueError: unknown ``method``.
+        DynamicsError: unknown ``method``.
     """
     if method not in METHODS:
-        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+        raise DynamicsError(f"method must be one of {METHODS}, got {method!r}")
     screws, inertias, q, dq, ddq, a0, v0, tip = _check_chain_inputs(
         screws, inertias, q, dq, ddq, base_acceleration, base_velocity, tip_wrench
     )
@@ -868,16 +869,6 @@ def serial_chain_derivatives(
 # ---------------------------------------------------------------------------
 # Pinocchio bridge: inertia frames, chain models, reference dynamics
 # ---------------------------------------------------------------------------
-def _inertia_from_parameters(name: str, phi: np.ndarray) -> pin.Inertia:
-    phi = np.asarray(phi, dtype=float)
-    if phi[0] == 0.0:
-        if np.any(phi[1:4] != 0.0):
-            raise InputShapeError(f"inertia of '{name}': zero mass with a non-zero first moment {phi[1:4]}")
-        I_o = spatial_inertia_matrix(phi)[3:, 3:]
-        return pin.Inertia(0.0, np.zeros(3), I_o)
-    return pin.Inertia.FromDynamicParameters(phi)
-
-
 def _chain_joint_names(design: Design, joint_names: Sequence[str] | None) -> tuple[str, ...]:
     names = design.joint_names if joint_names is None else tuple(joint_names)
     if not names:
@@ -931,14 +922,20 @@ def joint_frame_inertias(
 
     Returns:
         joint name -> ``pin.SE3(T_i).actInv(Inertia(phi_i))`` (pass to
-        :meth:`Design.to_model`).
+        :meth:`Design.to_model`); ``Inertia(phi_i)`` follows the zero-mass
+        rule of :func:`codesign_nlp.model.inertia.inertia_from_parameters`.
+
+    Raises:
+        InputShapeError: ``inertias`` is not (n, 10).
+        DesignError: a row is not a physical inertia (negative mass, or zero
+            mass with a non-zero first moment).
     """
     names = design.joint_names if joint_names is None else tuple(joint_names)
     inertias = np.asarray(inertias, dtype=float)
     if inertias.shape != (len(names), 10):
         raise InputShapeError(f"inertias has shape {inertias.shape} but {len(names)} joints imply ({len(names)}, 10)")
     return {
-        nm: pin.SE3(design.placement(nm)).actInv(_inertia_from_parameters(nm, phi))
+        nm: pin.SE3(design.placement(nm)).actInv(inertia_from_parameters(phi, f"body of joint '{nm}'"))
         for nm, phi in zip(names, inertias)
     }
 

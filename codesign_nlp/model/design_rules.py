@@ -33,6 +33,7 @@ import pinocchio as pin
 
 from codesign_nlp.model.design import Design
 from codesign_nlp.exceptions import DesignError
+from codesign_nlp.model.inertia import inertia_from_parameters
 from codesign_nlp.model.spatial import hat3
 
 __all__ = [
@@ -162,15 +163,6 @@ def _rigid_motion_jacobian(phi: np.ndarray) -> np.ndarray:
     return out
 
 
-def _inertia_from_parameters(phi: np.ndarray, what: str) -> pin.Inertia:
-    """pin.Inertia (in the frame phi is written in) of 10 dynamic parameters."""
-    if phi[0] <= 0.0:
-        if np.abs(phi).max() > 0.0:
-            raise DesignError(f"{what} has mass {phi[0]:.6g} kg but non-zero moments: not a physical inertia")
-        return pin.Inertia.Zero()
-    return pin.Inertia.FromDynamicParameters(np.asarray(phi, dtype=float))
-
-
 def _check_inertia(name: str, inertia: object) -> pin.Inertia:
     if not isinstance(inertia, pin.Inertia):
         raise DesignError(f"inertia of '{name}' must be a pinocchio.Inertia, got {type(inertia).__name__}")
@@ -211,7 +203,7 @@ class DesignRule(abc.ABC):
         phis = self.link_inertias(design)
         out = {}
         for name, phi in zip(design.joint_names, phis):
-            inertia = _inertia_from_parameters(phi, f"body of joint '{name}'")
+            inertia = inertia_from_parameters(phi, f"body of joint '{name}'")
             out[name] = pin.SE3(design.placement(name)).actInv(inertia)
         return out
 
@@ -222,7 +214,7 @@ class DesignRule(abc.ABC):
         body frame of the built model (and the base frame itself while the
         base frame is not perturbed).
         """
-        return _inertia_from_parameters(self.base_inertia(design), f"base body '{design.base_name}'")
+        return inertia_from_parameters(self.base_inertia(design), f"base body '{design.base_name}'")
 
     def build_model(self, design: Design, *, floating_base: bool = False) -> pin.Model:
         """Pinocchio model of the design with this rule's inertias."""

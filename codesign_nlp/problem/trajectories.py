@@ -40,12 +40,11 @@ from typing import Sequence
 
 import numpy as np
 
-from codesign_nlp.exceptions import CodesignError, InputShapeError
+from codesign_nlp.exceptions import InputShapeError, TrajectoryError
 
 __all__ = [
     "DIRECTIONS",
     "TIME_LAWS",
-    "TrajectoryError",
     "circle_trajectory",
     "csv_trajectory",
     "plane_basis",
@@ -57,10 +56,6 @@ __all__ = [
 DIRECTIONS = ("ccw", "cw")
 TIME_LAWS = ("uniform", "smooth")
 _TIME_TOLERANCE = 1e-9  # [s]: sample times this far outside [0, duration] are clipped
-
-
-class TrajectoryError(CodesignError, ValueError):
-    """Invalid trajectory parameters or trajectory file (a value, not a shape)."""
 
 
 # --------------------------------------------------------------------- helpers

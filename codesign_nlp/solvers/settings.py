@@ -1,11 +1,12 @@
 """Solver settings, kept apart from the problem statement.
 
-Like rockit, the :class:`~codesign_nlp.problem.load.Problem` says *what* is
+Like rockit, the :class:`~codesign_nlp.problem.spec.Problem` says *what* is
 optimised and :class:`SolverSettings` says *how*: the same problem can be
 solved with other settings without touching it. A problem file's
 ``[solver]`` table is read into a ``SolverSettings`` by
 :func:`codesign_nlp.problem.load.load_solver_settings`; every key and its default
-is in ``docs/problem-files.md``.
+is in ``docs/problem-files.md``. How the problem is transcribed into an NLP
+is not a solver setting: see :class:`codesign_nlp.nlp.options.TranscriptionOptions`.
 
 Two solvers read these settings:
 

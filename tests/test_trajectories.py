@@ -1,13 +1,12 @@
-"""Task trajectories: circles, regular polygons, CSV files, time laws."""
+"""Tests of codesign_nlp.problem.trajectories: circles, regular polygons, CSV files, time laws."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from codesign_nlp.exceptions import CodesignError, InputShapeError
+from codesign_nlp.exceptions import CodesignError, InputShapeError, TrajectoryError
 from codesign_nlp.problem.trajectories import (
-    TrajectoryError,
     circle_trajectory,
     csv_trajectory,
     plane_basis,

@@ -1,0 +1,630 @@
+"""The problem statement: frozen dataclasses and the runtime objects they build.
+
+A :class:`Problem` states *what* is optimised: the robot and its design rule,
+the design variables, the tasks (or the gait), the objective and the
+constraints. It is read from a TOML problem file by
+:func:`codesign_nlp.problem.load.load_problem` (which validates every key,
+see ``docs/problem-files.md``); this module knows nothing about TOML.
+
+Runtime objects are built from the statement by :meth:`Problem.build_design`,
+:meth:`Problem.build_design_rule`, :meth:`Problem.build_parametrization`,
+:meth:`Problem.build_gait`, :meth:`TaskSpec.sample_times`,
+:meth:`TaskSpec.reference_positions` and :meth:`TaskSpec.build_spline`.
+
+A design-variable spec (:class:`TranslationVariableSpec`,
+:class:`LinkLengthVariableSpec`, :class:`FrameVariableSpec`) *is* its runtime
+:class:`~codesign_nlp.model.design_variables.DesignVariable` (a subclass that
+adds the file's ``kind`` and always carries its name), so a variable is built
+once, when it is read, and validated once, by
+:class:`~codesign_nlp.model.design_variables.DesignParametrization`.
+"""
+
+from __future__ import annotations
+
+import functools
+import types
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, Mapping
+
+import example_robot_data
+import numpy as np
+import pinocchio as pin
+
+from codesign_nlp.exceptions import ProblemFileError
+from codesign_nlp.model.bspline import ClampedBSpline
+from codesign_nlp.model.design import Design, Frame, design_from_pinocchio_model
+from codesign_nlp.model.design_rules import DesignRule, ModelInertiaRule, PointMassRodRule
+from codesign_nlp.model.design_variables import (
+    AXES,
+    DesignParametrization,
+    FramePerturbation,
+    FrameTranslation,
+    LinkLength,
+)
+from codesign_nlp.problem.gait import Gait, QuasiStaticGaitParameters, quasi_static_gait
+from codesign_nlp.problem.trajectories import circle_trajectory, csv_trajectory, polygon_trajectory
+
+__all__ = [
+    "CircleTrajectory",
+    "ConstraintsSpec",
+    "CsvTrajectory",
+    "DEFAULT_DEGREE",
+    "DEFAULT_FRICTION_COEFFICIENT",
+    "DEFAULT_GRAVITY",
+    "DEFAULT_N_CONTROL",
+    "DEFAULT_SAMPLE_STEP",
+    "DEFAULT_TOLERANCE",
+    "DESIGN_RULE_KINDS",
+    "DesignRuleSpec",
+    "DesignVariableSpec",
+    "FrameSpec",
+    "FrameVariableSpec",
+    "GaitSpec",
+    "IDENTITY_ROTATION",
+    "LinkLengthVariableSpec",
+    "MotionSpec",
+    "OBJECTIVE_KINDS",
+    "ObjectiveSpec",
+    "PolygonTrajectory",
+    "Problem",
+    "RobotSpec",
+    "STEP_TOLERANCE",
+    "TaskSpec",
+    "TrackingSpec",
+    "TranslationVariableSpec",
+    "TrunkSpec",
+    "has_free_flyer",
+    "load_robot_model",
+]
+
+DEFAULT_GRAVITY = (0.0, 0.0, -9.81)  # [m/s^2]
+DEFAULT_SAMPLE_STEP = 0.05  # [s]
+DEFAULT_DEGREE = 3
+DEFAULT_N_CONTROL = 25
+DEFAULT_TOLERANCE = 1e-4  # [m]
+DEFAULT_FRICTION_COEFFICIENT = 0.6  # [-] Coulomb mu of the friction pyramid (thesis eq. 3.2.18)
+IDENTITY_ROTATION = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
+OBJECTIVE_KINDS = ("effort",)
+STEP_TOLERANCE = 1e-9  # [s]: a duration must be a multiple of its sample step up to this
+
+
+def _empty_mapping() -> Mapping:
+    return types.MappingProxyType({})
+
+
+# ============================================================ robot specs
+@dataclass(frozen=True)
+class FrameSpec:
+    """One ``[[robot.frames]]`` entry.
+
+    Attributes:
+        name: Frame name.
+        kind: ``"base"``, ``"joint"`` or ``"end_effector"``.
+        parent: Parent frame name (None for the base).
+        position: Origin in the base frame at the zero configuration [m].
+        rotation: 3x3 rotation (rows) of the frame in the base frame; for a
+            joint its third column is the joint axis.
+    """
+
+    name: str
+    kind: str
+    parent: str | None
+    position: tuple[float, float, float]
+    rotation: tuple[tuple[float, float, float], ...] = IDENTITY_ROTATION
+
+    def placement(self) -> np.ndarray:
+        """(4, 4) homogeneous pose in the base frame [m]."""
+        T = np.eye(4)
+        T[:3, :3] = np.array(self.rotation, dtype=float)
+        T[:3, 3] = self.position
+        return T
+
+    def build_frame(self) -> Frame:
+        """The :class:`~codesign_nlp.model.design.Frame` of this entry."""
+        return Frame(self.name, self.kind, self.parent, self.placement())
+
+
+@dataclass(frozen=True)
+class TrunkSpec:
+    """``[robot.trunk]``: the rigid body of a floating base.
+
+    Attributes:
+        mass: Mass [kg], > 0.
+        inertia: ``(xx, yy, zz, xy, xz, yz)`` rotational inertia about the
+            centre of mass, base-frame axes [kg m^2].
+        com: Centre of mass in the base frame [m].
+    """
+
+    mass: float
+    inertia: tuple[float, float, float, float, float, float] = (0.0,) * 6
+    com: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    def rotational_inertia(self) -> np.ndarray:
+        """(3, 3) symmetric rotational inertia about the centre of mass [kg m^2]."""
+        xx, yy, zz, xy, xz, yz = self.inertia
+        return np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
+
+    def to_inertia(self) -> pin.Inertia:
+        """The trunk as a ``pin.Inertia`` in the base frame."""
+        return pin.Inertia(self.mass, np.array(self.com, dtype=float), self.rotational_inertia())
+
+
+@dataclass(frozen=True)
+class DesignRuleSpec:
+    """``[robot.design_rule]``: how link inertias follow the design.
+
+    Attributes:
+        kind: One of :data:`DESIGN_RULE_KINDS`: ``"point_mass_rod"`` (thesis
+            A.2) or ``"model_inertia"``.
+        linear_density: Rod density [kg/m] (point_mass_rod only, else None).
+        point_masses: frame -> point mass at its origin [kg] (point_mass_rod).
+    """
+
+    kind: str
+    linear_density: float | None = None
+    point_masses: Mapping[str, float] = field(default_factory=_empty_mapping)
+
+    def build(self, joint_inertias: Mapping[str, pin.Inertia], base_inertia: pin.Inertia | None) -> DesignRule:
+        """The :class:`~codesign_nlp.model.design_rules.DesignRule` of this kind.
+
+        Args:
+            joint_inertias: Joint name -> model body inertia in its joint
+                frame (used by ``model_inertia``).
+            base_inertia: The base body (floating bases; None for a fixed
+                base).
+        """
+        return _DESIGN_RULE_BUILDERS[self.kind](self, joint_inertias, base_inertia)
+
+
+def _point_mass_rod_rule(
+    spec: DesignRuleSpec, joint_inertias: Mapping[str, pin.Inertia], base_inertia: pin.Inertia | None
+) -> PointMassRodRule:
+    return PointMassRodRule(dict(spec.point_masses), float(spec.linear_density), base_inertia=base_inertia)
+
+
+def _model_inertia_rule(
+    spec: DesignRuleSpec, joint_inertias: Mapping[str, pin.Inertia], base_inertia: pin.Inertia | None
+) -> ModelInertiaRule:
+    return ModelInertiaRule(joint_inertias, base_inertia)
+
+
+_DESIGN_RULE_BUILDERS: Mapping[str, Callable[..., DesignRule]] = types.MappingProxyType({
+    "point_mass_rod": _point_mass_rod_rule,
+    "model_inertia": _model_inertia_rule,
+})
+DESIGN_RULE_KINDS = tuple(_DESIGN_RULE_BUILDERS)
+"""Valid :attr:`DesignRuleSpec.kind` values (the keys of the builder registry)."""
+
+
+@functools.lru_cache(maxsize=16)
+def load_robot_model(source: str, reference: str, floating_base: bool) -> pin.Model:
+    """Pinocchio model of an example-robot-data name or a URDF path (cached).
+
+    Args:
+        source: ``"model"`` (``reference`` is an example-robot-data name) or
+            ``"urdf"`` (``reference`` is a file path).
+        reference: The name or path.
+        floating_base: Put a free-flyer root under a URDF robot.
+    """
+    if source == "model":
+        return example_robot_data.load(reference).model
+    if floating_base:
+        return pin.buildModelFromUrdf(reference, pin.JointModelFreeFlyer())
+    return pin.buildModelFromUrdf(reference)
+
+
+def has_free_flyer(model: pin.Model) -> bool:
+    """Whether the model's root joint is a free-flyer."""
+    return model.njoints > 1 and model.joints[1].shortname() == "JointModelFreeFlyer"
+
+
+@dataclass(frozen=True)
+class RobotSpec:
+    """``[robot]``: where the initial design comes from.
+
+    Attributes:
+        source: ``"frames"`` (inline ``[[robot.frames]]``), ``"model"``
+            (example-robot-data name) or ``"urdf"``.
+        frames: The inline frames (empty for model/urdf).
+        model: example-robot-data robot name (source ``"model"``).
+        urdf: Absolute URDF path (source ``"urdf"``).
+        end_effectors: Model frames kept as end-effectors (model/urdf).
+        floating_base: The base is a free-flyer.
+        design_rule: The inertia rule.
+        trunk: Floating-base body (or None).
+    """
+
+    source: str
+    frames: tuple[FrameSpec, ...]
+    model: str | None
+    urdf: Path | None
+    end_effectors: tuple[str, ...]
+    floating_base: bool
+    design_rule: DesignRuleSpec
+    trunk: TrunkSpec | None
+
+    def _model_design(self) -> tuple[Design, dict[str, pin.Inertia], pin.Inertia | None]:
+        reference = self.model if self.source == "model" else str(self.urdf)
+        model = load_robot_model(self.source, reference, self.floating_base)
+        return design_from_pinocchio_model(model, self.end_effectors)
+
+    def build_design(self) -> Design:
+        """The initial :class:`~codesign_nlp.model.design.Design` (base frame, zero configuration)."""
+        if self.source == "frames":
+            return Design(f.build_frame() for f in self.frames)
+        return self._model_design()[0]
+
+    def build_model_inertias(self) -> tuple[dict[str, pin.Inertia], pin.Inertia | None]:
+        """Joint name -> body inertia in the design's joint frame, and the base body's.
+
+        From the model for model/urdf robots (the trunk, when given, replaces
+        the model's base body); empty and the trunk (or None) for inline
+        frames.
+        """
+        trunk = self.trunk.to_inertia() if self.trunk is not None else None
+        if self.source == "frames":
+            return {}, trunk
+        _, joint_inertias, base = self._model_design()
+        return joint_inertias, trunk if trunk is not None else base
+
+    def build_design_rule(self) -> DesignRule:
+        """The :class:`~codesign_nlp.model.design_rules.DesignRule` of ``design_rule``."""
+        joint_inertias, base_inertia = self.build_model_inertias()
+        return self.design_rule.build(joint_inertias, base_inertia if self.floating_base else None)
+
+
+# ================================================== design variable specs
+@dataclass(frozen=True)
+class TranslationVariableSpec(FrameTranslation):
+    """``kind = "translation"``: one base-frame coordinate of a frame origin [m].
+
+    A :class:`~codesign_nlp.model.design_variables.FrameTranslation` (same
+    attributes); ``lower``/``upper`` bound the coordinate itself (not its
+    change), and ``name`` defaults to the derived ``"position_<axis>:<frame>"``.
+    """
+
+    kind: str = "translation"
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "name", self.label)
+
+
+@dataclass(frozen=True)
+class LinkLengthVariableSpec(LinkLength):
+    """``kind = "link_length"``: distance from ``parent`` to its child ``child`` [m].
+
+    A :class:`~codesign_nlp.model.design_variables.LinkLength` (same
+    attributes); ``name`` defaults to ``"length:<parent>-><child>"``.
+    """
+
+    kind: str = "link_length"
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "name", self.label)
+
+
+@dataclass(frozen=True)
+class FrameVariableSpec(FramePerturbation):
+    """``kind = "frame"``: the whole twist eta = (v [m], w [rad]) of one frame.
+
+    A :class:`~codesign_nlp.model.design_variables.FramePerturbation` (same
+    attributes); ``lower``/``upper`` bound eta, which starts at 0, and
+    ``name`` defaults to ``"eta:<frame>"``.
+    """
+
+    kind: str = "frame"
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "name", self.label)
+
+
+# ============================================================ task specs
+@dataclass(frozen=True)
+class CircleTrajectory:
+    """``kind = "circle"`` (see :func:`codesign_nlp.problem.trajectories.circle_trajectory`).
+
+    Attributes:
+        center: Centre [m]. diameter: [m]. normal: unit plane normal.
+        start_angle: [rad] from the plane's reference axis. direction:
+        ``"ccw"``/``"cw"`` about the normal. time_law: ``"uniform"``/``"smooth"``.
+    """
+
+    center: tuple[float, float, float]
+    diameter: float
+    normal: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    start_angle: float = 0.0
+    direction: str = "ccw"
+    time_law: str = "uniform"
+    kind: str = "circle"
+
+    def positions(self, times: np.ndarray, duration: float) -> np.ndarray:
+        """(N, 3) positions [m] at the sample times [s]."""
+        return circle_trajectory(
+            times, center=self.center, diameter=self.diameter, duration=duration, normal=self.normal,
+            start_angle=self.start_angle, direction=self.direction, time_law=self.time_law,
+        )
+
+
+@dataclass(frozen=True)
+class PolygonTrajectory:
+    """``kind = "triangle" | "square" | "polygon"`` (see :func:`codesign_nlp.problem.trajectories.polygon_trajectory`).
+
+    Attributes:
+        center: Centroid [m]. side_length: [m]. sides: number of edges.
+        normal: unit plane normal. rotation: angle of the first vertex [rad].
+        direction: ``"ccw"``/``"cw"``. time_law: ``"smooth"``/``"uniform"``.
+        kind: The file's kind (``"triangle"`` has 3 sides, ``"square"`` 4).
+    """
+
+    center: tuple[float, float, float]
+    side_length: float
+    sides: int
+    normal: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    rotation: float = 0.0
+    direction: str = "ccw"
+    time_law: str = "smooth"
+    kind: str = "polygon"
+
+    def positions(self, times: np.ndarray, duration: float) -> np.ndarray:
+        """(N, 3) positions [m] at the sample times [s]."""
+        return polygon_trajectory(
+            times, center=self.center, side_length=self.side_length, sides=self.sides, duration=duration,
+            normal=self.normal, rotation=self.rotation, direction=self.direction, time_law=self.time_law,
+        )
+
+
+@dataclass(frozen=True)
+class CsvTrajectory:
+    """``kind = "csv"`` (see :func:`codesign_nlp.problem.trajectories.csv_trajectory`).
+
+    Attributes:
+        path: Absolute path of the ``t,x,y,z`` file (resolved against the
+            problem file's folder).
+    """
+
+    path: Path
+    kind: str = "csv"
+
+    def positions(self, times: np.ndarray, duration: float) -> np.ndarray:
+        """(N, 3) positions [m], linearly interpolated at the sample times [s]."""
+        return csv_trajectory(times, self.path)
+
+
+@dataclass(frozen=True)
+class MotionSpec:
+    """``[tasks.motion]``: the joint B-spline of a task.
+
+    Attributes:
+        degree: Polynomial degree of the clamped B-spline (3 = cubic, C2).
+        n_control: Control points per joint.
+        initial_q: IK seed for the first sample [rad], one angle per joint of
+            the task's chain (base to end-effector); picks the IK branch.
+            Problem files fill in zeros; ``()`` also means zeros.
+    """
+
+    degree: int = DEFAULT_DEGREE
+    n_control: int = DEFAULT_N_CONTROL
+    initial_q: tuple[float, ...] = ()
+
+
+@dataclass(frozen=True)
+class TrackingSpec:
+    """``[tasks.tracking]``: the band |p_a(t_j) - p_ref,a(t_j)| <= tolerance.
+
+    Attributes:
+        axes: Tracked base-frame axes, in x, y, z order.
+        tolerance: Half-width of the band [m].
+    """
+
+    axes: tuple[str, ...] = AXES
+    tolerance: float = DEFAULT_TOLERANCE
+
+    @property
+    def axis_indices(self) -> tuple[int, ...]:
+        """Tracked components as indices 0, 1, 2."""
+        return tuple(AXES.index(a) for a in self.axes)
+
+
+@dataclass(frozen=True)
+class TaskSpec:
+    """One ``[[tasks]]`` entry: an end-effector path, its sampling and motion.
+
+    Attributes:
+        name: Task name (unique).
+        end_effector: Tracked end-effector frame.
+        duration: Task time t_f [s].
+        sample_step: Time between samples Delta t [s] (also the step of the
+            effort quadrature, eq. 3.3.22).
+        trajectory: :class:`CircleTrajectory`, :class:`PolygonTrajectory` or
+            :class:`CsvTrajectory`.
+        motion: The B-spline settings and IK seed.
+        tracking: The tracking band.
+    """
+
+    name: str
+    end_effector: str
+    duration: float
+    sample_step: float
+    trajectory: CircleTrajectory | PolygonTrajectory | CsvTrajectory
+    motion: MotionSpec = MotionSpec()
+    tracking: TrackingSpec = TrackingSpec()
+
+    @property
+    def n_samples(self) -> int:
+        """Number of samples N = duration / sample_step + 1."""
+        return int(round(self.duration / self.sample_step)) + 1
+
+    def sample_times(self) -> np.ndarray:
+        """(N,) times 0, Delta t, ..., duration [s] (both ends included).
+
+        Raises:
+            ProblemFileError: duration is not a multiple of sample_step
+                (within :data:`STEP_TOLERANCE`).
+        """
+        n = self.n_samples - 1
+        if n < 1 or abs(n * self.sample_step - self.duration) > STEP_TOLERANCE:
+            raise ProblemFileError(
+                f"task '{self.name}': duration {self.duration} s is not a multiple of sample_step {self.sample_step} s"
+            )
+        times = np.arange(n + 1) * self.sample_step
+        times[-1] = self.duration
+        return times
+
+    def reference_positions(self) -> np.ndarray:
+        """(N, 3) desired end-effector positions at :meth:`sample_times` [m], base frame."""
+        return self.trajectory.positions(self.sample_times(), self.duration)
+
+    def build_spline(self) -> ClampedBSpline:
+        """The task's :class:`~codesign_nlp.model.bspline.ClampedBSpline` on [0, duration]."""
+        return ClampedBSpline(self.motion.degree, self.motion.n_control, self.duration)
+
+
+# ================================================= objective, constraints
+@dataclass(frozen=True)
+class ObjectiveSpec:
+    """``[objective]``: ``weight * 1/2 int tau^T tau dt``, summed over the tasks.
+
+    Discretised as eq. 3.3.22: ``1/2 Delta t sum_j tau_j^T tau_j``.
+
+    Attributes:
+        kind: ``"effort"`` (the only kind, :data:`OBJECTIVE_KINDS`).
+        weight: Positive factor [-].
+    """
+
+    kind: str = "effort"
+    weight: float = 1.0
+
+
+@dataclass(frozen=True)
+class ConstraintsSpec:
+    """``[constraints]``; the design bounds come from the design variables.
+
+    Attributes:
+        joint_limits: joint name -> (lower, upper) angle [rad], imposed at
+            every sample.
+        friction_coefficient: Coulomb coefficient mu of the friction pyramid
+            ``|f_x|, |f_y| <= mu f_z`` of the stance feet (gait problems,
+            thesis eqs. 3.2.18 and 4.2.1) [-].
+    """
+
+    joint_limits: Mapping[str, tuple[float, float]] = field(default_factory=_empty_mapping)
+    friction_coefficient: float = DEFAULT_FRICTION_COEFFICIENT
+
+
+@dataclass(frozen=True)
+class GaitSpec:
+    """``[gait]``: the quasi-static crawl gait of a floating-base problem (thesis 4.2.1).
+
+    The trunk motion and the world foot paths are prescribed by
+    :func:`codesign_nlp.problem.gait.quasi_static_gait`; the legs' joint motions are
+    B-splines over the whole gait and the stance-foot forces are variables
+    (:class:`codesign_nlp.nlp.legged.LeggedCodesignNLP`).
+
+    Attributes:
+        parameters: The :class:`~codesign_nlp.problem.gait.QuasiStaticGaitParameters`.
+        feet: Leg name (``"FR"``, ``"FL"``, ``"RR"``, ``"RL"``) -> its foot
+            (end-effector) frame.
+        motion: Degree and control points of every joint's B-spline over
+            ``[0, duration]`` (``initial_q`` unused: the IK starts from zero).
+        tolerance: Half-width of the foot-tracking band [m], every axis, in
+            the trunk frame.
+    """
+
+    parameters: QuasiStaticGaitParameters
+    feet: Mapping[str, str]
+    motion: MotionSpec = MotionSpec()
+    tolerance: float = DEFAULT_TOLERANCE
+
+    @property
+    def n_samples(self) -> int:
+        """Number of samples, duration / sample_step + 1."""
+        return self.parameters.n_samples
+
+    def build_spline(self) -> ClampedBSpline:
+        """The joints' :class:`~codesign_nlp.model.bspline.ClampedBSpline` on [0, duration]."""
+        return ClampedBSpline(self.motion.degree, self.motion.n_control, self.parameters.duration)
+
+
+DesignVariableSpec = TranslationVariableSpec | LinkLengthVariableSpec | FrameVariableSpec
+
+
+@dataclass(frozen=True)
+class Problem:
+    """A co-design problem statement (no solver settings).
+
+    Attributes:
+        name: Problem name.
+        description: Free text.
+        path: Absolute path of the problem file.
+        sha256: Hex SHA-256 of the file's bytes.
+        gravity: Gravity in the world (= base) frame [m/s^2].
+        robot: The robot and its design rule.
+        design_variables: Translation/link-length/frame variable specs.
+        tasks: The tasks, in file order.
+        objective: The objective.
+        constraints: Extra constraints.
+        gait: The prescribed gait of a legged floating-base problem (None
+            otherwise; then ``tasks`` is empty).
+    """
+
+    name: str
+    description: str
+    path: Path
+    sha256: str
+    gravity: tuple[float, float, float]
+    robot: RobotSpec
+    design_variables: tuple[DesignVariableSpec, ...]
+    tasks: tuple[TaskSpec, ...]
+    objective: ObjectiveSpec = ObjectiveSpec()
+    constraints: ConstraintsSpec = ConstraintsSpec()
+    gait: GaitSpec | None = None
+
+    @property
+    def floating_base(self) -> bool:
+        """Whether the base is a free-flyer."""
+        return self.robot.floating_base
+
+    def nominal_feet(self, design: Design | None = None) -> dict[str, np.ndarray]:
+        """Leg -> world foot position at t = 0 [m]: the zero-configuration foot
+        of the design, with the trunk frame ``trunk_height`` above the ground.
+
+        Raises:
+            ProblemFileError: the problem has no ``[gait]``.
+        """
+        if self.gait is None:
+            raise ProblemFileError(f"{self.path}: the problem has no [gait]")
+        design = self.build_design() if design is None else design
+        lift = np.array([0.0, 0.0, self.gait.parameters.trunk_height])
+        return {leg: design[frame].position + lift for leg, frame in self.gait.feet.items()}
+
+    def build_gait(self, design: Design | None = None) -> Gait:
+        """The sampled :class:`~codesign_nlp.problem.gait.Gait` from the design's feet (thesis 4.2.1).
+
+        Raises:
+            ProblemFileError: no ``[gait]``.
+            GaitError: the feet are not on the ground or no trunk path keeps
+                the CoM/ZMP margins.
+        """
+        return quasi_static_gait(self.nominal_feet(design), self.gait.parameters)
+
+    def build_design(self) -> Design:
+        """The initial design (see :meth:`RobotSpec.build_design`)."""
+        return self.robot.build_design()
+
+    def build_model_inertias(self) -> tuple[dict[str, pin.Inertia], pin.Inertia | None]:
+        """Model inertias (see :meth:`RobotSpec.build_model_inertias`)."""
+        return self.robot.build_model_inertias()
+
+    def build_design_rule(self) -> DesignRule:
+        """The design rule (see :meth:`RobotSpec.build_design_rule`)."""
+        return self.robot.build_design_rule()
+
+    def build_parametrization(self, design: Design | None = None) -> DesignParametrization:
+        """The :class:`~codesign_nlp.model.design_variables.DesignParametrization` of the design variables.
+
+        Args:
+            design: Initial design (default :meth:`build_design`).
+        """
+        design = self.build_design() if design is None else design
+        return DesignParametrization(design, self.design_variables)
