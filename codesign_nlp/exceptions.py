@@ -9,6 +9,7 @@ the offending item (frame, variable, argument, file key).
 __all__ = [
     "CodesignError",
     "DesignError",
+    "DynamicsError",
     "GaitError",
     "InputShapeError",
     "NotSupportedError",
@@ -16,6 +17,7 @@ __all__ = [
     "SolveFailed",
     "SolverError",
     "StepTimeout",
+    "TrajectoryError",
     "TranscriptionError",
     "UnreachableTaskError",
 ]
@@ -63,3 +65,11 @@ class StepTimeout(SolverError):
 
 class SolveFailed(SolverError):
     """A solve in a separate process failed or ended without a result; the message is its error."""
+
+
+class TrajectoryError(CodesignError, ValueError):
+    """Invalid trajectory parameters or trajectory file (a value, not a shape)."""
+
+
+class DynamicsError(CodesignError, ValueError):
+    """An invalid request to the dynamics (e.g. an unknown method name)."""

@@ -1,7 +1,7 @@
 """Shared CasADi external functions and a fixed-pattern sparse assembler.
 
 The NLP (:class:`codesign_nlp.nlp.robot.CodesignNLP`) evaluates parts of its
-problem in NumPy (the recursive dynamics) and hand them to CasADi/Ipopt as
+problem in NumPy (the recursive dynamics) and hands them to CasADi/Ipopt as
 ``casadi.Callback`` objects:
 
 * :class:`SparseFunction`: ``x -> y`` (dense column vectors) whose Jacobian is
