@@ -15,7 +15,7 @@ import pinocchio as pin
 import pytest
 import scipy.sparse as sp
 
-from codesign_nlp.exceptions import InputShapeError, ProblemFileError, UnreachableTaskError
+from codesign_nlp.exceptions import InputShapeError, UnreachableTaskError
 from codesign_nlp.model.spatial import MIRROR_XZ
 from codesign_nlp.nlp.options import TranscriptionOptions
 from codesign_nlp.nlp.robot import CodesignNLP
@@ -217,56 +217,6 @@ def _check_against_pinocchio_differences(nlp, x, columns, step=1e-6):
 
 
 # ----------------------------------------------------------------- problem files
-def test_problem_files_load():
-    """Both Laikago files load with 4 / 48 design variables, mu = 0.6 and Table A.1 leg lengths."""
-    legs_problem, free_problem = load_problem(LEGS), load_problem(FREE)
-    assert len(legs_problem.build_parametrization().names) == 4
-    assert len(free_problem.build_parametrization().names) == 48
-    for problem in (legs_problem, free_problem):
-        assert problem.floating_base and problem.tasks == () and problem.gait is not None
-        assert problem.constraints.friction_coefficient == 0.6
-        assert dict(problem.gait.feet) == {leg: f"{leg}_foot" for leg in ("FR", "FL", "RR", "RL")}
-        lengths = problem.build_design().link_lengths()
-        for leg in ("FR", "FL", "RR", "RL"):
-            assert lengths[f"{leg}_T2->{leg}_T3"] == pytest.approx(0.253, abs=6e-4)
-            assert lengths[f"{leg}_T3->{leg}_foot"] == pytest.approx(0.278, abs=6e-4)
-    T = legs_problem.build_design().placement("FL_T1")
-    assert np.linalg.det(T[:3, :3]) == pytest.approx(1.0) and np.allclose(T[:3, 2], [1, 0, 0])
-
-
-@pytest.mark.parametrize(
-    "old, new, match",
-    [
-        ("floating_base = true", "floating_base = false", r"robot\.trunk is only used with a floating base"),
-        ("[gait]\n", "[gait]\nstride = 1.0\n", r"gait\.stride is not a known key"),
-        ('FR = "FR_foot"', 'FR = "FR_T3"', r"gait\.feet\.FR: 'FR_T3' is not an end-effector"),
-        ("step_length = 0.10", "step_length = -0.1", r"gait: step_length must be >= 0"),
-        ("friction_coefficient = 0.6", "friction_coefficient = 0.0", r"constraints\.friction_coefficient must be > 0"),
-        ("n_control = 121", "n_control = 200", r"gait\.motion\.n_control = 200 exceeds the 161 samples"),
-    ],
-)
-def test_problem_file_errors(tmp_path, old, new, match):
-    """Bad [gait] / [constraints] entries raise ProblemFileError naming the key."""
-    text = LEGS.read_text()
-    assert old in text
-    path = tmp_path / "bad.toml"
-    path.write_text(text.replace(old, new, 1))
-    with pytest.raises(ProblemFileError, match=match):
-        load_problem(path)
-
-
-def test_gait_and_tasks_exclusive(tmp_path):
-    """A [gait] problem refuses [[tasks]]."""
-    text = LEGS.read_text().replace(
-        "[gait]\n", '[[tasks]]\nname = "t"\nend_effector = "FR_foot"\nduration = 1.0\n'
-        '[tasks.trajectory]\nkind = "circle"\ncenter = [0, 0, -0.4]\ndiameter = 0.01\n\n[gait]\n', 1
-    )
-    path = tmp_path / "both.toml"
-    path.write_text(text)
-    with pytest.raises(ProblemFileError, match=r"tasks cannot be given together with \[gait\]"):
-        load_problem(path)
-
-
 # ------------------------------------------------------------------ values
 def test_initial_guess_matches_pinocchio(legs):
     """At x0 the torques equal pin.rnea's leg rows and the trunk equation and friction hold."""

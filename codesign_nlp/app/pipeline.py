@@ -57,7 +57,7 @@ class Transcribed:
 
     Attributes:
         path: The problem file.
-        problem: The loaded :class:`~codesign_nlp.problem.load.Problem`.
+        problem: The loaded :class:`~codesign_nlp.problem.spec.Problem`.
         settings: Its solver settings, overrides applied.
         nlp: The transcribed NLP.
         x0: (n_variables,) initial point ``nlp.initial_guess()``.

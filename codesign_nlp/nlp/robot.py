@@ -144,7 +144,7 @@ class CodesignNLP:
     """A co-design problem transcribed to an NLP (no solver options here).
 
     Args:
-        problem: A loaded :class:`~codesign_nlp.problem.load.Problem`.
+        problem: A loaded :class:`~codesign_nlp.problem.spec.Problem`.
         options: :class:`~codesign_nlp.nlp.options.TranscriptionOptions`
             (defaults if None).
 

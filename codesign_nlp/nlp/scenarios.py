@@ -114,7 +114,7 @@ def build_scenarios(problem, design0: Design, n_design: int):
     """Scenarios and chains of a problem, with their variable offsets.
 
     Args:
-        problem: A loaded :class:`~codesign_nlp.problem.load.Problem`.
+        problem: A loaded :class:`~codesign_nlp.problem.spec.Problem`.
         design0: Its initial design.
         n_design: Number of design variables (the first entries of x).
 

@@ -12,7 +12,7 @@ def transcribe(problem, options: TranscriptionOptions | None = None) -> Codesign
     """The NLP of a loaded problem (any robot: fixed-base tasks or a legged gait).
 
     Args:
-        problem: A loaded :class:`~codesign_nlp.problem.load.Problem`.
+        problem: A loaded :class:`~codesign_nlp.problem.spec.Problem`.
         options: :class:`~codesign_nlp.nlp.options.TranscriptionOptions`
             (defaults if None).
     """

@@ -846,7 +846,7 @@ class LoadedResult:
         directory: The folder.
         record: ``result.json`` as a dictionary.
         arrays: ``solution.npz`` arrays by name.
-        problem: The :class:`~codesign_nlp.problem.load.Problem` it was solved for.
+        problem: The :class:`~codesign_nlp.problem.spec.Problem` it was solved for.
         designs: ``"initial"`` and ``"optimised"`` designs (problem design
             with the saved frame placements).
         rule: The problem's design rule.
