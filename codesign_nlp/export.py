@@ -22,32 +22,42 @@ order than :attr:`Design.joint_names`; serial chains and name-sorted siblings
 
 MJCF is the :func:`~codesign_nlp.verify.mujoco_model.build_mujoco_spec` spec saved
 with ``MjSpec.to_xml`` (written as specified, every number exact).
+
+:func:`export_result_design` (``codesign export``) writes either design of a
+solve folder, read through :func:`~codesign_nlp.results.store.load_result`,
+with its design-rule inertias.
 """
 
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
-from typing import Mapping, Sequence
+from pathlib import Path
+from typing import Any, Mapping
 
 import numpy as np
 import pinocchio as pin
 
+from codesign_nlp.exceptions import CodesignError, DesignError
+from codesign_nlp.io import write_text_atomic
 from codesign_nlp.model.design import Design
-from codesign_nlp.exceptions import DesignError
-from codesign_nlp.verify.mujoco_model import MujocoSettings, build_mujoco_spec, compile_spec, relative_placement
+from codesign_nlp.results.store import DESIGN_LABELS, load_result
+from codesign_nlp.verify.mujoco_model import build_mujoco_spec, compile_spec, relative_placement
 
 __all__ = [
     "EFFORT_LIMIT",
+    "EXPORT_FORMATS",
     "POSITION_LIMIT",
     "VELOCITY_LIMIT",
     "design_to_mjcf",
     "design_to_urdf",
+    "export_result_design",
     "urdf_link_name",
 ]
 
 POSITION_LIMIT = 1e6  # [rad] "no limit" for revolute joints
 EFFORT_LIMIT = 1e6  # [N m]
 VELOCITY_LIMIT = 1e6  # [rad/s]
+EXPORT_FORMATS = {"urdf": "urdf", "mjcf": "xml"}  # format -> file extension
 
 
 def _fmt(values) -> str:
@@ -169,30 +179,69 @@ def design_to_mjcf(
     design: Design,
     joint_inertias: Mapping[str, pin.Inertia] | None = None,
     *,
-    floating_base: bool = False,
-    base_inertia: pin.Inertia | None = None,
     name: str = "robot",
-    gravity: Sequence[float] = (0.0, 0.0, -9.81),
-    settings: MujocoSettings | None = None,
-    foot_radius: float = 0.02,
-    floor: bool = False,
+    **spec_options: Any,
 ) -> str:
-    """MJCF text of a design; arguments as
-    :func:`~codesign_nlp.verify.mujoco_model.build_mujoco_spec`.
+    """MJCF text of a design.
+
+    Args:
+        design: The design.
+        joint_inertias: joint name -> inertia in that joint's frame.
+        name: Model name.
+        **spec_options: Further keyword arguments of
+            :func:`~codesign_nlp.verify.mujoco_model.build_mujoco_spec`
+            (``floating_base``, ``base_inertia``, ``gravity``, ``settings``,
+            ``foot_radius``, ``floor``).
 
     The spec is compiled first, so a design MuJoCo rejects raises
     :class:`DesignError` here rather than when the file is loaded.
     """
-    spec = build_mujoco_spec(
-        design,
-        joint_inertias,
-        floating_base=floating_base,
-        base_inertia=base_inertia,
-        gravity=gravity,
-        settings=settings,
-        foot_radius=foot_radius,
-        floor=floor,
-        name=name,
-    )
-    compile_spec(spec, design, floating_base=floating_base)
+    spec = build_mujoco_spec(design, joint_inertias, name=name, **spec_options)
+    compile_spec(spec, design, floating_base=bool(spec_options.get("floating_base", False)))
     return spec.to_xml()
+
+
+def export_result_design(
+    result_dir: str | Path,
+    fmt: str,
+    design_label: str = "optimised",
+    output: str | Path | None = None,
+) -> Path:
+    """Write one design of a solve, with its design-rule inertias, as URDF or MJCF.
+
+    Args:
+        result_dir: A ``codesign solve`` output folder (read with
+            :func:`~codesign_nlp.results.store.load_result`).
+        fmt: ``"urdf"`` or ``"mjcf"`` (:data:`EXPORT_FORMATS`).
+        design_label: ``"initial"`` or ``"optimised"``.
+        output: Destination file (default ``result_dir/design_<label>.urdf``
+            or ``.xml``); its folder is created if missing.
+
+    Returns:
+        The written path (written atomically).
+
+    Raises:
+        CodesignError: an unknown format or design label, missing or invalid
+            result files.
+    """
+    if fmt not in EXPORT_FORMATS:
+        raise CodesignError(f"unknown export format '{fmt}' (expected one of {sorted(EXPORT_FORMATS)})")
+    if design_label not in DESIGN_LABELS:
+        raise CodesignError(f"unknown design '{design_label}' (expected one of {sorted(DESIGN_LABELS)})")
+    loaded = load_result(result_dir)
+    problem = loaded.problem
+    design = loaded.designs[design_label]
+    inertias = loaded.rule.joint_inertias(design)
+    floating = problem.floating_base
+    base_inertia = loaded.rule.base_body_inertia(design) if floating else None
+    name = f"{problem.name}_{design_label}"
+    if fmt == "urdf":
+        text = design_to_urdf(design, inertias, floating_base=floating, base_inertia=base_inertia, name=name)
+    else:
+        text = design_to_mjcf(
+            design, inertias, floating_base=floating, base_inertia=base_inertia, name=name,
+            gravity=problem.gravity, floor=floating,
+        )
+    path = Path(output) if output is not None else loaded.directory / f"design_{design_label}.{EXPORT_FORMATS[fmt]}"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    return write_text_atomic(path, text)

@@ -13,9 +13,10 @@ import pinocchio as pin
 import pytest
 
 from codesign_nlp import io as io_utils
+from codesign_nlp.app import cli
 from codesign_nlp.model.design import Design, Frame, design_from_pinocchio_model
-from codesign_nlp.exceptions import DesignError
-from codesign_nlp.export import design_to_mjcf, design_to_urdf, urdf_link_name
+from codesign_nlp.exceptions import CodesignError, DesignError
+from codesign_nlp.export import design_to_mjcf, design_to_urdf, export_result_design, urdf_link_name
 from codesign_nlp.io import write_json_atomic, write_npz_atomic, write_text_atomic
 from codesign_nlp.verify.mujoco_model import (
     mujoco_to_pinocchio_acceleration,
@@ -23,6 +24,8 @@ from codesign_nlp.verify.mujoco_model import (
     pinocchio_to_mujoco_force,
     pinocchio_to_mujoco_state,
 )
+from codesign_nlp.results.store import load_result
+from result_folders import pinocchio_model, write_two_r_result
 
 RTOL = 1e-8
 LAIKAGO_FEET = ["FL_foot", "FR_foot", "RL_foot", "RR_foot"]
@@ -304,3 +307,41 @@ def test_npz_refuses_object_arrays(tmp_path):
     with np.load(path) as npz:
         np.testing.assert_array_equal(npz["a"], np.zeros(2))
     assert leftover_temp_files(tmp_path) == []
+
+
+@pytest.fixture(scope="module")
+def result_dir(tmp_path_factory):
+    """A synthetic 2-R solve folder."""
+    return write_two_r_result(tmp_path_factory.mktemp("result"))
+
+
+def test_cli_export_urdf_matches_design_dynamics(result_dir, tmp_path):
+    """`codesign export --format urdf` writes a URDF whose rnea equals the design's."""
+    assert cli.main(["export", str(result_dir), "--format", "urdf"]) == 0
+    design = load_result(result_dir).designs["optimised"]
+    expected = pinocchio_model(design)
+    loaded = pin.buildModelFromXML((result_dir / "design_optimised.urdf").read_text())
+    loaded.gravity = expected.gravity
+    rng = np.random.default_rng(1)
+    for _ in range(5):
+        q, dq, ddq = rng.standard_normal((3, 2))
+        np.testing.assert_allclose(
+            pin.rnea(loaded, loaded.createData(), q, dq, ddq),
+            pin.rnea(expected, expected.createData(), q, dq, ddq),
+            rtol=1e-10, atol=1e-10,
+        )
+
+    output = tmp_path / "initial.xml"
+    assert cli.main(["export", str(result_dir), "--format", "mjcf", "--design", "initial", "--output", str(output)]) == 0
+    model = mujoco.MjModel.from_xml_string(output.read_text())
+    assert model.nv == 2 and model.opt.gravity[1] == pytest.approx(-9.81)
+
+
+def test_export_result_design_rejects_unknown_format_and_design(result_dir):
+    """Unknown formats and design labels raise CodesignError naming the choices."""
+    with pytest.raises(CodesignError, match="unknown export format 'sdf'"):
+        export_result_design(result_dir, "sdf")
+    with pytest.raises(CodesignError, match="unknown design 'final'"):
+        export_result_design(result_dir, "urdf", "final")
+    assert export_result_design(result_dir, "mjcf").name == "design_optimised.xml"
+

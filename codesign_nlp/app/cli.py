@@ -152,19 +152,17 @@ def _print_legged_verify(report: dict, result_dir: Path) -> int:
 
 def _command_verify(args: argparse.Namespace) -> int:
     """Simulate a solve in MuJoCo; exit 0 if every threshold passes, 2 if not."""
-    from codesign_nlp.verify.verification import verify_result
+    from codesign_nlp.verify.controllers import LeggedController
+    from codesign_nlp.verify.legged_simulation import LeggedVerification
+    from codesign_nlp.verify.report import verify_result
 
-    legged_controller = None
-    if args.kp is not None or args.kd is not None or args.kf is not None:
-        from codesign_nlp.verify.legged_verification import LeggedController
-
-        defaults = LeggedController()
-        legged_controller = LeggedController(
-            kp=defaults.kp if args.kp is None else args.kp,
-            kd=defaults.kd if args.kd is None else args.kd,
-            kf=defaults.kf if args.kf is None else args.kf,
-        )
-    report = verify_result(args.result_dir, render=args.render, legged_controller=legged_controller)
+    defaults = LeggedController()
+    legged = LeggedVerification(controller=LeggedController(
+        kp=defaults.kp if args.kp is None else args.kp,
+        kd=defaults.kd if args.kd is None else args.kd,
+        kf=defaults.kf if args.kf is None else args.kf,
+    ))
+    report = verify_result(args.result_dir, render=args.render, legged=legged)
     print(f"codesign verify: {report['problem']['name']} ({args.result_dir})")
     if report.get("kind") == "legged":
         return _print_legged_verify(report, args.result_dir)
@@ -203,7 +201,7 @@ def _command_verify(args: argparse.Namespace) -> int:
 
 def _command_export(args: argparse.Namespace) -> int:
     """Write a design of a solve (with its design-rule inertias) as URDF or MJCF."""
-    from codesign_nlp.verify.verification import export_result_design
+    from codesign_nlp.export import export_result_design
 
     path = export_result_design(args.result_dir, args.format, args.design, args.output)
     print(f"wrote {path}")

@@ -516,7 +516,7 @@ def _mark_solver_status(section: Section, outcome: SolveOutcome | None) -> None:
 
 def _verify(out_dir: Path) -> dict:
     """The MuJoCo check of a solve folder (raises when unavailable)."""
-    from codesign_nlp.verify.verification import verify_result
+    from codesign_nlp.verify.report import verify_result
 
     return verify_result(out_dir)
 
@@ -655,20 +655,14 @@ def _leg_length(lengths: dict | None, leg: str, index: int) -> float | None:
 def _legged_verify(folder: Path, duration: float | None = None) -> dict:
     """The MuJoCo check of a legged solve (writes ``verify.json``).
 
-    :func:`codesign_nlp.verify.legged_verification.verify_legged` (with
-    ``duration``: only the first seconds of the gait, for ``--quick``), else
-    :func:`codesign_nlp.verify.verification.verify_result`. Raises when the check is
+    :func:`codesign_nlp.verify.report.verify_result` (with ``duration``: only
+    the first seconds of the gait, for ``--quick``). Raises when the check is
     not available.
     """
-    try:
-        from codesign_nlp.verify.legged_verification import verify_legged
-    except ImportError:
-        verify_legged = None
-    if verify_legged is None:
-        return _verify(folder)
-    from codesign_nlp.verify.verification import load_result
+    from codesign_nlp.verify.legged_simulation import LeggedVerification
+    from codesign_nlp.verify.report import verify_result
 
-    report = verify_legged(load_result(folder), duration=duration)
+    report = verify_result(folder, legged=LeggedVerification(duration=duration))
     if duration is not None:
         report = dict(report, partial=True,
                       method=f"--quick: only the first {duration:g} s of the gait walked, no MuJoCo effort reported")
@@ -679,33 +673,29 @@ def _legged_torque_series(folder: Path, duration: float | None = None) -> dict:
     """Per-leg MuJoCo torques at the plan's samples, both designs (Figure 4.9).
 
     Walks both designs again with
-    :func:`~codesign_nlp.verify.legged_verification.simulate_legged_plan` (its
-    default settings and controller, as the check) and returns arrays shaped
-    like ``solution.npz``: ``<leg>/times``, ``<leg>/joints``,
-    ``<leg>/initial_tau`` and ``<leg>/tau`` (NaN after a fall).
+    :func:`~codesign_nlp.verify.legged_simulation.simulate_result_design` (its default
+    settings and controller, as the check) and returns arrays shaped like
+    ``solution.npz``: ``<leg>/times``, ``<leg>/joints``, ``<leg>/initial_tau``
+    and ``<leg>/tau`` (NaN after a fall).
     """
-    import pinocchio as pin
-
-    from codesign_nlp.verify import legged_verification as lv
-    from codesign_nlp.verify.verification import DESIGN_LABELS, load_result
+    from codesign_nlp.results.store import DESIGN_LABELS, load_result
+    from codesign_nlp.verify.legged_simulation import LeggedVerification, simulate_result_design
 
     loaded = load_result(folder)
+    options = LeggedVerification(duration=duration)
     arrays: dict[str, np.ndarray] = {}
-    for label, prefix in DESIGN_LABELS.items():
-        design = loaded.designs[label]
-        plan = lv.legged_plan_from_result(loaded, label)
-        base = pin.Inertia.FromDynamicParameters(np.asarray(loaded.rule.base_inertia(design), dtype=float))
-        walked = plan.times[-1] if duration is None else min(duration, plan.times[-1])
-        _print(f"    MuJoCo: walking the {label} design for the torque series ({walked:.1f} of {plan.times[-1]:.1f} s)")
-        sim = lv.simulate_legged_plan(design, loaded.rule.joint_inertias(design), base, loaded.problem.gravity, plan,
-                                      duration=duration)
+    gait_duration = loaded.problem.gait.parameters.duration
+    walked = gait_duration if duration is None else min(duration, gait_duration)
+    for label in DESIGN_LABELS:
+        _print(f"    MuJoCo: walking the {label} design for the torque series ({walked:.1f} of {gait_duration:.1f} s)")
+        plan, sim = simulate_result_design(loaded, label, options)
         tau = np.asarray(sim.tau_at_samples, dtype=float)
         column = 0
         for leg in plan.legs:
             n = len(leg.joints)
             arrays[f"{leg.name}/times"] = np.asarray(plan.times)[: tau.shape[0]]
             arrays[f"{leg.name}/joints"] = np.asarray(leg.joints)
-            arrays[f"{leg.name}/{prefix}tau"] = tau[:, column:column + n]
+            arrays[loaded.design_key(leg.name, label, "tau")] = tau[:, column:column + n]
             column += n
     return arrays
 

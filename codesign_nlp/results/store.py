@@ -1,27 +1,53 @@
-"""Result records of a solve: ``result.json`` and ``solution.npz``.
+"""Result folders of a solve: ``result.json`` and ``solution.npz``, written and read back.
 
-Every solver writes the same schema (see :func:`result_record`); files are
-written atomically (a temporary file in the same folder, then ``os.replace``),
-so a crash never leaves a half-written result.
+Writing: every solver writes the same schema (see :func:`result_record`);
+files are written atomically (a temporary file in the same folder, then
+``os.replace``), so a crash never leaves a half-written result.
+
+Reading: :func:`load_result` reads a folder back into a :class:`LoadedResult`
+(the two files, the problem file they name, and both designs rebuilt from the
+saved frame placements). Everything that reads a result folder (``codesign
+verify``, ``codesign export``, ``codesign reproduce``) reads it here; arrays
+of either design are named ``<task or leg>/<prefix><quantity>`` with the
+prefix of :data:`DESIGN_LABELS`.
 """
 
 from __future__ import annotations
 
+import json
 import platform
+import zipfile
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import casadi
 import numpy as np
 import pinocchio
 
-from codesign_nlp.version import __version__
+from codesign_nlp.exceptions import CodesignError
 from codesign_nlp.io import write_json_atomic, write_npz_atomic
+from codesign_nlp.model.design import Design
+from codesign_nlp.model.design_rules import DesignRule
+from codesign_nlp.problem.load import Problem, load_problem
+from codesign_nlp.version import __version__
 
 __all__ = [
+    "DESIGN_LABELS",
+    "LoadedResult",
+    "load_result",
     "result_record",
+    "solution_arrays",
     "versions",
     "write_result",
 ]
+
+# design label -> prefix of its arrays in solution.npz
+DESIGN_LABELS = {"initial": "initial_", "optimised": ""}
+# design label -> (result.json key of the planner's effort, key of the leg lengths)
+_RECORD_KEYS = {
+    "initial": ("effort_initial", "leg_lengths_initial_m"),
+    "optimised": ("effort_final", "leg_lengths_m"),
+}
 
 
 def versions() -> dict[str, str]:
@@ -139,3 +165,162 @@ def write_result(out_dir: Path, record: dict, arrays: dict[str, np.ndarray]) -> 
     out_dir.mkdir(parents=True, exist_ok=True)
     write_npz_atomic(out_dir / "solution.npz", **arrays)
     write_json_atomic(out_dir / "result.json", record)
+
+
+# ================================================================ reading
+@dataclass(frozen=True, eq=False)
+class LoadedResult:
+    """A ``codesign solve`` folder read back.
+
+    Attributes:
+        directory: The folder.
+        record: ``result.json`` as a dictionary.
+        arrays: ``solution.npz`` arrays by name.
+        problem: The problem it was solved for.
+        designs: ``"initial"`` and ``"optimised"`` designs (problem design
+            with the saved frame placements).
+        rule: The problem's design rule.
+        warnings: Non-fatal findings (e.g. the problem file changed since).
+    """
+
+    directory: Path
+    record: dict = field(repr=False)
+    arrays: dict[str, np.ndarray] = field(repr=False)
+    problem: Problem = field(repr=False)
+    designs: dict[str, Design] = field(repr=False)
+    rule: DesignRule = field(repr=False)
+    warnings: tuple[str, ...] = ()
+
+    @property
+    def result_file(self) -> Path:
+        """``DIR/result.json``."""
+        return self.directory / "result.json"
+
+    @property
+    def solution_file(self) -> Path:
+        """``DIR/solution.npz``."""
+        return self.directory / "solution.npz"
+
+    @property
+    def sha256_matches(self) -> bool:
+        """Whether the problem file is the one solved (its sha256 is the one in ``result.json``)."""
+        return self.record["problem"].get("sha256") == self.problem.sha256
+
+    def array(self, key: str) -> np.ndarray:
+        """One ``solution.npz`` array.
+
+        Raises:
+            CodesignError: the array is missing (the message names the file).
+        """
+        if key not in self.arrays:
+            raise CodesignError(f"{self.solution_file}: missing array '{key}'")
+        return self.arrays[key]
+
+    def design_key(self, owner: str, label: str, quantity: str) -> str:
+        """Name of one design's array, e.g. ``("FR", "initial", "tau")`` -> ``"FR/initial_tau"``.
+
+        Args:
+            owner: Task or leg name.
+            label: ``"initial"`` or ``"optimised"``.
+            quantity: ``q``, ``dq``, ``ddq``, ``tau``, ``forces`` or ``control_points``.
+        """
+        return f"{owner}/{DESIGN_LABELS[label]}{quantity}"
+
+    def design_array(self, owner: str, label: str, quantity: str) -> np.ndarray:
+        """One design's array (:meth:`design_key`); raises as :meth:`array`."""
+        return self.array(self.design_key(owner, label, quantity))
+
+    def reported_effort(self, label: str) -> float | None:
+        """The planner's effort of a design from ``result.json`` [N^2 m^2 s], None if absent."""
+        value = self.record.get(_RECORD_KEYS[label][0])
+        return value if isinstance(value, (int, float)) else None
+
+    def recorded_leg_lengths(self, label: str) -> dict | None:
+        """Leg -> link -> length [m] of a design from ``result.json`` (legged results), or None."""
+        return self.record.get(_RECORD_KEYS[label][1])
+
+
+def _read_json(path: Path) -> dict:
+    if not path.is_file():
+        raise CodesignError(f"{path}: result file not found (run `codesign solve` to write it)")
+    try:
+        record = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
+        raise CodesignError(f"{path}: not a valid JSON result file: {error}") from None
+    if not isinstance(record, dict):
+        raise CodesignError(f"{path}: expected a JSON object, got {type(record).__name__}")
+    return record
+
+
+def _read_npz(path: Path) -> dict[str, np.ndarray]:
+    if not path.is_file():
+        raise CodesignError(f"{path}: solution file not found (run `codesign solve` to write it)")
+    try:
+        with np.load(path, allow_pickle=False) as archive:
+            return {name: archive[name] for name in archive.files}
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as error:
+        raise CodesignError(f"{path}: not a valid .npz solution file: {error}") from None
+
+
+def _problem_path(record: dict, result_file: Path) -> Path:
+    try:
+        text = record["problem"]["path"]
+    except (KeyError, TypeError):
+        raise CodesignError(f"{result_file}: missing key 'problem.path'") from None
+    if not isinstance(text, str):
+        raise CodesignError(f"{result_file}: problem.path must be a string, got {text!r}")
+    path = Path(text)
+    candidates = [path] if path.is_absolute() else [path, result_file.parent / path]
+    for candidate in candidates:
+        if candidate.is_file():
+            return candidate
+    raise CodesignError(f"{result_file}: problem.path '{text}' does not exist")
+
+
+def load_result(result_dir: str | Path) -> LoadedResult:
+    """Read ``result.json``, ``solution.npz`` and the problem file they name.
+
+    Args:
+        result_dir: A folder written by ``codesign solve``.
+
+    Returns:
+        The :class:`LoadedResult`, with the initial (``frames_initial``) and
+        optimised (``frames``) designs rebuilt with
+        :meth:`Design.with_placements` on the problem's design.
+
+    Raises:
+        CodesignError: a missing or invalid file or key (the message names
+            the file); :class:`~codesign_nlp.exceptions.ProblemFileError` for
+            an invalid problem file.
+    """
+    directory = Path(result_dir)
+    if not directory.is_dir():
+        raise CodesignError(f"{directory}: result folder not found")
+    result_file = directory / "result.json"
+    solution_file = directory / "solution.npz"
+    record = _read_json(result_file)
+    arrays = _read_npz(solution_file)
+    problem = load_problem(_problem_path(record, result_file))
+    notes = []
+    saved_sha = record["problem"].get("sha256")
+    if saved_sha is not None and saved_sha != problem.sha256:
+        notes.append(f"{problem.path} changed since the solve (sha256 differs from {result_file})")
+    base_design = problem.build_design()
+    for key in ("frame_names", "frames_initial", "frames"):
+        if key not in arrays:
+            raise CodesignError(f"{solution_file}: missing array '{key}'")
+    frame_names = [str(name) for name in arrays["frame_names"]]
+    if sorted(frame_names) != sorted(base_design.names):
+        raise CodesignError(
+            f"{solution_file}: frame_names {frame_names} differ from the problem's frames {list(base_design.names)}"
+        )
+    designs = {}
+    for label, key in (("initial", "frames_initial"), ("optimised", "frames")):
+        frames = np.asarray(arrays[key], dtype=float)
+        if frames.shape != (len(frame_names), 4, 4):
+            raise CodesignError(f"{solution_file}: {key} must have shape ({len(frame_names)}, 4, 4), got {frames.shape}")
+        try:
+            designs[label] = base_design.with_placements(dict(zip(frame_names, frames)))
+        except CodesignError as error:
+            raise CodesignError(f"{solution_file}: {key}: {error}") from None
+    return LoadedResult(directory, record, arrays, problem, designs, problem.build_design_rule(), tuple(notes))

@@ -53,7 +53,7 @@ State layout (same joint order as the Pinocchio model of the design):
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Mapping, Sequence
+from typing import Any, Mapping, Sequence
 
 import mujoco
 import numpy as np
@@ -409,18 +409,16 @@ def mujoco_joint_names(model: mujoco.MjModel) -> tuple[str, ...]:
 
 
 def build_mujoco_model(
-    design: Design,
-    joint_inertias: Mapping[str, pin.Inertia] | None = None,
-    *,
-    floating_base: bool = False,
-    base_inertia: pin.Inertia | None = None,
-    gravity: Sequence[float] = (0.0, 0.0, -9.81),
-    settings: MujocoSettings | None = None,
-    foot_radius: float = 0.02,
-    floor: bool = False,
-    name: str = "codesign_design",
+    design: Design, joint_inertias: Mapping[str, pin.Inertia] | None = None, **spec_options: Any
 ) -> mujoco.MjModel:
-    """Compiled MuJoCo model of a design; arguments as :func:`build_mujoco_spec`.
+    """Compiled MuJoCo model of a design.
+
+    Args:
+        design: The design.
+        joint_inertias: joint name -> inertia in that joint's frame.
+        **spec_options: Keyword arguments of :func:`build_mujoco_spec`
+            (``floating_base``, ``base_inertia``, ``gravity``, ``settings``,
+            ``foot_radius``, ``floor``, ``name``).
 
     Returns:
         The model; its joints are (the free joint, named as the base, then)
@@ -432,18 +430,8 @@ def build_mujoco_model(
         DesignError: as :func:`build_mujoco_spec`, or when MuJoCo rejects the
             model (the message is MuJoCo's).
     """
-    spec = build_mujoco_spec(
-        design,
-        joint_inertias,
-        floating_base=floating_base,
-        base_inertia=base_inertia,
-        gravity=gravity,
-        settings=settings,
-        foot_radius=foot_radius,
-        floor=floor,
-        name=name,
-    )
-    return compile_spec(spec, design, floating_base=floating_base)
+    spec = build_mujoco_spec(design, joint_inertias, **spec_options)
+    return compile_spec(spec, design, floating_base=bool(spec_options.get("floating_base", False)))
 
 
 def compile_spec(spec: mujoco.MjSpec, design: Design, *, floating_base: bool) -> mujoco.MjModel:
