@@ -29,8 +29,12 @@ from codesign_nlp.app.comparison import DEFAULT_SOLVERS, compare_transcribed, fo
 from codesign_nlp.app.pipeline import iteration_limit_overrides, load_and_transcribe, solve_transcribed, write_outcome
 from codesign_nlp.app.reproduce import DEFAULT_TIME_LIMIT_S, TARGETS, run_reproduction
 from codesign_nlp.exceptions import CodesignError, SolverError
+from codesign_nlp.export import export_result_design
 from codesign_nlp.problem.load import load_problem
 from codesign_nlp.solvers.registry import SOLVERS
+from codesign_nlp.verify.controllers import LeggedController
+from codesign_nlp.verify.legged_simulation import LeggedVerification
+from codesign_nlp.verify.report import verify_result
 from codesign_nlp.version import __version__
 
 __all__ = ["main"]
@@ -143,19 +147,13 @@ def _print_legged_verify(report: dict, result_dir: Path) -> int:
 
 def _command_verify(args: argparse.Namespace) -> int:
     """Simulate a solve in MuJoCo; exit 0 if every threshold passes, 2 if not."""
-    from codesign_nlp.verify.verification import verify_result
-
-    legged_controller = None
-    if args.kp is not None or args.kd is not None or args.kf is not None:
-        from codesign_nlp.verify.legged_verification import LeggedController
-
-        defaults = LeggedController()
-        legged_controller = LeggedController(
-            kp=defaults.kp if args.kp is None else args.kp,
-            kd=defaults.kd if args.kd is None else args.kd,
-            kf=defaults.kf if args.kf is None else args.kf,
-        )
-    report = verify_result(args.result_dir, render=args.render, legged_controller=legged_controller)
+    defaults = LeggedController()
+    legged = LeggedVerification(controller=LeggedController(
+        kp=defaults.kp if args.kp is None else args.kp,
+        kd=defaults.kd if args.kd is None else args.kd,
+        kf=defaults.kf if args.kf is None else args.kf,
+    ))
+    report = verify_result(args.result_dir, render=args.render, legged=legged)
     print(f"codesign verify: {report['problem']['name']} ({args.result_dir})")
     if report.get("kind") == "legged":
         return _print_legged_verify(report, args.result_dir)
@@ -194,8 +192,6 @@ def _command_verify(args: argparse.Namespace) -> int:
 
 def _command_export(args: argparse.Namespace) -> int:
     """Write a design of a solve (with its design-rule inertias) as URDF or MJCF."""
-    from codesign_nlp.verify.verification import export_result_design
-
     path = export_result_design(args.result_dir, args.format, args.design, args.output)
     print(f"wrote {path}")
     return 0

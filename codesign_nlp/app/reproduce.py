@@ -31,11 +31,10 @@ in-process, enforce the time limit between iterations.
 :func:`run_reproduction` returns a :class:`Reproduction`; the command exits
 0 when every step ran, 2 otherwise.
 
-MuJoCo checks: :func:`codesign_nlp.verify.verification.verify_result` for the 2-R
-arm; :func:`codesign_nlp.verify.legged_verification.verify_legged` for Laikago
-(Table 4.2 "Effort (MuJoCo)"), plus a second walk of both designs with
-:func:`~codesign_nlp.verify.legged_verification.simulate_legged_plan` for the torque
-series of Figure 4.9. ``--quick`` walks only the first
+MuJoCo checks: :func:`codesign_nlp.verify.report.verify_result` for the 2-R
+arm and for Laikago (Table 4.2 "Effort (MuJoCo)"), plus a second walk of both
+designs (:func:`codesign_nlp.verify.legged_simulation.simulate_result_design`) for the
+torque series of Figure 4.9. ``--quick`` walks only the first
 :data:`QUICK_MUJOCO_DURATION_S` s and reports no MuJoCo effort. The free
 Laikago design (Figure 4.10) is not simulated (nor was it in the thesis).
 
@@ -66,9 +65,11 @@ from codesign_nlp.app.pipeline import iteration_limit_overrides, load_and_transc
 from codesign_nlp.exceptions import CodesignError, SolveFailed, StepTimeout
 from codesign_nlp.io import write_text_atomic
 from codesign_nlp.problem.load import load_problem
-from codesign_nlp.results.store import versions
+from codesign_nlp.results.store import DESIGN_LABELS, load_result, versions
 from codesign_nlp.solvers.base import CompositeObserver, IterationRecord, SolveObserver, SolverEntry, SolveStart
 from codesign_nlp.solvers.registry import SOLVERS
+from codesign_nlp.verify.legged_simulation import LeggedVerification, simulate_result_design
+from codesign_nlp.verify.report import verify_result
 
 __all__ = [
     "DIFFERENCE_THRESHOLD",
@@ -523,8 +524,6 @@ def _mark_solver_status(section: Section, outcome: _Solved | None) -> None:
 
 def _verify(out_dir: Path) -> dict:
     """The MuJoCo check of a solve folder (raises when unavailable)."""
-    from codesign_nlp.verify.verification import verify_result
-
     return verify_result(out_dir)
 
 
@@ -660,20 +659,11 @@ def _leg_length(lengths: dict | None, leg: str, index: int) -> float | None:
 def _legged_verify(folder: Path, duration: float | None = None) -> dict:
     """The MuJoCo check of a legged solve (writes ``verify.json``).
 
-    :func:`codesign_nlp.verify.legged_verification.verify_legged` (with
-    ``duration``: only the first seconds of the gait, for ``--quick``), else
-    :func:`codesign_nlp.verify.verification.verify_result`. Raises when the check is
+    :func:`codesign_nlp.verify.report.verify_result` (with ``duration``: only
+    the first seconds of the gait, for ``--quick``). Raises when the check is
     not available.
     """
-    try:
-        from codesign_nlp.verify.legged_verification import verify_legged
-    except ImportError:
-        verify_legged = None
-    if verify_legged is None:
-        return _verify(folder)
-    from codesign_nlp.verify.verification import load_result
-
-    report = verify_legged(load_result(folder), duration=duration)
+    report = verify_result(folder, legged=LeggedVerification(duration=duration))
     if duration is not None:
         report = dict(report, partial=True,
                       method=f"--quick: only the first {duration:g} s of the gait walked, no MuJoCo effort reported")
@@ -684,33 +674,26 @@ def _legged_torque_series(folder: Path, duration: float | None = None) -> dict:
     """Per-leg MuJoCo torques at the plan's samples, both designs (Figure 4.9).
 
     Walks both designs again with
-    :func:`~codesign_nlp.verify.legged_verification.simulate_legged_plan` (its
-    default settings and controller, as the check) and returns arrays shaped
-    like ``solution.npz``: ``<leg>/times``, ``<leg>/joints``,
-    ``<leg>/initial_tau`` and ``<leg>/tau`` (NaN after a fall).
+    :func:`~codesign_nlp.verify.legged_simulation.simulate_result_design` (its default
+    settings and controller, as the check) and returns arrays shaped like
+    ``solution.npz``: ``<leg>/times``, ``<leg>/joints``, ``<leg>/initial_tau``
+    and ``<leg>/tau`` (NaN after a fall).
     """
-    import pinocchio as pin
-
-    from codesign_nlp.verify import legged_verification as lv
-    from codesign_nlp.verify.verification import DESIGN_LABELS, load_result
-
     loaded = load_result(folder)
+    options = LeggedVerification(duration=duration)
     arrays: dict[str, np.ndarray] = {}
-    for label, prefix in DESIGN_LABELS.items():
-        design = loaded.designs[label]
-        plan = lv.legged_plan_from_result(loaded, label)
-        base = pin.Inertia.FromDynamicParameters(np.asarray(loaded.rule.base_inertia(design), dtype=float))
-        walked = plan.times[-1] if duration is None else min(duration, plan.times[-1])
-        _print(f"    MuJoCo: walking the {label} design for the torque series ({walked:.1f} of {plan.times[-1]:.1f} s)")
-        sim = lv.simulate_legged_plan(design, loaded.rule.joint_inertias(design), base, loaded.problem.gravity, plan,
-                                      duration=duration)
+    gait_duration = loaded.problem.gait.parameters.duration
+    walked = gait_duration if duration is None else min(duration, gait_duration)
+    for label in DESIGN_LABELS:
+        _print(f"    MuJoCo: walking the {label} design for the torque series ({walked:.1f} of {gait_duration:.1f} s)")
+        plan, sim = simulate_result_design(loaded, label, options)
         tau = np.asarray(sim.tau_at_samples, dtype=float)
         column = 0
         for leg in plan.legs:
             n = len(leg.joints)
             arrays[f"{leg.name}/times"] = np.asarray(plan.times)[: tau.shape[0]]
             arrays[f"{leg.name}/joints"] = np.asarray(leg.joints)
-            arrays[f"{leg.name}/{prefix}tau"] = tau[:, column:column + n]
+            arrays[loaded.design_key(leg.name, label, "tau")] = tau[:, column:column + n]
             column += n
     return arrays
 
@@ -836,7 +819,7 @@ def _table_4_2(out: Path, problems: Path, options: _RunOptions) -> Section:
         series = None
         if outcome.arrays:
             series = _run_step(section, "MuJoCo torque series (Figure 4.9)",
-                               "(codesign_nlp.verify.legged_verification.simulate_legged_plan, both designs)",
+                               "(codesign_nlp.verify.legged_simulation.simulate_result_design, both designs)",
                                lambda: _legged_torque_series(folder, QUICK_MUJOCO_DURATION_S if quick else None))
         if series:
             _figure(section, out, "figure_4_9_joint_torques_mujoco.png",

@@ -519,7 +519,7 @@ class GaitSpec:
     The trunk motion and the world foot paths are prescribed by
     :func:`codesign_nlp.problem.gait.quasi_static_gait`; the legs' joint motions are
     B-splines over the whole gait and the stance-foot forces are variables
-    (:class:`codesign_nlp.nlp.legged.LeggedCodesignNLP`).
+    (:class:`codesign_nlp.nlp.robot.CodesignNLP`).
 
     Attributes:
         parameters: The :class:`~codesign_nlp.problem.gait.QuasiStaticGaitParameters`.
