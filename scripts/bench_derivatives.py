@@ -17,6 +17,13 @@ moving trunk, the 6-DOF UR5 (example-robot-data). Times are the best of
 ``--repeats`` runs (``time.perf_counter``; finite differences, being slow,
 the best of ``max(1, repeats // 5)``).
 
+The Jacobians must agree: relative to the largest entry of (i), (ii) within
+``--fd-rtol`` (default 1e-6: central differences with step 1e-6 have an
+O(h^2) truncation and an O(eps / h) rounding error, about 1e-10 here) and
+(iii), (i') within ``--exact-rtol`` (default 1e-10: the same quantity up to
+rounding). A disagreement is printed (chain, methods, difference) and the
+script exits 1, so that CI fails.
+
 Usage::
 
     python scripts/bench_derivatives.py            # 161 samples, 20 repeats
@@ -26,6 +33,7 @@ Usage::
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 from dataclasses import dataclass
 from typing import Callable
@@ -40,6 +48,8 @@ from codesign_nlp.dynamics.chain import base_frame_inertias, chain_model, serial
 from codesign_nlp.dynamics.symbolic import casadi_chain_jacobian_function
 
 GRAVITY = np.array([0.0, 0.0, -9.81])
+FD_RTOL = 1e-6  # (ii) against (i), relative to max |J|: truncation O(h^2) + rounding O(eps / h)
+EXACT_RTOL = 1e-10  # (iii) and (i') against (i), relative to max |J|: rounding only
 
 
 @dataclass(frozen=True)
@@ -269,19 +279,60 @@ def print_table(rows: list[dict]) -> None:
         print(f"      {r['case']:<12} build of jacobian + map {r['ad_build']:.2f} s, {r['ad_instructions']} SX instructions")
 
 
+@dataclass(frozen=True)
+class Tolerances:
+    """Largest accepted Jacobian differences, relative to max |J| of (i).
+
+    Attributes:
+        finite_differences: (ii) against (i) and against (iii).
+        exact: (iii) and (i') against (i).
+    """
+
+    finite_differences: float = FD_RTOL
+    exact: float = EXACT_RTOL
+
+
+def disagreements(rows: list[dict], tolerances: Tolerances) -> list[str]:
+    """One message per (chain, pair of methods) whose largest difference exceeds its tolerance."""
+    comparisons = (
+        ("fd_diff", "(ii) finite differences vs (i) analytic", tolerances.finite_differences),
+        ("fd_ad_diff", "(ii) finite differences vs (iii) AD", tolerances.finite_differences),
+        ("ad_diff", "(iii) AD vs (i) analytic", tolerances.exact),
+        ("loop_diff", "(i') recursive vs (i) analytic", tolerances.exact),
+    )
+    messages = []
+    for r in rows:
+        scale = max(float(r["scale"]), np.finfo(float).tiny)
+        for key, methods, rtol in comparisons:
+            relative = float(r[key]) / scale
+            if not relative <= rtol:  # NaN disagrees too
+                messages.append(
+                    f"{r['case']}: {methods} differ by {r[key]:.2e} = {relative:.1e} max|J| "
+                    f"(tolerance {rtol:.0e} max|J|)"
+                )
+    return messages
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Command-line entry point."""
+    """Command-line entry point: 0 when the Jacobians agree within the tolerances, 1 otherwise."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--samples", type=int, default=161, help="samples per trajectory (default 161)")
     parser.add_argument("--repeats", type=int, default=20, help="timing repeats, best kept (default 20)")
     parser.add_argument("--step", type=float, default=1e-6, help="finite-difference step (default 1e-6)")
     parser.add_argument("--cases", nargs="+", choices=sorted(CASES), default=["2r", "laikago", "ur5"])
     parser.add_argument("--quick", action="store_true", help="CI mode: 21 samples, 2 repeats")
+    parser.add_argument("--fd-rtol", type=float, default=FD_RTOL,
+                        help=f"finite differences vs the others, relative to max|J| (default {FD_RTOL:g})")
+    parser.add_argument("--exact-rtol", type=float, default=EXACT_RTOL,
+                        help=f"AD and the recursive method vs (i), relative to max|J| (default {EXACT_RTOL:g})")
     args = parser.parse_args(argv)
     samples, repeats = (21, 2) if args.quick else (args.samples, args.repeats)
     rows = [run_case(CASES[name](), samples, repeats, args.step) for name in args.cases]
     print_table(rows)
-    return 0
+    messages = disagreements(rows, Tolerances(args.fd_rtol, args.exact_rtol))
+    for message in messages:
+        print(f"Jacobians disagree: {message}", file=sys.stderr)
+    return 1 if messages else 0
 
 
 if __name__ == "__main__":

@@ -96,3 +96,7 @@ def write_reduced_legs(folder: Path) -> Path:
     path = Path(folder) / "reduced_legs.toml"
     path.write_text(text)
     return path
+
+SMALL_2R_DURATION_2_5 = SMALL_2R.replace("duration = 1.0", "duration = 2.5").replace(
+    "sample_step = 0.1", "sample_step = 0.125"
+)  # the same arm and circle over 2.5 s (21 samples): the motion's derivatives carry 1/T^d

@@ -91,3 +91,149 @@ def test_evaluate_checks_control_point_rows():
     spline = ClampedBSpline(3, 8, 1.0)
     with pytest.raises(InputShapeError, match="control_points"):
         spline.evaluate(np.zeros((7, 2)), [0.5])
+
+
+# ------------------------------------------------ every derivative order against independent references
+DEGREES = [1, 2, 3, 4, 5]
+DURATIONS = [1.0, 2.5, 0.4]
+
+
+def _clamped_uniform_knots(degree: int, n_control: int, duration: float) -> np.ndarray:
+    """degree + 1 knots at 0 and at the duration, uniform interior knots (written out, not from the module)."""
+    n_intervals = n_control - degree
+    interior = [duration * i / n_intervals for i in range(1, n_intervals)]
+    return np.array([0.0] * (degree + 1) + interior + [duration] * (degree + 1))
+
+
+def _cox_de_boor(knots: np.ndarray, degree: int, t: float, derivative: int) -> np.ndarray:
+    """All basis functions' derivative of order ``derivative`` at t by the Cox-de Boor recursion (eq. 3.2.9).
+
+    Degree 0: the indicator of the knot span holding t (right-continuous; at the
+    last knot the last non-empty span, so the basis is continuous from the left
+    there). Derivatives by ``N'_{i,k} = k N_{i,k-1} / (u_{i+k} - u_i) - k N_{i+1,k-1} / (u_{i+k+1} - u_{i+1})``
+    (eq. 3.2.11), values by the usual convex-combination recursion, 0/0 = 0.
+    Slow (one recursion per time); an independent reference for a few times.
+    """
+    u = np.asarray(knots, dtype=float)
+    spans = [i for i in range(len(u) - 1) if u[i] < u[i + 1] and u[i] <= t]
+    span = max(spans)
+
+    def ratio(a: float, b: float) -> float:
+        return 0.0 if b == 0.0 else a / b
+
+    def basis(k: int, d: int) -> np.ndarray:
+        n = len(u) - k - 1
+        if k == 0:
+            out = np.zeros(n)
+            if d == 0:
+                out[span] = 1.0
+            return out
+        lower = basis(k - 1, d - 1 if d > 0 else 0)
+        out = np.zeros(n)
+        for i in range(n):
+            left, right = lower[i], lower[i + 1]
+            if d > 0:
+                out[i] = k * ratio(left, u[i + k] - u[i]) - k * ratio(right, u[i + k + 1] - u[i + 1])
+            else:
+                out[i] = (ratio((t - u[i]) * left, u[i + k] - u[i])
+                          + ratio((u[i + k + 1] - t) * right, u[i + k + 1] - u[i + 1]))
+        return out
+
+    return basis(degree, derivative)
+
+
+def _check_times(spline: ClampedBSpline, seed: int) -> np.ndarray:
+    """End points, every distinct knot and random times strictly inside the knot spans [s]."""
+    rng = np.random.default_rng(seed)
+    knots = np.unique(spline.knots)
+    inside = rng.uniform(knots[:-1], knots[1:])
+    return np.concatenate([[0.0, spline.duration], knots, inside])
+
+
+@pytest.mark.parametrize("duration", DURATIONS)
+@pytest.mark.parametrize("degree", DEGREES)
+def test_every_derivative_order_matches_cox_de_boor(degree, duration):
+    """basis(t, d) equals the Cox-de Boor recursion for d = 0..degree at the ends, at every knot and inside."""
+    n_control = degree + 5
+    spline = ClampedBSpline(degree, n_control, duration)
+    np.testing.assert_allclose(spline.knots, _clamped_uniform_knots(degree, n_control, duration), rtol=0,
+                               atol=1e-14 * duration)
+    knots = spline.knots  # the same up to rounding; the module's, so that t at a knot is on the same side of it
+    times = _check_times(spline, seed=10 * degree)
+    for d in range(degree + 1):
+        expected = np.array([_cox_de_boor(knots, degree, t, d) for t in times])
+        scale = np.abs(expected).max()
+        assert scale > 0.0
+        np.testing.assert_allclose(spline.basis(times, d), expected, rtol=0, atol=1e-10 * scale, err_msg=f"d = {d}")
+
+
+@pytest.mark.parametrize("duration", DURATIONS)
+@pytest.mark.parametrize("degree", DEGREES)
+def test_derivative_of_order_degree_plus_one_is_zero(degree, duration):
+    """The (degree + 1)-th derivative (and higher) vanishes everywhere, ends and knots included."""
+    spline = ClampedBSpline(degree, degree + 5, duration)
+    times = _check_times(spline, seed=1)
+    for d in (degree + 1, degree + 2):
+        basis = spline.basis(times, d)
+        assert basis.shape == (times.size, degree + 5)
+        assert not basis.any()
+
+
+@pytest.mark.parametrize("duration", DURATIONS)
+@pytest.mark.parametrize("degree", DEGREES)
+def test_spline_reproduces_polynomials_and_their_derivatives(degree, duration):
+    """A polynomial of the spline's degree is fitted exactly; every derivative d <= degree is the polynomial's."""
+    rng = np.random.default_rng(degree)
+    spline = ClampedBSpline(degree, degree + 4, duration)
+    polynomial = np.polynomial.Polynomial(rng.standard_normal(degree + 1), domain=[0.0, duration], window=[-1.0, 1.0])
+    samples = np.linspace(0.0, duration, 4 * (degree + 4))
+    control = spline.fit(samples, polynomial(samples))
+    times = _check_times(spline, seed=2)
+    for d in range(degree + 2):
+        expected = polynomial.deriv(d)(times)
+        scale = max(1.0, np.abs(polynomial.deriv(d)(samples)).max())
+        np.testing.assert_allclose(spline.evaluate(control, times, d), expected, rtol=0, atol=1e-8 * scale,
+                                   err_msg=f"d = {d}")
+
+
+@pytest.mark.parametrize("duration", DURATIONS)
+@pytest.mark.parametrize("degree", DEGREES)
+def test_end_slopes_of_a_clamped_spline(degree, duration):
+    """theta'(0) = k (c_2 - c_1) / u_{k+2} and theta'(T) = k (c_n - c_{n-1}) / (T - u_n), in 1/s."""
+    rng = np.random.default_rng(3)
+    n_control = degree + 3
+    spline = ClampedBSpline(degree, n_control, duration)
+    c = rng.standard_normal(n_control)
+    first_interior = spline.knots[degree + 1]
+    last_interior = spline.knots[n_control - 1]
+    start, end = spline.evaluate(c, [0.0, duration], 1)
+    assert start == pytest.approx(degree * (c[1] - c[0]) / first_interior, rel=1e-10)
+    assert end == pytest.approx(degree * (c[-1] - c[-2]) / (duration - last_interior), rel=1e-10)
+
+
+@pytest.mark.parametrize("duration", [2.5, 0.4])
+@pytest.mark.parametrize("degree", DEGREES)
+def test_time_scaling_of_derivatives(degree, duration):
+    """On [0, T] the d-th derivative is the unit-duration one at t / T divided by T^d."""
+    long, unit = ClampedBSpline(degree, degree + 6, duration), ClampedBSpline(degree, degree + 6, 1.0)
+    knots = np.unique(long.knots)
+    inside = np.random.default_rng(4).uniform(knots[:-1], knots[1:])  # off the knots: d = degree jumps there
+    times = np.concatenate([[0.0, duration], inside])
+    for d in range(degree + 1):
+        expected = unit.basis(times / duration, d) / duration**d
+        np.testing.assert_allclose(long.basis(times, d), expected, rtol=0, atol=1e-10 * np.abs(expected).max(),
+                                   err_msg=f"d = {d}")
+
+
+@pytest.mark.parametrize("degree", DEGREES)
+def test_derivatives_match_time_differences_for_every_degree(degree):
+    """On a 2.5 s spline, basis(t, d) is the central time difference of basis(t, d - 1) inside the spans."""
+    spline = ClampedBSpline(degree, degree + 6, 2.5)
+    knots = np.unique(spline.knots)
+    rng = np.random.default_rng(5)
+    times = rng.uniform(knots[:-1] + 0.01, knots[1:] - 0.01)
+    h = 1e-6
+    for d in range(1, degree + 1):
+        numeric = (spline.basis(times + h, d - 1) - spline.basis(times - h, d - 1)) / (2 * h)
+        scale = np.abs(numeric).max()
+        np.testing.assert_allclose(spline.basis(times, d), numeric, rtol=0, atol=1e-5 * scale, err_msg=f"d = {d}")

@@ -7,12 +7,15 @@ import json
 
 import numpy as np
 import pytest
+import scipy.linalg
+import scipy.sparse as sp
 from finite_differences import central_difference, directional_difference
 from small_problems import SMALL_2R, write_reduced_legs, write_small_2r
 
 from codesign_nlp.problem.load import load_problem, load_solver_settings
 from codesign_nlp.solvers.projected_gradient import (
     ProjectedGradientSolver,
+    _project,
     project_forces,
     project_motion_into_bands,
     reproject_motion,
@@ -190,6 +193,227 @@ def test_collapsing_step_returns_failure(small, monkeypatch):
     result = solver.solve(nlp, x0)
     assert (result.status, result.success, result.iterations) == ("step_size_collapsed", False, 0)
     assert result.effort_final == pytest.approx(result.effort_initial)
+
+
+# ------------------------------------------------- projection against independent projectors
+def _orthogonal_projection_reference(N: np.ndarray, grad: np.ndarray) -> np.ndarray:
+    """Q Q^T grad with Q an orthonormal basis of range(N) (scipy.linalg.orth, SVD rank cut)."""
+    if N.shape[1] == 0:
+        return np.zeros_like(grad)
+    Q = scipy.linalg.orth(N)
+    return Q @ (Q.T @ grad)
+
+
+def _random_basis(rng, n_rows: int, n_columns: int, rank: int, column_scales: tuple[float, float]) -> np.ndarray:
+    """(n_rows, n_columns) matrix of the given rank, columns scaled log-uniformly in column_scales."""
+    N = rng.standard_normal((n_rows, rank)) @ rng.standard_normal((rank, n_columns))
+    low, high = np.log10(column_scales[0]), np.log10(column_scales[1])
+    return N * 10.0 ** rng.uniform(low, high, n_columns)
+
+
+BASIS_SHAPES = [  # (rows, columns, rank, column scales): tall, ill-scaled, rank-deficient, square, wide
+    (12, 4, 4, (1.0, 1.0)),
+    (12, 4, 4, (1e-3, 1e3)),
+    (12, 5, 3, (1.0, 1.0)),
+    (12, 5, 3, (1e-2, 1e2)),
+    (7, 7, 7, (1.0, 1.0)),
+    (7, 7, 4, (1.0, 1.0)),
+    (5, 9, 5, (1.0, 1.0)),
+    (5, 9, 2, (1.0, 1.0)),
+    (6, 1, 1, (1e-4, 1e-4)),
+]
+
+
+@pytest.mark.parametrize("n_rows, n_columns, rank, scales", BASIS_SHAPES)
+def test_projection_equals_orthogonal_projector_onto_the_basis_range(n_rows, n_columns, rank, scales):
+    """_project(N, g) = N (N^T N)^-1 N^T g (eq. 3.3.24) equals Q Q^T g, Q = orth(N), for any rank and shape."""
+    rng = np.random.default_rng(100 + 10 * n_rows + n_columns + rank)
+    N = _random_basis(rng, n_rows, n_columns, rank, scales)
+    for _ in range(3):
+        grad = rng.standard_normal(n_rows) * 10.0 ** rng.uniform(-2, 2)
+        projected = _project(N, grad)
+        reference = _orthogonal_projection_reference(N, grad)
+        np.testing.assert_allclose(projected, reference, rtol=0, atol=1e-9 * np.linalg.norm(grad))
+        # the rest is orthogonal to range(N), the projection is idempotent
+        assert np.abs(N.T @ (grad - projected)).max() <= 1e-9 * np.linalg.norm(grad) * np.abs(N).max()
+        np.testing.assert_allclose(_project(N, projected), projected, rtol=0, atol=1e-9 * np.linalg.norm(grad))
+
+
+def test_projection_depends_only_on_the_range_of_the_basis():
+    """Replacing N by N C (C invertible) or appending dependent columns leaves N (N^T N)^-1 N^T g unchanged."""
+    rng = np.random.default_rng(3)
+    N = rng.standard_normal((10, 3))
+    grad = rng.standard_normal(10)
+    C = rng.standard_normal((3, 3)) + 3.0 * np.eye(3)
+    dependent = np.hstack([N, N @ rng.standard_normal((3, 2))])
+    expected = _project(N, grad)
+    np.testing.assert_allclose(_project(N @ C, grad), expected, atol=1e-10)
+    np.testing.assert_allclose(_project(dependent, grad), expected, atol=1e-10)
+    np.testing.assert_allclose(_project(100.0 * N, grad), expected, atol=1e-10)
+
+
+def test_projection_onto_null_space_of_equalities_matches_scipy_null_space():
+    """With N = tangent_basis of an A with full row rank, P g equals g minus its least-squares part in range(A^T)."""
+    rng = np.random.default_rng(4)
+    A_design = rng.standard_normal((5, 2))
+    blocks = [(np.arange(0, 2), slice(2, 6), rng.standard_normal((2, 4))),
+              (np.arange(2, 5), slice(6, 11), rng.standard_normal((3, 5)))]
+    A = np.zeros((5, 11))
+    A[:, :2] = A_design
+    for rows, cols, block in blocks:
+        A[np.ix_(rows, np.arange(11)[cols])] = block
+    N = tangent_basis(A_design, blocks, 11, np.ones(2, dtype=bool))
+    null = scipy.linalg.null_space(A)
+    grad = rng.standard_normal(11)
+    by_null_space = null @ (null.T @ grad)
+    by_least_squares = grad - A.T @ np.linalg.lstsq(A.T, grad, rcond=None)[0]
+    np.testing.assert_allclose(_project(N, grad), by_null_space, atol=1e-12)
+    np.testing.assert_allclose(_project(N, grad), by_least_squares, atol=1e-12)
+
+
+def test_projection_of_an_empty_basis_is_zero():
+    """No free direction: the projected gradient is zero."""
+    np.testing.assert_array_equal(_project(np.zeros((4, 0)), np.ones(4)), np.zeros(4))
+
+
+# --------------------------------------- the projected step on linear equalities (closed form)
+@dataclasses.dataclass(frozen=True)
+class _LinearChain:
+    """A chain of a linear-equality NLP: what the PG solver reads of a task."""
+
+    name: str
+    offset: int
+    n_variables: int
+    force_offset: int = 0
+    stance_samples: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0, dtype=int))
+
+    @property
+    def basis(self) -> tuple[np.ndarray]:
+        """A value basis for the solver's fit matrices (unused by the projection)."""
+        return (np.eye(self.n_variables),)
+
+
+@dataclasses.dataclass(frozen=True)
+class _LinearTrunk:
+    """The trunk equation of a linear-equality NLP: its samples and chains."""
+
+    n_samples: int
+    chains: tuple[_LinearChain, ...]
+
+
+@dataclasses.dataclass
+class _LinearEqualityNLP:
+    """The part of the NLP interface the PG solver's _prepare and _projected_direction read, for equalities A x = 0.
+
+    Rows named ``<task>.tracking[j]`` (the task's rows touch the design and that task's
+    motion only) and, with a trunk, ``trunk_equation[j]`` (6 per sample).
+    """
+
+    n_design: int
+    tasks: list[_LinearChain]
+    constraint_names: list[str]
+    lower: np.ndarray
+    upper: np.ndarray
+    trunk_equations: tuple[_LinearTrunk, ...] = ()
+
+    @property
+    def n_variables(self) -> int:
+        return self.lower.size
+
+    @property
+    def has_trunk_equation(self) -> bool:
+        return bool(self.trunk_equations)
+
+    @property
+    def constraint_lower(self) -> np.ndarray:
+        return np.zeros(len(self.constraint_names))
+
+    @property
+    def constraint_upper(self) -> np.ndarray:
+        return np.zeros(len(self.constraint_names))
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        return self.lower, self.upper
+
+
+def _projected_step(nlp: _LinearEqualityNLP, A: np.ndarray, x: np.ndarray, grad: np.ndarray) -> np.ndarray:
+    """ProjectedGradientSolver._projected_direction on the linear NLP with constraint Jacobian A."""
+    solver = ProjectedGradientSolver(settings=None)
+    solver._prepare(nlp)
+    return solver._projected_direction(nlp, x, grad, sp.csc_matrix(A))
+
+
+def test_projected_step_in_closed_form_on_one_linear_equality():
+    """h(x) = xi + c1 + c2 = 0: P g = g - a (a.g)/|a|^2; with xi on its bound, the projection onto (0, 1, -1)."""
+    chain = _LinearChain("t", offset=1, n_variables=2)
+    nlp = _LinearEqualityNLP(1, [chain], ["t.tracking[0]"], lower=np.array([-1.0, -9, -9]), upper=np.array([1.0, 9, 9]))
+    A = np.array([[1.0, 1.0, 1.0]])
+    grad = np.array([1.0, 1.0, 0.0])
+    np.testing.assert_allclose(_projected_step(nlp, A, np.zeros(3), grad), [1 / 3, 1 / 3, -2 / 3], atol=1e-14)
+    # xi = -1 on its lower bound, the step -P g = -1/3 pushes it out: xi is held, only (0, 1, -1) is left
+    np.testing.assert_allclose(_projected_step(nlp, A, np.array([-1.0, 0, 0]), grad), [0.0, 0.5, -0.5], atol=1e-14)
+    # on its upper bound the same step points inside: nothing is held
+    np.testing.assert_allclose(_projected_step(nlp, A, np.array([1.0, 0, 0]), grad), [1 / 3, 1 / 3, -2 / 3], atol=1e-14)
+
+
+def _block_structured_equalities(rng, n_design, chains, tracking_rows, n_samples=0, n_forces=0):
+    """Random (A, names): per chain tracking rows on the design and its motion; 6 trunk rows per sample on all."""
+    n_motion = sum(c.n_variables for c in chains)
+    n = n_design + n_motion + n_forces
+    rows, names = [], []
+    for chain, m in zip(chains, tracking_rows):
+        block = np.zeros((m, n))
+        block[:, :n_design] = rng.standard_normal((m, n_design))
+        block[:, chain.offset : chain.offset + chain.n_variables] = rng.standard_normal((m, chain.n_variables))
+        rows.append(block)
+        names += [f"{chain.name}.tracking[{j}]" for j in range(m)]
+    for j in range(n_samples):
+        rows.append(rng.standard_normal((6, n)))
+        names += [f"trunk_equation[{6 * j + i}]" for i in range(6)]
+    return np.vstack(rows), names
+
+
+def test_projected_step_is_the_null_space_projection_of_full_row_rank_tracking():
+    """Under-determined motion blocks: the step is g - A^T (A A^T)^-1 A g for the tracking Jacobian A."""
+    rng = np.random.default_rng(5)
+    chains = [_LinearChain("a", offset=2, n_variables=5), _LinearChain("b", offset=7, n_variables=4)]
+    A, names = _block_structured_equalities(rng, 2, chains, tracking_rows=[3, 2])
+    nlp = _LinearEqualityNLP(2, chains, names, lower=np.full(11, -10.0), upper=np.full(11, 10.0))
+    for _ in range(3):
+        grad = rng.standard_normal(11)
+        expected = grad - A.T @ np.linalg.solve(A @ A.T, A @ grad)
+        np.testing.assert_allclose(_projected_step(nlp, A, np.zeros(11), grad), expected, atol=1e-12)
+
+
+def test_projected_step_is_the_least_squares_tangent_projection_when_over_determined():
+    """Over-determined motion blocks: the step projects g onto span{(e_i, -A_k^+ A_xi e_i)} (thesis 3.3.24)."""
+    rng = np.random.default_rng(6)
+    chains = [_LinearChain("a", offset=2, n_variables=3)]
+    A, names = _block_structured_equalities(rng, 2, chains, tracking_rows=[8])
+    nlp = _LinearEqualityNLP(2, chains, names, lower=np.full(5, -10.0), upper=np.full(5, 10.0))
+    tangent = np.vstack([np.eye(2), -np.linalg.pinv(A[:, 2:]) @ A[:, :2]])
+    grad = rng.standard_normal(5)
+    expected = tangent @ np.linalg.solve(tangent.T @ tangent, tangent.T @ grad)
+    np.testing.assert_allclose(_projected_step(nlp, A, np.zeros(5), grad), expected, atol=1e-12)
+
+
+def test_projected_step_with_a_trunk_equation_is_the_null_space_projection():
+    """Tracking and trunk rows (forces in the trunk rows only): the step is the projection onto null(A)."""
+    rng = np.random.default_rng(7)
+    chains = tuple(
+        _LinearChain(f"leg{k}", offset=2 + 3 * k, n_variables=3, force_offset=11 + 3 * k,
+                     stance_samples=np.array([0]))
+        for k in range(3)
+    )
+    A, names = _block_structured_equalities(rng, 2, chains, tracking_rows=[2, 2, 2], n_samples=1, n_forces=9)
+    nlp = _LinearEqualityNLP(
+        2, list(chains), names, lower=np.full(20, -10.0), upper=np.full(20, 10.0),
+        trunk_equations=(_LinearTrunk(1, chains),),
+    )
+    null = scipy.linalg.null_space(A)
+    assert null.shape[1] == 20 - 12
+    grad = rng.standard_normal(20)
+    np.testing.assert_allclose(_projected_step(nlp, A, np.zeros(20), grad), null @ (null.T @ grad), atol=1e-12)
 
 
 # ------------------------------------------------- feasibility of the re-projection

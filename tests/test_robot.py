@@ -7,21 +7,25 @@ contact forces and the trunk equation.
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import casadi as ca
 import numpy as np
 import pinocchio as pin
 import pytest
+import scipy.linalg
 import scipy.sparse as sp
+from scipy.interpolate import BSpline
 
 from codesign_nlp.exceptions import InputShapeError, ProblemFileError, UnreachableTaskError
 from codesign_nlp.model.spatial import MIRROR_XZ
 from codesign_nlp.nlp.options import TranscriptionOptions
 from codesign_nlp.nlp.robot import CodesignNLP
+from codesign_nlp.nlp.trunk import TrunkEquation
 from codesign_nlp.problem.load import load_problem
 from finite_differences import central_difference, directional_difference, unit_vector
-from small_problems import SMALL_2R, write_small_2r
+from small_problems import SMALL_2R, SMALL_2R_DURATION_2_5, write_small_2r
 
 ROOT = Path(__file__).resolve().parents[1]
 LEGS = ROOT / "problems" / "laikago_quasistatic_legs.toml"
@@ -104,6 +108,58 @@ def test_unreachable_task_is_rejected(tmp_path):
     with pytest.raises(UnreachableTaskError, match="task 'circle': sample 0"):
         CodesignNLP(load_problem(path)).initial_guess()
 
+
+
+# ----------------------------------------------------------- a duration other than 1 s
+@pytest.fixture(scope="module")
+def nlp_2_5_s(tmp_path_factory):
+    """The small 2-R arm on its circle over 2.5 s (21 samples, dt = 0.125 s)."""
+    return CodesignNLP(load_problem(write_small_2r(tmp_path_factory.mktemp("p25"), SMALL_2R_DURATION_2_5)))
+
+
+def _sampled_motion_by_scipy(nlp, x, task, degree=3, duration=2.5):
+    """(q, dq, ddq) at the samples from scipy's BSpline on a clamped uniform knot vector written out here."""
+    control = nlp.control_points(x, task)
+    n_intervals = task.n_control - degree
+    knots = np.concatenate([np.zeros(degree), np.linspace(0.0, duration, n_intervals + 1), np.full(degree, duration)])
+    spline = BSpline(knots, control, degree)
+    return spline(task.times), spline.derivative(1)(task.times), spline.derivative(2)(task.times)
+
+
+def test_residual_is_scaled_torque_of_pinocchio_on_a_2_5_s_motion(nlp_2_5_s):
+    """Over 2.5 s, r / sqrt(dt) equals pin.rnea on the motion sampled independently (dq, ddq in 1/s, 1/s^2)."""
+    nlp = nlp_2_5_s
+    task = nlp.tasks[0]
+    assert task.times[-1] == pytest.approx(2.5) and task.dt == pytest.approx(0.125) and len(task.times) == 21
+    x = _random_point(nlp, seed=11)
+    design = nlp.design(x)
+    model = design.to_model(nlp.rule.joint_inertias(design))
+    model.gravity = pin.Motion(np.r_[nlp.gravity, 0, 0, 0])
+    data = model.createData()
+    q, dq, ddq = _sampled_motion_by_scipy(nlp, x, task)
+    for mine, reference in zip(nlp.motion(x, task), (q, dq, ddq)):
+        np.testing.assert_allclose(mine, reference, rtol=0, atol=1e-10 * (1 + np.abs(reference).max()))
+    expected = np.array([pin.rnea(model, data, q[j], dq[j], ddq[j]) for j in range(len(q))])
+    r, _ = nlp.residual_and_jacobian(x)
+    np.testing.assert_allclose(r / np.sqrt(task.dt), expected.ravel(), rtol=0, atol=1e-10 * np.abs(expected).max())
+    assert nlp.effort(x) == pytest.approx(0.5 * task.dt * np.sum(expected**2), rel=1e-12)
+
+
+def test_residual_jacobian_matches_finite_differences_on_a_2_5_s_motion(nlp_2_5_s):
+    """Over 2.5 s, dr/dx (design and control points) matches central differences of r."""
+    nlp = nlp_2_5_s
+    x = _random_point(nlp, seed=12)
+    _, J = nlp.residual_and_jacobian(x)
+    numeric = central_difference(lambda y: nlp.residual_and_jacobian(y)[0], x, step=1e-6)
+    assert np.abs(J.toarray() - numeric).max() <= 1e-6 * max(1.0, np.abs(numeric).max())
+
+
+def test_constraint_jacobian_matches_finite_differences_on_a_2_5_s_motion(nlp_2_5_s):
+    """Over 2.5 s, dg/dx of the tracking constraints matches central differences of g."""
+    nlp = nlp_2_5_s
+    x = _random_point(nlp, seed=13)
+    numeric = central_difference(nlp.constraints, x, step=1e-6)
+    assert np.abs(nlp.constraint_jacobian(x).toarray() - numeric).max() < 1e-7
 
 # ------------------------------------------------------------------ legged robot
 @pytest.fixture(scope="module")
@@ -312,6 +368,73 @@ def test_foot_kinematics_match_pinocchio(free):
             p = data.oMf[model.getFrameId(task.end_effector)].translation
             np.testing.assert_allclose(g[3 * N * k + 3 * j : 3 * N * k + 3 * j + 3], p - task.reference[j], atol=1e-12)
 
+
+
+def test_trunk_terms_match_newton_euler_of_a_spinning_trunk(legs):
+    """G_b a_0 - ad(V_b)^T G_b V_b equals Pinocchio's I a + v x* (I v) for rotating trunk twists.
+
+    The gait's trunk only translates (ad(V)^T G V = 0 there), so random twists with
+    an angular part are put into a copy of its scenario.
+    """
+    nlp, x0 = legs
+    trunk = nlp.trunk_equations[0]
+    rng = np.random.default_rng(21)
+    V, a0 = rng.standard_normal((2, trunk.n_samples, 6))
+    scenario = dataclasses.replace(trunk.scenario, base_velocity=V, base_acceleration=a0)
+    spinning = TrunkEquation(scenario, trunk.chains, nlp.n_design, nlp.n_variables, trunk.windows)
+    phi = nlp.rule.base_inertia(nlp.design(x0))
+    h, Y = spinning.trunk_terms(phi)
+    inertia = pin.Inertia.FromDynamicParameters(phi)
+    expected = np.array(
+        [(inertia * pin.Motion(a) + pin.Motion(v).cross(inertia * pin.Motion(v))).vector for v, a in zip(V, a0)]
+    )
+    np.testing.assert_allclose(h, expected, rtol=0, atol=1e-10 * np.abs(expected).max())
+    np.testing.assert_allclose(Y @ phi, h, rtol=0, atol=1e-12 * np.abs(expected).max())
+
+
+def test_friction_margin_is_the_least_face_of_the_pyramid(legs):
+    """friction_margin = min over stance forces of f_z, mu f_z - |f_x|, mu f_z - |f_y| [N]."""
+    nlp, x0 = legs
+    mu = nlp.contacts.friction_coefficient
+    task = nlp.tasks[0]
+    x = x0.copy()
+    for t in nlp.tasks:
+        x[t.force_offset : t.force_offset + t.n_forces] = np.tile([0.0, 0.0, 100.0], t.n_forces // 3)
+    assert nlp.friction_margin(x) == pytest.approx(100.0 * mu)
+    for force, margin in (([10.0, 0.0, 20.0], 20.0 * mu - 10.0), ([0.0, -11.0, 20.0], 20.0 * mu - 11.0),
+                          ([0.5, 0.5, -1.0], -1.0 * mu - 0.5)):
+        y = x.copy()
+        y[task.force_offset + 3 : task.force_offset + 6] = force  # the chain's second stance sample
+        assert nlp.friction_margin(y) == pytest.approx(margin, abs=1e-12)
+
+
+def test_initial_forces_are_least_torque_on_the_trunk_equation(legs):
+    """At x0, where the stance forces are inside the pyramid, grad_f of 1/2 sum |tau|^2 (+ 1e-6/2 |f|^2)
+    is orthogonal to the trunk equation's force null space: the forces are the least-torque ones."""
+    nlp, x0 = legs
+    r, J = nlp.residual_and_jacobian(x0)
+    dt = nlp.tasks[0].dt
+    tau, dtau = r / np.sqrt(dt), J.tocsr() / np.sqrt(dt)
+    B = nlp.base_equation_jacobian(x0).tocsr()
+    mu = nlp.contacts.friction_coefficient
+    checked = 0
+    for j in range(nlp.trunk_equations[0].n_samples):
+        rows, columns = [], []
+        for row0, task in zip(nlp._chain_rows, nlp.tasks):
+            stance = np.flatnonzero(task.stance_samples == j)
+            rows.append(row0 + j * task.n_joints + np.arange(task.n_joints))
+            if stance.size:
+                columns.append(task.force_offset + 3 * stance[0] + np.arange(3))
+        rows, columns = np.concatenate(rows), np.concatenate(columns)
+        f = x0[columns].reshape(-1, 3)
+        if min(f[:, 2].min(), (mu * f[:, 2] - np.abs(f[:, :2]).max(axis=1)).min()) < 1e-3:
+            continue  # a face of the pyramid is active: the equality-constrained optimum does not apply
+        gradient = dtau[rows][:, columns].toarray().T @ tau[rows] + 1e-6 * x0[columns]
+        null = scipy.linalg.null_space(B[6 * j : 6 * j + 6][:, columns].toarray())
+        scale = np.abs(dtau[rows][:, columns].toarray().T @ tau[rows]).max()
+        assert np.abs(null.T @ gradient).max() <= 1e-6 * scale, f"sample {j}"
+        checked += 1
+    assert checked >= 100  # 159 of the 161 samples
 
 # ------------------------------------------------------------- derivatives
 def test_derivatives_match_pinocchio_differences_legs(legs):

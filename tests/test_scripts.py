@@ -1,0 +1,120 @@
+"""Tests of the scripts: the derivative benchmark's exit status and the mutation runner."""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib.util
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _load_script(name: str):
+    """The module of scripts/<name>.py (the scripts are not a package)."""
+    spec = importlib.util.spec_from_file_location(f"script_{name}", ROOT / "scripts" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # dataclasses look their module up by name
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.fixture(scope="module")
+def bench():
+    """scripts/bench_derivatives.py as a module."""
+    return _load_script("bench_derivatives")
+
+
+@pytest.fixture(scope="module")
+def mutation_check():
+    """scripts/mutation_check.py as a module."""
+    return _load_script("mutation_check")
+
+
+# ------------------------------------------------------------------ bench_derivatives
+def test_quick_benchmark_exits_zero_when_the_jacobians_agree(bench, capsys):
+    """On the 2-R arm the three methods agree within the stated tolerances: exit status 0."""
+    assert bench.main(["--quick", "--cases", "2r"]) == 0
+    assert "disagree" not in capsys.readouterr().err
+
+
+def test_quick_benchmark_exits_non_zero_when_the_analytic_jacobian_is_wrong(bench, monkeypatch, capsys):
+    """A 0.1 % error in the closed-form Jacobian makes --quick exit 1, naming the chain and the methods."""
+    exact = bench.serial_chain_derivatives
+
+    def wrong(*args, method="closed_form", **kwargs):
+        out = exact(*args, method=method, **kwargs)
+        return dataclasses.replace(out, jacobian=out.jacobian * 1.001) if method == "closed_form" else out
+
+    monkeypatch.setattr(bench, "serial_chain_derivatives", wrong)
+    assert bench.main(["--quick", "--cases", "2r"]) == 1
+    err = capsys.readouterr().err
+    assert "2-R planar: (ii) finite differences vs (i) analytic differ" in err
+    assert "2-R planar: (iii) AD vs (i) analytic differ" in err
+    assert "2-R planar: (i') recursive vs (i) analytic differ" in err
+    assert "(ii) finite differences vs (iii) AD" not in err  # those two still agree
+
+
+def test_disagreements_compare_relative_differences_with_the_tolerances(bench):
+    """A difference is judged relative to max|J|: just above the tolerance fails, at it passes; NaN fails."""
+    row = {"case": "chain", "scale": 100.0, "fd_diff": 1e-4, "fd_ad_diff": 1e-4, "ad_diff": 1e-8, "loop_diff": 0.0}
+    tolerances = bench.Tolerances(finite_differences=1e-6, exact=1e-10)
+    assert bench.disagreements([row], tolerances) == []
+    worse = dict(row, fd_diff=1.01e-4, loop_diff=float("nan"))
+    messages = bench.disagreements([worse], tolerances)
+    assert len(messages) == 2
+    assert messages[0].startswith("chain: (ii) finite differences vs (i) analytic differ by 1.01e-04")
+    assert messages[1].startswith("chain: (i') recursive vs (i) analytic differ")
+
+
+def test_benchmark_command_exits_one_on_an_unmeetable_tolerance():
+    """`bench_derivatives.py --quick --fd-rtol 1e-16` exits 1 from the command line, message on stderr."""
+    done = subprocess.run(
+        [sys.executable, str(ROOT / "scripts" / "bench_derivatives.py"), "--quick", "--cases", "2r", "--fd-rtol", "1e-16"],
+        capture_output=True, text=True, timeout=300,
+    )
+    assert done.returncode == 1
+    assert "Jacobians disagree: 2-R planar: (ii) finite differences vs (i) analytic" in done.stderr
+
+
+# ------------------------------------------------------------------ mutation_check
+def test_every_mutation_applies_to_the_current_sources(mutation_check):
+    """Every snippet of the mutation list occurs exactly once in its file; names are unique; tests exist."""
+    names = [m.name for m in mutation_check.MUTATIONS]
+    assert len(names) == len(set(names))
+    for m in mutation_check.MUTATIONS:
+        text = (ROOT / m.path).read_text()
+        assert text.count(m.original) == 1, m.name
+        assert m.replacement != m.original, m.name
+        for selection in m.tests:
+            assert (ROOT / selection.split("::")[0]).is_file(), (m.name, selection)
+    assert {"pg.projector-N-NT-g", "bspline.derivative-equal-to-degree-is-zero", "bspline.time-scaling-dropped"} <= set(names)
+
+
+def test_mutation_runner_reports_killed_and_survived_and_restores_files(mutation_check, tmp_path):
+    """On a toy repository: a caught bug is killed, an uncaught one survives, the source is left unchanged."""
+    repo = tmp_path / "toy"
+    (repo / "codesign_nlp").mkdir(parents=True)
+    (repo / "tests").mkdir()
+    (repo / "codesign_nlp" / "__init__.py").write_text("")
+    source = "def add(a, b):\n    return a + b\n\n\ndef unused(a):\n    return a * 2\n"
+    (repo / "codesign_nlp" / "calc.py").write_text(source)
+    (repo / "tests" / "test_calc.py").write_text(
+        "from codesign_nlp.calc import add\n\n\ndef test_add():\n    assert add(2, 3) == 5\n"
+    )
+    Mutation = mutation_check.Mutation
+    mutations = (
+        Mutation("calc.add-sign", "codesign_nlp/calc.py", "a + b", "a - b", ("tests/test_calc.py",)),
+        Mutation("calc.unused-factor", "codesign_nlp/calc.py", "a * 2", "a * 3", ("tests/test_calc.py",)),
+    )
+    outcomes = mutation_check.run(mutations, source=repo, timeout=120)
+    assert [o.status for o in outcomes] == ["killed", "survived"]
+    assert outcomes[0].detail == "FAILED tests/test_calc.py::test_add"
+    assert mutation_check.score(outcomes) == (1, 2)
+    assert (repo / "codesign_nlp" / "calc.py").read_text() == source
+    missing = (Mutation("calc.missing", "codesign_nlp/calc.py", "a / b", "a * b", ("tests/test_calc.py",)),)
+    with pytest.raises(mutation_check.MutationSetupError, match="calc.missing: the snippet occurs 0 times"):
+        mutation_check.run(missing, source=repo, timeout=120)
