@@ -3,8 +3,9 @@
 The script runs under ``bash`` with a PATH holding only fake commands
 (``pip``, ``python``, ``codesign``: they log their arguments and exit with a
 chosen code) and the two utilities it needs (``dirname``, ``mktemp``); any
-other command is logged as unknown and succeeds (``command_not_found_handle``
-through ``BASH_ENV``), so nothing real is installed or run.
+other command (the system set-up: ``ldconfig``, ``apt-get``, ...) is logged as
+unknown and succeeds (``command_not_found_handle`` through ``BASH_ENV``), so
+nothing real is installed or run; the checks read the project's own steps.
 """
 
 from __future__ import annotations
@@ -38,7 +39,8 @@ def _run_ci(tmp_path: Path, exit_codes: dict[str, int]) -> tuple[int, list[str]]
     handler.write_text(f'command_not_found_handle() {{ echo "unknown $*" >> "{log}"; return 0; }}\n')
     env = {"PATH": str(bin_dir), "BASH_ENV": str(handler), "HOME": str(tmp_path), "TMPDIR": str(tmp_path)}
     done = subprocess.run([shutil.which("bash"), str(CI_SCRIPT)], env=env, capture_output=True, text=True, timeout=60)
-    return done.returncode, log.read_text().splitlines()
+    calls = log.read_text().splitlines()
+    return done.returncode, [call for call in calls if not call.startswith("unknown ")]  # system set-up commands
 
 
 @pytest.mark.skipif(shutil.which("bash") is None, reason="bash is needed to run .ci/run")

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 
+import matplotlib.image
 import numpy as np
 import pytest
 
@@ -55,15 +56,21 @@ def test_verify_result_writes_passing_report(result_dir):
     assert on_disk["controller"]["kp_per_s2"] == [100.0]
 
 
-def test_verify_render_never_crashes(result_dir, capsys):
-    """--render writes PNG frames or skips with a message when there is no OpenGL context."""
+def test_verify_render_writes_frames_or_skips_with_the_reason(result_dir, capsys):
+    """--render writes 4 non-blank, distinct PNG frames per design and task, or the test is skipped naming why."""
     report = verify_result(result_dir, render=True)
     rendered = report["render"]
     assert rendered["requested"] is True
-    if rendered["skipped"] is None:
-        assert rendered["files"] and all(path.endswith(".png") for path in rendered["files"])
-    else:
+    if rendered["skipped"] is not None:
         assert "rendering skipped" in capsys.readouterr().err
+        pytest.skip(f"no OpenGL context for offscreen rendering (set MUJOCO_GL=osmesa or egl): {rendered['skipped']}")
+    files = sorted(rendered["files"])
+    tasks = [task for design in report["designs"].values() for task in design["tasks"]]
+    assert len(files) == 4 * len(tasks) and all(path.endswith(".png") for path in files)
+    images = [matplotlib.image.imread(path)[..., :3] for path in files]
+    for path, image in zip(files, images):
+        assert image.shape == (480, 640, 3) and image.std() > 0.01, f"{path} is blank"
+    assert any(np.abs(images[0] - other).max() > 0.01 for other in images[1:4]), "frames of one motion are identical"
 
 
 def test_cli_verify_exit_codes(result_dir, tmp_path, capsys):
