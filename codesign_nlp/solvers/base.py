@@ -27,7 +27,7 @@ from typing import TYPE_CHECKING, Callable, Iterator, Mapping, Protocol, Sequenc
 
 import numpy as np
 
-from codesign_nlp.exceptions import InputShapeError, SolverError
+from codesign_nlp.exceptions import SolverError
 from codesign_nlp.solvers.settings import SolverSettings
 
 if TYPE_CHECKING:
@@ -339,12 +339,7 @@ def checked_start(nlp: NLP, x0: np.ndarray | None) -> np.ndarray:
     """
     if x0 is None:
         return nlp.initial_guess()
-    x = np.asarray(x0, dtype=float).ravel()
-    if x.shape != (nlp.n_variables,):
-        raise InputShapeError(f"x has {x.size} entries, the NLP has {nlp.n_variables} variables")
-    if not np.all(np.isfinite(x)):
-        raise InputShapeError("x holds NaN or inf")
-    return x
+    return nlp.check_shape(x0)
 
 
 def maximum_violation(
