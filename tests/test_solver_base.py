@@ -4,8 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from small_problems import write_small_2r
 
 from codesign_nlp.exceptions import InputShapeError
+from codesign_nlp.nlp.robot import CodesignNLP
+from codesign_nlp.problem.load import load_problem
 from codesign_nlp.solvers.base import (
     CompositeObserver,
     HistoryObserver,
@@ -30,15 +33,6 @@ class _Log(SolveObserver):
 
     def on_finish(self, result):
         self.calls.append((self.name, "finish"))
-
-
-class _Layout:
-    """The two NLP members checked_start reads."""
-
-    n_variables = 3
-
-    def initial_guess(self):
-        return np.arange(3.0)
 
 
 def _result() -> SolveResult:
@@ -83,15 +77,16 @@ def test_base_observer_does_nothing():
     observer.on_finish(_result())
 
 
-def test_checked_start():
+def test_checked_start(tmp_path):
     """No x0 is the initial guess; x0 is a float vector of the NLP's length without NaN."""
-    nlp = _Layout()
-    np.testing.assert_array_equal(checked_start(nlp, None), np.arange(3.0))
-    assert checked_start(nlp, [[1, 2, 3]]).dtype == float
-    with pytest.raises(InputShapeError, match="x has 2 entries, the NLP has 3 variables"):
+    nlp = CodesignNLP(load_problem(write_small_2r(tmp_path)))
+    np.testing.assert_array_equal(checked_start(nlp, None), nlp.initial_guess())
+    n = nlp.n_variables
+    assert checked_start(nlp, [list(range(n))]).dtype == float
+    with pytest.raises(InputShapeError, match=f"x has 2 entries, the NLP has {n} variables"):
         checked_start(nlp, [1.0, 2.0])
     with pytest.raises(InputShapeError, match="NaN or inf"):
-        checked_start(nlp, [1.0, np.nan, 2.0])
+        checked_start(nlp, [1.0, np.nan] + [2.0] * (n - 2))
 
 
 def test_maximum_violation():
