@@ -671,3 +671,76 @@ def test_gait_and_tasks_exclusive(tmp_path):
     path.write_text(text)
     with pytest.raises(ProblemFileError, match=r"tasks cannot be given together with \[gait\]"):
         load_problem(path)
+
+
+# ------------------------------------------------------------ 3-D trajectory kinds
+SPATIAL = ROOT / "problems" / "spatial_3r_helix.toml"
+_HELIX_TABLE = """[tasks.trajectory]
+kind = "helix"
+center = [0.55, 0.0, 0.2]  # m, centre of the first turn's circle
+radius = 0.15              # m
+height = 0.3               # m
+turns = 1.5
+axis = [0.0, 0.0, 1.0]
+time_law = "smooth"        # rest to rest
+"""
+
+
+def _spatial_with(tmp_path, trajectory: str) -> Path:
+    text = SPATIAL.read_text()
+    assert _HELIX_TABLE in text
+    path = tmp_path / "spatial.toml"
+    path.write_text(text.replace(_HELIX_TABLE, trajectory))
+    return path
+
+
+def test_spatial_helix_file_loads_with_a_climbing_reference():
+    """spatial_3r_helix.toml loads a helix whose reference climbs its height over the task, radius kept."""
+    problem = load_problem(SPATIAL)
+    task = problem.tasks[0]
+    reference = task.reference_positions()
+    assert task.trajectory.kind == "helix" and reference.shape == (121, 3)
+    assert reference[-1, 2] - reference[0, 2] == pytest.approx(0.3, abs=1e-12)
+    np.testing.assert_allclose(np.linalg.norm(reference[:, :2] - [0.55, 0.0], axis=1), 0.15, atol=1e-12)
+
+
+@pytest.mark.parametrize(
+    "trajectory",
+    [
+        '[tasks.trajectory]\nkind = "line"\nstart = [0.5, -0.2, 0.3]\nend = [0.5, 0.2, 0.5]\n',
+        '[tasks.trajectory]\nkind = "waypoints"\npoints = [[0.5, 0.0, 0.3], [0.5, 0.2, 0.5], [0.4, 0.3, 0.4]]\n'
+        "times = [0.0, 2.0, 6.0]\n",
+    ],
+)
+def test_line_and_waypoint_tasks_load_and_start_at_their_first_point(tmp_path, trajectory):
+    """A line or waypoints task loads and its reference starts at its first point and ends at its last."""
+    problem = load_problem(_spatial_with(tmp_path, trajectory))
+    reference = problem.tasks[0].reference_positions()
+    spec = problem.tasks[0].trajectory
+    first, last = (spec.start, spec.end) if spec.kind == "line" else (spec.points[0], spec.points[-1])
+    np.testing.assert_allclose(reference[0], first, atol=1e-12)
+    np.testing.assert_allclose(reference[-1], last, atol=1e-12)
+
+
+@pytest.mark.parametrize(
+    ("trajectory", "match"),
+    [
+        ('[tasks.trajectory]\nkind = "spiral"\n', r"tasks\[0\]\.trajectory\.kind must be one of \[.*'helix'"),
+        ('[tasks.trajectory]\nkind = "waypoints"\npoints = [[0.5, 0, 0.3], [0.5, 0.2, 0.5], [0.4, 0.3, 0.4]]\n'
+         "times = [0.0, 4.0, 3.0]\n", r"tasks\[0\]\.trajectory\.times\[2\] = 3\.0 s must be later than times\[1\]"),
+        ('[tasks.trajectory]\nkind = "waypoints"\npoints = [[0.5, 0, 0.3], [0.5, 0.2]]\ntimes = [0.0, 6.0]\n',
+         r"tasks\[0\]\.trajectory\.points\[1\] must be a point \[x, y, z\]"),
+        ('[tasks.trajectory]\nkind = "waypoints"\npoints = [[0.5, 0, 0.3], [0.5, 0.2, 0.5]]\ntimes = [0.0, 5.0]\n',
+         r"tasks\[0\]\.trajectory: point_times must start at 0 and end at the duration"),
+        ('[tasks.trajectory]\nkind = "helix"\ncenter = [0, 0, 0]\nradius = -0.1\nheight = 0.1\nturns = 1\n',
+         r"tasks\[0\]\.trajectory\.radius must be > 0"),
+        ('[tasks.trajectory]\nkind = "helix"\ncenter = [0, 0, 0]\nradius = 0.1\nheight = 0.1\nturns = 1\n'
+         "axis = [0, 0, 0]\n", r"tasks\[0\]\.trajectory\.axis must be a non-zero vector"),
+        ('[tasks.trajectory]\nkind = "line"\nstart = [0.5, 0.0]\nend = [0.5, 0.2, 0.5]\n',
+         r"tasks\[0\]\.trajectory\.start must have 3 entries"),
+    ],
+)
+def test_bad_3d_trajectories_name_the_key(tmp_path, trajectory, match):
+    """An unknown kind, waypoints out of time order or malformed, a bad helix or line: ProblemFileError naming the key."""
+    with pytest.raises(ProblemFileError, match=match):
+        load_problem(_spatial_with(tmp_path, trajectory))

@@ -4,15 +4,19 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from finite_differences import directional_difference
 
 from codesign_nlp.exceptions import CodesignError, InputShapeError, TrajectoryError
 from codesign_nlp.problem.trajectories import (
     circle_trajectory,
     csv_trajectory,
+    helix_trajectory,
+    line_trajectory,
     plane_basis,
     polygon_trajectory,
     polygon_vertices,
     smootherstep,
+    waypoint_trajectory,
 )
 
 DURATION = 4.0
@@ -28,7 +32,7 @@ def _angles(points: np.ndarray, center: np.ndarray) -> np.ndarray:
 
 def _derivative(f, t: np.ndarray, h: float = 1e-4) -> np.ndarray:
     """Central finite difference of a function of the times."""
-    return (f(t + h) - f(t - h)) / (2.0 * h)
+    return directional_difference(f, t, np.ones_like(t), h)
 
 
 # ------------------------------------------------------------------ helpers
@@ -222,3 +226,77 @@ def test_csv_errors(tmp_path):
         csv_trajectory(np.array([0.0]), path)
     with pytest.raises(TrajectoryError, match="cannot read"):
         csv_trajectory(np.array([0.0]), tmp_path / "missing.csv")
+
+
+# ------------------------------------------------------------------ 3-D paths
+def test_helix_radius_rise_and_turns():
+    """A helix keeps its radius about the axis, rises linearly in time (uniform law) and makes its turns."""
+    axis = np.array([0.0, 1.0, 1.0]) / np.sqrt(2.0)
+    center = np.array([0.1, 0.2, 0.3])
+    times = np.linspace(0.0, DURATION, 401)
+    p = helix_trajectory(times, center=center, radius=0.2, height=0.3, turns=2.0, duration=DURATION, axis=axis)
+    d = p - center
+    along = d @ axis
+    np.testing.assert_allclose(along, 0.3 * times / DURATION, atol=1e-12)
+    np.testing.assert_allclose(np.linalg.norm(d - along[:, None] * axis, axis=1), 0.2, atol=1e-12)
+    u, v = plane_basis(axis)
+    angle = np.unwrap(np.arctan2(d @ v, d @ u))
+    assert angle[-1] - angle[0] == pytest.approx(2 * 2 * np.pi, abs=1e-9)
+    speed = np.linalg.norm(np.gradient(p, times, axis=0), axis=1)
+    assert np.ptp(speed[2:-2]) < 1e-3 * speed.mean()
+
+
+def test_helix_smooth_law_starts_and_ends_at_rest():
+    """With time_law = "smooth" the helix's velocity vanishes at both ends."""
+    f = lambda t: helix_trajectory(t, center=CENTER, radius=0.3, height=0.5, turns=1.5, duration=DURATION,  # noqa: E731
+                                   time_law="smooth")
+    ends = np.array([1e-3, DURATION - 1e-3])
+    assert np.abs(_derivative(f, ends, 1e-4)).max() < 1e-6
+
+
+def test_line_is_rest_to_rest_between_its_end_points():
+    """A line starts and ends at its points, at rest, and stays on the segment."""
+    a, b = np.array([0.4, -0.2, 0.5]), np.array([0.6, 0.3, 0.2])
+    f = lambda t: line_trajectory(t, start=a, end=b, duration=DURATION)  # noqa: E731
+    p = f(TIMES)
+    np.testing.assert_allclose(p[0], a, atol=1e-15)
+    np.testing.assert_allclose(p[-1], b, atol=1e-15)
+    s = (p - a) @ (b - a) / ((b - a) @ (b - a))
+    np.testing.assert_allclose(p, a + s[:, None] * (b - a), atol=1e-14)
+    assert np.all(np.diff(s) >= -1e-15)
+    assert np.abs(_derivative(f, np.array([1e-3, DURATION - 1e-3]), 1e-4)).max() < 1e-7
+
+
+def test_waypoints_pass_through_their_points_at_rest_at_the_ends():
+    """The waypoint path passes every point at its time, is C1 inside, and is at rest at both ends."""
+    points = [[0.5, 0.0, 0.3], [0.5, 0.2, 0.5], [0.3, 0.3, 0.5], [0.3, 0.3, 0.2]]
+    point_times = [0.0, 1.0, 2.5, DURATION]
+    f = lambda t: waypoint_trajectory(t, points=points, point_times=point_times, duration=DURATION)  # noqa: E731
+    np.testing.assert_allclose(f(np.array(point_times)), points, atol=1e-12)
+    assert np.abs(_derivative(f, np.array([1e-4, DURATION - 1e-4]), 1e-5)).max() < 1e-3
+    inside = np.array([1.0, 2.5])
+    left, right = _derivative(f, inside - 1e-3, 1e-5), _derivative(f, inside + 1e-3, 1e-5)
+    np.testing.assert_allclose(left, right, atol=1e-2)
+
+
+@pytest.mark.parametrize(
+    ("points", "point_times", "match"),
+    [
+        ([[0, 0, 0]], [0.0], "at least 2 points"),
+        ([[0, 0, 0], [1, 0, 0], [1, 1, 0]], [0.0, 3.0, 2.0], r"strictly increasing, but point_times\[2\] = 2.0"),
+        ([[0, 0, 0], [1, 0, 0]], [0.5, DURATION], "start at 0 and end at the duration"),
+        ([[0, 0, 0], [1, 0, 0]], [0.0, 3.0], "start at 0 and end at the duration"),
+    ],
+)
+def test_waypoints_refuse_bad_times(points, point_times, match):
+    """Too few waypoints, times out of order, not from 0 to the duration: a TrajectoryError saying which."""
+    with pytest.raises(TrajectoryError, match=match):
+        waypoint_trajectory(TIMES, points=points, point_times=point_times, duration=DURATION)
+
+
+def test_helix_refuses_non_positive_radius_and_turns():
+    """A helix with radius <= 0 or turns <= 0 is a TrajectoryError naming the parameter."""
+    with pytest.raises(TrajectoryError, match="radius must be > 0"):
+        helix_trajectory(TIMES, center=CENTER, radius=0.0, height=0.1, turns=1.0, duration=DURATION)
+    with pytest.raises(TrajectoryError, match="turns must be > 0"):
+        helix_trajectory(TIMES, center=CENTER, radius=0.1, height=0.1, turns=-1.0, duration=DURATION)

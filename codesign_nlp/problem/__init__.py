@@ -23,6 +23,8 @@ from codesign_nlp.problem.spec import (
     FrameSpec,
     FrameVariableSpec,
     GaitSpec,
+    HelixTrajectory,
+    LineTrajectory,
     LinkLengthVariableSpec,
     MotionSpec,
     ObjectiveSpec,
@@ -33,6 +35,7 @@ from codesign_nlp.problem.spec import (
     TrackingSpec,
     TranslationVariableSpec,
     TrunkSpec,
+    WaypointTrajectory,
 )
 
 __all__ = [
@@ -44,6 +47,8 @@ __all__ = [
     "FrameSpec",
     "FrameVariableSpec",
     "GaitSpec",
+    "HelixTrajectory",
+    "LineTrajectory",
     "LinkLengthVariableSpec",
     "MotionSpec",
     "ObjectiveSpec",
@@ -54,6 +59,7 @@ __all__ = [
     "TrackingSpec",
     "TranslationVariableSpec",
     "TrunkSpec",
+    "WaypointTrajectory",
     "load_problem",
     "load_problem_with_settings",
     "load_solver_settings",

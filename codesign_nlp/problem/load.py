@@ -67,6 +67,8 @@ from codesign_nlp.problem.spec import (
     FrameSpec,
     FrameVariableSpec,
     GaitSpec,
+    HelixTrajectory,
+    LineTrajectory,
     LinkLengthVariableSpec,
     MotionSpec,
     ObjectiveSpec,
@@ -77,6 +79,7 @@ from codesign_nlp.problem.spec import (
     TrackingSpec,
     TranslationVariableSpec,
     TrunkSpec,
+    WaypointTrajectory,
     has_free_flyer,
     load_robot_model,
 )
@@ -682,18 +685,61 @@ def _parse_csv(t: _Table, folder: Path) -> CsvTrajectory:
     return CsvTrajectory(path)
 
 
+def _parse_helix(t: _Table, folder: Path) -> HelixTrajectory:
+    t.check_keys(("kind", "center", "radius", "height", "turns", "axis", "start_angle", "direction", "time_law"),
+                 " of a helix trajectory")
+    axis = np.array(t.vector("axis", 3, (0.0, 0.0, 1.0)))
+    norm = float(np.linalg.norm(axis))
+    if norm < 1e-12:
+        t.fail("axis", "must be a non-zero vector")
+    return HelixTrajectory(
+        center=tuple(t.vector("center", 3)), radius=t.number("radius", gt=0.0), height=t.number("height"),
+        turns=t.number("turns", gt=0.0), axis=tuple((axis / norm).tolist()), start_angle=t.number("start_angle", 0.0),
+        direction=t.string("direction", "ccw", choices=DIRECTIONS),
+        time_law=t.string("time_law", "uniform", choices=TIME_LAWS),
+    )
+
+
+def _parse_line(t: _Table, folder: Path) -> LineTrajectory:
+    t.check_keys(("kind", "start", "end"), " of a line trajectory")
+    return LineTrajectory(tuple(t.vector("start", 3)), tuple(t.vector("end", 3)))
+
+
+def _parse_waypoints(t: _Table, folder: Path) -> WaypointTrajectory:
+    t.check_keys(("kind", "points", "times"), " of a waypoints trajectory")
+    rows = t.take("points")
+    if not isinstance(rows, list) or len(rows) < 2:
+        t.fail("points", f"must be an array of at least 2 points [x, y, z], got {_show(rows)}")
+    points = []
+    for k, row in enumerate(rows):
+        if not isinstance(row, list) or len(row) != 3:
+            t.fail(f"points[{k}]", f"must be a point [x, y, z] of 3 numbers, got {_show(row)}")
+        points.append(tuple(t._number(f"points[{k}][{c}]", v) for c, v in enumerate(row)))
+    times = t.vector("times", len(points))
+    for k in range(1, len(times)):
+        if not times[k] > times[k - 1]:
+            t.fail(f"times[{k}]", f"= {times[k]} s must be later than times[{k - 1}] = {times[k - 1]} s "
+                                  "(waypoint times strictly increasing)")
+    if times[0] != 0.0:
+        t.fail("times[0]", f"must be 0 (the path starts at the first waypoint), got {times[0]}")
+    return WaypointTrajectory(tuple(points), tuple(times))
+
+
 _TRAJECTORY_PARSERS: Mapping[str, Callable[[_Table, Path], Any]] = types.MappingProxyType({
     "circle": _parse_circle,
     "triangle": functools.partial(_parse_polygon, kind="triangle", sides=3),
     "square": functools.partial(_parse_polygon, kind="square", sides=4),
     "polygon": functools.partial(_parse_polygon, kind="polygon", sides=None),
     "csv": _parse_csv,
+    "helix": _parse_helix,
+    "line": _parse_line,
+    "waypoints": _parse_waypoints,
 })
 TRAJECTORY_KINDS = tuple(_TRAJECTORY_PARSERS)
 """Valid ``tasks[k].trajectory.kind`` values (the keys of the parser registry)."""
 
 
-def _parse_trajectory(t: _Table, folder: Path) -> CircleTrajectory | PolygonTrajectory | CsvTrajectory:
+def _parse_trajectory(t: _Table, folder: Path) -> Any:
     return _TRAJECTORY_PARSERS[t.string("kind", choices=TRAJECTORY_KINDS)](t, folder)
 
 

@@ -43,7 +43,14 @@ from codesign_nlp.model.design_variables import (
     LinkLength,
 )
 from codesign_nlp.problem.gait import Gait, QuasiStaticGaitParameters, quasi_static_gait
-from codesign_nlp.problem.trajectories import circle_trajectory, csv_trajectory, polygon_trajectory
+from codesign_nlp.problem.trajectories import (
+    circle_trajectory,
+    csv_trajectory,
+    helix_trajectory,
+    line_trajectory,
+    polygon_trajectory,
+    waypoint_trajectory,
+)
 
 __all__ = [
     "CircleTrajectory",
@@ -61,7 +68,9 @@ __all__ = [
     "FrameSpec",
     "FrameVariableSpec",
     "GaitSpec",
+    "HelixTrajectory",
     "IDENTITY_ROTATION",
+    "LineTrajectory",
     "LinkLengthVariableSpec",
     "MotionSpec",
     "OBJECTIVE_KINDS",
@@ -74,6 +83,7 @@ __all__ = [
     "TrackingSpec",
     "TranslationVariableSpec",
     "TrunkSpec",
+    "WaypointTrajectory",
     "has_free_flyer",
     "load_robot_model",
 ]
@@ -372,6 +382,64 @@ class PolygonTrajectory:
             times, center=self.center, side_length=self.side_length, sides=self.sides, duration=duration,
             normal=self.normal, rotation=self.rotation, direction=self.direction, time_law=self.time_law,
         )
+
+
+@dataclass(frozen=True)
+class HelixTrajectory:
+    """``kind = "helix"`` (see :func:`codesign_nlp.problem.trajectories.helix_trajectory`).
+
+    Attributes:
+        center: Centre of the first circle [m]. radius: [m]. height: rise
+        along the axis [m]. turns: revolutions. axis: unit axis.
+        start_angle: [rad]. direction: ``"ccw"``/``"cw"``. time_law:
+        ``"uniform"``/``"smooth"``.
+    """
+
+    center: tuple[float, float, float]
+    radius: float
+    height: float
+    turns: float
+    axis: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    start_angle: float = 0.0
+    direction: str = "ccw"
+    time_law: str = "uniform"
+    kind: str = "helix"
+
+    def positions(self, times: np.ndarray, duration: float) -> np.ndarray:
+        """(N, 3) positions [m] at the sample times [s]."""
+        return helix_trajectory(
+            times, center=self.center, radius=self.radius, height=self.height, turns=self.turns,
+            duration=duration, axis=self.axis, start_angle=self.start_angle, direction=self.direction,
+            time_law=self.time_law,
+        )
+
+
+@dataclass(frozen=True)
+class LineTrajectory:
+    """``kind = "line"``: rest to rest from ``start`` to ``end`` [m]
+    (see :func:`codesign_nlp.problem.trajectories.line_trajectory`)."""
+
+    start: tuple[float, float, float]
+    end: tuple[float, float, float]
+    kind: str = "line"
+
+    def positions(self, times: np.ndarray, duration: float) -> np.ndarray:
+        """(N, 3) positions [m] at the sample times [s]."""
+        return line_trajectory(times, start=self.start, end=self.end, duration=duration)
+
+
+@dataclass(frozen=True)
+class WaypointTrajectory:
+    """``kind = "waypoints"``: a C2 path through 3-D points [m] at given times [s], at rest at both ends
+    (see :func:`codesign_nlp.problem.trajectories.waypoint_trajectory`)."""
+
+    points: tuple[tuple[float, float, float], ...]
+    times: tuple[float, ...]
+    kind: str = "waypoints"
+
+    def positions(self, times: np.ndarray, duration: float) -> np.ndarray:
+        """(N, 3) positions [m] at the sample times [s]."""
+        return waypoint_trajectory(times, points=self.points, point_times=self.times, duration=duration)
 
 
 @dataclass(frozen=True)

@@ -39,6 +39,7 @@ from pathlib import Path
 from typing import Sequence
 
 import numpy as np
+from scipy.interpolate import CubicSpline
 
 from codesign_nlp.exceptions import InputShapeError, TrajectoryError
 
@@ -47,10 +48,13 @@ __all__ = [
     "TIME_LAWS",
     "circle_trajectory",
     "csv_trajectory",
+    "helix_trajectory",
+    "line_trajectory",
     "plane_basis",
     "polygon_trajectory",
     "polygon_vertices",
     "smootherstep",
+    "waypoint_trajectory",
 ]
 
 DIRECTIONS = ("ccw", "cw")
@@ -283,6 +287,127 @@ def polygon_trajectory(
     start = vertices[edge]
     end = vertices[(edge + 1) % n]
     return start + fraction[:, None] * (end - start)
+
+
+def helix_trajectory(
+    times: np.ndarray,
+    *,
+    center: Sequence[float],
+    radius: float,
+    height: float,
+    turns: float,
+    duration: float,
+    axis: Sequence[float] = (0.0, 0.0, 1.0),
+    start_angle: float = 0.0,
+    direction: str = "ccw",
+    time_law: str = "uniform",
+) -> np.ndarray:
+    """Points of a helix about ``axis`` climbing ``height`` in ``turns`` revolutions over ``[0, duration]``.
+
+    ``p(t) = center + r (cos phi u + sin phi v) + height s(t) n`` with
+    ``n = axis / |axis|``, ``(u, v) = plane_basis(n)``, ``phi = start_angle
+    +/- 2 pi turns s(t)`` (``+`` for ``"ccw"`` about n) and ``s(t) = t /
+    duration`` (``"uniform"``: constant speed) or ``smootherstep(t / duration)``
+    (``"smooth"``: rest to rest).
+
+    Args:
+        times: (N,) sample times in [0, duration] [s].
+        center: (3,) centre of the helix's first circle [m].
+        radius: Radius > 0 [m].
+        height: Rise along the axis over the whole helix [m] (negative: descends).
+        turns: Revolutions > 0.
+        duration: > 0 [s].
+        axis: (3,) helix axis (normalised here).
+        start_angle: Angle of the point at t = 0, from ``u`` towards ``v`` [rad].
+        direction: ``"ccw"`` or ``"cw"`` about the axis.
+        time_law: ``"uniform"`` or ``"smooth"``.
+
+    Returns:
+        (N, 3) positions [m].
+
+    Raises:
+        InputShapeError: badly shaped or non-finite arrays.
+        TrajectoryError: a non-positive radius, turns or duration, a
+            non-finite height, times outside [0, duration], an unknown
+            direction or time law.
+    """
+    c = _vector3(center, "center")
+    r = _positive(radius, "radius", "m")
+    n_turns = _positive(turns, "turns", "-")
+    rise = float(height)
+    if not np.isfinite(rise):
+        raise TrajectoryError(f"height must be finite [m], got {height!r}")
+    u, v = plane_basis(axis)
+    n = np.cross(u, v)
+    sign = 1.0 if _choice(direction, "direction", DIRECTIONS) == "ccw" else -1.0
+    x = _normalised_times(times, duration)
+    s = x if _choice(time_law, "time_law", TIME_LAWS) == "uniform" else smootherstep(x)
+    phi = float(start_angle) + sign * 2.0 * np.pi * n_turns * s
+    return c + r * (np.cos(phi)[:, None] * u + np.sin(phi)[:, None] * v) + rise * s[:, None] * n
+
+
+def line_trajectory(times: np.ndarray, *, start: Sequence[float], end: Sequence[float], duration: float) -> np.ndarray:
+    """Points of a straight line from ``start`` to ``end``, rest to rest.
+
+    ``p(t) = start + (end - start) smootherstep(t / duration)``: velocity,
+    acceleration and jerk vanish at both ends.
+
+    Args:
+        times: (N,) sample times in [0, duration] [s].
+        start, end: (3,) end points [m].
+        duration: > 0 [s].
+
+    Returns:
+        (N, 3) positions [m].
+    """
+    a, b = _vector3(start, "start"), _vector3(end, "end")
+    s = smootherstep(_normalised_times(times, duration))
+    return a + (b - a) * s[:, None]
+
+
+def waypoint_trajectory(
+    times: np.ndarray, *, points: Sequence[Sequence[float]], point_times: Sequence[float], duration: float,
+) -> np.ndarray:
+    """A smooth path through 3-D waypoints at given times, at rest at the first and last.
+
+    The C2 cubic spline through ``(point_times[k], points[k])`` with zero
+    velocity at both ends (``scipy.interpolate.CubicSpline``, clamped); the
+    first waypoint is at t = 0 and the last at t = duration.
+
+    Args:
+        times: (N,) sample times in [0, duration] [s].
+        points: (K, 3) waypoints [m], K >= 2.
+        point_times: (K,) their times [s], strictly increasing from 0 to duration.
+        duration: > 0 [s].
+
+    Returns:
+        (N, 3) positions [m].
+
+    Raises:
+        InputShapeError: badly shaped or non-finite arrays.
+        TrajectoryError: fewer than two waypoints, times not strictly
+            increasing, not starting at 0 or not ending at the duration.
+    """
+    P = np.asarray(points, dtype=float)
+    T = np.asarray(point_times, dtype=float)
+    if P.ndim != 2 or P.shape[1] != 3:
+        raise InputShapeError(f"points must be a (K, 3) array [m], got shape {P.shape}")
+    if T.shape != (P.shape[0],):
+        raise InputShapeError(f"point_times must hold one time per point ({P.shape[0]}), got shape {T.shape}")
+    if not (np.all(np.isfinite(P)) and np.all(np.isfinite(T))):
+        raise InputShapeError("points or point_times hold NaN or inf")
+    if P.shape[0] < 2:
+        raise TrajectoryError(f"waypoints need at least 2 points, got {P.shape[0]}")
+    if np.any(np.diff(T) <= 0.0):
+        k = int(np.flatnonzero(np.diff(T) <= 0.0)[0]) + 1
+        raise TrajectoryError(f"point_times must be strictly increasing, but point_times[{k}] = {T[k]} s "
+                              f"follows {T[k - 1]} s")
+    duration = _positive(duration, "duration", "s")
+    if abs(T[0]) > _TIME_TOLERANCE or abs(T[-1] - duration) > _TIME_TOLERANCE:
+        raise TrajectoryError(f"point_times must start at 0 and end at the duration {duration} s, "
+                              f"got [{T[0]}, {T[-1]}] s")
+    x = _normalised_times(times, duration) * duration
+    return CubicSpline(T, P, bc_type="clamped")(x)
 
 
 def csv_trajectory(times: np.ndarray, path: str | Path) -> np.ndarray:
