@@ -18,7 +18,9 @@ import pytest
 from finite_differences import assert_jacobian_close, central_difference, samplewise_central_difference
 
 from codesign_nlp.model.design import Design, Frame, design_from_pinocchio_model
+from codesign_nlp.dynamics import compiled
 from codesign_nlp.dynamics.chain import (
+    AUTO_METHOD,
     METHODS,
     base_frame_inertias,
     chain_frames,
@@ -26,6 +28,7 @@ from codesign_nlp.dynamics.chain import (
     pinocchio_chain_dynamics,
     serial_chain_derivatives,
     serial_chain_inverse_dynamics,
+    spatial_inertia_matrix,
 )
 from codesign_nlp.dynamics.symbolic import casadi_chain_jacobian_function, casadi_chain_torque_function
 from codesign_nlp.exceptions import CodesignError, DesignError, DynamicsError, InputShapeError
@@ -542,3 +545,43 @@ def test_unknown_method_raises():
     with pytest.raises(DynamicsError, match="method must be one of"):
         serial_chain_derivatives(**_good_inputs(), method="fast")
     assert issubclass(DynamicsError, CodesignError) and issubclass(DynamicsError, ValueError)
+
+
+# ------------------------------------------------------------ compiled kernel
+def _assert_same_outputs(a, b, tol=1e-12):
+    for field in a.__dataclass_fields__:
+        x, y = getattr(a, field), getattr(b, field)
+        np.testing.assert_allclose(x, y, rtol=0, atol=tol * max(1.0, np.abs(y).max()), err_msg=field)
+
+
+@pytest.mark.skipif(not compiled.AVAILABLE, reason="numba is not installed")
+@pytest.mark.parametrize("n", range(1, 13))
+def test_compiled_kernel_equals_numpy_reference_on_random_chains(n):
+    """The compiled kernel gives every output of the NumPy closed form to 1e-12 (relative to its largest entry)."""
+    s = random_scenario(n, samples=5, seed=40 + n)
+    _assert_same_outputs(s.derivatives("compiled"), s.derivatives("closed_form"))
+
+
+@pytest.mark.skipif(not compiled.AVAILABLE, reason="numba is not installed")
+def test_compiled_kernel_equals_numpy_reference_on_ur5():
+    """On the UR5 (example-robot-data) the compiled kernel equals the NumPy closed form to 1e-12."""
+    s = robot_scenario("ur5", "tool0", samples=9, seed=3)
+    _assert_same_outputs(s.derivatives("compiled"), s.derivatives("closed_form"))
+
+
+@pytest.mark.skipif(not compiled.AVAILABLE, reason="numba is not installed")
+def test_compiled_inverse_dynamics_equals_numpy_reference():
+    """The compiled torques-only kernel equals the NumPy closed form's torques and base wrench."""
+    s = random_scenario(7, samples=6, seed=50)
+    out = s.derivatives("closed_form")
+    tau, base = compiled.chain_inverse_dynamics(
+        s.screws, spatial_inertia_matrix(s.inertias), s.q, s.dq, s.ddq,
+        s.base_acceleration, s.base_velocity, s.tip_wrench,
+    )
+    np.testing.assert_allclose(tau, out.tau, rtol=0, atol=1e-12 * np.abs(out.tau).max())
+    np.testing.assert_allclose(base, out.base_wrench, rtol=0, atol=1e-12 * np.abs(out.base_wrench).max())
+
+
+def test_auto_method_is_the_compiled_kernel_where_available():
+    """``method="auto"`` resolves to the compiled kernel exactly when numba is importable."""
+    assert AUTO_METHOD == ("compiled" if compiled.AVAILABLE else "closed_form")

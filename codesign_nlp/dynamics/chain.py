@@ -101,12 +101,14 @@ from typing import Mapping, Sequence
 import numpy as np
 import pinocchio as pin
 
+from codesign_nlp.dynamics import compiled
 from codesign_nlp.model.design import Design, Frame
 from codesign_nlp.exceptions import DesignError, DynamicsError, InputShapeError
 from codesign_nlp.model.inertia import inertia_from_parameters
 from codesign_nlp.model.spatial import ad, ad_wrench, hat3
 
 __all__ = [
+    "AUTO_METHOD",
     "ChainDerivatives",
     "METHODS",
     "base_frame_inertias",
@@ -119,7 +121,8 @@ __all__ = [
     "spatial_inertia_matrix",
 ]
 
-METHODS = ("closed_form", "recursive")
+METHODS = ("closed_form", "compiled", "recursive")
+AUTO_METHOD = "compiled" if compiled.AVAILABLE else "closed_form"  # what ``method="auto"`` runs
 
 _UNIT_AXIS_TOLERANCE = 1e-6
 _COLUMNS_PER_JOINT = 9  # internal layout per joint: eta (6), q, dq, ddq
@@ -759,7 +762,9 @@ def serial_chain_inverse_dynamics(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Joint torques and base wrench only (Algorithm 1), no derivatives.
 
-    Same arguments, conventions and errors as :func:`serial_chain_derivatives`.
+    Same arguments, conventions and errors as :func:`serial_chain_derivatives`;
+    runs the compiled kernel (:mod:`codesign_nlp.dynamics.compiled`) where
+    numba is available, else the NumPy closed form.
 
     Returns:
         ``(tau, base_wrench)``: (T, n) [N m] and (T, 6) [N, N m] (wrench the
@@ -768,6 +773,8 @@ def serial_chain_inverse_dynamics(
     screws, inertias, q, dq, ddq, a0, v0, tip = _check_chain_inputs(
         screws, inertias, q, dq, ddq, base_acceleration, base_velocity, tip_wrench
     )
+    if compiled.AVAILABLE:
+        return compiled.chain_inverse_dynamics(screws, spatial_inertia_matrix(inertias), q, dq, ddq, a0, v0, tip)
     kin = _base_frame_kinematics(screws, q, dq, ddq, a0, v0)
     _, _, Ft = _base_frame_wrenches(spatial_inertia_matrix(inertias), kin, tip)
     return np.einsum("tni,tni->tn", kin.Ahat, Ft), Ft[:, 0].copy()
@@ -783,7 +790,7 @@ def serial_chain_derivatives(
     base_velocity: np.ndarray | None = None,
     tip_wrench: np.ndarray | None = None,
     *,
-    method: str = "closed_form",
+    method: str = "auto",
 ) -> ChainDerivatives:
     """Inverse dynamics of a serial chain with analytic first derivatives.
 
@@ -819,10 +826,14 @@ def serial_chain_derivatives(
         base_acceleration: (6,) or (T, 6) [m/s^2, rad/s^2].
         base_velocity: (6,) or (T, 6) [m/s, rad/s]; default zero.
         tip_wrench: (6,) or (T, 6) [N, N m]; default zero.
-        method: ``"closed_form"`` (default: the differential recursion solved
-            by cumulative sums in base coordinates, no loop over joints) or
+        method: ``"closed_form"`` (the differential recursion solved by
+            cumulative sums in base coordinates, no loop over joints, batched
+            NumPy: the reference), ``"compiled"`` (the same closed form
+            compiled by numba, :mod:`codesign_nlp.dynamics.compiled`),
             ``"recursive"`` (the link-frame recursion of Prop. 2.3.1, one loop
-            over the joints). Same results to rounding.
+            over the joints) or ``"auto"`` (default: :data:`AUTO_METHOD`,
+            ``"compiled"`` where numba is available, else ``"closed_form"``).
+            Same results to rounding.
 
     Returns:
         A :class:`ChainDerivatives` (shapes documented there).
@@ -830,15 +841,20 @@ def serial_chain_derivatives(
     Raises:
         InputShapeError: shapes that do not match (the message names the
             argument), NaN or inf, a screw whose rotational part is not unit.
-        DynamicsError: unknown ``method``.
+        DynamicsError: unknown ``method``, or ``"compiled"`` without numba.
     """
+    method = AUTO_METHOD if method == "auto" else method
     if method not in METHODS:
-        raise DynamicsError(f"method must be one of {METHODS}, got {method!r}")
+        raise DynamicsError(f"method must be one of {METHODS + ('auto',)}, got {method!r}")
+    if method == "compiled" and not compiled.AVAILABLE:
+        raise DynamicsError("method 'compiled' needs numba (pip install numba); use 'closed_form'")
     screws, inertias, q, dq, ddq, a0, v0, tip = _check_chain_inputs(
         screws, inertias, q, dq, ddq, base_acceleration, base_velocity, tip_wrench
     )
     n = screws.shape[0]
     G = spatial_inertia_matrix(inertias)
+    if method == "compiled":
+        return ChainDerivatives(*compiled.chain_derivatives(screws, G, q, dq, ddq, a0, v0, tip))
     base_kin = _base_frame_kinematics(screws, q, dq, ddq, a0, v0)
     if method == "closed_form":
         Gt, B_momentum, Ft = _base_frame_wrenches(G, base_kin, tip)
