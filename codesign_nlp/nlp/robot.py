@@ -114,6 +114,33 @@ class Evaluation:
     torques: tuple[np.ndarray, ...]
 
 
+@dataclass(frozen=True)
+class _DesignTerms:
+    """What every chain shares at one design (see :meth:`CodesignNLP._design_terms`)."""
+
+    design: Design
+    phi_all: np.ndarray  # (n_joints, 10) link inertias, base frame
+    dphi_all: np.ndarray  # (n_joints, 10, 6 nf) their derivative D
+    eta_jac: np.ndarray  # (6 nf, n_design) E(xi)
+    trunk_h: list  # per trunk equation, (N, 6) the trunk's own terms
+    trunk_s: list  # per trunk equation, (N, 6, 6 nf) their design derivative
+
+
+@dataclass(frozen=True)
+class _ChainTerms:
+    """One chain's share of an :class:`Evaluation` (design columns before ``E(xi)``)."""
+
+    inputs: np.ndarray  # everything these terms depend on (:meth:`CodesignNLP._chain_inputs`)
+    tau: np.ndarray  # (N, n) [N m]
+    scale: float  # sqrt(w dt)
+    s_tau: np.ndarray  # (N, n, 6 nf) scaled d tau / d eta_frames
+    d_motion: np.ndarray  # (N, n, p1, n) scaled d tau / d control points
+    force_block: np.ndarray | None  # scaled d tau / d stance forces
+    base_wrench: np.ndarray  # (N, 6)
+    s_base: np.ndarray | None  # (N, 6, 6 nf) d F_0 / d eta_frames (chains of a trunk equation)
+    trunk_blocks: list  # d F_0 / d control points, d F_0 / d forces
+
+
 class _ConstraintHessian(ca.Callback):
     """Upper triangle of the constraint curvature ``(x, lam) -> (n, n)``, fixed sparsity."""
 
@@ -198,6 +225,7 @@ class CodesignNLP:
         self.jacobian_evaluations = 0
         self._cache_x: np.ndarray | None = None
         self._cache: Evaluation | None = None
+        self._cache_terms: tuple[_DesignTerms, list[_ChainTerms]] | None = None
         self._build_residual_pattern()
         self._build_constraints()
         self._build_constraint_hessian()
@@ -332,13 +360,19 @@ class CodesignNLP:
         if self._cache_x is not None and np.array_equal(x, self._cache_x):
             return self._cache
         self.jacobian_evaluations += 1
+        design_terms = self._design_terms(x)
+        chain_terms = [self._chain_terms(x, design_terms, k) for k in range(len(self.tasks))]
+        evaluation = self._assemble(design_terms, chain_terms)
+        self._cache_x = x.copy()
+        self._cache = evaluation
+        self._cache_terms = (design_terms, chain_terms)
+        return evaluation
+
+    def _design_terms(self, x: np.ndarray) -> _DesignTerms:
+        """What every chain shares at x: the design, the rule's inertias and derivatives, the trunk's own terms."""
         xi = self.design_values(x)
         design = self.parametrization.design(xi)
-        phi_all = self.rule.link_inertias(design)  # (n_joints, 10)
-        dphi_all = self.rule.link_inertias_derivative(design)  # (n_joints, 10, 6 nf)
-        eta_jac = self.parametrization.eta_jacobian(xi)  # (6 nf, n_design)
-        nf6 = eta_jac.shape[0]
-        trunk_h, trunk_s, trunk_values = [], [], []
+        trunk_h, trunk_s = [], []
         if self.trunk_equations:
             phi_base = self.rule.base_inertia(design)
             dphi_base = self.rule.base_inertia_derivative(design)
@@ -346,85 +380,150 @@ class CodesignNLP:
                 h, Y_base = trunk.trunk_terms(phi_base)
                 trunk_h.append(h)
                 trunk_s.append(Y_base @ dphi_base)  # (N, 6, nf6)
-                trunk_values.append([])
-        residuals, values, torques = [], [], []
-        for task, (start, p1) in zip(self.tasks, self._windows):
-            scenario = self.scenarios[task.scenario]
-            idx = list(task.joint_indices)
-            n = task.n_joints
-            N = len(task.times)
-            q, dq, ddq = self.motion(x, task)
-            screws = design.screws(task.chain)
-            tip = None
-            if task.has_contact:
-                tip = TipWrench.at(design, task, q, self.contacts.forces(x, task), scenario.base_rotation)
-            out = serial_chain_derivatives(
-                screws, phi_all[idx], q, dq, ddq, scenario.base_acceleration, scenario.base_velocity,
-                None if tip is None else tip.wrench,
-            )
-            scale = np.sqrt(task.weight * task.dt)
-            residuals.append(scale * out.tau.ravel())
-            torques.append(out.tau)
-            jac = out.jacobian  # (N, n, 9n)
-            # design: (S_eta scattered to frames + Y D) E (eq. 3.2.21), through the tip wrench where in contact
-            eta_tau = jac[:, :, : 6 * n]
+        return _DesignTerms(
+            design,
+            self.rule.link_inertias(design),  # (n_joints, 10)
+            self.rule.link_inertias_derivative(design),  # (n_joints, 10, 6 nf)
+            self.parametrization.eta_jacobian(xi),  # (6 nf, n_design)
+            trunk_h,
+            trunk_s,
+        )
+
+    def _chain_inputs(self, x: np.ndarray, terms: _DesignTerms, k: int) -> np.ndarray:
+        """Everything chain k's terms depend on, flattened (equal inputs give equal :class:`_ChainTerms`)."""
+        task = self.tasks[k]
+        idx = list(task.joint_indices)
+        parts = [terms.design.placement(name).ravel() for name in task.chain + (task.end_effector,)]
+        parts += [terms.phi_all[idx].ravel(), terms.dphi_all[idx].ravel(),
+                  np.asarray(x)[task.offset : task.offset + task.n_variables]]
+        if task.has_contact:
+            parts.append(np.asarray(x)[task.force_offset : task.force_offset + task.n_forces])
+        return np.concatenate(parts)
+
+    def _chain_terms(self, x: np.ndarray, terms: _DesignTerms, k: int) -> _ChainTerms:
+        """Chain k's torques, residual Jacobian blocks and trunk-equation contributions (before ``E(xi)``)."""
+        task = self.tasks[k]
+        start, p1 = self._windows[k]
+        design, phi_all, dphi_all = terms.design, terms.phi_all, terms.dphi_all
+        nf6 = terms.eta_jac.shape[0]
+        scenario = self.scenarios[task.scenario]
+        idx = list(task.joint_indices)
+        n = task.n_joints
+        N = len(task.times)
+        q, dq, ddq = self.motion(x, task)
+        screws = design.screws(task.chain)
+        tip = None
+        if task.has_contact:
+            tip = TipWrench.at(design, task, q, self.contacts.forces(x, task), scenario.base_rotation)
+        out = serial_chain_derivatives(
+            screws, phi_all[idx], q, dq, ddq, scenario.base_acceleration, scenario.base_velocity,
+            None if tip is None else tip.wrench,
+        )
+        scale = np.sqrt(task.weight * task.dt)
+        jac = out.jacobian  # (N, n, 9n)
+        # design: (S_eta scattered to frames + Y D) E (eq. 3.2.21), through the tip wrench where in contact
+        eta_tau = jac[:, :, : 6 * n]
+        if tip is not None:
+            eta_tau = eta_tau + out.tip_jacobian @ tip.d_eta
+        s_tau = out.regressor @ dphi_all[idx].reshape(10 * n, nf6)
+        for a, name in enumerate(task.chain):
+            f = self._frame_index[name]
+            s_tau[:, :, 6 * f : 6 * f + 6] += eta_tau[:, :, 6 * a : 6 * a + 6]
+        motion_tau = [jac[:, :, 6 * n + d * n : 6 * n + (d + 1) * n] for d in range(3)]
+        if tip is not None:
+            f = self._frame_index[task.end_effector]
+            s_tau[:, :, 6 * f : 6 * f + 6] += out.tip_jacobian @ tip.d_foot
+            d_q = tip.d_q(out.tip_jacobian)
+            motion_tau[0] = motion_tau[0] + out.tip_jacobian @ d_q
+        # motion through the B-spline basis (eq. 3.2.12): sum_d S_d[:, :, i] N_d[j, m]
+        m_idx = start[:, None] + np.arange(p1)[None, :]
+        rows = np.arange(N)[:, None]
+        basis = [task.basis[d][rows, m_idx] for d in range(3)]  # (N, p1)
+        d_motion = np.zeros((N, n, p1, n))
+        for d in range(3):
+            d_motion += motion_tau[d][:, :, None, :] * basis[d][:, None, :, None]
+        force_block = None if tip is None else scale * (out.tip_jacobian @ tip.d_force)[task.stance_samples]
+        s_base, trunk_blocks = None, []
+        if task.scenario in self._trunk_of_scenario:
+            eta_base = out.base_wrench_jacobian[:, :, : 6 * n]
+            baseJ = out.base_wrench_tip_jacobian
             if tip is not None:
-                eta_tau = eta_tau + out.tip_jacobian @ tip.d_eta
-            s_tau = out.regressor @ dphi_all[idx].reshape(10 * n, nf6)
+                eta_base = eta_base + baseJ @ tip.d_eta
+            s_base = out.base_wrench_regressor @ dphi_all[idx].reshape(10 * n, nf6)
             for a, name in enumerate(task.chain):
                 f = self._frame_index[name]
-                s_tau[:, :, 6 * f : 6 * f + 6] += eta_tau[:, :, 6 * a : 6 * a + 6]
-            motion_tau = [jac[:, :, 6 * n + d * n : 6 * n + (d + 1) * n] for d in range(3)]
+                s_base[:, :, 6 * f : 6 * f + 6] += eta_base[:, :, 6 * a : 6 * a + 6]
+            jb = out.base_wrench_jacobian
+            motion_base = [jb[:, :, 6 * n + d * n : 6 * n + (d + 1) * n] for d in range(3)]
             if tip is not None:
                 f = self._frame_index[task.end_effector]
-                s_tau[:, :, 6 * f : 6 * f + 6] += out.tip_jacobian @ tip.d_foot
-                d_q = tip.d_q(out.tip_jacobian)
-                motion_tau[0] = motion_tau[0] + out.tip_jacobian @ d_q
-            # motion through the B-spline basis (eq. 3.2.12): sum_d S_d[:, :, i] N_d[j, m]
-            m_idx = start[:, None] + np.arange(p1)[None, :]
-            rows = np.arange(N)[:, None]
-            basis = [task.basis[d][rows, m_idx] for d in range(3)]  # (N, p1)
-            d_motion = np.zeros((N, n, p1, n))
+                s_base[:, :, 6 * f : 6 * f + 6] += baseJ @ tip.d_foot
+                motion_base[0] = motion_base[0] + baseJ @ d_q
+            d_base = np.zeros((N, 6, p1, n))
             for d in range(3):
-                d_motion += motion_tau[d][:, :, None, :] * basis[d][:, None, :, None]
-            values += [scale * (s_tau @ eta_jac), scale * d_motion]
+                d_base += motion_base[d][:, :, None, :] * basis[d][:, None, :, None]
+            trunk_blocks.append(d_base)
             if tip is not None:
-                values.append(scale * (out.tip_jacobian @ tip.d_force)[task.stance_samples])
+                trunk_blocks.append((baseJ @ tip.d_force)[task.stance_samples])
+        return _ChainTerms(
+            self._chain_inputs(x, terms, k), out.tau, scale, scale * s_tau, scale * d_motion, force_block,
+            out.base_wrench, s_base, trunk_blocks,
+        )
+
+    def _assemble(self, terms: _DesignTerms, chains: Sequence[_ChainTerms]) -> Evaluation:
+        """The :class:`Evaluation` from the design terms and every chain's terms (eq. 3.2.21 with ``E(xi)``)."""
+        eta_jac = terms.eta_jac
+        values = []
+        trunk_h = list(terms.trunk_h)
+        trunk_s = list(terms.trunk_s)
+        trunk_values = [[] for _ in self.trunk_equations]
+        for task, c in zip(self.tasks, chains):
+            values += [c.s_tau @ eta_jac, c.d_motion]
+            if c.force_block is not None:
+                values.append(c.force_block)
             t = self._trunk_of_scenario.get(task.scenario)
             if t is not None:
-                trunk_h[t] = trunk_h[t] + out.base_wrench
-                eta_base = out.base_wrench_jacobian[:, :, : 6 * n]
-                baseJ = out.base_wrench_tip_jacobian
-                if tip is not None:
-                    eta_base = eta_base + baseJ @ tip.d_eta
-                s_base = trunk_s[t] + out.base_wrench_regressor @ dphi_all[idx].reshape(10 * n, nf6)
-                for a, name in enumerate(task.chain):
-                    f = self._frame_index[name]
-                    s_base[:, :, 6 * f : 6 * f + 6] += eta_base[:, :, 6 * a : 6 * a + 6]
-                jb = out.base_wrench_jacobian
-                motion_base = [jb[:, :, 6 * n + d * n : 6 * n + (d + 1) * n] for d in range(3)]
-                if tip is not None:
-                    f = self._frame_index[task.end_effector]
-                    s_base[:, :, 6 * f : 6 * f + 6] += baseJ @ tip.d_foot
-                    motion_base[0] = motion_base[0] + baseJ @ d_q
-                trunk_s[t] = s_base
-                d_base = np.zeros((N, 6, p1, n))
-                for d in range(3):
-                    d_base += motion_base[d][:, :, None, :] * basis[d][:, None, :, None]
-                trunk_values[t].append(d_base)
-                if tip is not None:
-                    trunk_values[t].append((baseJ @ tip.d_force)[task.stance_samples])
+                trunk_h[t] = trunk_h[t] + c.base_wrench
+                trunk_s[t] = trunk_s[t] + c.s_base
+                trunk_values[t] += c.trunk_blocks
         J = self._residual_pattern.matrix(values)
         trunk_jacobians = tuple(
             trunk.pattern.matrix([s @ eta_jac] + blocks)
             for trunk, s, blocks in zip(self.trunk_equations, trunk_s, trunk_values)
         )
-        evaluation = Evaluation(
-            np.concatenate(residuals), J, tuple(h.ravel() for h in trunk_h), trunk_jacobians, tuple(torques)
+        return Evaluation(
+            np.concatenate([c.scale * c.tau.ravel() for c in chains]), J, tuple(h.ravel() for h in trunk_h),
+            trunk_jacobians, tuple(c.tau for c in chains),
         )
-        self._cache_x = x.copy()
-        self._cache = evaluation
-        return evaluation
+
+    def _trunk_jacobian_values_at(self, x: np.ndarray, t: int, changed: Sequence[int] | None) -> np.ndarray:
+        """Nonzeros of ``dh_t/dx`` at x, recomputing only the chains whose inputs differ from the cached x.
+
+        Args:
+            x: The point (the cache holds the evaluation at a nearby x).
+            t: The trunk equation.
+            changed: Chains known to be the only ones that can change (a
+                motion colour), or None: compare every chain's inputs.
+        """
+        base_terms, base_chains = self._cache_terms
+        design_changed = not np.array_equal(self.design_values(x), self.design_values(self._cache_x))
+        terms = self._design_terms(x) if design_changed else base_terms
+        chains = []
+        for k, cached in enumerate(base_chains):
+            if changed is not None and k not in changed:
+                chains.append(cached)
+            elif changed is None and np.array_equal(self._chain_inputs(x, terms, k), cached.inputs):
+                chains.append(cached)
+            else:
+                chains.append(self._chain_terms(x, terms, k))
+        trunk = self.trunk_equations[t]
+        s = terms.trunk_s[t]
+        blocks = []
+        for task, c in zip(self.tasks, chains):
+            if self._trunk_of_scenario.get(task.scenario) == t:
+                s = s + c.s_base
+                blocks += c.trunk_blocks
+        return trunk.pattern.matrix([s @ terms.eta_jac] + blocks).data
 
     def residual_and_jacobian(self, x: np.ndarray) -> tuple[np.ndarray, sp.csc_matrix]:
         """r(x) = stack_chains sqrt(w dt) tau and its sparse Jacobian dr/dx (fixed pattern).
@@ -575,27 +674,28 @@ class CodesignNLP:
     def trunk_hessian_values(self, x: np.ndarray, lam_h: np.ndarray) -> np.ndarray:
         """Values (:attr:`constraint_hessian_sparsity`) of the upper triangle of ``d2/dx2 lam_h^T h(x)``.
 
-        Forward differences of the analytic ``dh/dx``, one dynamics evaluation
-        per colour (design variables + chains x joints x p1); the cached
-        evaluation at x is kept, and these evaluations are counted in
-        :attr:`hessian_evaluations`, not :attr:`jacobian_evaluations`.
+        Forward differences of the analytic ``dh/dx``, one colour per design
+        variable and per (chain, joint, control point mod p1); each colour
+        recomputes only what it changes (a motion colour its chain's
+        dynamics; a design colour the design rule and the chains whose
+        frames or inertias moved) on top of the cached evaluation at x, which
+        is kept. Colours are counted in :attr:`hessian_evaluations`.
         """
         x = self.check_shape(x)
         lam_h = np.asarray(lam_h, dtype=float).ravel()
         count = self.jacobian_evaluations
-        self.evaluate(x)
-        cache_x, cache = self._cache_x, self._cache
+        self.evaluate(x)  # the base point (kept in the cache), counted with the colours
+        self.hessian_evaluations += self.jacobian_evaluations - count
+        self.jacobian_evaluations = count
         values = np.zeros(self._constraint_hessian_keys.size)
         row = 0
         for t, (trunk, colors, targets) in enumerate(zip(self.trunk_equations, self._trunk_colors, self._trunk_targets)):
             values += TrunkEquation.hessian_values(
                 colors, targets, values.size, x, lam_h[row : row + trunk.n_rows], self.trunk_hessian_step,
-                lambda xp, t=t: self.evaluate(xp).trunk_jacobians[t].data,
+                lambda xp, chains, t=t: self._trunk_jacobian_values_at(xp, t, chains),
             )
             row += trunk.n_rows
-        self.hessian_evaluations += self.jacobian_evaluations - count
-        self.jacobian_evaluations = count
-        self._cache_x, self._cache = cache_x, cache
+            self.hessian_evaluations += len(colors.variables)
         return values
 
     def constraint_hessian_values(self, x: np.ndarray, lam: np.ndarray) -> np.ndarray:

@@ -55,6 +55,8 @@ class TrunkHessianColors:
             is estimated twice).
         rows: Row of each nonzero of ``dh/dx`` (CSC order).
         keys: Column-major upper-triangle keys ``col * n + row`` it fills.
+        chains: Per colour, the NLP chain indices whose dynamics it can
+            change (a motion colour), or None (a design colour: any chain).
     """
 
     variables: list[np.ndarray]
@@ -62,6 +64,7 @@ class TrunkHessianColors:
     weights: list[np.ndarray]
     rows: np.ndarray
     keys: list[np.ndarray]
+    chains: list
 
 
 class TrunkEquation:
@@ -188,11 +191,13 @@ class TrunkEquation:
         sample = rows // 6
         perturbed = np.zeros(n_variables, dtype=bool)
         colors = []  # (variables perturbed together, (N,) the perturbed variable of each sample)
+        changed_chains = []
         for d in range(n_design):
             if not fixed_design[d]:
                 colors.append((np.array([d]), np.full(N, d)))
+                changed_chains.append(None)
                 perturbed[d] = True
-        for chain, (start, p1) in zip(self.chains, self.windows):
+        for k, chain, (start, p1) in zip(self.scenario.chains, self.chains, self.windows):
             n = chain.n_joints
             m_idx = start[:, None] + np.arange(p1)[None, :]
             for i in range(n):
@@ -200,6 +205,7 @@ class TrunkEquation:
                     members = np.arange(r, chain.n_control, p1)
                     m_j = m_idx[np.arange(N), (r - start) % p1]
                     colors.append((chain.offset + members * n + i, chain.offset + m_j * n + i))
+                    changed_chains.append((k,))
                     perturbed[chain.offset + members * n + i] = True
         keys, weights = [], []
         for _, v_of_sample in colors:
@@ -207,7 +213,7 @@ class TrunkEquation:
             lo, hi = np.minimum(cols, v), np.maximum(cols, v)
             keys.append(hi * n_variables + lo)  # column-major upper triangle
             weights.append(np.where(perturbed[cols] & (cols != v), 0.5, 1.0))
-        return TrunkHessianColors([c for c, _ in colors], [], weights, rows, keys)
+        return TrunkHessianColors([c for c, _ in colors], [], weights, rows, keys, changed_chains)
 
     @staticmethod
     def hessian_values(colors: TrunkHessianColors, targets: Sequence[np.ndarray], n_keys: int, x: np.ndarray,
@@ -221,14 +227,16 @@ class TrunkEquation:
             x: The point.
             lam_h: (6N,) multipliers of (2).
             step: Forward-difference step.
-            jacobian_values: ``x -> `` the nonzeros of ``dh/dx`` (CSC order).
+            jacobian_values: ``(x, chains) -> `` the nonzeros of ``dh/dx``
+                (CSC order); ``chains`` is the colour's :attr:`TrunkHessianColors.chains`
+                entry (only those chains can differ from the evaluation at x; None: any).
         """
-        J0 = jacobian_values(x).copy()
+        J0 = jacobian_values(x, ()).copy()
         lam_nz = lam_h[colors.rows] / step
         values = np.zeros(n_keys)
-        for variables, target, weights in zip(colors.variables, targets, colors.weights):
+        for variables, target, weights, chains in zip(colors.variables, targets, colors.weights, colors.chains):
             xp = x.copy()
             xp[variables] += step
-            dJ = jacobian_values(xp) - J0
+            dJ = jacobian_values(xp, chains) - J0
             values += np.bincount(target, weights=weights * lam_nz * dJ, minlength=n_keys)
         return values
