@@ -11,7 +11,9 @@ approximation of the effort plus the NLP's ``constraint_hessian_function``
     H = lam_f * J_r^T J_r + sum_i lam_g,i * d^2 g_i / dx^2
 
 (L-BFGS is available with ``hessian = "lbfgs"``). Callback objects are kept
-alive as attributes for as long as the solver exists.
+alive as attributes for as long as the solver exists. The solve runs with one
+BLAS thread (``threadpoolctl``): the dynamics work on 6x6 blocks, and
+multi-threaded BLAS only contends on a loaded machine.
 
 Ipopt's iteration callback tells the solve's
 :class:`~codesign_nlp.solvers.base.SolveObserver` the effort and the largest
@@ -30,6 +32,7 @@ from typing import TYPE_CHECKING, Protocol
 import casadi as ca
 import numpy as np
 import scipy.sparse as sp
+from threadpoolctl import threadpool_limits
 
 from codesign_nlp.exceptions import SolverError
 from codesign_nlp.nlp.callbacks import SparseFunction
@@ -280,7 +283,8 @@ class IpoptSolver:
         start = time.perf_counter()
         self._callback.start = start
         try:
-            solution = solver(x0=x0, lbx=lower, ubx=upper, lbg=nlp.constraint_lower, ubg=nlp.constraint_upper)
+            with threadpool_limits(limits=1, user_api="blas"):  # 6x6 blocks: BLAS threads only contend
+                solution = solver(x0=x0, lbx=lower, ubx=upper, lbg=nlp.constraint_lower, ubg=nlp.constraint_upper)
         except RuntimeError as error:  # a failing callback surfaces here
             raise SolverError(f"Ipopt failed: {error}") from error
         if self._callback.error is not None:
