@@ -226,7 +226,7 @@ MUTATIONS: tuple[Mutation, ...] = (
     ),
     Mutation(
         "robot.acceleration-term-of-motion-jacobian-dropped", ROBOT,
-        "for d in range(3):\n                d_motion +=", "for d in range(2):\n                d_motion +=", T_ROBOT,
+        "for d in range(3):\n            d_motion +=", "for d in range(2):\n            d_motion +=", T_ROBOT,
     ),
     Mutation(
         "robot.design-columns-sign", ROBOT,
@@ -242,7 +242,7 @@ MUTATIONS: tuple[Mutation, ...] = (
     ),
     Mutation(
         "robot.chain-base-wrench-sign", ROBOT,
-        "trunk_h[t] = trunk_h[t] + out.base_wrench", "trunk_h[t] = trunk_h[t] - out.base_wrench", T_ROBOT,
+        "trunk_h[t] = trunk_h[t] + c.base_wrench", "trunk_h[t] = trunk_h[t] - c.base_wrench", T_ROBOT,
     ),
     Mutation(
         "robot.effort-only-half-dropped", ROBOT,

@@ -499,6 +499,9 @@ _TRAJECTORIES = {
     "square": 'kind = "square"\ncenter = [0, 2, 0]\nside_length = 0.5',
     "polygon": 'kind = "polygon"\nsides = 6\ncenter = [0, 2, 0]\nside_length = 0.3',
     "csv": 'kind = "csv"\npath = "path.csv"',
+    "helix": 'kind = "helix"\ncenter = [0.3, 2, 0]\nradius = 0.3\nheight = 0.0\nturns = 1',
+    "line": 'kind = "line"\nstart = [0.3, 2, 0]\nend = [0.0, 2.3, 0]',
+    "waypoints": 'kind = "waypoints"\npoints = [[0.3, 2, 0], [0, 2.3, 0], [0.3, 2, 0]]\ntimes = [0, 2, 4]',
 }
 _DESIGN_VARIABLES = {
     "translation": ('kind = "translation"\nframe = "joint2"\naxis = "y"\nlower = 0.5\nupper = 2.5', FrameTranslation),
@@ -511,7 +514,9 @@ _DESIGN_VARIABLES = {
 @pytest.mark.parametrize("kind", TRAJECTORY_KINDS)
 def test_every_trajectory_kind_loads(tmp_path, kind):
     """Each kind of the trajectory registry loads into a spec of that kind (the list of kinds is the registry's)."""
-    assert list(TRAJECTORY_KINDS) == list(_TRAJECTORIES) == ["circle", "triangle", "square", "polygon", "csv"]
+    assert list(TRAJECTORY_KINDS) == list(_TRAJECTORIES) == [
+        "circle", "triangle", "square", "polygon", "csv", "helix", "line", "waypoints",
+    ]
     times = np.arange(81) * 0.05
     (tmp_path / "path.csv").write_text("t,x,y,z\n" + "\n".join(f"{t:.2f},0.3,2.0,0" for t in times) + "\n")
     text = _variant('kind = "circle"\ncenter = [0, 2, 0]\ndiameter = 1.0', _TRAJECTORIES[kind])
