@@ -17,6 +17,7 @@ __all__ = [
     "SolveFailed",
     "SolverError",
     "StepTimeout",
+    "SweepError",
     "TrajectoryError",
     "TranscriptionError",
     "UnreachableTaskError",
@@ -73,3 +74,7 @@ class TrajectoryError(CodesignError, ValueError):
 
 class DynamicsError(CodesignError, ValueError):
     """An invalid request to the dynamics (e.g. an unknown method name)."""
+
+
+class SweepError(CodesignError, ValueError):
+    """An invalid sweep file or sweep point, an unreachable scheduler, or an unreadable sweep folder."""

@@ -10,6 +10,9 @@ Subcommands:
     export   Write a solve's initial or optimised design as URDF or MJCF.
     reproduce  Reproduce Tables 4.1, 4.2 and Figure 4.10 of the thesis; write
              report.md and figures (exit 2 if a step failed).
+    sweep    Solve the points of a sweep file on Dask (sweep.parquet, sweep.csv,
+             sweep.png; exit 2 if a point failed); --summary DIR prints a
+             sweep's table; --sensitivity KEY differentiates an optimum.
 
 Exit codes: 0 success, 1 invalid input (problem file, arguments, missing or
 invalid result files), 2 solver failure (the result is still written, with
@@ -28,6 +31,7 @@ import numpy as np
 from codesign_nlp.app.comparison import DEFAULT_SOLVERS, compare_transcribed, format_table
 from codesign_nlp.app.pipeline import iteration_limit_overrides, load_and_transcribe, solve_transcribed, write_outcome
 from codesign_nlp.app.reproduce import DEFAULT_TIME_LIMIT_S, TARGETS, run_reproduction
+from codesign_nlp.app.sweep.command import sensitivity_command, summary_command, sweep_command
 from codesign_nlp.exceptions import CodesignError, SolverError
 from codesign_nlp.problem.load import load_problem
 from codesign_nlp.solvers.registry import SOLVERS
@@ -232,6 +236,18 @@ def _command_reproduce(args: argparse.Namespace) -> int:
     return 0 if run.ok else EXIT_SOLVER_FAILED
 
 
+def _command_sweep(args: argparse.Namespace) -> int:
+    """Run a sweep file (default), print a sweep folder's table (--summary) or a local sensitivity (--sensitivity)."""
+    if args.summary is not None:
+        return summary_command(args.summary)
+    if args.file is None:
+        raise CodesignError("codesign sweep needs a sweep file (or --summary DIR, or a problem file with --sensitivity)")
+    if args.sensitivity is not None:
+        return sensitivity_command(args.file, args.sensitivity, args.step, args.solver, args.out)
+    return sweep_command(args.file, args.out, scheduler=args.scheduler, workers=args.workers,
+                         threads_per_worker=args.threads_per_worker, force=args.force)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``codesign``."""
     parser = argparse.ArgumentParser(prog="codesign", description="Simultaneous design and motion optimization of robots.")
@@ -280,6 +296,22 @@ def build_parser() -> argparse.ArgumentParser:
     reproduce.add_argument("--time-limit", type=float, default=DEFAULT_TIME_LIMIT_S,
                            help=f"wall-time limit of every solve in s (default {DEFAULT_TIME_LIMIT_S:g}; 0: none)")
     reproduce.set_defaults(func=_command_reproduce)
+    sweep = sub.add_parser("sweep", help="solve a sweep file's points on Dask (docs/sweeps.md)")
+    sweep.add_argument("file", nargs="?", type=Path, default=None,
+                       help="sweep file (a problem file with --sensitivity)")
+    sweep.add_argument("--out", type=Path, default=None, help="sweep folder (default results/sweeps/<sweep file>)")
+    sweep.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                       help="Dask scheduler address, e.g. tcp://host:8786 (default: a local cluster)")
+    sweep.add_argument("--workers", type=int, default=None, help="local cluster worker processes (default: cores)")
+    sweep.add_argument("--threads-per-worker", type=int, default=1, help="local cluster threads per worker (default 1)")
+    sweep.add_argument("--force", action="store_true", help="solve finished points again (default: resume)")
+    sweep.add_argument("--summary", type=Path, default=None, metavar="DIR", help="print the table of a sweep folder")
+    sweep.add_argument("--sensitivity", default=None, metavar="KEY",
+                       help="central-difference sensitivity of the optimum to the number at KEY of the problem file")
+    sweep.add_argument("--step", type=float, default=None, help="--sensitivity step h (default 1e-3 max(1, |p|))")
+    sweep.add_argument("--solver", default="ipopt", choices=SOLVERS.names(), metavar="SOLVER",
+                       help="--sensitivity solver (default ipopt)")
+    sweep.set_defaults(func=_command_sweep)
     return parser
 
 

@@ -87,6 +87,7 @@ __all__ = [
     "DESIGN_VARIABLE_KINDS",
     "TRAJECTORY_KINDS",
     "load_problem",
+    "load_problem_text",
     "load_problem_with_settings",
     "load_solver_settings",
     "load_transcription_options",
@@ -247,6 +248,11 @@ def _read(path: str | Path) -> tuple[Path, str, bytes, dict]:
         raw = path.read_bytes()
     except OSError as error:
         raise ProblemFileError(f"{file}: cannot read problem file ({error.strerror or error})") from None
+    return _parse_bytes(path, raw)
+
+
+def _parse_bytes(path: Path, raw: bytes) -> tuple[Path, str, bytes, dict]:
+    file = str(path)
     try:
         data = tomllib.loads(raw.decode("utf-8"))
     except (UnicodeDecodeError, tomllib.TOMLDecodeError) as error:
@@ -272,7 +278,28 @@ def load_problem(path: str | Path) -> Problem:
             type or value, a frame or joint that does not exist, bounds that
             exclude the initial design (the message names the file and key).
     """
-    path, file, raw, data = _read(path)
+    return _problem_from(*_read(path))
+
+
+def load_problem_text(text: str, path: str | Path) -> Problem:
+    """Read and validate the text of a problem file that need not exist on disk.
+
+    Args:
+        text: The TOML text.
+        path: Where the text stands for: relative paths (``robot.urdf``, csv
+            trajectories) resolve from its folder, error messages start with
+            it, and it is the problem's ``path``.
+
+    Returns:
+        The :class:`~codesign_nlp.problem.spec.Problem`, as :func:`load_problem` of such a file.
+
+    Raises:
+        ProblemFileError: as :func:`load_problem`.
+    """
+    return _problem_from(*_parse_bytes(Path(path), text.encode("utf-8")))
+
+
+def _problem_from(path: Path, file: str, raw: bytes, data: dict) -> Problem:
     root = _Table(data, "", file)
     root.check_keys(_TOP_KEYS, " at the top level")
     _parse_solver(root.table("solver"))
