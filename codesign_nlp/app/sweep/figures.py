@@ -22,11 +22,14 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
 
 from codesign_nlp.app.sweep.spec import Sweep
 from codesign_nlp.io import write_bytes_atomic
 
 __all__ = ["plot_sweep"]
+
+_SAME_OPTIMUM_SPREAD = 1e-3  # relative spread of final efforts below which the histogram spans best +- 1 %
 
 
 def _new_figure(width: float, height: float) -> Figure:
@@ -70,6 +73,7 @@ def _one_axis(figure, rows, key: str) -> None:
             ax.legend(fontsize=8)
         ax.set_ylabel("effort [N$^2$m$^2$s]" if column == "effort_final" else f"{column[len('design.'):]} [m]")
         ax.grid(alpha=0.3)
+        ax.ticklabel_format(axis="y", useOffset=False)
         if labels is not None:
             ax.set_xticks(axis_values, labels, fontsize=7)
     ax.set_xlabel(key)
@@ -101,9 +105,15 @@ def _histogram(figure, rows) -> None:
     efforts = np.array([_value(r, "effort_final") for r in rows if r.get("success")])
     ax = figure.add_subplot(1, 1, 1)
     if efforts.size:
-        ax.hist(efforts, bins=max(5, min(30, efforts.size)), color="tab:blue", edgecolor="white")
-        ax.axvline(efforts.min(), color="tab:red", linestyle="--", label=f"best {efforts.min():.6g}")
-        ax.legend()
+        best, spread = efforts.min(), efforts.max() - efforts.min()
+        span = None
+        if spread <= _SAME_OPTIMUM_SPREAD * abs(best):  # one optimum: do not magnify solver noise into bins
+            span = (best - 0.01 * abs(best), best + 0.01 * abs(best))
+        ax.hist(efforts, bins=max(5, min(30, efforts.size)), range=span, color="tab:blue", edgecolor="white")
+        ax.axvline(best, color="tab:red", linestyle="--",
+                   label=f"best {best:.6g} (spread of converged starts {spread / abs(best):.1e} relative)")
+        ax.legend(fontsize=8)
+        ax.yaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_xlabel("final effort [N$^2$m$^2$s]")
     ax.set_ylabel("starts")
     ax.set_title(f"multi-start: {efforts.size} of {len(rows)} starts converged")
