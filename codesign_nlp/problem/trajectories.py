@@ -182,14 +182,11 @@ def circle_trajectory(
         TrajectoryError: a non-positive diameter or duration, times outside
             [0, duration], an unknown direction or time law.
     """
-    c = _vector3(center, "center")
     radius = 0.5 * _positive(diameter, "diameter", "m")
-    u, v = plane_basis(normal)
-    sign = 1.0 if _choice(direction, "direction", DIRECTIONS) == "ccw" else -1.0
-    x = _normalised_times(times, duration)
-    s = x if _choice(time_law, "time_law", TIME_LAWS) == "uniform" else smootherstep(x)
-    phi = float(start_angle) + sign * 2.0 * np.pi * s
-    return c + radius * (np.cos(phi)[:, None] * u + np.sin(phi)[:, None] * v)
+    return helix_trajectory(
+        times, center=center, radius=radius, height=0.0, turns=1.0, duration=duration, axis=normal,
+        start_angle=start_angle, direction=direction, time_law=time_law,
+    )
 
 
 def polygon_vertices(
