@@ -1,6 +1,7 @@
 """Tests of the ``codesign`` command line (codesign_nlp.app.cli)."""
 
 import json
+from pathlib import Path
 
 import pytest
 
@@ -58,3 +59,63 @@ def test_solver_failure_exits_two_and_keeps_the_result(tmp_path):
 def test_missing_file_exits_one(tmp_path):
     """A problem path that does not exist gives exit code 1."""
     assert main(["solve", str(tmp_path / "nope.toml")]) == EXIT_INVALID_INPUT
+
+
+REPO = Path(__file__).resolve().parents[1]
+TWO_R = REPO / "problems" / "planar_2r_three_tasks.toml"
+
+
+def test_default_output_is_short_and_ends_with_the_summary(tmp_path, capfd):
+    """solve of the 2-R file in a non-terminal prints at most 15 lines, no Ipopt banner, and ends with the summary."""
+    assert main(["solve", str(TWO_R), "--out", str(tmp_path / "out"), "--no-plots"]) == 0
+    out, err = capfd.readouterr()
+    lines = out.strip().splitlines()
+    assert len(lines) <= 15, out
+    assert lines[0].startswith("codesign solve: planar_2r_three_tasks with ipopt")
+    assert "Ipopt" not in out.replace("(Solve_Succeeded)", "") and "EPL" not in out
+    assert lines[-1].strip().startswith("files") and "result.json" in lines[-1]
+    assert any(line.strip().startswith("effort") and "->" in line and "N^2 m^2 s" in line for line in lines)
+    assert err == ""
+
+
+def test_verbose_shows_ipopts_iteration_log(tmp_path, capfd):
+    """-v shows Ipopt's own iteration log (its column header and EXIT line)."""
+    assert main(["solve", str(write_small_2r(tmp_path)), "--out", str(tmp_path / "out"), "--no-plots", "-v"]) == 0
+    out = capfd.readouterr().out
+    assert "inf_pr" in out and "EXIT: Optimal Solution Found." in out
+
+
+def test_quiet_prints_only_the_summary(tmp_path, capfd):
+    """-q prints the summary table only: no header line, no progress lines, no Ipopt output."""
+    assert main(["solve", str(write_small_2r(tmp_path)), "--out", str(tmp_path / "out"), "--no-plots", "-q"]) == 0
+    lines = capfd.readouterr().out.strip().splitlines()
+    assert lines[0] == "small_2r / ipopt"
+    assert all(line.startswith("  ") for line in lines[1:])
+    assert [line.split()[0] for line in lines[1:4]] == ["status", "iterations", "effort"]
+
+
+def test_progress_lines_when_not_a_terminal(tmp_path, capfd):
+    """The default level prints one progress line per 25 iterations when stdout is not a terminal."""
+    assert main(["solve", str(TWO_R), "--out", str(tmp_path / "out"), "--no-plots"]) == 0
+    progress = [line for line in capfd.readouterr().out.splitlines() if line.startswith("iter ")]
+    record = json.loads((tmp_path / "out" / "result.json").read_text())
+    assert len(progress) == (record["iterations"] - 1) // 25
+    assert all("effort" in line and "violation" in line and "elapsed" in line for line in progress)
+
+
+def test_stopped_solver_says_stopped_not_error(tmp_path, capfd):
+    """An iteration limit is reported as 'stopped: iteration limit reached' (exit 2), never as 'error'."""
+    code = main(["solve", str(write_small_2r(tmp_path)), "--out", str(tmp_path / "out"), "--no-plots",
+                 "--max-iterations", "1"])
+    out, err = capfd.readouterr()
+    assert code == EXIT_SOLVER_FAILED
+    assert "stopped: iteration limit reached" in out and "stopped: iteration limit reached" in err
+    assert "error" not in (out + err).lower()
+
+
+def test_solve_writes_the_figures(tmp_path):
+    """solve writes torques.png, design.png and convergence.png beside result.json by default."""
+    out = tmp_path / "out"
+    assert main(["solve", str(write_small_2r(tmp_path)), "--out", str(out), "-q"]) == 0
+    for name in ("torques.png", "design.png", "convergence.png"):
+        assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

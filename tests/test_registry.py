@@ -95,7 +95,7 @@ def test_toy_solver_runs_through_codesign_solve(toy, tmp_path, capsys):
     record = json.loads((out / "result.json").read_text())
     assert record["solver"] == "toy" and record["status"] == "toy" and record["iterations"] == 0
     assert record["effort_final"] == record["effort_initial"]
-    assert "status: toy" in capsys.readouterr().out
+    assert "converged (toy)" in capsys.readouterr().out
 
 
 def test_help_lists_registered_solvers(toy, capsys):

@@ -21,11 +21,24 @@ from __future__ import annotations
 
 import argparse
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
 
-from codesign_nlp.app.comparison import DEFAULT_SOLVERS, compare_transcribed, format_table
+from codesign_nlp.app.console import (
+    ProgressObserver,
+    Verbosity,
+    format_table,
+    format_value,
+    quiet_native_stderr,
+    solve_summary,
+    solver_output_overrides,
+    status_line,
+)
+from codesign_nlp.app.comparison import DEFAULT_SOLVERS, compare_transcribed
+from codesign_nlp.app.comparison import format_table as format_comparison_table
+from codesign_nlp.app.figures import write_solve_figures
 from codesign_nlp.app.pipeline import iteration_limit_overrides, load_and_transcribe, solve_transcribed, write_outcome
 from codesign_nlp.app.reproduce import DEFAULT_TIME_LIMIT_S, TARGETS, run_reproduction
 from codesign_nlp.exceptions import CodesignError, SolverError
@@ -62,22 +75,30 @@ def _command_demo(args: argparse.Namespace) -> int:
 
 def _command_solve(args: argparse.Namespace) -> int:
     """Solve a problem file with one solver; exit 0 if it converged, 2 if not (the result is written)."""
-    transcribed = load_and_transcribe(args.problem, iteration_limit_overrides(args.max_iterations))
+    started = time.perf_counter()
+    verbosity = Verbosity.from_flags(args.quiet, args.verbose)
+    overrides = {**solver_output_overrides(verbosity), **iteration_limit_overrides(args.max_iterations)}
+    with quiet_native_stderr(echo=verbosity >= Verbosity.VERBOSE):
+        transcribed = load_and_transcribe(args.problem, overrides)
     nlp = transcribed.nlp
-    print(f"codesign solve: {transcribed.problem.name} with {args.solver} ({nlp.n_variables} variables, "
-          f"{nlp.constraint_lower.size} constraints, {transcribed.n_residuals} torque residuals)", flush=True)
-    outcome = solve_transcribed(transcribed, args.solver)
-    result, record = outcome.result, outcome.record
+    if verbosity >= Verbosity.NORMAL:
+        print(f"codesign solve: {transcribed.problem.name} with {args.solver}: {nlp.n_variables} variables, "
+              f"{nlp.constraint_lower.size} constraints, {transcribed.n_residuals} torque residuals "
+              f"(set up in {format_value(transcribed.transcription_time_s, 's', 2)})", flush=True)
+    progress = ProgressObserver() if verbosity == Verbosity.NORMAL else None
+    outcome = solve_transcribed(transcribed, args.solver, observer=progress)
+    result = outcome.result
     out = Path(args.out) if args.out else Path("results") / transcribed.problem.name / args.solver
-    write_outcome(outcome, out)
-    print(f"status: {result.status}  iterations: {result.iterations}  wall time: {result.wall_time_s:.2f} s")
-    print(f"effort: {record['effort_initial']:.3f} -> {record['effort_final']:.3f}")
-    print(f"tracking RMS: {record['tracking_rms_m']} m  max violation: {record['max_constraint_violation']}")
-    for name, value in (record["link_lengths_m"] or {}).items():
-        print(f"  link {name}: {record['link_lengths_initial_m'][name]:.4f} -> {value:.4f} m")
-    print(f"wrote {out / 'result.json'} and {out / 'solution.npz'}")
+    arrays = write_outcome(outcome, out)
+    files = [out / "result.json", out / "solution.npz"]
+    if args.plots:
+        topology = {f.name: (f.parent, f.kind) for f in transcribed.nlp.design0.frames}
+        weights = {task.name: task.weight for task in transcribed.nlp.tasks}
+        files += write_solve_figures(arrays, outcome.record, topology, out, weights=weights)
+    print(format_table(solve_summary(outcome.record, result, files, time.perf_counter() - started),
+                       title=f"{transcribed.problem.name} / {args.solver}"))
     if not result.success:
-        print(f"codesign: error: solver {args.solver} did not converge: {result.status}", file=sys.stderr)
+        print(f"codesign: {status_line(result)}", file=sys.stderr)
         return EXIT_SOLVER_FAILED
     return 0
 
@@ -205,11 +226,13 @@ def _command_compare(args: argparse.Namespace) -> int:
         print(f"codesign: error: unknown solver(s) {unknown} (choose from {', '.join(SOLVERS.names())})",
               file=sys.stderr)
         return EXIT_INVALID_INPUT
-    overrides = {"print_level": 0, **iteration_limit_overrides(args.max_iterations)}
-    transcribed = load_and_transcribe(args.problem, overrides)
+    verbosity = Verbosity.from_flags(args.quiet, args.verbose)
+    overrides = {**solver_output_overrides(verbosity), **iteration_limit_overrides(args.max_iterations)}
+    with quiet_native_stderr(echo=verbosity >= Verbosity.VERBOSE):
+        transcribed = load_and_transcribe(args.problem, overrides)
     out = Path(args.out) if args.out else Path("results") / transcribed.problem.name / "compare"
-    records = compare_transcribed(transcribed, names, out)
-    print(format_table(records))
+    records = compare_transcribed(transcribed, names, out, log=print if verbosity >= Verbosity.NORMAL else None)
+    print(format_comparison_table(records))
     print(f"wrote {out / 'compare.json'} and {out / 'effort_history.png'}")
     return 0
 
@@ -228,6 +251,13 @@ def _command_reproduce(args: argparse.Namespace) -> int:
     return 0 if run.ok else EXIT_SOLVER_FAILED
 
 
+def add_output_flags(parser: argparse.ArgumentParser) -> None:
+    """Add ``-q/--quiet`` (the summary only) and ``-v/--verbose`` (also the solver's own log) to a subcommand."""
+    group = parser.add_mutually_exclusive_group()
+    group.add_argument("-q", "--quiet", action="store_true", help="print only the summary")
+    group.add_argument("-v", "--verbose", action="store_true", help="also print the solver's own log (Ipopt's)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``codesign``."""
     parser = argparse.ArgumentParser(prog="codesign", description="Simultaneous design and motion optimization of robots.")
@@ -243,6 +273,9 @@ def build_parser() -> argparse.ArgumentParser:
     solve.add_argument("--out", type=Path, default=None, help="output folder (default results/<problem>/<solver>)")
     solve.add_argument("--max-iterations", type=int, default=None,
                        help="override max_iterations and pg_max_iterations of the file")
+    solve.add_argument("--plots", action=argparse.BooleanOptionalAction, default=True,
+                       help="write figures beside result.json (default on)")
+    add_output_flags(solve)
     solve.set_defaults(func=_command_solve)
     compare = sub.add_parser("compare", help="run several solvers from one initial point and tabulate them")
     compare.add_argument("problem", type=Path)
@@ -252,6 +285,7 @@ def build_parser() -> argparse.ArgumentParser:
     compare.add_argument("--out", type=Path, default=None, help="output folder (default results/<problem>/compare)")
     compare.add_argument("--max-iterations", type=int, default=None,
                          help="override max_iterations and pg_max_iterations of the file")
+    add_output_flags(compare)
     compare.set_defaults(func=_command_compare)
     verify = sub.add_parser("verify", help="simulate a solve's motions in MuJoCo and write verify.json")
     verify.add_argument("result_dir", type=Path, help="folder with result.json and solution.npz")

@@ -34,6 +34,8 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from codesign_nlp.app.console import format_value, status_text
+from codesign_nlp.app.figures import distinct_style
 from codesign_nlp.app.pipeline import (
     Transcribed,
     iteration_limit_overrides,
@@ -162,9 +164,9 @@ def format_table(records: Sequence[dict]) -> str:
             _cell(r.get("iterations"), "d"),
             _cell(r.get("wall_time_s"), ".2f"),
             _cell(r.get("jacobian_evaluations"), "d"),
-            _cell(r.get("effort_final"), ".3f"),
-            _cell(r.get("tracking_rms_m"), ".3e"),
-            _cell(r.get("max_constraint_violation"), ".3e"),
+            _cell(r.get("effort_final"), ".2f"),
+            _cell(r.get("tracking_rms_m"), ".2e"),
+            _cell(r.get("max_constraint_violation"), ".1e"),
         ))
     widths = [max(len(row[k]) for row in rows) for k in range(len(header))]
     lines = []
@@ -192,16 +194,17 @@ def plot_effort_history(records: Sequence[dict], path: str | Path, title: str = 
     figure = Figure(figsize=(11, 4.2), dpi=110)
     FigureCanvasAgg(figure)
     by_iteration, by_time = figure.subplots(1, 2)
-    for r in records:
+    for k, r in enumerate(records):
         history = [h for h in (r.get("history") or []) if h.get("effort") is not None]
         if not history:
             continue
         label = f"{r['solver']} ({r['status']})" if not r.get("success") else r["solver"]
         label = label if len(label) <= 40 else label[:37] + "..."
         effort = [h["effort"] for h in history]
-        by_iteration.plot([h["iteration"] for h in history], effort, marker=".", label=label)
+        style = distinct_style(k, len(history))  # runs with equal histories (ipopt, -fd, -ad) stay visible
+        by_iteration.plot([h["iteration"] for h in history], effort, label=label, **style)
         times = [max(h.get("time_s") or 0.0, 1e-4) for h in history]
-        by_time.plot(times, effort, marker=".", label=label)
+        by_time.plot(times, effort, label=label, **style)
     by_iteration.set_xlabel("iteration")
     by_iteration.set_ylabel("effort [N$^2$ m$^2$ s]")
     by_iteration.grid(True, alpha=0.3)
@@ -261,12 +264,13 @@ def compare_transcribed(
     problem, nlp, x0 = transcribed.problem, transcribed.nlp, transcribed.x0
     log = log or (lambda *args, **kwargs: None)
     log(f"codesign compare: {problem.name} ({nlp.n_variables} variables, {nlp.constraint_lower.size} constraints, "
-        f"{transcribed.n_residuals} torque residuals); initial effort {nlp.effort(x0):.3f}", flush=True)
+        f"{transcribed.n_residuals} torque residuals); initial effort {format_value(nlp.effort(x0), 'N^2 m^2 s')}",
+        flush=True)
     records = []
     for name in solvers:
-        log(f"  running {name} ...", flush=True)
         record = solve_and_record(transcribed, name, x0, registry)
-        log(f"  {name}: {record['status']} in {_cell(record['wall_time_s'], '.2f')} s", flush=True)
+        log(f"  {name}: {status_text(str(record['status']), bool(record['success']))}, "
+            f"{record['iterations']} iterations, {format_value(record['wall_time_s'], 's', 3)}", flush=True)
         records.append(record)
     if out_dir is not None:
         out = Path(out_dir)

@@ -8,6 +8,16 @@
   motors (discs) at the joint frames, projected on coordinate planes
   (Figures 4.7, 4.10).
 
+The figures of every solve (``codesign solve --plots``, :func:`write_solve_figures`):
+
+* :func:`plot_torques_and_effort`: joint torques before/after and the effort
+  integrand 1/2 w tau^T tau [N^2 m^2] of every task (its area is the task's effort);
+* :func:`plot_morphology`: the design before/after over the task paths (arms)
+  or the legs' side view (legged);
+* :func:`plot_convergence`: effort and constraint violation against
+  iteration, each run with its own marker and line style
+  (:func:`distinct_style`) so that runs lying on top of each other stay visible.
+
 Every function writes one PNG atomically and returns its path.
 """
 
@@ -24,11 +34,49 @@ from matplotlib.ticker import MaxNLocator
 
 from codesign_nlp.io import write_bytes_atomic
 
-__all__ = ["plot_effort_histories", "plot_morphology", "plot_task_trajectories", "task_names"]
+__all__ = [
+    "SOLVE_FIGURES",
+    "distinct_style",
+    "plot_convergence",
+    "plot_effort_histories",
+    "plot_morphology",
+    "plot_task_trajectories",
+    "plot_torques_and_effort",
+    "task_names",
+    "write_solve_figures",
+]
+
+SOLVE_FIGURES = ("torques.png", "design.png", "convergence.png")
+"""File names :func:`write_solve_figures` writes into a result folder."""
+
+_MARKERS = ("o", "s", "^", "x", "D", "v", "+", "P")
+_LINESTYLES = ("-", "--", "-.", ":")
+_MARKER_SIZES = (9, 7, 5, 4, 3, 3, 3, 3)
 
 _AXES = {"x": 0, "y": 1, "z": 2}
 _QUANTITIES = {"q": ("joint angle [rad]", "joint angles"), "dq": ("joint rate [rad/s]", "joint rates"),
                "tau": ("joint torque [N m]", "joint torques")}
+
+
+def distinct_style(index: int, n_points: int = 0) -> dict:
+    """Matplotlib keywords of the index-th of several overlaid runs.
+
+    Each run gets its own marker (shrinking with the index, so an earlier,
+    larger marker shows around a later one lying on top of it), line style
+    and a ``markevery`` offset (markers of runs with equal histories do not
+    coincide).
+    """
+    k = index % len(_MARKERS)
+    every = max(1, n_points // 12)
+    return {
+        "marker": _MARKERS[k],
+        "markersize": _MARKER_SIZES[k],
+        "markerfacecolor": "none" if k % 2 == 0 else None,
+        "linestyle": _LINESTYLES[index % len(_LINESTYLES)],
+        "markevery": (min(index * max(1, every // 4), max(0, n_points - 1)), every),
+        "linewidth": max(0.8, 2.2 - 0.4 * index),
+        "zorder": 3 + index,
+    }
 
 
 def _new_figure(width: float, height: float) -> Figure:
@@ -62,11 +110,11 @@ def plot_effort_histories(
     """
     figure = _new_figure(8, 4.5)
     ax = figure.subplots()
-    for label, history in histories.items():
+    for k, (label, history) in enumerate(histories.items()):
         points = [(h["iteration"], h["effort"]) for h in history or [] if h.get("effort") is not None]
         if points:
             it, effort = zip(*points)
-            ax.plot(it, effort, marker=".", markersize=4, label=label)
+            ax.plot(it, effort, label=label, **distinct_style(k, len(points)))
     if reference is not None:
         for value, name in zip(reference, ("thesis initial", "thesis final")):
             ax.axhline(value, linestyle="--", color="grey", linewidth=1)
@@ -246,3 +294,157 @@ def plot_morphology(
         figure.suptitle(title)
     figure.tight_layout()
     return _save(figure, path)
+
+
+def plot_torques_and_effort(arrays: Mapping[str, np.ndarray], path: str | Path, *, title: str = "",
+                            weights: Mapping[str, float] | None = None) -> Path:
+    """Joint torques before (dashed) and after (solid), and the effort integrand, of every task.
+
+    One row per task (or leg): a column per joint, torque tau [N m] against
+    time [s]; the last column the effort integrand ``1/2 w tau^T tau``
+    [N^2 m^2] before and after, whose area is the task's effort
+    ``1/2 w int tau^T tau dt`` [N^2 m^2 s] (thesis eq. 4.2.1; the legend
+    gives both, sampled as the planner does: ``1/2 w dt sum_j tau_j^T tau_j``).
+
+    Args:
+        arrays: ``solution.npz`` arrays (``<task>/times``, ``<task>/tau``,
+            ``<task>/initial_tau``, ``<task>/joints``).
+        path: PNG to write.
+        title: Figure title.
+        weights: task -> weight w (default 1).
+    """
+    tasks = [t for t in task_names(arrays) if f"{t}/tau" in arrays]
+    if not tasks:
+        raise ValueError("no torque arrays to plot")
+    n_joints = max(np.atleast_2d(arrays[f"{t}/tau"]).shape[1] for t in tasks)
+    figure = _new_figure(2.9 * (n_joints + 1) + 0.6, 2.1 * len(tasks) + 0.9)
+    axes = figure.subplots(len(tasks), n_joints + 1, squeeze=False)
+    for i, task in enumerate(tasks):
+        times = np.asarray(arrays[f"{task}/times"], dtype=float)
+        joints = [str(j) for j in arrays.get(f"{task}/joints", [])]
+        weight = float((weights or {}).get(task, 1.0))
+        for prefix, style, colour, label in (("initial_", "--", "0.45", "before"), ("", "-", "tab:red", "after")):
+            tau = arrays.get(f"{task}/{prefix}tau")
+            if tau is None:
+                continue
+            tau = np.atleast_2d(np.asarray(tau, dtype=float))
+            for j in range(tau.shape[1]):
+                axes[i, j].plot(times[: tau.shape[0]], tau[:, j], style, color=colour, linewidth=1.3, label=label)
+            integrand = 0.5 * weight * np.sum(tau * tau, axis=1)
+            dt = float(times[1] - times[0]) if times.size > 1 else 0.0
+            area = dt * float(np.sum(integrand))  # sampled as the planner's effort: 1/2 w dt sum tau^T tau
+            axes[i, -1].plot(times[: tau.shape[0]], integrand, style, color=colour, linewidth=1.3,
+                             label=f"{label}: {area:.4g} N$^2$m$^2$s")
+            if not prefix:
+                axes[i, -1].fill_between(times[: tau.shape[0]], integrand, color=colour, alpha=0.12)
+        for j in range(n_joints):
+            axes[i, j].set_title(f"{task}: {joints[j] if j < len(joints) else f'joint {j + 1}'}", fontsize=9)
+            axes[i, j].set_ylabel("torque [N m]", fontsize=8)
+        axes[i, -1].set_title(f"{task}: effort integrand", fontsize=9)
+        axes[i, -1].set_ylabel("1/2 w $\\tau^T\\tau$ [N$^2$ m$^2$]", fontsize=8)
+        axes[i, -1].legend(fontsize=7, loc="upper right")
+        for ax in axes[i]:
+            ax.grid(True, alpha=0.3)
+            ax.tick_params(labelsize=8)
+            if i == len(tasks) - 1:
+                ax.set_xlabel("time [s]", fontsize=8)
+    axes[0, 0].legend(fontsize=8)
+    figure.suptitle(title or "Joint torques and effort integrand, before (dashed) and after (solid)")
+    figure.tight_layout()
+    return _save(figure, path)
+
+
+def plot_convergence(histories: Mapping[str, Sequence[dict]], path: str | Path, *, title: str = "") -> Path:
+    """Effort [N^2 m^2 s] and largest constraint violation against iteration, one line per run.
+
+    Args:
+        histories: label -> history (``result.json`` entries with
+            ``iteration``, ``effort`` and optionally ``constraint_violation``).
+        path: PNG to write.
+        title: Figure title.
+
+    Every run has its own marker and line style (:func:`distinct_style`), so
+    runs with identical histories (e.g. Ipopt with analytic, finite-difference
+    and AD Jacobians) remain visible. Violations are drawn on a log scale
+    (zeros at the axis floor 1e-12).
+    """
+    figure = _new_figure(10, 4.2)
+    effort_ax, violation_ax = figure.subplots(1, 2)
+    for k, (label, history) in enumerate(histories.items()):
+        points = [h for h in history or [] if h.get("effort") is not None]
+        if not points:
+            continue
+        style = distinct_style(k, len(points))
+        effort_ax.plot([h["iteration"] for h in points], [h["effort"] for h in points], label=label, **style)
+        violations = [(h["iteration"], max(float(h["constraint_violation"]), 1e-12))
+                      for h in points if h.get("constraint_violation") is not None]
+        if violations:
+            it, value = zip(*violations)
+            violation_ax.plot(it, value, label=label, **style)
+    for ax, ylabel in ((effort_ax, "effort [N$^2$ m$^2$ s]"), (violation_ax, "largest constraint violation")):
+        ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+        ax.set_xlabel("iteration")
+        ax.set_ylabel(ylabel)
+        ax.grid(True, alpha=0.3, which="both")
+        if ax.lines:
+            ax.legend(fontsize=8)
+    if violation_ax.lines:
+        violation_ax.set_yscale("log")
+    effort_ax.set_yscale("log" if effort_ax.lines and _spans_decades(effort_ax) else "linear")
+    figure.suptitle(title or "Convergence")
+    figure.tight_layout()
+    return _save(figure, path)
+
+
+def _spans_decades(ax) -> bool:
+    values = np.concatenate([np.asarray(line.get_ydata(), dtype=float) for line in ax.lines])
+    values = values[np.isfinite(values) & (values > 0)]
+    return values.size > 0 and values.max() / values.min() > 30.0
+
+
+def write_solve_figures(
+    arrays: Mapping[str, np.ndarray],
+    record: Mapping,
+    topology: Mapping[str, tuple[str | None, str]],
+    out_dir: str | Path,
+    *,
+    weights: Mapping[str, float] | None = None,
+) -> list[Path]:
+    """The figures of one solve (:data:`SOLVE_FIGURES`) in out_dir.
+
+    Args:
+        arrays: Its ``solution.npz`` arrays.
+        record: Its ``result.json`` record (``problem.name``, ``solver``, ``history``).
+        topology: frame name -> (parent, kind) of the design.
+        out_dir: The result folder.
+        weights: task -> effort weight w (default 1).
+
+    Returns:
+        The files written: torques and effort integrand, the design before and
+        after (over the task paths for an arm, the side and front views of a
+        legged robot), the convergence history.
+    """
+    out = Path(out_dir)
+    name = f"{record.get('problem', {}).get('name', '')} / {record.get('solver', '')}"
+    legged = any(key.endswith("/forces") for key in arrays)
+    files = [plot_torques_and_effort(arrays, out / SOLVE_FIGURES[0], weights=weights,
+                                     title=f"{name}: torques (dashed before, solid after)")]
+    if legged:
+        files.append(plot_morphology(arrays, topology, out / SOLVE_FIGURES[1], views=("xz", "yz"),
+                                     title=f"{name}: legs before (grey) and after (red)", show_axes=True))
+    else:
+        views = ("xy",) if _planar_in_xy(arrays) else ("xy", "xz")
+        references = [arrays[k] for k in arrays if k.endswith("/reference")]
+        files.append(plot_morphology(arrays, topology, out / SOLVE_FIGURES[1], views=views,
+                                     title=f"{name}: design before (grey), after (red)",
+                                     references=references))
+    files.append(plot_convergence({str(record.get("solver", "run")): record.get("history") or []},
+                                  out / SOLVE_FIGURES[2], title=f"{name}: convergence"))
+    return files
+
+
+def _planar_in_xy(arrays: Mapping[str, np.ndarray]) -> bool:
+    """Whether every frame and task path lies in the x-y plane."""
+    points = [np.asarray(arrays["frames_initial"])[:, :3, 3], np.asarray(arrays["frames"])[:, :3, 3]]
+    points += [np.asarray(arrays[k]) for k in arrays if k.endswith("/reference")]
+    return bool(np.ptp(np.vstack(points)[:, 2]) < 1e-9)

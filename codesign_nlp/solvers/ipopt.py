@@ -262,6 +262,8 @@ class IpoptSolver:
             "ipopt.linear_solver": s.linear_solver,
             "print_time": False,
         }
+        if s.print_level == 0:
+            options["ipopt.sb"] = "yes"  # print_level 0 still prints Ipopt's banner; "sb" hides it
         options.update(self.extra_options)
         lower, upper = nlp.bounds()
         history = HistoryObserver()
