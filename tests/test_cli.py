@@ -1,5 +1,6 @@
 """Tests of the ``codesign`` command line (codesign_nlp.app.cli)."""
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -7,6 +8,7 @@ import pytest
 
 from codesign_nlp import __version__
 from codesign_nlp.app.cli import EXIT_INVALID_INPUT, EXIT_SOLVER_FAILED, main
+from codesign_nlp.solvers.settings import SolverSettings
 from small_problems import SMALL_2R, write_small_2r
 
 
@@ -119,3 +121,20 @@ def test_solve_writes_the_figures(tmp_path):
     assert main(["solve", str(write_small_2r(tmp_path)), "--out", str(out), "-q"]) == 0
     for name in ("torques.png", "design.png", "convergence.png"):
         assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_demo_finds_the_shipped_problem_from_any_folder(tmp_path, monkeypatch, capsys):
+    """demo without arguments, run outside the repository, prints the shipped 2-R design."""
+    monkeypatch.chdir(tmp_path)
+    assert main(["demo"]) == 0
+    out = capsys.readouterr().out
+    assert "planar_2r_three_tasks" in out and "link joint1->joint2" in out
+
+
+def test_result_records_every_solver_setting_with_overrides(tmp_path):
+    """result.json holds solver_settings: every SolverSettings field, the command-line overrides applied."""
+    out = tmp_path / "out"
+    main(["solve", str(write_small_2r(tmp_path)), "--out", str(out), "--no-plots", "-q", "--max-iterations", "3"])
+    settings = json.loads((out / "result.json").read_text())["solver_settings"]
+    assert set(settings) == {f.name for f in dataclasses.fields(SolverSettings)}
+    assert settings["max_iterations"] == 3 and settings["pg_max_iterations"] == 3 and settings["print_level"] == 0

@@ -40,6 +40,7 @@ from codesign_nlp.app.comparison import DEFAULT_SOLVERS, compare_transcribed
 from codesign_nlp.app.comparison import format_table as format_comparison_table
 from codesign_nlp.app.figures import write_solve_figures
 from codesign_nlp.app.pipeline import iteration_limit_overrides, load_and_transcribe, solve_transcribed, write_outcome
+from codesign_nlp.app.shipped import DEMO_PROBLEM, resolve_problem_path
 from codesign_nlp.app.reproduce import DEFAULT_TIME_LIMIT_S, TARGETS, run_reproduction
 from codesign_nlp.exceptions import CodesignError, SolverError
 from codesign_nlp.export import export_result_design
@@ -67,8 +68,11 @@ def _print_design(title: str, design) -> None:
 
 
 def _command_demo(args: argparse.Namespace) -> int:
-    for path in args.problems:
-        problem = load_problem(path)
+    """Print the designs of problem files (default the shipped 2-R file, found from any folder)."""
+    for path in args.problems or [DEMO_PROBLEM]:
+        path = resolve_problem_path(path)
+        with quiet_native_stderr():
+            problem = load_problem(path)
         _print_design(f"{problem.name} ({path})", problem.build_design())
     return 0
 
@@ -264,7 +268,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"codesign_nlp {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     demo = sub.add_parser("demo", help="print the frames and link lengths of designs")
-    demo.add_argument("problems", nargs="*", type=Path, default=[Path("problems/planar_2r_three_tasks.toml")])
+    demo.add_argument("problems", nargs="*", type=Path, default=[],
+                      help=f"problem files or names of shipped ones (default {DEMO_PROBLEM})")
     demo.set_defaults(func=_command_demo)
     solve = sub.add_parser("solve", help="solve a problem file")
     solve.add_argument("problem", type=Path)

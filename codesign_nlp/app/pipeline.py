@@ -108,7 +108,10 @@ class SolveOutcome:
     @cached_property
     def record(self) -> dict:
         """The ``result.json`` record (:func:`codesign_nlp.results.store.result_record`), computed once."""
-        return result_record(self.problem, self.nlp, self.result, self.x0)
+        record = result_record(self.problem, self.nlp, self.result, self.x0)
+        # every setting the solver was built from: the file's [solver] table with the overrides applied
+        record["solver_settings"] = dataclasses.asdict(self.transcribed.settings)
+        return record
 
 
 def iteration_limit_overrides(max_iterations: int | None) -> dict[str, int]:
