@@ -12,8 +12,10 @@ __all__ = [
     "DynamicsError",
     "GaitError",
     "InputShapeError",
+    "InputValueError",
     "NotSupportedError",
     "ProblemFileError",
+    "ResultWriteError",
     "SolveFailed",
     "SolverError",
     "StepTimeout",
@@ -73,3 +75,16 @@ class TrajectoryError(CodesignError, ValueError):
 
 class DynamicsError(CodesignError, ValueError):
     """An invalid request to the dynamics (e.g. an unknown method name)."""
+
+
+
+class InputValueError(CodesignError, ValueError):
+    """An array argument has the right shape but values that are not physical (e.g. a negative mass)."""
+
+
+class ResultWriteError(CodesignError):
+    """A result could not be written where asked; it was written to ``fallback`` instead (None if nowhere)."""
+
+    def __init__(self, message: str, fallback=None):
+        super().__init__(message)
+        self.fallback = fallback

@@ -23,13 +23,51 @@ from typing import Any
 import numpy as np
 
 __all__ = [
+    "fsync_directory",
+    "json_text",
+    "npz_bytes",
     "write_bytes_atomic",
+    "write_bytes_durably",
     "write_json_atomic",
     "write_npz_atomic",
     "write_text_atomic",
 ]
 
 _NEW_FILE_MODE = 0o644
+
+
+def fsync_directory(folder: str | os.PathLike) -> None:
+    """Flush a folder's entries (new names, renames) to disk; a no-op where folders cannot be opened."""
+    try:
+        fd = os.open(folder, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
+def write_bytes_durably(path: str | os.PathLike, data: bytes) -> Path:
+    """Write a new file and flush it to disk (no rename: for files in a staging folder).
+
+    Args:
+        path: A file that does not exist yet.
+        data: The whole content.
+
+    Raises:
+        FileExistsError: the file exists.
+        OSError: the folder is not writable.
+    """
+    path = Path(path)
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, _NEW_FILE_MODE)
+    with os.fdopen(fd, "wb") as handle:
+        handle.write(data)
+        handle.flush()
+        os.fsync(handle.fileno())
+    return path
 
 
 def write_bytes_atomic(path: str | os.PathLike, data: bytes) -> Path:
@@ -83,6 +121,15 @@ def _json_default(obj: Any) -> Any:
     raise TypeError(f"object of type {type(obj).__name__} is not JSON serialisable")
 
 
+def json_text(obj: Any, *, indent: int | None = 2, sort_keys: bool = False) -> str:
+    """``obj`` as JSON text (numpy arrays and scalars as lists and numbers), ending in a newline.
+
+    Raises:
+        TypeError: an object that JSON cannot hold.
+    """
+    return json.dumps(obj, indent=indent, sort_keys=sort_keys, default=_json_default) + "\n"
+
+
 def write_json_atomic(path: str | os.PathLike, obj: Any, *, indent: int | None = 2, sort_keys: bool = False) -> Path:
     """Write ``obj`` as JSON to ``path`` atomically.
 
@@ -98,8 +145,22 @@ def write_json_atomic(path: str | os.PathLike, obj: Any, *, indent: int | None =
     Returns:
         The destination path.
     """
-    text = json.dumps(obj, indent=indent, sort_keys=sort_keys, default=_json_default) + "\n"
-    return write_text_atomic(path, text)
+    return write_text_atomic(path, json_text(obj, indent=indent, sort_keys=sort_keys))
+
+
+def npz_bytes(**arrays: Any) -> bytes:
+    """The bytes of an ``.npz`` file of named arrays (``np.savez``).
+
+    Raises:
+        TypeError: an array of dtype object (the file would need pickle to load).
+    """
+    converted = {name: np.asarray(value) for name, value in arrays.items()}
+    for name, value in converted.items():
+        if value.dtype == object:
+            raise TypeError(f"array '{name}' has dtype object; npz files here hold numeric/string arrays only")
+    buffer = io.BytesIO()
+    np.savez(buffer, **converted)
+    return buffer.getvalue()
 
 
 def write_npz_atomic(path: str | os.PathLike, /, **arrays: Any) -> Path:
@@ -117,10 +178,4 @@ def write_npz_atomic(path: str | os.PathLike, /, **arrays: Any) -> Path:
     Raises:
         TypeError: an array of dtype object.
     """
-    converted = {name: np.asarray(value) for name, value in arrays.items()}
-    for name, value in converted.items():
-        if value.dtype == object:
-            raise TypeError(f"array '{name}' has dtype object; npz files here hold numeric/string arrays only")
-    buffer = io.BytesIO()
-    np.savez(buffer, **converted)
-    return write_bytes_atomic(path, buffer.getvalue())
+    return write_bytes_atomic(path, npz_bytes(**arrays))

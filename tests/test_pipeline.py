@@ -10,7 +10,8 @@ from small_problems import write_small_2r
 
 from codesign_nlp.app import pipeline
 from codesign_nlp.app.cli import main
-from codesign_nlp.exceptions import SolverError
+from codesign_nlp.exceptions import CodesignError, ResultWriteError, SolverError
+from codesign_nlp.results.store import load_result
 from codesign_nlp.solvers.base import HistoryObserver, SolveObserver
 
 
@@ -100,3 +101,34 @@ def test_raising_observer_stops_the_solve(transcribed, solver):
     with pytest.raises(KeyError, match="stop at 1"):
         pipeline.solve_transcribed(transcribed, solver, observer=stop)
     assert stop.seen == 2
+
+
+class _Started(SolveObserver):
+    """Remembers whether a solve started."""
+
+    started = False
+
+    def on_start(self, start):
+        self.started = True
+
+
+def test_bad_output_folder_is_refused_before_the_solve(problem_path, tmp_path):
+    """An --out that is an existing file is refused before the solver starts (nothing is lost)."""
+    (tmp_path / "taken").write_text("a file")
+    observer = _Started()
+    with pytest.raises(CodesignError, match="exists and is not a folder"):
+        pipeline.solve_file(problem_path, "ipopt", observer=observer, out_dir=tmp_path / "taken")
+    assert not observer.started
+    assert main(["solve", str(problem_path), "--out", str(tmp_path / "taken")]) == 1
+
+
+def test_failed_write_after_the_solve_goes_to_a_fallback_folder(transcribed, tmp_path, monkeypatch):
+    """When out_dir cannot be written after a solve, the result is written to a fallback folder that is named."""
+    monkeypatch.chdir(tmp_path)
+    outcome = pipeline.solve_transcribed(transcribed, "ipopt")
+    (tmp_path / "blocker").write_text("a file where a folder should be")
+    with pytest.raises(ResultWriteError, match="was written to .*codesign-unsaved-small_2r-ipopt-") as info:
+        pipeline.write_outcome(outcome, tmp_path / "blocker" / "out")
+    fallback = info.value.fallback
+    assert fallback.parent.parent == tmp_path
+    assert load_result(fallback).record["effort_final"] == outcome.record["effort_final"]

@@ -290,14 +290,11 @@ def test_example_robot_data_model(tmp_path):
     _error(tmp_path, text.replace('"double_pendulum"', '"no_such_robot"'), r"robot\.model cannot be loaded")
 
 
-def test_floating_base_trunk(tmp_path):
-    """A floating base takes its body from [robot.trunk]."""
-    text = _variant("[robot]\n", "[robot]\nfloating_base = true\n[robot.trunk]\nmass = 15.0\n"
-                    "inertia = [0.1062, 0.3406, 0.3906, 0, 0, 0]\n")
-    problem = load_problem(_write(tmp_path, text))
-    assert problem.floating_base and problem.robot.trunk.mass == 15.0
-    rule = problem.build_design_rule()
-    assert rule.base_inertia(problem.build_design())[0] == pytest.approx(15.0)
+def test_floating_base_with_tasks_needs_a_gait(tmp_path):
+    """A floating base with [[tasks]] and no [gait] is refused (it would be solved as a fixed base)."""
+    for trunk in ("", "[robot.trunk]\nmass = 15.0\ninertia = [0.1062, 0.3406, 0.3906, 0, 0, 0]\n"):
+        text = _variant("[robot]\n", "[robot]\nfloating_base = true\n" + trunk)
+        _error(tmp_path, text, r"planar\.toml: tasks with a floating base .* need a \[gait\]")
 
 
 # --------------------------------------------------------------- validation

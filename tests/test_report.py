@@ -144,14 +144,14 @@ def test_drift_fails_a_design_that_stays_up(short_result):
 
 
 def test_floating_base_without_gait_is_refused(result_dir, tmp_path):
-    """A floating-base problem without a [gait] cannot be verified."""
+    """A floating-base problem without a [gait] cannot be verified (the problem file is refused)."""
     problem = tmp_path / "floating.toml"
     problem.write_text((result_dir / "verify_2r.toml").read_text().replace(
         '[robot]\n', '[robot]\nfloating_base = true\n', 1))
     arrays = dict(np.load(result_dir / "solution.npz"))
     write_npz_atomic(tmp_path / "solution.npz", **arrays)
     write_json_atomic(tmp_path / "result.json", {"problem": {"path": str(problem)}})
-    with pytest.raises(CodesignError, match="floating base but no \\[gait\\]"):
+    with pytest.raises(CodesignError, match="floating base .* need a \\[gait\\]"):
         verify_result(tmp_path)
 
 

@@ -3,15 +3,20 @@
 from __future__ import annotations
 
 import json
+import os
+import shutil
 
 import numpy as np
 import pytest
 
 import codesign_nlp.results as results
+from codesign_nlp.app.pipeline import solve_file
 from codesign_nlp.exceptions import CodesignError
 from codesign_nlp.io import write_json_atomic, write_npz_atomic
-from codesign_nlp.results.store import DESIGN_LABELS, load_result
+from codesign_nlp.export import export_result_design
+from codesign_nlp.results.store import DESIGN_LABELS, check_output_folder, load_result, write_result
 from result_folders import translation, write_two_r_result
+from small_problems import write_small_2r
 
 
 @pytest.fixture(scope="module")
@@ -89,3 +94,107 @@ def test_placements_that_do_not_fit_raise(result_dir, tmp_path):
     arrays["frame_names"] = np.array(["base", "a", "b", "c"])
     with pytest.raises(CodesignError, match="differ from the problem's frames"):
         load_result(_copy(result_dir, tmp_path / "other_names", arrays=arrays))
+
+
+# ------------------------------------------------------- written as a unit
+def _solved_folder(tmp_path, name="solved"):
+    """A small 2-R result folder written by the pipeline (solve limited to 3 iterations)."""
+    problem = write_small_2r(tmp_path)
+    solve_file(problem, "ipopt", overrides={"max_iterations": 3}, out_dir=tmp_path / name)
+    return problem, tmp_path / name
+
+
+@pytest.fixture(scope="module")
+def solved(tmp_path_factory):
+    """A pipeline-written small 2-R result folder (read only)."""
+    return _solved_folder(tmp_path_factory.mktemp("solved"))[1]
+
+
+def test_both_files_carry_one_run_id_and_no_temporary_file_remains(solved):
+    """write_result gives result.json and solution.npz the same run id and leaves no staging folder."""
+    record = json.loads((solved / "result.json").read_text())
+    with np.load(solved / "solution.npz") as arrays:
+        assert str(arrays["run_id"]) == record["run_id"] and len(record["run_id"]) == 32
+    assert sorted(p.name for p in solved.parent.iterdir()) == ["small_2r.toml", "solved"]
+    assert sorted(p.name for p in solved.iterdir()) == ["result.json", "solution.npz"]
+
+
+def test_rewriting_a_folder_replaces_the_pair(solved, tmp_path):
+    """Writing into an existing folder replaces both files with a new run id, nothing left over."""
+    folder = _copy(solved, tmp_path / "again")
+    old = json.loads((folder / "result.json").read_text())["run_id"]
+    record = json.loads((solved / "result.json").read_text())
+    write_result(folder, record, dict(np.load(solved / "solution.npz")))
+    new = json.loads((folder / "result.json").read_text())["run_id"]
+    assert new != old and load_result(folder).record["run_id"] == new
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["again"]
+
+
+def test_mismatched_or_incomplete_pair_is_refused(solved, tmp_path):
+    """A result.json and a solution.npz of different runs, or an npz alone, are refused naming why."""
+    record = json.loads((solved / "result.json").read_text())
+    with pytest.raises(CodesignError, match="are from different solves"):
+        load_result(_copy(solved, tmp_path / "mixed", record=dict(record, run_id="0" * 32)))
+    arrays = dict(np.load(solved / "solution.npz"))
+    del arrays["run_id"]
+    with pytest.raises(CodesignError, match="are from different solves"):
+        load_result(_copy(solved, tmp_path / "no_id", arrays=arrays))
+    alone = _copy(solved, tmp_path / "alone")
+    (alone / "result.json").unlink()
+    with pytest.raises(CodesignError, match="incomplete result folder"):
+        load_result(alone)
+
+
+def test_stale_staging_folder_of_a_dead_writer_is_removed(result_dir, tmp_path):
+    """A staging folder left by a killed process (pid gone) is removed by the next write beside it."""
+    stale = tmp_path / ".out.writing-999999999-deadbeef"
+    stale.mkdir()
+    (stale / "solution.npz").write_bytes(b"partial")
+    record = json.loads((result_dir / "result.json").read_text())
+    write_result(tmp_path / "out", record, dict(np.load(result_dir / "solution.npz")))
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
+
+
+def test_moved_folder_without_problem_file_loads(tmp_path):
+    """A result folder moved elsewhere, its problem file deleted, is rebuilt from the embedded text."""
+    problem, folder = _solved_folder(tmp_path)
+    record = json.loads((folder / "result.json").read_text())
+    assert record["problem"]["text"] == problem.read_text()
+    assert record["solver_settings"]["max_iterations"] == 3 and record["solver_settings"]["print_level"] == 0
+    moved = tmp_path / "elsewhere" / "moved"
+    moved.parent.mkdir()
+    shutil.move(folder, moved)
+    problem.unlink()
+    loaded = load_result(moved)
+    assert loaded.problem.name == "small_2r" and loaded.warnings == () and loaded.sha256_matches
+    export = export_result_design(moved, "urdf", "optimised", None)
+    assert export.is_file()
+    problem.write_text(problem_text := record["problem"]["text"].replace("0.4", "0.3"))
+    assert "differs from the problem this result was solved for" in load_result(moved).warnings[0]
+    assert problem_text != record["problem"]["text"]
+
+
+def test_edited_embedded_text_is_refused(tmp_path):
+    """An embedded problem text that does not match its sha256 is refused."""
+    _, folder = _solved_folder(tmp_path)
+    record = json.loads((folder / "result.json").read_text())
+    record["problem"]["text"] = record["problem"]["text"].replace("0.4", "0.3")
+    write_json_atomic(folder / "result.json", record)
+    with pytest.raises(CodesignError, match="does not match its sha256"):
+        load_result(folder)
+
+
+def test_check_output_folder(tmp_path):
+    """The output folder is created; an existing file or an unwritable folder is refused naming it."""
+    assert check_output_folder(tmp_path / "a" / "b").is_dir()
+    (tmp_path / "file").write_text("x")
+    with pytest.raises(CodesignError, match="exists and is not a folder"):
+        check_output_folder(tmp_path / "file")
+    with pytest.raises(CodesignError, match="cannot create the output folder"):
+        check_output_folder(tmp_path / "file" / "below")
+    locked = tmp_path / "locked"
+    locked.mkdir(mode=0o500)
+    if os.access(locked, os.W_OK):  # running as root: permissions are not enforced
+        pytest.skip("permissions are not enforced for this user (root)")
+    with pytest.raises(CodesignError, match="not writable"):
+        check_output_folder(locked / "out")

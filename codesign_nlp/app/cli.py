@@ -11,15 +11,18 @@ Subcommands:
     reproduce  Reproduce Tables 4.1, 4.2 and Figure 4.10 of the thesis; write
              report.md and figures (exit 2 if a step failed).
 
-Exit codes: 0 success, 1 invalid input (problem file, arguments, missing or
-invalid result files), 2 solver failure (the result is still written, with
-``success: false``) or, for ``verify``, a threshold not met (verify.json is
-still written).
+Exit codes: 0 success, 1 invalid input or usage (problem file, arguments and
+flag values -- including an unknown solver --, missing, incomplete or
+mismatched result files, an output folder that cannot be written), 2 solver
+failure (the result is still written, with ``success: false``; also a
+non-finite objective or constraint value) or, for ``verify``, a threshold not
+met (verify.json is still written), 130 interrupted (Ctrl-C).
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
 
@@ -31,7 +34,9 @@ from codesign_nlp.app.reproduce import DEFAULT_TIME_LIMIT_S, TARGETS, run_reprod
 from codesign_nlp.exceptions import CodesignError, SolverError
 from codesign_nlp.export import export_result_design
 from codesign_nlp.problem.load import load_problem
+from codesign_nlp.results.store import check_output_folder
 from codesign_nlp.solvers.registry import SOLVERS
+from codesign_nlp.solvers.settings import MAX_ITERATIONS
 from codesign_nlp.verify.controllers import LeggedController
 from codesign_nlp.verify.legged_simulation import LeggedVerification
 from codesign_nlp.verify.report import verify_result
@@ -41,6 +46,37 @@ __all__ = ["main"]
 
 EXIT_INVALID_INPUT = 1
 EXIT_SOLVER_FAILED = 2
+EXIT_INTERRUPTED = 130
+
+
+def _iteration_limit(text: str) -> int:
+    """argparse type of ``--max-iterations``: an integer in 1..MAX_ITERATIONS."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer, got {text!r}") from None
+    if not 1 <= value <= MAX_ITERATIONS:
+        raise argparse.ArgumentTypeError(f"must be in 1..{MAX_ITERATIONS}, got {value}")
+    return value
+
+
+def _finite_number(text: str) -> float:
+    """argparse type of a finite number (``--kp``, ``--kd``, ``--kf``)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"must be finite, got {text!r}")
+    return value
+
+
+def _time_limit(text: str) -> float:
+    """argparse type of ``--time-limit``: a finite number >= 0 [s]."""
+    value = _finite_number(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0 s, got {text!r}")
+    return value
 
 
 def _print_design(title: str, design) -> None:
@@ -63,18 +99,21 @@ def _command_demo(args: argparse.Namespace) -> int:
 def _command_solve(args: argparse.Namespace) -> int:
     """Solve a problem file with one solver; exit 0 if it converged, 2 if not (the result is written)."""
     transcribed = load_and_transcribe(args.problem, iteration_limit_overrides(args.max_iterations))
+    out = check_output_folder(args.out if args.out else Path("results") / transcribed.problem.name / args.solver)
     nlp = transcribed.nlp
     print(f"codesign solve: {transcribed.problem.name} with {args.solver} ({nlp.n_variables} variables, "
           f"{nlp.constraint_lower.size} constraints, {transcribed.n_residuals} torque residuals)", flush=True)
     outcome = solve_transcribed(transcribed, args.solver)
     result, record = outcome.result, outcome.record
-    out = Path(args.out) if args.out else Path("results") / transcribed.problem.name / args.solver
     write_outcome(outcome, out)
-    print(f"status: {result.status}  iterations: {result.iterations}  wall time: {result.wall_time_s:.2f} s")
-    print(f"effort: {record['effort_initial']:.3f} -> {record['effort_final']:.3f}")
-    print(f"tracking RMS: {record['tracking_rms_m']} m  max violation: {record['max_constraint_violation']}")
+    print(f"status: {result.status}  iterations: {result.iterations}  wall time: "
+          f"{_format_number(result.wall_time_s, '.2f')} s")
+    print(f"effort: {_format_number(record['effort_initial'], '.3f')} -> {_format_number(record['effort_final'], '.3f')}")
+    print(f"tracking RMS: {_format_number(record['tracking_rms_m'], '.3e')} m  "
+          f"max violation: {_format_number(record['max_constraint_violation'], '.3e')}")
     for name, value in (record["link_lengths_m"] or {}).items():
-        print(f"  link {name}: {record['link_lengths_initial_m'][name]:.4f} -> {value:.4f} m")
+        initial = (record["link_lengths_initial_m"] or {}).get(name)
+        print(f"  link {name}: {_format_number(initial, '.4f')} -> {_format_number(value, '.4f')} m")
     print(f"wrote {out / 'result.json'} and {out / 'solution.npz'}")
     if not result.success:
         print(f"codesign: error: solver {args.solver} did not converge: {result.status}", file=sys.stderr)
@@ -241,7 +280,7 @@ def build_parser() -> argparse.ArgumentParser:
     solve.add_argument("--solver", default="ipopt", choices=SOLVERS.names(), metavar="SOLVER",
                        help=f"solver (default ipopt): {SOLVERS.help_text()}")
     solve.add_argument("--out", type=Path, default=None, help="output folder (default results/<problem>/<solver>)")
-    solve.add_argument("--max-iterations", type=int, default=None,
+    solve.add_argument("--max-iterations", type=_iteration_limit, default=None,
                        help="override max_iterations and pg_max_iterations of the file")
     solve.set_defaults(func=_command_solve)
     compare = sub.add_parser("compare", help="run several solvers from one initial point and tabulate them")
@@ -250,15 +289,15 @@ def build_parser() -> argparse.ArgumentParser:
                          help=f"comma-separated solver names (default {','.join(DEFAULT_SOLVERS)}); "
                               f"{SOLVERS.help_text()}")
     compare.add_argument("--out", type=Path, default=None, help="output folder (default results/<problem>/compare)")
-    compare.add_argument("--max-iterations", type=int, default=None,
+    compare.add_argument("--max-iterations", type=_iteration_limit, default=None,
                          help="override max_iterations and pg_max_iterations of the file")
     compare.set_defaults(func=_command_compare)
     verify = sub.add_parser("verify", help="simulate a solve's motions in MuJoCo and write verify.json")
     verify.add_argument("result_dir", type=Path, help="folder with result.json and solution.npz")
     verify.add_argument("--render", action="store_true", help="also save PNG frames to DIR/frames (needs MUJOCO_GL)")
-    verify.add_argument("--kp", type=float, default=None, help="legged: joint stiffness [N m/rad] (default 300)")
-    verify.add_argument("--kd", type=float, default=None, help="legged: joint damping [N m s/rad] (default 3)")
-    verify.add_argument("--kf", type=float, default=None, help="legged: foot-force feedback gain [-] (default 0.5)")
+    verify.add_argument("--kp", type=_finite_number, default=None, help="legged: joint stiffness [N m/rad] (default 300)")
+    verify.add_argument("--kd", type=_finite_number, default=None, help="legged: joint damping [N m s/rad] (default 3)")
+    verify.add_argument("--kf", type=_finite_number, default=None, help="legged: foot-force feedback gain [-] (default 0.5)")
     verify.set_defaults(func=_command_verify)
     export = sub.add_parser("export", help="write a solve's design with its inertias as URDF or MJCF")
     export.add_argument("result_dir", type=Path, help="folder with result.json and solution.npz")
@@ -273,17 +312,31 @@ def build_parser() -> argparse.ArgumentParser:
     reproduce.add_argument("--out", type=Path, default=None, help="output folder (default results/reproduce)")
     reproduce.add_argument("--quick", action="store_true",
                            help="reduced iteration limits, for CI (numbers not converged)")
-    reproduce.add_argument("--time-limit", type=float, default=DEFAULT_TIME_LIMIT_S,
+    reproduce.add_argument("--time-limit", type=_time_limit, default=DEFAULT_TIME_LIMIT_S,
                            help=f"wall-time limit of every solve in s (default {DEFAULT_TIME_LIMIT_S:g}; 0: none)")
     reproduce.set_defaults(func=_command_reproduce)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of the ``codesign`` console script."""
-    args = build_parser().parse_args(argv)
+    """Entry point of the ``codesign`` console script.
+
+    Returns:
+        The exit code: 0 success, 1 invalid input or usage (argparse's own
+        usage errors, exit 2 there, are mapped to 1), 2 solver failure, 130
+        interrupted (Ctrl-C). ``--help`` and ``--version`` exit 0 (SystemExit).
+    """
+    try:
+        args = build_parser().parse_args(argv)
+    except SystemExit as error:
+        if error.code in (0, None):
+            raise
+        return EXIT_INVALID_INPUT
     try:
         return args.func(args)
+    except KeyboardInterrupt:
+        print("codesign: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
     except SolverError as error:
         print(f"codesign: error: {error}", file=sys.stderr)
         return EXIT_SOLVER_FAILED

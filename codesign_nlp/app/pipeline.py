@@ -20,6 +20,7 @@ through these steps:
 from __future__ import annotations
 
 import dataclasses
+import tempfile
 import time
 from dataclasses import dataclass
 from functools import cached_property
@@ -28,10 +29,16 @@ from typing import TYPE_CHECKING, Any, Mapping
 
 import numpy as np
 
-from codesign_nlp.exceptions import SolverError
+from codesign_nlp.exceptions import CodesignError, ResultWriteError, SolverError
 from codesign_nlp.nlp.transcribe import transcribe
-from codesign_nlp.problem.load import Problem, load_problem, load_solver_settings, load_transcription_options
-from codesign_nlp.results.store import result_record, solution_arrays, write_result
+from codesign_nlp.problem.load import (
+    Problem,
+    load_problem_text,
+    load_solver_settings,
+    load_transcription_options,
+    read_problem_text,
+)
+from codesign_nlp.results.store import check_output_folder, result_record, solution_arrays, write_result
 from codesign_nlp.solvers.base import SolveObserver, SolveResult, SolverRegistry
 from codesign_nlp.solvers.registry import SOLVERS
 from codesign_nlp.solvers.settings import SolverSettings
@@ -108,7 +115,7 @@ class SolveOutcome:
     @cached_property
     def record(self) -> dict:
         """The ``result.json`` record (:func:`codesign_nlp.results.store.result_record`), computed once."""
-        return result_record(self.problem, self.nlp, self.result, self.x0)
+        return result_record(self.problem, self.nlp, self.result, self.x0, self.transcribed.settings)
 
 
 def iteration_limit_overrides(max_iterations: int | None) -> dict[str, int]:
@@ -151,7 +158,7 @@ def load_and_transcribe(path: str | Path, overrides: Mapping[str, Any] | None = 
         SolverError: an invalid override.
     """
     path = Path(path)
-    problem = load_problem(path)
+    problem = load_problem_text(read_problem_text(path), path)
     settings = apply_overrides(load_solver_settings(path), overrides)
     start = time.perf_counter()
     nlp = transcribe(problem, load_transcription_options(path))
@@ -193,12 +200,35 @@ def solve_transcribed(
 def write_outcome(outcome: SolveOutcome, out_dir: str | Path) -> dict[str, np.ndarray]:
     """Write ``result.json`` and ``solution.npz`` of a solve into out_dir (created).
 
+    If out_dir cannot be written (after a long solve: e.g. its disk filled
+    up or it was removed), the result goes to a fallback folder, so that the
+    solve is not lost: ``./codesign-unsaved-<problem>-<solver>-XXXX`` or, if
+    the working folder is not writable either, the same in the system's
+    temporary folder.
+
     Returns:
         The arrays written to ``solution.npz``.
+
+    Raises:
+        ResultWriteError: out_dir could not be written; its message names
+            the fallback folder the result was written to (``fallback``;
+            None if that failed too).
     """
     arrays = solution_arrays(outcome.nlp, outcome.result.x, outcome.x0)
-    write_result(Path(out_dir), outcome.record, arrays)
-    return arrays
+    try:
+        write_result(Path(out_dir), outcome.record, arrays)
+        return arrays
+    except (OSError, CodesignError) as error:
+        reason = f"cannot write the result to {out_dir} ({getattr(error, 'strerror', None) or error})"
+    prefix = f"codesign-unsaved-{outcome.problem.name}-{outcome.solver}-"
+    for parent in (Path.cwd(), Path(tempfile.gettempdir())):
+        try:
+            fallback = Path(tempfile.mkdtemp(prefix=prefix, dir=parent)) / "result"
+            write_result(fallback, outcome.record, arrays)
+        except OSError:
+            continue
+        raise ResultWriteError(f"{reason}; the result was written to {fallback} instead", fallback)
+    raise ResultWriteError(f"{reason}; no fallback folder could be written either")
 
 
 def solve_file(
@@ -221,8 +251,16 @@ def solve_file(
 
     Returns:
         The :class:`SolveOutcome`.
+
+    Raises:
+        CodesignError: out_dir cannot be a writable folder (checked before
+            the solve, see :func:`check_output_folder`).
+        ResultWriteError: writing failed after the solve (see :func:`write_outcome`).
     """
-    outcome = solve_transcribed(load_and_transcribe(path, overrides), solver_name, observer=observer)
+    transcribed = load_and_transcribe(path, overrides)
+    if out_dir is not None:
+        check_output_folder(out_dir)
+    outcome = solve_transcribed(transcribed, solver_name, observer=observer)
     if out_dir is not None:
         write_outcome(outcome, out_dir)
     return outcome

@@ -10,9 +10,11 @@ compute the task paths and the legged gait.
 
 from codesign_nlp.problem.load import (
     load_problem,
+    load_problem_text,
     load_problem_with_settings,
     load_solver_settings,
     load_transcription_options,
+    read_problem_text,
 )
 from codesign_nlp.problem.spec import (
     CircleTrajectory,
@@ -55,7 +57,9 @@ __all__ = [
     "TranslationVariableSpec",
     "TrunkSpec",
     "load_problem",
+    "load_problem_text",
     "load_problem_with_settings",
     "load_solver_settings",
     "load_transcription_options",
+    "read_problem_text",
 ]

@@ -35,6 +35,8 @@ import difflib
 import functools
 import hashlib
 import math
+import re
+import stat
 import tomllib
 import types
 from dataclasses import fields
@@ -85,15 +87,28 @@ from codesign_nlp.solvers.settings import SolverSettings
 
 __all__ = [
     "DESIGN_VARIABLE_KINDS",
+    "MAX_INTEGER_SETTING",
+    "MAX_PROBLEM_FILE_BYTES",
+    "MAX_SAMPLES",
     "TRAJECTORY_KINDS",
     "load_problem",
+    "load_problem_text",
     "load_problem_with_settings",
     "load_solver_settings",
     "load_transcription_options",
+    "read_problem_text",
 ]
 
 _UNIT_TOLERANCE = 1e-6  # unit vectors and rotation matrices
 _MISSING = object()
+MAX_PROBLEM_FILE_BYTES = 1_000_000
+"""Largest problem file read [bytes] (a problem file is a few kB; anything larger is not one)."""
+MAX_SAMPLES = 100_000
+"""Most samples of one task or gait (duration / sample_step + 1): more would need gigabytes of memory."""
+MAX_INTEGER_SETTING = 10_000_000
+"""Upper bound of the integer keys (iteration limits, spline sizes, polygon sides, gait cycles)."""
+_NAME_PATTERN = re.compile(r"[A-Za-z0-9_-][A-Za-z0-9._-]{0,99}")
+_BOM = "\ufeff"
 
 
 # =========================================================== TOML reading
@@ -171,7 +186,8 @@ class _Table:
             self.fail(key, f"must be >= {ge:g}, got {value!r}")
         return value
 
-    def integer(self, key: str, default: Any = _MISSING, *, ge: int | None = None) -> Any:
+    def integer(self, key: str, default: Any = _MISSING, *, ge: int | None = None,
+                le: int = MAX_INTEGER_SETTING) -> Any:
         value = self.take(key, default)
         if key not in self.data:
             return value
@@ -179,6 +195,8 @@ class _Table:
             self.fail(key, f"must be an integer, got {_show(value)}")
         if ge is not None and value < ge:
             self.fail(key, f"must be >= {ge}, got {value!r}")
+        if value > le:
+            self.fail(key, f"must be <= {le}, got {value!r}")
         return value
 
     def boolean(self, key: str, default: Any = _MISSING) -> Any:
@@ -240,18 +258,70 @@ _TOP_KEYS = (
 )
 
 
-def _read(path: str | Path) -> tuple[Path, str, bytes, dict]:
+
+
+def read_problem_text(path: str | Path) -> str:
+    """The text of a problem file, with the checks made before parsing it.
+
+    Args:
+        path: The ``.toml`` file.
+
+    Returns:
+        The file decoded as UTF-8 (a leading byte-order mark removed).
+
+    Raises:
+        ProblemFileError: the path does not exist or is not a regular file
+            (a folder, a named pipe, a device: never opened, so never a
+            hang), the file is larger than :data:`MAX_PROBLEM_FILE_BYTES`,
+            cannot be read, or is not UTF-8 (the message gives the line and
+            column of the first bad byte).
+    """
     path = Path(path)
     file = str(path)
     try:
-        raw = path.read_bytes()
+        status = path.stat()
     except OSError as error:
         raise ProblemFileError(f"{file}: cannot read problem file ({error.strerror or error})") from None
+    if not stat.S_ISREG(status.st_mode):
+        raise ProblemFileError(f"{file}: is not a regular file (a problem file is a .toml text file)")
+    if status.st_size > MAX_PROBLEM_FILE_BYTES:
+        raise ProblemFileError(
+            f"{file}: is {status.st_size} bytes, more than the {MAX_PROBLEM_FILE_BYTES} bytes a problem file may have"
+        )
     try:
-        data = tomllib.loads(raw.decode("utf-8"))
-    except (UnicodeDecodeError, tomllib.TOMLDecodeError) as error:
+        with path.open("rb") as handle:
+            raw = handle.read(MAX_PROBLEM_FILE_BYTES + 1)
+    except OSError as error:
+        raise ProblemFileError(f"{file}: cannot read problem file ({error.strerror or error})") from None
+    if len(raw) > MAX_PROBLEM_FILE_BYTES:
+        raise ProblemFileError(f"{file}: is larger than the {MAX_PROBLEM_FILE_BYTES} bytes a problem file may have")
+    try:
+        return raw.decode("utf-8-sig")
+    except UnicodeDecodeError as error:
+        line = raw.count(b"\n", 0, error.start) + 1
+        column = error.start - (raw.rfind(b"\n", 0, error.start) + 1) + 1
+        raise ProblemFileError(
+            f"{file}: is not UTF-8 text: byte 0x{raw[error.start]:02x} at line {line}, column {column} "
+            f"({error.reason})"
+        ) from None
+
+
+def _parse_toml(text: str, file: str) -> dict:
+    if text.startswith(_BOM):
+        text = text[len(_BOM):]
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as error:
         raise ProblemFileError(f"{file}: invalid TOML: {error}") from None
-    return path, file, raw, data
+    except RecursionError:
+        raise ProblemFileError(f"{file}: invalid TOML: nested too deeply") from None
+
+
+def _read(path: str | Path) -> tuple[Path, str, str, dict]:
+    path = Path(path)
+    file = str(path)
+    text = read_problem_text(path)
+    return path, file, text, _parse_toml(text, file)
 
 
 def load_problem(path: str | Path) -> Problem:
@@ -272,12 +342,44 @@ def load_problem(path: str | Path) -> Problem:
             type or value, a frame or joint that does not exist, bounds that
             exclude the initial design (the message names the file and key).
     """
-    path, file, raw, data = _read(path)
+    return load_problem_text(read_problem_text(path), path)
+
+
+def load_problem_text(text: str, path_hint: str | Path) -> Problem:
+    """Read and validate a problem statement given as text (e.g. the copy embedded in ``result.json``).
+
+    Args:
+        text: The TOML text of a problem file (a leading byte-order mark is
+            ignored).
+        path_hint: Where the text is (or was) a file: names the file in error
+            messages, becomes ``Problem.path``, and relative paths in the
+            text (``robot.urdf``, csv trajectories) are resolved against its
+            folder. The file need not exist.
+
+    Returns:
+        The :class:`~codesign_nlp.problem.spec.Problem`, with ``sha256`` of
+        the text (UTF-8) and the text as ``source_text``.
+
+    Raises:
+        ProblemFileError: as :func:`load_problem`.
+    """
+    if not isinstance(text, str):
+        raise ProblemFileError(f"{path_hint}: problem text must be a string, got {type(text).__name__}")
+    if text.startswith(_BOM):
+        text = text[len(_BOM):]
+    path = Path(path_hint)
+    file = str(path)
+    if len(text.encode("utf-8", "surrogatepass")) > MAX_PROBLEM_FILE_BYTES:
+        raise ProblemFileError(f"{file}: is larger than the {MAX_PROBLEM_FILE_BYTES} bytes a problem file may have")
+    data = _parse_toml(text, file)
     root = _Table(data, "", file)
     root.check_keys(_TOP_KEYS, " at the top level")
     _parse_solver(root.table("solver"))
     _parse_transcription(root.table("transcription"), root.table("solver"))
     name = root.string("name")
+    if not _NAME_PATTERN.fullmatch(name):
+        root.fail("name", f"must be a file-name-safe name (letters, digits, '-', '_', '.', not starting with '.', "
+                          f"at most 100 characters; it names the result folder), got {name!r}")
     description = root.string("description", "")
     gravity = root.vector("gravity", 3, DEFAULT_GRAVITY)
     robot, design = _parse_robot(root.table("robot", required=True), path.parent)
@@ -290,6 +392,9 @@ def load_problem(path: str | Path) -> Problem:
             root.fail("tasks", "cannot be given together with [gait] (the gait prescribes the feet)")
         gait = _parse_gait(root.table("gait"), design)
     task_tables = root.tables("tasks", required=gait is None)
+    if gait is None and robot.floating_base and task_tables:
+        root.fail("tasks", "with a floating base (robot.floating_base = true) need a [gait]: without a prescribed "
+                           "trunk motion the base would be solved as fixed (use floating_base = false)")
     if gait is None and not task_tables:
         root.fail("tasks", "must hold at least one [[tasks]] entry")
     tasks = []
@@ -304,7 +409,7 @@ def load_problem(path: str | Path) -> Problem:
         name=name,
         description=description,
         path=path.resolve(),
-        sha256=hashlib.sha256(raw).hexdigest(),
+        sha256=hashlib.sha256(text.encode("utf-8", "surrogatepass")).hexdigest(),
         gravity=tuple(gravity),
         robot=robot,
         design_variables=variables,
@@ -312,6 +417,7 @@ def load_problem(path: str | Path) -> Problem:
         objective=objective,
         constraints=constraints,
         gait=gait,
+        source_text=text,
     )
     if gait is not None:
         try:
@@ -710,6 +816,9 @@ def _parse_task(t: _Table, design: Design, folder: Path) -> TaskSpec:
     duration = t.number("duration", gt=0.0)
     step = t.number("sample_step", DEFAULT_SAMPLE_STEP, gt=0.0)
     intervals = round(duration / step)
+    if intervals + 1 > MAX_SAMPLES:
+        t.fail("duration", f"= {duration} s with sample_step = {step} s gives {intervals + 1} samples, more than "
+                           f"the {MAX_SAMPLES} allowed per task")
     if intervals < 1 or abs(intervals * step - duration) > STEP_TOLERANCE:
         t.fail("sample_step", f"= {step} s does not divide duration = {duration} s (within {STEP_TOLERANCE} s)")
     trajectory = _parse_trajectory(t.table("trajectory", required=True), folder)
@@ -789,6 +898,9 @@ def _parse_gait(t: _Table, design: Design) -> GaitSpec:
         parameters = QuasiStaticGaitParameters(**values)
     except GaitError as error:
         t.fail(None, f": {error}")
+    if parameters.n_samples > MAX_SAMPLES:
+        t.fail("duration", f"= {parameters.duration} s with sample_step = {parameters.sample_step} s gives "
+                           f"{parameters.n_samples} samples, more than the {MAX_SAMPLES} allowed")
 
     feet_table = t.table("feet", required=True)
     feet_table.check_keys(LEGS, " of [gait.feet] (leg names)")

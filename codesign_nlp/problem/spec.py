@@ -557,7 +557,8 @@ class Problem:
         name: Problem name.
         description: Free text.
         path: Absolute path of the problem file.
-        sha256: Hex SHA-256 of the file's bytes.
+        sha256: Hex SHA-256 of the file's text encoded as UTF-8 (its bytes,
+            less a UTF-8 byte-order mark).
         gravity: Gravity in the world (= base) frame [m/s^2].
         robot: The robot and its design rule.
         design_variables: Translation/link-length/frame variable specs.
@@ -566,6 +567,8 @@ class Problem:
         constraints: Extra constraints.
         gait: The prescribed gait of a legged floating-base problem (None
             otherwise; then ``tasks`` is empty).
+        source_text: The problem file's text as read (what ``result.json``
+            embeds, so that a result folder is self-contained).
     """
 
     name: str
@@ -579,6 +582,7 @@ class Problem:
     objective: ObjectiveSpec = ObjectiveSpec()
     constraints: ConstraintsSpec = ConstraintsSpec()
     gait: GaitSpec | None = None
+    source_text: str = field(default="", repr=False, compare=False)
 
     @property
     def floating_base(self) -> bool:

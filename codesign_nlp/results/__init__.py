@@ -2,7 +2,10 @@
 
 from codesign_nlp.results.store import (
     DESIGN_LABELS,
+    RESULT_FILE,
+    SOLUTION_FILE,
     LoadedResult,
+    check_output_folder,
     load_result,
     result_record,
     solution_arrays,
@@ -13,6 +16,9 @@ from codesign_nlp.results.store import (
 __all__ = [
     "DESIGN_LABELS",
     "LoadedResult",
+    "RESULT_FILE",
+    "SOLUTION_FILE",
+    "check_output_folder",
     "load_result",
     "result_record",
     "solution_arrays",

@@ -1,8 +1,21 @@
 """Result folders of a solve: ``result.json`` and ``solution.npz``, written and read back.
 
-Writing: every solver writes the same schema (see :func:`result_record`);
-files are written atomically (a temporary file in the same folder, then
-``os.replace``), so a crash never leaves a half-written result.
+Writing: every solver writes the same schema (see :func:`result_record`).
+A result folder is written as a unit (:func:`write_result`): both files are
+written and flushed in a hidden staging folder beside it
+(``.<name>.writing-<pid>-<random>``), which is renamed into place when the
+folder is new; an existing folder first loses its ``result.json``, then gets
+the new ``solution.npz`` and last the new ``result.json`` (each an atomic
+rename). A run killed at any moment therefore leaves the old pair, the new
+pair, or a ``solution.npz`` without ``result.json`` (refused as incomplete),
+never a mismatched pair, and no temporary file inside the result folder (a
+staging folder left by a killed run is removed by the next write beside it).
+Both files carry the same ``run_id``, which the reader checks as well.
+
+A ``result.json`` is self-contained: it embeds the problem file's text and
+sha256 (``problem.text``, ``problem.sha256``) and the full solver settings
+with any overrides (``solver_settings``), so a folder moved elsewhere, or
+whose problem file was deleted, is still read, verified and exported.
 
 Reading: :func:`load_result` reads a folder back into a :class:`LoadedResult`
 (the two files, the problem file they name, and both designs rebuilt from the
@@ -14,8 +27,13 @@ prefix of :data:`DESIGN_LABELS`.
 
 from __future__ import annotations
 
+import dataclasses
+import hashlib
 import json
+import os
 import platform
+import shutil
+import uuid
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -24,16 +42,20 @@ import casadi
 import numpy as np
 import pinocchio
 
-from codesign_nlp.exceptions import CodesignError
-from codesign_nlp.io import write_json_atomic, write_npz_atomic
+from codesign_nlp.exceptions import CodesignError, ProblemFileError
+from codesign_nlp.io import fsync_directory, json_text, npz_bytes, write_bytes_durably
 from codesign_nlp.model.design import Design
 from codesign_nlp.model.design_rules import DesignRule
-from codesign_nlp.problem.load import Problem, load_problem
+from codesign_nlp.problem.load import Problem, load_problem, load_problem_text, read_problem_text
+from codesign_nlp.solvers.settings import SolverSettings
 from codesign_nlp.version import __version__
 
 __all__ = [
     "DESIGN_LABELS",
     "LoadedResult",
+    "RESULT_FILE",
+    "SOLUTION_FILE",
+    "check_output_folder",
     "load_result",
     "result_record",
     "solution_arrays",
@@ -61,10 +83,12 @@ def versions() -> dict[str, str]:
     }
 
 
-def result_record(problem, nlp, result, x_initial: np.ndarray) -> dict:
+def result_record(problem, nlp, result, x_initial: np.ndarray, settings: SolverSettings | None = None) -> dict:
     """The ``result.json`` dictionary of one solver run.
 
-    Keys: problem (path, sha256), solver, status, success, iterations,
+    Keys: problem (path, sha256, name and the file's text), solver_settings
+    (every field, overrides applied; None when not given), transcription
+    (the NLP's options), solver, status, success, iterations,
     wall_time_s, effort_initial, effort_final [N^2 m^2 s], tracking_rms_m
     (final) and tracking_rms_initial_m [m], max_constraint_violation, design
     (variable name -> value), design_initial, link_lengths_m and
@@ -78,14 +102,18 @@ def result_record(problem, nlp, result, x_initial: np.ndarray) -> dict:
     x = result.x
     finite = bool(np.all(np.isfinite(x)))
     record = {
-        "problem": {"path": str(problem.path), "sha256": problem.sha256, "name": problem.name},
+        "problem": {
+            "path": str(problem.path), "sha256": problem.sha256, "name": problem.name, "text": problem.source_text,
+        },
+        "solver_settings": None if settings is None else dataclasses.asdict(settings),
+        "transcription": dataclasses.asdict(nlp.options) if dataclasses.is_dataclass(nlp.options) else None,
         "solver": result.solver,
         "status": result.status,
         "success": bool(result.success),
         "iterations": int(result.iterations),
         "wall_time_s": float(result.wall_time_s),
-        "effort_initial": float(result.effort_initial),
-        "effort_final": float(result.effort_final),
+        "effort_initial": _float_or_none(result.effort_initial),
+        "effort_final": _float_or_none(result.effort_final),
         "tracking_rms_initial_m": nlp.tracking_rms(x_initial),
         "tracking_rms_m": nlp.tracking_rms(x) if finite else None,
         "max_constraint_violation": nlp.constraint_violation(x) if finite else None,
@@ -114,6 +142,10 @@ def leg_lengths(nlp, x: np.ndarray) -> dict[str, dict[str, float]]:
             f"{a}->{b}": lengths[f"{a}->{b}"] for a, b in zip(frames[:-1], frames[1:]) if f"{a}->{b}" in lengths
         }
     return out
+
+
+def _float_or_none(value) -> float | None:
+    return None if value is None else float(value)
 
 
 def _finite_or_none(value):
@@ -154,12 +186,114 @@ def solution_arrays(nlp, x: np.ndarray, x_initial: np.ndarray) -> dict[str, np.n
     return arrays
 
 
-def write_result(out_dir: Path, record: dict, arrays: dict[str, np.ndarray]) -> None:
-    """Write ``result.json`` and ``solution.npz`` atomically into out_dir."""
+RESULT_FILE = "result.json"
+SOLUTION_FILE = "solution.npz"
+_STAGING = ".{name}.writing-"
+
+
+def check_output_folder(out_dir: str | Path) -> Path:
+    """Make sure a result can be written to out_dir, before any solve starts.
+
+    Creates the folder (and its parents) and checks that it and its parent
+    (where the staging folder of :func:`write_result` goes) are writable.
+
+    Args:
+        out_dir: The output folder.
+
+    Returns:
+        The folder as a Path.
+
+    Raises:
+        CodesignError: out_dir exists and is not a folder, cannot be created,
+            or is not writable (the message names it).
+    """
     out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    write_npz_atomic(out_dir / "solution.npz", **arrays)
-    write_json_atomic(out_dir / "result.json", record)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise CodesignError(f"{out_dir}: output folder exists and is not a folder")
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise CodesignError(f"{out_dir}: cannot create the output folder ({error.strerror or error})") from None
+    for folder in (out_dir, out_dir.absolute().parent):
+        probe = folder / f".codesign-write-check-{os.getpid()}-{uuid.uuid4().hex[:8]}"
+        try:
+            probe.mkdir()
+            probe.rmdir()
+        except OSError as error:
+            raise CodesignError(f"{folder}: the output folder is not writable ({error.strerror or error})") from None
+    return out_dir
+
+
+def _remove_stale_staging(parent: Path, name: str) -> None:
+    """Remove staging folders left beside ``name`` by killed writers (their process is gone)."""
+    prefix = _STAGING.format(name=name)
+    for candidate in parent.glob(f"{prefix}*"):
+        try:
+            pid = int(candidate.name[len(prefix):].split("-")[0])
+        except ValueError:
+            continue
+        if pid == os.getpid() or _process_alive(pid):
+            continue
+        shutil.rmtree(candidate, ignore_errors=True)
+
+
+def _process_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def write_result(out_dir: Path, record: dict, arrays: dict[str, np.ndarray]) -> Path:
+    """Write ``result.json`` and ``solution.npz`` into out_dir as a unit (see the module docstring).
+
+    Both files get the same fresh ``run_id`` (``record["run_id"]``, array
+    ``run_id``).
+
+    Returns:
+        The folder.
+
+    Raises:
+        OSError: the folder or its parent cannot be written (out_dir is then
+            unchanged or holds no ``result.json``).
+        TypeError: a record or array that cannot be serialised (nothing is
+            touched).
+    """
+    out_dir = Path(out_dir)
+    run_id = uuid.uuid4().hex
+    json_data = json_text({**record, "run_id": run_id}).encode("utf-8")
+    npz_data = npz_bytes(**{**arrays, "run_id": np.array(run_id)})
+    parent = out_dir.absolute().parent
+    parent.mkdir(parents=True, exist_ok=True)
+    _remove_stale_staging(parent, out_dir.name)
+    staging = parent / f"{_STAGING.format(name=out_dir.name)}{os.getpid()}-{uuid.uuid4().hex[:8]}"
+    staging.mkdir()
+    try:
+        write_bytes_durably(staging / SOLUTION_FILE, npz_data)
+        write_bytes_durably(staging / RESULT_FILE, json_data)
+        fsync_directory(staging)
+        if not out_dir.exists():
+            try:
+                os.rename(staging, out_dir)
+                fsync_directory(parent)
+                return out_dir
+            except OSError:
+                if not out_dir.is_dir():
+                    raise
+        if not out_dir.is_dir():
+            raise NotADirectoryError(f"{out_dir}: output folder exists and is not a folder")
+        (out_dir / RESULT_FILE).unlink(missing_ok=True)  # the old pair is now incomplete, never mismatched
+        fsync_directory(out_dir)
+        os.replace(staging / SOLUTION_FILE, out_dir / SOLUTION_FILE)
+        fsync_directory(out_dir)
+        os.replace(staging / RESULT_FILE, out_dir / RESULT_FILE)
+        fsync_directory(out_dir)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+    return out_dir
 
 
 # ================================================================ reading
@@ -237,6 +371,9 @@ class LoadedResult:
 
 def _read_json(path: Path) -> dict:
     if not path.is_file():
+        if (path.parent / SOLUTION_FILE).is_file():
+            raise CodesignError(f"{path}: result file not found beside {SOLUTION_FILE}: an incomplete result folder "
+                                "(a write was interrupted); run `codesign solve` again")
         raise CodesignError(f"{path}: result file not found (run `codesign solve` to write it)")
     try:
         record = json.loads(path.read_text(encoding="utf-8"))
@@ -249,7 +386,8 @@ def _read_json(path: Path) -> dict:
 
 def _read_npz(path: Path) -> dict[str, np.ndarray]:
     if not path.is_file():
-        raise CodesignError(f"{path}: solution file not found (run `codesign solve` to write it)")
+        raise CodesignError(f"{path}: solution file not found beside {RESULT_FILE}: an incomplete result folder "
+                            "(run `codesign solve` again)")
     try:
         with np.load(path, allow_pickle=False) as archive:
             return {name: archive[name] for name in archive.files}
@@ -269,11 +407,68 @@ def _problem_path(record: dict, result_file: Path) -> Path:
     for candidate in candidates:
         if candidate.is_file():
             return candidate
-    raise CodesignError(f"{result_file}: problem.path '{text}' does not exist")
+    raise CodesignError(f"{result_file}: problem.path '{text}' does not exist (and result.json embeds no problem "
+                        "text: it was written by an older version)")
+
+
+def _check_run_ids(record: dict, arrays: dict[str, np.ndarray], result_file: Path) -> None:
+    """Refuse a result.json and a solution.npz of different runs."""
+    saved = record.get("run_id")
+    solution = str(arrays["run_id"]) if "run_id" in arrays else None
+    if saved is None and solution is None:
+        return  # written before run ids existed
+    if saved != solution:
+        raise CodesignError(
+            f"{result_file.parent}: result.json (run {saved}) and solution.npz (run {solution}) are from "
+            "different solves (a write was interrupted or a file was copied in); run `codesign solve` again"
+        )
+
+
+def _text_sha256(text: str) -> str:
+    return hashlib.sha256(text.encode("utf-8", "surrogatepass")).hexdigest()
+
+
+def _saved_problem(record: dict, result_file: Path) -> tuple[Problem, list[str]]:
+    """The problem a result was solved for: from the text embedded in result.json (or, for older
+    results, the file it names), with a warning when the file at the original path differs."""
+    entry = record.get("problem")
+    if not isinstance(entry, dict):
+        raise CodesignError(f"{result_file}: missing key 'problem'")
+    text = entry.get("text")
+    if not isinstance(text, str) or not text:
+        problem = load_problem(_problem_path(record, result_file))
+        saved_sha = entry.get("sha256")
+        if saved_sha is not None and saved_sha != problem.sha256:
+            return problem, [f"{problem.path} changed since the solve (sha256 differs from {result_file})"]
+        return problem, []
+    path = Path(str(entry.get("path", result_file.parent / "problem.toml")))
+    saved_sha = entry.get("sha256")
+    if saved_sha is not None and saved_sha != _text_sha256(text):
+        raise CodesignError(f"{result_file}: the embedded problem text does not match its sha256 (the file was edited)")
+    try:
+        problem = load_problem_text(text, path)
+    except ProblemFileError as error:
+        raise CodesignError(f"{result_file}: embedded problem text: {error}") from None
+    notes = []
+    if path.is_file():
+        try:
+            current = read_problem_text(path)
+        except ProblemFileError:
+            current = None
+        if current is None or _text_sha256(current) != problem.sha256:
+            notes.append(f"{path} differs from the problem this result was solved for (the text embedded in "
+                         f"{result_file} is used)")
+    return problem, notes
 
 
 def load_result(result_dir: str | Path) -> LoadedResult:
-    """Read ``result.json``, ``solution.npz`` and the problem file they name.
+    """Read ``result.json``, ``solution.npz`` and the problem they were solved for.
+
+    The problem is rebuilt from the text embedded in ``result.json``
+    (relative paths in it resolve against the original file's folder); the
+    file at the original path is only compared with it (a warning when it
+    differs). Results written before the text was embedded read the file
+    named by ``problem.path``.
 
     Args:
         result_dir: A folder written by ``codesign solve``.
@@ -285,7 +480,8 @@ def load_result(result_dir: str | Path) -> LoadedResult:
 
     Raises:
         CodesignError: a missing or invalid file or key (the message names
-            the file); :class:`~codesign_nlp.exceptions.ProblemFileError` for
+            the file); an incomplete folder or a pair of files from different
+            runs (their ``run_id`` differ); :class:`~codesign_nlp.exceptions.ProblemFileError` for
             an invalid problem file.
     """
     directory = Path(result_dir)
@@ -295,11 +491,8 @@ def load_result(result_dir: str | Path) -> LoadedResult:
     solution_file = directory / "solution.npz"
     record = _read_json(result_file)
     arrays = _read_npz(solution_file)
-    problem = load_problem(_problem_path(record, result_file))
-    notes = []
-    saved_sha = record["problem"].get("sha256")
-    if saved_sha is not None and saved_sha != problem.sha256:
-        notes.append(f"{problem.path} changed since the solve (sha256 differs from {result_file})")
+    _check_run_ids(record, arrays, result_file)
+    problem, notes = _saved_problem(record, result_file)
     base_design = problem.build_design()
     for key in ("frame_names", "frames_initial", "frames"):
         if key not in arrays:

@@ -33,10 +33,13 @@ from codesign_nlp.exceptions import SolverError
 __all__ = [
     "HESSIANS",
     "LINEAR_SOLVERS",
+    "MAX_ITERATIONS",
     "SolverSettings",
 ]
 
 HESSIANS = ("gauss-newton", "lbfgs")
+MAX_ITERATIONS = 10_000_000
+"""Largest iteration limit (Ipopt's ``max_iter`` is a C int: larger values would wrap)."""
 LINEAR_SOLVERS = ("mumps", "spral")
 _HSL_SOLVERS = ("ma27", "ma57", "ma77", "ma86", "ma97", "pardiso", "pardisomkl", "wsmp")
 
@@ -46,7 +49,7 @@ class SolverSettings:
     """How to solve a problem (never part of the Problem itself).
 
     Attributes:
-        max_iterations: Ipopt iteration limit (``max_iter``), >= 1.
+        max_iterations: Ipopt iteration limit (``max_iter``), 1..10^7.
         tolerance: Ipopt convergence tolerance (``tol``), > 0.
         hessian: ``"gauss-newton"`` (the NLP supplies the Gauss-Newton
             Hessian ``J^T J`` of the effort; Ipopt ``hessian_approximation =
@@ -59,7 +62,7 @@ class SolverSettings:
         penalty_smoothing: Projected gradient: smoothing epsilon > 0 of the
             penalty p_eps (eq. 3.3.23), in the units of the constraint.
         step_size: Projected gradient: initial step size > 0 (backtracked).
-        pg_max_iterations: Projected gradient: iteration limit >= 1.
+        pg_max_iterations: Projected gradient: iteration limit, 1..10^7.
         pg_relative_decrease: Projected gradient: stop when the objective
             decreases by less than this fraction in an iteration, >= 0.
 
@@ -141,7 +144,7 @@ class SolverSettings:
 
 
 _RULES: dict[str, tuple[type, Any, str]] = {
-    "max_iterations": (int, lambda v: v >= 1, "must be >= 1"),
+    "max_iterations": (int, lambda v: 1 <= v <= MAX_ITERATIONS, f"must be in 1..{MAX_ITERATIONS}"),
     "tolerance": (float, lambda v: v > 0, "must be > 0"),
     "hessian": (str, lambda v: v in HESSIANS, f"must be one of {list(HESSIANS)}"),
     "linear_solver": (str, lambda v: v in LINEAR_SOLVERS, f"must be one of {list(LINEAR_SOLVERS)}"),
@@ -149,6 +152,6 @@ _RULES: dict[str, tuple[type, Any, str]] = {
     "penalty_weight": (float, lambda v: v > 0, "must be > 0"),
     "penalty_smoothing": (float, lambda v: v > 0, "must be > 0"),
     "step_size": (float, lambda v: v > 0, "must be > 0"),
-    "pg_max_iterations": (int, lambda v: v >= 1, "must be >= 1"),
+    "pg_max_iterations": (int, lambda v: 1 <= v <= MAX_ITERATIONS, f"must be in 1..{MAX_ITERATIONS}"),
     "pg_relative_decrease": (float, lambda v: v >= 0, "must be >= 0"),
 }
