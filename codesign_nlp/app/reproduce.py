@@ -442,7 +442,7 @@ def _solve(request: _SolveRequest) -> _Solved:
     result, record = outcome.result, outcome.record
     arrays = write_outcome(outcome, request.out_dir) if np.all(np.isfinite(result.x)) else {}
     _print(f"    {problem.name}/{request.solver}: {result.status} after {result.iterations} iterations, "
-           f"{result.wall_time_s:.1f} s; effort {record['effort_initial']:.3f} -> {record['effort_final']}")
+           f"{result.wall_time_s:.1f} s; effort {_cell(record['effort_initial'], '.3f')} -> {_cell(record['effort_final'], '.3f')}")
     return _Solved(problem, record, arrays, request.out_dir)
 
 

@@ -150,6 +150,7 @@ class _IterationCallback(ca.Callback):
         self.start = time.perf_counter()
         self.iterations = 0
         self.error: BaseException | None = None
+        self.last_finite_x: np.ndarray | None = None  # the last iterate whose x, f and g are all finite
         self._x, self._f, self._g = (ca.nlpsol_out().index(name) for name in ("x", "f", "g"))
         self.construct("iteration_callback", {})
 
@@ -176,6 +177,9 @@ class _IterationCallback(ca.Callback):
         return ca.Sparsity(0, 0)
 
     def eval(self, arg):
+        x, g = np.asarray(arg[self._x]).ravel(), np.asarray(arg[self._g]).ravel()
+        if np.all(np.isfinite(x)) and np.all(np.isfinite(g)) and np.isfinite(float(arg[self._f])):
+            self.last_finite_x = x.copy()
         record = IterationRecord(
             iteration=self.iterations,
             effort=float(arg[self._f]),
@@ -288,15 +292,19 @@ class IpoptSolver:
         wall = time.perf_counter() - start
         stats = solver.stats()
         x_final = np.asarray(solution["x"]).ravel()
+        status = str(stats.get("return_status", "unknown"))
+        if not np.all(np.isfinite(x_final)):  # a non-finite iterate: keep the last finite one (or the start)
+            x_final = x0.copy() if self._callback.last_finite_x is None else self._callback.last_finite_x
+            status = f"{status} (non-finite iterate; the last finite one is kept)"
         result = SolveResult(
             solver=self.name,
-            status=str(stats.get("return_status", "unknown")),
+            status=status,
             success=bool(stats.get("success", False)),
             iterations=int(stats.get("iter_count", len(history.records))),
             wall_time_s=wall,
             x=x_final,
             effort_initial=effort_initial,
-            effort_final=nlp.effort(x_final) if np.all(np.isfinite(x_final)) else float("nan"),
+            effort_final=nlp.effort(x_final),
             jacobian_evaluations=self._jacobian_evaluations(nlp) - evaluations_before,
             history=history.history(),
         )
