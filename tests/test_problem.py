@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import os
 import hashlib
 import tomllib
 from pathlib import Path
@@ -668,3 +669,76 @@ def test_gait_and_tasks_exclusive(tmp_path):
     path.write_text(text)
     with pytest.raises(ProblemFileError, match=r"tasks cannot be given together with \[gait\]"):
         load_problem(path)
+
+
+# ------------------------------------------------------ hostile-input limits
+@pytest.mark.parametrize("name", ["../../escaped", "/abs/path", "", ".hidden", "a b", "x" * 101, "tab\t"])
+def test_names_must_be_file_name_safe(tmp_path, name):
+    """A problem name that is not a safe file name (it names the result folder) is refused."""
+    _error(tmp_path, _variant('name = "mini"', f"name = {name!r}".replace("'", '"')),
+           r"planar\.toml: name must be a file-name-safe name")
+
+
+def test_safe_names_load(tmp_path):
+    """Letters, digits, '-', '_' and '.' (not first) make a valid name."""
+    assert load_problem(_write(tmp_path, _variant('name = "mini"', 'name = "Arm_2-r.v1"'))).name == "Arm_2-r.v1"
+
+
+def test_sample_count_is_limited(tmp_path):
+    """duration / sample_step + 1 over MAX_SAMPLES is refused before anything is sampled."""
+    limit = codesign_nlp.problem.load.MAX_SAMPLES
+    _error(tmp_path, _variant("duration = 4.0", "duration = 1e5"),
+           rf"tasks\[0\]\.duration = 100000\.0 s .* gives 2000001 samples, more than the {limit} allowed")
+
+
+def test_integer_settings_are_bounded(tmp_path):
+    """max_iterations = 2**70 (which would wrap in Ipopt) and a huge spline size are refused."""
+    _error(tmp_path, MINIMAL + "\n[solver]\nmax_iterations = 1180591620717411303424\n",
+           r"solver\.max_iterations must be in 1\.\.10000000")
+    _error(tmp_path, _variant("diameter = 1.0", "diameter = 1.0\n[tasks.motion]\ndegree = 100000000"),
+           r"tasks\[0\]\.motion\.degree must be <= 10000000")
+
+
+def test_non_regular_files_are_refused_without_opening(tmp_path):
+    """A folder or a named pipe is refused at once (a pipe would block a reader forever)."""
+    with pytest.raises(ProblemFileError, match="is not a regular file"):
+        load_problem(tmp_path)
+    pipe = tmp_path / "pipe.toml"
+    os.mkfifo(pipe)
+    with pytest.raises(ProblemFileError, match="pipe.toml: is not a regular file"):
+        load_problem(pipe)
+
+
+def test_oversized_file_is_refused(tmp_path):
+    """A file over MAX_PROBLEM_FILE_BYTES is refused naming the limit."""
+    path = _write(tmp_path, MINIMAL + "#" * codesign_nlp.problem.load.MAX_PROBLEM_FILE_BYTES)
+    with pytest.raises(ProblemFileError, match="more than the 1000000 bytes"):
+        load_problem(path)
+
+
+def test_byte_order_mark_is_accepted(tmp_path):
+    """A UTF-8 byte-order mark is ignored; the sha256 is that of the text without it."""
+    path = tmp_path / "bom.toml"
+    path.write_bytes(b"\xef\xbb\xbf" + MINIMAL.encode())
+    problem = load_problem(path)
+    assert problem.name == "mini" and problem.sha256 == hashlib.sha256(MINIMAL.encode()).hexdigest()
+
+
+def test_bad_encoding_names_the_line(tmp_path):
+    """A byte that is not UTF-8 is reported with its line and column."""
+    path = tmp_path / "latin1.toml"
+    path.write_bytes(MINIMAL.replace('kind = "circle"', 'kind = "circle" # caf\xe9').encode("latin-1"))
+    line = MINIMAL.splitlines().index('kind = "circle"') + 1
+    with pytest.raises(ProblemFileError, match=rf"is not UTF-8 text: byte 0xe9 at line {line}, column 22"):
+        load_problem(path)
+
+
+def test_load_problem_text_matches_load_problem(tmp_path):
+    """load_problem_text(text, path_hint) gives the problem load_problem reads from a file of that text."""
+    path = _write(tmp_path, MINIMAL)
+    from_file = load_problem(path)
+    from_text = codesign_nlp.problem.load_problem_text(MINIMAL, tmp_path / "gone" / "planar.toml")
+    assert from_text == dataclasses.replace(from_file, path=tmp_path / "gone" / "planar.toml")
+    assert from_text.sha256 == from_file.sha256 and from_text.source_text == MINIMAL
+    with pytest.raises(ProblemFileError, match=r"somewhere\.toml: invalid TOML"):
+        codesign_nlp.problem.load_problem_text("name = ", "somewhere.toml")
