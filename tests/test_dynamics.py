@@ -28,7 +28,7 @@ from codesign_nlp.dynamics.chain import (
     serial_chain_inverse_dynamics,
 )
 from codesign_nlp.dynamics.symbolic import casadi_chain_jacobian_function, casadi_chain_torque_function
-from codesign_nlp.exceptions import CodesignError, DesignError, DynamicsError, InputShapeError
+from codesign_nlp.exceptions import CodesignError, DesignError, DynamicsError, InputShapeError, InputValueError
 from codesign_nlp.model.spatial import Ad, exp6
 
 GRAVITY = np.array([0.0, 0.0, -9.81])
@@ -514,7 +514,10 @@ def _good_inputs(n=2, samples=5):
     "change, match",
     [
         (dict(q=np.zeros((5, 3))), r"q has shape \(5, 3\) but screws imply n = 2"),
-        (dict(q=np.zeros(2)), r"q has shape \(2,\) but screws imply n = 2"),
+        (dict(q=np.zeros(2)), r"q has shape \(2,\): samples are rows, so one sample .* is shape \(1, 2\)"),
+        (dict(q=np.full((5, 2), "0.1")), r"q must hold real numbers, got dtype <U3"),
+        (dict(q=np.zeros((5, 2), dtype=complex)), r"q must hold real numbers, got dtype complex128"),
+        (dict(screws=[["a"] * 6] * 2), r"screws must hold real numbers"),
         (dict(dq=np.zeros((4, 2))), r"dq has shape \(4, 2\) but q has 5 samples"),
         (dict(ddq=np.zeros((5, 1))), r"ddq has shape \(5, 1\) but screws imply n = 2"),
         (dict(inertias=np.zeros((3, 10))), r"inertias has shape \(3, 10\) but screws imply \(2, 10\)"),
@@ -535,6 +538,37 @@ def test_bad_inputs_raise_input_shape_error(change, match):
         serial_chain_derivatives(**inputs)
     with pytest.raises(InputShapeError, match=match):
         serial_chain_inverse_dynamics(**inputs)
+
+
+def _with_inertia(row: int, phi) -> dict:
+    inputs = _good_inputs()
+    inertias = np.array(inputs["inertias"], dtype=float)
+    inertias[row] = phi
+    return dict(inputs, inertias=inertias)
+
+
+@pytest.mark.parametrize(
+    "change, match",
+    [
+        (lambda inputs: dict(inputs, screws=np.array([[0.0, 0, 0.5, 0, 0, 1.0], [0, 0, 0, 0, 0, 1.0]])),
+         r"screws\[0\] \(joint 0\): linear part \[0\.0, 0\.0, 0\.5\] is not perpendicular to the axis"),
+        (lambda inputs: _with_inertia(1, [-1.0, 0, 0, 0, 1, 0, 1, 0, 0, 1]),
+         r"inertias\[1\] \(joint 1\): mass -1 kg is negative"),
+        (lambda inputs: _with_inertia(0, [1.0, 0, 0, 0, -1, 0, 1, 0, 0, 1]),
+         r"inertias\[0\] \(joint 0\): rotational inertia about the centre of mass is not positive semi-definite"),
+        (lambda inputs: _with_inertia(0, [0.0, 0.1, 0, 0, 1, 0, 1, 0, 0, 1]),
+         r"inertias\[0\] \(joint 0\): zero mass but a non-zero first moment"),
+    ],
+)
+def test_unphysical_inputs_raise_input_value_error(change, match):
+    """A screw whose linear part is not perpendicular to its axis, a negative mass, or an inertia that is not
+    positive semi-definite about the centre of mass raise InputValueError naming the argument and the joint."""
+    inputs = change(_good_inputs())
+    with pytest.raises(InputValueError, match=match):
+        serial_chain_derivatives(**inputs)
+    with pytest.raises(InputValueError, match=match):
+        serial_chain_inverse_dynamics(**inputs)
+    assert issubclass(InputValueError, CodesignError) and issubclass(InputValueError, ValueError)
 
 
 def test_unknown_method_raises():

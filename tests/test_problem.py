@@ -13,7 +13,9 @@ import pytest
 
 import codesign_nlp.problem
 import codesign_nlp.problem.load
-from codesign_nlp.exceptions import ProblemFileError, SolverError
+from small_problems import SMALL_2R, write_small_2r
+from codesign_nlp.app.pipeline import load_and_transcribe
+from codesign_nlp.exceptions import ProblemFileError, SolverError, UnreachableTaskError
 from codesign_nlp.model.bspline import ClampedBSpline
 from codesign_nlp.model.design import Design
 from codesign_nlp.model.design_rules import ModelInertiaRule, PointMassRodRule
@@ -742,3 +744,12 @@ def test_load_problem_text_matches_load_problem(tmp_path):
     assert from_text.sha256 == from_file.sha256 and from_text.source_text == MINIMAL
     with pytest.raises(ProblemFileError, match=r"somewhere\.toml: invalid TOML"):
         codesign_nlp.problem.load_problem_text("name = ", "somewhere.toml")
+
+
+
+def test_unreachable_target_reports_the_geometric_closest_distance(tmp_path):
+    """A target 0.508 m beyond a 2 m reach reports that distance (not the residual of one Newton run)."""
+    path = write_small_2r(tmp_path, SMALL_2R.replace("center = [0.0, 1.4, 0.0]", "center = [0.0, 2.5, 0.0]"))
+    expected = np.hypot(0.2, 2.5) - 2.0
+    with pytest.raises(UnreachableTaskError, match=rf"closest distance {expected:.3g} m"):
+        load_and_transcribe(path)

@@ -109,10 +109,9 @@ def test_help_lists_registered_solvers(toy, capsys):
 
 
 def test_unregistered_solver_is_refused_by_the_command_line(tmp_path, capsys):
-    """--solver with a name that is not registered is an argument error; compare exits 1."""
+    """--solver with a name that is not registered is a usage error (exit 1); compare exits 1."""
     path = write_small_2r(tmp_path)
-    with pytest.raises(SystemExit):
-        main(["solve", str(path), "--solver", "toy"])
+    assert main(["solve", str(path), "--solver", "toy"]) == 1
     assert "invalid choice: 'toy'" in capsys.readouterr().err
     assert main(["compare", str(path), "--solvers", "ipopt,toy", "--out", str(tmp_path / "c")]) == 1
 

@@ -102,7 +102,7 @@ import numpy as np
 import pinocchio as pin
 
 from codesign_nlp.model.design import Design, Frame
-from codesign_nlp.exceptions import DesignError, DynamicsError, InputShapeError
+from codesign_nlp.exceptions import DesignError, DynamicsError, InputShapeError, InputValueError
 from codesign_nlp.model.inertia import inertia_from_parameters
 from codesign_nlp.model.spatial import ad, ad_wrench, hat3
 
@@ -212,8 +212,16 @@ def _finite(name: str, x: np.ndarray) -> np.ndarray:
     return x
 
 
+def _real(name: str, x) -> np.ndarray:
+    """``x`` as a float array; strings, complex numbers and objects are refused (never silently cast)."""
+    array = np.asarray(x)
+    if array.dtype.kind not in "fiu":
+        raise InputShapeError(f"{name} must hold real numbers, got dtype {array.dtype}")
+    return array.astype(float, copy=False)
+
+
 def _check_screws(screws) -> np.ndarray:
-    screws = np.asarray(screws, dtype=float)
+    screws = _real("screws", screws)
     if screws.ndim != 2 or screws.shape[1] != 6 or screws.shape[0] < 1:
         raise InputShapeError(f"screws has shape {screws.shape} but must be (n, 6) with n >= 1")
     _finite("screws", screws)
@@ -225,18 +233,62 @@ def _check_screws(screws) -> np.ndarray:
             f"screws[{i}] has a rotational part of norm {norms[i]:.6g}; "
             "a revolute joint screw needs a unit axis"
         )
+    # a revolute screw (v, w) = (-w x p, w): its linear part is perpendicular to its axis
+    along = np.abs(np.einsum("ij,ij->i", screws[:, :3], screws[:, 3:]))
+    bad = np.flatnonzero(along > _UNIT_AXIS_TOLERANCE * np.maximum(1.0, np.linalg.norm(screws[:, :3], axis=1)))
+    if bad.size:
+        i = int(bad[0])
+        raise InputValueError(
+            f"screws[{i}] (joint {i}): linear part {screws[i, :3].tolist()} is not perpendicular to the axis "
+            f"{screws[i, 3:].tolist()} (v . w = {along[i]:.3g}); a revolute joint's screw is (-w x p, w)"
+        )
     return screws
 
 
 def _check_inertias(inertias, n: int) -> np.ndarray:
-    inertias = np.asarray(inertias, dtype=float)
+    inertias = _real("inertias", inertias)
     if inertias.shape != (n, 10):
         raise InputShapeError(f"inertias has shape {inertias.shape} but screws imply ({n}, 10)")
-    return _finite("inertias", inertias)
+    _finite("inertias", inertias)
+    for i, phi in enumerate(inertias):
+        _check_physical(phi, i)
+    return inertias
+
+
+def _check_physical(phi: np.ndarray, i: int) -> None:
+    """Physical consistency of one body's 10 parameters (mass >= 0 with the zero-mass rule of
+    :mod:`codesign_nlp.model.inertia`; rotational inertia about the centre of mass positive semi-definite,
+    with a tolerance of 1e-9 of the inertia's scale). The triangle inequality is not required here: the
+    dynamics is linear in the parameters, and regressor tests pass parameter sets that are not rigid bodies.
+
+    Raises:
+        InputValueError: naming ``inertias[i]`` and joint i.
+    """
+    where = f"inertias[{i}] (joint {i})"
+    mass, h = phi[0], phi[1:4]
+    if mass < 0.0:
+        raise InputValueError(f"{where}: mass {mass:.6g} kg is negative")
+    xx, xy, yy, xz, yz, zz = phi[4:]
+    rotational = np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
+    if mass == 0.0:
+        if np.any(h != 0.0):
+            raise InputValueError(f"{where}: zero mass but a non-zero first moment {h.tolist()} kg m")
+        about_com = rotational
+    else:
+        c = h / mass
+        about_com = rotational - mass * (np.dot(c, c) * np.eye(3) - np.outer(c, c))  # parallel axis (eq. 2.2.24)
+    eigenvalues = np.linalg.eigvalsh(about_com)
+    scale = 1e-9 * max(1.0, float(np.abs(rotational).max()))
+    if eigenvalues[0] < -scale:
+        raise InputValueError(f"{where}: rotational inertia about the centre of mass is not positive semi-definite "
+                              f"(eigenvalues {eigenvalues.tolist()} kg m^2)")
 
 
 def _check_joint_array(name: str, x, n: int, samples: int | None) -> np.ndarray:
-    x = np.asarray(x, dtype=float)
+    x = _real(name, x)
+    if x.ndim == 1 and x.shape == (n,):
+        raise InputShapeError(f"{name} has shape {x.shape}: samples are rows, so one sample of the {n} joints "
+                              f"is shape (1, {n}) ({name}[None, :])")
     if x.ndim != 2 or x.shape[1] != n:
         raise InputShapeError(f"{name} has shape {x.shape} but screws imply n = {n} (expected (T, {n}))")
     if samples is not None and x.shape[0] != samples:
@@ -247,7 +299,7 @@ def _check_joint_array(name: str, x, n: int, samples: int | None) -> np.ndarray:
 def _check_six(name: str, x, samples: int) -> np.ndarray:
     if x is None:
         return np.zeros((samples, 6))
-    x = np.asarray(x, dtype=float)
+    x = _real(name, x)
     if x.shape == (6,):
         x = np.broadcast_to(x, (samples, 6))
     elif x.shape != (samples, 6):

@@ -59,27 +59,55 @@ def track_positions(
     fid = model.getFrameId(frame_name)
     axes = list(axes)
     q = np.array(q_seed, dtype=float)
+    if q.shape != (model.nq,) or not np.all(np.isfinite(q)):
+        raise UnreachableTaskError(f"task '{task_name}': the IK seed (initial_q) must be {model.nq} finite angles, "
+                                   f"got {np.asarray(q_seed).tolist()}")
     out = np.empty((len(targets), model.nq))
+    accepted = max(tolerance, 1e-8)
     for j, target in enumerate(np.asarray(targets, dtype=float)):
-        residual = np.inf
-        for _ in range(max_iterations):
-            pin.framesForwardKinematics(model, data, q)
-            error = (data.oMf[fid].translation - target)[axes]
-            residual = np.linalg.norm(error)
-            if residual < tolerance:
-                break
-            J = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)[:3][axes]
-            step = np.linalg.solve(J.T @ J + damping * np.eye(model.nv), J.T @ error)
-            # Limit the step to keep Newton in its basin on far targets.
-            norm = np.linalg.norm(step)
-            if norm > 0.5:
-                step *= 0.5 / norm
-            q = q - step
-        if residual >= max(tolerance, 1e-8):
+        q, residual = _newton(model, data, fid, axes, target, q, tolerance, max_iterations, damping)
+        if residual >= accepted:
             when = f" (t = {times[j]:.3f} s)" if times is not None else ""
+            closest = _closest_distance(model, data, fid, axes, target, tolerance, max_iterations, damping)
+            where = f"task '{task_name}': sample {j}{when} at {np.round(target, 4).tolist()} m"
+            if closest < accepted:
+                raise UnreachableTaskError(
+                    f"{where}: the IK from the seed did not converge (residual {residual:.3g} m), although the "
+                    f"target is reachable by '{frame_name}' from other seeds: change initial_q"
+                )
             raise UnreachableTaskError(
-                f"task '{task_name}': sample {j}{when} at {np.round(target, 4).tolist()} m is not reachable "
-                f"by '{frame_name}' (closest distance {residual:.3g} m)"
+                f"{where} is not reachable by '{frame_name}' (closest distance {closest:.3g} m)"
             )
         out[j] = q
     return out
+
+
+def _newton(model, data, fid, axes, target, q, tolerance, max_iterations, damping) -> tuple[np.ndarray, float]:
+    """Damped Gauss-Newton from q; the last iterate and its residual [m]."""
+    residual = np.inf
+    for _ in range(max_iterations):
+        pin.framesForwardKinematics(model, data, q)
+        error = (data.oMf[fid].translation - target)[axes]
+        residual = float(np.linalg.norm(error))
+        if residual < tolerance:
+            break
+        J = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)[:3][axes]
+        step = np.linalg.solve(J.T @ J + damping * np.eye(model.nv), J.T @ error)
+        # Limit the step to keep Newton in its basin on far targets.
+        norm = np.linalg.norm(step)
+        if norm > 0.5:
+            step *= 0.5 / norm
+        q = q - step
+    pin.framesForwardKinematics(model, data, q)
+    return q, float(np.linalg.norm((data.oMf[fid].translation - target)[axes]))
+
+
+def _closest_distance(model, data, fid, axes, target, tolerance, max_iterations, damping, seeds: int = 32) -> float:
+    """The smallest distance [m] from target to the frame found by Gauss-Newton (a local minimiser of the
+    distance) from a grid of deterministic seeds over [-pi, pi]^nq (the geometric closest distance, not the
+    residual of one failed run)."""
+    rng = np.random.default_rng(0)
+    best = np.inf
+    for seed in rng.uniform(-np.pi, np.pi, size=(seeds, model.nq)):
+        best = min(best, _newton(model, data, fid, axes, target, seed, tolerance, 4 * max_iterations, damping)[1])
+    return best
