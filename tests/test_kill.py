@@ -77,7 +77,7 @@ def test_sigkill_of_codesign_solve_never_leaves_a_mismatched_pair(tmp_path):
     problem = write_small_2r(tmp_path, SMALL_2R.replace("max_iterations = 200", "max_iterations = 30"))
     folder = tmp_path / "out"
     env = {**os.environ, "PYTHONPATH": str(ROOT), "OPENBLAS_NUM_THREADS": "1"}
-    command = [sys.executable, "-m", "codesign_nlp.app.cli", "solve", str(problem), "--out", str(folder)]
+    command = [sys.executable, "-m", "codesign_nlp.app.cli", "solve", str(problem), "--out", str(folder), "--no-plots"]
     start = time.perf_counter()
     subprocess.run(command, env=env, cwd=tmp_path, check=True, capture_output=True)
     duration = time.perf_counter() - start
