@@ -6,6 +6,7 @@ import pytest
 from codesign_nlp.app.animate import AnimationSettings, animate_result
 from codesign_nlp.app.cli import EXIT_INVALID_INPUT, main
 from codesign_nlp.exceptions import CodesignError
+from result_folders import write_short_legged_result
 from small_problems import write_small_2r
 
 
@@ -40,3 +41,37 @@ def test_unknown_task_and_file_type_exit_one(solved, tmp_path, capsys):
     assert "no task 'nope'" in capsys.readouterr().err
     assert main(["animate", str(solved), "--out", str(tmp_path / "a.avi")]) == EXIT_INVALID_INPUT
     assert "a.avi" in capsys.readouterr().err
+
+
+@pytest.fixture(scope="module")
+def legged(tmp_path_factory):
+    return write_short_legged_result(tmp_path_factory.mktemp("animate_legged"))
+
+
+def _render_or_skip(*args, **kwargs):
+    try:
+        return animate_result(*args, **kwargs)
+    except CodesignError as error:
+        if "no OpenGL context" in str(error):
+            pytest.skip(f"no OpenGL context here: {error}")
+        raise
+
+
+def test_legged_gait_animation_has_two_seconds_at_twenty_fps_and_moves(legged, tmp_path):
+    """A legged result's gait animates: >= 2 s at >= 20 fps at the set size, the picture changes over the gait."""
+    settings = AnimationSettings(fps=20, height=80, width=100, min_duration_s=2.0, duration_s=1.0)
+    path = _render_or_skip(legged, tmp_path / "legs.gif", settings=settings)
+    reader = imageio.get_reader(str(path))
+    frames = [frame[..., :3] for frame in reader]
+    assert len(frames) >= 2 * 2 * 20  # initial, then optimised
+    assert frames[0].shape == (80, 100, 3)
+    assert frames[0].std() > 0
+    assert abs(frames[0].astype(float) - frames[39].astype(float)).mean() > 0.1  # the gait is played, not a still
+
+
+def test_legged_animation_accepts_only_the_gait_task_and_a_positive_duration(legged, tmp_path):
+    """A legged result has the one task 'gait'; other names and a duration <= 0 are refused naming them."""
+    with pytest.raises(CodesignError, match="no task 'walk'.*gait"):
+        animate_result(legged, tmp_path / "a.mp4", task="walk")
+    with pytest.raises(CodesignError, match="duration must be positive"):
+        animate_result(legged, tmp_path / "a.mp4", settings=AnimationSettings(duration_s=0.0))

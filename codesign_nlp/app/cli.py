@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from codesign_nlp.app.animate import animate_result
+from codesign_nlp.app.animate import AnimationSettings, animate_result
 from codesign_nlp.app.console import (
     ProgressObserver,
     Verbosity,
@@ -248,7 +248,8 @@ def _command_compare(args: argparse.Namespace) -> int:
 
 def _command_animate(args: argparse.Namespace) -> int:
     """Render the initial and optimised designs of a result folder into an MP4 or GIF."""
-    path = animate_result(args.result_dir, args.out, task=args.task, side_by_side=args.side_by_side)
+    settings = AnimationSettings(duration_s=args.duration)
+    path = animate_result(args.result_dir, args.out, task=args.task, side_by_side=args.side_by_side, settings=settings)
     print(f"wrote {path}")
     return 0
 
@@ -329,11 +330,13 @@ def build_parser() -> argparse.ArgumentParser:
     export.add_argument("--design", default="optimised", choices=["initial", "optimised"])
     export.add_argument("--output", type=Path, default=None, help="output file (default DIR/design_<design>.urdf or .xml)")
     export.set_defaults(func=_command_export)
-    animate = sub.add_parser("animate", help="render the designs of a solve performing its tasks (MP4 or GIF)")
+    animate = sub.add_parser("animate", help="render the designs of a solve performing its tasks or gait (MP4 or GIF)")
     animate.add_argument("result_dir", type=Path, help="folder with result.json and solution.npz")
     animate.add_argument("--task", default=None, help="only this task (default every task)")
     animate.add_argument("--out", type=Path, default=None, help="video file .mp4 or .gif (default DIR/animation.mp4)")
     animate.add_argument("--side-by-side", action="store_true", help="initial and optimised design in one frame")
+    animate.add_argument("--duration", type=float, default=None,
+                         help="play only the first seconds of each motion [s] (default all of it)")
     animate.set_defaults(func=_command_animate)
     reproduce = sub.add_parser("reproduce", help="reproduce Tables 4.1, 4.2 and Figure 4.10 of the thesis")
     reproduce.add_argument("targets", nargs="*", default=["all"],
