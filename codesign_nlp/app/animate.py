@@ -30,6 +30,7 @@ through pillow.
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 import os
@@ -48,7 +49,7 @@ from codesign_nlp.exceptions import CodesignError
 from codesign_nlp.model.design import Design
 from codesign_nlp.results.store import LoadedResult, load_result
 from codesign_nlp.verify.legged_simulation import DEFAULT_FOOT_RADIUS, DEFAULT_LEGGED_SETTINGS
-from codesign_nlp.verify.mujoco_model import build_mujoco_spec, compile_spec, relative_placement
+from codesign_nlp.verify.mujoco_model import MujocoSettings, build_mujoco_spec, compile_spec, relative_placement
 from codesign_nlp.verify.plan import LeggedPlan, interpolate_rows, legged_plan_from_result, task_plan_from_result
 
 __all__ = ["AnimationSettings", "FORCE_ARROW_LENGTH", "GAIT_TASK", "GL_HINT", "animate_result"]
@@ -160,8 +161,8 @@ def _decorate_spec(spec: mujoco.MjSpec, light_from: np.ndarray, light_at: np.nda
 def _add_chequered_plane(spec: mujoco.MjSpec, name: str, position: np.ndarray, normal: np.ndarray,
                          square: float) -> None:
     spec.add_texture(name=f"{name}_checker", type=mujoco.mjtTexture.mjTEXTURE_2D,
-                     builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER, rgb1=[0.82, 0.83, 0.85],
-                     rgb2=[0.68, 0.7, 0.73], width=300, height=300)
+                     builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER, rgb1=[0.86, 0.87, 0.88],
+                     rgb2=[0.76, 0.78, 0.8], width=300, height=300)
     textures = [""] * int(mujoco.mjtTextureRole.mjNTEXROLE)
     textures[int(mujoco.mjtTextureRole.mjTEXROLE_RGB)] = f"{name}_checker"
     spec.add_material(name=f"{name}_material", textures=textures, texrepeat=[1.0 / (2 * square)] * 2,
@@ -172,6 +173,13 @@ def _add_chequered_plane(spec: mujoco.MjSpec, name: str, position: np.ndarray, n
                             quat=quat, material=f"{name}_material", contype=0, conaffinity=0)
 
 
+def _add_motors(spec: mujoco.MjSpec, design: Design, radius: float, half_length: float) -> None:
+    """A cylinder along every joint axis (a motor)."""
+    for joint in design.joint_names:
+        spec.body(joint).add_geom(type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[radius, half_length, 0.0],
+                                  contype=0, conaffinity=0, density=0.0, rgba=[0.85, 0.45, 0.15, 1.0], group=2)
+
+
 def _view_normal(points: np.ndarray) -> int:
     """The axis (0, 1, 2) of least spread of the points: the arm camera looks along it."""
     return int(np.argmin(np.ptp(points, axis=0)))
@@ -179,9 +187,13 @@ def _view_normal(points: np.ndarray) -> int:
 
 def _arm_model(loaded: LoadedResult, design: Design, points: np.ndarray) -> mujoco.MjModel:
     """The arm with a light, a sky and a chequered backdrop behind the points (seen from the arm camera)."""
-    spec = build_mujoco_spec(design, loaded.rule.joint_inertias(design), gravity=loaded.problem.gravity)
-    low, high = points.min(axis=0), points.max(axis=0)
     extent = float(np.ptp(points, axis=0).max()) or 1.0
+    spec = build_mujoco_spec(design, loaded.rule.joint_inertias(design), gravity=loaded.problem.gravity,
+                             settings=MujocoSettings(visual_radius=0.012 * extent))
+    _add_motors(spec, design, 0.035 * extent, 0.025 * extent)
+    spec.worldbody.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.022 * extent] * 3, contype=0, conaffinity=0,
+                            rgba=[0.25, 0.27, 0.3, 1.0])  # the fixed base at the origin
+    low, high = points.min(axis=0), points.max(axis=0)
     axis = _view_normal(points)
     normal = np.zeros(3)
     position = 0.5 * (low + high)
@@ -189,7 +201,7 @@ def _arm_model(loaded: LoadedResult, design: Design, points: np.ndarray) -> mujo
         normal[2], position[2] = 1.0, low[2] - 0.1 * extent
     else:  # seen along +x or +y: the backdrop stands behind
         normal[axis], position[axis] = -1.0, high[axis] + 0.1 * extent
-    _add_chequered_plane(spec, "backdrop", position, normal, square=0.1 * extent)
+    _add_chequered_plane(spec, "backdrop", position, normal, square=0.125 * extent)
     centre = 0.5 * (low + high)
     _decorate_spec(spec, centre - 2.0 * extent * normal + np.array([0.3, 0.3, 0.0]) * extent, centre)
     return compile_spec(spec, design, floating_base=False)
@@ -201,7 +213,7 @@ def _legged_model(loaded: LoadedResult, design: Design, centre: np.ndarray) -> m
     spec = build_mujoco_spec(
         design, loaded.rule.joint_inertias(design), floating_base=True,
         base_inertia=loaded.rule.base_body_inertia(design), gravity=loaded.problem.gravity,
-        settings=DEFAULT_LEGGED_SETTINGS, foot_radius=radius, floor=False, name="codesign_legged",
+        settings=dataclasses.replace(DEFAULT_LEGGED_SETTINGS, visual_radius=0.014), foot_radius=radius, floor=False, name="codesign_legged",
     )
     hips = np.array([relative_placement(design, j)[:3, 3] for j in design.joint_names if design.parent_joint(j) is None])
     low, high = hips.min(axis=0), hips.max(axis=0)
@@ -210,6 +222,7 @@ def _legged_model(loaded: LoadedResult, design: Design, centre: np.ndarray) -> m
         type=mujoco.mjtGeom.mjGEOM_BOX, size=half, pos=0.5 * (low + high), contype=0, conaffinity=0,
         density=0.0, rgba=[0.35, 0.4, 0.5, 1.0], group=2,
     )
+    _add_motors(spec, design, 0.028, 0.022)
     _add_chequered_plane(spec, "floor", np.array([centre[0], centre[1], -radius]), np.array([0.0, 0.0, 1.0]), 0.1)
     _decorate_spec(spec, centre + np.array([-1.0, 1.5, 3.0]), centre)
     return compile_spec(spec, design, floating_base=True)
@@ -234,7 +247,7 @@ class _ArmMotion:
         return qpos
 
     def decorate(self, scene: mujoco.MjvScene, data: mujoco.MjData, t: float) -> None:
-        _add_path(scene, self.path, self.bead, (0.1, 0.65, 0.25, 1.0))
+        _add_path(scene, self.path, self.bead, (0.05, 0.6, 0.2, 1.0))
         k = _sample_index(self.times, t)
         target = self.path[k] if k + 1 >= self.times.size else self.path[k] + (self.path[k + 1] - self.path[k]) * (
             (t - self.times[k]) / (self.times[k + 1] - self.times[k]))

@@ -12,8 +12,9 @@ The figures of every solve (``codesign solve --plots``, :func:`write_solve_figur
 
 * :func:`plot_torques_and_effort`: joint torques before/after and the effort
   integrand 1/2 w tau^T tau [N^2 m^2] of every task (its area is the task's effort);
-* :func:`plot_morphology`: the design before/after over the task paths (arms)
-  or the legs' side view (legged);
+* :func:`plot_arm_poses`: an arm before/after posed along each task path
+  (:func:`posed_frames`), or :func:`plot_morphology`: the legs' side and
+  front views (legged);
 * :func:`plot_convergence`: effort and constraint violation against
   iteration, each run with its own marker and line style
   (:func:`distinct_style`) so that runs lying on top of each other stay visible.
@@ -37,11 +38,13 @@ from codesign_nlp.io import write_bytes_atomic
 __all__ = [
     "SOLVE_FIGURES",
     "distinct_style",
+    "plot_arm_poses",
     "plot_convergence",
     "plot_effort_histories",
     "plot_morphology",
     "plot_task_trajectories",
     "plot_torques_and_effort",
+    "posed_frames",
     "task_names",
     "write_solve_figures",
 ]
@@ -296,6 +299,108 @@ def plot_morphology(
     return _save(figure, path)
 
 
+def posed_frames(frames: np.ndarray, names: Sequence[str], topology: Mapping[str, tuple[str | None, str]],
+                 angles: Mapping[str, float]) -> np.ndarray:
+    """Placements of every frame with the joints turned by the given angles.
+
+    ``M_f(q) = M_parent(q) (M_parent(0)^-1 M_f(0)) Rz(q_f)``: each frame keeps
+    its zero-configuration placement relative to its parent and a joint turns
+    about its own z axis (the design's joint convention); joints not in
+    ``angles`` stay at 0.
+
+    Args:
+        frames: (n, 4, 4) zero-configuration placements in the base frame.
+        names: The n frame names.
+        topology: frame name -> (parent, kind).
+        angles: joint name -> angle [rad].
+
+    Returns:
+        (n, 4, 4) posed placements in the base frame.
+    """
+    index = {n: i for i, n in enumerate(names)}
+    posed: dict[str, np.ndarray] = {}
+
+    def place(name: str) -> np.ndarray:
+        if name not in posed:
+            parent = topology.get(name, (None, ""))[0]
+            zero = np.asarray(frames[index[name]], dtype=float)
+            if parent is None or parent not in index:
+                M = zero.copy()
+            else:
+                M = place(parent) @ np.linalg.solve(np.asarray(frames[index[parent]], dtype=float), zero)
+            if name in angles:
+                c, s = np.cos(angles[name]), np.sin(angles[name])
+                M = M @ np.array([[c, -s, 0, 0], [s, c, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]], dtype=float)
+            posed[name] = M
+        return posed[name]
+
+    return np.stack([place(n) for n in names])
+
+
+def plot_arm_poses(
+    arrays: Mapping[str, np.ndarray],
+    topology: Mapping[str, tuple[str | None, str]],
+    path: str | Path,
+    *,
+    view: str = "xy",
+    title: str = "",
+    n_poses: int = 4,
+) -> Path:
+    """An arm before (grey) and after (red) posed along each task's path, one panel per task.
+
+    Each panel draws the task's reference path (green) and the design at
+    ``n_poses`` instants evenly spaced over the task (fainter = earlier, the
+    first pose at t = 0 thin), from the planned joint angles
+    ``<task>/initial_q`` and ``<task>/q`` (:func:`posed_frames`).
+
+    Args:
+        arrays: ``solution.npz`` arrays (``frame_names``, ``frames_initial``,
+            ``frames``, ``<task>/times``, ``joints``, ``reference``, ``q``,
+            ``initial_q``).
+        topology: frame name -> (parent, kind).
+        path: PNG to write.
+        view: Coordinate plane drawn, e.g. ``"xy"``.
+        title: Figure title.
+        n_poses: Poses per design and task.
+    """
+    names = [str(n) for n in arrays["frame_names"]]
+    tasks = [t for t in task_names(arrays) if f"{t}/q" in arrays and f"{t}/joints" in arrays]
+    if not tasks:
+        raise ValueError("no joint angle arrays to pose the arm with")
+    a, b = _AXES[view[0]], _AXES[view[1]]
+    figure = _new_figure(4.2 * len(tasks) + 0.4, 4.6)
+    axes = np.atleast_1d(figure.subplots(1, len(tasks), squeeze=False)[0])
+    extent = float(np.ptp(np.asarray(arrays["frames"])[:, :3, 3], axis=0).max()) or 1.0
+    for ax, task in zip(axes, tasks):
+        joints = [str(j) for j in arrays[f"{task}/joints"]]
+        reference = np.asarray(arrays.get(f"{task}/reference", np.zeros((0, 3))))
+        if reference.size:
+            ax.plot(reference[:, a], reference[:, b], "-", color="tab:green", linewidth=2.5, alpha=0.6,
+                    label="task path", zorder=1)
+        for key, frames_key, colour, label in (("initial_q", "frames_initial", "0.5", "before"),
+                                               ("q", "frames", "tab:red", "after")):
+            q = np.atleast_2d(np.asarray(arrays.get(f"{task}/{key}", np.zeros((0, len(joints))))))
+            if not q.size:
+                continue
+            picks = np.linspace(0, q.shape[0] - 1, max(1, n_poses), endpoint=False).round().astype(int)  # closed paths end where they start
+            for rank, k in enumerate(picks):
+                posed = posed_frames(np.asarray(arrays[frames_key]), names, topology, dict(zip(joints, q[k])))
+                alpha = 0.3 + 0.7 * (rank + 1) / len(picks)
+                _draw_design(ax, posed, names, topology, view, colour, alpha,
+                             label if rank == len(picks) - 1 else None, False, 0.06 * extent)
+        ax.set_xlabel(f"{view[0]} [m]")
+        ax.set_ylabel(f"{view[1]} [m]")
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.grid(True, alpha=0.3)
+        ax.set_title(f"{task}: {len(picks)} poses along the path (fainter = earlier)", fontsize=9)
+        handles = [line for line in ax.lines if line.get_label() and not line.get_label().startswith("_")]
+        ax.legend(handles=handles, fontsize=8, loc="best")
+    if title:
+        figure.suptitle(title)
+    figure.tight_layout()
+    return _save(figure, path)
+
+
 def plot_torques_and_effort(arrays: Mapping[str, np.ndarray], path: str | Path, *, title: str = "",
                             weights: Mapping[str, float] | None = None) -> Path:
     """Joint torques before (dashed) and after (solid), and the effort integrand, of every task.
@@ -433,18 +538,16 @@ def write_solve_figures(
         files.append(plot_morphology(arrays, topology, out / SOLVE_FIGURES[1], views=("xz", "yz"),
                                      title=f"{name}: legs before (grey) and after (red)", show_axes=True))
     else:
-        views = ("xy",) if _planar_in_xy(arrays) else ("xy", "xz")
-        references = [arrays[k] for k in arrays if k.endswith("/reference")]
-        files.append(plot_morphology(arrays, topology, out / SOLVE_FIGURES[1], views=views,
-                                     title=f"{name}: design before (grey), after (red)",
-                                     references=references))
+        files.append(plot_arm_poses(arrays, topology, out / SOLVE_FIGURES[1], view=_arm_view(arrays),
+                                    title=f"{name}: design before (grey), after (red), posed along the task paths"))
     files.append(plot_convergence({str(record.get("solver", "run")): record.get("history") or []},
                                   out / SOLVE_FIGURES[2], title=f"{name}: convergence"))
     return files
 
 
-def _planar_in_xy(arrays: Mapping[str, np.ndarray]) -> bool:
-    """Whether every frame and task path lies in the x-y plane."""
+def _arm_view(arrays: Mapping[str, np.ndarray]) -> str:
+    """The coordinate plane of widest spread of the frames and task paths (``"xy"`` for a planar arm in x-y)."""
     points = [np.asarray(arrays["frames_initial"])[:, :3, 3], np.asarray(arrays["frames"])[:, :3, 3]]
     points += [np.asarray(arrays[k]) for k in arrays if k.endswith("/reference")]
-    return bool(np.ptp(np.vstack(points)[:, 2]) < 1e-9)
+    normal = int(np.argmin(np.ptp(np.vstack(points), axis=0)))
+    return {0: "yz", 1: "xz", 2: "xy"}[normal]
