@@ -2,9 +2,13 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
 import time
+from pathlib import Path
 from types import SimpleNamespace
 
+import imageio.v2 as imageio
 import matplotlib.image as mpimg
 import numpy as np
 import pytest
@@ -13,6 +17,7 @@ from codesign_nlp.app import figures, reproduce
 from codesign_nlp.app.cli import main
 from codesign_nlp.solvers.base import IterationRecord, SolveStart
 from codesign_nlp.solvers.registry import SOLVERS
+from small_problems import write_small_2r
 
 
 def test_thesis_constants():
@@ -114,7 +119,7 @@ def test_all_sections_present_when_every_solve_fails(tmp_path, monkeypatch, caps
         assert title in report
     assert report.count("no solve of") >= 6
     out = capsys.readouterr()
-    assert "total wall time" in out.out
+    assert "wall time" in out.out and "report" in out.out  # the closing summary
     assert "failed" in out.err
 
 
@@ -183,7 +188,7 @@ def test_progress_printer_prints_the_latest_iterate(capsys):
         time.sleep(0.3)
     out = capsys.readouterr().out
     assert "file/ipopt: ipopt started (at most 5 iterations), initial effort 2.000" in out
-    assert "file/ipopt: iteration 3, effort 1.500, violation 1.0e-03" in out
+    assert "file/ipopt: iteration 3, effort 1.500 N^2 m^2 s, violation 1.0e-03" in out
 
 
 def test_in_process_time_limit_is_a_failed_step(tmp_path, monkeypatch):
@@ -200,3 +205,44 @@ def test_quick_iterations_are_read_only():
     with pytest.raises(TypeError):
         reproduce.QUICK_ITERATIONS["ipopt"] = 1
     assert dict(reproduce.QUICK_ITERATIONS) == {"ipopt": 12, "pg": 1, "legged": 2}
+
+
+def test_quiet_reproduce_prints_only_the_summary(tmp_path, monkeypatch, capsys):
+    """-q prints the closing summary table alone: one row per target, the wall time and the report."""
+    def broken(request, isolate):
+        raise RuntimeError(f"no solve of {request.path.name}")
+
+    monkeypatch.setattr(reproduce, "_run_solve", broken)
+    main(["reproduce", "table-4.1", "--quick", "-q", "--out", str(tmp_path)])
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert lines[0].startswith("codesign reproduce (quick)")
+    assert not any(line.startswith("[table-4.1]") or line.startswith("==") for line in lines)
+    assert any("table-4.1" in line and "FAILED" in line for line in lines)
+    assert any("report" in line and "report.md" in line for line in lines)
+    assert len(lines) <= 6
+
+
+def test_reproduce_solves_never_show_the_ipopt_banner(tmp_path):
+    """A reproduction solve in a fresh interpreter (the banner shows once per process) prints no Ipopt banner."""
+    problem = write_small_2r(tmp_path)
+    code = (
+        "import sys; from pathlib import Path; from codesign_nlp.app import reproduce; "
+        f"reproduce._solve(reproduce._SolveRequest(Path({str(problem)!r}), 'ipopt', Path({str(tmp_path / 'out')!r}), 3, None))"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120,
+                          cwd=Path(__file__).resolve().parents[1])
+    assert done.returncode == 0, done.stderr
+    assert "Ipopt" not in done.stdout.replace("ipopt", "")  # only our own lines name the solver, in lower case
+    assert "effort" in done.stdout and "N^2 m^2 s" in done.stdout  # rounded, unit-bearing progress
+
+
+def test_quick_run_links_its_animation_or_says_why_not(quick_2r):
+    """A quick run renders a short side-by-side clip beside report.md and links it, or notes the missing GL context."""
+    report = (quick_2r.out_dir / "report.md").read_text()
+    step = next(s for s in quick_2r.sections[0].steps if s.name.startswith("animation"))
+    if step.status.startswith("skipped"):
+        assert "Animation animation_2r.mp4: not rendered" in report and "no OpenGL context" in report
+        return
+    assert "Animation: [animation_2r.mp4](animation_2r.mp4)" in report
+    reader = imageio.get_reader(str(quick_2r.out_dir / "animation_2r.mp4"))
+    assert reader.count_frames() >= 2 * 20 * 3  # three tasks, >= 2 s each at 20 fps

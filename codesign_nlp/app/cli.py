@@ -23,6 +23,8 @@ still written).
 from __future__ import annotations
 
 import argparse
+import contextlib
+import io
 import sys
 import time
 from pathlib import Path
@@ -45,6 +47,7 @@ from codesign_nlp.app.comparison import format_table as format_comparison_table
 from codesign_nlp.app.figures import write_solve_figures
 from codesign_nlp.app.pipeline import iteration_limit_overrides, load_and_transcribe, solve_transcribed, write_outcome
 from codesign_nlp.app.reproduce import DEFAULT_TIME_LIMIT_S, TARGETS, run_reproduction
+from codesign_nlp.app.reproduce import summary_rows as reproduce_summary_rows
 from codesign_nlp.app.shipped import DEMO_PROBLEM, resolve_problem_path
 from codesign_nlp.app.sweep.command import sensitivity_command, summary_command, sweep_command
 from codesign_nlp.exceptions import CodesignError, SolverError
@@ -258,9 +261,11 @@ def _command_reproduce(args: argparse.Namespace) -> int:
     """Reproduce chapter 4; exit 0 when every step ran, 2 when one failed."""
     argv = ["reproduce", *args.targets] + (["--out", str(args.out)] if args.out else []) + (["--quick"] if args.quick else [])
     out = args.out if args.out else Path("results") / "reproduce"
-    run = run_reproduction(args.targets, out, quick=args.quick, argv=argv, time_limit_s=args.time_limit)
-    print(f"wrote {run.report_path}")
-    print(f"total wall time: {run.wall_time_s:.1f} s")
+    verbosity = Verbosity.from_flags(args.quiet, args.verbose)
+    with contextlib.redirect_stdout(io.StringIO()) if verbosity == Verbosity.QUIET else contextlib.nullcontext():
+        run = run_reproduction(args.targets, out, quick=args.quick, argv=argv, time_limit_s=args.time_limit,
+                               verbosity=verbosity, animate=not args.no_animations)
+    print(format_table(reproduce_summary_rows(run), title="codesign reproduce" + (" (quick)" if args.quick else "")))
     for section in run.sections:
         for step in section.steps:
             if not step.ok:
@@ -347,6 +352,9 @@ def build_parser() -> argparse.ArgumentParser:
                            help="reduced iteration limits, for CI (numbers not converged)")
     reproduce.add_argument("--time-limit", type=float, default=DEFAULT_TIME_LIMIT_S,
                            help=f"wall-time limit of every solve in s (default {DEFAULT_TIME_LIMIT_S:g}; 0: none)")
+    reproduce.add_argument("--no-animations", action="store_true",
+                           help="do not render the experiments' animations (they need an OpenGL context)")
+    add_output_flags(reproduce)
     reproduce.set_defaults(func=_command_reproduce)
     sweep = sub.add_parser("sweep", help="solve a sweep file's points on Dask (docs/sweeps.md)")
     sweep.add_argument("file", nargs="?", type=Path, default=None,

@@ -61,6 +61,8 @@ import matplotlib
 import numpy as np
 
 from codesign_nlp.app import figures
+from codesign_nlp.app.animate import AnimationSettings, animate_result
+from codesign_nlp.app.console import Verbosity, format_change, format_value, solver_output_overrides
 from codesign_nlp.app.pipeline import iteration_limit_overrides, load_and_transcribe, solve_transcribed, write_outcome
 from codesign_nlp.exceptions import CodesignError, SolveFailed, StepTimeout
 from codesign_nlp.io import write_text_atomic
@@ -74,6 +76,8 @@ from codesign_nlp.verify.report import verify_result
 __all__ = [
     "DIFFERENCE_THRESHOLD",
     "EXPLANATIONS",
+    "FULL_ANIMATION",
+    "QUICK_ANIMATION",
     "QUICK_ITERATIONS",
     "Reproduction",
     "Row",
@@ -84,6 +88,7 @@ __all__ = [
     "explanation",
     "relative_difference",
     "run_reproduction",
+    "summary_rows",
     "thesis_value",
 ]
 
@@ -237,6 +242,7 @@ class Section:
     tables: list[Table] = field(default_factory=list)
     steps: list[Step] = field(default_factory=list)
     figures: list[tuple[str, str]] = field(default_factory=list)  # (file name, caption)
+    animations: list[tuple[str, str]] = field(default_factory=list)  # (video file name, caption)
     notes: list[str] = field(default_factory=list)
 
     @property
@@ -295,19 +301,21 @@ class _ProgressPrinter(SolveObserver):
 
     The solver tells it every iterate (:meth:`on_iteration`); a daemon
     thread prints the latest one every ``interval`` s when it is new, else a
-    heartbeat every 6 intervals. Use as a context manager around the solve.
+    heartbeat every 6 intervals. Use as a context manager around the solve;
+    with ``enabled=False`` it prints nothing.
     """
 
-    def __init__(self, label: str, interval: float = 10.0):
-        self.label, self.interval = label, interval
+    def __init__(self, label: str, interval: float = 10.0, enabled: bool = True):
+        self.label, self.interval, self.enabled = label, interval, enabled
         self.start = time.perf_counter()
         self.latest: IterationRecord | None = None
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, daemon=True)
 
     def on_start(self, start: SolveStart) -> None:
-        _print(f"    {self.label}: {start.solver} started (at most {start.iteration_limit} iterations), "
-               f"initial effort {start.effort_initial:.3f}")
+        if self.enabled:
+            _print(f"    {self.label}: {start.solver} started (at most {start.iteration_limit} iterations), "
+                   f"initial effort {format_value(start.effort_initial, 'N^2 m^2 s')}")
 
     def on_iteration(self, record: IterationRecord) -> None:
         self.latest = record
@@ -318,7 +326,7 @@ class _ProgressPrinter(SolveObserver):
         if record is None:
             return "no iterate yet"
         violation = "" if record.constraint_violation is None else f", violation {record.constraint_violation:.1e}"
-        return f"iteration {record.iteration}, effort {record.effort:.3f}{violation}"
+        return f"iteration {record.iteration}, effort {format_value(record.effort, 'N^2 m^2 s')}{violation}"
 
     def _run(self) -> None:
         printed_at, printed_state = time.perf_counter(), None
@@ -331,12 +339,14 @@ class _ProgressPrinter(SolveObserver):
             _print(f"    {self.label}: {state}, {now - self.start:.0f} s")
 
     def __enter__(self) -> _ProgressPrinter:
-        self._thread.start()
+        if self.enabled:
+            self._thread.start()
         return self
 
     def __exit__(self, *exc) -> bool:
         self._stop.set()
-        self._thread.join(timeout=1.0)
+        if self._thread.is_alive():
+            self._thread.join(timeout=1.0)
         return False
 
 
@@ -363,6 +373,10 @@ class _TimeLimit(SolveObserver):
         self._check()
 
 
+# The animations of the experiments: full runs play every motion; --quick (CI) a short, small clip.
+FULL_ANIMATION = AnimationSettings(fps=25, height=300, width=400)
+QUICK_ANIMATION = AnimationSettings(fps=20, height=120, width=160, min_duration_s=2.0, duration_s=0.5)
+
 # Per-solve wall-time limit [s] (a solve that exceeds it is a failed step); run_reproduction(time_limit_s=...).
 DEFAULT_TIME_LIMIT_S = 1800.0
 
@@ -377,6 +391,7 @@ class _SolveRequest:
         out_dir: Folder for result.json and solution.npz.
         iteration_limit: Overrides the file's iteration limits (None: keep).
         time_limit_s: Wall-time limit of the solve [s] (None or 0: none).
+        verbosity: QUIET prints nothing, NORMAL progress lines, VERBOSE Ipopt's log.
     """
 
     path: Path
@@ -384,6 +399,7 @@ class _SolveRequest:
     out_dir: Path
     iteration_limit: int | None
     time_limit_s: float | None
+    verbosity: Verbosity = Verbosity.NORMAL
 
 
 @dataclass(frozen=True)
@@ -396,12 +412,16 @@ class _RunOptions:
             name, ``"legged"`` for the Laikago files.
         time_limit_s: Wall-time limit of every solve [s] (None or 0: none).
         isolate: Run every solve in a spawned child process.
+        verbosity: How much the solves print (:class:`~codesign_nlp.app.console.Verbosity`).
+        animation: How the animation of every experiment is rendered (None: none).
     """
 
     quick: bool
     quick_iterations: Mapping[str, int]
     time_limit_s: float | None
     isolate: bool
+    verbosity: Verbosity = Verbosity.NORMAL
+    animation: AnimationSettings | None = None
 
     def iteration_limit(self, solver: str, legged: bool = False) -> int | None:
         """The iteration limit of a solve (None: the problem file's own)."""
@@ -416,7 +436,8 @@ class _RunOptions:
 
     def request(self, path: Path, solver: str, out_dir: Path, legged: bool = False) -> _SolveRequest:
         """The :class:`_SolveRequest` of one solve under these options."""
-        return _SolveRequest(path, solver, out_dir, self.iteration_limit(solver, legged), self.time_limit_s)
+        return _SolveRequest(path, solver, out_dir, self.iteration_limit(solver, legged), self.time_limit_s,
+                             self.verbosity)
 
 
 @dataclass
@@ -431,18 +452,22 @@ class _Solved:
 
 def _solve(request: _SolveRequest) -> _Solved:
     """Solve one problem file with one solver (the pipeline); write result.json and solution.npz."""
-    overrides = {"print_level": 0, **iteration_limit_overrides(request.iteration_limit)}
+    overrides = {**solver_output_overrides(request.verbosity), **iteration_limit_overrides(request.iteration_limit)}
     transcribed = load_and_transcribe(request.path, overrides)
     problem, nlp = transcribed.problem, transcribed.nlp
-    _print(f"    {problem.name}: transcribed in {transcribed.transcription_time_s:.1f} s "
-           f"({nlp.n_variables} variables, {nlp.constraint_lower.size} constraints); solving with {request.solver}")
-    with _ProgressPrinter(f"{problem.name}/{request.solver}") as progress:
+    talk = request.verbosity >= Verbosity.NORMAL
+    if talk:
+        _print(f"    {problem.name}: transcribed in {format_value(transcribed.transcription_time_s, 's', 2)} "
+               f"({nlp.n_variables} variables, {nlp.constraint_lower.size} constraints); solving with {request.solver}")
+    with _ProgressPrinter(f"{problem.name}/{request.solver}", enabled=request.verbosity == Verbosity.NORMAL) as progress:
         observer = CompositeObserver([progress, _TimeLimit(request.time_limit_s)])
         outcome = solve_transcribed(transcribed, request.solver, observer=observer)
     result, record = outcome.result, outcome.record
     arrays = write_outcome(outcome, request.out_dir) if np.all(np.isfinite(result.x)) else {}
-    _print(f"    {problem.name}/{request.solver}: {result.status} after {result.iterations} iterations, "
-           f"{result.wall_time_s:.1f} s; effort {record['effort_initial']:.3f} -> {record['effort_final']}")
+    if talk:
+        _print(f"    {problem.name}/{request.solver}: {result.status} after {result.iterations} iterations, "
+               f"{format_value(result.wall_time_s, 's', 3)}; effort "
+               f"{format_change(record['effort_initial'], record['effort_final'], 'N^2 m^2 s')}")
     return _Solved(problem, record, arrays, request.out_dir)
 
 
@@ -542,6 +567,31 @@ def _figure(section: Section, out: Path, name: str, caption: str, function: Call
         section.figures.append((name, caption))
 
 
+def _animation(section: Section, out: Path, name: str, caption: str, folder: Path, options: _RunOptions) -> None:
+    """Render one experiment's animation beside report.md; without an OpenGL context a note, not a failure."""
+    if options.animation is None:
+        return
+    skipped: list[str] = []
+
+    def render():
+        try:
+            return animate_result(folder, out / name, side_by_side=True, settings=options.animation)
+        except CodesignError as error:
+            if "no OpenGL context" not in str(error):
+                raise
+            skipped.append(str(error))
+            _print(f"[{section.target}] animation {name} skipped: {error}")
+            return None
+
+    clip = "" if options.animation.duration_s is None else f" --duration {options.animation.duration_s:g}"
+    _run_step(section, f"animation {name}", f"codesign animate {folder} --side-by-side{clip} --out {out / name}", render)
+    if skipped:
+        section.steps[-1].status = "skipped (no OpenGL context)"
+        section.notes.append(f"Animation {name}: not rendered ({skipped[0]}).")
+    elif (out / name).exists():
+        section.animations.append((name, caption))
+
+
 # ------------------------------------------------------------------ table 4.1
 def _two_r_rows(record: dict, verify: dict | None) -> list[Row]:
     target = "table-4.1"
@@ -611,6 +661,11 @@ def _table_4_1(out: Path, problems: Path, options: _RunOptions) -> Section:
                 "iterates are re-projected onto them.",
                 lambda p: figures.plot_effort_histories(histories, p, title="2-R arm: effort during the optimisation",
                                                         reference=THESIS["table-4.1"]["effort"]))
+    first = next((o for (v, s), o in outcomes.items() if s == "ipopt" and o.arrays), None)
+    if first is not None:
+        _animation(section, out, "animation_2r.mp4",
+                   f"The 2-R arm before (left) and after (right) performing the three tasks "
+                   f"({first.record['problem']['name']}, ipopt); target path in green.", first.out_dir, options)
     for variant, _ in variants:
         o = outcomes.get((variant, "ipopt")) or outcomes.get((variant, "pg"))
         if o is None or not o.arrays:
@@ -816,6 +871,10 @@ def _table_4_2(out: Path, problems: Path, options: _RunOptions) -> Section:
                     lambda p: figures.plot_effort_histories({"ipopt": r.get("history") or []}, p,
                                                             title="Laikago (legs): effort during the optimisation",
                                                             reference=THESIS[target]["effort (Matlab)"]))
+        if outcome.arrays:
+            _animation(section, out, "animation_laikago_legs.mp4",
+                       "Laikago before (left) and after (right) the leg-length optimisation walking the planned gait; "
+                       "planned ground reactions as arrows, target foot paths as beads.", folder, options)
         series = None
         if outcome.arrays:
             series = _run_step(section, "MuJoCo torque series (Figure 4.9)",
@@ -865,6 +924,9 @@ def _figure_4_10(out: Path, problems: Path, options: _RunOptions) -> Section:
                     "Joint torques of every leg, free design, before (dashed) and after (solid).",
                     lambda p: figures.plot_task_trajectories(outcome.arrays, "tau", p,
                                                              title="Laikago (free design) joint torques"))
+            _animation(section, out, "animation_laikago_free.mp4",
+                       "Laikago before (left) and after (right), every joint frame free, walking the planned gait; "
+                       "planned ground reactions as arrows.", folder, options)
     return section
 
 
@@ -969,6 +1031,8 @@ def write_report(path: Path, sections: Sequence[Section], argv: Sequence[str], q
             lines += [note, ""]
         for name, caption in section.figures:
             lines += [f"![{name}]({name})", "", f"*{name}*: {caption}", ""]
+        for name, caption in section.animations:
+            lines += [f"Animation: [{name}]({name}): {caption}", ""]
         lines += ["Steps:", "", "| step | status | wall time (s) | command |", "| --- | --- | --- | --- |"]
         for step in section.steps:
             status = step.status if step.ok else f"FAILED: {step.error}"
@@ -982,6 +1046,24 @@ def write_report(path: Path, sections: Sequence[Section], argv: Sequence[str], q
     lines += ["", "## Versions", ""]
     lines += [f"- {k}: {v}" for k, v in _versions().items()]
     return write_text_atomic(path, "\n".join(lines) + "\n")
+
+
+def summary_rows(run: Reproduction) -> list[tuple[str, str]]:
+    """(label, text) rows of a reproduction's closing summary: every target's status, steps and time, the files."""
+    rows = []
+    for section in run.sections:
+        failed = [step for step in section.steps if not step.ok]
+        status = "ok" if not failed else f"FAILED ({len(failed)} of {len(section.steps)} steps)"
+        wall = sum(step.wall_time_s for step in section.steps)
+        efforts = [f"{row.name} {format_change(row.ours_before, row.ours_after, 'N^2 m^2 s')}"
+                   for table in section.tables[:1] for row in table.rows if row.name.startswith("effort")]
+        rows.append((section.target, f"{status}, {len(section.steps)} steps, {format_value(wall, 's', 3)}"
+                     + (f"; {efforts[0]}" if efforts else "")))
+        if section.animations:
+            rows.append(("", "animation " + ", ".join(name for name, _ in section.animations)))
+    rows.append(("wall time", format_value(run.wall_time_s, "s", 3)))
+    rows.append(("report", str(run.report_path)))
+    return rows
 
 
 # ------------------------------------------------------------------ entry point
@@ -1002,6 +1084,8 @@ def run_reproduction(
     time_limit_s: float | None = DEFAULT_TIME_LIMIT_S,
     isolate: bool = True,
     quick_iterations: Mapping[str, int] = QUICK_ITERATIONS,
+    verbosity: Verbosity = Verbosity.NORMAL,
+    animate: bool = True,
 ) -> Reproduction:
     """Run the selected reproductions and write ``out_dir/report.md``.
 
@@ -1020,6 +1104,12 @@ def run_reproduction(
             that a hang or a crash of a solver is a failed step.
         quick_iterations: The iteration limits of ``quick`` per solver name
             (``"legged"``: the Laikago files), default :data:`QUICK_ITERATIONS`.
+        verbosity: QUIET: the solves print nothing (the caller prints a
+            summary), NORMAL: progress lines, VERBOSE: also Ipopt's log.
+        animate: Render one animation per experiment beside report.md
+            (:func:`~codesign_nlp.app.animate.animate_result`; ``quick``: a
+            short, small clip, :data:`QUICK_ANIMATION`); skipped with a note
+            when no OpenGL context can be made.
 
     Returns:
         The :class:`Reproduction`; ``ok`` is False when any step failed.
@@ -1039,7 +1129,9 @@ def run_reproduction(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     problems = Path(problems_dir) if problems_dir is not None else _default_problems_dir()
-    options = _RunOptions(quick, MappingProxyType(dict(quick_iterations)), time_limit_s, bool(isolate))
+    animation = (QUICK_ANIMATION if quick else FULL_ANIMATION) if animate else None
+    options = _RunOptions(quick, MappingProxyType(dict(quick_iterations)), time_limit_s, bool(isolate),
+                          Verbosity(verbosity), animation)
     start = time.perf_counter()
     sections = []
     for target in selected:
