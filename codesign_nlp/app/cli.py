@@ -25,6 +25,8 @@ met (verify.json is still written), 130 interrupted (Ctrl-C).
 from __future__ import annotations
 
 import argparse
+import contextlib
+import io
 import math
 import sys
 import time
@@ -32,7 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
-from codesign_nlp.app.animate import animate_result
+from codesign_nlp.app.animate import AnimationSettings, animate_result
 from codesign_nlp.app.console import (
     ProgressObserver,
     Verbosity,
@@ -48,6 +50,7 @@ from codesign_nlp.app.comparison import format_table as format_comparison_table
 from codesign_nlp.app.figures import write_solve_figures
 from codesign_nlp.app.pipeline import iteration_limit_overrides, load_and_transcribe, solve_transcribed, write_outcome
 from codesign_nlp.app.reproduce import DEFAULT_TIME_LIMIT_S, TARGETS, run_reproduction
+from codesign_nlp.app.reproduce import summary_rows as reproduce_summary_rows
 from codesign_nlp.app.shipped import DEMO_PROBLEM, resolve_problem_path
 from codesign_nlp.app.sweep.command import sensitivity_command, summary_command, sweep_command
 from codesign_nlp.exceptions import CodesignError, SolverError
@@ -284,7 +287,8 @@ def _command_compare(args: argparse.Namespace) -> int:
 
 def _command_animate(args: argparse.Namespace) -> int:
     """Render the initial and optimised designs of a result folder into an MP4 or GIF."""
-    path = animate_result(args.result_dir, args.out, task=args.task, side_by_side=args.side_by_side)
+    settings = AnimationSettings(duration_s=args.duration)
+    path = animate_result(args.result_dir, args.out, task=args.task, side_by_side=args.side_by_side, settings=settings)
     print(f"wrote {path}")
     return 0
 
@@ -293,9 +297,11 @@ def _command_reproduce(args: argparse.Namespace) -> int:
     """Reproduce chapter 4; exit 0 when every step ran, 2 when one failed."""
     argv = ["reproduce", *args.targets] + (["--out", str(args.out)] if args.out else []) + (["--quick"] if args.quick else [])
     out = args.out if args.out else Path("results") / "reproduce"
-    run = run_reproduction(args.targets, out, quick=args.quick, argv=argv, time_limit_s=args.time_limit)
-    print(f"wrote {run.report_path}")
-    print(f"total wall time: {run.wall_time_s:.1f} s")
+    verbosity = Verbosity.from_flags(args.quiet, args.verbose)
+    with contextlib.redirect_stdout(io.StringIO()) if verbosity == Verbosity.QUIET else contextlib.nullcontext():
+        run = run_reproduction(args.targets, out, quick=args.quick, argv=argv, time_limit_s=args.time_limit,
+                               verbosity=verbosity, animate=not args.no_animations)
+    print(format_table(reproduce_summary_rows(run), title="codesign reproduce" + (" (quick)" if args.quick else "")))
     for section in run.sections:
         for step in section.steps:
             if not step.ok:
@@ -365,11 +371,13 @@ def build_parser() -> argparse.ArgumentParser:
     export.add_argument("--design", default="optimised", choices=["initial", "optimised"])
     export.add_argument("--output", type=Path, default=None, help="output file (default DIR/design_<design>.urdf or .xml)")
     export.set_defaults(func=_command_export)
-    animate = sub.add_parser("animate", help="render the designs of a solve performing its tasks (MP4 or GIF)")
+    animate = sub.add_parser("animate", help="render the designs of a solve performing its tasks or gait (MP4 or GIF)")
     animate.add_argument("result_dir", type=Path, help="folder with result.json and solution.npz")
     animate.add_argument("--task", default=None, help="only this task (default every task)")
     animate.add_argument("--out", type=Path, default=None, help="video file .mp4 or .gif (default DIR/animation.mp4)")
     animate.add_argument("--side-by-side", action="store_true", help="initial and optimised design in one frame")
+    animate.add_argument("--duration", type=float, default=None,
+                         help="play only the first seconds of each motion [s] (default all of it)")
     animate.set_defaults(func=_command_animate)
     reproduce = sub.add_parser("reproduce", help="reproduce Tables 4.1, 4.2 and Figure 4.10 of the thesis")
     reproduce.add_argument("targets", nargs="*", default=["all"],
@@ -380,6 +388,9 @@ def build_parser() -> argparse.ArgumentParser:
                            help="reduced iteration limits, for CI (numbers not converged)")
     reproduce.add_argument("--time-limit", type=_time_limit, default=DEFAULT_TIME_LIMIT_S,
                            help=f"wall-time limit of every solve in s (default {DEFAULT_TIME_LIMIT_S:g}; 0: none)")
+    reproduce.add_argument("--no-animations", action="store_true",
+                           help="do not render the experiments' animations (they need an OpenGL context)")
+    add_output_flags(reproduce)
     reproduce.set_defaults(func=_command_reproduce)
     sweep = sub.add_parser("sweep", help="solve a sweep file's points on Dask (docs/sweeps.md)")
     sweep.add_argument("file", nargs="?", type=Path, default=None,
