@@ -222,7 +222,8 @@ MUTATIONS: tuple[Mutation, ...] = (
     # ------------------------------------------------------------------------ NLP
     Mutation(
         "robot.residual-scale", ROBOT,
-        "scale = np.sqrt(task.weight * task.dt)", "scale = np.sqrt(task.weight) * task.dt", T_ROBOT,
+        "scale = np.sqrt(task.weight * task.effort_rule.weights)", "scale = np.sqrt(task.weight) * task.effort_rule.weights",
+        T_ROBOT,
     ),
     Mutation(
         "robot.acceleration-term-of-motion-jacobian-dropped", ROBOT,
@@ -246,7 +247,7 @@ MUTATIONS: tuple[Mutation, ...] = (
     ),
     Mutation(
         "robot.effort-only-half-dropped", ROBOT,
-        "total += 0.5 * task.weight * task.dt", "total += task.weight * task.dt", T_PG,
+        "total += 0.5 * task.weight * float(task.effort_rule", "total += task.weight * float(task.effort_rule", T_PG,
     ),
     Mutation(
         "contacts.tip-moment-sign", CONTACTS,

@@ -63,6 +63,10 @@ initial_q = [0.6, -1.2]
 axes = ["x", "y"]
 tolerance = 1e-3
 
+[objective]
+quadrature = "samples"
+regularization = 0.0
+
 [solver]
 print_level = 0
 max_iterations = 200

@@ -32,8 +32,9 @@ from codesign_nlp.problem import (
     load_transcription_options,
 )
 from codesign_nlp.problem.load import DESIGN_VARIABLE_KINDS, TRAJECTORY_KINDS
-from codesign_nlp.problem.spec import DESIGN_RULE_KINDS
+from codesign_nlp.problem.spec import DEFAULT_REGULARIZATION, DESIGN_RULE_KINDS
 from codesign_nlp.solvers.settings import SolverSettings
+from small_problems import LEGS_FILE, SMALL_2R, write_small_2r
 
 ROOT = Path(__file__).resolve().parents[1]
 SHIPPED = ROOT / "problems" / "planar_2r_three_tasks.toml"
@@ -749,3 +750,47 @@ def test_bad_3d_trajectories_name_the_key(tmp_path, trajectory, match):
     """An unknown kind, waypoints out of time order or malformed, a bad helix or line: ProblemFileError naming the key."""
     with pytest.raises(ProblemFileError, match=match):
         load_problem(_spatial_with(tmp_path, trajectory))
+
+
+# ------------------------------------------------- objective quadrature, regularisation, band
+@pytest.mark.parametrize(
+    "edit, key",
+    [
+        ('quadrature = "samples"', "objective.quadrature"),
+        ("regularization = 0.0", "objective.regularization"),
+    ],
+)
+def test_bad_objective_keys_are_named(tmp_path, edit, key):
+    """An unknown quadrature rule or a negative regularisation is a ProblemFileError naming the key."""
+    bad = {"objective.quadrature": 'quadrature = "simpson"', "objective.regularization": "regularization = -1e-6"}
+    text = SMALL_2R.replace(edit, bad[key])
+    with pytest.raises(ProblemFileError, match=key.replace(".", r"\.")):
+        load_problem(write_small_2r(tmp_path, text))
+
+
+def test_a_file_without_the_quadrature_key_gets_gauss(tmp_path):
+    """Without objective.quadrature a task file uses the Gauss rule and the default regularisation."""
+    text = SMALL_2R.replace('quadrature = "samples"\nregularization = 0.0\n', "")
+    problem = load_problem(write_small_2r(tmp_path, text))
+    assert problem.objective.quadrature == "gauss"
+    assert problem.objective.regularization == DEFAULT_REGULARIZATION
+
+
+@pytest.mark.parametrize(
+    "line, key",
+    [("check_step = 0.5", "check_step"), ("check_step = 0.0", "check_step"), ("check_margin = 1.0", "check_margin")],
+)
+def test_bad_band_keys_are_named(tmp_path, line, key):
+    """A check step above the sample step or <= 0, or a margin >= 1, is a ProblemFileError naming the key."""
+    text = SMALL_2R.replace("tolerance = 1e-3\n", f"tolerance = 1e-3\n{line}\n", 1)
+    with pytest.raises(ProblemFileError, match=rf"tracking\.{key}"):
+        load_problem(write_small_2r(tmp_path, text))
+
+
+def test_gait_files_reject_the_gauss_rule(tmp_path):
+    """A [gait] file asking for quadrature = "gauss" is a ProblemFileError naming objective.quadrature."""
+    text = LEGS_FILE.read_text().replace('quadrature = "samples"', 'quadrature = "gauss"')
+    path = tmp_path / "legs.toml"
+    path.write_text(text)
+    with pytest.raises(ProblemFileError, match=r"objective\.quadrature"):
+        load_problem(path)

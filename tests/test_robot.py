@@ -18,6 +18,7 @@ import scipy.linalg
 import scipy.sparse as sp
 from scipy.interpolate import BSpline
 
+from codesign_nlp.dynamics.chain import chain_frames
 from codesign_nlp.exceptions import InputShapeError, UnreachableTaskError
 from codesign_nlp.model.spatial import MIRROR_XZ
 from codesign_nlp.nlp.options import TranscriptionOptions
@@ -520,3 +521,101 @@ def test_mirrored_designs_stay_symmetric(which, legs, free):
             if frame != "foot":
                 assert np.linalg.norm(np.cross(l.axis, MIRROR_XZ @ r.axis)) < 1e-12
     assert design.link_lengths()["FR_T2->FR_T3"] == pytest.approx(design.link_lengths()["FL_T2->FL_T3"])
+
+
+# ------------------------------------------------- quadrature, band, regularisation
+GAUSS_2R = SMALL_2R.replace('quadrature = "samples"\nregularization = 0.0', 'regularization = 1e-3')
+
+
+@pytest.fixture(scope="module")
+def gauss_nlp(tmp_path_factory):
+    """The small 2-R arm with the default Gauss rule, band grid and a (large) regularisation."""
+    return CodesignNLP(load_problem(write_small_2r(tmp_path_factory.mktemp("g"), GAUSS_2R)))
+
+
+def test_gauss_residual_and_regularisation_jacobian_match_finite_differences(gauss_nlp):
+    """dr/dx of the Gauss torque rows and of the regularisation rows matches central differences of r."""
+    x = _random_point(gauss_nlp, seed=11)
+    r, J = gauss_nlp.residual_and_jacobian(x)
+    assert r.size > gauss_nlp.n_torque_residuals
+    numeric = central_difference(lambda y: gauss_nlp.residual_and_jacobian(y)[0], x, step=1e-6)
+    assert np.abs(J.toarray() - numeric).max() <= 1e-6 * max(1.0, np.abs(numeric).max())
+
+
+def test_gauss_residual_is_weighted_torque_of_pinocchio(gauss_nlp):
+    """The Gauss torque rows are sqrt(w_q) pin.rnea at the Gauss points of the spline motion."""
+    x = _random_point(gauss_nlp, seed=12)
+    design = gauss_nlp.design(x)
+    model = design.to_model(gauss_nlp.rule.joint_inertias(design))
+    model.gravity = pin.Motion(np.r_[gauss_nlp.gravity, 0, 0, 0])
+    data = model.createData()
+    task = gauss_nlp.tasks[0]
+    rule = task.effort_rule
+    c = gauss_nlp.control_points(x, task)
+    q, dq, ddq = (task.spline.evaluate(c, rule.times, d) for d in range(3))
+    expected = np.array([pin.rnea(model, data, q[j], dq[j], ddq[j]) for j in range(len(q))])
+    r = gauss_nlp.residual_and_jacobian(x)[0][: gauss_nlp.n_torque_residuals]
+    assert np.allclose(r, (np.sqrt(rule.weights)[:, None] * expected).ravel(), atol=1e-10)
+    assert gauss_nlp.effort(x) == pytest.approx(gauss_nlp.effort_by_rule(x, "gauss"), rel=1e-12)
+    assert gauss_nlp.effort_only(x) == pytest.approx(gauss_nlp.effort(x), rel=1e-12)
+
+
+def test_regularisation_term_is_the_integral_of_squared_rates(gauss_nlp):
+    """The regularisation equals 1/2 rho int |dq|^2 + |ddq|^2 dt on the dense trapezoid (to 1e-4)."""
+    x = _random_point(gauss_nlp, seed=13)
+    task = gauss_nlp.tasks[0]
+    t = np.linspace(0.0, 1.0, 20001)
+    c = gauss_nlp.control_points(x, task)
+    f = sum(np.sum(task.spline.evaluate(c, t, d) ** 2, axis=1) for d in (1, 2))
+    expected = 0.5 * 1e-3 * np.trapezoid(f, t)
+    assert gauss_nlp.regularization_term(x) == pytest.approx(expected, rel=1e-4)
+
+
+def test_effort_rules_agree_on_a_smooth_motion(gauss_nlp):
+    """Gauss and the dense trapezoid (step 5 ms, O(h^2)) agree to 5e-4; the sample sum differs by more."""
+    x = gauss_nlp.initial_guess()
+    gauss, dense = gauss_nlp.effort_by_rule(x, "gauss"), gauss_nlp.effort_by_rule(x, "dense")
+    assert dense == pytest.approx(gauss, rel=5e-4)
+    assert abs(gauss_nlp.effort_by_rule(x, "samples") - gauss) > 1e-3 * gauss
+
+
+def test_band_rows_hold_between_samples_and_match_kinematics(gauss_nlp):
+    """The tracking rows between samples are the end-effector errors at the band times, narrowed by the margin."""
+    x = _random_point(gauss_nlp, seed=14)
+    task = gauss_nlp.tasks[0]
+    assert task.band_basis is not None and task.band_basis.shape[0] == 3 * (len(task.times) - 1)
+    names = gauss_nlp.constraint_names
+    rows = [i for i, n in enumerate(names) if ".tracking_between[" in n]
+    g = gauss_nlp.constraints(x)[rows].reshape(-1, len(task.axes))
+    design = gauss_nlp.design(x)
+    frames = chain_frames(design.screws(task.chain), task.band_basis @ gauss_nlp.control_points(x, task))
+    p = (frames[:, -1] @ np.append(design[task.end_effector].position, 1.0))[:, :3]
+    expected = (p - task.band_reference)[:, list(task.axes)]
+    assert np.allclose(g, expected, atol=1e-12)
+    assert gauss_nlp.constraint_upper[rows] == pytest.approx(0.95 * task.tolerance)
+    numeric = central_difference(gauss_nlp.constraints, x, step=1e-6)
+    assert np.abs(gauss_nlp.constraint_jacobian(x).toarray() - numeric).max() < 1e-7
+
+
+def test_dense_tracking_error_is_measured_between_samples(gauss_nlp):
+    """The dense tracking error at the initial fit equals the largest error of an independent dense evaluation."""
+    x = gauss_nlp.initial_guess()
+    task = gauss_nlp.tasks[0]
+    t = np.linspace(0.0, 1.0, 201)
+    q = task.spline.evaluate(gauss_nlp.control_points(x, task), t)
+    design = gauss_nlp.design(x)
+    frames = chain_frames(design.screws(task.chain), q)
+    p = (frames[:, -1] @ np.append(design[task.end_effector].position, 1.0))[:, :3]
+    reference = gauss_nlp.problem.tasks[0].trajectory.positions(t, 1.0)
+    expected = np.abs((p - reference)[:, list(task.axes)]).max()
+    worst, inside = gauss_nlp.tracking_max_dense(x)
+    assert worst == pytest.approx(expected, rel=1e-9)
+    assert inside == (worst <= task.tolerance)
+
+
+def test_legged_problems_report_no_gauss_or_dense_effort(legs):
+    """Legged chains keep the sample rule; Gauss and dense efforts are None there."""
+    nlp, x = legs
+    assert nlp.effort_by_rule(x, "samples") == pytest.approx(nlp.effort(x), rel=1e-12)
+    assert nlp.effort_by_rule(x, "gauss") is None and nlp.effort_by_rule(x, "dense") is None
+    assert nlp.tracking_max_dense(x) == (None, None)

@@ -27,10 +27,12 @@ pipeline use (no solver inspects what kind of robot it solves).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Protocol, Sequence
+from typing import TYPE_CHECKING, Callable, Protocol, Sequence
 
 import numpy as np
 import scipy.sparse as sp
+
+from codesign_nlp.nlp.quadrature import QuadratureRule, sample_rule
 
 if TYPE_CHECKING:  # typing only
     import casadi as ca
@@ -112,6 +114,20 @@ class ChainTranscription:
         stance_samples: (S,) sample indices with a force variable.
         force_offset: Index of the chain's first force variable in x (-1
             without contact).
+        spline: The joints' B-spline basis (for points off the samples), or
+            None.
+        effort: The effort's quadrature rule, or None: the samples
+            (eq. 3.3.22); see :attr:`effort_rule`.
+        effort_basis: (3, M, n_control) value, first and second derivative
+            basis at the rule's points (None: :attr:`basis`).
+        band_basis: (K, n_control) value basis at the tracking points
+            between the samples (``tracking.check_step``), or None.
+        band_reference: (K, 3) reference positions there [m], base frame.
+        band_margin: The imposed band is ``(1 - band_margin) tolerance``
+            (``tracking.check_margin``).
+        reference_at: ``times (M,) -> (M, 3)`` base-frame reference positions
+            at any time [m] (fixed-base tasks), or None (legs: the gait is
+            sampled).
     """
 
     name: str
@@ -135,6 +151,28 @@ class ChainTranscription:
     stance: np.ndarray
     stance_samples: np.ndarray
     force_offset: int = -1
+    spline: object | None = None
+    effort: QuadratureRule | None = None
+    effort_basis: np.ndarray | None = None
+    band_basis: np.ndarray | None = None
+    band_reference: np.ndarray | None = None
+    reference_at: Callable[[np.ndarray], np.ndarray] | None = None
+    band_margin: float = 0.0
+
+    @property
+    def effort_rule(self) -> QuadratureRule:
+        """The effort's quadrature (the samples with weight Delta t unless :attr:`effort` says otherwise)."""
+        return self.effort if self.effort is not None else sample_rule(self.times, self.dt)
+
+    @property
+    def effort_point_basis(self) -> np.ndarray:
+        """(3, M, n_control) basis at the effort's points."""
+        return self.effort_basis if self.effort_basis is not None else self.basis
+
+    @property
+    def n_effort_points(self) -> int:
+        """Points M of the effort quadrature."""
+        return self.effort_point_basis.shape[1]
 
     @property
     def n_joints(self) -> int:
@@ -195,6 +233,12 @@ class NLP(Protocol):
     def effort(self, x: np.ndarray) -> float: ...
 
     def effort_only(self, x: np.ndarray) -> float: ...
+
+    def effort_by_rule(self, x: np.ndarray, rule: str) -> float | None: ...
+
+    def regularization_term(self, x: np.ndarray) -> float: ...
+
+    def tracking_max_dense(self, x: np.ndarray) -> tuple[float | None, bool | None]: ...
 
     def constraints(self, x: np.ndarray) -> np.ndarray: ...
 

@@ -85,6 +85,7 @@ from codesign_nlp.nlp.base import ChainTranscription, Scenario
 from codesign_nlp.nlp.callbacks import FixedPattern, SparseFunction
 from codesign_nlp.nlp.contacts import ContactForces, TipWrench
 from codesign_nlp.nlp.options import TranscriptionOptions
+from codesign_nlp.nlp.quadrature import dense_rule, gauss_rule, sample_rule
 from codesign_nlp.nlp.scenarios import build_scenarios
 from codesign_nlp.nlp.tracking import KinematicRows, basis_window
 from codesign_nlp.nlp.trunk import TrunkEquation
@@ -100,11 +101,13 @@ class Evaluation:
     """Everything the dynamics give at one x (cached by :meth:`CodesignNLP.evaluate`).
 
     Attributes:
-        residual: (n_residuals,) ``r`` [N m s^0.5].
+        residual: (n_residuals,) ``r``: the torque rows [N m s^0.5], then the
+            regularisation rows (if any).
         residual_jacobian: Sparse ``dr/dx``.
         trunk: Per trunk equation, (6 N,) its residual (2) [N, N m].
         trunk_jacobians: Per trunk equation, sparse ``dh/dx``.
-        torques: Per chain, (N, n) joint torques [N m].
+        torques: Per chain, (M, n) joint torques at its effort points [N m]
+            (the samples unless ``objective.quadrature = "gauss"``).
     """
 
     residual: np.ndarray
@@ -132,7 +135,7 @@ class _ChainTerms:
 
     inputs: np.ndarray  # everything these terms depend on (:meth:`CodesignNLP._chain_inputs`)
     tau: np.ndarray  # (N, n) [N m]
-    scale: float  # sqrt(w dt)
+    scale: np.ndarray  # (N, 1, 1) sqrt(w w_q) at the effort points
     s_tau: np.ndarray  # (N, n, 6 nf) scaled d tau / d eta_frames
     d_motion: np.ndarray  # (N, n, p1, n) scaled d tau / d control points
     force_block: np.ndarray | None  # scaled d tau / d stance forces
@@ -211,6 +214,8 @@ class CodesignNLP:
         )
         self._frame_index = {name: i for i, name in enumerate(self.design0.names)}
         self._windows = [basis_window(chain.basis, chain.n_control) for chain in self.tasks]
+        self._effort_windows = [basis_window(chain.effort_point_basis, chain.n_control) for chain in self.tasks]
+        self.regularization = float(problem.objective.regularization)
         self.trunk_equations = [
             TrunkEquation(s, [self.tasks[k] for k in s.chains], self.n_design, self.n_variables,
                           [self._windows[k] for k in s.chains])
@@ -219,6 +224,7 @@ class CodesignNLP:
         self._trunk_of_scenario = {}
         for t, trunk in enumerate(self.trunk_equations):
             self._trunk_of_scenario[self.scenarios.index(trunk.scenario)] = t
+        self._rule_cache: dict = {}
         self.design_damping = 0.0
         self.trunk_hessian_step = 1e-7
         self.hessian_evaluations = 0
@@ -332,27 +338,62 @@ class CodesignNLP:
 
     # ------------------------------------------------------------- dynamics
     def _build_residual_pattern(self) -> None:
-        """Fixed (row, col) pattern of dr/dx: per chain design (dense), motion window, stance forces."""
+        """Fixed (row, col) pattern of dr/dx: per chain design (dense), motion window, stance forces; then the
+        regularisation rows (motion window) of every chain when :attr:`regularization` > 0."""
         nd = self.n_design
-        pattern = FixedPattern(sum(len(t.times) * t.n_joints for t in self.tasks), self.n_variables)
+        n_torque = sum(t.n_effort_points * t.n_joints for t in self.tasks)
+        n_regular = 2 * n_torque if self.regularization > 0.0 else 0
+        pattern = FixedPattern(n_torque + n_regular, self.n_variables)
         row0 = 0
         self._chain_rows = []
-        for task, (start, p1) in zip(self.tasks, self._windows):
-            N, n = len(task.times), task.n_joints
-            rows = row0 + np.arange(N * n).reshape(N, n)
-            m_idx = start[:, None] + np.arange(p1)[None, :]  # (N, p1)
-            motion_cols = task.offset + m_idx[:, :, None] * n + np.arange(n)[None, None, :]  # (N, p1, n)
+        motion_columns = []
+        for task, (start, p1) in zip(self.tasks, self._effort_windows):
+            M, n = task.n_effort_points, task.n_joints
+            rows = row0 + np.arange(M * n).reshape(M, n)
+            m_idx = start[:, None] + np.arange(p1)[None, :]  # (M, p1)
+            motion_cols = task.offset + m_idx[:, :, None] * n + np.arange(n)[None, None, :]  # (M, p1, n)
+            motion_columns.append(motion_cols)
             pattern.add(rows[:, :, None], np.arange(nd)[None, None, :])
             pattern.add(rows[:, :, None, None], motion_cols[:, None, :, :])
-            if task.has_contact:
+            if task.has_contact:  # legged chains: the effort points are the samples
                 force_cols = task.force_offset + np.arange(task.n_forces).reshape(-1, 3)  # (S, 3)
                 pattern.add(rows[task.stance_samples][:, :, None], force_cols[:, None, :])
             self._chain_rows.append(row0)
-            row0 += N * n
+            row0 += M * n
+        self.n_torque_residuals = row0
+        if n_regular:
+            for task, motion_cols in zip(self.tasks, motion_columns):
+                M, n = task.n_effort_points, task.n_joints
+                rows = row0 + np.arange(2 * M * n).reshape(2, M, n, 1)  # (derivative, point, joint)
+                pattern.add(rows, motion_cols.transpose(0, 2, 1)[None])  # (2, M, n, p1)
+                row0 += 2 * M * n
+            self._regularization_values = self._regularization_jacobian_values()
         pattern.finish()
         self._residual_pattern = pattern
         self.n_residuals = row0
         self.residual_sparsity = pattern.sparsity
+
+    def _regularization_jacobian_values(self) -> list[np.ndarray]:
+        """Constant Jacobian blocks of the regularisation rows ``sqrt(rho w_q) d^d q_i(t_q) / d c_m,i``, d = 1, 2."""
+        blocks = []
+        for task, (start, p1) in zip(self.tasks, self._effort_windows):
+            M, n = task.n_effort_points, task.n_joints
+            m_idx = start[:, None] + np.arange(p1)[None, :]
+            scale = np.sqrt(self.regularization * task.effort_rule.weights)[:, None]
+            basis = task.effort_point_basis
+            value = np.stack([scale * basis[d][np.arange(M)[:, None], m_idx] for d in (1, 2)])  # (2, M, p1)
+            blocks.append(np.broadcast_to(value[:, :, None, :], (2, M, n, p1)).copy())
+        return blocks
+
+    def _regularization_residual(self, x: np.ndarray) -> list[np.ndarray]:
+        """Per chain the (2, M, n) regularisation rows ``sqrt(rho w_q) (dq(t_q), ddq(t_q))`` [rad s^-0.5, ...]."""
+        out = []
+        for task in self.tasks:
+            c = self.control_points(x, task)
+            scale = np.sqrt(self.regularization * task.effort_rule.weights)[:, None]
+            basis = task.effort_point_basis
+            out.append(np.stack([scale * (basis[d] @ c) for d in (1, 2)]))
+        return out
 
     def evaluate(self, x: np.ndarray) -> Evaluation:
         """Torque residuals, trunk equations and their Jacobians at x (cached for the last x)."""
@@ -362,7 +403,7 @@ class CodesignNLP:
         self.jacobian_evaluations += 1
         design_terms = self._design_terms(x)
         chain_terms = [self._chain_terms(x, design_terms, k) for k in range(len(self.tasks))]
-        evaluation = self._assemble(design_terms, chain_terms)
+        evaluation = self._assemble(x, design_terms, chain_terms)
         self._cache_x = x.copy()
         self._cache = evaluation
         self._cache_terms = (design_terms, chain_terms)
@@ -403,14 +444,14 @@ class CodesignNLP:
     def _chain_terms(self, x: np.ndarray, terms: _DesignTerms, k: int) -> _ChainTerms:
         """Chain k's torques, residual Jacobian blocks and trunk-equation contributions (before ``E(xi)``)."""
         task = self.tasks[k]
-        start, p1 = self._windows[k]
+        start, p1 = self._effort_windows[k]  # legged chains: the samples, as the trunk equation's
         design, phi_all, dphi_all = terms.design, terms.phi_all, terms.dphi_all
         nf6 = terms.eta_jac.shape[0]
         scenario = self.scenarios[task.scenario]
         idx = list(task.joint_indices)
         n = task.n_joints
-        N = len(task.times)
-        q, dq, ddq = self.motion(x, task)
+        N = task.n_effort_points
+        q, dq, ddq = self.effort_motion(x, task)
         screws = design.screws(task.chain)
         tip = None
         if task.has_contact:
@@ -419,7 +460,7 @@ class CodesignNLP:
             screws, phi_all[idx], q, dq, ddq, scenario.base_acceleration, scenario.base_velocity,
             None if tip is None else tip.wrench,
         )
-        scale = np.sqrt(task.weight * task.dt)
+        scale = np.sqrt(task.weight * task.effort_rule.weights)[:, None, None]  # (N, 1, 1) sqrt(w w_q)
         jac = out.jacobian  # (N, n, 9n)
         # design: (S_eta scattered to frames + Y D) E (eq. 3.2.21), through the tip wrench where in contact
         eta_tau = jac[:, :, : 6 * n]
@@ -438,11 +479,11 @@ class CodesignNLP:
         # motion through the B-spline basis (eq. 3.2.12): sum_d S_d[:, :, i] N_d[j, m]
         m_idx = start[:, None] + np.arange(p1)[None, :]
         rows = np.arange(N)[:, None]
-        basis = [task.basis[d][rows, m_idx] for d in range(3)]  # (N, p1)
+        basis = [task.effort_point_basis[d][rows, m_idx] for d in range(3)]  # (N, p1)
         d_motion = np.zeros((N, n, p1, n))
         for d in range(3):
             d_motion += motion_tau[d][:, :, None, :] * basis[d][:, None, :, None]
-        force_block = None if tip is None else scale * (out.tip_jacobian @ tip.d_force)[task.stance_samples]
+        force_block = None if tip is None else (scale * (out.tip_jacobian @ tip.d_force))[task.stance_samples]
         s_base, trunk_blocks = None, []
         if task.scenario in self._trunk_of_scenario:
             eta_base = out.base_wrench_jacobian[:, :, : 6 * n]
@@ -466,11 +507,11 @@ class CodesignNLP:
             if tip is not None:
                 trunk_blocks.append((baseJ @ tip.d_force)[task.stance_samples])
         return _ChainTerms(
-            self._chain_inputs(x, terms, k), out.tau, scale, scale * s_tau, scale * d_motion, force_block,
+            self._chain_inputs(x, terms, k), out.tau, scale, scale * s_tau, scale[..., None] * d_motion, force_block,
             out.base_wrench, s_base, trunk_blocks,
         )
 
-    def _assemble(self, terms: _DesignTerms, chains: Sequence[_ChainTerms]) -> Evaluation:
+    def _assemble(self, x: np.ndarray, terms: _DesignTerms, chains: Sequence[_ChainTerms]) -> Evaluation:
         """The :class:`Evaluation` from the design terms and every chain's terms (eq. 3.2.21 with ``E(xi)``)."""
         eta_jac = terms.eta_jac
         values = []
@@ -486,14 +527,19 @@ class CodesignNLP:
                 trunk_h[t] = trunk_h[t] + c.base_wrench
                 trunk_s[t] = trunk_s[t] + c.s_base
                 trunk_values[t] += c.trunk_blocks
+        if self.regularization > 0.0:
+            values += self._regularization_values
         J = self._residual_pattern.matrix(values)
         trunk_jacobians = tuple(
             trunk.pattern.matrix([s @ eta_jac] + blocks)
             for trunk, s, blocks in zip(self.trunk_equations, trunk_s, trunk_values)
         )
+        residual = [(c.scale[:, :, 0] * c.tau).ravel() for c in chains]
+        if self.regularization > 0.0:
+            residual += [r.ravel() for r in self._regularization_residual(x)]
         return Evaluation(
-            np.concatenate([c.scale * c.tau.ravel() for c in chains]), J, tuple(h.ravel() for h in trunk_h),
-            trunk_jacobians, tuple(c.tau for c in chains),
+            np.concatenate(residual), J, tuple(h.ravel() for h in trunk_h), trunk_jacobians,
+            tuple(c.tau for c in chains),
         )
 
     def _trunk_jacobian_values_at(self, x: np.ndarray, t: int, changed: Sequence[int] | None) -> np.ndarray:
@@ -536,32 +582,101 @@ class CodesignNLP:
         return e.residual, e.residual_jacobian
 
     def effort(self, x: np.ndarray) -> float:
-        """Effort 1/2 sum_chains w dt sum_j |tau_j|^2 [N^2 m^2 s] (eqs. 3.3.22, 4.2.1)."""
-        r = self.evaluate(x).residual
+        """Effort ``1/2 sum_chains w sum_q w_q |tau(t_q)|^2`` [N^2 m^2 s] on each chain's quadrature
+        (eqs. 3.3.22, 4.2.1; the regularisation is apart, :meth:`regularization_term`)."""
+        r = self.evaluate(x).residual[: self.n_torque_residuals]
         return 0.5 * float(r @ r)
 
-    def effort_only(self, x: np.ndarray) -> float:
-        """The same effort from the torques alone: no derivatives, no cache (for line searches)."""
-        x = self.check_shape(x)
+    def regularization_term(self, x: np.ndarray) -> float:
+        """``1/2 rho sum_chains sum_q w_q (|dq(t_q)|^2 + |ddq(t_q)|^2)`` (``objective.regularization``)."""
+        r = self.evaluate(x).residual[self.n_torque_residuals :]
+        return 0.5 * float(r @ r)
+
+    def effort_motion(self, x: np.ndarray, task: ChainTranscription) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(q, dq, ddq) of a chain at its effort quadrature's points, each (M, n_joints)."""
+        c = self.control_points(x, task)
+        return tuple(task.effort_point_basis[d] @ c for d in range(3))
+
+    def _torques_at(self, x: np.ndarray, task: ChainTranscription, basis: np.ndarray | None) -> np.ndarray:
+        """(M, n) torques [N m] of a chain on the motion ``basis @ c`` (None: the samples, with the contact
+        forces and the base motion there); no derivatives."""
         design = self.design(x)
         phi = self.rule.link_inertias(design)
+        scenario = self.scenarios[task.scenario]
+        c = self.control_points(x, task)
+        wrench = None
+        if basis is None:
+            basis = task.basis
+            base_acceleration, base_velocity = scenario.base_acceleration, scenario.base_velocity
+            if task.has_contact:
+                q = basis[0] @ c
+                wrench = TipWrench.at(design, task, q, self.contacts.forces(x, task), scenario.base_rotation).wrench
+        elif scenario.base_velocity is None:
+            base_acceleration, base_velocity = scenario.base_acceleration, None
+        else:
+            raise InputShapeError(f"{task.label}: the base motion is only known at the samples")
+        tau, _ = serial_chain_inverse_dynamics(
+            design.screws(task.chain), phi[list(task.joint_indices)], *(basis[d] @ c for d in range(3)),
+            base_acceleration, base_velocity, wrench,
+        )
+        return tau
+
+    def effort_only(self, x: np.ndarray) -> float:
+        """The same effort as :meth:`effort` from the torques alone: no derivatives, no cache (for line searches)."""
+        x = self.check_shape(x)
         total = 0.0
         for task in self.tasks:
-            scenario = self.scenarios[task.scenario]
-            q, dq, ddq = self.motion(x, task)
-            wrench = None
-            if task.has_contact:
-                wrench = TipWrench.at(design, task, q, self.contacts.forces(x, task), scenario.base_rotation).wrench
-            tau, _ = serial_chain_inverse_dynamics(
-                design.screws(task.chain), phi[list(task.joint_indices)], q, dq, ddq,
-                scenario.base_acceleration, scenario.base_velocity, wrench,
-            )
-            total += 0.5 * task.weight * task.dt * float(np.sum(tau * tau))
+            basis = None if task.effort_basis is None else task.effort_basis
+            tau = self._torques_at(x, task, basis)
+            total += 0.5 * task.weight * float(task.effort_rule.weights @ np.sum(tau * tau, axis=1))
+        return total
+
+    def _rule_basis(self, task: ChainTranscription, rule: str):
+        """(QuadratureRule, basis) of a named rule for a chain (cached), or None where it cannot be evaluated."""
+        key = (self.tasks.index(task), rule)
+        if key not in self._rule_cache:
+            if rule == "samples":
+                self._rule_cache[key] = (sample_rule(task.times, task.dt), None)
+            elif task.spline is None or self.scenarios[task.scenario].base_velocity is not None:
+                self._rule_cache[key] = None  # a legged chain: forces and trunk motion only at the samples
+            else:
+                points = gauss_rule(task.spline.knots) if rule == "gauss" else dense_rule(
+                    task.times[-1] - task.times[0], task.dt)
+                basis = np.stack([task.spline.basis(points.times, derivative=d) for d in range(3)])
+                self._rule_cache[key] = (points, basis)
+        return self._rule_cache[key]
+
+    def effort_by_rule(self, x: np.ndarray, rule: str) -> float | None:
+        """The effort of the motion at x on one quadrature [N^2 m^2 s], whatever the NLP uses.
+
+        Args:
+            x: The point.
+            rule: ``"samples"`` (eq. 3.3.22), ``"gauss"``
+                (:func:`~codesign_nlp.nlp.quadrature.gauss_rule`) or
+                ``"dense"`` (the ``Delta t / 20`` trapezoid of the spline
+                motion, :func:`~codesign_nlp.nlp.quadrature.dense_rule`).
+
+        Returns:
+            The effort, or None for ``"gauss"``/``"dense"`` on a legged
+            problem (its contact forces and trunk motion exist at the samples
+            only).
+        """
+        x = self.check_shape(x)
+        total = 0.0
+        for task in self.tasks:
+            entry = self._rule_basis(task, rule)
+            if entry is None:
+                return None
+            points, basis = entry
+            tau = self._torques_at(x, task, basis)
+            total += 0.5 * task.weight * points.integrate(np.sum(tau * tau, axis=1))
         return total
 
     def torques(self, x: np.ndarray, task: ChainTranscription) -> np.ndarray:
-        """(N, n_joints) joint torques of a chain [N m] (``tau = ID - J_n^T F_tip`` in contact)."""
-        return self.evaluate(x).torques[self.tasks.index(task)]
+        """(N, n_joints) joint torques of a chain at the samples [N m] (``tau = ID - J_n^T F_tip`` in contact)."""
+        if task.effort_basis is None:
+            return self.evaluate(x).torques[self.tasks.index(task)]
+        return self._torques_at(self.check_shape(x), task, None)
 
     def base_equation(self, x: np.ndarray, trunk: int = 0) -> np.ndarray:
         """(N, 6) trunk-equation residual (2) [N, N m], trunk frame (eq. A.3.16), of trunk equation ``trunk``."""
@@ -580,7 +695,7 @@ class CodesignNLP:
         """Kinematic rows (CasADi), friction rows (linear), trunk equations (Callbacks), and their bounds."""
         x = ca.MX.sym("x", self.n_variables)
         self.kinematic_rows = KinematicRows(
-            self.tasks, self._windows, self.parametrization, self.design0, self.n_design, self.n_variables, x
+            self.tasks, self.parametrization, self.design0, self.n_design, self.n_variables, x
         )
         g = [self.kinematic_rows.expression]
         lower, upper = [self.kinematic_rows.lower], [self.kinematic_rows.upper]
@@ -668,8 +783,7 @@ class CodesignNLP:
     def kinematic_hessian_values(self, x: np.ndarray, lam: np.ndarray, convex: bool = False) -> np.ndarray:
         """Values at ``kinematic_rows.keys`` of the upper triangle of ``d2/dx2 lam_kin^T g_kin`` (eq. A.3.11)."""
         x = np.asarray(x, dtype=float).ravel()
-        motions = [self.motion(x, task)[0] for task in self.tasks]
-        return self.kinematic_rows.hessian_values(self.tasks, motions, x, np.asarray(lam, dtype=float).ravel(), convex)
+        return self.kinematic_rows.hessian_values(self.tasks, x, np.asarray(lam, dtype=float).ravel(), convex)
 
     def trunk_hessian_values(self, x: np.ndarray, lam_h: np.ndarray) -> np.ndarray:
         """Values (:attr:`constraint_hessian_sparsity`) of the upper triangle of ``d2/dx2 lam_h^T h(x)``.
@@ -731,6 +845,31 @@ class CodesignNLP:
     def tracking_errors(self, x: np.ndarray, task: ChainTranscription) -> np.ndarray:
         """(N, 3) end-effector position errors p(t_j) - p_ref(t_j) in the base frame [m] (all axes)."""
         return self.end_effector_positions(x, task) - task.reference
+
+    def dense_tracking_errors(self, x: np.ndarray, task: ChainTranscription) -> np.ndarray | None:
+        """(D, n_axes) tracked-axis errors on the ``Delta t / 20`` grid of the spline motion [m], base frame, or
+        None for a chain whose reference is only known at the samples (legs)."""
+        entry = self._rule_basis(task, "dense")
+        if entry is None or task.reference_at is None:
+            return None
+        points, basis = entry
+        design = self.design(x)
+        frames = chain_frames(design.screws(task.chain), basis[0] @ self.control_points(x, task))
+        p = (frames[:, -1] @ np.append(design[task.end_effector].position, 1.0))[:, :3]
+        return (p - np.asarray(task.reference_at(points.times), dtype=float))[:, list(task.axes)]
+
+    def tracking_max_dense(self, x: np.ndarray) -> tuple[float | None, bool | None]:
+        """Largest tracked-axis error on the dense grid over all chains [m], and whether every chain's dense
+        error stays inside its band (None, None where no chain's reference is known between samples)."""
+        worst, inside = None, True
+        for task in self.tasks:
+            errors = self.dense_tracking_errors(x, task)
+            if errors is None:
+                continue
+            largest = float(np.abs(errors).max())
+            worst = largest if worst is None else max(worst, largest)
+            inside = inside and largest <= task.tolerance * (1.0 + 1e-6)
+        return worst, (inside if worst is not None else None)
 
     def tracking_rms(self, x: np.ndarray, tasks: Sequence[ChainTranscription] | None = None) -> float:
         """RMS of the end-effector position error over all samples (and chains) [m] (Table 4.1)."""

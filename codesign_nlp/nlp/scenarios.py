@@ -12,16 +12,34 @@ after this module knows which kind of problem it came from.
 from __future__ import annotations
 
 from dataclasses import replace
+from functools import partial
 
 import numpy as np
 
 from codesign_nlp.model.design import Design
 from codesign_nlp.nlp.base import ChainTranscription, Scenario
+from codesign_nlp.nlp.quadrature import gauss_rule
 
 __all__ = [
     "AXES",
+    "DEFAULT_CHECK_DIVISIONS",
+    "DEFAULT_CHECK_MARGIN",
+    "band_times",
     "build_scenarios",
 ]
+
+DEFAULT_CHECK_DIVISIONS = 4
+"""With ``quadrature = "gauss"`` and no ``tracking.check_step``, the band is
+also imposed every ``sample_step / DEFAULT_CHECK_DIVISIONS``."""
+
+DEFAULT_CHECK_MARGIN = 0.05
+"""With ``quadrature = "gauss"`` and no ``tracking.check_margin``, the imposed
+band is ``(1 - DEFAULT_CHECK_MARGIN) tolerance``. Measured on
+spatial_3r_helix.toml (tolerance 1e-4 m, sample step 0.05 s, no margin): the
+largest error on the ``Delta t / 20`` grid exceeded the band by 16 % with the
+band at the samples and midpoints, 3.5 % at ``Delta t / 3``, 1.8 % at
+``Delta t / 4``, 0.4 % at ``Delta t / 8`` (the error peaks sharply where
+the band is active), hence ``Delta t / 4`` with a 5 % margin."""
 
 AXES = {"x": 0, "y": 1, "z": 2}
 """Tracked-axis names of a problem file -> position component."""
@@ -30,6 +48,16 @@ AXES = {"x": 0, "y": 1, "z": 2}
 def _basis(spline, times: np.ndarray) -> np.ndarray:
     """(3, N, n_control) value, first and second derivative basis at the samples (eq. 3.2.10)."""
     return np.stack([spline.basis(times, derivative=d) for d in range(3)])
+
+
+def band_times(times: np.ndarray, check_step: float | None) -> np.ndarray:
+    """Times of the grid of step ~``check_step`` on ``[t_0, t_N]`` that are not samples [s] (empty for None)."""
+    if check_step is None:
+        return np.zeros(0)
+    duration = float(times[-1] - times[0])
+    grid = np.linspace(times[0], times[-1], max(int(np.ceil(duration / check_step - 1e-9)), 1) + 1)
+    gap = np.abs(grid[:, None] - times[None, :]).min(axis=1)
+    return grid[gap > 1e-9 * max(duration, 1.0)]
 
 
 def _task_scenarios(problem, design0: Design, offset: int):
@@ -48,6 +76,21 @@ def _task_scenarios(problem, design0: Design, offset: int):
             joint_limits = np.array([limits.get(n, (-np.inf, np.inf)) for n in chain], dtype=float)
         reference = np.asarray(spec.reference_positions(), dtype=float)
         N = len(times)
+        reference_at = partial(spec.trajectory.positions, duration=spec.duration)
+        effort, effort_basis = None, None
+        check_step, margin = spec.tracking.check_step, spec.tracking.check_margin
+        if problem.objective.quadrature == "gauss":
+            effort = gauss_rule(spline.knots)
+            effort_basis = _basis(spline, effort.times)
+            if check_step is None:
+                check_step = spec.sample_step / DEFAULT_CHECK_DIVISIONS
+            if margin is None:
+                margin = DEFAULT_CHECK_MARGIN
+        extra = band_times(times, check_step)
+        band_basis, band_reference = None, None
+        if extra.size:
+            band_basis = spline.basis(extra)
+            band_reference = np.asarray(reference_at(extra), dtype=float)
         chains.append(
             ChainTranscription(
                 name=spec.name, label=spec.name, end_effector=spec.end_effector, chain=chain,
@@ -58,6 +101,8 @@ def _task_scenarios(problem, design0: Design, offset: int):
                 weight=float(problem.objective.weight), joint_limits=joint_limits,
                 initial_q=np.asarray(spec.motion.initial_q, dtype=float),
                 stance=np.zeros(N, dtype=bool), stance_samples=np.zeros(0, dtype=np.int64),
+                spline=spline, effort=effort, effort_basis=effort_basis, band_basis=band_basis,
+                band_reference=band_reference, reference_at=reference_at, band_margin=float(margin or 0.0),
             )
         )
         offset += chains[-1].n_variables
@@ -97,7 +142,7 @@ def _gait_scenario(problem, design0: Design, offset: int, scenario_index: int, c
                 world_reference=world, axes=(0, 1, 2), tolerance=float(spec.tolerance), basis=basis,
                 offset=offset, n_control=spline.n_control, weight=float(problem.objective.weight),
                 joint_limits=None, initial_q=np.zeros(0), stance=np.asarray(gait.stance[leg], dtype=bool),
-                stance_samples=np.flatnonzero(gait.stance[leg]),
+                stance_samples=np.flatnonzero(gait.stance[leg]), spline=spline,
             )
         )
         offset += chains[-1].n_variables

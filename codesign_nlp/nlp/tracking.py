@@ -4,7 +4,10 @@ Rows, per chain in chain order (sample-major, axis-minor; then joint-major):
 
 * tracking: ``|p_a(t_j) - p_ref,a(t_j)| <= tolerance`` on the tracked axes a,
   both in the base frame (eq. 3.3.21), with ``p`` the end-effector position
-  through the design frames (eq. A.3.11);
+  through the design frames (eq. A.3.11), at the samples and then at the
+  chain's band points between them (``tracking.check_step``;
+  :attr:`ChainTranscription.band_basis
+  <codesign_nlp.nlp.base.ChainTranscription.band_basis>`);
 * joint limits: ``lo_i <= q_i(t_j) <= hi_i`` where a limit is finite.
 
 The end-effector kinematics are one small CasADi SX function of ``(xi, q)``
@@ -52,8 +55,9 @@ class _ChainRows:
 
     tracking_row: int
     hessian: ca.Function
-    lift: np.ndarray  # (N, nd + n, K) L_j
-    columns: np.ndarray  # (N, K) x index of each local coordinate
+    lift: np.ndarray  # (P, nd + n, K) L_j
+    columns: np.ndarray  # (P, K) x index of each local coordinate
+    value_basis: np.ndarray  # (P, n_control) basis at the tracking points (samples, then band points)
 
 
 class KinematicRows:
@@ -61,14 +65,13 @@ class KinematicRows:
 
     Args:
         chains: The NLP's chains.
-        windows: Per chain :func:`basis_window`.
         parametrization: The design parametrization (symbolic frames).
         design0: The initial design.
         n_design, n_variables: Sizes of xi and x.
         x: The MX symbol of x the rows are built on.
     """
 
-    def __init__(self, chains: Sequence[ChainTranscription], windows, parametrization, design0, n_design: int,
+    def __init__(self, chains: Sequence[ChainTranscription], parametrization, design0, n_design: int,
                  n_variables: int, x: ca.MX):
         self.n_variables = n_variables
         self.n_design = n_design
@@ -77,22 +80,30 @@ class KinematicRows:
         g, lower, upper, names = [], [], [], []
         self._chains: list[_ChainRows] = []
         row = 0
-        for chain, (start, p1) in zip(chains, windows):
-            N, n = len(chain.times), chain.n_joints
+        for chain in chains:
+            value_basis, reference = chain.basis[0], chain.reference
+            labels = [f"tracking[{j}]" for j in range(len(chain.times))]
+            if chain.band_basis is not None:
+                value_basis = np.vstack([value_basis, chain.band_basis])
+                reference = np.vstack([reference, chain.band_reference])
+                labels += [f"tracking_between[{k}]" for k in range(chain.band_basis.shape[0])]
+            start, p1 = basis_window(value_basis[None], chain.n_control)
+            N, P, n = len(chain.times), value_basis.shape[0], chain.n_joints
             axes = list(chain.axes)
             q_s = ca.SX.sym("q", n)
             point = chain_point_casadi(frames, chain.chain, chain.end_effector, q_s)
             end_effector = ca.Function(f"end_effector_{chain.name}", [xi_s, q_s], [point[axes]])
             c = ca.reshape(x[chain.offset : chain.offset + chain.n_variables], n, chain.n_control)
-            Q = ca.mtimes(c, ca.DM(sp.csc_matrix(chain.basis[0].T)))  # (n, N) joint angles at the samples
-            P = end_effector.map(N)(x[:n_design], Q)  # (len(axes), N)
-            reference = ca.DM(chain.reference[:, axes].T)
-            g.append(ca.reshape(P - reference, len(axes) * N, 1))  # sample-major, axis-minor
-            lower.append(np.full(len(axes) * N, -chain.tolerance))
-            upper.append(np.full(len(axes) * N, chain.tolerance))
-            names += [f"{chain.name}.tracking[{j}].{'xyz'[a]}" for j in range(N) for a in axes]
-            self._chains.append(self._hessian_blocks(chain, start, p1, xi_s, q_s, end_effector, row))
-            row += len(axes) * N
+            Q_all = ca.mtimes(c, ca.DM(sp.csc_matrix(value_basis.T)))  # (n, P) joint angles at the points
+            Q = Q_all[:, :N]  # at the samples
+            positions = end_effector.map(P)(x[:n_design], Q_all)  # (len(axes), P)
+            g.append(ca.reshape(positions - ca.DM(reference[:, axes].T), len(axes) * P, 1))  # point-major
+            band = (1.0 - chain.band_margin) * chain.tolerance
+            lower.append(np.full(len(axes) * P, -band))
+            upper.append(np.full(len(axes) * P, band))
+            names += [f"{chain.name}.{label}.{'xyz'[a]}" for label in labels for a in axes]
+            self._chains.append(self._hessian_blocks(chain, value_basis, start, p1, xi_s, q_s, end_effector, row))
+            row += len(axes) * P
             if chain.joint_limits is not None:
                 for i, (lo, hi) in enumerate(chain.joint_limits):
                     if np.isfinite(lo) or np.isfinite(hi):
@@ -108,9 +119,9 @@ class KinematicRows:
         self.names = names
         self._scatter()
 
-    def _hessian_blocks(self, chain, start, p1, xi_s, q_s, end_effector, row) -> _ChainRows:
-        """Per-sample Hessian function of the chain's tracking rows and its lift to x."""
-        N, n, nd = len(chain.times), chain.n_joints, self.n_design
+    def _hessian_blocks(self, chain, value_basis, start, p1, xi_s, q_s, end_effector, row) -> _ChainRows:
+        """Per-point Hessian function of the chain's tracking rows and its lift to x."""
+        N, n, nd = value_basis.shape[0], chain.n_joints, self.n_design
         lam = ca.SX.sym("lam", len(chain.axes))
         z = ca.vertcat(xi_s, q_s)
         H = ca.densify(ca.hessian(ca.dot(lam, end_effector(xi_s, q_s)), z)[0])
@@ -121,12 +132,12 @@ class KinematicRows:
         L[:, np.arange(nd), np.arange(nd)] = 1.0
         X = np.empty((N, K), dtype=np.int64)
         X[:, :nd] = np.arange(nd)
-        B = chain.basis[0][np.arange(N)[:, None], m_idx]  # (N, p1)
+        B = value_basis[np.arange(N)[:, None], m_idx]  # (N, p1)
         for s in range(p1):
             for i in range(n):
                 L[:, nd + i, nd + s * n + i] = B[:, s]
                 X[:, nd + s * n + i] = chain.offset + m_idx[:, s] * n + i
-        return _ChainRows(row, hessian, L, X)
+        return _ChainRows(row, hessian, L, X, value_basis)
 
     def _scatter(self) -> None:
         """Fixed scatter of the per-sample blocks into the upper triangle (column-major keys)."""
@@ -142,13 +153,12 @@ class KinematicRows:
         keys = cols[self._upper] * n_var + rows[self._upper]
         self.keys, self._inverse = np.unique(keys, return_inverse=True)
 
-    def hessian_values(self, chains: Sequence[ChainTranscription], motions, x: np.ndarray, lam: np.ndarray,
+    def hessian_values(self, chains: Sequence[ChainTranscription], x: np.ndarray, lam: np.ndarray,
                        convex: bool = False) -> np.ndarray:
         """Values at :attr:`keys` of the upper triangle of ``d2/dx2 lam^T g_kin``.
 
         Args:
             chains: The NLP's chains (as given to the constructor).
-            motions: Per chain its sampled joint angles q (N, n).
             x: The point.
             lam: Multipliers of these rows (the first :attr:`n_rows` of the NLP's).
             convex: Replace every per-sample Hessian ``H_j`` (in ``z_j = (xi,
@@ -156,8 +166,10 @@ class KinematicRows:
                 scatter, so that the sum is positive semi-definite.
         """
         blocks = []
-        for chain, q, block in zip(chains, motions, self._chains):
-            N, na = len(chain.times), len(chain.axes)
+        for chain, block in zip(chains, self._chains):
+            c = x[chain.offset : chain.offset + chain.n_variables].reshape(chain.n_control, chain.n_joints)
+            q = block.value_basis @ c
+            N, na = q.shape[0], len(chain.axes)
             lam_axes = lam[block.tracking_row : block.tracking_row + na * N].reshape(N, na)
             H = np.asarray(block.hessian(x[: self.n_design], q.T, lam_axes.T))  # (nz, nz N)
             nz = H.shape[0]

@@ -53,11 +53,13 @@ from codesign_nlp.problem.spec import (
     DEFAULT_FRICTION_COEFFICIENT,
     DEFAULT_GRAVITY,
     DEFAULT_N_CONTROL,
+    DEFAULT_REGULARIZATION,
     DEFAULT_SAMPLE_STEP,
     DEFAULT_TOLERANCE,
     DESIGN_RULE_KINDS,
     IDENTITY_ROTATION,
     OBJECTIVE_KINDS,
+    QUADRATURE_RULES,
     STEP_TOLERANCE,
     CircleTrajectory,
     ConstraintsSpec,
@@ -328,7 +330,7 @@ def _problem_from(path: Path, file: str, raw: bytes, data: dict) -> Problem:
         if any(other.name == task.name for other in tasks):
             t.fail("name", f"'{task.name}' is used by another task (task names must be unique)")
         tasks.append(task)
-    objective = _parse_objective(root.table("objective"))
+    objective = _parse_objective(root.table("objective"), gait is not None)
     constraints = _parse_constraints(root.table("constraints"), design)
     problem = Problem(
         name=name,
@@ -802,7 +804,7 @@ def _parse_task(t: _Table, design: Design, folder: Path) -> TaskSpec:
     motion = MotionSpec(degree, n_control, tuple(initial_q))
 
     tracking_table = t.table("tracking")
-    tracking_table.check_keys(("axes", "tolerance"), " of [tasks.tracking]")
+    tracking_table.check_keys(("axes", "tolerance", "check_step", "check_margin"), " of [tasks.tracking]")
     axes = tracking_table.strings("axes", AXES)
     for k, axis in enumerate(axes):
         if axis not in AXES:
@@ -810,7 +812,14 @@ def _parse_task(t: _Table, design: Design, folder: Path) -> TaskSpec:
     if not axes or len(set(axes)) != len(axes):
         tracking_table.fail("axes", f"must be a non-empty list of distinct axes, got {list(axes)}")
     tolerance = tracking_table.number("tolerance", DEFAULT_TOLERANCE, ge=0.0)
-    tracking = TrackingSpec(tuple(a for a in AXES if a in axes), tolerance)
+    check_step = tracking_table.number("check_step", None, gt=0.0)
+    if check_step is not None and check_step > step:
+        tracking_table.fail("check_step", f"= {check_step} s exceeds sample_step = {step} s (the band already "
+                                          "holds at the samples)")
+    check_margin = tracking_table.number("check_margin", None, ge=0.0)
+    if check_margin is not None and check_margin >= 1.0:
+        tracking_table.fail("check_margin", f"must be < 1 (a fraction of the tolerance), got {check_margin!r}")
+    tracking = TrackingSpec(tuple(a for a in AXES if a in axes), tolerance, check_step, check_margin)
 
     task = TaskSpec(name, end_effector, duration, step, trajectory, motion, tracking)
     try:
@@ -822,9 +831,17 @@ def _parse_task(t: _Table, design: Design, folder: Path) -> TaskSpec:
 
 
 # ---------------------------------------------------- objective, constraints
-def _parse_objective(t: _Table) -> ObjectiveSpec:
-    t.check_keys(("kind", "weight"), " of [objective]")
-    return ObjectiveSpec(t.string("kind", "effort", choices=OBJECTIVE_KINDS), t.number("weight", 1.0, gt=0.0))
+def _parse_objective(t: _Table, legged: bool) -> ObjectiveSpec:
+    t.check_keys(("kind", "weight", "quadrature", "regularization"), " of [objective]")
+    kind = t.string("kind", "effort", choices=OBJECTIVE_KINDS)
+    weight = t.number("weight", 1.0, gt=0.0)
+    # gait problems: forces and the trunk equation live at the samples, so the sample rule
+    quadrature = t.string("quadrature", "samples" if legged else "gauss", choices=QUADRATURE_RULES)
+    if legged and quadrature != "samples":
+        t.fail("quadrature", f'= "{quadrature}" is not available with [gait] (the contact forces and the trunk '
+                             'equation live at the samples): use "samples"')
+    regularization = t.number("regularization", DEFAULT_REGULARIZATION, ge=0.0)
+    return ObjectiveSpec(kind, weight, quadrature, regularization)
 
 
 def _parse_constraints(t: _Table, design: Design) -> ConstraintsSpec:

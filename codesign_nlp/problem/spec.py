@@ -60,6 +60,7 @@ __all__ = [
     "DEFAULT_FRICTION_COEFFICIENT",
     "DEFAULT_GRAVITY",
     "DEFAULT_N_CONTROL",
+    "DEFAULT_REGULARIZATION",
     "DEFAULT_SAMPLE_STEP",
     "DEFAULT_TOLERANCE",
     "DESIGN_RULE_KINDS",
@@ -77,6 +78,7 @@ __all__ = [
     "ObjectiveSpec",
     "PolygonTrajectory",
     "Problem",
+    "QUADRATURE_RULES",
     "RobotSpec",
     "STEP_TOLERANCE",
     "TaskSpec",
@@ -96,6 +98,9 @@ DEFAULT_TOLERANCE = 1e-4  # [m]
 DEFAULT_FRICTION_COEFFICIENT = 0.6  # [-] Coulomb mu of the friction pyramid (thesis eq. 3.2.18)
 IDENTITY_ROTATION = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
 OBJECTIVE_KINDS = ("effort",)
+QUADRATURE_RULES = ("gauss", "samples")
+"""``objective.quadrature``: Gauss-Legendre per knot span, or the thesis's sample sum (eq. 3.3.22)."""
+DEFAULT_REGULARIZATION = 1e-6  # [N^2 m^2 s^4 / rad^2], see ObjectiveSpec
 STEP_TOLERANCE = 1e-9  # [s]: a duration must be a multiple of its sample step up to this
 
 
@@ -478,15 +483,24 @@ class MotionSpec:
 
 @dataclass(frozen=True)
 class TrackingSpec:
-    """``[tasks.tracking]``: the band |p_a(t_j) - p_ref,a(t_j)| <= tolerance.
+    """``[tasks.tracking]``: the band |p_a(t) - p_ref,a(t)| <= tolerance.
 
     Attributes:
         axes: Tracked base-frame axes, in x, y, z order.
         tolerance: Half-width of the band [m].
+        check_step: Step [s] of the grid on which the band is imposed besides
+            the samples (``None``: the default of the quadrature rule, see
+            :func:`codesign_nlp.nlp.scenarios.build_scenarios`).
+        check_margin: Fraction ``0 <= m < 1`` by which the imposed band is
+            narrowed, ``(1 - m) tolerance``, so that the error between the
+            grid points stays within ``tolerance`` (``None``: the rule's
+            default).
     """
 
     axes: tuple[str, ...] = AXES
     tolerance: float = DEFAULT_TOLERANCE
+    check_step: float | None = None
+    check_margin: float | None = None
 
     @property
     def axis_indices(self) -> tuple[int, ...]:
@@ -551,17 +565,28 @@ class TaskSpec:
 # ================================================= objective, constraints
 @dataclass(frozen=True)
 class ObjectiveSpec:
-    """``[objective]``: ``weight * 1/2 int tau^T tau dt``, summed over the tasks.
-
-    Discretised as eq. 3.3.22: ``1/2 Delta t sum_j tau_j^T tau_j``.
+    """``[objective]``: ``weight * 1/2 int tau^T tau dt``, summed over the tasks, plus a regularisation.
 
     Attributes:
         kind: ``"effort"`` (the only kind, :data:`OBJECTIVE_KINDS`).
         weight: Positive factor [-].
+        quadrature: How the integral is discretised (:data:`QUADRATURE_RULES`):
+            ``"samples"`` is the thesis's ``1/2 Delta t sum_j tau_j^T tau_j``
+            over the samples (eq. 3.3.22); ``"gauss"`` is Gauss-Legendre with
+            :data:`codesign_nlp.nlp.quadrature.GAUSS_POINTS` points per knot
+            span of the joint B-spline (gait problems always use the samples:
+            their forces and trunk equation live there).
+        regularization: ``rho >= 0`` of the extra term ``1/2 rho int
+            (|dq|^2 + |ddq|^2) dt`` [N^2 m^2 s^4 / rad^2 numerically; the
+            velocity and acceleration terms are summed as numbers], on the
+            same quadrature; it keeps joints that do not move the tracked
+            point still and is reported apart from the effort.
     """
 
     kind: str = "effort"
     weight: float = 1.0
+    quadrature: str = "gauss"
+    regularization: float = DEFAULT_REGULARIZATION
 
 
 @dataclass(frozen=True)

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import json
 import platform
+import warnings
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -72,7 +73,15 @@ def result_record(problem, nlp, result, x_initial: np.ndarray) -> dict:
     jacobian_evaluations, history (per-iteration effort), versions; for
     robots with contacts leg_lengths_initial_m and leg_lengths_m (chain ->
     ``"parent->child"`` -> [m]); and the NLP's :meth:`metrics` (e.g.
-    base_equation_residual_max, friction_margin_min_n).
+    base_equation_residual_max, friction_margin_min_n). Besides: the
+    effort of the final motion on every quadrature, ``effort_samples`` (eq.
+    3.3.22), ``effort_gauss`` and ``effort_dense`` (the ``Delta t / 20``
+    trapezoid; both None for legged problems, whose forces and trunk motion
+    exist at the samples only), ``effort_quadrature`` (the rule of
+    ``effort_final``), ``regularization_final`` (apart from the effort),
+    ``tracking_max_dense_m`` (largest tracked-axis error on the dense grid
+    [m], None for legs) and ``tracking_dense_within_band``; a
+    ``RuntimeWarning`` when the dense error leaves the band.
     """
     names = list(nlp.parametrization.names)
     x = result.x
@@ -97,6 +106,20 @@ def result_record(problem, nlp, result, x_initial: np.ndarray) -> dict:
         "history": result.history,
         "versions": versions(),
     }
+    record["effort_quadrature"] = problem.objective.quadrature
+    dense_error, within = (nlp.tracking_max_dense(x) if finite else (None, None))
+    record.update({
+        "effort_samples": nlp.effort_by_rule(x, "samples") if finite else None,
+        "effort_gauss": nlp.effort_by_rule(x, "gauss") if finite else None,
+        "effort_dense": nlp.effort_by_rule(x, "dense") if finite else None,
+        "regularization_final": nlp.regularization_term(x) if finite else None,
+        "tracking_max_dense_m": dense_error,
+        "tracking_dense_within_band": within,
+    })
+    if within is False:
+        warnings.warn(f"{problem.name}: the end-effector leaves its tracking band between the samples (largest "
+                      f"error {dense_error:.3g} m on the Delta t / 20 grid); set a finer tracking.check_step",
+                      RuntimeWarning, stacklevel=2)
     if nlp.has_contacts:  # per-leg link lengths of legged robots (thesis Table 4.2)
         record["leg_lengths_initial_m"] = leg_lengths(nlp, x_initial)
         record["leg_lengths_m"] = leg_lengths(nlp, x) if finite else None
