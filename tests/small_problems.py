@@ -104,3 +104,22 @@ def write_reduced_legs(folder: Path) -> Path:
 SMALL_2R_DURATION_2_5 = SMALL_2R.replace("duration = 1.0", "duration = 2.5").replace(
     "sample_step = 0.1", "sample_step = 0.125"
 )  # the same arm and circle over 2.5 s (21 samples): the motion's derivatives carry 1/T^d
+
+
+ROLL_3R = SMALL_2R.replace('''[[robot.frames]]
+name = "ee"
+kind = "end_effector"
+parent = "joint2"
+position = [0.0, 2.0, 0.0]''', '''[[robot.frames]]
+name = "roll"
+kind = "joint"
+parent = "joint2"
+position = [0.0, 1.8, 0.0]
+z_axis = [0.0, 1.0, 0.0]
+[[robot.frames]]
+name = "ee"
+kind = "end_effector"
+parent = "roll"
+position = [0.0, 2.0, 0.0]''').replace("initial_q = [0.6, -1.2]", "initial_q = [0.6, -1.2, 0.0]").replace(
+    "point_masses = { joint2 = 1.0, ee = 0.2 }", "point_masses = { joint2 = 1.0, roll = 0.1, ee = 0.2 }")
+"""The small 2-R arm with a roll joint whose axis passes through the tool: it cannot move the tracked point."""

@@ -26,7 +26,10 @@ from codesign_nlp.nlp.robot import CodesignNLP
 from codesign_nlp.nlp.trunk import TrunkEquation
 from codesign_nlp.problem.load import load_problem
 from finite_differences import central_difference, directional_difference, unit_vector
-from small_problems import SMALL_2R, SMALL_2R_DURATION_2_5, write_small_2r
+from codesign_nlp.problem.spec import DEFAULT_REGULARIZATION
+from codesign_nlp.solvers.registry import SOLVERS
+from codesign_nlp.solvers.settings import SolverSettings
+from small_problems import ROLL_3R, SMALL_2R, SMALL_2R_DURATION_2_5, write_small_2r
 
 ROOT = Path(__file__).resolve().parents[1]
 LEGS = ROOT / "problems" / "laikago_quasistatic_legs.toml"
@@ -619,3 +622,27 @@ def test_legged_problems_report_no_gauss_or_dense_effort(legs):
     assert nlp.effort_by_rule(x, "samples") == pytest.approx(nlp.effort(x), rel=1e-12)
     assert nlp.effort_by_rule(x, "gauss") is None and nlp.effort_by_rule(x, "dense") is None
     assert nlp.tracking_max_dense(x) == (None, None)
+
+
+def _roll_arm_solve(tmp_path, regularization: str, max_iterations: int):
+    """Solve the roll-joint arm from its fit with a 0.02 rad wiggle on the roll joint; the roll angle's range."""
+    text = ROLL_3R.replace("regularization = 0.0", f"regularization = {regularization}")
+    nlp = CodesignNLP(load_problem(write_small_2r(tmp_path, text)))
+    with pytest.warns(RuntimeWarning, match="joint 'roll' does not move the tracked frame 'ee'"):
+        x0 = nlp.initial_guess()
+    task = nlp.tasks[0]
+    c = nlp.control_points(x0, task).copy()
+    c[:, 2] += 0.02 * np.sin(np.arange(task.n_control))
+    x0[task.offset : task.offset + task.n_variables] = c.ravel()
+    solver = SOLVERS.create("ipopt", SolverSettings(print_level=0, max_iterations=max_iterations), nlp)
+    result = solver.solve(nlp, x0, None)
+    roll = nlp.effort_motion(result.x, task)[0][:, 2]
+    return result, float(roll.max() - roll.min())
+
+
+def test_regularisation_keeps_a_joint_that_cannot_move_the_tool_still(tmp_path):
+    """Without regularisation the roll joint (axis through the tool) drifts; with the default it stays within 1e-3 rad."""
+    _, drift = _roll_arm_solve(tmp_path, "0.0", 40)
+    result, still = _roll_arm_solve(tmp_path, str(DEFAULT_REGULARIZATION), 200)
+    assert drift > 1.0
+    assert result.status == "Solve_Succeeded" and still < 1e-3

@@ -65,6 +65,7 @@ directions are damped; the solution is unchanged).
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 from typing import Sequence
 
@@ -299,9 +300,40 @@ class CodesignNLP:
             )[:, list(task.joint_indices)]
             control, *_ = np.linalg.lstsq(task.basis[0], q, rcond=None)  # eq. 3.2.14
             x0[task.offset : task.offset + task.n_variables] = control.ravel()
+            for joint in self.ineffective_joints(design, task, task.basis[0] @ control):
+                warnings.warn(
+                    f"{task.label}: joint '{joint}' does not move the tracked frame '{task.end_effector}' anywhere "
+                    "on the initial path (its task-Jacobian column is zero); only objective.regularization "
+                    "keeps it still", RuntimeWarning, stacklevel=2,
+                )
         for trunk in self.trunk_equations:
             self._initial_forces(x0, trunk)
         return x0
+
+    @staticmethod
+    def ineffective_joints(design: Design, task: ChainTranscription, q: np.ndarray, step: float = 1e-6,
+                           threshold: float = 1e-9) -> list[str]:
+        """Joints whose column of the tracked-axis position Jacobian ``dp_a/dq_i`` is zero at every sample.
+
+        Args:
+            design: The design.
+            task: The chain.
+            q: (N, n) joint angles along the path [rad].
+            step: Central-difference step [rad].
+            threshold: Largest ``|dp_a/dq_i|`` [m/rad] still counted as zero.
+        """
+        screws = design.screws(task.chain)
+        tip = np.append(design[task.end_effector].position, 1.0)
+        axes = list(task.axes)
+        out = []
+        for i, name in enumerate(task.chain):
+            delta = np.zeros(task.n_joints)
+            delta[i] = step
+            plus = (chain_frames(screws, q + delta)[:, -1] @ tip)[:, axes]
+            minus = (chain_frames(screws, q - delta)[:, -1] @ tip)[:, axes]
+            if np.abs(plus - minus).max() / (2 * step) <= threshold:
+                out.append(name)
+        return out
 
     def _initial_forces(self, x: np.ndarray, trunk: TrunkEquation) -> None:
         """Fill the force entries of one trunk equation's chains with the least-torque distribution (in place)."""
