@@ -794,3 +794,30 @@ def test_gait_files_reject_the_gauss_rule(tmp_path):
     path.write_text(text)
     with pytest.raises(ProblemFileError, match=r"objective\.quadrature"):
         load_problem(path)
+
+
+@pytest.mark.parametrize(
+    "block, key",
+    [
+        ("quaternion = [1.0, 0.1, 0.0, 0.0]\ntolerance = 0.1", "quaternion"),
+        ("keep = \"initial\"\ntolerance = 0.0", "tolerance"),
+        ("keep = \"initial\"\ntolerance = -0.1", "tolerance"),
+        ("rotation = [[1, 0, 0], [0, 1, 0], [0, 0, 2]]\ntolerance = 0.1", "rotation"),
+        ("tolerance = 0.1", "orientation"),
+    ],
+)
+def test_bad_orientation_input_is_named(tmp_path, block, key):
+    """A non-unit quaternion, a tolerance <= 0, a non-rotation or no target: a ProblemFileError naming the key."""
+    text = SMALL_2R.replace("[objective]", f"[tasks.orientation]\n{block}\n\n[objective]")
+    with pytest.raises(ProblemFileError, match=key):
+        load_problem(write_small_2r(tmp_path, text))
+
+
+def test_unit_quaternion_gives_its_rotation(tmp_path):
+    """quaternion = [w, x, y, z] of 90 degrees about z is the rotation matrix of that turn."""
+    c = float(np.sqrt(0.5))
+    text = SMALL_2R.replace("[objective]", f"[tasks.orientation]\nquaternion = [{c}, 0.0, 0.0, {c}]\n"
+                                           "tolerance = 0.1\n\n[objective]")
+    orientation = load_problem(write_small_2r(tmp_path, text)).tasks[0].orientation
+    assert np.allclose(orientation.rotation, [[0, -1, 0], [1, 0, 0], [0, 0, 1]], atol=1e-12)
+    assert orientation.tolerance == 0.1

@@ -646,3 +646,37 @@ def test_regularisation_keeps_a_joint_that_cannot_move_the_tool_still(tmp_path):
     result, still = _roll_arm_solve(tmp_path, str(DEFAULT_REGULARIZATION), 200)
     assert drift > 1.0
     assert result.status == "Solve_Succeeded" and still < 1e-3
+
+
+ORIENTED_3R = ROLL_3R.replace("[objective]", "[tasks.orientation]\nkeep = \"initial\"\ntolerance = 0.5\n\n[objective]")
+
+
+def test_orientation_rows_and_jacobian_match_an_independent_rotation(tmp_path):
+    """The orientation row is 1 - cos(angle of R_ref^T R) of the numeric tool rotation; dg/dx matches differences."""
+    nlp = CodesignNLP(load_problem(write_small_2r(tmp_path, ORIENTED_3R)))
+    task = nlp.tasks[0]
+    design0 = nlp.design0
+    seed = np.array([[0.6, -1.2, 0.0]])
+    expected_target = (chain_frames(design0.screws(task.chain), seed)[0, -1] @ design0.placement("ee"))[:3, :3]
+    assert np.allclose(task.orientation, expected_target, atol=1e-12)
+    x = _random_point(nlp, seed=21)
+    x[task.offset : task.offset + task.n_variables] += 0.3 * np.random.default_rng(2).standard_normal(task.n_variables)
+    rows = [i for i, n in enumerate(nlp.constraint_names) if n.endswith(".orientation")]
+    assert len(rows) == len(task.times)
+    design = nlp.design(x)
+    q, _, _ = nlp.motion(x, task)
+    R = (chain_frames(design.screws(task.chain), q)[:, -1] @ design.placement("ee"))[:, :3, :3]
+    relative = np.einsum("ji,njk->nik", task.orientation, R)
+    angle = np.arccos(np.clip((np.trace(relative, axis1=1, axis2=2) - 1.0) / 2.0, -1.0, 1.0))
+    assert np.allclose(nlp.constraints(x)[rows], 1.0 - np.cos(angle), atol=1e-12)
+    assert nlp.constraint_upper[rows] == pytest.approx(1.0 - np.cos(0.5))
+    numeric = central_difference(nlp.constraints, x, step=1e-6)
+    assert np.abs(nlp.constraint_jacobian(x).toarray() - numeric).max() < 1e-7
+    n, nk = nlp.n_variables, nlp.n_kinematic_rows
+    lam = np.random.default_rng(3).standard_normal(nk)
+    keys = nlp.kinematic_rows.keys
+    H = sp.csc_matrix((nlp.kinematic_hessian_values(x, lam), (keys % n, keys // n)), shape=(n, n)).toarray()
+    H = H + np.triu(H, 1).T
+    v = np.random.default_rng(4).standard_normal(n)
+    Hv = directional_difference(lambda y: nlp.constraint_jacobian(y).T @ lam, x, v, 1e-5)
+    assert np.abs(H @ v - Hv).max() < 1e-5 * max(1.0, np.abs(Hv).max())

@@ -125,6 +125,9 @@ class ChainTranscription:
         band_reference: (K, 3) reference positions there [m], base frame.
         band_margin: The imposed band is ``(1 - band_margin) tolerance``
             (``tracking.check_margin``).
+        orientation: (3, 3) ``R_ref`` the tool's rotation is held near, or
+            None (``[tasks.orientation]``).
+        orientation_tolerance: Largest angle of ``R_ref^T R`` [rad].
         reference_at: ``times (M,) -> (M, 3)`` base-frame reference positions
             at any time [m] (fixed-base tasks), or None (legs: the gait is
             sampled).
@@ -158,6 +161,8 @@ class ChainTranscription:
     band_reference: np.ndarray | None = None
     reference_at: Callable[[np.ndarray], np.ndarray] | None = None
     band_margin: float = 0.0
+    orientation: np.ndarray | None = None
+    orientation_tolerance: float = 0.0
 
     @property
     def effort_rule(self) -> QuadratureRule:

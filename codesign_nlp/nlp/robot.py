@@ -226,6 +226,9 @@ class CodesignNLP:
         for t, trunk in enumerate(self.trunk_equations):
             self._trunk_of_scenario[self.scenarios.index(trunk.scenario)] = t
         self._rule_cache: dict = {}
+        # files on the Gauss rule start inside the band; the thesis files (sample rule) keep the thesis's
+        # least-squares fit, whose effort is the thesis's initial number
+        self.feasible_start = problem.objective.quadrature == "gauss"
         self.design_damping = 0.0
         self.trunk_hessian_step = 1e-7
         self.hessian_evaluations = 0
@@ -276,7 +279,8 @@ class CodesignNLP:
 
     # -------------------------------------------------------- initial guess
     def initial_guess(self) -> np.ndarray:
-        """x0: initial design; per chain IK at the samples + B-spline fit; least-torque stance forces.
+        """x0: initial design; per chain IK at the samples + B-spline fit (refined inside the band by
+        :meth:`fit_inside_band` when :attr:`feasible_start`); least-torque stance forces.
 
         The forces at every sample minimise ``sum_chains |tau|^2`` of the
         fitted motion subject to the trunk equation and the friction pyramid
@@ -306,9 +310,54 @@ class CodesignNLP:
                     "on the initial path (its task-Jacobian column is zero); only objective.regularization "
                     "keeps it still", RuntimeWarning, stacklevel=2,
                 )
+        if self.feasible_start:
+            x0 = self.fit_inside_band(x0)
         for trunk in self.trunk_equations:
             self._initial_forces(x0, trunk)
         return x0
+
+    def fit_inside_band(self, x: np.ndarray, max_iterations: int = 30, target: float = 0.5) -> np.ndarray:
+        """Refine the control points until every kinematic row holds (the design and forces unchanged).
+
+        Gauss-Newton with Levenberg damping on the violation of the narrowed
+        bounds ``v = g - clip(g, c - target h, c + target h)`` (``c``, ``h``
+        the centre and half-width of each row's bounds; tracking, orientation
+        and joint-limit rows), stopping as soon as every row is inside its
+        own bounds.
+
+        Returns:
+            The refined x. Warns (``RuntimeWarning``) naming the rows that
+            still miss and suggesting more control points when it cannot
+            fit.
+        """
+        x = np.array(x, dtype=float)
+        rows = self.kinematic_rows.n_rows
+        lower, upper = self.constraint_lower[:rows], self.constraint_upper[:rows]
+        centre = 0.5 * (lower + upper)
+        half = 0.5 * (upper - lower)
+        motion = np.concatenate([np.arange(t.offset, t.offset + t.n_variables) for t in self.tasks])
+        damping = 1e-6
+        for _ in range(max_iterations):
+            g = self.kinematic_constraint_function(x).full().ravel()[:rows]
+            if np.all((g >= lower) & (g <= upper)):
+                return x
+            violation = g - np.clip(g, centre - target * half, centre + target * half)
+            J = self.kinematic_jacobian_function(x).sparse()[:rows][:, motion].tocsc()
+            active = np.flatnonzero(violation != 0.0)
+            Ja = J[active]
+            A = (Ja.T @ Ja).toarray()
+            A[np.diag_indices_from(A)] += damping * (1.0 + np.diag(A))
+            x[motion] -= np.linalg.solve(A, Ja.T @ violation[active])
+        g = self.kinematic_constraint_function(x).full().ravel()[:rows]
+        missing = [self.constraint_names[i] for i in np.flatnonzero((g < lower) | (g > upper))]
+        if missing:
+            suggestion = {t.label: min(len(t.times), int(np.ceil(1.5 * t.n_control))) for t in self.tasks}
+            warnings.warn(
+                f"the initial motion cannot be fitted inside the band: {len(missing)} rows miss "
+                f"({', '.join(missing[:5])}{', ...' if len(missing) > 5 else ''}); try more control points "
+                f"(n_control: {suggestion})", RuntimeWarning, stacklevel=2,
+            )
+        return x
 
     @staticmethod
     def ineffective_joints(design: Design, task: ChainTranscription, q: np.ndarray, step: float = 1e-6,

@@ -16,6 +16,7 @@ from functools import partial
 
 import numpy as np
 
+from codesign_nlp.dynamics.chain import chain_frames
 from codesign_nlp.model.design import Design
 from codesign_nlp.nlp.base import ChainTranscription, Scenario
 from codesign_nlp.nlp.quadrature import gauss_rule
@@ -58,6 +59,16 @@ def band_times(times: np.ndarray, check_step: float | None) -> np.ndarray:
     grid = np.linspace(times[0], times[-1], max(int(np.ceil(duration / check_step - 1e-9)), 1) + 1)
     gap = np.abs(grid[:, None] - times[None, :]).min(axis=1)
     return grid[gap > 1e-9 * max(duration, 1.0)]
+
+
+def _orientation_target(spec, design0: Design, chain) -> np.ndarray:
+    """(3, 3) ``R_ref`` of a task's ``[tasks.orientation]``: given, or the tool's at ``motion.initial_q``."""
+    if spec.orientation.rotation is not None:
+        return np.asarray(spec.orientation.rotation, dtype=float)
+    q = np.zeros((1, len(chain)))
+    q[0, : len(spec.motion.initial_q)] = spec.motion.initial_q
+    pose = chain_frames(design0.screws(chain), q)[0, -1] @ design0.placement(spec.end_effector)
+    return pose[:3, :3]
 
 
 def _task_scenarios(problem, design0: Design, offset: int):
@@ -103,6 +114,8 @@ def _task_scenarios(problem, design0: Design, offset: int):
                 stance=np.zeros(N, dtype=bool), stance_samples=np.zeros(0, dtype=np.int64),
                 spline=spline, effort=effort, effort_basis=effort_basis, band_basis=band_basis,
                 band_reference=band_reference, reference_at=reference_at, band_margin=float(margin or 0.0),
+                orientation=None if spec.orientation is None else _orientation_target(spec, design0, chain),
+                orientation_tolerance=0.0 if spec.orientation is None else float(spec.orientation.tolerance),
             )
         )
         offset += chains[-1].n_variables

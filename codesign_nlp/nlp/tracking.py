@@ -8,6 +8,10 @@ Rows, per chain in chain order (sample-major, axis-minor; then joint-major):
   chain's band points between them (``tracking.check_step``;
   :attr:`ChainTranscription.band_basis
   <codesign_nlp.nlp.base.ChainTranscription.band_basis>`);
+* orientation (``[tasks.orientation]``), one row per point after its
+  position rows: ``(3 - trace(R_ref^T R)) / 2 = 1 - cos(theta) <= 1 -
+  cos(tolerance)``, ``R`` the end-effector's rotation in the base frame
+  (its columns from the positions of three points of the tool frame);
 * joint limits: ``lo_i <= q_i(t_j) <= hi_i`` where a limit is finite.
 
 The end-effector kinematics are one small CasADi SX function of ``(xi, q)``
@@ -34,7 +38,26 @@ from codesign_nlp.nlp.base import ChainTranscription
 __all__ = [
     "KinematicRows",
     "basis_window",
+    "orientation_error_casadi",
 ]
+
+
+def orientation_error_casadi(frames: dict, chain, end_effector: str, q, target: np.ndarray):
+    """``(3 - trace(R_ref^T R(q))) / 2 = 1 - cos(theta)``, symbolic (0 when the tool's rotation is ``R_ref``).
+
+    ``R``'s column k is ``p_k - p`` with ``p_k`` the position of the point one
+    metre along the tool frame's axis k (eq. A.3.11 applied to three points).
+    """
+    origin = chain_point_casadi(frames, chain, end_effector, q)
+    trace = 0.0
+    for k in range(3):
+        offset = np.eye(4)
+        offset[k, 3] = 1.0
+        shifted = dict(frames)
+        shifted["__axis__"] = frames[end_effector] @ ca.DM(offset)
+        column = chain_point_casadi(shifted, chain, "__axis__", q) - origin
+        trace = trace + ca.dot(ca.DM(target[:, k]), column)
+    return (3.0 - trace) / 2.0
 
 
 def basis_window(basis: np.ndarray, n_control: int) -> tuple[np.ndarray, int]:
@@ -58,6 +81,7 @@ class _ChainRows:
     lift: np.ndarray  # (P, nd + n, K) L_j
     columns: np.ndarray  # (P, K) x index of each local coordinate
     value_basis: np.ndarray  # (P, n_control) basis at the tracking points (samples, then band points)
+    n_outputs: int  # rows per point: tracked axes (+ 1 orientation row)
 
 
 class KinematicRows:
@@ -91,19 +115,34 @@ class KinematicRows:
             N, P, n = len(chain.times), value_basis.shape[0], chain.n_joints
             axes = list(chain.axes)
             q_s = ca.SX.sym("q", n)
-            point = chain_point_casadi(frames, chain.chain, chain.end_effector, q_s)
-            end_effector = ca.Function(f"end_effector_{chain.name}", [xi_s, q_s], [point[axes]])
+            point = chain_point_casadi(frames, chain.chain, chain.end_effector, q_s)[axes]
+            n_out = len(axes)
+            row_lower = [-(1.0 - chain.band_margin) * chain.tolerance] * n_out
+            row_upper = [(1.0 - chain.band_margin) * chain.tolerance] * n_out
+            if chain.orientation is not None:
+                point = ca.vertcat(
+                    point, orientation_error_casadi(frames, chain.chain, chain.end_effector, q_s, chain.orientation)
+                )
+                n_out += 1
+                row_lower.append(-1.0)  # 1 - cos(theta) >= 0 anyway
+                row_upper.append(1.0 - np.cos((1.0 - chain.band_margin) * chain.orientation_tolerance))
+            end_effector = ca.Function(f"end_effector_{chain.name}", [xi_s, q_s], [point])
             c = ca.reshape(x[chain.offset : chain.offset + chain.n_variables], n, chain.n_control)
             Q_all = ca.mtimes(c, ca.DM(sp.csc_matrix(value_basis.T)))  # (n, P) joint angles at the points
             Q = Q_all[:, :N]  # at the samples
-            positions = end_effector.map(P)(x[:n_design], Q_all)  # (len(axes), P)
-            g.append(ca.reshape(positions - ca.DM(reference[:, axes].T), len(axes) * P, 1))  # point-major
-            band = (1.0 - chain.band_margin) * chain.tolerance
-            lower.append(np.full(len(axes) * P, -band))
-            upper.append(np.full(len(axes) * P, band))
-            names += [f"{chain.name}.{label}.{'xyz'[a]}" for label in labels for a in axes]
-            self._chains.append(self._hessian_blocks(chain, value_basis, start, p1, xi_s, q_s, end_effector, row))
-            row += len(axes) * P
+            positions = end_effector.map(P)(x[:n_design], Q_all)  # (n_out, P)
+            targets = reference[:, axes].T
+            if chain.orientation is not None:
+                targets = np.vstack([targets, np.zeros((1, P))])
+            g.append(ca.reshape(positions - ca.DM(targets), n_out * P, 1))  # point-major
+            lower.append(np.tile(row_lower, P))
+            upper.append(np.tile(row_upper, P))
+            outputs = ["xyz"[a] for a in axes] + (["orientation"] if chain.orientation is not None else [])
+            names += [f"{chain.name}.{label}.{o}" for label in labels for o in outputs]
+            self._chains.append(
+                self._hessian_blocks(chain, value_basis, start, p1, xi_s, q_s, end_effector, row, n_out)
+            )
+            row += n_out * P
             if chain.joint_limits is not None:
                 for i, (lo, hi) in enumerate(chain.joint_limits):
                     if np.isfinite(lo) or np.isfinite(hi):
@@ -119,10 +158,10 @@ class KinematicRows:
         self.names = names
         self._scatter()
 
-    def _hessian_blocks(self, chain, value_basis, start, p1, xi_s, q_s, end_effector, row) -> _ChainRows:
+    def _hessian_blocks(self, chain, value_basis, start, p1, xi_s, q_s, end_effector, row, n_out) -> _ChainRows:
         """Per-point Hessian function of the chain's tracking rows and its lift to x."""
         N, n, nd = value_basis.shape[0], chain.n_joints, self.n_design
-        lam = ca.SX.sym("lam", len(chain.axes))
+        lam = ca.SX.sym("lam", n_out)
         z = ca.vertcat(xi_s, q_s)
         H = ca.densify(ca.hessian(ca.dot(lam, end_effector(xi_s, q_s)), z)[0])
         hessian = ca.Function(f"end_effector_hessian_{chain.name}", [xi_s, q_s, lam], [H]).map(N)
@@ -137,7 +176,7 @@ class KinematicRows:
             for i in range(n):
                 L[:, nd + i, nd + s * n + i] = B[:, s]
                 X[:, nd + s * n + i] = chain.offset + m_idx[:, s] * n + i
-        return _ChainRows(row, hessian, L, X, value_basis)
+        return _ChainRows(row, hessian, L, X, value_basis, n_out)
 
     def _scatter(self) -> None:
         """Fixed scatter of the per-sample blocks into the upper triangle (column-major keys)."""
@@ -169,7 +208,7 @@ class KinematicRows:
         for chain, block in zip(chains, self._chains):
             c = x[chain.offset : chain.offset + chain.n_variables].reshape(chain.n_control, chain.n_joints)
             q = block.value_basis @ c
-            N, na = q.shape[0], len(chain.axes)
+            N, na = q.shape[0], block.n_outputs
             lam_axes = lam[block.tracking_row : block.tracking_row + na * N].reshape(N, na)
             H = np.asarray(block.hessian(x[: self.n_design], q.T, lam_axes.T))  # (nz, nz N)
             nz = H.shape[0]

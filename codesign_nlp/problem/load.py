@@ -42,6 +42,7 @@ from pathlib import Path
 from typing import Any, Callable, Mapping, NoReturn, Sequence
 
 import numpy as np
+import pinocchio as pin
 
 from codesign_nlp.exceptions import CodesignError, DesignError, GaitError, InputShapeError, ProblemFileError
 from codesign_nlp.model.design import FRAME_KINDS, Design, design_from_pinocchio_model
@@ -74,6 +75,7 @@ from codesign_nlp.problem.spec import (
     LinkLengthVariableSpec,
     MotionSpec,
     ObjectiveSpec,
+    OrientationSpec,
     PolygonTrajectory,
     Problem,
     RobotSpec,
@@ -775,7 +777,8 @@ def _parse_trajectory(t: _Table, folder: Path) -> Any:
 # ------------------------------------------------------------------ tasks
 def _parse_task(t: _Table, design: Design, folder: Path) -> TaskSpec:
     t.check_keys(
-        ("name", "end_effector", "duration", "sample_step", "trajectory", "motion", "tracking"), " of a task"
+        ("name", "end_effector", "duration", "sample_step", "trajectory", "motion", "tracking", "orientation"),
+        " of a task",
     )
     name = t.string("name")
     end_effector = t.string("end_effector")
@@ -821,13 +824,40 @@ def _parse_task(t: _Table, design: Design, folder: Path) -> TaskSpec:
         tracking_table.fail("check_margin", f"must be < 1 (a fraction of the tolerance), got {check_margin!r}")
     tracking = TrackingSpec(tuple(a for a in AXES if a in axes), tolerance, check_step, check_margin)
 
-    task = TaskSpec(name, end_effector, duration, step, trajectory, motion, tracking)
+    orientation = _parse_orientation(t.table("orientation")) if "orientation" in t else None
+    task = TaskSpec(name, end_effector, duration, step, trajectory, motion, tracking, orientation)
     try:
         task.reference_positions()
         task.build_spline()
     except (CodesignError, ValueError) as error:
         t.fail("trajectory", f": {error}")
     return task
+
+
+def _parse_orientation(t: _Table) -> OrientationSpec:
+    """``[tasks.orientation]``: exactly one of ``rotation``, ``quaternion`` ([w, x, y, z]), ``keep = "initial"``."""
+    t.check_keys(("rotation", "quaternion", "keep", "tolerance"), " of [tasks.orientation]")
+    given = [k for k in ("rotation", "quaternion", "keep") if k in t]
+    if len(given) != 1:
+        t.fail(None, f"needs exactly one of 'rotation', 'quaternion' or 'keep', got {given or 'none'}")
+    rotation = None
+    if "rotation" in t:
+        R = np.array(t.matrix3("rotation"))
+        if not np.allclose(R @ R.T, np.eye(3), atol=1e-6) or np.linalg.det(R) < 0:
+            t.fail("rotation", "must be orthonormal with det +1 (tolerance 1e-6)")
+        rotation = tuple(map(tuple, R))
+    elif "quaternion" in t:
+        w, x, y, z = t.vector("quaternion", 4)
+        norm = math.sqrt(w * w + x * x + y * y + z * z)
+        if abs(norm - 1.0) > 1e-6:
+            t.fail("quaternion", f"must be a unit quaternion [w, x, y, z] (norm within 1e-6 of 1), got norm {norm!r}")
+        rotation = tuple(map(tuple, pin.Quaternion(w, x, y, z).toRotationMatrix()))
+    else:
+        t.string("keep", choices=("initial",))
+    tolerance = t.number("tolerance", gt=0.0)
+    if tolerance >= math.pi:
+        t.fail("tolerance", f"must be an angle below pi [rad], got {tolerance!r}")
+    return OrientationSpec(rotation, tolerance)
 
 
 # ---------------------------------------------------- objective, constraints

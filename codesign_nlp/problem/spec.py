@@ -76,6 +76,7 @@ __all__ = [
     "MotionSpec",
     "OBJECTIVE_KINDS",
     "ObjectiveSpec",
+    "OrientationSpec",
     "PolygonTrajectory",
     "Problem",
     "QUADRATURE_RULES",
@@ -509,6 +510,26 @@ class TrackingSpec:
 
 
 @dataclass(frozen=True)
+class OrientationSpec:
+    """``[tasks.orientation]``: the tool's orientation held within an angle.
+
+    The constraint is ``theta(t) <= tolerance`` with ``theta`` the angle of
+    ``R_ref^T R(t)`` (``R`` the end-effector frame's rotation in the base
+    frame), imposed as ``(3 - trace(R_ref^T R)) / 2 = 1 - cos(theta) <= 1 -
+    cos(tolerance)`` on the same points as the position band.
+
+    Attributes:
+        rotation: ``R_ref`` as rows (from ``rotation`` or ``quaternion``), or
+            None: keep the orientation the tool has at ``motion.initial_q`` in
+            the initial design (``keep = "initial"``).
+        tolerance: Largest angle [rad], > 0.
+    """
+
+    rotation: tuple[tuple[float, ...], ...] | None
+    tolerance: float
+
+
+@dataclass(frozen=True)
 class TaskSpec:
     """One ``[[tasks]]`` entry: an end-effector path, its sampling and motion.
 
@@ -531,6 +552,7 @@ class TaskSpec:
     trajectory: CircleTrajectory | PolygonTrajectory | CsvTrajectory
     motion: MotionSpec = MotionSpec()
     tracking: TrackingSpec = TrackingSpec()
+    orientation: OrientationSpec | None = None
 
     @property
     def n_samples(self) -> int:
