@@ -680,3 +680,40 @@ def test_orientation_rows_and_jacobian_match_an_independent_rotation(tmp_path):
     v = np.random.default_rng(4).standard_normal(n)
     Hv = directional_difference(lambda y: nlp.constraint_jacobian(y).T @ lam, x, v, 1e-5)
     assert np.abs(H @ v - Hv).max() < 1e-5 * max(1.0, np.abs(Hv).max())
+
+
+def _gauss_small_2r(tmp_path, tolerance: str, n_control: str):
+    text = SMALL_2R.replace('quadrature = "samples"\n', "").replace("tolerance = 1e-3", f"tolerance = {tolerance}")
+    return CodesignNLP(load_problem(write_small_2r(tmp_path, text.replace("n_control = 8", f"n_control = {n_control}"))))
+
+
+def test_feasible_start_fits_the_motion_inside_the_band(tmp_path):
+    """On a Gauss-rule file whose least-squares fit leaves the band, the refined start satisfies every row."""
+    nlp = _gauss_small_2r(tmp_path, "3e-3", "8")
+    nlp.feasible_start = False
+    raw = nlp.initial_guess()
+    nlp.feasible_start = True
+    fitted = nlp.initial_guess()
+    assert nlp.constraint_violation(raw) > 1e-4
+    assert nlp.constraint_violation(fitted) == 0.0
+    assert np.array_equal(nlp.design_values(fitted), nlp.design_values(raw))
+
+
+def test_feasible_start_names_the_rows_it_cannot_fit(tmp_path):
+    """A band too narrow for the control points warns with the missing rows and a suggested n_control."""
+    nlp = _gauss_small_2r(tmp_path, "1e-4", "8")
+    with pytest.warns(RuntimeWarning, match=r"cannot be fitted inside the band: \d+ rows miss \(circle\.tracking.*"
+                                            r"n_control: \{'circle': 11\}"):
+        nlp.initial_guess()
+
+
+def test_dense_orientation_error_is_the_largest_angle(tmp_path):
+    """orientation_max_dense is the arccos of the orientation row's largest value at the band points and samples or
+    above it (the dense grid holds them all)."""
+    nlp = CodesignNLP(load_problem(write_small_2r(tmp_path, ORIENTED_3R)))
+    x = _random_point(nlp, seed=31)
+    rows = [i for i, n in enumerate(nlp.constraint_names) if n.endswith(".orientation")]
+    at_samples = float(np.arccos(1.0 - nlp.constraints(x)[rows].max()))
+    assert nlp.orientation_max_dense(x) >= at_samples - 1e-9
+    plain = CodesignNLP(load_problem(write_small_2r(tmp_path, SMALL_2R)))
+    assert plain.orientation_max_dense(plain.initial_guess()) is None

@@ -319,11 +319,12 @@ class CodesignNLP:
     def fit_inside_band(self, x: np.ndarray, max_iterations: int = 30, target: float = 0.5) -> np.ndarray:
         """Refine the control points until every kinematic row holds (the design and forces unchanged).
 
-        Gauss-Newton with Levenberg damping on the violation of the narrowed
-        bounds ``v = g - clip(g, c - target h, c + target h)`` (``c``, ``h``
-        the centre and half-width of each row's bounds; tracking, orientation
-        and joint-limit rows), stopping as soon as every row is inside its
-        own bounds.
+        Levenberg-Marquardt on the violation of the narrowed bounds ``v = g -
+        clip(g, z + target (lo - z), z + target (hi - z))`` with ``z`` the
+        bound nearest to 0 (0 itself for tracking and orientation rows), over
+        the tracking, orientation and joint-limit rows; a step is taken only
+        if it lowers ``|v|``, and the refinement stops as soon as every row is
+        inside its own bounds.
 
         Returns:
             The refined x. Warns (``RuntimeWarning``) naming the rows that
@@ -333,21 +334,34 @@ class CodesignNLP:
         x = np.array(x, dtype=float)
         rows = self.kinematic_rows.n_rows
         lower, upper = self.constraint_lower[:rows], self.constraint_upper[:rows]
-        centre = 0.5 * (lower + upper)
-        half = 0.5 * (upper - lower)
+        zero = np.clip(0.0, lower, upper)
+        narrow_lower, narrow_upper = zero + target * (lower - zero), zero + target * (upper - zero)
         motion = np.concatenate([np.arange(t.offset, t.offset + t.n_variables) for t in self.tasks])
+        def violation_at(y):
+            g = self.kinematic_constraint_function(y).full().ravel()[:rows]
+            return g, g - np.clip(g, narrow_lower, narrow_upper)
+
         damping = 1e-6
+        g, violation = violation_at(x)
         for _ in range(max_iterations):
-            g = self.kinematic_constraint_function(x).full().ravel()[:rows]
             if np.all((g >= lower) & (g <= upper)):
                 return x
-            violation = g - np.clip(g, centre - target * half, centre + target * half)
             J = self.kinematic_jacobian_function(x).sparse()[:rows][:, motion].tocsc()
             active = np.flatnonzero(violation != 0.0)
             Ja = J[active]
             A = (Ja.T @ Ja).toarray()
-            A[np.diag_indices_from(A)] += damping * (1.0 + np.diag(A))
-            x[motion] -= np.linalg.solve(A, Ja.T @ violation[active])
+            b = Ja.T @ violation[active]
+            merit = float(violation @ violation)
+            while damping < 1e6:  # Levenberg-Marquardt: accept a step only if the violation decreases
+                trial = x.copy()
+                trial[motion] -= np.linalg.solve(A + damping * np.diag(1.0 + np.diag(A)), b)
+                g_trial, v_trial = violation_at(trial)
+                if float(v_trial @ v_trial) < merit:
+                    x, g, violation, damping = trial, g_trial, v_trial, max(damping / 10.0, 1e-9)
+                    break
+                damping *= 10.0
+            else:
+                break
         g = self.kinematic_constraint_function(x).full().ravel()[:rows]
         missing = [self.constraint_names[i] for i in np.flatnonzero((g < lower) | (g > upper))]
         if missing:
@@ -362,7 +376,8 @@ class CodesignNLP:
     @staticmethod
     def ineffective_joints(design: Design, task: ChainTranscription, q: np.ndarray, step: float = 1e-6,
                            threshold: float = 1e-9) -> list[str]:
-        """Joints whose column of the tracked-axis position Jacobian ``dp_a/dq_i`` is zero at every sample.
+        """Joints whose column of the tracked-axis position Jacobian ``dp_a/dq_i`` is zero at every sample
+        (none when the chain's orientation is tracked).
 
         Args:
             design: The design.
@@ -371,6 +386,8 @@ class CodesignNLP:
             step: Central-difference step [rad].
             threshold: Largest ``|dp_a/dq_i|`` [m/rad] still counted as zero.
         """
+        if task.orientation is not None:  # every revolute joint turns the tool
+            return []
         screws = design.screws(task.chain)
         tip = np.append(design[task.end_effector].position, 1.0)
         axes = list(task.axes)
@@ -938,6 +955,22 @@ class CodesignNLP:
         frames = chain_frames(design.screws(task.chain), basis[0] @ self.control_points(x, task))
         p = (frames[:, -1] @ np.append(design[task.end_effector].position, 1.0))[:, :3]
         return (p - np.asarray(task.reference_at(points.times), dtype=float))[:, list(task.axes)]
+
+    def orientation_max_dense(self, x: np.ndarray) -> float | None:
+        """Largest angle of ``R_ref^T R`` on the dense grid over the chains whose orientation is tracked [rad]
+        (None without any)."""
+        worst = None
+        design = self.design(x)
+        for task in self.tasks:
+            entry = self._rule_basis(task, "dense")
+            if task.orientation is None or entry is None:
+                continue
+            q = entry[1][0] @ self.control_points(x, task)
+            R = (chain_frames(design.screws(task.chain), q)[:, -1] @ design.placement(task.end_effector))[:, :3, :3]
+            cosine = (np.einsum("ji,nji->n", task.orientation, R) - 1.0) / 2.0
+            largest = float(np.arccos(np.clip(cosine, -1.0, 1.0)).max())
+            worst = largest if worst is None else max(worst, largest)
+        return worst
 
     def tracking_max_dense(self, x: np.ndarray) -> tuple[float | None, bool | None]:
         """Largest tracked-axis error on the dense grid over all chains [m], and whether every chain's dense

@@ -80,7 +80,8 @@ def result_record(problem, nlp, result, x_initial: np.ndarray) -> dict:
     exist at the samples only), ``effort_quadrature`` (the rule of
     ``effort_final``), ``regularization_final`` (apart from the effort),
     ``tracking_max_dense_m`` (largest tracked-axis error on the dense grid
-    [m], None for legs) and ``tracking_dense_within_band``; a
+    [m], None for legs), ``tracking_dense_within_band`` and
+    ``orientation_max_dense_rad`` (None without ``[tasks.orientation]``); a
     ``RuntimeWarning`` when the dense error leaves the band.
     """
     names = list(nlp.parametrization.names)
@@ -115,6 +116,7 @@ def result_record(problem, nlp, result, x_initial: np.ndarray) -> dict:
         "regularization_final": nlp.regularization_term(x) if finite else None,
         "tracking_max_dense_m": dense_error,
         "tracking_dense_within_band": within,
+        "orientation_max_dense_rad": nlp.orientation_max_dense(x) if finite else None,
     })
     if within is False:
         warnings.warn(f"{problem.name}: the end-effector leaves its tracking band between the samples (largest "
