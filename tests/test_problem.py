@@ -821,3 +821,43 @@ def test_unit_quaternion_gives_its_rotation(tmp_path):
     orientation = load_problem(write_small_2r(tmp_path, text)).tasks[0].orientation
     assert np.allclose(orientation.rotation, [[0, -1, 0], [1, 0, 0], [0, 0, 1]], atol=1e-12)
     assert orientation.tolerance == 0.1
+
+
+PANDA = '''
+name = "panda"
+[robot]
+model = "panda"
+end_effectors = ["panda_hand_tcp"]
+locked_joints = LOCKED
+[robot.design_rule]
+kind = "model_inertia"
+[[tasks]]
+name = "hold"
+end_effector = "panda_hand_tcp"
+duration = 1.0
+sample_step = 0.5
+[tasks.trajectory]
+kind = "line"
+start = [0.307, 0.0, 0.487]
+end = [0.307, 0.0, 0.487]
+[tasks.motion]
+n_control = 3
+degree = 2
+initial_q = [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785]
+'''
+
+
+def test_locked_joints_remove_the_grippers_prismatic_fingers(tmp_path):
+    """robot.locked_joints fixes the Panda's finger joints, leaving its 7 revolute joints as the design's joints."""
+    path = tmp_path / "panda.toml"
+    path.write_text(PANDA.replace("LOCKED", '["panda_finger_joint1", "panda_finger_joint2"]'))
+    design = load_problem(path).build_design()
+    assert design.joint_names == tuple(f"panda_joint{k}" for k in range(1, 8))
+
+
+def test_an_unknown_locked_joint_is_named(tmp_path):
+    """A locked joint the model does not have is a ProblemFileError naming robot.locked_joints."""
+    path = tmp_path / "panda.toml"
+    path.write_text(PANDA.replace("LOCKED", '["panda_finger_joint1", "no_such_joint"]'))
+    with pytest.raises(ProblemFileError, match=r"robot\.locked_joints.*no_such_joint"):
+        load_problem(path)

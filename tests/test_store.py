@@ -8,10 +8,12 @@ import numpy as np
 import pytest
 
 import codesign_nlp.results as results
+from codesign_nlp.app.pipeline import solve_file
 from codesign_nlp.exceptions import CodesignError
 from codesign_nlp.io import write_json_atomic, write_npz_atomic
 from codesign_nlp.results.store import DESIGN_LABELS, load_result
 from result_folders import translation, write_two_r_result
+from small_problems import write_small_2r
 
 
 @pytest.fixture(scope="module")
@@ -89,3 +91,16 @@ def test_placements_that_do_not_fit_raise(result_dir, tmp_path):
     arrays["frame_names"] = np.array(["base", "a", "b", "c"])
     with pytest.raises(CodesignError, match="differ from the problem's frames"):
         load_result(_copy(result_dir, tmp_path / "other_names", arrays=arrays))
+
+
+def test_result_record_reports_every_quadrature_and_the_dense_tracking(tmp_path):
+    """result.json has effort_samples (= effort_final on the sample rule), effort_gauss, effort_dense and the dense
+    tracking error, equal to the NLP's own figures."""
+    outcome = solve_file(write_small_2r(tmp_path), "ipopt", overrides={"print_level": 0})
+    record, nlp, x = outcome.record, outcome.nlp, outcome.result.x
+    assert record["effort_quadrature"] == "samples"
+    assert record["effort_samples"] == pytest.approx(record["effort_final"], rel=1e-12)
+    assert record["effort_gauss"] == pytest.approx(nlp.effort_by_rule(x, "gauss"), rel=1e-12)
+    assert record["effort_dense"] == pytest.approx(record["effort_gauss"], rel=1e-3)
+    assert record["tracking_max_dense_m"] == pytest.approx(nlp.tracking_max_dense(x)[0], rel=1e-12)
+    assert record["regularization_final"] == 0.0 and record["orientation_max_dense_rad"] is None

@@ -494,7 +494,8 @@ def _parse_frames(t: _Table) -> tuple[tuple[FrameSpec, ...], Design]:
 
 def _parse_robot(t: _Table, folder: Path) -> tuple[RobotSpec, Design]:
     t.check_keys(
-        ("frames", "model", "urdf", "end_effectors", "floating_base", "design_rule", "trunk"), " of [robot]"
+        ("frames", "model", "urdf", "end_effectors", "floating_base", "design_rule", "trunk", "locked_joints"),
+        " of [robot]"
     )
     sources = [k for k in ("frames", "model", "urdf") if k in t]
     if len(sources) != 1:
@@ -504,14 +505,18 @@ def _parse_robot(t: _Table, folder: Path) -> tuple[RobotSpec, Design]:
     model_name = None
     urdf = None
     end_effectors: tuple[str, ...] = ()
+    locked: tuple[str, ...] = ()
     floating_given = t.boolean("floating_base", None)
     floating = bool(floating_given)
     if source == "frames":
         if "end_effectors" in t:
             t.fail("end_effectors", "is only used with 'model' or 'urdf' (inline frames have kind = \"end_effector\")")
+        if "locked_joints" in t:
+            t.fail("locked_joints", "is only used with 'model' or 'urdf'")
         frames, design = _parse_frames(t)
     else:
         end_effectors = t.strings("end_effectors", ())
+        locked = t.strings("locked_joints", ())
         if source == "model":
             model_name = t.string("model")
             reference = model_name
@@ -522,9 +527,13 @@ def _parse_robot(t: _Table, folder: Path) -> tuple[RobotSpec, Design]:
                 t.fail("urdf", f"'{urdf_text}' does not exist (resolved to {urdf})")
             reference = str(urdf)
         try:
-            model = load_robot_model(source, reference, floating and source == "urdf")
+            load_robot_model(source, reference, floating and source == "urdf")
         except Exception as error:  # example-robot-data / URDF parser errors
             t.fail(source, f"cannot be loaded: {error}")
+        try:
+            model = load_robot_model(source, reference, floating and source == "urdf", locked)
+        except KeyError as error:
+            t.fail("locked_joints", f": {error.args[0]}")
         if has_free_flyer(model):
             if floating_given is False:
                 t.fail("floating_base", f"is false but the model '{reference}' has a free-flyer root joint")
@@ -541,7 +550,7 @@ def _parse_robot(t: _Table, folder: Path) -> tuple[RobotSpec, Design]:
             t.fail("trunk", "is only used with a floating base (floating_base = true)")
         trunk = _parse_trunk(t.table("trunk"))
     rule = _parse_design_rule(t, source, design)
-    spec = RobotSpec(source, frames, model_name, urdf, end_effectors, floating, rule, trunk)
+    spec = RobotSpec(source, frames, model_name, urdf, end_effectors, floating, rule, trunk, locked)
     return spec, design
 
 

@@ -214,7 +214,8 @@ DESIGN_RULE_KINDS = tuple(_DESIGN_RULE_BUILDERS)
 
 
 @functools.lru_cache(maxsize=16)
-def load_robot_model(source: str, reference: str, floating_base: bool) -> pin.Model:
+def load_robot_model(source: str, reference: str, floating_base: bool,
+                     locked_joints: tuple[str, ...] = ()) -> pin.Model:
     """Pinocchio model of an example-robot-data name or a URDF path (cached).
 
     Args:
@@ -222,12 +223,25 @@ def load_robot_model(source: str, reference: str, floating_base: bool) -> pin.Mo
             ``"urdf"`` (``reference`` is a file path).
         reference: The name or path.
         floating_base: Put a free-flyer root under a URDF robot.
+        locked_joints: Joints fixed at the neutral configuration
+            (``pinocchio.buildReducedModel``).
+
+    Raises:
+        KeyError: a locked joint the model does not have.
     """
     if source == "model":
-        return example_robot_data.load(reference).model
-    if floating_base:
-        return pin.buildModelFromUrdf(reference, pin.JointModelFreeFlyer())
-    return pin.buildModelFromUrdf(reference)
+        model = example_robot_data.load(reference).model
+    elif floating_base:
+        model = pin.buildModelFromUrdf(reference, pin.JointModelFreeFlyer())
+    else:
+        model = pin.buildModelFromUrdf(reference)
+    if not locked_joints:
+        return model
+    missing = [name for name in locked_joints if not model.existJointName(name)]
+    if missing:
+        raise KeyError(f"no joint {missing[0]!r} in the model")
+    ids = [model.getJointId(name) for name in locked_joints]
+    return pin.buildReducedModel(model, ids, pin.neutral(model))
 
 
 def has_free_flyer(model: pin.Model) -> bool:
@@ -249,6 +263,8 @@ class RobotSpec:
         floating_base: The base is a free-flyer.
         design_rule: The inertia rule.
         trunk: Floating-base body (or None).
+        locked_joints: Model joints fixed at the neutral configuration
+            (model/urdf; e.g. a gripper's prismatic fingers).
     """
 
     source: str
@@ -259,10 +275,11 @@ class RobotSpec:
     floating_base: bool
     design_rule: DesignRuleSpec
     trunk: TrunkSpec | None
+    locked_joints: tuple[str, ...] = ()
 
     def _model_design(self) -> tuple[Design, dict[str, pin.Inertia], pin.Inertia | None]:
         reference = self.model if self.source == "model" else str(self.urdf)
-        model = load_robot_model(self.source, reference, self.floating_base)
+        model = load_robot_model(self.source, reference, self.floating_base, self.locked_joints)
         return design_from_pinocchio_model(model, self.end_effectors)
 
     def build_design(self) -> Design:
