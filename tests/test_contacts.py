@@ -105,3 +105,20 @@ def test_forces_are_zero_in_swing_and_bounded_below_in_stance(leg):
         block = slice(chain.force_offset, chain.force_offset + chain.n_forces)
         np.testing.assert_array_equal(lower[block].reshape(-1, 3), np.tile([-np.inf, -np.inf, 0.0], (len(chain.stance_samples), 1)))
         assert np.all(np.isinf(upper[block]))
+
+
+
+def test_force_jump_counts_lift_off_and_touch_down(leg):
+    """The largest force jump is the largest |f(t_j) - f(t_j-1)| with swing samples at zero force."""
+    nlp = leg[0]
+    x = nlp.initial_guess()
+    expected = 0.0
+    for task in nlp.tasks:
+        f = np.zeros((len(task.times), 3))
+        f[task.stance_samples] = x[task.force_offset : task.force_offset + task.n_forces].reshape(-1, 3)
+        expected = max(expected, float(np.linalg.norm(np.diff(f, axis=0), axis=1).max()))
+    assert nlp.metrics(x)["force_jump_max_n"] == pytest.approx(expected, rel=1e-12)
+    lift_off = [task for task in nlp.tasks if not task.stance.all()][0]
+    last = np.flatnonzero(lift_off.stance[:-1] & ~lift_off.stance[1:])[0]
+    k = list(lift_off.stance_samples).index(last)
+    assert expected >= np.linalg.norm(x[lift_off.force_offset + 3 * k : lift_off.force_offset + 3 * k + 3])

@@ -173,6 +173,13 @@ class ContactForces:
                     row += 1
         return sp.csc_matrix((vals, (rows, cols)), shape=(row, self.n_variables)), names
 
+    def force_jump(self, x: np.ndarray) -> float:
+        """Largest change of a foot's force between consecutive samples [N], swing counted as zero force (so
+        the jumps at lift-off and touch-down are included)."""
+        jumps = [np.linalg.norm(np.diff(self.forces(x, chain), axis=0), axis=1).max(initial=0.0)
+                 for chain in self.chains]
+        return float(max(jumps, default=0.0))
+
     def friction_margin(self, x: np.ndarray) -> float:
         """Least of ``f_z`` and ``mu f_z - |f_x|``, ``mu f_z - |f_y|`` over all stance samples [N] (>= 0: inside)."""
         mu = self.friction_coefficient

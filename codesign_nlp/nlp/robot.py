@@ -998,12 +998,13 @@ class CodesignNLP:
     def metric_names(self) -> tuple[str, ...]:
         """Keys of :meth:`metrics`."""
         return (("base_equation_residual_max",) if self.trunk_equations else ()) + (
-            ("friction_margin_min_n",) if self.contacts is not None else ()
+            ("friction_margin_min_n", "force_jump_max_n") if self.contacts is not None else ()
         )
 
     def metrics(self, x: np.ndarray) -> dict:
-        """Figures of the components at x: the largest trunk-equation residual [N, N m] and the
-        smallest friction margin [N] (empty for a robot without them)."""
+        """Figures of the components at x: the largest trunk-equation residual [N, N m], the
+        smallest friction margin [N] and the largest force change between consecutive samples
+        (lift-off and touch-down included) [N] (empty for a robot without them)."""
         out = {}
         if self.trunk_equations:
             out["base_equation_residual_max"] = float(
@@ -1011,4 +1012,5 @@ class CodesignNLP:
             )
         if self.contacts is not None:
             out["friction_margin_min_n"] = self.friction_margin(x)
+            out["force_jump_max_n"] = self.contacts.force_jump(x)
         return out
