@@ -861,3 +861,16 @@ def test_an_unknown_locked_joint_is_named(tmp_path):
     path.write_text(PANDA.replace("LOCKED", '["panda_finger_joint1", "no_such_joint"]'))
     with pytest.raises(ProblemFileError, match=r"robot\.locked_joints.*no_such_joint"):
         load_problem(path)
+
+
+def test_barrier_settings_reach_ipopt_and_bad_values_are_named():
+    """mu_strategy, nlp_scaling_method and bound_push are passed to Ipopt; bad values name the field."""
+    options = SolverSettings(mu_strategy="adaptive", bound_push=1e-5).ipopt_options()
+    assert (options["mu_strategy"], options["nlp_scaling_method"], options["bound_push"]) == (
+        "adaptive", "gradient-based", 1e-5)
+    with pytest.raises(SolverError, match="SolverSettings.mu_strategy must be one of"):
+        SolverSettings(mu_strategy="probing")
+    with pytest.raises(SolverError, match="SolverSettings.nlp_scaling_method must be one of"):
+        SolverSettings(nlp_scaling_method="equilibration-based")
+    with pytest.raises(SolverError, match="SolverSettings.bound_push must be > 0"):
+        SolverSettings(bound_push=0.0)

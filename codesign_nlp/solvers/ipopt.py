@@ -264,6 +264,7 @@ class IpoptSolver:
             "ipopt.print_level": int(s.print_level),
             "ipopt.linear_solver": s.linear_solver,
             "print_time": False,
+            **{f"ipopt.{key}": value for key, value in s.barrier_options().items()},
         }
         options.update(self.extra_options)
         lower, upper = nlp.bounds()

@@ -33,11 +33,15 @@ from codesign_nlp.exceptions import SolverError
 __all__ = [
     "HESSIANS",
     "LINEAR_SOLVERS",
+    "MU_STRATEGIES",
+    "SCALING_METHODS",
     "SolverSettings",
 ]
 
 HESSIANS = ("gauss-newton", "lbfgs")
 LINEAR_SOLVERS = ("mumps", "spral")
+MU_STRATEGIES = ("monotone", "adaptive")
+SCALING_METHODS = ("gradient-based", "none")
 _HSL_SOLVERS = ("ma27", "ma57", "ma77", "ma86", "ma97", "pardiso", "pardisomkl", "wsmp")
 
 
@@ -62,6 +66,14 @@ class SolverSettings:
         pg_max_iterations: Projected gradient: iteration limit >= 1.
         pg_relative_decrease: Projected gradient: stop when the objective
             decreases by less than this fraction in an iteration, >= 0.
+        mu_strategy: Ipopt ``mu_strategy``, ``"monotone"`` (Ipopt's default,
+            kept: see README for the measurement) or ``"adaptive"``.
+        nlp_scaling_method: Ipopt ``nlp_scaling_method``,
+            ``"gradient-based"`` (Ipopt's default: every function scaled so
+            that its gradient at x0 is at most 100 in norm) or ``"none"``
+            (``equilibration-based`` needs HSL's MC19, not in the wheel).
+        bound_push: Ipopt ``bound_push`` > 0 (default 0.01): how far x0 is
+            pushed inside the variable bounds.
 
     Raises:
         SolverError: a value of the wrong type or out of range (message names
@@ -78,6 +90,9 @@ class SolverSettings:
     step_size: float = 1.0
     pg_max_iterations: int = 200
     pg_relative_decrease: float = 1e-8
+    mu_strategy: str = "monotone"
+    nlp_scaling_method: str = "gradient-based"
+    bound_push: float = 0.01
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
@@ -137,6 +152,15 @@ class SolverSettings:
             "linear_solver": self.linear_solver,
             "print_level": self.print_level,
             "hessian_approximation": "exact" if self.hessian == "gauss-newton" else "limited-memory",
+            **self.barrier_options(),
+        }
+
+    def barrier_options(self) -> dict[str, Any]:
+        """``mu_strategy``, ``nlp_scaling_method`` and ``bound_push`` as Ipopt options."""
+        return {
+            "mu_strategy": self.mu_strategy,
+            "nlp_scaling_method": self.nlp_scaling_method,
+            "bound_push": self.bound_push,
         }
 
 
@@ -151,4 +175,7 @@ _RULES: dict[str, tuple[type, Any, str]] = {
     "step_size": (float, lambda v: v > 0, "must be > 0"),
     "pg_max_iterations": (int, lambda v: v >= 1, "must be >= 1"),
     "pg_relative_decrease": (float, lambda v: v >= 0, "must be >= 0"),
+    "mu_strategy": (str, lambda v: v in MU_STRATEGIES, f"must be one of {list(MU_STRATEGIES)}"),
+    "nlp_scaling_method": (str, lambda v: v in SCALING_METHODS, f"must be one of {list(SCALING_METHODS)}"),
+    "bound_push": (float, lambda v: v > 0, "must be > 0"),
 }
