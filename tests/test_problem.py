@@ -35,8 +35,9 @@ from codesign_nlp.problem import (
     load_transcription_options,
 )
 from codesign_nlp.problem.load import DESIGN_VARIABLE_KINDS, TRAJECTORY_KINDS
-from codesign_nlp.problem.spec import DESIGN_RULE_KINDS
+from codesign_nlp.problem.spec import DEFAULT_REGULARIZATION, DESIGN_RULE_KINDS
 from codesign_nlp.solvers.settings import SolverSettings
+from small_problems import LEGS_FILE, SMALL_2R, write_small_2r
 
 ROOT = Path(__file__).resolve().parents[1]
 SHIPPED = ROOT / "problems" / "planar_2r_three_tasks.toml"
@@ -831,3 +832,127 @@ def test_unreachable_target_reports_the_geometric_closest_distance(tmp_path):
     expected = np.hypot(0.2, 2.5) - 2.0
     with pytest.raises(UnreachableTaskError, match=rf"closest distance {expected:.3g} m"):
         load_and_transcribe(path)
+
+
+# ------------------------------------------------- objective quadrature, regularisation, band
+@pytest.mark.parametrize(
+    "edit, key",
+    [
+        ('quadrature = "samples"', "objective.quadrature"),
+        ("regularization = 0.0", "objective.regularization"),
+    ],
+)
+def test_bad_objective_keys_are_named(tmp_path, edit, key):
+    """An unknown quadrature rule or a negative regularisation is a ProblemFileError naming the key."""
+    bad = {"objective.quadrature": 'quadrature = "simpson"', "objective.regularization": "regularization = -1e-6"}
+    text = SMALL_2R.replace(edit, bad[key])
+    with pytest.raises(ProblemFileError, match=key.replace(".", r"\.")):
+        load_problem(write_small_2r(tmp_path, text))
+
+
+def test_a_file_without_the_quadrature_key_gets_gauss(tmp_path):
+    """Without objective.quadrature a task file uses the Gauss rule and the default regularisation."""
+    text = SMALL_2R.replace('quadrature = "samples"\nregularization = 0.0\n', "")
+    problem = load_problem(write_small_2r(tmp_path, text))
+    assert problem.objective.quadrature == "gauss"
+    assert problem.objective.regularization == DEFAULT_REGULARIZATION
+
+
+@pytest.mark.parametrize(
+    "line, key",
+    [("check_step = 0.5", "check_step"), ("check_step = 0.0", "check_step"), ("check_margin = 1.0", "check_margin")],
+)
+def test_bad_band_keys_are_named(tmp_path, line, key):
+    """A check step above the sample step or <= 0, or a margin >= 1, is a ProblemFileError naming the key."""
+    text = SMALL_2R.replace("tolerance = 1e-3\n", f"tolerance = 1e-3\n{line}\n", 1)
+    with pytest.raises(ProblemFileError, match=rf"tracking\.{key}"):
+        load_problem(write_small_2r(tmp_path, text))
+
+
+def test_gait_files_reject_the_gauss_rule(tmp_path):
+    """A [gait] file asking for quadrature = "gauss" is a ProblemFileError naming objective.quadrature."""
+    text = LEGS_FILE.read_text().replace('quadrature = "samples"', 'quadrature = "gauss"')
+    path = tmp_path / "legs.toml"
+    path.write_text(text)
+    with pytest.raises(ProblemFileError, match=r"objective\.quadrature"):
+        load_problem(path)
+
+
+@pytest.mark.parametrize(
+    "block, key",
+    [
+        ("quaternion = [1.0, 0.1, 0.0, 0.0]\ntolerance = 0.1", "quaternion"),
+        ("keep = \"initial\"\ntolerance = 0.0", "tolerance"),
+        ("keep = \"initial\"\ntolerance = -0.1", "tolerance"),
+        ("rotation = [[1, 0, 0], [0, 1, 0], [0, 0, 2]]\ntolerance = 0.1", "rotation"),
+        ("tolerance = 0.1", "orientation"),
+    ],
+)
+def test_bad_orientation_input_is_named(tmp_path, block, key):
+    """A non-unit quaternion, a tolerance <= 0, a non-rotation or no target: a ProblemFileError naming the key."""
+    text = SMALL_2R.replace("[objective]", f"[tasks.orientation]\n{block}\n\n[objective]")
+    with pytest.raises(ProblemFileError, match=key):
+        load_problem(write_small_2r(tmp_path, text))
+
+
+def test_unit_quaternion_gives_its_rotation(tmp_path):
+    """quaternion = [w, x, y, z] of 90 degrees about z is the rotation matrix of that turn."""
+    c = float(np.sqrt(0.5))
+    text = SMALL_2R.replace("[objective]", f"[tasks.orientation]\nquaternion = [{c}, 0.0, 0.0, {c}]\n"
+                                           "tolerance = 0.1\n\n[objective]")
+    orientation = load_problem(write_small_2r(tmp_path, text)).tasks[0].orientation
+    assert np.allclose(orientation.rotation, [[0, -1, 0], [1, 0, 0], [0, 0, 1]], atol=1e-12)
+    assert orientation.tolerance == 0.1
+
+
+PANDA = '''
+name = "panda"
+[robot]
+model = "panda"
+end_effectors = ["panda_hand_tcp"]
+locked_joints = LOCKED
+[robot.design_rule]
+kind = "model_inertia"
+[[tasks]]
+name = "hold"
+end_effector = "panda_hand_tcp"
+duration = 1.0
+sample_step = 0.5
+[tasks.trajectory]
+kind = "line"
+start = [0.307, 0.0, 0.487]
+end = [0.307, 0.0, 0.487]
+[tasks.motion]
+n_control = 3
+degree = 2
+initial_q = [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785]
+'''
+
+
+def test_locked_joints_remove_the_grippers_prismatic_fingers(tmp_path):
+    """robot.locked_joints fixes the Panda's finger joints, leaving its 7 revolute joints as the design's joints."""
+    path = tmp_path / "panda.toml"
+    path.write_text(PANDA.replace("LOCKED", '["panda_finger_joint1", "panda_finger_joint2"]'))
+    design = load_problem(path).build_design()
+    assert design.joint_names == tuple(f"panda_joint{k}" for k in range(1, 8))
+
+
+def test_an_unknown_locked_joint_is_named(tmp_path):
+    """A locked joint the model does not have is a ProblemFileError naming robot.locked_joints."""
+    path = tmp_path / "panda.toml"
+    path.write_text(PANDA.replace("LOCKED", '["panda_finger_joint1", "no_such_joint"]'))
+    with pytest.raises(ProblemFileError, match=r"robot\.locked_joints.*no_such_joint"):
+        load_problem(path)
+
+
+def test_barrier_settings_reach_ipopt_and_bad_values_are_named():
+    """mu_strategy, nlp_scaling_method and bound_push are passed to Ipopt; bad values name the field."""
+    options = SolverSettings(mu_strategy="adaptive", bound_push=1e-5).ipopt_options()
+    assert (options["mu_strategy"], options["nlp_scaling_method"], options["bound_push"]) == (
+        "adaptive", "gradient-based", 1e-5)
+    with pytest.raises(SolverError, match="SolverSettings.mu_strategy must be one of"):
+        SolverSettings(mu_strategy="probing")
+    with pytest.raises(SolverError, match="SolverSettings.nlp_scaling_method must be one of"):
+        SolverSettings(nlp_scaling_method="equilibration-based")
+    with pytest.raises(SolverError, match="SolverSettings.bound_push must be > 0"):
+        SolverSettings(bound_push=0.0)

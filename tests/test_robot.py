@@ -18,6 +18,7 @@ import scipy.linalg
 import scipy.sparse as sp
 from scipy.interpolate import BSpline
 
+from codesign_nlp.dynamics.chain import chain_frames
 from codesign_nlp.exceptions import InputShapeError, UnreachableTaskError
 from codesign_nlp.model.spatial import MIRROR_XZ
 from codesign_nlp.nlp.options import TranscriptionOptions
@@ -25,7 +26,10 @@ from codesign_nlp.nlp.robot import CodesignNLP
 from codesign_nlp.nlp.trunk import TrunkEquation
 from codesign_nlp.problem.load import load_problem
 from finite_differences import central_difference, directional_difference, unit_vector
-from small_problems import SMALL_2R, SMALL_2R_DURATION_2_5, write_small_2r
+from codesign_nlp.problem.spec import DEFAULT_REGULARIZATION
+from codesign_nlp.solvers.registry import SOLVERS
+from codesign_nlp.solvers.settings import SolverSettings
+from small_problems import ROLL_3R, SMALL_2R, SMALL_2R_DURATION_2_5, write_small_2r
 
 ROOT = Path(__file__).resolve().parents[1]
 LEGS = ROOT / "problems" / "laikago_quasistatic_legs.toml"
@@ -520,3 +524,196 @@ def test_mirrored_designs_stay_symmetric(which, legs, free):
             if frame != "foot":
                 assert np.linalg.norm(np.cross(l.axis, MIRROR_XZ @ r.axis)) < 1e-12
     assert design.link_lengths()["FR_T2->FR_T3"] == pytest.approx(design.link_lengths()["FL_T2->FL_T3"])
+
+
+# ------------------------------------------------- quadrature, band, regularisation
+GAUSS_2R = SMALL_2R.replace('quadrature = "samples"\nregularization = 0.0', 'regularization = 1e-3')
+
+
+@pytest.fixture(scope="module")
+def gauss_nlp(tmp_path_factory):
+    """The small 2-R arm with the default Gauss rule, band grid and a (large) regularisation."""
+    return CodesignNLP(load_problem(write_small_2r(tmp_path_factory.mktemp("g"), GAUSS_2R)))
+
+
+def test_gauss_residual_and_regularisation_jacobian_match_finite_differences(gauss_nlp):
+    """dr/dx of the Gauss torque rows and of the regularisation rows matches central differences of r."""
+    x = _random_point(gauss_nlp, seed=11)
+    r, J = gauss_nlp.residual_and_jacobian(x)
+    assert r.size > gauss_nlp.n_torque_residuals
+    numeric = central_difference(lambda y: gauss_nlp.residual_and_jacobian(y)[0], x, step=1e-6)
+    assert np.abs(J.toarray() - numeric).max() <= 1e-6 * max(1.0, np.abs(numeric).max())
+
+
+def test_gauss_residual_is_weighted_torque_of_pinocchio(gauss_nlp):
+    """The Gauss torque rows are sqrt(w_q) pin.rnea at the Gauss points of the spline motion."""
+    x = _random_point(gauss_nlp, seed=12)
+    design = gauss_nlp.design(x)
+    model = design.to_model(gauss_nlp.rule.joint_inertias(design))
+    model.gravity = pin.Motion(np.r_[gauss_nlp.gravity, 0, 0, 0])
+    data = model.createData()
+    task = gauss_nlp.tasks[0]
+    rule = task.effort_rule
+    c = gauss_nlp.control_points(x, task)
+    q, dq, ddq = (task.spline.evaluate(c, rule.times, d) for d in range(3))
+    expected = np.array([pin.rnea(model, data, q[j], dq[j], ddq[j]) for j in range(len(q))])
+    r = gauss_nlp.residual_and_jacobian(x)[0][: gauss_nlp.n_torque_residuals]
+    assert np.allclose(r, (np.sqrt(rule.weights)[:, None] * expected).ravel(), atol=1e-10)
+    assert gauss_nlp.effort(x) == pytest.approx(gauss_nlp.effort_by_rule(x, "gauss"), rel=1e-12)
+    assert gauss_nlp.effort_only(x) == pytest.approx(gauss_nlp.effort(x), rel=1e-12)
+
+
+def test_regularisation_term_is_the_integral_of_squared_rates(gauss_nlp):
+    """The regularisation equals 1/2 rho int |dq|^2 + |ddq|^2 dt on the dense trapezoid (to 1e-4)."""
+    x = _random_point(gauss_nlp, seed=13)
+    task = gauss_nlp.tasks[0]
+    t = np.linspace(0.0, 1.0, 20001)
+    c = gauss_nlp.control_points(x, task)
+    f = sum(np.sum(task.spline.evaluate(c, t, d) ** 2, axis=1) for d in (1, 2))
+    expected = 0.5 * 1e-3 * np.trapezoid(f, t)
+    assert gauss_nlp.regularization_term(x) == pytest.approx(expected, rel=1e-4)
+
+
+def test_effort_rules_agree_on_a_smooth_motion(gauss_nlp):
+    """Gauss and the dense trapezoid (step 5 ms, O(h^2)) agree to 5e-4; the sample sum differs by more."""
+    x = gauss_nlp.initial_guess()
+    gauss, dense = gauss_nlp.effort_by_rule(x, "gauss"), gauss_nlp.effort_by_rule(x, "dense")
+    assert dense == pytest.approx(gauss, rel=5e-4)
+    assert abs(gauss_nlp.effort_by_rule(x, "samples") - gauss) > 1e-3 * gauss
+
+
+def test_band_rows_hold_between_samples_and_match_kinematics(gauss_nlp):
+    """The tracking rows between samples are the end-effector errors at the band times, narrowed by the margin."""
+    x = _random_point(gauss_nlp, seed=14)
+    task = gauss_nlp.tasks[0]
+    assert task.band_basis is not None and task.band_basis.shape[0] == 3 * (len(task.times) - 1)
+    names = gauss_nlp.constraint_names
+    rows = [i for i, n in enumerate(names) if ".tracking_between[" in n]
+    g = gauss_nlp.constraints(x)[rows].reshape(-1, len(task.axes))
+    design = gauss_nlp.design(x)
+    frames = chain_frames(design.screws(task.chain), task.band_basis @ gauss_nlp.control_points(x, task))
+    p = (frames[:, -1] @ np.append(design[task.end_effector].position, 1.0))[:, :3]
+    expected = (p - task.band_reference)[:, list(task.axes)]
+    assert np.allclose(g, expected, atol=1e-12)
+    assert gauss_nlp.constraint_upper[rows] == pytest.approx(0.95 * task.tolerance)
+    numeric = central_difference(gauss_nlp.constraints, x, step=1e-6)
+    assert np.abs(gauss_nlp.constraint_jacobian(x).toarray() - numeric).max() < 1e-7
+
+
+def test_dense_tracking_error_is_measured_between_samples(gauss_nlp):
+    """The dense tracking error at the initial fit equals the largest error of an independent dense evaluation."""
+    x = gauss_nlp.initial_guess()
+    task = gauss_nlp.tasks[0]
+    t = np.linspace(0.0, 1.0, 201)
+    q = task.spline.evaluate(gauss_nlp.control_points(x, task), t)
+    design = gauss_nlp.design(x)
+    frames = chain_frames(design.screws(task.chain), q)
+    p = (frames[:, -1] @ np.append(design[task.end_effector].position, 1.0))[:, :3]
+    reference = gauss_nlp.problem.tasks[0].trajectory.positions(t, 1.0)
+    expected = np.abs((p - reference)[:, list(task.axes)]).max()
+    worst, inside = gauss_nlp.tracking_max_dense(x)
+    assert worst == pytest.approx(expected, rel=1e-9)
+    assert inside == (worst <= task.tolerance)
+
+
+def test_legged_problems_report_no_gauss_or_dense_effort(legs):
+    """Legged chains keep the sample rule; Gauss and dense efforts are None there."""
+    nlp, x = legs
+    assert nlp.effort_by_rule(x, "samples") == pytest.approx(nlp.effort(x), rel=1e-12)
+    assert nlp.effort_by_rule(x, "gauss") is None and nlp.effort_by_rule(x, "dense") is None
+    assert nlp.tracking_max_dense(x) == (None, None)
+
+
+def _roll_arm_solve(tmp_path, regularization: str, max_iterations: int):
+    """Solve the roll-joint arm from its fit with a 0.02 rad wiggle on the roll joint; the roll angle's range."""
+    text = ROLL_3R.replace("regularization = 0.0", f"regularization = {regularization}")
+    nlp = CodesignNLP(load_problem(write_small_2r(tmp_path, text)))
+    with pytest.warns(RuntimeWarning, match="joint 'roll' does not move the tracked frame 'ee'"):
+        x0 = nlp.initial_guess()
+    task = nlp.tasks[0]
+    c = nlp.control_points(x0, task).copy()
+    c[:, 2] += 0.02 * np.sin(np.arange(task.n_control))
+    x0[task.offset : task.offset + task.n_variables] = c.ravel()
+    solver = SOLVERS.create("ipopt", SolverSettings(print_level=0, max_iterations=max_iterations), nlp)
+    result = solver.solve(nlp, x0, None)
+    roll = nlp.effort_motion(result.x, task)[0][:, 2]
+    return result, float(roll.max() - roll.min())
+
+
+def test_regularisation_keeps_a_joint_that_cannot_move_the_tool_still(tmp_path):
+    """Without regularisation the roll joint (axis through the tool) drifts; with the default it stays within 1e-3 rad."""
+    _, drift = _roll_arm_solve(tmp_path, "0.0", 40)
+    result, still = _roll_arm_solve(tmp_path, str(DEFAULT_REGULARIZATION), 200)
+    assert drift > 1.0
+    assert result.status == "Solve_Succeeded" and still < 1e-3
+
+
+ORIENTED_3R = ROLL_3R.replace("[objective]", "[tasks.orientation]\nkeep = \"initial\"\ntolerance = 0.5\n\n[objective]")
+
+
+def test_orientation_rows_and_jacobian_match_an_independent_rotation(tmp_path):
+    """The orientation row is 1 - cos(angle of R_ref^T R) of the numeric tool rotation; dg/dx matches differences."""
+    nlp = CodesignNLP(load_problem(write_small_2r(tmp_path, ORIENTED_3R)))
+    task = nlp.tasks[0]
+    design0 = nlp.design0
+    seed = np.array([[0.6, -1.2, 0.0]])
+    expected_target = (chain_frames(design0.screws(task.chain), seed)[0, -1] @ design0.placement("ee"))[:3, :3]
+    assert np.allclose(task.orientation, expected_target, atol=1e-12)
+    x = _random_point(nlp, seed=21)
+    x[task.offset : task.offset + task.n_variables] += 0.3 * np.random.default_rng(2).standard_normal(task.n_variables)
+    rows = [i for i, n in enumerate(nlp.constraint_names) if n.endswith(".orientation")]
+    assert len(rows) == len(task.times)
+    design = nlp.design(x)
+    q, _, _ = nlp.motion(x, task)
+    R = (chain_frames(design.screws(task.chain), q)[:, -1] @ design.placement("ee"))[:, :3, :3]
+    relative = np.einsum("ji,njk->nik", task.orientation, R)
+    angle = np.arccos(np.clip((np.trace(relative, axis1=1, axis2=2) - 1.0) / 2.0, -1.0, 1.0))
+    assert np.allclose(nlp.constraints(x)[rows], 1.0 - np.cos(angle), atol=1e-12)
+    assert nlp.constraint_upper[rows] == pytest.approx(1.0 - np.cos(0.5))
+    numeric = central_difference(nlp.constraints, x, step=1e-6)
+    assert np.abs(nlp.constraint_jacobian(x).toarray() - numeric).max() < 1e-7
+    n, nk = nlp.n_variables, nlp.n_kinematic_rows
+    lam = np.random.default_rng(3).standard_normal(nk)
+    keys = nlp.kinematic_rows.keys
+    H = sp.csc_matrix((nlp.kinematic_hessian_values(x, lam), (keys % n, keys // n)), shape=(n, n)).toarray()
+    H = H + np.triu(H, 1).T
+    v = np.random.default_rng(4).standard_normal(n)
+    Hv = directional_difference(lambda y: nlp.constraint_jacobian(y).T @ lam, x, v, 1e-5)
+    assert np.abs(H @ v - Hv).max() < 1e-5 * max(1.0, np.abs(Hv).max())
+
+
+def _gauss_small_2r(tmp_path, tolerance: str, n_control: str):
+    text = SMALL_2R.replace('quadrature = "samples"\n', "").replace("tolerance = 1e-3", f"tolerance = {tolerance}")
+    return CodesignNLP(load_problem(write_small_2r(tmp_path, text.replace("n_control = 8", f"n_control = {n_control}"))))
+
+
+def test_feasible_start_fits_the_motion_inside_the_band(tmp_path):
+    """On a Gauss-rule file whose least-squares fit leaves the band, the refined start satisfies every row."""
+    nlp = _gauss_small_2r(tmp_path, "3e-3", "8")
+    nlp.feasible_start = False
+    raw = nlp.initial_guess()
+    nlp.feasible_start = True
+    fitted = nlp.initial_guess()
+    assert nlp.constraint_violation(raw) > 1e-4
+    assert nlp.constraint_violation(fitted) == 0.0
+    assert np.array_equal(nlp.design_values(fitted), nlp.design_values(raw))
+
+
+def test_feasible_start_names_the_rows_it_cannot_fit(tmp_path):
+    """A band too narrow for the control points warns with the missing rows and a suggested n_control."""
+    nlp = _gauss_small_2r(tmp_path, "1e-4", "8")
+    with pytest.warns(RuntimeWarning, match=r"cannot be fitted inside the band: \d+ rows miss \(circle\.tracking.*"
+                                            r"n_control: \{'circle': 11\}"):
+        nlp.initial_guess()
+
+
+def test_dense_orientation_error_is_the_largest_angle(tmp_path):
+    """orientation_max_dense is the arccos of the orientation row's largest value at the band points and samples or
+    above it (the dense grid holds them all)."""
+    nlp = CodesignNLP(load_problem(write_small_2r(tmp_path, ORIENTED_3R)))
+    x = _random_point(nlp, seed=31)
+    rows = [i for i, n in enumerate(nlp.constraint_names) if n.endswith(".orientation")]
+    at_samples = float(np.arccos(1.0 - nlp.constraints(x)[rows].max()))
+    assert nlp.orientation_max_dense(x) >= at_samples - 1e-9
+    plain = CodesignNLP(load_problem(write_small_2r(tmp_path, SMALL_2R)))
+    assert plain.orientation_max_dense(plain.initial_guess()) is None

@@ -198,3 +198,16 @@ def test_check_output_folder(tmp_path):
         pytest.skip("permissions are not enforced for this user (root)")
     with pytest.raises(CodesignError, match="not writable"):
         check_output_folder(locked / "out")
+
+
+def test_result_record_reports_every_quadrature_and_the_dense_tracking(tmp_path):
+    """result.json has effort_samples (= effort_final on the sample rule), effort_gauss, effort_dense and the dense
+    tracking error, equal to the NLP's own figures."""
+    outcome = solve_file(write_small_2r(tmp_path), "ipopt", overrides={"print_level": 0})
+    record, nlp, x = outcome.record, outcome.nlp, outcome.result.x
+    assert record["effort_quadrature"] == "samples"
+    assert record["effort_samples"] == pytest.approx(record["effort_final"], rel=1e-12)
+    assert record["effort_gauss"] == pytest.approx(nlp.effort_by_rule(x, "gauss"), rel=1e-12)
+    assert record["effort_dense"] == pytest.approx(record["effort_gauss"], rel=1e-3)
+    assert record["tracking_max_dense_m"] == pytest.approx(nlp.tracking_max_dense(x)[0], rel=1e-12)
+    assert record["regularization_final"] == 0.0 and record["orientation_max_dense_rad"] is None

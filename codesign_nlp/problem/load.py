@@ -44,6 +44,7 @@ from pathlib import Path
 from typing import Any, Callable, Mapping, NoReturn, Sequence
 
 import numpy as np
+import pinocchio as pin
 
 from codesign_nlp.exceptions import CodesignError, DesignError, GaitError, InputShapeError, ProblemFileError
 from codesign_nlp.model.design import FRAME_KINDS, Design, design_from_pinocchio_model
@@ -55,11 +56,13 @@ from codesign_nlp.problem.spec import (
     DEFAULT_FRICTION_COEFFICIENT,
     DEFAULT_GRAVITY,
     DEFAULT_N_CONTROL,
+    DEFAULT_REGULARIZATION,
     DEFAULT_SAMPLE_STEP,
     DEFAULT_TOLERANCE,
     DESIGN_RULE_KINDS,
     IDENTITY_ROTATION,
     OBJECTIVE_KINDS,
+    QUADRATURE_RULES,
     STEP_TOLERANCE,
     CircleTrajectory,
     ConstraintsSpec,
@@ -74,6 +77,7 @@ from codesign_nlp.problem.spec import (
     LinkLengthVariableSpec,
     MotionSpec,
     ObjectiveSpec,
+    OrientationSpec,
     PolygonTrajectory,
     Problem,
     RobotSpec,
@@ -406,7 +410,7 @@ def load_problem_text(text: str, path_hint: str | Path) -> Problem:
         if any(other.name == task.name for other in tasks):
             t.fail("name", f"'{task.name}' is used by another task (task names must be unique)")
         tasks.append(task)
-    objective = _parse_objective(root.table("objective"))
+    objective = _parse_objective(root.table("objective"), gait is not None)
     constraints = _parse_constraints(root.table("constraints"), design)
     problem = Problem(
         name=name,
@@ -569,7 +573,8 @@ def _parse_frames(t: _Table) -> tuple[tuple[FrameSpec, ...], Design]:
 
 def _parse_robot(t: _Table, folder: Path) -> tuple[RobotSpec, Design]:
     t.check_keys(
-        ("frames", "model", "urdf", "end_effectors", "floating_base", "design_rule", "trunk"), " of [robot]"
+        ("frames", "model", "urdf", "end_effectors", "floating_base", "design_rule", "trunk", "locked_joints"),
+        " of [robot]"
     )
     sources = [k for k in ("frames", "model", "urdf") if k in t]
     if len(sources) != 1:
@@ -579,14 +584,18 @@ def _parse_robot(t: _Table, folder: Path) -> tuple[RobotSpec, Design]:
     model_name = None
     urdf = None
     end_effectors: tuple[str, ...] = ()
+    locked: tuple[str, ...] = ()
     floating_given = t.boolean("floating_base", None)
     floating = bool(floating_given)
     if source == "frames":
         if "end_effectors" in t:
             t.fail("end_effectors", "is only used with 'model' or 'urdf' (inline frames have kind = \"end_effector\")")
+        if "locked_joints" in t:
+            t.fail("locked_joints", "is only used with 'model' or 'urdf'")
         frames, design = _parse_frames(t)
     else:
         end_effectors = t.strings("end_effectors", ())
+        locked = t.strings("locked_joints", ())
         if source == "model":
             model_name = t.string("model")
             reference = model_name
@@ -597,9 +606,13 @@ def _parse_robot(t: _Table, folder: Path) -> tuple[RobotSpec, Design]:
                 t.fail("urdf", f"'{urdf_text}' does not exist (resolved to {urdf})")
             reference = str(urdf)
         try:
-            model = load_robot_model(source, reference, floating and source == "urdf")
+            load_robot_model(source, reference, floating and source == "urdf")
         except Exception as error:  # example-robot-data / URDF parser errors
             t.fail(source, f"cannot be loaded: {error}")
+        try:
+            model = load_robot_model(source, reference, floating and source == "urdf", locked)
+        except KeyError as error:
+            t.fail("locked_joints", f": {error.args[0]}")
         if has_free_flyer(model):
             if floating_given is False:
                 t.fail("floating_base", f"is false but the model '{reference}' has a free-flyer root joint")
@@ -616,7 +629,7 @@ def _parse_robot(t: _Table, folder: Path) -> tuple[RobotSpec, Design]:
             t.fail("trunk", "is only used with a floating base (floating_base = true)")
         trunk = _parse_trunk(t.table("trunk"))
     rule = _parse_design_rule(t, source, design)
-    spec = RobotSpec(source, frames, model_name, urdf, end_effectors, floating, rule, trunk)
+    spec = RobotSpec(source, frames, model_name, urdf, end_effectors, floating, rule, trunk, locked)
     return spec, design
 
 
@@ -852,7 +865,8 @@ def _parse_trajectory(t: _Table, folder: Path) -> Any:
 # ------------------------------------------------------------------ tasks
 def _parse_task(t: _Table, design: Design, folder: Path) -> TaskSpec:
     t.check_keys(
-        ("name", "end_effector", "duration", "sample_step", "trajectory", "motion", "tracking"), " of a task"
+        ("name", "end_effector", "duration", "sample_step", "trajectory", "motion", "tracking", "orientation"),
+        " of a task",
     )
     name = t.string("name")
     end_effector = t.string("end_effector")
@@ -884,7 +898,7 @@ def _parse_task(t: _Table, design: Design, folder: Path) -> TaskSpec:
     motion = MotionSpec(degree, n_control, tuple(initial_q))
 
     tracking_table = t.table("tracking")
-    tracking_table.check_keys(("axes", "tolerance"), " of [tasks.tracking]")
+    tracking_table.check_keys(("axes", "tolerance", "check_step", "check_margin"), " of [tasks.tracking]")
     axes = tracking_table.strings("axes", AXES)
     for k, axis in enumerate(axes):
         if axis not in AXES:
@@ -892,9 +906,17 @@ def _parse_task(t: _Table, design: Design, folder: Path) -> TaskSpec:
     if not axes or len(set(axes)) != len(axes):
         tracking_table.fail("axes", f"must be a non-empty list of distinct axes, got {list(axes)}")
     tolerance = tracking_table.number("tolerance", DEFAULT_TOLERANCE, ge=0.0)
-    tracking = TrackingSpec(tuple(a for a in AXES if a in axes), tolerance)
+    check_step = tracking_table.number("check_step", None, gt=0.0)
+    if check_step is not None and check_step > step:
+        tracking_table.fail("check_step", f"= {check_step} s exceeds sample_step = {step} s (the band already "
+                                          "holds at the samples)")
+    check_margin = tracking_table.number("check_margin", None, ge=0.0)
+    if check_margin is not None and check_margin >= 1.0:
+        tracking_table.fail("check_margin", f"must be < 1 (a fraction of the tolerance), got {check_margin!r}")
+    tracking = TrackingSpec(tuple(a for a in AXES if a in axes), tolerance, check_step, check_margin)
 
-    task = TaskSpec(name, end_effector, duration, step, trajectory, motion, tracking)
+    orientation = _parse_orientation(t.table("orientation")) if "orientation" in t else None
+    task = TaskSpec(name, end_effector, duration, step, trajectory, motion, tracking, orientation)
     try:
         task.reference_positions()
         task.build_spline()
@@ -903,10 +925,44 @@ def _parse_task(t: _Table, design: Design, folder: Path) -> TaskSpec:
     return task
 
 
+def _parse_orientation(t: _Table) -> OrientationSpec:
+    """``[tasks.orientation]``: exactly one of ``rotation``, ``quaternion`` ([w, x, y, z]), ``keep = "initial"``."""
+    t.check_keys(("rotation", "quaternion", "keep", "tolerance"), " of [tasks.orientation]")
+    given = [k for k in ("rotation", "quaternion", "keep") if k in t]
+    if len(given) != 1:
+        t.fail(None, f"needs exactly one of 'rotation', 'quaternion' or 'keep', got {given or 'none'}")
+    rotation = None
+    if "rotation" in t:
+        R = np.array(t.matrix3("rotation"))
+        if not np.allclose(R @ R.T, np.eye(3), atol=1e-6) or np.linalg.det(R) < 0:
+            t.fail("rotation", "must be orthonormal with det +1 (tolerance 1e-6)")
+        rotation = tuple(map(tuple, R))
+    elif "quaternion" in t:
+        w, x, y, z = t.vector("quaternion", 4)
+        norm = math.sqrt(w * w + x * x + y * y + z * z)
+        if abs(norm - 1.0) > 1e-6:
+            t.fail("quaternion", f"must be a unit quaternion [w, x, y, z] (norm within 1e-6 of 1), got norm {norm!r}")
+        rotation = tuple(map(tuple, pin.Quaternion(w, x, y, z).toRotationMatrix()))
+    else:
+        t.string("keep", choices=("initial",))
+    tolerance = t.number("tolerance", gt=0.0)
+    if tolerance >= math.pi:
+        t.fail("tolerance", f"must be an angle below pi [rad], got {tolerance!r}")
+    return OrientationSpec(rotation, tolerance)
+
+
 # ---------------------------------------------------- objective, constraints
-def _parse_objective(t: _Table) -> ObjectiveSpec:
-    t.check_keys(("kind", "weight"), " of [objective]")
-    return ObjectiveSpec(t.string("kind", "effort", choices=OBJECTIVE_KINDS), t.number("weight", 1.0, gt=0.0))
+def _parse_objective(t: _Table, legged: bool) -> ObjectiveSpec:
+    t.check_keys(("kind", "weight", "quadrature", "regularization"), " of [objective]")
+    kind = t.string("kind", "effort", choices=OBJECTIVE_KINDS)
+    weight = t.number("weight", 1.0, gt=0.0)
+    # gait problems: forces and the trunk equation live at the samples, so the sample rule
+    quadrature = t.string("quadrature", "samples" if legged else "gauss", choices=QUADRATURE_RULES)
+    if legged and quadrature != "samples":
+        t.fail("quadrature", f'= "{quadrature}" is not available with [gait] (the contact forces and the trunk '
+                             'equation live at the samples): use "samples"')
+    regularization = t.number("regularization", DEFAULT_REGULARIZATION, ge=0.0)
+    return ObjectiveSpec(kind, weight, quadrature, regularization)
 
 
 def _parse_constraints(t: _Table, design: Design) -> ConstraintsSpec:

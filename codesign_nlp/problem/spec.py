@@ -60,6 +60,7 @@ __all__ = [
     "DEFAULT_FRICTION_COEFFICIENT",
     "DEFAULT_GRAVITY",
     "DEFAULT_N_CONTROL",
+    "DEFAULT_REGULARIZATION",
     "DEFAULT_SAMPLE_STEP",
     "DEFAULT_TOLERANCE",
     "DESIGN_RULE_KINDS",
@@ -75,8 +76,10 @@ __all__ = [
     "MotionSpec",
     "OBJECTIVE_KINDS",
     "ObjectiveSpec",
+    "OrientationSpec",
     "PolygonTrajectory",
     "Problem",
+    "QUADRATURE_RULES",
     "RobotSpec",
     "STEP_TOLERANCE",
     "TaskSpec",
@@ -96,6 +99,9 @@ DEFAULT_TOLERANCE = 1e-4  # [m]
 DEFAULT_FRICTION_COEFFICIENT = 0.6  # [-] Coulomb mu of the friction pyramid (thesis eq. 3.2.18)
 IDENTITY_ROTATION = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
 OBJECTIVE_KINDS = ("effort",)
+QUADRATURE_RULES = ("gauss", "samples")
+"""``objective.quadrature``: Gauss-Legendre per knot span, or the thesis's sample sum (eq. 3.3.22)."""
+DEFAULT_REGULARIZATION = 1e-6  # [N^2 m^2 s^4 / rad^2], see ObjectiveSpec
 STEP_TOLERANCE = 1e-9  # [s]: a duration must be a multiple of its sample step up to this
 
 
@@ -208,7 +214,8 @@ DESIGN_RULE_KINDS = tuple(_DESIGN_RULE_BUILDERS)
 
 
 @functools.lru_cache(maxsize=16)
-def load_robot_model(source: str, reference: str, floating_base: bool) -> pin.Model:
+def load_robot_model(source: str, reference: str, floating_base: bool,
+                     locked_joints: tuple[str, ...] = ()) -> pin.Model:
     """Pinocchio model of an example-robot-data name or a URDF path (cached).
 
     Args:
@@ -216,12 +223,25 @@ def load_robot_model(source: str, reference: str, floating_base: bool) -> pin.Mo
             ``"urdf"`` (``reference`` is a file path).
         reference: The name or path.
         floating_base: Put a free-flyer root under a URDF robot.
+        locked_joints: Joints fixed at the neutral configuration
+            (``pinocchio.buildReducedModel``).
+
+    Raises:
+        KeyError: a locked joint the model does not have.
     """
     if source == "model":
-        return example_robot_data.load(reference).model
-    if floating_base:
-        return pin.buildModelFromUrdf(reference, pin.JointModelFreeFlyer())
-    return pin.buildModelFromUrdf(reference)
+        model = example_robot_data.load(reference).model
+    elif floating_base:
+        model = pin.buildModelFromUrdf(reference, pin.JointModelFreeFlyer())
+    else:
+        model = pin.buildModelFromUrdf(reference)
+    if not locked_joints:
+        return model
+    missing = [name for name in locked_joints if not model.existJointName(name)]
+    if missing:
+        raise KeyError(f"no joint {missing[0]!r} in the model")
+    ids = [model.getJointId(name) for name in locked_joints]
+    return pin.buildReducedModel(model, ids, pin.neutral(model))
 
 
 def has_free_flyer(model: pin.Model) -> bool:
@@ -243,6 +263,8 @@ class RobotSpec:
         floating_base: The base is a free-flyer.
         design_rule: The inertia rule.
         trunk: Floating-base body (or None).
+        locked_joints: Model joints fixed at the neutral configuration
+            (model/urdf; e.g. a gripper's prismatic fingers).
     """
 
     source: str
@@ -253,10 +275,11 @@ class RobotSpec:
     floating_base: bool
     design_rule: DesignRuleSpec
     trunk: TrunkSpec | None
+    locked_joints: tuple[str, ...] = ()
 
     def _model_design(self) -> tuple[Design, dict[str, pin.Inertia], pin.Inertia | None]:
         reference = self.model if self.source == "model" else str(self.urdf)
-        model = load_robot_model(self.source, reference, self.floating_base)
+        model = load_robot_model(self.source, reference, self.floating_base, self.locked_joints)
         return design_from_pinocchio_model(model, self.end_effectors)
 
     def build_design(self) -> Design:
@@ -478,20 +501,49 @@ class MotionSpec:
 
 @dataclass(frozen=True)
 class TrackingSpec:
-    """``[tasks.tracking]``: the band |p_a(t_j) - p_ref,a(t_j)| <= tolerance.
+    """``[tasks.tracking]``: the band |p_a(t) - p_ref,a(t)| <= tolerance.
 
     Attributes:
         axes: Tracked base-frame axes, in x, y, z order.
         tolerance: Half-width of the band [m].
+        check_step: Step [s] of the grid on which the band is imposed besides
+            the samples (``None``: the default of the quadrature rule, see
+            :func:`codesign_nlp.nlp.scenarios.build_scenarios`).
+        check_margin: Fraction ``0 <= m < 1`` by which the imposed band is
+            narrowed, ``(1 - m) tolerance``, so that the error between the
+            grid points stays within ``tolerance`` (``None``: the rule's
+            default).
     """
 
     axes: tuple[str, ...] = AXES
     tolerance: float = DEFAULT_TOLERANCE
+    check_step: float | None = None
+    check_margin: float | None = None
 
     @property
     def axis_indices(self) -> tuple[int, ...]:
         """Tracked components as indices 0, 1, 2."""
         return tuple(AXES.index(a) for a in self.axes)
+
+
+@dataclass(frozen=True)
+class OrientationSpec:
+    """``[tasks.orientation]``: the tool's orientation held within an angle.
+
+    The constraint is ``theta(t) <= tolerance`` with ``theta`` the angle of
+    ``R_ref^T R(t)`` (``R`` the end-effector frame's rotation in the base
+    frame), imposed as ``(3 - trace(R_ref^T R)) / 2 = 1 - cos(theta) <= 1 -
+    cos(tolerance)`` on the same points as the position band.
+
+    Attributes:
+        rotation: ``R_ref`` as rows (from ``rotation`` or ``quaternion``), or
+            None: keep the orientation the tool has at ``motion.initial_q`` in
+            the initial design (``keep = "initial"``).
+        tolerance: Largest angle [rad], > 0.
+    """
+
+    rotation: tuple[tuple[float, ...], ...] | None
+    tolerance: float
 
 
 @dataclass(frozen=True)
@@ -517,6 +569,7 @@ class TaskSpec:
     trajectory: CircleTrajectory | PolygonTrajectory | CsvTrajectory
     motion: MotionSpec = MotionSpec()
     tracking: TrackingSpec = TrackingSpec()
+    orientation: OrientationSpec | None = None
 
     @property
     def n_samples(self) -> int:
@@ -551,17 +604,28 @@ class TaskSpec:
 # ================================================= objective, constraints
 @dataclass(frozen=True)
 class ObjectiveSpec:
-    """``[objective]``: ``weight * 1/2 int tau^T tau dt``, summed over the tasks.
-
-    Discretised as eq. 3.3.22: ``1/2 Delta t sum_j tau_j^T tau_j``.
+    """``[objective]``: ``weight * 1/2 int tau^T tau dt``, summed over the tasks, plus a regularisation.
 
     Attributes:
         kind: ``"effort"`` (the only kind, :data:`OBJECTIVE_KINDS`).
         weight: Positive factor [-].
+        quadrature: How the integral is discretised (:data:`QUADRATURE_RULES`):
+            ``"samples"`` is the thesis's ``1/2 Delta t sum_j tau_j^T tau_j``
+            over the samples (eq. 3.3.22); ``"gauss"`` is Gauss-Legendre with
+            :data:`codesign_nlp.nlp.quadrature.GAUSS_POINTS` points per knot
+            span of the joint B-spline (gait problems always use the samples:
+            their forces and trunk equation live there).
+        regularization: ``rho >= 0`` of the extra term ``1/2 rho int
+            (|dq|^2 + |ddq|^2) dt`` [N^2 m^2 s^4 / rad^2 numerically; the
+            velocity and acceleration terms are summed as numbers], on the
+            same quadrature; it keeps joints that do not move the tracked
+            point still and is reported apart from the effort.
     """
 
     kind: str = "effort"
     weight: float = 1.0
+    quadrature: str = "gauss"
+    regularization: float = DEFAULT_REGULARIZATION
 
 
 @dataclass(frozen=True)
