@@ -45,17 +45,23 @@ __all__ = [
 N_PARAMETERS = 10
 _ZERO_LENGTH = 1e-9  # [m]: rods shorter than this have no derivative of their length
 _SYM_INDEX = ((0, 0), (0, 1), (1, 1), (0, 2), (1, 2), (2, 2))  # Pinocchio's I_xx, I_xy, I_yy, I_xz, I_yz, I_zz
+_SYM_ROWS = np.array([i for i, _ in _SYM_INDEX])
+_SYM_COLS = np.array([j for _, j in _SYM_INDEX])
+_EYE3 = np.eye(3)
+_ROD_DA = np.vstack([_EYE3, np.zeros((3, 3))])  # (6, 3) da of the columns (a, b) of the rod derivative
+_ROD_DB = np.vstack([np.zeros((3, 3)), _EYE3])
+_ROD_DD = _ROD_DB - _ROD_DA
 
 
 # ------------------------------------------------------------------ helpers
 def _rotational_parameters(inertia: np.ndarray) -> np.ndarray:
     """(..., 3, 3) symmetric matrices -> (..., 6) [I_xx, I_xy, I_yy, I_xz, I_yz, I_zz]."""
-    return np.stack([inertia[..., i, j] for i, j in _SYM_INDEX], axis=-1)
+    return inertia[..., _SYM_ROWS, _SYM_COLS]
 
 
 def _second_moment_to_inertia(S: np.ndarray) -> np.ndarray:
     """Rotational inertia ``tr(S) 1 - S`` of a second moment ``S = sum m x x^T``."""
-    return np.trace(S, axis1=-2, axis2=-1)[..., None, None] * np.eye(3) - S
+    return np.trace(S, axis1=-2, axis2=-1)[..., None, None] * _EYE3 - S
 
 
 def _point_mass_parameters(mass: float, p: np.ndarray) -> np.ndarray:
@@ -69,11 +75,10 @@ def _point_mass_parameters(mass: float, p: np.ndarray) -> np.ndarray:
 
 def _point_mass_position_jacobian(mass: float, p: np.ndarray) -> np.ndarray:
     """(10, 3) d phi / d p of a point mass: dh = M dp, dS = M (dp p^T + p dp^T)."""
-    E = np.eye(3)
-    dS = mass * (E[:, :, None] * p[None, None, :] + p[None, :, None] * E[:, None, :])  # [k] = e_k p^T + p e_k^T
     out = np.zeros((N_PARAMETERS, 3))
-    out[1:4] = mass * E
-    out[4:] = _rotational_parameters(_second_moment_to_inertia(dS)).T
+    out[1:4] = mass * _EYE3
+    M = mass * _EYE3[:, :, None] * p[None, None, :]  # [k] = M e_k p^T
+    out[4:] = _rotational_parameters(_second_moment_to_inertia(M + np.swapaxes(M, -1, -2))).T
     return out
 
 
@@ -107,30 +112,22 @@ def _rod_position_jacobian(density: float, a: np.ndarray, b: np.ndarray) -> np.n
     With ``dL = d^T (db - da) / L``:
     ``dm = rho dL``, ``dh = rho dL (a + b)/2 + rho L (da + db)/2`` and
     ``dI = rho dL (tr S 1 - S) + rho L (tr dS 1 - dS)`` where
-    ``dS = da a^T + a da^T + (da d^T + a dd^T + dd a^T + d da^T)/2 + (dd d^T + d dd^T)/3``.
+    ``dS = da a^T + a da^T + (da d^T + a dd^T + dd a^T + d da^T)/2 + (dd d^T + d dd^T)/3
+    = M + M^T`` with ``M = da (a + d/2)^T + dd (a/2 + d/3)^T``; all six
+    columns (da, db) = unit vectors at once.
     """
     d = b - a
     length = np.linalg.norm(d)
     u = d / length
-    S = _rod_second_moment(a, d)
-    inertia_per_mass = _second_moment_to_inertia(S)
-    out = np.zeros((N_PARAMETERS, 6))
-    E = np.eye(3)
-    for column in range(6):
-        da = E[column] if column < 3 else np.zeros(3)
-        db = np.zeros(3) if column < 3 else E[column - 3]
-        dd = db - da
-        dL = u @ dd
-        dS = (
-            np.outer(da, a) + np.outer(a, da)
-            + 0.5 * (np.outer(da, d) + np.outer(a, dd) + np.outer(dd, a) + np.outer(d, da))
-            + (np.outer(dd, d) + np.outer(d, dd)) / 3.0
-        )
-        out[0, column] = density * dL
-        out[1:4, column] = 0.5 * density * (dL * (a + b) + length * (da + db))
-        out[4:, column] = _rotational_parameters(
-            density * dL * inertia_per_mass + density * length * _second_moment_to_inertia(dS)
-        )
+    inertia_per_mass = _rotational_parameters(_second_moment_to_inertia(_rod_second_moment(a, d)))
+    dL = _ROD_DD @ u  # (6,)
+    M = _ROD_DA[:, :, None] * (a + 0.5 * d)[None, None, :] + _ROD_DD[:, :, None] * (0.5 * a + d / 3.0)[None, None, :]
+    dS = M + np.swapaxes(M, -1, -2)  # (6, 3, 3)
+    out = np.empty((N_PARAMETERS, 6))
+    out[0] = density * dL
+    out[1:4] = 0.5 * density * (np.outer(a + b, dL) + length * (_ROD_DA + _ROD_DB).T)
+    out[4:] = (density * dL[:, None] * inertia_per_mass[None, :]
+               + density * length * _rotational_parameters(_second_moment_to_inertia(dS))).T
     return out
 
 

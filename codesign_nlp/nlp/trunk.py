@@ -233,10 +233,11 @@ class TrunkEquation:
         """
         J0 = jacobian_values(x, ()).copy()
         lam_nz = lam_h[colors.rows] / step
-        values = np.zeros(n_keys)
-        for variables, target, weights, chains in zip(colors.variables, targets, colors.weights, colors.chains):
+        contributions = []
+        for variables, weights, chains in zip(colors.variables, colors.weights, colors.chains):
             xp = x.copy()
             xp[variables] += step
-            dJ = jacobian_values(xp, chains) - J0
-            values += np.bincount(target, weights=weights * lam_nz * dJ, minlength=n_keys)
-        return values
+            contributions.append(weights * lam_nz * (jacobian_values(xp, chains) - J0))
+        if not contributions:
+            return np.zeros(n_keys)
+        return np.bincount(np.concatenate(targets), weights=np.concatenate(contributions), minlength=n_keys)
