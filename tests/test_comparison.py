@@ -152,9 +152,13 @@ def test_generic_finite_differences_on_the_legged_nlp(reduced_legs):
     assert np.abs(J.data - J_ref.data).max() < 1e-6 * np.abs(J_ref.data).max()
 
 
-def test_ad_on_the_legged_nlp_is_a_not_supported_row(reduced_legs):
-    """ipopt-ad does not exist for the legged NLP: a row with status not_supported, no crash."""
-    path, _, _ = reduced_legs
-    record = comparison.solve_and_record(load_and_transcribe(path), "ipopt-ad")
-    assert record["status"].startswith("not_supported: ") and record["success"] is False
-    assert record["effort_final"] is None
+def test_automatic_differentiation_on_the_legged_nlp(reduced_legs):
+    """ipopt-ad's provider on the legged NLP (moving trunk, foot forces): AD equals the analytic Jacobian."""
+    _, nlp, x0 = reduced_legs
+    x = x0 + 1e-3 * np.random.default_rng(5).standard_normal(x0.size)
+    r, J = automatic_differentiation_jacobian(nlp)(x)
+    r_ref, J_ref = nlp.residual_and_jacobian(x)
+    np.testing.assert_allclose(r, r_ref, rtol=0, atol=1e-11 * np.abs(r_ref).max())
+    np.testing.assert_array_equal(J.indptr, J_ref.indptr)
+    np.testing.assert_array_equal(J.indices, J_ref.indices)
+    np.testing.assert_allclose(J.data, J_ref.data, rtol=0, atol=1e-10 * np.abs(J_ref.data).max())

@@ -29,6 +29,14 @@ def test_small_problem_solves_to_success(problem_path):
     assert len(result.history) == result.iterations + 1
 
 
+def test_jacobians_only_at_accepted_points(problem_path):
+    """Line-search trial points compute torques only: at most one Jacobian per iterate (plus the start)."""
+    nlp = CodesignNLP(load_problem(problem_path))
+    result = IpoptSolver(load_solver_settings(problem_path)).solve(nlp)
+    assert result.success, result.status
+    assert result.jacobian_evaluations <= result.iterations + 2
+
+
 def test_lbfgs_reaches_the_same_effort(problem_path):
     """Ipopt with L-BFGS reaches the Gauss-Newton solution's effort."""
     nlp = CodesignNLP(load_problem(problem_path))

@@ -749,3 +749,10 @@ def test_bad_3d_trajectories_name_the_key(tmp_path, trajectory, match):
     """An unknown kind, waypoints out of time order or malformed, a bad helix or line: ProblemFileError naming the key."""
     with pytest.raises(ProblemFileError, match=match):
         load_problem(_spatial_with(tmp_path, trajectory))
+
+
+def test_gait_is_built_once():
+    """build_gait returns the same Gait for the same feet (the loader's validation is reused)."""
+    problem = load_problem(ROOT / "problems" / "laikago_quasistatic_legs.toml")
+    design = problem.build_design()
+    assert problem.build_gait(design) is problem.build_gait()

@@ -161,6 +161,17 @@ def test_constraint_jacobian_matches_finite_differences_on_a_2_5_s_motion(nlp_2_
     numeric = central_difference(nlp.constraints, x, step=1e-6)
     assert np.abs(nlp.constraint_jacobian(x).toarray() - numeric).max() < 1e-7
 
+def test_residual_alone_equals_the_full_evaluation_without_a_jacobian(nlp):
+    """residual(x) is residual_and_jacobian(x)[0] and computes no Jacobian."""
+    x = _random_point(nlp, seed=21)
+    count = nlp.jacobian_evaluations
+    r = nlp.residual(x)
+    assert nlp.jacobian_evaluations == count
+    assert np.array_equal(nlp.residual(x), r)  # cached for the last x
+    assert np.allclose(r, nlp.residual_and_jacobian(x)[0], rtol=0.0, atol=1e-12)
+    assert nlp.jacobian_evaluations == count + 1
+
+
 # ------------------------------------------------------------------ legged robot
 @pytest.fixture(scope="module")
 def legs():
@@ -340,6 +351,19 @@ def test_trunk_terms_match_newton_euler_of_a_spinning_trunk(legs):
     )
     np.testing.assert_allclose(h, expected, rtol=0, atol=1e-10 * np.abs(expected).max())
     np.testing.assert_allclose(Y @ phi, h, rtol=0, atol=1e-12 * np.abs(expected).max())
+
+
+def test_torque_values_equal_the_full_evaluation(legs):
+    """torque_values gives the residual and the trunk equation of evaluate, without derivatives."""
+    nlp, x0 = legs
+    x = _perturbed(nlp, x0, seed=31)
+    count = nlp.jacobian_evaluations
+    r, trunk = nlp.torque_values(x)
+    assert nlp.jacobian_evaluations == count
+    e = nlp.evaluate(x)
+    assert np.allclose(r, e.residual, rtol=0.0, atol=1e-10)
+    assert np.allclose(trunk[0], e.trunk[0], rtol=0.0, atol=1e-10)
+    assert np.allclose(nlp.constraint_function(x).full().ravel()[nlp.n_kinematic_rows :], e.trunk[0], atol=1e-10)
 
 
 def test_friction_margin_is_the_least_face_of_the_pyramid(legs):

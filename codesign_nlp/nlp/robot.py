@@ -226,6 +226,8 @@ class CodesignNLP:
         self._cache_x: np.ndarray | None = None
         self._cache: Evaluation | None = None
         self._cache_terms: tuple[_DesignTerms, list[_ChainTerms]] | None = None
+        self._values_x: np.ndarray | None = None
+        self._values: tuple[np.ndarray, tuple[np.ndarray, ...]] | None = None
         self._build_residual_pattern()
         self._build_constraints()
         self._build_constraint_hessian()
@@ -535,6 +537,52 @@ class CodesignNLP:
         e = self.evaluate(x)
         return e.residual, e.residual_jacobian
 
+    def residual(self, x: np.ndarray) -> np.ndarray:
+        """r(x) alone (n_residuals,) [N m s^0.5]: torques only, no derivatives (Ipopt's trial points).
+
+        Equal to ``residual_and_jacobian(x)[0]``; see :meth:`torque_values`.
+        """
+        return self.torque_values(x)[0]
+
+    def torque_values(self, x: np.ndarray) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
+        """``(r, h)``: the residual and every trunk equation (2) (6 N,) from the torques alone.
+
+        Algorithm 1 without derivatives (the base wrench ``F_0`` of every
+        chain comes with its torques); the values of :meth:`evaluate` where
+        it holds x, else computed and kept for the last x. A line search's
+        trial points pay for these only; the Jacobians are computed when the
+        solver asks for them.
+        """
+        x = self.check_shape(x)
+        if self._cache_x is not None and np.array_equal(x, self._cache_x):
+            return self._cache.residual, self._cache.trunk
+        if self._values_x is not None and np.array_equal(x, self._values_x):
+            return self._values
+        design = self.design(x)
+        phi = self.rule.link_inertias(design)
+        trunk_h = []
+        if self.trunk_equations:
+            phi_base = self.rule.base_inertia(design)
+            trunk_h = [trunk.trunk_terms(phi_base)[0] for trunk in self.trunk_equations]
+        residual = []
+        for task in self.tasks:
+            scenario = self.scenarios[task.scenario]
+            q, dq, ddq = self.motion(x, task)
+            wrench = None
+            if task.has_contact:
+                wrench = TipWrench.at(design, task, q, self.contacts.forces(x, task), scenario.base_rotation).wrench
+            tau, base_wrench = serial_chain_inverse_dynamics(
+                design.screws(task.chain), phi[list(task.joint_indices)], q, dq, ddq,
+                scenario.base_acceleration, scenario.base_velocity, wrench,
+            )
+            residual.append(np.sqrt(task.weight * task.dt) * tau.ravel())
+            t = self._trunk_of_scenario.get(task.scenario)
+            if t is not None:
+                trunk_h[t] = trunk_h[t] + base_wrench
+        self._values = (np.concatenate(residual), tuple(h.ravel() for h in trunk_h))
+        self._values_x = x.copy()
+        return self._values
+
     def effort(self, x: np.ndarray) -> float:
         """Effort 1/2 sum_chains w dt sum_j |tau_j|^2 [N^2 m^2 s] (eqs. 3.3.22, 4.2.1)."""
         r = self.evaluate(x).residual
@@ -599,7 +647,7 @@ class CodesignNLP:
         self._trunk_callbacks = [
             SparseFunction(
                 f"trunk_equation_{t}", self.n_variables, trunk.n_rows,
-                lambda x, t=t: self.evaluate(x).trunk[t], lambda x, t=t: self.evaluate(x).trunk_jacobians[t],
+                lambda x, t=t: self.torque_values(x)[1][t], lambda x, t=t: self.evaluate(x).trunk_jacobians[t],
                 trunk.sparsity,
             )
             for t, trunk in enumerate(self.trunk_equations)

@@ -102,15 +102,20 @@ class TrunkEquation:
         self.pattern = pattern
         self.sparsity = pattern.sparsity
         self.names = [f"trunk_equation[{j}].{c}" for j in range(N) for c in _WRENCH_LABELS]
-
-    def trunk_terms(self, phi_base: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Trunk part of (2): ``G_b a_0 - ad(V_b)^T G_b V_b`` (N, 6) and its (N, 6, 10) regressor."""
-        V, a0 = self.scenario.base_velocity, self.scenario.base_acceleration
+        V, a0 = scenario.base_velocity, scenario.base_acceleration
         adT = np.swapaxes(ad(V), -1, -2)  # (N, 6, 6)
         GkV = np.einsum("kab,tb->tak", _PARAMETER_BASIS, V)  # (N, 6, 10)
         Gka = np.einsum("kab,tb->tak", _PARAMETER_BASIS, a0)
         Y = Gka - adT @ GkV
-        return Y @ phi_base, Y
+        self.regressor = Y  # (N, 6, 10): the trunk's terms are regressor @ phi_base
+
+    def trunk_terms(self, phi_base: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Trunk part of (2): ``G_b a_0 - ad(V_b)^T G_b V_b`` (N, 6) and its (N, 6, 10) regressor.
+
+        The regressor depends on the prescribed trunk motion alone: computed
+        once (:attr:`regressor`).
+        """
+        return self.regressor @ phi_base, self.regressor
 
     def least_torque_forces(self, h0: np.ndarray, tau0: Sequence[np.ndarray], K_tau: Sequence[np.ndarray],
                             K_base: Sequence[np.ndarray], friction_coefficient: float) -> list[np.ndarray]:

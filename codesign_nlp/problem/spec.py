@@ -647,6 +647,7 @@ class Problem:
     objective: ObjectiveSpec = ObjectiveSpec()
     constraints: ConstraintsSpec = ConstraintsSpec()
     gait: GaitSpec | None = None
+    _gaits: dict = field(default_factory=dict, init=False, repr=False, compare=False)  # feet -> built Gait
 
     @property
     def floating_base(self) -> bool:
@@ -669,12 +670,18 @@ class Problem:
     def build_gait(self, design: Design | None = None) -> Gait:
         """The sampled :class:`~codesign_nlp.problem.gait.Gait` from the design's feet (thesis 4.2.1).
 
+        Built once per foot placement and kept (the same object is returned again).
+
         Raises:
             ProblemFileError: no ``[gait]``.
             GaitError: the feet are not on the ground or no trunk path keeps
                 the CoM/ZMP margins.
         """
-        return quasi_static_gait(self.nominal_feet(design), self.gait.parameters)
+        feet = self.nominal_feet(design)
+        key = tuple((leg, position.tobytes()) for leg, position in feet.items())
+        if key not in self._gaits:  # the loader validates the gait; the NLP reuses it
+            self._gaits[key] = quasi_static_gait(feet, self.gait.parameters)
+        return self._gaits[key]
 
     def build_design(self) -> Design:
         """The initial design (see :meth:`RobotSpec.build_design`)."""

@@ -244,10 +244,14 @@ class IpoptSolver:
             SolverError: Ipopt failed (e.g. a callback raised).
             Exception: whatever the observer raised (Ipopt is stopped first).
         """
-        evaluate = self.residual_and_jacobian or nlp.residual_and_jacobian
+        provider = self.residual_and_jacobian
         x0 = checked_start(nlp, x0)
-        residual_of = lambda x: evaluate(x)[0]  # noqa: E731
-        jacobian_of = lambda x: evaluate(x)[1]  # noqa: E731
+        if provider is None:  # trial points: torques only; the Jacobian when Ipopt asks for it
+            residual_of = nlp.residual
+            jacobian_of = lambda x: nlp.residual_and_jacobian(x)[1]  # noqa: E731
+        else:
+            residual_of = lambda x: provider(x)[0]  # noqa: E731
+            jacobian_of = lambda x: provider(x)[1]  # noqa: E731
         evaluations_before = self._jacobian_evaluations(nlp)
         n_residuals = nlp.residual_sparsity.size1()
         self._residual = SparseFunction(

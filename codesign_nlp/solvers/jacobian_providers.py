@@ -39,11 +39,11 @@ import numpy as np
 import pinocchio as pin
 import scipy.sparse as sp
 
-from codesign_nlp.model.symbolic_spatial import design_frames_casadi
+from codesign_nlp.model.symbolic_spatial import design_frames_casadi, exp6_casadi
 from codesign_nlp.model.design_rules import ModelInertiaRule, PointMassRodRule
 from codesign_nlp.dynamics.chain import chain_model
 from codesign_nlp.dynamics.symbolic import chain_inverse_dynamics_symbolic
-from codesign_nlp.exceptions import NotSupportedError, SolverError
+from codesign_nlp.exceptions import SolverError
 from codesign_nlp.solvers.base import SolveObserver, SolveResult, SolverRegistry
 from codesign_nlp.solvers.ipopt import IpoptSolver
 from codesign_nlp.solvers.settings import SolverSettings
@@ -65,7 +65,7 @@ __all__ = [
 ]
 
 IPOPT_FD_DESCRIPTION = "Ipopt, finite-difference torque Jacobians, the earlier-work baseline"
-IPOPT_AD_DESCRIPTION = "Ipopt, CasADi automatic-differentiation torque Jacobians, fixed-base NLPs only"
+IPOPT_AD_DESCRIPTION = "Ipopt, CasADi automatic-differentiation torque Jacobians"
 
 _FD_RELATIVE_STEP = 6e-6  # ~ cbrt(machine eps): central-difference step h = 6e-6 max(1, |x_j|)
 
@@ -238,8 +238,8 @@ class GenericFiniteDifferenceJacobian(_CachedProvider):
         self.groups = _column_groups(self.indptr, self.indices, nlp.n_residuals)
 
     def residual(self, x: np.ndarray) -> np.ndarray:
-        """r(x) (the NLP's own evaluation; its derivatives are not used)."""
-        return np.array(self.nlp.residual_and_jacobian(x)[0], dtype=float)
+        """r(x) (the NLP's torques alone, :meth:`~codesign_nlp.nlp.base.NLP.residual`)."""
+        return np.array(self.nlp.residual(x), dtype=float)
 
     def _evaluate(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         r = self.residual(x)
@@ -321,14 +321,48 @@ def _link_inertia_symbolic(rule, design0, frames, joint: str):
     raise SolverError(f"automatic differentiation does not know the design rule {type(rule).__name__}")
 
 
+def _tip_wrench_symbolic(screws, q, foot, force, base_rotation):
+    """Tip wrench ``(f_n, p_ee x f_n)``, ``f_n = R_n(q)^T R_b^T f`` of a world foot force (SX, contacts eq. 1).
+
+    Args:
+        screws: (6n,) stacked screws at q = 0 (base frame).
+        q: (n,) joint angles [rad].
+        foot: (3,) the foot's position in link frame {n} (= trunk frame at q = 0) [m].
+        force: (3,) world ground reaction force [N].
+        base_rotation: (3, 3) trunk orientation R_b in the world.
+    """
+    R_n = ca.DM.eye(3)
+    for i in range(q.shape[0]):
+        R_n = R_n @ exp6_casadi(screws[6 * i : 6 * i + 6] * q[i])[0:3, 0:3]  # T_0n = prod exp([A_i] q_i)
+    f_n = R_n.T @ (ca.DM(base_rotation).T @ force)
+    return ca.vertcat(f_n, ca.cross(foot, f_n))
+
+
+def _stance_forces_symbolic(x, task) -> list:
+    """Per sample, the chain's world foot force (3,) as SX entries of x (zero in swing)."""
+    forces = [ca.DM.zeros(3) for _ in task.times]
+    for s, j in enumerate(task.stance_samples):
+        forces[int(j)] = x[task.force_offset + 3 * s : task.force_offset + 3 * s + 3]
+    return forces
+
+
 def residual_expression(nlp):
-    """``(x, r)``: an SX symbol x of the NLP's variables and the SX residual r(x)."""
+    """``(x, r)``: an SX symbol x of the NLP's variables and the SX residual r(x).
+
+    Fixed-base chains and legs alike: the scenario's base acceleration and
+    body twist at every sample, and on a leg the tip wrench of its foot force
+    (:func:`_tip_wrench_symbolic`, ``tau = ID - J_n^T F_tip``).
+    """
     x = ca.SX.sym("x", nlp.n_variables)
     frames = design_frames_casadi(nlp.parametrization, nlp.design0, x[: nlp.n_design])
     zero6 = ca.DM.zeros(6)
     parts = []
     for task in nlp.tasks:
-        base_acceleration = ca.DM(np.asarray(nlp.scenarios[task.scenario].base_acceleration, dtype=float))
+        scenario = nlp.scenarios[task.scenario]
+        N = len(task.times)
+        base_acceleration = np.broadcast_to(np.asarray(scenario.base_acceleration, dtype=float), (N, 6))
+        base_velocity = (np.zeros((N, 6)) if scenario.base_velocity is None
+                         else np.asarray(scenario.base_velocity, dtype=float))
         n = task.n_joints
         screws, inertias = [], []
         for joint in task.chain:
@@ -341,9 +375,15 @@ def residual_expression(nlp):
         Q, dQ, ddQ = (ca.mtimes(ca.sparsify(ca.DM(task.basis[d])), C) for d in range(3))
         scale = float(np.sqrt(task.weight * task.dt))
         eta = ca.DM.zeros(6 * n)
-        for j in range(len(task.times)):
+        forces = _stance_forces_symbolic(x, task) if task.has_contact else None
+        foot = frames[task.end_effector][0:3, 3]
+        for j in range(N):
+            tip = zero6
+            if forces is not None and task.stance[j]:
+                tip = _tip_wrench_symbolic(screws, Q[j, :].T, foot, forces[j], scenario.base_rotation[j])
             tau, _ = chain_inverse_dynamics_symbolic(
-                screws, inertias, Q[j, :].T, dQ[j, :].T, ddQ[j, :].T, base_acceleration, zero6, zero6, eta,
+                screws, inertias, Q[j, :].T, dQ[j, :].T, ddQ[j, :].T, ca.DM(base_acceleration[j]),
+                ca.DM(base_velocity[j]), tip, eta,
             )
             parts.append(scale * tau)
     return x, ca.vertcat(*parts)
@@ -396,16 +436,7 @@ class AutomaticDifferentiationJacobian(_CachedProvider):
 
 
 def automatic_differentiation_jacobian(nlp) -> AutomaticDifferentiationJacobian:
-    """An :class:`AutomaticDifferentiationJacobian` provider for nlp.
-
-    Raises:
-        NotSupportedError: a legged NLP (the symbolic residual covers fixed-base
-            chains only: the legged torques ``tau = ID - J^T F_tip`` with the
-            trunk's motion and the foot forces are not written in CasADi).
-    """
-    if not _fixed_base_without_contacts(nlp):
-        # the symbolic residual covers fixed-base chains only (not the foot forces and the moving trunk)
-        raise NotSupportedError("legged NLP, AD is fixed-base only")
+    """An :class:`AutomaticDifferentiationJacobian` provider for nlp (arms and legged robots)."""
     return AutomaticDifferentiationJacobian(nlp)
 
 
