@@ -37,10 +37,12 @@ def small(tmp_path_factory):
     (automatic_differentiation_jacobian, 1e-11),
 ])
 def test_providers_agree_with_the_analytic_jacobian(small, make_provider, tolerance):
-    """FD and AD residuals and Jacobians match the analytic ones, on the NLP's sparsity."""
+    """FD and AD residuals (with and without the Jacobian) and Jacobians match the analytic ones."""
     _, nlp, x = small
     r, J = nlp.residual_and_jacobian(x)
     provider = make_provider(nlp)
+    np.testing.assert_allclose(provider.residual(x), r, rtol=0, atol=1e-12 * np.abs(r).max())
+    assert provider.jacobian_evaluations == 0
     r_p, J_p = provider(x)
     np.testing.assert_array_equal(J_p.indptr, J.indptr)
     np.testing.assert_array_equal(J_p.indices, J.indices)

@@ -69,12 +69,15 @@ class JacobianProvider(Protocol):
     """Another source of the torque residual and its Jacobian: ``provider(x) -> (r, J)``.
 
     J is a ``scipy.sparse.csc_matrix`` with exactly the NLP's residual
-    sparsity; ``jacobian_evaluations`` counts the Jacobians computed.
+    sparsity; ``jacobian_evaluations`` counts the Jacobians computed;
+    ``residual(x)`` is r alone (line-search trial points).
     """
 
     jacobian_evaluations: int
 
     def __call__(self, x: np.ndarray) -> tuple[np.ndarray, sp.csc_matrix]: ...
+
+    def residual(self, x: np.ndarray) -> np.ndarray: ...
 
 
 class _GaussNewtonHessian(ca.Callback):
@@ -246,12 +249,10 @@ class IpoptSolver:
         """
         provider = self.residual_and_jacobian
         x0 = checked_start(nlp, x0)
-        if provider is None:  # trial points: torques only; the Jacobian when Ipopt asks for it
-            residual_of = nlp.residual
-            jacobian_of = lambda x: nlp.residual_and_jacobian(x)[1]  # noqa: E731
-        else:
-            residual_of = lambda x: provider(x)[0]  # noqa: E731
-            jacobian_of = lambda x: provider(x)[1]  # noqa: E731
+        # trial points: torques only; the Jacobian when Ipopt asks for it
+        residual_of = nlp.residual if provider is None else provider.residual
+        evaluate = nlp.residual_and_jacobian if provider is None else provider
+        jacobian_of = lambda x: evaluate(x)[1]  # noqa: E731
         evaluations_before = self._jacobian_evaluations(nlp)
         n_residuals = nlp.residual_sparsity.size1()
         self._residual = SparseFunction(

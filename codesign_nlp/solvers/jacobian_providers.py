@@ -21,7 +21,9 @@ for r and J at the same x separately) and count their Jacobian evaluations in
   the design rule's inertias written symbolically (point masses and thin
   rods, eq. A.2.5, or rigidly carried model inertias), the B-spline motion
   (eq. 3.2.10) and Algorithm 1 in CasADi
-  (:func:`codesign_nlp.dynamics.symbolic.chain_inverse_dynamics_symbolic`);
+  (:func:`codesign_nlp.dynamics.symbolic.chain_inverse_dynamics_symbolic`)
+  on the scenario's base motion (the trunk's twist and acceleration on a
+  gait), with the tip wrench of the foot force on a stance leg;
   ``casadi.jacobian`` of it, evaluated by a ``casadi.Function`` (SX virtual
   machine). Exact up to rounding.
 
@@ -397,6 +399,7 @@ class AutomaticDifferentiationJacobian(_CachedProvider):
 
     Attributes:
         function: ``casadi.Function("torque_residual_ad", [x], [r, dr/dx])``.
+        residual_function: ``casadi.Function`` of r alone (line-search trial points).
         setup_time_s: Time to build the expression and its Jacobian [s].
 
     Raises:
@@ -410,6 +413,7 @@ class AutomaticDifferentiationJacobian(_CachedProvider):
         x, r = residual_expression(nlp)
         J = ca.jacobian(r, x)
         self.function = ca.Function("torque_residual_ad", [x], [r, J], ["x"], ["r", "jacobian"])
+        self.residual_function = ca.Function("torque_residual_ad_value", [x], [r], ["x"], ["r"])
         pattern = self.function.sparsity_out(1)
         ad_rows = np.asarray(pattern.row(), dtype=np.int64)
         ad_cols = np.repeat(np.arange(nlp.n_variables), np.diff(np.asarray(pattern.colind())))
@@ -427,6 +431,10 @@ class AutomaticDifferentiationJacobian(_CachedProvider):
             )
         self._position = position
         self.setup_time_s = time.perf_counter() - start
+
+    def residual(self, x: np.ndarray) -> np.ndarray:
+        """r(x) alone (the SX expression without its Jacobian)."""
+        return np.asarray(self.residual_function(self.nlp.check_shape(x))).ravel()
 
     def _evaluate(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         r, J = self.function(x)
