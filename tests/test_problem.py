@@ -956,3 +956,10 @@ def test_barrier_settings_reach_ipopt_and_bad_values_are_named():
         SolverSettings(nlp_scaling_method="equilibration-based")
     with pytest.raises(SolverError, match="SolverSettings.bound_push must be > 0"):
         SolverSettings(bound_push=0.0)
+
+
+def test_gait_is_built_once():
+    """build_gait returns the same Gait for the same feet (the loader's validation is reused)."""
+    problem = load_problem(ROOT / "problems" / "laikago_quasistatic_legs.toml")
+    design = problem.build_design()
+    assert problem.build_gait(design) is problem.build_gait()

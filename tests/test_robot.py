@@ -165,6 +165,17 @@ def test_constraint_jacobian_matches_finite_differences_on_a_2_5_s_motion(nlp_2_
     numeric = central_difference(nlp.constraints, x, step=1e-6)
     assert np.abs(nlp.constraint_jacobian(x).toarray() - numeric).max() < 1e-7
 
+def test_residual_alone_equals_the_full_evaluation_without_a_jacobian(nlp):
+    """residual(x) is residual_and_jacobian(x)[0] and computes no Jacobian."""
+    x = _random_point(nlp, seed=21)
+    count = nlp.jacobian_evaluations
+    r = nlp.residual(x)
+    assert nlp.jacobian_evaluations == count
+    assert np.array_equal(nlp.residual(x), r)  # cached for the last x
+    assert np.allclose(r, nlp.residual_and_jacobian(x)[0], rtol=0.0, atol=1e-12)
+    assert nlp.jacobian_evaluations == count + 1
+
+
 # ------------------------------------------------------------------ legged robot
 @pytest.fixture(scope="module")
 def legs():
@@ -344,6 +355,19 @@ def test_trunk_terms_match_newton_euler_of_a_spinning_trunk(legs):
     )
     np.testing.assert_allclose(h, expected, rtol=0, atol=1e-10 * np.abs(expected).max())
     np.testing.assert_allclose(Y @ phi, h, rtol=0, atol=1e-12 * np.abs(expected).max())
+
+
+def test_torque_values_equal_the_full_evaluation(legs):
+    """torque_values gives the residual and the trunk equation of evaluate, without derivatives."""
+    nlp, x0 = legs
+    x = _perturbed(nlp, x0, seed=31)
+    count = nlp.jacobian_evaluations
+    r, trunk = nlp.torque_values(x)
+    assert nlp.jacobian_evaluations == count
+    e = nlp.evaluate(x)
+    assert np.allclose(r, e.residual, rtol=0.0, atol=1e-10)
+    assert np.allclose(trunk[0], e.trunk[0], rtol=0.0, atol=1e-10)
+    assert np.allclose(nlp.constraint_function(x).full().ravel()[nlp.n_kinematic_rows :], e.trunk[0], atol=1e-10)
 
 
 def test_friction_margin_is_the_least_face_of_the_pyramid(legs):
@@ -717,3 +741,13 @@ def test_dense_orientation_error_is_the_largest_angle(tmp_path):
     assert nlp.orientation_max_dense(x) >= at_samples - 1e-9
     plain = CodesignNLP(load_problem(write_small_2r(tmp_path, SMALL_2R)))
     assert plain.orientation_max_dense(plain.initial_guess()) is None
+
+
+def test_torques_only_residual_equals_the_full_evaluation_on_a_gauss_rule_file():
+    """residual(x) (trial points) equals residual_and_jacobian(x)[0] with the Gauss rule and regularisation rows."""
+    nlp = CodesignNLP(load_problem(ROOT / "problems" / "spatial_3r_helix.toml"))
+    assert nlp.problem.objective.quadrature == "gauss" and nlp.regularization > 0.0
+    x = nlp.initial_guess() + 1e-3 * np.random.default_rng(11).standard_normal(nlp.n_variables)
+    alone = nlp.residual(x).copy()
+    np.testing.assert_allclose(alone, nlp.residual_and_jacobian(x)[0], rtol=1e-12, atol=1e-12)
+    assert nlp.effort_only(x) == pytest.approx(nlp.effort(x), rel=1e-12)
