@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -14,7 +15,9 @@ from codesign_nlp.app.pipeline import load_and_transcribe
 from codesign_nlp.nlp.transcribe import transcribe
 from codesign_nlp.nlp.robot import CodesignNLP
 from codesign_nlp.problem.load import load_problem, load_solver_settings
+from codesign_nlp.exceptions import NotSupportedError
 from codesign_nlp.solvers.jacobian_providers import (
+    GenericFiniteDifferenceJacobian,
     IpoptWithJacobianProvider,
     automatic_differentiation_jacobian,
     finite_difference_jacobian,
@@ -164,3 +167,18 @@ def test_automatic_differentiation_on_the_legged_nlp(reduced_legs):
     np.testing.assert_array_equal(J.indptr, J_ref.indptr)
     np.testing.assert_array_equal(J.indices, J_ref.indices)
     np.testing.assert_allclose(J.data, J_ref.data, rtol=0, atol=1e-10 * np.abs(J_ref.data).max())
+
+
+def test_providers_on_a_gauss_rule_file(tmp_path):
+    """On a Gauss-rule file with regularisation rows the FD provider differences the NLP's own residual (and
+    matches its analytic Jacobian) and AD is refused with a NotSupportedError saying why."""
+    nlp = CodesignNLP(load_problem(Path(__file__).resolve().parents[1] / "problems" / "spatial_3r_helix.toml"))
+    x = nlp.initial_guess()
+    provider = finite_difference_jacobian(nlp)
+    assert isinstance(provider, GenericFiniteDifferenceJacobian)
+    r, J = provider(x)
+    r0, J0 = nlp.residual_and_jacobian(x)
+    np.testing.assert_allclose(r, r0, rtol=1e-12, atol=1e-12)
+    assert abs(J - J0).max() < 1e-5 * abs(J0).max()
+    with pytest.raises(NotSupportedError, match="sample rule without regularisation"):
+        automatic_differentiation_jacobian(nlp)

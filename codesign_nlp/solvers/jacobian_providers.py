@@ -45,7 +45,7 @@ from codesign_nlp.model.symbolic_spatial import design_frames_casadi, exp6_casad
 from codesign_nlp.model.design_rules import ModelInertiaRule, PointMassRodRule
 from codesign_nlp.dynamics.chain import chain_model
 from codesign_nlp.dynamics.symbolic import chain_inverse_dynamics_symbolic
-from codesign_nlp.exceptions import SolverError
+from codesign_nlp.exceptions import NotSupportedError, SolverError
 from codesign_nlp.solvers.base import SolveObserver, SolveResult, SolverRegistry
 from codesign_nlp.solvers.ipopt import IpoptSolver
 from codesign_nlp.solvers.settings import SolverSettings
@@ -263,15 +263,22 @@ def _fixed_base_without_contacts(nlp) -> bool:
     return not nlp.has_contacts and all(s.base_velocity is None for s in nlp.scenarios)
 
 
+def _residual_is_sampled_torques(nlp) -> bool:
+    """True if r is ``sqrt(w dt) tau`` at the samples only (eq. 3.3.22; no Gauss points, no regularisation rows)."""
+    sampled = sum(len(task.times) * task.n_joints for task in nlp.tasks)
+    return nlp.n_residuals == sampled and all(task.effort is None for task in nlp.tasks)
+
+
 def finite_difference_jacobian(nlp, relative_step: float = _FD_RELATIVE_STEP):
     """A finite-difference provider for nlp.
 
-    :class:`FiniteDifferenceJacobian` (RNEA on rebuilt models) for the
-    fixed-base :class:`~codesign_nlp.nlp.robot.CodesignNLP`,
+    :class:`FiniteDifferenceJacobian` (RNEA on rebuilt models) for a
+    fixed-base robot whose residual is the sampled torques (eq. 3.3.22),
     :class:`GenericFiniteDifferenceJacobian` (coloured central differences of
-    the NLP's residual) for the legged NLP.
+    the NLP's residual) otherwise: legged robots, the Gauss rule, the
+    regularisation rows.
     """
-    if _fixed_base_without_contacts(nlp):
+    if _fixed_base_without_contacts(nlp) and _residual_is_sampled_torques(nlp):
         return FiniteDifferenceJacobian(nlp, relative_step)
     return GenericFiniteDifferenceJacobian(nlp, relative_step)
 
@@ -444,7 +451,18 @@ class AutomaticDifferentiationJacobian(_CachedProvider):
 
 
 def automatic_differentiation_jacobian(nlp) -> AutomaticDifferentiationJacobian:
-    """An :class:`AutomaticDifferentiationJacobian` provider for nlp (arms and legged robots)."""
+    """An :class:`AutomaticDifferentiationJacobian` provider for nlp (arms and legged robots).
+
+    Raises:
+        NotSupportedError: a residual that is not the sampled torques (the
+            Gauss rule or regularisation rows: the symbolic residual is
+            written for eq. 3.3.22 only).
+    """
+    if not _residual_is_sampled_torques(nlp):
+        raise NotSupportedError(
+            "the AD residual is written for the sample rule without regularisation "
+            "(set objective.quadrature = \"samples\" and objective.regularization = 0 to compare with AD)"
+        )
     return AutomaticDifferentiationJacobian(nlp)
 
 
