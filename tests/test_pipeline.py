@@ -73,6 +73,15 @@ def test_solvers_share_one_transcription_and_start(transcribed):
     assert outcomes[0].setup_time_s >= 0.0
 
 
+def test_result_records_the_hessian_the_solver_used(transcribed):
+    """result.json's solver_settings of ipopt-lbfgs say hessian = lbfgs (the file's gauss-newton is not used)."""
+    assert transcribed.settings.hessian == "gauss-newton"
+    outcome = pipeline.solve_transcribed(transcribed, "ipopt-lbfgs")
+    assert outcome.record["solver_settings"]["hessian"] == "lbfgs"
+    assert outcome.record["solver_settings"]["print_level"] == 0  # the overrides stay applied
+    assert pipeline.solve_transcribed(transcribed, "pg").record["solver_settings"]["hessian"] == "gauss-newton"
+
+
 def test_unknown_solver_is_a_solver_error(transcribed):
     """solve_transcribed with an unregistered name raises the registry's SolverError."""
     with pytest.raises(SolverError, match="unknown solver 'nope'"):

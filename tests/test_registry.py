@@ -12,6 +12,7 @@ from codesign_nlp.app.cli import main
 from codesign_nlp.exceptions import SolverError
 from codesign_nlp.solvers.base import SolveResult, SolverRegistry, SolveStart
 from codesign_nlp.solvers.registry import SOLVERS, built_in_registry
+from codesign_nlp.solvers.settings import SolverSettings
 
 
 class ToySolver:
@@ -78,6 +79,16 @@ def test_temporarily_restores_the_previous_entry_in_place():
         assert registry.entry("pg") is entry and entry.description == "stand-in"
     assert registry.entry("pg") is original
     assert registry.names() == SOLVERS.names()
+
+
+def test_fixed_settings_replace_the_files_values_and_are_checked():
+    """A solver's fixed settings are applied to the settings it is built with; an unknown field is refused."""
+    registry = SolverRegistry()
+    registry.register("toy", "a toy", ToySolver, fixed_settings={"hessian": "lbfgs"})
+    assert registry.settings_for("toy", SolverSettings(hessian="gauss-newton")).hessian == "lbfgs"
+    assert registry.settings_for("toy", None) is None
+    with pytest.raises(SolverError, match="'bad': unknown fixed settings hesian"):
+        registry.register("bad", "typo", ToySolver, fixed_settings={"hesian": "lbfgs"})
 
 
 def test_create_checks_the_solver_name():

@@ -96,6 +96,10 @@ class SolveOutcome:
         result: Its :class:`~codesign_nlp.solvers.base.SolveResult`.
         setup_time_s: Wall time of building the solver (e.g. the AD
             expression of ``ipopt-ad``) [s].
+        settings: The settings the solver ran with (the file's, overrides
+            and the solver's fixed settings applied,
+            :meth:`~codesign_nlp.solvers.base.SolverRegistry.settings_for`);
+            None: ``transcribed.settings``.
     """
 
     transcribed: Transcribed
@@ -103,6 +107,7 @@ class SolveOutcome:
     x0: np.ndarray
     result: SolveResult
     setup_time_s: float
+    settings: SolverSettings | None = None
 
     @property
     def problem(self) -> Problem:
@@ -115,7 +120,8 @@ class SolveOutcome:
     @cached_property
     def record(self) -> dict:
         """The ``result.json`` record (:func:`codesign_nlp.results.store.result_record`), computed once."""
-        return result_record(self.problem, self.nlp, self.result, self.x0, self.transcribed.settings)
+        return result_record(self.problem, self.nlp, self.result, self.x0,
+                             self.transcribed.settings if self.settings is None else self.settings)
 
 
 def iteration_limit_overrides(max_iterations: int | None) -> dict[str, int]:
@@ -194,7 +200,8 @@ def solve_transcribed(
     solver = registry.create(solver_name, transcribed.settings, transcribed.nlp)
     setup_time = time.perf_counter() - start
     result = solver.solve(transcribed.nlp, x0.copy(), observer)
-    return SolveOutcome(transcribed, solver_name, x0, result, setup_time)
+    settings = registry.settings_for(solver_name, transcribed.settings)
+    return SolveOutcome(transcribed, solver_name, x0, result, setup_time, settings)
 
 
 def write_outcome(outcome: SolveOutcome, out_dir: str | Path) -> dict[str, np.ndarray]:

@@ -22,6 +22,7 @@ Jacobian, effort, constraints and their derivatives).
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Callable, Iterator, Mapping, Protocol, Sequence
 
@@ -231,11 +232,19 @@ SolverFactory = Callable[[SolverSettings, "NLP"], Solver]
 
 @dataclass(frozen=True)
 class SolverEntry:
-    """A registered solver: its name, description and factory."""
+    """A registered solver: its name, description, factory and the settings it always uses.
+
+    Attributes:
+        fixed_settings: Settings fields the solver overrides whatever the
+            problem file says (``ipopt-lbfgs``: ``{"hessian": "lbfgs"}``);
+            :meth:`SolverRegistry.settings_for` applies them, so that
+            ``result.json`` records what the solver used.
+    """
 
     name: str
     description: str
     factory: SolverFactory
+    fixed_settings: Mapping[str, object] = field(default_factory=dict)
 
 
 class SolverRegistry:
@@ -248,14 +257,18 @@ class SolverRegistry:
     def __init__(self) -> None:
         self._entries: dict[str, SolverEntry] = {}
 
-    def register(self, name: str, description: str, factory: SolverFactory) -> None:
+    def register(self, name: str, description: str, factory: SolverFactory,
+                 fixed_settings: Mapping[str, object] | None = None) -> None:
         """Add a solver.
 
         Args:
             name: Its name (``--solver NAME``), not yet registered.
             description: One line for the help text.
             factory: ``factory(settings, nlp) -> Solver``; the solver's
-                ``name`` must be ``name``.
+                ``name`` must be ``name``. It gets the settings with
+                ``fixed_settings`` applied.
+            fixed_settings: :class:`SolverSettings` fields this solver always
+                uses (they replace the problem file's values).
 
         Raises:
             SolverError: an empty name, or a name already registered.
@@ -264,7 +277,11 @@ class SolverRegistry:
             raise SolverError("a solver name must not be empty")
         if name in self._entries:
             raise SolverError(f"solver '{name}' is already registered")
-        self._entries[name] = SolverEntry(name, description, factory)
+        fixed = dict(fixed_settings or {})
+        unknown = sorted(set(fixed) - {f.name for f in dataclasses.fields(SolverSettings)})
+        if unknown:
+            raise SolverError(f"solver '{name}': unknown fixed settings {', '.join(unknown)}")
+        self._entries[name] = SolverEntry(name, description, factory, fixed)
 
     def unregister(self, name: str) -> SolverEntry:
         """Remove a solver and return its entry.
@@ -313,6 +330,17 @@ class SolverRegistry:
         except KeyError:
             raise SolverError(f"unknown solver '{name}' (choose from {', '.join(self._entries)})") from None
 
+    def settings_for(self, name: str, settings: SolverSettings | None) -> SolverSettings | None:
+        """The settings the solver registered as ``name`` runs with: settings with its fixed settings applied.
+
+        Raises:
+            SolverError: an unknown name.
+        """
+        fixed = self.entry(name).fixed_settings
+        if settings is None or not fixed:
+            return settings
+        return dataclasses.replace(settings, **fixed)
+
     def create(self, name: str, settings: SolverSettings, nlp: NLP) -> Solver:
         """Build the solver registered as ``name`` for nlp.
 
@@ -320,7 +348,7 @@ class SolverRegistry:
             SolverError: an unknown name, or a factory whose solver has
                 another name.
         """
-        solver = self.entry(name).factory(settings, nlp)
+        solver = self.entry(name).factory(self.settings_for(name, settings), nlp)
         if solver.name != name:
             raise SolverError(f"the factory of solver '{name}' built a solver named '{solver.name}'")
         return solver

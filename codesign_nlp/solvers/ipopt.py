@@ -25,7 +25,6 @@ raises stops Ipopt and its exception leaves ``solve``. Registered as
 
 from __future__ import annotations
 
-import dataclasses
 import time
 from typing import TYPE_CHECKING, Protocol
 
@@ -329,11 +328,10 @@ def _make_ipopt(settings: SolverSettings, nlp: NLP) -> IpoptSolver:
 
 
 def _make_ipopt_lbfgs(settings: SolverSettings, nlp: NLP) -> IpoptSolver:
-    return IpoptSolver(dataclasses.replace(settings, hessian="lbfgs"), name="ipopt-lbfgs",
-                       description=IPOPT_LBFGS_DESCRIPTION)
+    return IpoptSolver(settings, name="ipopt-lbfgs", description=IPOPT_LBFGS_DESCRIPTION)
 
 
 def register_ipopt_solvers(registry: SolverRegistry) -> None:
     """Register ``ipopt`` and ``ipopt-lbfgs``."""
     registry.register("ipopt", IPOPT_DESCRIPTION, _make_ipopt)
-    registry.register("ipopt-lbfgs", IPOPT_LBFGS_DESCRIPTION, _make_ipopt_lbfgs)
+    registry.register("ipopt-lbfgs", IPOPT_LBFGS_DESCRIPTION, _make_ipopt_lbfgs, fixed_settings={"hessian": "lbfgs"})
