@@ -2,7 +2,10 @@
 
 import dataclasses
 import json
+import os
 import re
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -155,6 +158,23 @@ def test_non_finite_values_are_a_clean_solver_failure(tmp_path, capsys, solver):
     assert record["success"] is False and record["effort_final"] is None and record["status"]
     with np.load(out / "solution.npz") as arrays:
         assert np.all(np.isfinite(arrays["x"]))
+
+
+@pytest.mark.parametrize("solver", ["ipopt", "pg"])
+def test_non_finite_values_leak_no_warnings_to_stderr(tmp_path, solver):
+    """On linear_density = 1e300 the CLI's stderr holds only its error line: no numpy RuntimeWarning, no CasADi warning."""
+    text = SMALL_2R.replace("linear_density = 0.1", "linear_density = 1e300").replace(
+        "tolerance = 1e-3", "tolerance = 1e-2")  # a band the start keeps between the samples: no tracking warning
+    path = write_small_2r(tmp_path, text)
+    run = subprocess.run(
+        [sys.executable, "-m", "codesign_nlp.app.cli", "solve", str(path), "--solver", solver, "--out",
+         str(tmp_path / "out"), "--no-plots"],
+        capture_output=True, text=True, cwd=Path(__file__).resolve().parents[1],
+        env={**os.environ, "OPENBLAS_NUM_THREADS": "1", "PYTHONWARNINGS": "default"}, timeout=120,
+    )
+    assert run.returncode == EXIT_SOLVER_FAILED
+    assert "RuntimeWarning" not in run.stderr and "WARNING" not in run.stderr, run.stderr
+    assert run.stderr.strip().startswith("codesign: error:"), run.stderr
 
 
 @pytest.mark.parametrize(

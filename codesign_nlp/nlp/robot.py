@@ -731,14 +731,21 @@ class CodesignNLP:
 
     def effort(self, x: np.ndarray) -> float:
         """Effort ``1/2 sum_chains w sum_q w_q |tau(t_q)|^2`` [N^2 m^2 s] on each chain's quadrature
-        (eqs. 3.3.22, 4.2.1; the regularisation is apart, :meth:`regularization_term`)."""
+        (eqs. 3.3.22, 4.2.1; the regularisation is apart, :meth:`regularization_term`).
+
+        Absurd inputs (e.g. ``linear_density = 1e300``) overflow the sum of
+        squares to ``inf``, which every solver treats as a failure; numpy's
+        overflow warning is silenced here (and in the other effort sums).
+        """
         r = self.evaluate(x).residual[: self.n_torque_residuals]
-        return 0.5 * float(r @ r)
+        with np.errstate(over="ignore", invalid="ignore"):
+            return 0.5 * float(r @ r)
 
     def regularization_term(self, x: np.ndarray) -> float:
         """``1/2 rho sum_chains sum_q w_q (|dq(t_q)|^2 + |ddq(t_q)|^2)`` (``objective.regularization``)."""
         r = self.evaluate(x).residual[self.n_torque_residuals :]
-        return 0.5 * float(r @ r)
+        with np.errstate(over="ignore", invalid="ignore"):
+            return 0.5 * float(r @ r)
 
     def effort_motion(self, x: np.ndarray, task: ChainTranscription) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(q, dq, ddq) of a chain at its effort quadrature's points, each (M, n_joints)."""
@@ -776,7 +783,8 @@ class CodesignNLP:
         for task in self.tasks:
             basis = None if task.effort_basis is None else task.effort_basis
             tau = self._torques_at(x, task, basis)
-            total += 0.5 * task.weight * float(task.effort_rule.weights @ np.sum(tau * tau, axis=1))
+            with np.errstate(over="ignore", invalid="ignore"):  # overflow: inf, a failure for the solvers
+                total += 0.5 * task.weight * float(task.effort_rule.weights @ np.sum(tau * tau, axis=1))
         return total
 
     def _rule_basis(self, task: ChainTranscription, rule: str):
@@ -817,7 +825,8 @@ class CodesignNLP:
                 return None
             points, basis = entry
             tau = self._torques_at(x, task, basis)
-            total += 0.5 * task.weight * points.integrate(np.sum(tau * tau, axis=1))
+            with np.errstate(over="ignore", invalid="ignore"):  # overflow: inf (see effort)
+                total += 0.5 * task.weight * points.integrate(np.sum(tau * tau, axis=1))
         return total
 
     def torques(self, x: np.ndarray, task: ChainTranscription) -> np.ndarray:

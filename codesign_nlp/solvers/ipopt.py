@@ -276,6 +276,7 @@ class IpoptSolver:
         }
         if s.print_level == 0:
             options["ipopt.sb"] = "yes"  # print_level 0 still prints Ipopt's banner; "sb" hides it
+            options["show_eval_warnings"] = False  # "NaN detected": Ipopt already stops on it (Invalid_Number_Detected)
         options.update(self.extra_options)
         lower, upper = nlp.bounds()
         history = HistoryObserver()
