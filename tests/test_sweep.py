@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from codesign_nlp.app.cli import main
+from codesign_nlp.app.console import format_value
 from codesign_nlp.app.pipeline import solve_file
 from codesign_nlp.app.sweep.keys import parse_key_path
 from codesign_nlp.app.sweep.run import connect, run_sweep
@@ -198,6 +199,27 @@ values = [[0.0, 1.4, 0.0], [0.0, 9.0, 0.0]]
     assert "UnreachableTaskError" in run.rows[1]["message"]
     assert run.failed == 0 and (tmp_path / "out" / "sweep.png").stat().st_size > 0
     assert (tmp_path / "out" / "sweep.csv").read_text().count("\n") == 5
+
+
+def test_cli_output_levels_and_rounded_summary(tmp_path, client, capsys):
+    """Default: header, progress line, table with units, counts, files; -q: the table only; -v: as the default."""
+    path = _write_sweep(tmp_path, '[[axes]]\nkey = "robot.design_rule.linear_density"\nvalues = [0.1, 0.2]\n')
+    argv = ["sweep", str(path), "--out", str(tmp_path / "out"), "--scheduler", client.scheduler.address]
+    assert main(argv) == 0
+    default = capsys.readouterr()
+    assert default.out.startswith("codesign sweep: ") and "wrote " in default.out
+    assert "sweep: 2/2 done" in default.err and "[N^2 m^2 s]" in default.out and "[s]" in default.out
+    rows, _ = read_table(tmp_path / "out")
+    effort = rows[0]["effort_final"]
+    assert repr(effort) not in default.out  # full precision only in the table files
+    assert format_value(effort) in default.out
+    assert main([*argv, "-q"]) == 0
+    quiet = capsys.readouterr()
+    assert quiet.err == "" and quiet.out.splitlines()[0].split()[0] == "index"
+    assert quiet.out.rstrip().endswith("2 points: 2 Solve_Succeeded")
+    assert main([*argv, "-v"]) == 0
+    verbose = capsys.readouterr()
+    assert verbose.out.startswith("codesign sweep: ") and "sweep: 2/2 done" in verbose.err
 
 
 def test_force_reruns_finished_points(tmp_path, client):

@@ -318,7 +318,8 @@ def _command_sweep(args: argparse.Namespace) -> int:
     if args.sensitivity is not None:
         return sensitivity_command(args.file, args.sensitivity, args.step, args.solver, args.out)
     return sweep_command(args.file, args.out, scheduler=args.scheduler, workers=args.workers,
-                         threads_per_worker=args.threads_per_worker, force=args.force)
+                         threads_per_worker=args.threads_per_worker, force=args.force,
+                         verbosity=Verbosity.from_flags(args.quiet, args.verbose))
 
 
 def add_output_flags(parser: argparse.ArgumentParser) -> None:
@@ -407,6 +408,7 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument("--step", type=float, default=None, help="--sensitivity step h (default 1e-3 max(1, |p|))")
     sweep.add_argument("--solver", default="ipopt", choices=SOLVERS.names(), metavar="SOLVER",
                        help="--sensitivity solver (default ipopt)")
+    add_output_flags(sweep)  # -v: as the default (the points' solver logs follow the file's solver.print_level)
     sweep.set_defaults(func=_command_sweep)
     return parser
 

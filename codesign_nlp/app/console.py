@@ -43,6 +43,7 @@ from codesign_nlp.solvers.base import IterationRecord, SolveObserver, SolveResul
 
 __all__ = [
     "DEFAULT_PROGRESS_EVERY",
+    "EFFORT_UNIT",
     "ProgressObserver",
     "STOP_REASONS",
     "Verbosity",
@@ -60,6 +61,7 @@ DEFAULT_PROGRESS_EVERY = 25
 """Iterations between two progress lines when stdout is not a terminal."""
 
 EFFORT_UNIT = "N^2 m^2 s"
+"""The unit of the effort (eq. 3.3.22): squared torque integrated over time."""
 
 STOP_REASONS: dict[str, str] = {
     "step_size_collapsed": "the step size collapsed (no feasible descent step)",

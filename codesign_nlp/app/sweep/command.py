@@ -11,6 +11,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from codesign_nlp.app.console import Verbosity, format_value
 from codesign_nlp.app.sweep.run import connect, run_sweep
 from codesign_nlp.app.sweep.sensitivity import local_sensitivity
 from codesign_nlp.app.sweep.spec import load_sweep
@@ -22,20 +23,32 @@ EXIT_POINTS_FAILED = 2
 
 
 def sweep_command(sweep_file: Path, out: Path | None, *, scheduler: str | None, workers: int | None,
-                  threads_per_worker: int, force: bool) -> int:
-    """Load and validate a sweep file, run it on Dask, print the summary; the exit code."""
+                  threads_per_worker: int, force: bool, verbosity: Verbosity = Verbosity.NORMAL) -> int:
+    """Load and validate a sweep file, run it on Dask, print the summary; the exit code.
+
+    Output levels: :attr:`Verbosity.QUIET` prints the table (with its
+    status counts and multi-start lines) only; NORMAL also a header line,
+    the progress line (stderr), the run's counts and the files written.
+    VERBOSE prints what NORMAL prints: the points' solver logs follow the
+    sweep file's ``solver.print_level`` (a ``set`` override, part of every
+    point's hash) and appear in the workers' output, not here.
+    """
     sweep = load_sweep(sweep_file)
     out = Path(out) if out is not None else Path("results") / "sweeps" / sweep.path.stem
-    print(f"codesign sweep: {sweep.path} -> {out}: {len(sweep.points)} points of {sweep.problem_path.name} "
-          f"with {sweep.solver}", flush=True)
+    talk = verbosity >= Verbosity.NORMAL
+    if talk:
+        print(f"codesign sweep: {sweep.path} -> {out}: {len(sweep.points)} points of {sweep.problem_path.name} "
+              f"with {sweep.solver}", flush=True)
     with connect(scheduler, n_workers=workers, threads_per_worker=threads_per_worker,
                  retries=sweep.retries) as client:
-        run = run_sweep(sweep, out, client, force=force)
+        run = run_sweep(sweep, out, client, force=force, progress=sys.stderr if talk else None)
     rows, metadata = read_table(out)
     print(format_summary(rows, metadata))
-    print(f"solved {run.solved}, skipped {run.skipped} finished, failed {run.failed}; wall time {run.wall_time_s:.1f} s")
-    for path in run.files:
-        print(f"wrote {path}")
+    if talk:
+        print(f"solved {run.solved}, skipped {run.skipped} finished, failed {run.failed}; "
+              f"wall time {format_value(run.wall_time_s, 's', 3)}")
+        for path in run.files:
+            print(f"wrote {path}")
     if run.failed:
         print(f"codesign: error: {run.failed} point(s) failed (see the message column)", file=sys.stderr)
         return EXIT_POINTS_FAILED

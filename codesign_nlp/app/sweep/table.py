@@ -19,7 +19,6 @@ the table alone.
 from __future__ import annotations
 
 import json
-import math
 import os
 from pathlib import Path
 from typing import Any, Mapping, Sequence
@@ -28,6 +27,7 @@ import pyarrow as pa
 import pyarrow.csv as pa_csv
 import pyarrow.parquet as pq
 
+from codesign_nlp.app.console import EFFORT_UNIT, format_value
 from codesign_nlp.app.sweep.points import point_folder, read_point
 from codesign_nlp.app.sweep.spec import Sweep
 from codesign_nlp.exceptions import SweepError
@@ -174,24 +174,38 @@ def multistart_summaries(rows: Sequence[Mapping[str, Any]], axes: Sequence[str],
     return summaries
 
 
+_UNITS = {"effort_initial": f"[{EFFORT_UNIT}]", "effort_final": f"[{EFFORT_UNIT}]", "point_time_s": "[s]",
+          "iterations": "", "index": "", "status": "", "worker": "", "start": ""}
+"""Units of the summary's columns (second header line); design variables have their own (translations [m])."""
+
+
 def _format(value: Any, width: int) -> str:
-    if value is None:
-        return "n/a".rjust(width)
+    """A cell rounded to 4 significant digits (:func:`~codesign_nlp.app.console.format_value`), right-aligned."""
     if isinstance(value, float):
-        return (f"{value:.6g}" if math.isfinite(value) else str(value)).rjust(width)
-    return str(value).rjust(width)
+        return format_value(value, "", 4).rjust(width)
+    return format_value(value).rjust(width) if value is None else str(value).rjust(width)
 
 
 def format_summary(rows: Sequence[Mapping[str, Any]], metadata: Mapping[str, Any]) -> str:
-    """The table as text (axes, status, iterations, efforts, design, time) and, for a multi-start, the best point."""
+    """The table as text (axes, status, iterations, efforts, design, time) and, for a multi-start, the best point.
+
+    Numbers are rounded to 4 significant digits with their units on a second
+    header line (efforts [N^2 m^2 s], point time [s]); full precision stays
+    in ``sweep.parquet`` and ``sweep.csv``.
+    """
     axes = list(metadata.get("axes", []))
     designs = sorted({c for row in rows for c in row if c.startswith("design.")})
     columns = ["index", *axes] + (["start"] if any("start" in r for r in rows) else []) + \
         ["status", "iterations", "effort_initial", "effort_final", *designs, "point_time_s", "worker"]
-    widths = [max(len(c), 10) for c in columns]
+    units = [_UNITS.get(c, "") for c in columns]
+    cells = [[_format(row.get(c), 0) for c in columns] for row in rows]
+    widths = [max([len(c), len(u), 6] + [len(line[i]) for line in cells])
+              for i, (c, u) in enumerate(zip(columns, units))]
     lines = ["  ".join(c.rjust(w) for c, w in zip(columns, widths))]
-    for row in rows:
-        lines.append("  ".join(_format(row.get(c), w) for c, w in zip(columns, widths)))
+    if any(units):
+        lines.append("  ".join(u.rjust(w) for u, w in zip(units, widths)).rstrip())
+    for line in cells:
+        lines.append("  ".join(cell.rjust(w) for cell, w in zip(line, widths)))
     statuses: dict[str, int] = {}
     for row in rows:
         statuses[row["status"]] = statuses.get(row["status"], 0) + 1
@@ -204,10 +218,11 @@ def format_summary(rows: Sequence[Mapping[str, Any]], metadata: Mapping[str, Any
             if summary.best is None:
                 lines.append(f"{prefix}: no start converged ({summary.starts} starts)")
                 continue
-            design = ", ".join(f"{c[len('design.'):]} = {summary.best[c]:.6g}" for c in designs
+            design = ", ".join(f"{c[len('design.'):]} = {format_value(summary.best[c])}" for c in designs
                                if summary.best.get(c) is not None)
             lines.append(f"{prefix}: best point {summary.best['index']} (start {summary.best.get('start')}): "
-                         f"effort {summary.best['effort_final']:.6g}, {design}; reached by {summary.reached} of "
+                         f"effort {format_value(summary.best['effort_final'], EFFORT_UNIT)}, {design}; "
+                         f"reached by {summary.reached} of "
                          f"{summary.converged} converged starts ({summary.starts} starts; |effort/best - 1| <= "
                          f"{tolerance:g})")
     return "\n".join(lines)
