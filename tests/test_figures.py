@@ -8,10 +8,10 @@ import pinocchio as pin
 import pytest
 
 from codesign_nlp.app.cli import main
-from codesign_nlp.app.figures import SOLVE_FIGURES, plot_arm_poses, posed_frames
+from codesign_nlp.app.figures import SOLVE_FIGURES, plot_arm_poses, plot_leg_poses, posed_frames
 from codesign_nlp.problem.load import load_problem
 from codesign_nlp.results.store import load_result
-from small_problems import write_small_2r
+from small_problems import write_reduced_legs, write_small_2r
 
 PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
 
@@ -60,3 +60,19 @@ def test_arm_poses_refuse_arrays_without_joint_angles(tmp_path):
     arrays = {"frame_names": np.array(["base"]), "frames": np.eye(4)[None], "frames_initial": np.eye(4)[None]}
     with pytest.raises(ValueError, match="no joint angle arrays"):
         plot_arm_poses(arrays, {"base": (None, "base")}, tmp_path / "x.png")
+
+
+def test_legged_solve_draws_the_legs_posed_along_the_gait(tmp_path):
+    """A legged solve's design.png is the side view of the legs posed along the gait; more poses, more ink."""
+    out = tmp_path / "out"
+    main(["solve", str(write_reduced_legs(tmp_path)), "--out", str(out), "-q", "--max-iterations", "2"])
+    image = matplotlib.image.imread(out / "design.png")
+    assert image.shape[1] > 1.8 * image.shape[0] and image.std() > 0.01  # two side-view panels
+    loaded = load_result(out)
+    topology = {f.name: (f.parent, f.kind) for f in loaded.problem.build_design().frames}
+    one = plot_leg_poses(loaded.arrays, topology, tmp_path / "one.png", n_poses=1)
+    five = plot_leg_poses(loaded.arrays, topology, tmp_path / "five.png", n_poses=5)
+    assert matplotlib.image.imread(one).mean() > matplotlib.image.imread(five).mean()
+    arrays = {k: v for k, v in loaded.arrays.items() if not k.endswith("/q")}
+    with pytest.raises(ValueError, match="no joint angle arrays"):
+        plot_leg_poses(arrays, topology, tmp_path / "x.png")

@@ -13,8 +13,8 @@ The figures of every solve (``codesign solve --plots``, :func:`write_solve_figur
 * :func:`plot_torques_and_effort`: joint torques before/after and the effort
   integrand 1/2 w tau^T tau [N^2 m^2] of every task (its area is the task's effort);
 * :func:`plot_arm_poses`: an arm before/after posed along each task path
-  (:func:`posed_frames`), or :func:`plot_morphology`: the legs' side and
-  front views (legged);
+  (:func:`posed_frames`), or :func:`plot_leg_poses`: the legs before/after
+  posed along the gait, side view (legged);
 * :func:`plot_convergence`: effort and constraint violation against
   iteration, each run with its own marker and line style
   (:func:`distinct_style`) so that runs lying on top of each other stay visible.
@@ -41,6 +41,7 @@ __all__ = [
     "plot_arm_poses",
     "plot_convergence",
     "plot_effort_histories",
+    "plot_leg_poses",
     "plot_morphology",
     "plot_task_trajectories",
     "plot_torques_and_effort",
@@ -401,6 +402,85 @@ def plot_arm_poses(
     return _save(figure, path)
 
 
+def plot_leg_poses(
+    arrays: Mapping[str, np.ndarray],
+    topology: Mapping[str, tuple[str | None, str]],
+    path: str | Path,
+    *,
+    view: str = "xz",
+    title: str = "",
+    n_poses: int = 5,
+) -> Path:
+    """A legged robot's legs posed along its gait, side view: the design before (left) and after (right).
+
+    Each panel draws the trunk (its hip outline) fixed, every leg at
+    ``n_poses`` instants evenly spaced over the gait (fainter = earlier), from
+    the planned joint angles ``<leg>/initial_q`` and ``<leg>/q``
+    (:func:`posed_frames`), the feet's reference paths in the trunk frame
+    (green; thick where the foot is in stance) and the floor at the lowest
+    stance foot.
+
+    Args:
+        arrays: ``solution.npz`` arrays of a legged solve (``frame_names``,
+            ``frames_initial``, ``frames``, ``<leg>/joints``, ``q``,
+            ``initial_q``, ``reference``, ``stance``).
+        topology: frame name -> (parent, kind).
+        path: PNG to write.
+        view: Coordinate plane drawn (default ``"xz"``, the side view).
+        title: Figure title.
+        n_poses: Poses per design.
+    """
+    names = [str(n) for n in arrays["frame_names"]]
+    legs = [t for t in task_names(arrays) if f"{t}/q" in arrays and f"{t}/joints" in arrays]
+    if not legs:
+        raise ValueError("no joint angle arrays to pose the legs with")
+    a, b = _AXES[view[0]], _AXES[view[1]]
+    figure = _new_figure(10.5, 4.8)
+    axes = figure.subplots(1, 2, sharex=True, sharey=True)
+    extent = float(np.ptp(np.asarray(arrays["frames"])[:, :3, 3], axis=0).max()) or 1.0
+    stance_heights = [np.asarray(arrays[f"{leg}/reference"])[np.asarray(arrays[f"{leg}/stance"], dtype=bool), 2]
+                      for leg in legs if f"{leg}/reference" in arrays and f"{leg}/stance" in arrays]
+    stance_heights = [h for h in stance_heights if h.size]
+    floor = float(min(h.min() for h in stance_heights)) if stance_heights and b == 2 else None
+    for ax, (key, frames_key, colour, label) in zip(axes, (("initial_q", "frames_initial", "0.45", "before"),
+                                                           ("q", "frames", "tab:red", "after"))):
+        for k, leg in enumerate(legs):
+            reference = np.asarray(arrays.get(f"{leg}/reference", np.zeros((0, 3))))
+            if not reference.size:
+                continue
+            ax.plot(reference[:, a], reference[:, b], ":", color="tab:green", linewidth=1,
+                    label="foot paths (trunk frame)" if k == 0 else None, zorder=1)
+            stance = np.asarray(arrays.get(f"{leg}/stance", np.zeros(0)), dtype=bool)
+            if stance.shape[0] == reference.shape[0]:
+                ax.plot(np.where(stance, reference[:, a], np.nan), np.where(stance, reference[:, b], np.nan),
+                        "-", color="tab:green", linewidth=3, alpha=0.5,
+                        label="stance" if k == 0 else None, zorder=1)
+        if floor is not None:
+            ax.axhline(floor, color="saddlebrown", linewidth=1.5, alpha=0.7, label="floor")
+        n_samples = min(np.atleast_2d(arrays[f"{leg}/{key}"]).shape[0] for leg in legs if f"{leg}/{key}" in arrays)
+        picks = np.linspace(0, n_samples - 1, max(1, n_poses), endpoint=False).round().astype(int)
+        for rank, sample in enumerate(picks):
+            angles: dict[str, float] = {}
+            for leg in legs:
+                q = np.atleast_2d(np.asarray(arrays.get(f"{leg}/{key}", np.zeros((0, 0)))))
+                if q.size:
+                    angles.update(zip((str(j) for j in arrays[f"{leg}/joints"]), map(float, q[sample])))
+            posed = posed_frames(np.asarray(arrays[frames_key]), names, topology, angles)
+            _draw_design(ax, posed, names, topology, view, colour, 0.25 + 0.75 * (rank + 1) / len(picks),
+                         label if rank == len(picks) - 1 else None, False, 0.06 * extent)
+        ax.set_xlabel(f"{view[0]} [m]")
+        ax.set_ylabel(f"{view[1]} [m]")
+        ax.set_aspect("equal", adjustable="box")
+        ax.grid(True, alpha=0.3)
+        ax.set_title(f"{label}: {len(picks)} poses along the gait (fainter = earlier)", fontsize=9)
+        handles = [line for line in ax.lines if line.get_label() and not line.get_label().startswith("_")]
+        ax.legend(handles=handles, fontsize=7, loc="upper center")
+    if title:
+        figure.suptitle(title)
+    figure.tight_layout()
+    return _save(figure, path)
+
+
 def plot_torques_and_effort(arrays: Mapping[str, np.ndarray], path: str | Path, *, title: str = "",
                             weights: Mapping[str, float] | None = None) -> Path:
     """Joint torques before (dashed) and after (solid), and the effort integrand, of every task.
@@ -526,8 +606,8 @@ def write_solve_figures(
 
     Returns:
         The files written: torques and effort integrand, the design before and
-        after (over the task paths for an arm, the side and front views of a
-        legged robot), the convergence history.
+        after (posed over the task paths for an arm, posed along the gait in
+        side view for a legged robot), the convergence history.
     """
     out = Path(out_dir)
     name = f"{record.get('problem', {}).get('name', '')} / {record.get('solver', '')}"
@@ -535,8 +615,8 @@ def write_solve_figures(
     files = [plot_torques_and_effort(arrays, out / SOLVE_FIGURES[0], weights=weights,
                                      title=f"{name}: torques (dashed before, solid after)")]
     if legged:
-        files.append(plot_morphology(arrays, topology, out / SOLVE_FIGURES[1], views=("xz", "yz"),
-                                     title=f"{name}: legs before (grey) and after (red)", show_axes=True))
+        files.append(plot_leg_poses(arrays, topology, out / SOLVE_FIGURES[1],
+                                    title=f"{name}: legs posed along the gait, side view"))
     else:
         files.append(plot_arm_poses(arrays, topology, out / SOLVE_FIGURES[1], view=_arm_view(arrays),
                                     title=f"{name}: design before (grey), after (red), posed along the task paths"))
