@@ -17,6 +17,7 @@ __all__ = [
     "ProblemFileError",
     "ResultWriteError",
     "SolveFailed",
+    "SolveInterrupted",
     "SolverError",
     "StepTimeout",
     "SweepError",
@@ -92,3 +93,19 @@ class ResultWriteError(CodesignError):
     def __init__(self, message: str, fallback=None):
         super().__init__(message)
         self.fallback = fallback
+
+
+class SolveInterrupted(CodesignError, KeyboardInterrupt):
+    """A solve stopped by Ctrl-C (SIGINT); ``outcome`` holds what it had reached.
+
+    ``outcome`` is a :class:`codesign_nlp.app.pipeline.SolveOutcome` whose
+    result has status ``"interrupted"``, ``success`` False and the last
+    iterate (the start point if there was none yet), ready for
+    ``write_outcome``. It is also a ``KeyboardInterrupt``, so that code that
+    stops on Ctrl-C still stops; code that turns any ``Exception`` into a
+    failed row or step must let it through.
+    """
+
+    def __init__(self, message: str, outcome=None):
+        super().__init__(message)
+        self.outcome = outcome

@@ -2,7 +2,11 @@
 
 import dataclasses
 import json
+import os
 import re
+import signal
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -11,6 +15,7 @@ import pytest
 from codesign_nlp import __version__
 from codesign_nlp.app import cli
 from codesign_nlp.app.cli import EXIT_INTERRUPTED, EXIT_INVALID_INPUT, EXIT_SOLVER_FAILED, main
+from codesign_nlp.results.store import load_result
 from codesign_nlp.solvers.settings import SolverSettings
 from small_problems import SMALL_2R, write_small_2r
 
@@ -186,6 +191,41 @@ def test_interrupt_exits_130(tmp_path, capsys, monkeypatch):
     monkeypatch.setattr(cli, "solve_transcribed", interrupted)
     assert main(["solve", str(write_small_2r(tmp_path)), "--out", str(tmp_path / "out")]) == EXIT_INTERRUPTED
     assert capsys.readouterr().err.strip() == "codesign: interrupted"
+
+
+LONG_LBFGS_2R = SMALL_2R.replace("max_iterations = 200", "max_iterations = 100000\ntolerance = 1e-16").replace(
+    "sample_step = 0.1", "sample_step = 0.02").replace("n_control = 8", "n_control = 20")
+"""The small 2-R arm on 51 samples, to a tolerance L-BFGS does not reach: ipopt-lbfgs runs for minutes."""
+
+
+def test_sigint_during_a_solve_saves_the_last_iterate_and_exits_130(tmp_path):
+    """SIGINT to `codesign solve` mid-solve: exit 130 and a loadable result folder, status interrupted, iterate >= 25."""
+    problem, out = write_small_2r(tmp_path, LONG_LBFGS_2R), tmp_path / "out"
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1]), "OPENBLAS_NUM_THREADS": "1"}
+    process = subprocess.Popen(
+        [sys.executable, "-m", "codesign_nlp.app.cli", "solve", str(problem), "--solver", "ipopt-lbfgs",
+         "--out", str(out), "--no-plots"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
+    )
+    try:
+        lines = iter(process.stdout.readline, "")
+        progress = next(line for line in lines if line.startswith("iter "))  # every 25 iterations, flushed
+        process.send_signal(signal.SIGINT)
+        _, stderr = process.communicate(timeout=60)
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait()
+    reached = int(progress.split()[1])
+    assert process.returncode == EXIT_INTERRUPTED, stderr
+    assert f"the last iterate was written to {out}" in stderr
+    loaded = load_result(out)
+    record = loaded.record
+    assert (record["status"], record["success"], record["solver"]) == ("interrupted", False, "ipopt-lbfgs")
+    assert record["iterations"] >= reached >= 25
+    assert record["history"][-1]["iteration"] == record["iterations"]
+    assert record["effort_final"] == pytest.approx(record["history"][-1]["effort"], rel=1e-9)
+    assert np.all(np.isfinite(loaded.arrays["x"]))
 
 
 def test_readme_exit_code_table_matches_the_cli():

@@ -10,7 +10,7 @@ from small_problems import write_small_2r
 
 from codesign_nlp.app import pipeline
 from codesign_nlp.app.cli import main
-from codesign_nlp.exceptions import CodesignError, ResultWriteError, SolverError
+from codesign_nlp.exceptions import CodesignError, ResultWriteError, SolveInterrupted, SolverError
 from codesign_nlp.results.store import load_result
 from codesign_nlp.solvers.base import HistoryObserver, SolveObserver
 
@@ -101,6 +101,51 @@ def test_raising_observer_stops_the_solve(transcribed, solver):
     with pytest.raises(KeyError, match="stop at 1"):
         pipeline.solve_transcribed(transcribed, solver, observer=stop)
     assert stop.seen == 2
+
+
+class _CtrlCAt(SolveObserver):
+    """Raises KeyboardInterrupt at the given iteration (-1: at the start); keeps the iterates it saw."""
+
+    def __init__(self, iteration: int):
+        self.iteration = iteration
+        self.iterates: list[np.ndarray] = []
+
+    def on_start(self, start):
+        if self.iteration < 0:
+            raise KeyboardInterrupt
+
+    def on_iteration(self, record):
+        self.iterates.append(record.x.copy())
+        if record.iteration == self.iteration:
+            raise KeyboardInterrupt
+
+
+@pytest.mark.parametrize("solver", ["ipopt", "pg"])
+def test_ctrl_c_is_a_solve_interrupted_carrying_the_last_iterate(transcribed, solver, tmp_path):
+    """Ctrl-C at iterate 2 raises SolveInterrupted whose outcome holds iterate 2, status interrupted, and writes."""
+    stop = _CtrlCAt(2)
+    with pytest.raises(SolveInterrupted, match=f"{solver} interrupted after 2 iterations") as raised:
+        pipeline.solve_transcribed(transcribed, solver, observer=stop)
+    assert isinstance(raised.value, KeyboardInterrupt) and isinstance(raised.value, CodesignError)
+    result = raised.value.outcome.result
+    assert (result.status, result.success, result.iterations, result.solver) == ("interrupted", False, 2, solver)
+    assert len(stop.iterates) == 3 and not np.array_equal(stop.iterates[2], transcribed.x0)
+    np.testing.assert_array_equal(result.x, stop.iterates[2])
+    assert [h["iteration"] for h in result.history] == [0, 1, 2]
+    assert result.effort_final == result.history[-1]["effort"]
+    pipeline.write_outcome(raised.value.outcome, tmp_path / "out")
+    loaded = load_result(tmp_path / "out")
+    assert (loaded.record["status"], loaded.record["success"], loaded.record["iterations"]) == ("interrupted", False, 2)
+    np.testing.assert_array_equal(loaded.arrays["x"], stop.iterates[2])
+
+
+def test_ctrl_c_before_the_first_iterate_saves_the_start_point(transcribed):
+    """Ctrl-C before any iterate gives an interrupted result at x0 with no history."""
+    with pytest.raises(SolveInterrupted) as raised:
+        pipeline.solve_transcribed(transcribed, "ipopt", observer=_CtrlCAt(-1))
+    result = raised.value.outcome.result
+    assert (result.status, result.iterations, result.history) == ("interrupted", 0, [])
+    np.testing.assert_array_equal(result.x, transcribed.x0)
 
 
 class _Started(SolveObserver):

@@ -69,6 +69,19 @@ def test_history_observer_keeps_start_records_and_result():
     assert [h["effort"] for h in history.history()] == [2.0, 1.0, 0.0]
 
 
+def test_history_observer_keeps_only_the_last_finite_iterate():
+    """Records are kept without their iterate; ``last`` is the latest record whose x is finite, x included."""
+    history = HistoryObserver()
+    history.on_iteration(IterationRecord(0, 2.0, 0.0, x=np.array([1.0, 2.0])))
+    history.on_iteration(IterationRecord(1, 1.0, 0.1, x=np.array([3.0, 4.0])))
+    history.on_iteration(IterationRecord(2, np.nan, 0.2, x=np.array([np.nan, 4.0])))
+    history.on_iteration(IterationRecord(3, 0.5, 0.3))
+    assert all(r.x is None for r in history.records) and len(history.records) == 4
+    assert history.last.iteration == 1
+    np.testing.assert_array_equal(history.last.x, [3.0, 4.0])
+    assert "x" not in history.last.history_entry()
+
+
 def test_base_observer_does_nothing():
     """The base observer accepts every call and does nothing."""
     observer = SolveObserver()

@@ -53,7 +53,7 @@ from codesign_nlp.app.reproduce import DEFAULT_TIME_LIMIT_S, TARGETS, run_reprod
 from codesign_nlp.app.reproduce import summary_rows as reproduce_summary_rows
 from codesign_nlp.app.shipped import DEMO_PROBLEM, resolve_problem_path
 from codesign_nlp.app.sweep.command import sensitivity_command, summary_command, sweep_command
-from codesign_nlp.exceptions import CodesignError, SolverError
+from codesign_nlp.exceptions import CodesignError, SolveInterrupted, SolverError
 from codesign_nlp.export import export_result_design
 from codesign_nlp.problem.load import load_problem
 from codesign_nlp.results.store import check_output_folder
@@ -135,7 +135,13 @@ def _command_solve(args: argparse.Namespace) -> int:
               f"{nlp.constraint_lower.size} constraints, {transcribed.n_residuals} torque residuals "
               f"(set up in {format_value(transcribed.transcription_time_s, 's', 2)})", flush=True)
     progress = ProgressObserver() if verbosity == Verbosity.NORMAL else None
-    outcome = solve_transcribed(transcribed, args.solver, observer=progress)
+    try:
+        outcome = solve_transcribed(transcribed, args.solver, observer=progress)
+    except SolveInterrupted as interrupt:  # Ctrl-C: save the last iterate, then exit 130
+        write_outcome(interrupt.outcome, out)
+        print(f"codesign: interrupted after {interrupt.outcome.result.iterations} iterations; "
+              f"the last iterate was written to {out}", file=sys.stderr)
+        return EXIT_INTERRUPTED
     result = outcome.result
     arrays = write_outcome(outcome, out)
     files = [out / "result.json", out / "solution.npz"]

@@ -42,7 +42,7 @@ from codesign_nlp.app.pipeline import (
     load_and_transcribe,
     solve_transcribed,
 )
-from codesign_nlp.exceptions import NotSupportedError
+from codesign_nlp.exceptions import NotSupportedError, SolveInterrupted
 from codesign_nlp.io import write_bytes_atomic, write_json_atomic
 from codesign_nlp.results.store import result_record
 from codesign_nlp.solvers.base import SolveResult, SolverRegistry
@@ -126,6 +126,8 @@ def solve_and_record(
     start = time.perf_counter()
     try:
         outcome = solve_transcribed(transcribed, name, x0=x0, registry=registry)
+    except SolveInterrupted:  # Ctrl-C stops the comparison, it is not a failed row
+        raise
     except Exception as error:  # noqa: BLE001 - any solver failure becomes a row
         result = _failed_result(name, error, nlp, x0, time.perf_counter() - start)
         record, setup_time = result_record(problem, nlp, result, x0), 0.0

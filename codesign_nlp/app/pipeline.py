@@ -29,7 +29,7 @@ from typing import TYPE_CHECKING, Any, Mapping
 
 import numpy as np
 
-from codesign_nlp.exceptions import CodesignError, ResultWriteError, SolverError
+from codesign_nlp.exceptions import CodesignError, ResultWriteError, SolveInterrupted, SolverError
 from codesign_nlp.nlp.transcribe import transcribe
 from codesign_nlp.problem.load import (
     Problem,
@@ -39,7 +39,7 @@ from codesign_nlp.problem.load import (
     read_problem_text,
 )
 from codesign_nlp.results.store import check_output_folder, result_record, solution_arrays, write_result
-from codesign_nlp.solvers.base import SolveObserver, SolveResult, SolverRegistry
+from codesign_nlp.solvers.base import CompositeObserver, HistoryObserver, SolveObserver, SolveResult, SolverRegistry
 from codesign_nlp.solvers.registry import SOLVERS
 from codesign_nlp.solvers.settings import SolverSettings
 
@@ -51,6 +51,7 @@ __all__ = [
     "Transcribed",
     "apply_overrides",
     "iteration_limit_overrides",
+    "interrupted_result",
     "load_and_transcribe",
     "solve_file",
     "solve_transcribed",
@@ -188,13 +189,62 @@ def solve_transcribed(
 
     Raises:
         SolverError: an unknown solver name; a solver that cannot run.
+        SolveInterrupted: Ctrl-C during the solve; its ``outcome`` has the
+            last iterate (:func:`interrupted_result`), for :func:`write_outcome`.
     """
     x0 = transcribed.x0 if x0 is None else x0
     start = time.perf_counter()
     solver = registry.create(solver_name, transcribed.settings, transcribed.nlp)
     setup_time = time.perf_counter() - start
-    result = solver.solve(transcribed.nlp, x0.copy(), observer)
+    history = HistoryObserver()
+    evaluations_before = transcribed.nlp.jacobian_evaluations
+    solve_start = time.perf_counter()
+    try:
+        result = solver.solve(transcribed.nlp, x0.copy(), CompositeObserver([history, observer]))
+    except KeyboardInterrupt as interrupt:
+        result = interrupted_result(
+            solver_name, history, x0, time.perf_counter() - solve_start,
+            transcribed.nlp.jacobian_evaluations - evaluations_before,
+        )
+        outcome = SolveOutcome(transcribed, solver_name, x0, result, setup_time)
+        raise SolveInterrupted(
+            f"{solver_name} interrupted after {result.iterations} iterations", outcome
+        ) from interrupt
     return SolveOutcome(transcribed, solver_name, x0, result, setup_time)
+
+
+def interrupted_result(
+    solver_name: str, history: HistoryObserver, x0: np.ndarray, wall_time_s: float, jacobian_evaluations: int
+) -> SolveResult:
+    """The result of a solve stopped by Ctrl-C, from what its observer saw.
+
+    Args:
+        solver_name: The solver's name.
+        history: The observer of the solve (its start, records and last
+            finite iterate).
+        x0: The start point, saved when no iterate was reported yet.
+        wall_time_s: Wall time of the solve until the interrupt [s].
+        jacobian_evaluations: Torque-Jacobian evaluations until then.
+
+    Returns:
+        Status ``"interrupted"``, ``success`` False, ``x`` the last finite
+        iterate (else x0), ``effort_final`` its effort [N^2 m^2 s] (NaN
+        without an iterate and a start record), the history so far.
+    """
+    effort_initial = float("nan") if history.start is None else history.start.effort_initial
+    last = history.last
+    return SolveResult(
+        solver=solver_name,
+        status="interrupted",
+        success=False,
+        iterations=0 if last is None else last.iteration,
+        wall_time_s=wall_time_s,
+        x=np.array(x0, dtype=float) if last is None else last.x.copy(),
+        effort_initial=effort_initial,
+        effort_final=effort_initial if last is None else last.effort,
+        jacobian_evaluations=jacobian_evaluations,
+        history=history.history(),
+    )
 
 
 def write_outcome(outcome: SolveOutcome, out_dir: str | Path) -> dict[str, np.ndarray]:

@@ -64,7 +64,7 @@ from codesign_nlp.app import figures
 from codesign_nlp.app.animate import AnimationSettings, animate_result
 from codesign_nlp.app.console import Verbosity, format_change, format_value, solver_output_overrides
 from codesign_nlp.app.pipeline import iteration_limit_overrides, load_and_transcribe, solve_transcribed, write_outcome
-from codesign_nlp.exceptions import CodesignError, SolveFailed, StepTimeout
+from codesign_nlp.exceptions import CodesignError, SolveFailed, SolveInterrupted, StepTimeout
 from codesign_nlp.io import write_text_atomic
 from codesign_nlp.problem.load import load_problem
 from codesign_nlp.results.store import DESIGN_LABELS, load_result, versions
@@ -278,6 +278,8 @@ def _run_step(section: Section, name: str, command: str, function: Callable[[], 
     start = time.perf_counter()
     try:
         value = function()
+    except SolveInterrupted:  # Ctrl-C stops the run, it is not a failed step
+        raise
     except Exception as error:  # noqa: BLE001 - a failing step is reported, never a crash
         step.wall_time_s = time.perf_counter() - start
         step.ok = False
@@ -1139,6 +1141,8 @@ def run_reproduction(
         section_start = time.perf_counter()
         try:
             section = _RUNNERS[target](out, problems, options)
+        except SolveInterrupted:
+            raise
         except Exception as error:  # noqa: BLE001 - belt and braces: a section never crashes the run
             section = Section(target, target)
             section.steps.append(Step(f"{target}", "", ok=False, status="failed",

@@ -22,6 +22,7 @@ Jacobian, effort, constraints and their derivatives).
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Callable, Iterator, Mapping, Protocol, Sequence
 
@@ -113,6 +114,8 @@ class IterationRecord:
             does not report it.
         details: Solver-specific values (e.g. the projected gradient's
             ``objective``, ``step_size``, ``projected_gradient_norm``).
+        x: (n_variables,) the iterate, None if the solver does not report
+            it (what an interrupted solve saves; not part of the history).
     """
 
     iteration: int
@@ -120,6 +123,7 @@ class IterationRecord:
     elapsed_s: float
     constraint_violation: float | None = None
     details: Mapping[str, float | None] = field(default_factory=dict)
+    x: np.ndarray | None = field(default=None, compare=False, repr=False)
 
     def history_entry(self) -> dict:
         """The record as a ``result.json`` history entry (``time_s`` is :attr:`elapsed_s`)."""
@@ -174,16 +178,20 @@ class CompositeObserver(SolveObserver):
 
 
 class HistoryObserver(SolveObserver):
-    """Keeps every iteration record of a solve.
+    """Keeps every iteration record of a solve (without its iterate) and the last finite iterate.
 
     Attributes:
-        records: The :class:`IterationRecord` of every iterate, in order.
+        records: The :class:`IterationRecord` of every iterate, in order,
+            with ``x`` dropped (one vector is kept, not one per iteration).
+        last: The latest record whose ``x`` is given and finite, ``x``
+            included (None before the first).
         start: The :class:`SolveStart` of the solve (None before it starts).
         result: The returned :class:`SolveResult` (None until it returns).
     """
 
     def __init__(self) -> None:
         self.records: list[IterationRecord] = []
+        self.last: IterationRecord | None = None
         self.start: SolveStart | None = None
         self.result: SolveResult | None = None
 
@@ -191,6 +199,10 @@ class HistoryObserver(SolveObserver):
         self.start = start
 
     def on_iteration(self, record: IterationRecord) -> None:
+        if record.x is not None:
+            if np.all(np.isfinite(record.x)):
+                self.last = record
+            record = dataclasses.replace(record, x=None)
         self.records.append(record)
 
     def on_finish(self, result: SolveResult) -> None:

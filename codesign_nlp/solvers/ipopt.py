@@ -21,11 +21,22 @@ bound violation of every iterate (the history of the result is kept by a
 :class:`~codesign_nlp.solvers.base.HistoryObserver`); an observer that
 raises stops Ipopt and its exception leaves ``solve``. Registered as
 ``ipopt`` and ``ipopt-lbfgs`` (:func:`register_ipopt_solvers`).
+
+Ctrl-C during the solve raises ``KeyboardInterrupt`` from ``solve`` once
+Ipopt has stopped at the end of the iteration (the observer has seen that
+iterate): :class:`_InterruptWatch` records the first SIGINT without raising,
+since a ``KeyboardInterrupt`` raised inside an evaluation callback would be
+taken by Ipopt for a failed evaluation (and a shorter step) or, in compiled
+code, end Ipopt with ``NonIpopt_Exception_Thrown``; a second Ctrl-C raises
+at once.
 """
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
+import signal
+import threading
 import time
 from typing import TYPE_CHECKING, Protocol
 
@@ -144,7 +155,8 @@ class _IterationCallback(ca.Callback):
 
     An exception raised by the observer is kept in :attr:`error` and asks
     Ipopt to stop (return value 1); the solver raises it once Ipopt has
-    returned.
+    returned. Ipopt is also asked to stop once :attr:`interrupt` (the
+    solve's :class:`_InterruptWatch`) has seen Ctrl-C.
     """
 
     def __init__(self, observer: SolveObserver, lower, upper, g_lower, g_upper):
@@ -156,6 +168,7 @@ class _IterationCallback(ca.Callback):
         self.start = time.perf_counter()
         self.iterations = 0
         self.error: BaseException | None = None
+        self.interrupt: _InterruptWatch | None = None
         self.last_finite_x: np.ndarray | None = None  # the last iterate whose x, f and g are all finite
         self._x, self._f, self._g = (ca.nlpsol_out().index(name) for name in ("x", "f", "g"))
         self.construct("iteration_callback", {})
@@ -190,17 +203,46 @@ class _IterationCallback(ca.Callback):
             iteration=self.iterations,
             effort=float(arg[self._f]),
             elapsed_s=time.perf_counter() - self.start,
-            constraint_violation=maximum_violation(
-                np.asarray(arg[self._x]).ravel(), np.asarray(arg[self._g]).ravel(), *self.bounds
-            ),
+            constraint_violation=maximum_violation(x, g, *self.bounds),
+            x=x.copy(),
         )
         self.iterations += 1
         try:
             self.observer.on_iteration(record)
-        except Exception as error:  # noqa: BLE001 - re-raised by IpoptSolver.solve after Ipopt stops
+        except (Exception, KeyboardInterrupt) as error:  # noqa: BLE001 - re-raised by IpoptSolver.solve after Ipopt stops
             self.error = error
             return [1]
-        return [0]
+        return [1] if self.interrupt is not None and self.interrupt.interrupted else [0]
+
+
+class _InterruptWatch:
+    """Records whether SIGINT arrived during a ``with`` block; a second SIGINT goes to the previous handler.
+
+    Only in the main thread (the only one Python delivers signals to) and
+    when SIGINT has a Python handler; elsewhere :attr:`interrupted` stays
+    False and nothing is installed.
+    """
+
+    def __init__(self) -> None:
+        self.interrupted = False
+        self._previous = None
+
+    def _handler(self, signum, frame) -> None:
+        if self.interrupted:
+            self._previous(signum, frame)
+        self.interrupted = True
+
+    def __enter__(self) -> _InterruptWatch:
+        if threading.current_thread() is threading.main_thread():
+            previous = signal.getsignal(signal.SIGINT)
+            if callable(previous):
+                self._previous = previous
+                signal.signal(signal.SIGINT, self._handler)
+        return self
+
+    def __exit__(self, *exc_info) -> None:
+        if self._previous is not None:
+            signal.signal(signal.SIGINT, self._previous)
 
 
 class IpoptSolver:
@@ -294,11 +336,17 @@ class IpoptSolver:
                                       int(s.max_iterations)))
         start = time.perf_counter()
         self._callback.start = start
+        watch = _InterruptWatch()
+        self._callback.interrupt = watch
         try:
-            with threadpool_limits(limits=1, user_api="blas"):  # 6x6 blocks: BLAS threads only contend
+            with watch, threadpool_limits(limits=1, user_api="blas"):  # 6x6 blocks: BLAS threads only contend
                 solution = solver(x0=x0, lbx=lower, ubx=upper, lbg=nlp.constraint_lower, ubg=nlp.constraint_upper)
         except RuntimeError as error:  # a failing callback surfaces here
+            if watch.interrupted or "KeyboardInterrupt" in str(error):  # Ctrl-C inside a callback, wrapped by CasADi
+                raise KeyboardInterrupt(str(error)) from error
             raise SolverError(f"Ipopt failed: {error}") from error
+        if watch.interrupted:  # Ctrl-C: Ipopt stopped at the end of the iteration
+            raise KeyboardInterrupt("Ipopt interrupted")
         if self._callback.error is not None:
             raise self._callback.error
         wall = time.perf_counter() - start

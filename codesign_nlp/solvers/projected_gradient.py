@@ -785,6 +785,7 @@ class ProjectedGradientSolver:
                 elapsed_s=time.perf_counter() - start,
                 constraint_violation=nlp.constraint_violation(p.x),
                 details={"objective": p.objective, "step_size": alpha, "projected_gradient_norm": gradient_norm},
+                x=p.x.copy(),
             ))
 
         alpha = float(s.step_size)

@@ -37,7 +37,7 @@ from threadpoolctl import threadpool_limits
 
 from codesign_nlp.app.pipeline import solve_file
 from codesign_nlp.app.sweep.spec import point_text
-from codesign_nlp.exceptions import CodesignError
+from codesign_nlp.exceptions import CodesignError, SolveInterrupted
 from codesign_nlp.io import write_json_atomic, write_text_atomic
 
 __all__ = [
@@ -149,6 +149,9 @@ def solve_point(task: PointTask) -> dict[str, Any]:
         with threadpool_limits(limits=task.blas_threads):
             outcome = solve_file(problem_path, task.solver, out_dir=temporary)
         record.update(status=outcome.result.status, success=bool(outcome.result.success), message="")
+    except SolveInterrupted:  # Ctrl-C stops the point, it is not a failed point
+        shutil.rmtree(temporary, ignore_errors=True)
+        raise
     except CodesignError as error:
         record.update(status="error", success=False, message=f"{type(error).__name__}: {error}")
     except BaseException:
