@@ -266,6 +266,19 @@ def test_joint_limits(tmp_path):
     assert dict(problem.constraints.joint_limits) == {"joint2": (-3.0, 0.0)}
 
 
+def test_initial_q_outside_the_joint_limits_is_refused(tmp_path):
+    """An IK seed outside [constraints.joint_limits] names tasks[k].motion.initial_q[i], the joint and its limits."""
+    limits = "\n[constraints]\njoint_limits = { joint2 = [-3.0, -0.5] }\n"
+    _error(
+        tmp_path,
+        MINIMAL + "\n[tasks.motion]\ninitial_q = [0.0, -0.2]\n" + limits,
+        r"tasks\[0\]\.motion\.initial_q\[1\] = -0\.2 rad is outside the joint limits of 'joint2', \[-3\.0, -0\.5\] rad",
+    )
+    _error(tmp_path, MINIMAL + limits, r"tasks\[0\]\.motion\.initial_q\[1\] = 0\.0 rad \(the default")
+    problem = load_problem(_write(tmp_path, MINIMAL + "\n[tasks.motion]\ninitial_q = [5.0, -0.5]\n" + limits))
+    assert problem.tasks[0].motion.initial_q == (5.0, -0.5)  # a limit is inclusive; joint1 has none
+
+
 def test_urdf_robot_with_model_inertia(tmp_path):
     """A URDF robot defaults to the model_inertia rule and keeps the listed end-effectors."""
     (tmp_path / "two_r.urdf").write_text(URDF_2R)

@@ -25,7 +25,10 @@ from codesign_nlp.solvers.projected_gradient import (
 )
 from codesign_nlp.nlp.robot import CodesignNLP
 
-WITH_JOINT_LIMITS = SMALL_2R.replace("[solver]", "[constraints]\njoint_limits = { joint2 = [-1.9, -1.35] }\n\n[solver]")
+WITH_JOINT_LIMITS = SMALL_2R.replace("[solver]", "[constraints]\njoint_limits = { joint2 = [-1.9, -1.35] }\n\n[solver]").replace(
+    "initial_q = [0.6, -1.2]", "initial_q = [0.6, -1.5]")
+"""Joint limits around the IK motion (its first sample has q2 = -1.571; two samples pass -1.35, so both
+branches of the penalty are active); the IK seed is inside the limits and gives the same motion as SMALL_2R's."""
 
 
 @pytest.fixture(scope="module")

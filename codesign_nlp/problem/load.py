@@ -412,6 +412,7 @@ def load_problem_text(text: str, path_hint: str | Path) -> Problem:
         tasks.append(task)
     objective = _parse_objective(root.table("objective"), gait is not None)
     constraints = _parse_constraints(root.table("constraints"), design)
+    _check_initial_q_within_limits(task_tables, tasks, design, constraints)
     problem = Problem(
         name=name,
         description=description,
@@ -979,6 +980,22 @@ def _parse_constraints(t: _Table, design: Design) -> ConstraintsSpec:
             limits_table.fail(joint, f"must be [lower, upper] with lower < upper [rad], got [{lower}, {upper}]")
         limits[joint] = (lower, upper)
     return ConstraintsSpec(types.MappingProxyType(limits), mu)
+
+
+def _check_initial_q_within_limits(
+    task_tables: Sequence[_Table], tasks: Sequence[TaskSpec], design: Design, constraints: ConstraintsSpec
+) -> None:
+    """Refuse an IK seed ``tasks[k].motion.initial_q[i]`` outside the ``[constraints.joint_limits]`` of its joint."""
+    for t, task in zip(task_tables, tasks):
+        given = isinstance(t.data.get("motion"), dict) and "initial_q" in t.data["motion"]
+        for i, (joint, q) in enumerate(zip(design.chain(task.end_effector), task.motion.initial_q)):
+            if joint not in constraints.joint_limits:
+                continue
+            lower, upper = constraints.joint_limits[joint]
+            if not lower <= q <= upper:
+                default = "" if given else " (the default: give tasks.motion.initial_q)"
+                t.fail(f"motion.initial_q[{i}]", f"= {q} rad{default} is outside the joint limits of '{joint}', "
+                                                 f"[{lower}, {upper}] rad ([constraints.joint_limits])")
 
 
 # -------------------------------------------------------------------- gait
