@@ -11,6 +11,7 @@ from small_problems import write_reduced_legs, write_small_2r
 from codesign_nlp.app import comparison
 from codesign_nlp.app.cli import main
 from codesign_nlp.app.pipeline import load_and_transcribe
+from codesign_nlp.exceptions import SolveInterrupted
 from codesign_nlp.nlp.transcribe import transcribe
 from codesign_nlp.nlp.robot import CodesignNLP
 from codesign_nlp.problem.load import load_problem, load_solver_settings
@@ -112,6 +113,23 @@ def test_failing_solver_is_a_row_not_a_crash(small, tmp_path):
     assert "NaN" not in (tmp_path / "compare.json").read_text()
     assert (tmp_path / "effort_history.png").exists()
     assert "boom" in comparison.format_table(records)
+
+
+def test_ctrl_c_stops_the_comparison_instead_of_becoming_a_row(small, tmp_path):
+    """Ctrl-C in one solver of a comparison leaves run_comparison as SolveInterrupted; no later solver runs."""
+    path, _, _ = small
+
+    class Interrupted:
+        name = "pg"
+        description = "Ctrl-C"
+
+        def solve(self, nlp, x0=None, observer=None):
+            raise KeyboardInterrupt
+
+    with SOLVERS.temporarily("pg", "Ctrl-C", lambda settings, nlp: Interrupted()):
+        with pytest.raises(SolveInterrupted, match="pg interrupted after 0 iterations"):
+            comparison.run_comparison(path, ["pg", "ipopt"], tmp_path, max_iterations=1, log=None)
+    assert not (tmp_path / "compare.json").exists()
 
 
 def test_compare_rejects_unknown_solver(small, tmp_path):

@@ -19,7 +19,8 @@ flag values -- including an unknown solver --, missing, incomplete or
 mismatched result files, an output folder that cannot be written), 2 solver
 failure (the result is still written, with ``success: false``; also a
 non-finite objective or constraint value) or, for ``verify``, a threshold not
-met (verify.json is still written), 130 interrupted (Ctrl-C).
+met (verify.json is still written), 130 interrupted (Ctrl-C; ``solve`` writes the
+last iterate first, status ``interrupted``).
 """
 
 from __future__ import annotations
