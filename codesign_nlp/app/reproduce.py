@@ -376,7 +376,7 @@ class _TimeLimit(SolveObserver):
 
 
 # The animations of the experiments: full runs play every motion; --quick (CI) a short, small clip.
-FULL_ANIMATION = AnimationSettings(fps=25, height=300, width=400)
+FULL_ANIMATION = AnimationSettings(fps=25, height=304, width=400)  # multiples of 8: no resizing by the MP4 encoder
 QUICK_ANIMATION = AnimationSettings(fps=20, height=120, width=160, min_duration_s=2.0, duration_s=0.5)
 
 # Per-solve wall-time limit [s] (a solve that exceeds it is a failed step); run_reproduction(time_limit_s=...).
