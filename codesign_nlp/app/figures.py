@@ -389,17 +389,23 @@ def plot_arm_poses(
                 alpha = 0.3 + 0.7 * (rank + 1) / len(picks)
                 _draw_design(ax, posed, names, topology, view, colour, alpha,
                              label if rank == len(picks) - 1 else None, False, 0.06 * extent)
-        ax.set_xlabel(f"{view[0]} [m]")
-        ax.set_ylabel(f"{view[1]} [m]")
-        ax.set_aspect("equal", adjustable="datalim")
-        ax.grid(True, alpha=0.3)
-        ax.set_title(f"{task}: {len(picks)} poses along the path (fainter = earlier)", fontsize=9)
-        handles = [line for line in ax.lines if line.get_label() and not line.get_label().startswith("_")]
-        ax.legend(handles=handles, fontsize=8, loc="best")
+        _finish_pose_axes(ax, view, f"{task}: {len(picks)} poses along the path (fainter = earlier)",
+                          adjustable="datalim", legend_size=8, legend_place="best")
     if title:
         figure.suptitle(title)
     figure.tight_layout()
     return _save(figure, path)
+
+
+def _finish_pose_axes(ax, view, title: str, *, adjustable: str, legend_size: int, legend_place: str) -> None:
+    """Axis labels [m], equal aspect, grid, title and a legend of the labelled lines of a poses panel."""
+    ax.set_xlabel(f"{view[0]} [m]")
+    ax.set_ylabel(f"{view[1]} [m]")
+    ax.set_aspect("equal", adjustable=adjustable)
+    ax.grid(True, alpha=0.3)
+    ax.set_title(title, fontsize=9)
+    handles = [line for line in ax.lines if line.get_label() and not line.get_label().startswith("_")]
+    ax.legend(handles=handles, fontsize=legend_size, loc=legend_place)
 
 
 def plot_leg_poses(
@@ -468,13 +474,8 @@ def plot_leg_poses(
             posed = posed_frames(np.asarray(arrays[frames_key]), names, topology, angles)
             _draw_design(ax, posed, names, topology, view, colour, 0.25 + 0.75 * (rank + 1) / len(picks),
                          label if rank == len(picks) - 1 else None, False, 0.06 * extent)
-        ax.set_xlabel(f"{view[0]} [m]")
-        ax.set_ylabel(f"{view[1]} [m]")
-        ax.set_aspect("equal", adjustable="box")
-        ax.grid(True, alpha=0.3)
-        ax.set_title(f"{label}: {len(picks)} poses along the gait (fainter = earlier)", fontsize=9)
-        handles = [line for line in ax.lines if line.get_label() and not line.get_label().startswith("_")]
-        ax.legend(handles=handles, fontsize=7, loc="upper center")
+        _finish_pose_axes(ax, view, f"{label}: {len(picks)} poses along the gait (fainter = earlier)",
+                          adjustable="box", legend_size=7, legend_place="upper center")
     if title:
         figure.suptitle(title)
     figure.tight_layout()
