@@ -16,7 +16,6 @@ from codesign_nlp.exceptions import SolveInterrupted
 from codesign_nlp.nlp.transcribe import transcribe
 from codesign_nlp.nlp.robot import CodesignNLP
 from codesign_nlp.problem.load import load_problem, load_solver_settings
-from codesign_nlp.exceptions import NotSupportedError
 from codesign_nlp.solvers.jacobian_providers import (
     GenericFiniteDifferenceJacobian,
     IpoptWithJacobianProvider,
@@ -188,15 +187,18 @@ def test_automatic_differentiation_on_the_legged_nlp(reduced_legs):
 
 
 def test_providers_on_a_gauss_rule_file(tmp_path):
-    """On a Gauss-rule file with regularisation rows the FD provider differences the NLP's own residual (and
-    matches its analytic Jacobian) and AD is refused with a NotSupportedError saying why."""
+    """On a Gauss-rule file with regularisation rows the FD provider differences the NLP's own residual and AD
+    builds the same rows: both match the analytic residual and Jacobian."""
     nlp = CodesignNLP(load_problem(Path(__file__).resolve().parents[1] / "problems" / "spatial_3r_helix.toml"))
-    x = nlp.initial_guess()
+    assert nlp.regularization > 0.0 and nlp.n_residuals > nlp.n_torque_residuals
+    x = nlp.initial_guess() + 1e-3 * np.random.default_rng(11).standard_normal(nlp.n_variables)
+    r0, J0 = nlp.residual_and_jacobian(x)
     provider = finite_difference_jacobian(nlp)
     assert isinstance(provider, GenericFiniteDifferenceJacobian)
     r, J = provider(x)
-    r0, J0 = nlp.residual_and_jacobian(x)
     np.testing.assert_allclose(r, r0, rtol=1e-12, atol=1e-12)
     assert abs(J - J0).max() < 1e-5 * abs(J0).max()
-    with pytest.raises(NotSupportedError, match="sample rule without regularisation"):
-        automatic_differentiation_jacobian(nlp)
+    r_ad, J_ad = automatic_differentiation_jacobian(nlp)(x)
+    np.testing.assert_allclose(r_ad, r0, rtol=0, atol=1e-11 * np.abs(r0).max())
+    np.testing.assert_array_equal(J_ad.indices, J0.indices)
+    np.testing.assert_allclose(J_ad.data, J0.data, rtol=0, atol=1e-10 * np.abs(J0.data).max())

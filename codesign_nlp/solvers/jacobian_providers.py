@@ -45,7 +45,7 @@ from codesign_nlp.model.symbolic_spatial import design_frames_casadi, exp6_casad
 from codesign_nlp.model.design_rules import ModelInertiaRule, PointMassRodRule
 from codesign_nlp.dynamics.chain import chain_model
 from codesign_nlp.dynamics.symbolic import chain_inverse_dynamics_symbolic
-from codesign_nlp.exceptions import NotSupportedError, SolverError
+from codesign_nlp.exceptions import SolverError
 from codesign_nlp.solvers.base import SolveObserver, SolveResult, SolverRegistry
 from codesign_nlp.solvers.ipopt import IpoptSolver
 from codesign_nlp.solvers.settings import SolverSettings
@@ -358,19 +358,26 @@ def _stance_forces_symbolic(x, task) -> list:
 def residual_expression(nlp):
     """``(x, r)``: an SX symbol x of the NLP's variables and the SX residual r(x).
 
-    Fixed-base chains and legs alike: the scenario's base acceleration and
-    body twist at every sample, and on a leg the tip wrench of its foot force
-    (:func:`_tip_wrench_symbolic`, ``tau = ID - J_n^T F_tip``).
+    The same rows as the NLP's residual, in its order: per chain the torques at
+    its effort points ``sqrt(w w_q) tau(t_q)`` (the samples, eq. 3.3.22, or the
+    Gauss points of ``objective.quadrature = "gauss"``), then, when
+    ``objective.regularization`` rho > 0, per chain the rows
+    ``sqrt(rho w_q) (dq(t_q), ddq(t_q))``. Fixed-base chains and legs alike:
+    the scenario's base acceleration and body twist at every point, and on a
+    leg the tip wrench of its foot force (:func:`_tip_wrench_symbolic`,
+    ``tau = ID - J_n^T F_tip``; a legged chain's effort points are its samples).
     """
     x = ca.SX.sym("x", nlp.n_variables)
     frames = design_frames_casadi(nlp.parametrization, nlp.design0, x[: nlp.n_design])
     zero6 = ca.DM.zeros(6)
-    parts = []
+    parts, regular = [], []
     for task in nlp.tasks:
         scenario = nlp.scenarios[task.scenario]
-        N = len(task.times)
-        base_acceleration = np.broadcast_to(np.asarray(scenario.base_acceleration, dtype=float), (N, 6))
-        base_velocity = (np.zeros((N, 6)) if scenario.base_velocity is None
+        basis = task.effort_point_basis  # (3, M, n_control)
+        weights = np.asarray(task.effort_rule.weights, dtype=float)  # (M,) w_q [s]
+        M = task.n_effort_points
+        base_acceleration = np.broadcast_to(np.asarray(scenario.base_acceleration, dtype=float), (M, 6))
+        base_velocity = (np.zeros((M, 6)) if scenario.base_velocity is None
                          else np.asarray(scenario.base_velocity, dtype=float))
         n = task.n_joints
         screws, inertias = [], []
@@ -381,12 +388,12 @@ def residual_expression(nlp):
             inertias.append(_link_inertia_symbolic(nlp.rule, nlp.design0, frames, joint))
         screws, inertias = ca.vertcat(*screws), ca.vertcat(*inertias)
         C = ca.reshape(x[task.offset : task.offset + task.n_variables], n, task.n_control).T
-        Q, dQ, ddQ = (ca.mtimes(ca.sparsify(ca.DM(task.basis[d])), C) for d in range(3))
-        scale = float(np.sqrt(task.weight * task.dt))
+        Q, dQ, ddQ = (ca.mtimes(ca.sparsify(ca.DM(basis[d])), C) for d in range(3))
+        scale = np.sqrt(task.weight * weights)  # (M,) sqrt(w w_q)
         eta = ca.DM.zeros(6 * n)
         forces = _stance_forces_symbolic(x, task) if task.has_contact else None
         foot = frames[task.end_effector][0:3, 3]
-        for j in range(N):
+        for j in range(M):
             tip = zero6
             if forces is not None and task.stance[j]:
                 tip = _tip_wrench_symbolic(screws, Q[j, :].T, foot, forces[j], scenario.base_rotation[j])
@@ -394,8 +401,12 @@ def residual_expression(nlp):
                 screws, inertias, Q[j, :].T, dQ[j, :].T, ddQ[j, :].T, ca.DM(base_acceleration[j]),
                 ca.DM(base_velocity[j]), tip, eta,
             )
-            parts.append(scale * tau)
-    return x, ca.vertcat(*parts)
+            parts.append(float(scale[j]) * tau)
+        if nlp.regularization > 0.0:
+            rho_scale = ca.repmat(ca.DM(np.sqrt(nlp.regularization * weights)), 1, n)  # (M, n) sqrt(rho w_q)
+            for derivative in (dQ, ddQ):  # rows (derivative, point, joint), the NLP's order
+                regular.append(ca.reshape((derivative * rho_scale).T, -1, 1))
+    return x, ca.vertcat(*parts, *regular)
 
 
 class AutomaticDifferentiationJacobian(_CachedProvider):
@@ -451,18 +462,8 @@ class AutomaticDifferentiationJacobian(_CachedProvider):
 
 
 def automatic_differentiation_jacobian(nlp) -> AutomaticDifferentiationJacobian:
-    """An :class:`AutomaticDifferentiationJacobian` provider for nlp (arms and legged robots).
-
-    Raises:
-        NotSupportedError: a residual that is not the sampled torques (the
-            Gauss rule or regularisation rows: the symbolic residual is
-            written for eq. 3.3.22 only).
-    """
-    if not _residual_is_sampled_torques(nlp):
-        raise NotSupportedError(
-            "the AD residual is written for the sample rule without regularisation "
-            "(set objective.quadrature = \"samples\" and objective.regularization = 0 to compare with AD)"
-        )
+    """An :class:`AutomaticDifferentiationJacobian` provider for nlp (arms and legged robots, the sample rule
+    or the Gauss rule, with or without regularisation rows)."""
     return AutomaticDifferentiationJacobian(nlp)
 
 
