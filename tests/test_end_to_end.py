@@ -6,6 +6,7 @@ from pathlib import Path
 import pytest
 
 from codesign_nlp.app.cli import main
+from codesign_nlp.problem.load import load_problem
 
 PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
 THESIS_FINAL_EFFORT = 789.453  # Table 4.1
@@ -22,3 +23,20 @@ def test_planar_2r_reaches_thesis_optimum_and_verifies_in_mujoco(tmp_path, name)
     assert record["effort_final"] <= THESIS_FINAL_EFFORT
     assert record["tracking_rms_m"] <= 1e-4
     assert main(["verify", str(out)]) == 0
+
+
+@pytest.mark.slow
+def test_planar_2r_singularity_margin_converges_off_the_bounds_with_every_margin_held(tmp_path):
+    """planar_2r_singularity_margin converges with no design variable on a bound and every sample's
+    manipulability >= the requested margin (up to Ipopt's constraint tolerance), below the bounded file's effort."""
+    path = PROBLEMS / "planar_2r_singularity_margin.toml"
+    out = tmp_path / "margin"
+    assert main(["solve", str(path), "--out", str(out), "--no-plots", "-q"]) == 0
+    record = json.loads((out / "result.json").read_text())
+    assert record["success"]
+    problem = load_problem(path)
+    assert record["singularity_margin_min"] >= problem.constraints.singularity.margin * (1.0 - 1e-7)
+    for variable in problem.design_variables:
+        value = record["design"][variable.name]
+        assert variable.lower + 1e-3 < value < variable.upper - 1e-3
+    assert record["effort_final"] < 537.821  # planar_2r_three_tasks_bounded's optimum

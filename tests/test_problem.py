@@ -976,3 +976,30 @@ def test_gait_is_built_once():
     problem = load_problem(ROOT / "problems" / "laikago_quasistatic_legs.toml")
     design = problem.build_design()
     assert problem.build_gait(design) is problem.build_gait()
+
+
+def test_singularity_margin(tmp_path):
+    """[constraints.singularity] gives kind, margin and the constrained tasks (default: every task)."""
+    text = MINIMAL + '\n[constraints.singularity]\nkind = "min_singular_value"\nmargin = 0.2\n'
+    margin = load_problem(_write(tmp_path, text)).constraints.singularity
+    assert (margin.kind, margin.margin, margin.tasks) == ("min_singular_value", 0.2, ("circle",))
+    assert load_problem(_write(tmp_path, MINIMAL)).constraints.singularity is None
+
+
+@pytest.mark.parametrize(("body", "match"), [
+    ('kind = "manipulability"\nmargin = -0.1', r"constraints\.singularity\.margin must be >= 0 .*got -0\.1"),
+    ('kind = "condition"\nmargin = 0.1', r"constraints\.singularity\.kind must be one of \['manipulability', "
+                                         r"'min_singular_value'\], got 'condition'"),
+    ('kind = "manipulability"', r"constraints\.singularity\.margin is required but missing"),
+    ('margin = 0.1', r"constraints\.singularity\.kind is required but missing"),
+    ('kind = "manipulability"\nmargin = 0.1\ntasks = ["square"]',
+     r"constraints\.singularity\.tasks\[0\]: 'square' is not a task .*\['circle'\]"),
+    ('kind = "manipulability"\nmargin = 0.1\ntasks = ["circle", "circle"]',
+     r"constraints\.singularity\.tasks\[1\]: 'circle' is listed twice"),
+    ('kind = "manipulability"\nmargin = 0.1\ntasks = []', r"constraints\.singularity\.tasks must name at least one"),
+    ('kind = "manipulability"\nmarginn = 0.1', r"constraints\.singularity\.marginn is not a known key.*did you mean "
+                                               r"'margin'"),
+])
+def test_bad_singularity_margin_is_refused(tmp_path, body, match):
+    """A negative margin, an unknown kind or task, a missing key: a ProblemFileError naming the key."""
+    _error(tmp_path, MINIMAL + "\n[constraints.singularity]\n" + body + "\n", match)

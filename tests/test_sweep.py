@@ -92,6 +92,13 @@ random = { low = 0.05, high = 0.2, num = 3, seed = 7 }
     assert len({p.hash for p in product.points}) == 9
 
 
+def test_shipped_singularity_margin_sweep_validates_every_margin():
+    """problems/sweeps/planar_2r_singularity_margin.toml: 6 margins, each point a valid problem file."""
+    sweep = load_sweep(Path(__file__).resolve().parents[1] / "problems" / "sweeps" / "planar_2r_singularity_margin.toml")
+    assert sweep.axis_keys == ("constraints.singularity.margin",)
+    assert [p.values[0][1] for p in sweep.points] == [0.25, 0.5, 0.75, 1.0, 1.25, 1.5]
+
+
 def test_multistart_initial_designs_are_seeded_and_within_bounds(tmp_path):
     """Each start's problem has the drawn initial design inside the bounds; the draws repeat with the seed."""
     sweep = load_sweep(_write_sweep(tmp_path, "[multistart]\nstarts = 5\nseed = 3\n"))

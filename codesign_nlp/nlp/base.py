@@ -128,6 +128,10 @@ class ChainTranscription:
         orientation: (3, 3) ``R_ref`` the tool's rotation is held near, or
             None (``[tasks.orientation]``).
         orientation_tolerance: Largest angle of ``R_ref^T R`` [rad].
+        singularity: ``constraints.singularity.kind`` when this chain keeps
+            a singularity margin at its tracking points
+            (:mod:`codesign_nlp.nlp.singularity`), or None.
+        singularity_margin: That margin [m^r or m].
         reference_at: ``times (M,) -> (M, 3)`` base-frame reference positions
             at any time [m] (fixed-base tasks), or None (legs: the gait is
             sampled).
@@ -163,6 +167,8 @@ class ChainTranscription:
     band_margin: float = 0.0
     orientation: np.ndarray | None = None
     orientation_tolerance: float = 0.0
+    singularity: str | None = None
+    singularity_margin: float = 0.0
 
     @property
     def effort_rule(self) -> QuadratureRule:

@@ -88,6 +88,7 @@ from codesign_nlp.nlp.contacts import ContactForces, TipWrench
 from codesign_nlp.nlp.options import TranscriptionOptions
 from codesign_nlp.nlp.quadrature import dense_rule, gauss_rule, sample_rule
 from codesign_nlp.nlp.scenarios import build_scenarios
+from codesign_nlp.nlp.singularity import position_jacobians, singularity_measure
 from codesign_nlp.nlp.tracking import KinematicRows, basis_window
 from codesign_nlp.nlp.trunk import TrunkEquation
 
@@ -324,8 +325,9 @@ class CodesignNLP:
         Levenberg-Marquardt on the violation of the narrowed bounds ``v = g -
         clip(g, z + target (lo - z), z + target (hi - z))`` with ``z`` the
         bound nearest to 0 (0 itself for tracking and orientation rows), over
-        the tracking, orientation and joint-limit rows; a step is taken only
-        if it lowers ``|v|``, and the refinement stops as soon as every row is
+        the tracking, orientation and joint-limit rows (not the singularity
+        margin's, which the design must meet); a step is taken only if it
+        lowers ``|v|``, and the refinement stops as soon as every row is
         inside its own bounds.
 
         Returns:
@@ -338,6 +340,8 @@ class CodesignNLP:
         lower, upper = self.constraint_lower[:rows], self.constraint_upper[:rows]
         zero = np.clip(0.0, lower, upper)
         narrow_lower, narrow_upper = zero + target * (lower - zero), zero + target * (upper - zero)
+        margin = self.kinematic_rows.margin_rows
+        narrow_lower[margin], narrow_upper[margin] = -np.inf, np.inf
         motion = np.concatenate([np.arange(t.offset, t.offset + t.n_variables) for t in self.tasks])
         def violation_at(y):
             g = self.kinematic_constraint_function(y).full().ravel()[:rows]
@@ -346,7 +350,7 @@ class CodesignNLP:
         damping = 1e-6
         g, violation = violation_at(x)
         for _ in range(max_iterations):
-            if np.all((g >= lower) & (g <= upper)):
+            if np.all((g >= lower) & (g <= upper) | margin):
                 return x
             J = self.kinematic_jacobian_function(x).sparse()[:rows][:, motion].tocsc()
             active = np.flatnonzero(violation != 0.0)
@@ -365,7 +369,7 @@ class CodesignNLP:
             else:
                 break
         g = self.kinematic_constraint_function(x).full().ravel()[:rows]
-        missing = [self.constraint_names[i] for i in np.flatnonzero((g < lower) | (g > upper))]
+        missing = [self.constraint_names[i] for i in np.flatnonzero(((g < lower) | (g > upper)) & ~margin)]
         if missing:
             suggestion = {t.label: min(len(t.times), int(np.ceil(1.5 * t.n_control))) for t in self.tasks}
             warnings.warn(
@@ -1053,17 +1057,36 @@ class CodesignNLP:
         """Least friction-pyramid margin over all stance samples [N] (>= 0: inside); needs contacts."""
         return self.contacts.friction_margin(x)
 
+    def singularity_margins(self, x: np.ndarray, task: ChainTranscription) -> np.ndarray:
+        """(P,) the chain's singularity measure at its tracking points (samples, then band points) [m^r or m].
+
+        ``task.singularity`` (``[constraints.singularity].kind``) of the
+        tracked rows of the positional Jacobian (numerical kinematics,
+        :func:`~codesign_nlp.nlp.singularity.position_jacobians`); for a
+        chain without a margin, its manipulability.
+        """
+        design = self.design(x)
+        basis = task.basis[0] if task.band_basis is None else np.vstack([task.basis[0], task.band_basis])
+        q = basis @ self.control_points(x, task)
+        screws = design.screws(task.chain)
+        frames = chain_frames(screws, q)
+        point = (frames[:, -1] @ np.append(design[task.end_effector].position, 1.0))[:, :3]
+        J = position_jacobians(frames, screws, point)[:, list(task.axes)]
+        return singularity_measure(task.singularity or "manipulability", J)
+
     @property
     def metric_names(self) -> tuple[str, ...]:
         """Keys of :meth:`metrics`."""
         return (("base_equation_residual_max",) if self.trunk_equations else ()) + (
             ("friction_margin_min_n", "force_jump_max_n") if self.contacts is not None else ()
-        )
+        ) + (("singularity_margin_min",) if any(t.singularity is not None for t in self.tasks) else ())
 
     def metrics(self, x: np.ndarray) -> dict:
         """Figures of the components at x: the largest trunk-equation residual [N, N m], the
-        smallest friction margin [N] and the largest force change between consecutive samples
-        (lift-off and touch-down included) [N] (empty for a robot without them)."""
+        smallest friction margin [N], the largest force change between consecutive samples
+        (lift-off and touch-down included) [N] (empty for a robot without them) and the
+        smallest singularity measure over the chains with ``[constraints.singularity]``
+        (:meth:`singularity_margins`)."""
         out = {}
         if self.trunk_equations:
             out["base_equation_residual_max"] = float(
@@ -1072,4 +1095,7 @@ class CodesignNLP:
         if self.contacts is not None:
             out["friction_margin_min_n"] = self.friction_margin(x)
             out["force_jump_max_n"] = self.contacts.force_jump(x)
+        margins = [self.singularity_margins(x, t).min() for t in self.tasks if t.singularity is not None]
+        if margins:
+            out["singularity_margin_min"] = float(min(margins))
         return out

@@ -179,7 +179,8 @@ def build_scenarios(problem, design0: Design, n_design: int):
     Returns:
         ``(scenarios, chains, n_variables, gait)``: the control points of the
         chains follow the design variables in chain order, then the force
-        variables of every chain with stance samples, in chain order;
+        variables of every chain with stance samples, in chain order; the
+        chains named by ``[constraints.singularity]`` carry its kind and margin;
         ``gait`` is the built :class:`~codesign_nlp.problem.gait.Gait` or None.
     """
     scenarios, chains, offset = _task_scenarios(problem, design0, n_design)
@@ -188,8 +189,11 @@ def build_scenarios(problem, design0: Design, n_design: int):
         scenario, legs, offset, gait = _gait_scenario(problem, design0, offset, len(scenarios), len(chains))
         scenarios.append(scenario)
         chains += legs
+    margin = problem.constraints.singularity
     placed = []
     for chain in chains:
+        if margin is not None and chain.name in margin.tasks:
+            chain = replace(chain, singularity=margin.kind, singularity_margin=float(margin.margin))
         if chain.has_contact:
             placed.append(replace(chain, force_offset=offset))
             offset += chain.n_forces

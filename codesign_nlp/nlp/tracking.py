@@ -12,6 +12,11 @@ Rows, per chain in chain order (sample-major, axis-minor; then joint-major):
   position rows: ``(3 - trace(R_ref^T R)) / 2 = 1 - cos(theta) <= 1 -
   cos(tolerance)``, ``R`` the end-effector's rotation in the base frame
   (its columns from the positions of three points of the tool frame);
+* singularity margin (``[constraints.singularity]``), after those rows of
+  every point: ``det(G) >= mu^2`` or ``e_k(G - mu^2 I) >= 0`` with ``G`` the
+  Gram matrix of ``J = dp_a/dq`` (:mod:`codesign_nlp.nlp.singularity`; ``J``
+  by CasADi's exact differentiation of the same kinematics, so the rows'
+  Jacobian and Hessian follow as for the tracking rows);
 * joint limits: ``lo_i <= q_i(t_j) <= hi_i`` where a limit is finite.
 
 The end-effector kinematics are one small CasADi SX function of ``(xi, q)``
@@ -34,6 +39,7 @@ import scipy.sparse as sp
 
 from codesign_nlp.model.symbolic_spatial import chain_point_casadi, design_frames_casadi
 from codesign_nlp.nlp.base import ChainTranscription
+from codesign_nlp.nlp.singularity import SINGULARITY_MEASURES, gram_matrix
 
 __all__ = [
     "KinematicRows",
@@ -93,6 +99,9 @@ class KinematicRows:
         design0: The initial design.
         n_design, n_variables: Sizes of xi and x.
         x: The MX symbol of x the rows are built on.
+
+    Attributes:
+        margin_rows: (n_rows,) True at the singularity-margin rows.
     """
 
     def __init__(self, chains: Sequence[ChainTranscription], parametrization, design0, n_design: int,
@@ -101,7 +110,7 @@ class KinematicRows:
         self.n_design = n_design
         xi_s = ca.SX.sym("xi", n_design)
         frames = design_frames_casadi(parametrization, design0, xi_s)
-        g, lower, upper, names = [], [], [], []
+        g, lower, upper, names, margin_rows = [], [], [], [], []
         self._chains: list[_ChainRows] = []
         row = 0
         for chain in chains:
@@ -115,7 +124,8 @@ class KinematicRows:
             N, P, n = len(chain.times), value_basis.shape[0], chain.n_joints
             axes = list(chain.axes)
             q_s = ca.SX.sym("q", n)
-            point = chain_point_casadi(frames, chain.chain, chain.end_effector, q_s)[axes]
+            position = chain_point_casadi(frames, chain.chain, chain.end_effector, q_s)[axes]
+            point = position
             n_out = len(axes)
             row_lower = [-(1.0 - chain.band_margin) * chain.tolerance] * n_out
             row_upper = [(1.0 - chain.band_margin) * chain.tolerance] * n_out
@@ -126,19 +136,28 @@ class KinematicRows:
                 n_out += 1
                 row_lower.append(-1.0)  # 1 - cos(theta) >= 0 anyway
                 row_upper.append(1.0 - np.cos((1.0 - chain.band_margin) * chain.orientation_tolerance))
+            n_tracked, margin_labels = n_out, []
+            if chain.singularity is not None:
+                G = gram_matrix(ca.jacobian(position, q_s))
+                rows, bounds, margin_labels = SINGULARITY_MEASURES[chain.singularity].rows(G, chain.singularity_margin)
+                point = ca.vertcat(point, *rows)
+                n_out += len(rows)
+                row_lower += bounds
+                row_upper += [np.inf] * len(rows)
             end_effector = ca.Function(f"end_effector_{chain.name}", [xi_s, q_s], [point])
             c = ca.reshape(x[chain.offset : chain.offset + chain.n_variables], n, chain.n_control)
             Q_all = ca.mtimes(c, ca.DM(sp.csc_matrix(value_basis.T)))  # (n, P) joint angles at the points
             Q = Q_all[:, :N]  # at the samples
             positions = end_effector.map(P)(x[:n_design], Q_all)  # (n_out, P)
-            targets = reference[:, axes].T
-            if chain.orientation is not None:
-                targets = np.vstack([targets, np.zeros((1, P))])
+            targets = np.vstack([reference[:, axes].T, np.zeros((n_out - len(axes), P))])
             g.append(ca.reshape(positions - ca.DM(targets), n_out * P, 1))  # point-major
             lower.append(np.tile(row_lower, P))
             upper.append(np.tile(row_upper, P))
             outputs = ["xyz"[a] for a in axes] + (["orientation"] if chain.orientation is not None else [])
-            names += [f"{chain.name}.{label}.{o}" for label in labels for o in outputs]
+            for label in labels:
+                names += [f"{chain.name}.{label}.{o}" for o in outputs]
+                names += [f"{chain.name}.{label.replace('tracking', 'singularity', 1)}.{o}" for o in margin_labels]
+            margin_rows.append(np.tile([False] * n_tracked + [True] * (n_out - n_tracked), P))
             self._chains.append(
                 self._hessian_blocks(chain, value_basis, start, p1, xi_s, q_s, end_effector, row, n_out)
             )
@@ -150,12 +169,14 @@ class KinematicRows:
                         lower.append(np.full(N, lo))
                         upper.append(np.full(N, hi))
                         names += [f"{chain.name}.joint_limit[{j}].{chain.chain[i]}" for j in range(N)]
+                        margin_rows.append(np.zeros(N, dtype=bool))
                         row += N
         self.expression = ca.vertcat(*g) if g else ca.MX(0, 1)
         self.n_rows = row
         self.lower = np.concatenate(lower) if lower else np.zeros(0)
         self.upper = np.concatenate(upper) if upper else np.zeros(0)
         self.names = names
+        self.margin_rows = np.concatenate(margin_rows) if margin_rows else np.zeros(0, dtype=bool)
         self._scatter()
 
     def _hessian_blocks(self, chain, value_basis, start, p1, xi_s, q_s, end_effector, row, n_out) -> _ChainRows:

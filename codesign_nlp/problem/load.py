@@ -63,6 +63,7 @@ from codesign_nlp.problem.spec import (
     IDENTITY_ROTATION,
     OBJECTIVE_KINDS,
     QUADRATURE_RULES,
+    SINGULARITY_KINDS,
     STEP_TOLERANCE,
     CircleTrajectory,
     ConstraintsSpec,
@@ -81,6 +82,7 @@ from codesign_nlp.problem.spec import (
     PolygonTrajectory,
     Problem,
     RobotSpec,
+    SingularitySpec,
     TaskSpec,
     TrackingSpec,
     TranslationVariableSpec,
@@ -411,7 +413,8 @@ def load_problem_text(text: str, path_hint: str | Path) -> Problem:
             t.fail("name", f"'{task.name}' is used by another task (task names must be unique)")
         tasks.append(task)
     objective = _parse_objective(root.table("objective"), gait is not None)
-    constraints = _parse_constraints(root.table("constraints"), design)
+    chain_names = tuple(gait.feet) if gait is not None else tuple(task.name for task in tasks)
+    constraints = _parse_constraints(root.table("constraints"), design, chain_names)
     _check_initial_q_within_limits(task_tables, tasks, design, constraints)
     problem = Problem(
         name=name,
@@ -966,8 +969,8 @@ def _parse_objective(t: _Table, legged: bool) -> ObjectiveSpec:
     return ObjectiveSpec(kind, weight, quadrature, regularization)
 
 
-def _parse_constraints(t: _Table, design: Design) -> ConstraintsSpec:
-    t.check_keys(("joint_limits", "friction_coefficient"),
+def _parse_constraints(t: _Table, design: Design, chain_names: Sequence[str]) -> ConstraintsSpec:
+    t.check_keys(("joint_limits", "friction_coefficient", "singularity"),
                  " of [constraints] (design bounds come from [[design_variables]])")
     mu = t.number("friction_coefficient", DEFAULT_FRICTION_COEFFICIENT, gt=0.0)
     limits_table = t.table("joint_limits")
@@ -979,7 +982,27 @@ def _parse_constraints(t: _Table, design: Design) -> ConstraintsSpec:
         if not lower < upper:
             limits_table.fail(joint, f"must be [lower, upper] with lower < upper [rad], got [{lower}, {upper}]")
         limits[joint] = (lower, upper)
-    return ConstraintsSpec(types.MappingProxyType(limits), mu)
+    singularity = _parse_singularity(t.table("singularity"), chain_names) if "singularity" in t else None
+    return ConstraintsSpec(types.MappingProxyType(limits), mu, singularity)
+
+
+def _parse_singularity(t: _Table, chain_names: Sequence[str]) -> SingularitySpec:
+    """``[constraints.singularity]``: ``kind``, ``margin`` >= 0 and the constrained ``tasks`` (default: all)."""
+    t.check_keys(("kind", "margin", "tasks"), " of [constraints.singularity]")
+    kind = t.string("kind", choices=SINGULARITY_KINDS)
+    margin = t.number("margin")
+    if margin < 0.0:
+        t.fail("margin", f"must be >= 0 (a least {kind.replace('_', ' ')}), got {margin!r}")
+    names = t.strings("tasks", tuple(chain_names))
+    if not names:
+        t.fail("tasks", "must name at least one task (leave the key out to constrain every task)")
+    for k, name in enumerate(names):
+        if name not in chain_names:
+            t.fail(f"tasks[{k}]", f": '{name}' is not a task (or gait leg) of the problem "
+                                  f"(known: {list(chain_names)})")
+        if name in names[:k]:
+            t.fail(f"tasks[{k}]", f": '{name}' is listed twice")
+    return SingularitySpec(kind, margin, tuple(names))
 
 
 def _check_initial_q_within_limits(

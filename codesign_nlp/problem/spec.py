@@ -81,7 +81,9 @@ __all__ = [
     "Problem",
     "QUADRATURE_RULES",
     "RobotSpec",
+    "SINGULARITY_KINDS",
     "STEP_TOLERANCE",
+    "SingularitySpec",
     "TaskSpec",
     "TrackingSpec",
     "TranslationVariableSpec",
@@ -102,6 +104,8 @@ OBJECTIVE_KINDS = ("effort",)
 QUADRATURE_RULES = ("gauss", "samples")
 """``objective.quadrature``: Gauss-Legendre per knot span, or the thesis's sample sum (eq. 3.3.22)."""
 DEFAULT_REGULARIZATION = 1e-6  # [N^2 m^2 s^4 / rad^2], see ObjectiveSpec
+SINGULARITY_KINDS = ("manipulability", "min_singular_value")
+"""``constraints.singularity.kind``: Yoshikawa's ``sqrt(det(J J^T))`` or ``sigma_min(J)`` of the tracked rows."""
 STEP_TOLERANCE = 1e-9  # [s]: a duration must be a multiple of its sample step up to this
 
 
@@ -629,6 +633,28 @@ class ObjectiveSpec:
 
 
 @dataclass(frozen=True)
+class SingularitySpec:
+    """``[constraints.singularity]``: a margin from singularity at every tracking point of some chains.
+
+    ``J`` is the tracked frame's positional Jacobian (base frame) restricted
+    to the tracked axes; the rows (:mod:`codesign_nlp.nlp.singularity`) are
+    ``det(G) >= margin^2`` for ``"manipulability"`` (``sqrt(det(J J^T)) >=
+    margin``) and ``e_k(G - margin^2 I) >= 0`` for ``"min_singular_value"``
+    (``sigma_min(J) >= margin``), ``G`` the Gram matrix of ``J``.
+
+    Attributes:
+        kind: One of :data:`SINGULARITY_KINDS`.
+        margin: The least value [m^r for manipulability with ``r = min(tracked
+            axes, joints)``, m for the smallest singular value], >= 0.
+        tasks: Names of the constrained tasks (or gait legs).
+    """
+
+    kind: str
+    margin: float
+    tasks: tuple[str, ...]
+
+
+@dataclass(frozen=True)
 class ConstraintsSpec:
     """``[constraints]``; the design bounds come from the design variables.
 
@@ -638,10 +664,12 @@ class ConstraintsSpec:
         friction_coefficient: Coulomb coefficient mu of the friction pyramid
             ``|f_x|, |f_y| <= mu f_z`` of the stance feet (gait problems,
             thesis eqs. 3.2.18 and 4.2.1) [-].
+        singularity: The singularity margin, or None.
     """
 
     joint_limits: Mapping[str, tuple[float, float]] = field(default_factory=_empty_mapping)
     friction_coefficient: float = DEFAULT_FRICTION_COEFFICIENT
+    singularity: SingularitySpec | None = None
 
 
 @dataclass(frozen=True)
