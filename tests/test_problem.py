@@ -1003,3 +1003,12 @@ def test_singularity_margin(tmp_path):
 def test_bad_singularity_margin_is_refused(tmp_path, body, match):
     """A negative margin, an unknown kind or task, a missing key: a ProblemFileError naming the key."""
     _error(tmp_path, MINIMAL + "\n[constraints.singularity]\n" + body + "\n", match)
+
+
+def test_singularity_margin_names_gait_legs():
+    """With a [gait] the constrained chains are legs; a task name of another problem is refused."""
+    text = LEGS_FILE.read_text() + '\n[constraints.singularity]\nkind = "min_singular_value"\nmargin = 0.05\n'
+    margin = codesign_nlp.problem.load_problem_text(text, LEGS_FILE).constraints.singularity
+    assert margin.tasks == ("FR", "FL", "RR", "RL")
+    with pytest.raises(ProblemFileError, match=r"constraints\.singularity\.tasks\[0\]: 'circle' is not a task"):
+        codesign_nlp.problem.load_problem_text(text + 'tasks = ["circle"]\n', LEGS_FILE)

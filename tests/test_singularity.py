@@ -21,6 +21,7 @@ from codesign_nlp.nlp.singularity import (
     singularity_measure,
 )
 from codesign_nlp.problem.load import load_problem, load_problem_text
+from codesign_nlp.problem.spec import SINGULARITY_KINDS
 from finite_differences import central_difference, directional_difference
 from small_problems import SMALL_2R, write_small_2r
 
@@ -188,3 +189,8 @@ def test_initial_fit_leaves_margin_rows_to_the_solver(tmp_path):
     lower, upper = nlp.constraint_lower[: track.size], nlp.constraint_upper[: track.size]
     assert np.all((g[track] >= lower[track]) & (g[track] <= upper[track]))
     assert np.all(g[~track] < lower[~track])
+
+
+def test_problem_file_kinds_are_the_registered_measures():
+    """constraints.singularity.kind accepts exactly the measures the NLP knows."""
+    assert SINGULARITY_KINDS == tuple(SINGULARITY_MEASURES)
