@@ -25,7 +25,7 @@ control points only, and the Jacobian has a fixed sparsity.
 
 Constraints, in row order:
 
-1. per chain, its tracking bands and joint limits
+1. per chain, its tracking bands, singularity margins and joint limits
    (:class:`codesign_nlp.nlp.tracking.KinematicRows`, CasADi);
 2. the friction pyramid of every stance sample (linear;
    :class:`codesign_nlp.nlp.contacts.ContactForces`);
