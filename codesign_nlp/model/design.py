@@ -361,18 +361,25 @@ def _axis_alignment(axis: np.ndarray) -> np.ndarray:
 def design_from_pinocchio_model(
     model: pin.Model,
     end_effectors: Iterable[str] = (),
+    reference_q: Mapping[str, float] | None = None,
 ) -> tuple[Design, dict[str, pin.Inertia], pin.Inertia | None]:
     """Extract a design (and its inertias) from a Pinocchio model.
 
     The model must have only 1-DoF revolute joints (RX, RY, RZ or unaligned
     revolute), optionally below one free-flyer root joint. Each joint frame is
-    the model's joint frame at the neutral configuration, rotated about its
-    origin so that its z axis is the joint axis (the joint angle keeps its
-    meaning and sign). Inertias are re-expressed in those frames.
+    the model's joint frame at the reference configuration (the neutral one,
+    with the joints of ``reference_q`` turned to their angles; the base at the
+    identity), rotated about its origin so that its z axis is the joint axis
+    (the joint angle keeps its sign; it is measured from the reference
+    configuration: design angle ``q = q_model - reference_q``). Inertias are
+    re-expressed in those frames (bodies move rigidly with their joints, so
+    the reference configuration does not change them).
 
     Args:
         model: The Pinocchio model (e.g. ``example_robot_data.load("ur5").model``).
         end_effectors: Names of model frames to keep as end-effectors.
+        reference_q: Joint name -> angle [rad] of the configuration the design
+            is taken at (joints not named: the neutral angle, 0).
 
     Returns:
         ``(design, joint_inertias, base_inertia)``: the design, joint name ->
@@ -380,10 +387,16 @@ def design_from_pinocchio_model(
         and the free-flyer body's inertia (None for a fixed base).
 
     Raises:
-        DesignError: an unsupported joint type or an unknown frame name.
+        DesignError: an unsupported joint type, an unknown frame name or a
+            ``reference_q`` joint that is not a revolute joint of the model.
     """
     data = model.createData()
     q0 = pin.neutral(model)
+    for name, angle in (reference_q or {}).items():
+        jid = model.getJointId(name) if model.existJointName(name) else 0
+        if jid == 0 or model.joints[jid].nq != 1:
+            raise DesignError(f"reference_q: '{name}' is not a one-angle joint of model '{model.name}'")
+        q0[model.joints[jid].idx_q] = float(angle)
     pin.forwardKinematics(model, data, q0)
     pin.updateFramePlacements(model, data)
     frames: list[Frame] = []

@@ -574,7 +574,8 @@ def _parse_frames(t: _Table) -> tuple[tuple[FrameSpec, ...], Design]:
 
 def _parse_robot(t: _Table, folder: Path) -> tuple[RobotSpec, Design]:
     t.check_keys(
-        ("frames", "model", "urdf", "end_effectors", "floating_base", "design_rule", "trunk", "locked_joints"),
+        ("frames", "model", "urdf", "end_effectors", "floating_base", "design_rule", "trunk", "locked_joints",
+         "reference_q"),
         " of [robot]"
     )
     sources = [k for k in ("frames", "model", "urdf") if k in t]
@@ -586,13 +587,15 @@ def _parse_robot(t: _Table, folder: Path) -> tuple[RobotSpec, Design]:
     urdf = None
     end_effectors: tuple[str, ...] = ()
     locked: tuple[str, ...] = ()
+    reference_q: dict[str, float] = {}
     floating_given = t.boolean("floating_base", None)
     floating = bool(floating_given)
     if source == "frames":
         if "end_effectors" in t:
             t.fail("end_effectors", "is only used with 'model' or 'urdf' (inline frames have kind = \"end_effector\")")
-        if "locked_joints" in t:
-            t.fail("locked_joints", "is only used with 'model' or 'urdf'")
+        for key in ("locked_joints", "reference_q"):
+            if key in t:
+                t.fail(key, "is only used with 'model' or 'urdf' (inline frames are given at the zero configuration)")
         frames, design = _parse_frames(t)
     else:
         end_effectors = t.strings("end_effectors", ())
@@ -620,8 +623,9 @@ def _parse_robot(t: _Table, folder: Path) -> tuple[RobotSpec, Design]:
             floating = True
         elif floating and source == "model":
             t.fail("floating_base", f"is true but the model '{reference}' has no free-flyer root joint")
+        reference_q = _parse_reference_q(t, model)
         try:
-            design, _, _ = design_from_pinocchio_model(model, end_effectors)
+            design, _, _ = design_from_pinocchio_model(model, end_effectors, reference_q)
         except DesignError as error:
             t.fail("end_effectors" if "end-effector" in str(error) else source, f": {error}")
     trunk = None
@@ -630,8 +634,33 @@ def _parse_robot(t: _Table, folder: Path) -> tuple[RobotSpec, Design]:
             t.fail("trunk", "is only used with a floating base (floating_base = true)")
         trunk = _parse_trunk(t.table("trunk"))
     rule = _parse_design_rule(t, source, design)
-    spec = RobotSpec(source, frames, model_name, urdf, end_effectors, floating, rule, trunk, locked)
+    spec = RobotSpec(source, frames, model_name, urdf, end_effectors, floating, rule, trunk, locked,
+                     types.MappingProxyType(reference_q))
     return spec, design
+
+
+def _parse_reference_q(t: _Table, model: pin.Model) -> dict[str, float]:
+    """``robot.reference_q``: a table joint -> angle [rad], or an array of one angle per joint (model order)."""
+    joints = [model.names[j] for j in range(1, model.njoints) if model.joints[j].nq == 1]
+    value = t.take("reference_q", {})
+    if isinstance(value, list):
+        angles = t.vector("reference_q", None)
+        if len(angles) != len(joints):
+            t.fail("reference_q", f"must have one angle per joint of the model, {len(joints)} ({joints}), "
+                                  f"got {len(angles)} (or give a table joint = angle)")
+        return dict(zip(joints, angles))
+    if not isinstance(value, dict):
+        t.fail("reference_q", f"must be a table joint = angle [rad] or an array of {len(joints)} angles, "
+                              f"got {_show(value)}")
+    table = t.table("reference_q")
+    out = {}
+    for name in table.data:
+        if name not in joints:
+            close = difflib.get_close_matches(name, joints, n=1)
+            hint = f"; did you mean '{close[0]}'?" if close else ""
+            table.fail(name, f": '{name}' is not a joint of the model (joints: {joints}){hint}")
+        out[name] = table.number(name)
+    return out
 
 
 def _parse_trunk(t: _Table) -> TrunkSpec:

@@ -265,6 +265,11 @@ class RobotSpec:
         trunk: Floating-base body (or None).
         locked_joints: Model joints fixed at the neutral configuration
             (model/urdf; e.g. a gripper's prismatic fingers).
+        reference_q: Model joint -> angle [rad] of the configuration the
+            design is taken at (model/urdf; joints not named: 0): the design's
+            zero configuration, hence the gait's nominal feet and the IK
+            seeds, and the zero of every joint angle of the NLP
+            (:func:`~codesign_nlp.model.design.design_from_pinocchio_model`).
     """
 
     source: str
@@ -276,14 +281,16 @@ class RobotSpec:
     design_rule: DesignRuleSpec
     trunk: TrunkSpec | None
     locked_joints: tuple[str, ...] = ()
+    reference_q: Mapping[str, float] = field(default_factory=_empty_mapping)
 
     def _model_design(self) -> tuple[Design, dict[str, pin.Inertia], pin.Inertia | None]:
         reference = self.model if self.source == "model" else str(self.urdf)
         model = load_robot_model(self.source, reference, self.floating_base, self.locked_joints)
-        return design_from_pinocchio_model(model, self.end_effectors)
+        return design_from_pinocchio_model(model, self.end_effectors, self.reference_q)
 
     def build_design(self) -> Design:
-        """The initial :class:`~codesign_nlp.model.design.Design` (base frame, zero configuration)."""
+        """The initial :class:`~codesign_nlp.model.design.Design` (base frame, zero configuration = the
+        model's ``reference_q``)."""
         if self.source == "frames":
             return Design(f.build_frame() for f in self.frames)
         return self._model_design()[0]
