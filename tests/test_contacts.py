@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -10,8 +11,10 @@ import pytest
 from codesign_nlp.dynamics.chain import chain_frames, serial_chain_derivatives
 from codesign_nlp.nlp.contacts import FRICTION_FACE_LABELS, TipWrench, friction_faces, tip_wrench
 from codesign_nlp.nlp.robot import CodesignNLP
-from codesign_nlp.problem.load import load_problem
+from codesign_nlp.problem.load import load_problem, load_solver_settings
+from codesign_nlp.solvers.ipopt import IpoptSolver
 from finite_differences import assert_jacobian_close, central_difference
+from small_problems import write_reduced_legs
 
 LEGS = Path(__file__).resolve().parents[1] / "problems" / "laikago_quasistatic_legs.toml"
 
@@ -122,3 +125,92 @@ def test_force_jump_counts_lift_off_and_touch_down(leg):
     last = np.flatnonzero(lift_off.stance[:-1] & ~lift_off.stance[1:])[0]
     k = list(lift_off.stance_samples).index(last)
     assert expected >= np.linalg.norm(x[lift_off.force_offset + 3 * k : lift_off.force_offset + 3 * k + 3])
+
+
+@pytest.fixture(scope="module")
+def ramped(tmp_path_factory):
+    """The reduced Laikago gait (2 s, 31 control points) without and with a 0.5 s load ramp: (T, plain, ramped NLP)."""
+    path = write_reduced_legs(tmp_path_factory.mktemp("ramp"))
+    plain = CodesignNLP(load_problem(path))
+    T = 0.5
+    path.write_text(path.read_text().replace("centroid_weight = 10.0", f"centroid_weight = 10.0\nforce_ramp_duration = {T}"))
+    return T, plain, CodesignNLP(load_problem(path))
+
+
+def _transition_jump(nlp, x) -> float:
+    """Largest change of a foot's force between a lift-off or touchdown sample and its neighbours [N]."""
+    jumps = [0.0]
+    for chain in nlp.contacts.chains:
+        f = nlp.forces(x, chain)
+        for j in np.flatnonzero(chain.stance & ~np.roll(chain.stance, 1) | chain.stance & ~np.roll(chain.stance, -1)):
+            for k in (j - 1, j + 1):
+                if 0 <= k < len(f):
+                    jumps.append(float(np.linalg.norm(f[j] - f[k])))
+    return max(jumps)
+
+
+def test_force_ramp_bounds_the_normal_force_and_fixes_transitions_at_zero(ramped):
+    """f_z <= r W where r < 1, all three components fixed at 0 where r = 0 (no pyramid rows there)."""
+    T, plain, nlp = ramped
+    lower, upper = nlp.bounds()
+    W = nlp.contacts.weight
+    assert W == pytest.approx(9.81 * (nlp.rule.base_inertia(nlp.design0)[0]
+                                      + nlp.rule.link_inertias(nlp.design0)[:, 0].sum()), rel=1e-12)
+    fixed = 0
+    for chain in nlp.contacts.chains:
+        times = chain.times[chain.stance_samples]
+        edges = np.array([t for leg, t0, t1 in nlp.gait.swings if leg == chain.name for t in (t0, t1)])
+        r = np.minimum(1.0, np.abs(times[:, None] - edges[None]).min(axis=1) / T)
+        block = slice(chain.force_offset, chain.force_offset + chain.n_forces)
+        lo, hi = lower[block].reshape(-1, 3), upper[block].reshape(-1, 3)
+        np.testing.assert_allclose(hi[:, 2], np.where(r < 1.0, r * W, np.inf), atol=1e-9)
+        zero = r < 1e-12
+        assert zero.sum() == 2  # one lift-off and one touchdown in the one-cycle gait
+        np.testing.assert_array_equal(lo[zero], 0.0)
+        np.testing.assert_array_equal(hi[zero], 0.0)
+        fixed += int(zero.sum())
+    rows, _ = nlp.contacts.friction_rows()
+    assert rows.shape[0] == plain.contacts.friction_rows()[0].shape[0] - 4 * fixed
+
+
+def test_force_ramp_keeps_the_start_and_the_iterates_below_the_ramp_and_lowers_the_jump(ramped):
+    """The least-torque start and Ipopt's iterates keep f_z <= r W; the start's jump at the transitions shrinks."""
+    T, plain, nlp = ramped
+    x0 = nlp.initial_guess()
+    lower, upper = nlp.bounds()
+    assert np.all(x0 <= upper + 1e-9) and np.all(x0 >= lower - 1e-9)
+    mu = nlp.contacts.friction_coefficient
+    dt = nlp.tasks[0].dt
+    bound = nlp.contacts.weight * dt / T * np.sqrt(1.0 + 2.0 * mu**2)  # |f| over one sample next to a transition
+    assert _transition_jump(nlp, x0) <= bound + 1e-9 < _transition_jump(plain, plain.initial_guess())
+    settings = dataclasses.replace(load_solver_settings(LEGS), print_level=0, max_iterations=3)
+    result = IpoptSolver(settings).solve(nlp, x0)
+    for chain in nlp.contacts.chains:
+        f = nlp.forces(result.x, chain)
+        limits = nlp.contacts.normal_force_limits(chain)
+        assert np.all(f[chain.stance, 2] <= limits[chain.stance] * (1.0 + 1e-7) + 1e-9)
+        assert np.all(f[limits == 0.0] == 0.0)
+
+
+def test_force_rate_rows_are_the_normal_force_differences(ramped):
+    """rate_rows: f_z(t_j+1) - f_z(t_j) over consecutive stance samples, limit W dt / T; no rows without a ramp."""
+    T, plain, nlp = ramped
+    A, names, limits = nlp.contacts.rate_rows()
+    x = np.random.default_rng(2).normal(size=nlp.n_variables)
+    values = A @ x
+    k = 0
+    for chain in nlp.contacts.chains:
+        f = nlp.forces(x, chain)
+        fixed = nlp.contacts.normal_force_limits(chain) == 0.0
+        for j in range(len(chain.times) - 1):
+            if chain.stance[j] and chain.stance[j + 1] and not (fixed[j] and fixed[j + 1]):
+                assert names[k] == f"{chain.name}.force_rate[{j}]"
+                assert values[k] == pytest.approx(f[j + 1, 2] - f[j, 2], abs=1e-12)
+                assert limits[k] == pytest.approx(nlp.contacts.weight * chain.dt / T, rel=1e-12)
+                k += 1
+    assert k == len(names) == A.shape[0]
+    assert plain.contacts.rate_rows()[0].shape[0] == 0
+    g_names = nlp.constraint_names
+    first = g_names.index(names[0])
+    np.testing.assert_allclose(nlp.constraint_lower[first : first + k], -limits)
+    np.testing.assert_allclose(nlp.constraint_upper[first : first + k], limits)

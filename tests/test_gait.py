@@ -204,3 +204,23 @@ def test_invalid_feet_are_rejected():
         quasi_static_gait({**LAIKAGO_FEET, "FL": np.array([0.013, 0.118])})
     with pytest.raises(GaitError, match=r"strictly convex quadrilateral"):
         quasi_static_gait({**LAIKAGO_FEET, "FR": LAIKAGO_FEET["FL"], "FL": LAIKAGO_FEET["FR"]})
+
+
+def test_force_ramp_is_zero_at_transitions_and_linear_up_to_one():
+    """Gait.force_ramp is min(1, d / T) with d the time to the leg's nearest lift-off or touchdown; ones without T."""
+    T = 0.2
+    ramped = quasi_static_gait(LAIKAGO_FEET, QuasiStaticGaitParameters(duration=2.0, n_cycles=1, force_ramp_duration=T))
+    for leg in LEGS:
+        edges = np.array([t for name, t0, t1 in ramped.swings if name == leg for t in (t0, t1)])
+        distance = np.min(np.abs(ramped.times[:, None] - edges[None]), axis=1)
+        r = ramped.force_ramp(leg)
+        np.testing.assert_allclose(r, np.minimum(1.0, distance / T), atol=1e-9)
+        assert np.all(r[np.isin(np.round(ramped.times, 9), np.round(edges, 9))] == 0.0)
+    plain = quasi_static_gait(LAIKAGO_FEET, QuasiStaticGaitParameters(duration=2.0, n_cycles=1))
+    assert all(np.all(plain.force_ramp(leg) == 1.0) for leg in LEGS)
+
+
+def test_a_negative_force_ramp_duration_is_refused():
+    """force_ramp_duration < 0 is a GaitError naming it."""
+    with pytest.raises(GaitError, match="force_ramp_duration"):
+        QuasiStaticGaitParameters(force_ramp_duration=-0.1)

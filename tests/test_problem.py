@@ -8,7 +8,9 @@ import hashlib
 import tomllib
 from pathlib import Path
 
+import example_robot_data
 import numpy as np
+import pinocchio as pin
 import pytest
 
 import codesign_nlp.problem
@@ -976,3 +978,79 @@ def test_gait_is_built_once():
     problem = load_problem(ROOT / "problems" / "laikago_quasistatic_legs.toml")
     design = problem.build_design()
     assert problem.build_gait(design) is problem.build_gait()
+
+
+UR5 = '''
+name = "ur5"
+[robot]
+model = "ur5"
+end_effectors = ["tool0"]
+REFERENCE
+[[tasks]]
+name = "hold"
+end_effector = "tool0"
+duration = 1.0
+sample_step = 0.5
+[tasks.trajectory]
+kind = "line"
+start = [0.4, 0.1, 0.4]
+end = [0.4, 0.1, 0.4]
+[tasks.motion]
+n_control = 3
+degree = 2
+'''
+UR5_REFERENCE = {"shoulder_lift_joint": -1.2, "elbow_joint": 1.6}  # rad
+
+
+def test_reference_q_places_the_design_at_that_configuration(tmp_path):
+    """robot.reference_q: the design's frames are the model's at those angles (others 0), table or array alike."""
+    path = tmp_path / "ur5.toml"
+    table = "\n".join(f"{name} = {angle}" for name, angle in UR5_REFERENCE.items())
+    path.write_text(UR5.replace("REFERENCE", f"[robot.reference_q]\n{table}"))
+    design = load_problem(path).build_design()
+    model = example_robot_data.load("ur5").model
+    q = pin.neutral(model)
+    for name, angle in UR5_REFERENCE.items():
+        q[model.joints[model.getJointId(name)].idx_q] = angle
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, q)
+    np.testing.assert_allclose(design["tool0"].placement, data.oMf[model.getFrameId("tool0")].homogeneous, atol=1e-12)
+    for name in design.joint_names:
+        np.testing.assert_allclose(design[name].position, data.oMi[model.getJointId(name)].translation, atol=1e-12)
+    angles = [UR5_REFERENCE.get(model.names[j], 0.0) for j in range(1, model.njoints)]
+    path.write_text(UR5.replace("REFERENCE", f"reference_q = {angles}"))
+    np.testing.assert_allclose(load_problem(path).build_design().placements_array(), design.placements_array(),
+                               atol=1e-12)
+
+
+@pytest.mark.parametrize(
+    "block, key",
+    [
+        ("[robot.reference_q]\nknee_joint = 0.5", r"robot\.reference_q\.knee_joint.*not a joint"),
+        ("reference_q = [0.0, 0.8]", r"robot\.reference_q must have one angle per joint of the model \(6"),
+        ("reference_q = \"standing\"", r"robot\.reference_q must be a table"),
+        ("[robot.reference_q]\nelbow_joint = \"a\"", r"robot\.reference_q\.elbow_joint must be a number"),
+    ],
+)
+def test_bad_reference_q_is_named(tmp_path, block, key):
+    """An unknown joint, an array of the wrong length or a wrong type in robot.reference_q: a ProblemFileError naming it."""
+    path = tmp_path / "ur5.toml"
+    path.write_text(UR5.replace("REFERENCE", block))
+    with pytest.raises(ProblemFileError, match=key):
+        load_problem(path)
+
+
+def test_reference_q_needs_a_model(tmp_path):
+    """robot.reference_q with inline frames is a ProblemFileError naming it."""
+    text = SMALL_2R.replace("[robot]\n", "[robot]\nreference_q = [0.0, 0.0]\n", 1)
+    with pytest.raises(ProblemFileError, match=r"robot\.reference_q is only used with 'model' or 'urdf'"):
+        load_problem(write_small_2r(tmp_path, text))
+
+
+def test_a_negative_force_ramp_duration_is_named(tmp_path):
+    """gait.force_ramp_duration < 0 is a ProblemFileError naming the key."""
+    text = LEGS_FILE.read_text().replace("centroid_weight = 10.0", "centroid_weight = 10.0\nforce_ramp_duration = -0.1")
+    path = tmp_path / "legs.toml"
+    path.write_text(text)
+    with pytest.raises(ProblemFileError, match=r"gait\.force_ramp_duration must be >= 0"):
+        load_problem(path)

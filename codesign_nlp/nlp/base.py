@@ -131,6 +131,13 @@ class ChainTranscription:
         reference_at: ``times (M,) -> (M, 3)`` base-frame reference positions
             at any time [m] (fixed-base tasks), or None (legs: the gait is
             sampled).
+        force_ramp: (S,) load factor ``r`` in [0, 1] of the foot at its stance
+            samples (``gait.force_ramp_duration``): ``f_z <= r W`` where ``r <
+            1`` (:class:`codesign_nlp.nlp.contacts.ContactForces`), or None
+            (no ramp).
+        force_ramp_duration: The ramp's T [s] (0: no ramp); the normal force
+            also changes by at most ``W dt / T`` between consecutive stance
+            samples.
     """
 
     name: str
@@ -163,6 +170,8 @@ class ChainTranscription:
     band_margin: float = 0.0
     orientation: np.ndarray | None = None
     orientation_tolerance: float = 0.0
+    force_ramp: np.ndarray | None = None
+    force_ramp_duration: float = 0.0
 
     @property
     def effort_rule(self) -> QuadratureRule:

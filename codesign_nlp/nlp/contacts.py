@@ -23,6 +23,20 @@ the angular part of ``(Ad(T_0n^-1 T_0,i-1) - Ad(T_0n^-1 T_0,i)) eta_i``
 Friction pyramid (thesis eqs. 3.2.18, 4.2.1), linear in the forces:
 ``mu f_z - f_x >= 0``, ``mu f_z + f_x >= 0``, the same for y; ``f_z >= 0`` is
 a variable bound.
+
+Load ramp (``gait.force_ramp_duration`` T > 0): at a stance sample whose load
+factor ``r = min(1, d / T) < 1`` (``d`` the time to the foot's nearest
+lift-off or touchdown, :meth:`codesign_nlp.problem.gait.Gait.force_ramp`) the
+normal force is bounded, ``f_z <= r W`` with ``W`` the robot's weight at the
+initial design [N], a variable bound like ``f_z >= 0``; the pyramid then
+takes the tangential force down with it. Where ``r = 0`` (the lift-off and
+touchdown samples themselves) all three components are fixed at 0 by their
+bounds and the sample has no pyramid rows (they would read ``0 >= 0``).
+Between consecutive samples the bound changes by at most ``W dt / T``, and so
+may the normal force itself: the linear rows ``|f_z(t_j+1) - f_z(t_j)| <= W
+(t_j+1 - t_j) / T`` between consecutive stance samples of a foot
+(:meth:`ContactForces.rate_rows`) keep the load that the other feet take over
+at a lift-off or touchdown from jumping as well.
 """
 
 from __future__ import annotations
@@ -133,12 +147,30 @@ class ContactForces:
         chains: All chains of the NLP (those without stance samples are skipped).
         n_variables: Length of x.
         friction_coefficient: Coulomb coefficient mu of the pyramid.
+        weight: ``W`` of the load ramp ``f_z <= r W`` [N] (the robot's
+            weight; used only by chains with a :attr:`ChainTranscription.force_ramp`).
     """
 
-    def __init__(self, chains: Sequence[ChainTranscription], n_variables: int, friction_coefficient: float):
+    def __init__(self, chains: Sequence[ChainTranscription], n_variables: int, friction_coefficient: float,
+                 weight: float = 0.0):
         self.chains = [c for c in chains if c.has_contact]
         self.n_variables = n_variables
         self.friction_coefficient = float(friction_coefficient)
+        self.weight = float(weight)
+
+    def normal_force_limit(self, chain: ChainTranscription) -> np.ndarray:
+        """(S,) upper bound of ``f_z`` at the chain's stance samples [N]: ``r W`` where the ramp ``r < 1``, else inf."""
+        limit = np.full(len(chain.stance_samples), np.inf)
+        if chain.force_ramp is not None:
+            ramped = chain.force_ramp < 1.0
+            limit[ramped] = chain.force_ramp[ramped] * self.weight
+        return limit
+
+    def normal_force_limits(self, chain: ChainTranscription) -> np.ndarray:
+        """(N,) :meth:`normal_force_limit` at every sample [N] (0 in swing)."""
+        out = np.zeros(len(chain.times))
+        out[chain.stance_samples] = self.normal_force_limit(chain)
+        return out
 
     def stance_forces(self, x: np.ndarray, chain: ChainTranscription) -> np.ndarray:
         """(S, 3) world ground reaction forces at the chain's stance samples [N]."""
@@ -152,9 +184,16 @@ class ContactForces:
         return out
 
     def apply_bounds(self, lower: np.ndarray, upper: np.ndarray) -> None:
-        """``f_z >= 0`` (eq. 4.2.1) in the variable bounds (in place)."""
+        """``f_z >= 0`` (eq. 4.2.1) and the load ramp ``f_z <= r W`` in the variable bounds (in place); all
+        three components fixed at 0 where ``r = 0``."""
         for chain in self.chains:
-            lower[chain.force_offset + 2 : chain.force_offset + chain.n_forces : 3] = 0.0
+            block = slice(chain.force_offset, chain.force_offset + chain.n_forces)
+            lo, hi = lower[block].reshape(-1, 3), upper[block].reshape(-1, 3)  # views
+            limit = self.normal_force_limit(chain)
+            lo[:, 2] = 0.0
+            hi[:, 2] = limit
+            lo[limit == 0.0] = 0.0
+            hi[limit == 0.0] = 0.0
 
     def friction_rows(self) -> tuple[sp.csc_matrix, list[str]]:
         """The pyramid rows ``A x >= 0`` (chain, stance sample, face) and their names."""
@@ -162,7 +201,10 @@ class ContactForces:
         rows, cols, vals, names = [], [], [], []
         row = 0
         for chain in self.chains:
+            limit = self.normal_force_limit(chain)
             for k, j in enumerate(chain.stance_samples):
+                if limit[k] == 0.0:  # forces fixed at zero by their bounds
+                    continue
                 for face, label in zip(faces, FRICTION_FACE_LABELS):
                     for axis in range(3):
                         if face[axis] != 0.0:
@@ -172,6 +214,28 @@ class ContactForces:
                     names.append(f"{chain.name}.friction[{j}].{label}")
                     row += 1
         return sp.csc_matrix((vals, (rows, cols)), shape=(row, self.n_variables)), names
+
+    def rate_rows(self) -> tuple[sp.csc_matrix, list[str], np.ndarray]:
+        """The rate rows ``-b <= f_z(t_j+1) - f_z(t_j) <= b``, ``b = W (t_j+1 - t_j) / T``, of the chains with a
+        ramp (consecutive stance samples, not both fixed at zero): the matrix, the row names, and ``b`` [N]."""
+        rows, cols, vals, names, limits = [], [], [], [], []
+        for chain in self.chains:
+            if chain.force_ramp is None or chain.force_ramp_duration <= 0.0:
+                continue
+            limit = self.normal_force_limit(chain)
+            samples = chain.stance_samples
+            for k in range(len(samples) - 1):
+                j = samples[k]
+                if samples[k + 1] != j + 1 or (limit[k] == 0.0 and limit[k + 1] == 0.0):
+                    continue
+                row = len(names)
+                rows += [row, row]
+                cols += [chain.force_offset + 3 * k + 2, chain.force_offset + 3 * (k + 1) + 2]
+                vals += [-1.0, 1.0]
+                names.append(f"{chain.name}.force_rate[{j}]")
+                limits.append(self.weight * float(chain.times[j + 1] - chain.times[j]) / chain.force_ramp_duration)
+        A = sp.csc_matrix((vals, (rows, cols)), shape=(len(names), self.n_variables))
+        return A, names, np.array(limits)
 
     def force_jump(self, x: np.ndarray) -> float:
         """Largest change of a foot's force between consecutive samples [N], swing counted as zero force (so

@@ -27,8 +27,9 @@ Constraints, in row order:
 
 1. per chain, its tracking bands and joint limits
    (:class:`codesign_nlp.nlp.tracking.KinematicRows`, CasADi);
-2. the friction pyramid of every stance sample (linear;
-   :class:`codesign_nlp.nlp.contacts.ContactForces`);
+2. the friction pyramid of every stance sample, then, with a load ramp
+   (``gait.force_ramp_duration``), the rate rows of the normal forces (both
+   linear; :class:`codesign_nlp.nlp.contacts.ContactForces`);
 3. per floating-base scenario, the trunk's Newton-Euler equation, 6 rows per
    sample (:class:`codesign_nlp.nlp.trunk.TrunkEquation`), an external CasADi
    function (:class:`codesign_nlp.nlp.callbacks.SparseFunction`) with an
@@ -210,7 +211,8 @@ class CodesignNLP:
         self.has_trunk_equation = any(s.trunk_equation for s in self.scenarios)
         self.constraint_curvature = options.resolved_curvature(self.has_trunk_equation)
         self.contacts = (
-            ContactForces(self.tasks, self.n_variables, problem.constraints.friction_coefficient)
+            ContactForces(self.tasks, self.n_variables, problem.constraints.friction_coefficient,
+                          self.initial_weight())
             if self.has_contacts else None
         )
         self._frame_index = {name: i for i, name in enumerate(self.design0.names)}
@@ -241,6 +243,13 @@ class CodesignNLP:
         self._build_residual_pattern()
         self._build_constraints()
         self._build_constraint_hessian()
+
+    def initial_weight(self) -> float:
+        """``|g|`` times the total mass (base body and every link) of the initial design [N]: the ``W`` of the
+        legs' load ramp (:mod:`codesign_nlp.nlp.contacts`)."""
+        base = self.rule.base_inertia(self.design0)
+        mass = float(np.sum(self.rule.link_inertias(self.design0)[:, 0])) + (0.0 if base is None else float(base[0]))
+        return float(np.linalg.norm(self.gravity)) * mass
 
     # ------------------------------------------------------------ unpacking
     def check_shape(self, x: np.ndarray) -> np.ndarray:
@@ -421,7 +430,8 @@ class CodesignNLP:
             tau0.append(out.tau)
             K_tau.append(out.tip_jacobian @ tip.d_force)
             K_base.append(out.base_wrench_tip_jacobian @ tip.d_force)
-        forces = trunk.least_torque_forces(h0, tau0, K_tau, K_base, self.contacts.friction_coefficient)
+        limits = [self.contacts.normal_force_limits(task) for task in trunk.chains]
+        forces = trunk.least_torque_forces(h0, tau0, K_tau, K_base, self.contacts.friction_coefficient, limits)
         for task, f in zip(trunk.chains, forces):
             if task.has_contact:
                 x[task.force_offset : task.force_offset + task.n_forces] = f[task.stance_samples].ravel()
@@ -849,7 +859,7 @@ class CodesignNLP:
 
     # ---------------------------------------------------------- constraints
     def _build_constraints(self) -> None:
-        """Kinematic rows (CasADi), friction rows (linear), trunk equations (Callbacks), and their bounds."""
+        """Kinematic rows (CasADi), friction and force-rate rows (linear), trunk equations (Callbacks), and their bounds."""
         x = ca.MX.sym("x", self.n_variables)
         self.kinematic_rows = KinematicRows(
             self.tasks, self.parametrization, self.design0, self.n_design, self.n_variables, x
@@ -863,6 +873,12 @@ class CodesignNLP:
             lower.append(np.zeros(friction.shape[0]))
             upper.append(np.full(friction.shape[0], np.inf))
             names += friction_names
+            rate, rate_names, rate_limits = self.contacts.rate_rows()
+            if rate_names:
+                g.append(ca.mtimes(ca.DM(rate), x))
+                lower.append(-rate_limits)
+                upper.append(rate_limits)
+                names += rate_names
         g = ca.vertcat(*g)
         self.n_kinematic_rows = int(g.shape[0])
         self.kinematic_constraint_function = ca.Function("kinematic_constraints", [x], [g])
@@ -889,7 +905,7 @@ class CodesignNLP:
         self.constraint_names = names
 
     def constraints(self, x: np.ndarray) -> np.ndarray:
-        """g(x): tracking errors [m], joint angles [rad], friction faces [N], trunk equations [N, N m]."""
+        """g(x): tracking errors [m], joint angles [rad], friction faces and force rates [N], trunk equations [N, N m]."""
         x = self.check_shape(x)
         kinematic = self.kinematic_constraint_function(x).full().ravel()
         return np.concatenate([kinematic] + [self.evaluate(x).trunk[t] for t in range(len(self.trunk_equations))])

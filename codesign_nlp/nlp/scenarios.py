@@ -147,6 +147,8 @@ def _gait_scenario(problem, design0: Design, offset: int, scenario_index: int, c
     for leg, frame in spec.feet.items():
         chain = design0.chain(frame)
         world = np.asarray(gait.foot_positions[leg], dtype=float)
+        stance_samples = np.flatnonzero(gait.stance[leg])
+        ramp = gait.force_ramp(leg)[stance_samples]
         chains.append(
             ChainTranscription(
                 name=leg, label=f"leg {leg}", end_effector=frame, chain=chain,
@@ -155,7 +157,8 @@ def _gait_scenario(problem, design0: Design, offset: int, scenario_index: int, c
                 world_reference=world, axes=(0, 1, 2), tolerance=float(spec.tolerance), basis=basis,
                 offset=offset, n_control=spline.n_control, weight=float(problem.objective.weight),
                 joint_limits=None, initial_q=np.zeros(0), stance=np.asarray(gait.stance[leg], dtype=bool),
-                stance_samples=np.flatnonzero(gait.stance[leg]), spline=spline,
+                stance_samples=stance_samples, spline=spline, force_ramp=ramp if np.any(ramp < 1.0) else None,
+                force_ramp_duration=float(spec.parameters.force_ramp_duration),
             )
         )
         offset += chains[-1].n_variables

@@ -118,19 +118,25 @@ class TrunkEquation:
         return self.regressor @ phi_base, self.regressor
 
     def least_torque_forces(self, h0: np.ndarray, tau0: Sequence[np.ndarray], K_tau: Sequence[np.ndarray],
-                            K_base: Sequence[np.ndarray], friction_coefficient: float) -> list[np.ndarray]:
+                            K_base: Sequence[np.ndarray], friction_coefficient: float,
+                            normal_limits: Sequence[np.ndarray] | None = None) -> list[np.ndarray]:
         """Stance forces of least torque that satisfy (2) and the friction pyramid, sample by sample.
 
         Per sample j with stance chains s: ``min sum_s |tau_s + K_tau,s f_s|^2``
-        subject to ``h0_j + sum_s K_base,s f_s = 0`` and the pyramid: the
-        equality-constrained least-squares solution, then a small QP (SLSQP)
-        from it when it leaves the pyramid.
+        subject to ``h0_j + sum_s K_base,s f_s = 0``, the pyramid and ``f_z <=
+        limit``: the equality-constrained least-squares solution, then a small
+        QP (SLSQP) from it when it leaves the pyramid or the limit. A chain
+        whose limit is 0 at j carries no force there; a force the QP leaves
+        above its limit (no force within it balances the trunk) is scaled
+        onto it, so that the start keeps the variable bounds.
 
         Args:
             h0: (N, 6) equation (2) without foot forces.
             tau0, K_tau, K_base: per chain, (N, n) torques without forces and
                 (N, n, 3), (N, 6, 3) their derivatives with respect to the foot force.
             friction_coefficient: mu.
+            normal_limits: per chain, (N,) upper bound of ``f_z`` [N] (inf:
+                none), or None: no bound.
 
         Returns:
             Per chain, (N, 3) forces (zero outside stance).
@@ -138,8 +144,10 @@ class TrunkEquation:
         N = self.n_samples
         out = [np.zeros((N, 3)) for _ in self.chains]
         faces = friction_faces(friction_coefficient)
+        if normal_limits is None:
+            normal_limits = [np.full(N, np.inf) for _ in self.chains]
         for j in range(N):
-            legs = [k for k, chain in enumerate(self.chains) if chain.stance[j]]
+            legs = [k for k, chain in enumerate(self.chains) if chain.stance[j] and normal_limits[k][j] > 0.0]
             if not legs:
                 continue
             m = 3 * len(legs)
@@ -153,22 +161,30 @@ class TrunkEquation:
                 g[block] += K[s].T @ tau0[k][j]
             kkt = np.block([[H, A.T], [A, np.zeros((6, 6))]])
             f = np.linalg.lstsq(kkt, np.concatenate([-g, -h0[j]]), rcond=None)[0][:m]
-            C = np.zeros((4 * len(legs) + len(legs), m))
+            bounded = [s for s, k in enumerate(legs) if np.isfinite(normal_limits[k][j])]
+            C = np.zeros((5 * len(legs) + len(bounded), m))
+            d = np.zeros(C.shape[0])  # C f >= d
             for s in range(len(legs)):
                 C[4 * s : 4 * s + 4, 3 * s : 3 * s + 3] = faces
                 C[4 * len(legs) + s, 3 * s + 2] = 1.0
-            if np.min(C @ f) < 0.0:
+            for r, s in enumerate(bounded):  # -f_z >= -limit
+                C[5 * len(legs) + r, 3 * s + 2] = -1.0
+                d[5 * len(legs) + r] = -normal_limits[legs[s]][j]
+            if np.min(C @ f - d) < 0.0:
                 result = minimize(
                     lambda f: 0.5 * f @ H @ f + g @ f, f, jac=lambda f: H @ f + g, method="SLSQP",
                     constraints=[
                         {"type": "eq", "fun": lambda f: A @ f + h0[j], "jac": lambda f: A},
-                        {"type": "ineq", "fun": lambda f: C @ f, "jac": lambda f: C},
+                        {"type": "ineq", "fun": lambda f: C @ f - d, "jac": lambda f: C},
                     ],
                     options={"maxiter": 200, "ftol": 1e-12},
                 )
                 f = result.x
             for s, k in enumerate(legs):
-                out[k][j] = f[3 * s : 3 * s + 3]
+                force = f[3 * s : 3 * s + 3]
+                if force[2] > normal_limits[k][j]:  # the QP found no force within the limit: scale onto it
+                    force = force * (normal_limits[k][j] / force[2])  # (stays inside the pyramid)
+                out[k][j] = force
         return out
 
     def hessian_colors(self, n_design: int, n_variables: int, fixed_design: np.ndarray) -> TrunkHessianColors:

@@ -126,6 +126,9 @@ class QuasiStaticGaitParameters:
             10 keeps the Laikago CoM within 0.09 m of that centroid (the
             legs stay inside their reach) for a peak CoM acceleration of
             0.75 m/s^2 (weight 1: 0.18 m and 0.56 m/s^2).
+        force_ramp_duration: Duration T [s] of the load ramp of a foot at its
+            lift-off and touchdown (:meth:`Gait.force_ramp`); 0 (the
+            default, and the thesis's gait): no ramp, the force may jump.
     """
 
     duration: float = 8.0
@@ -141,6 +144,7 @@ class QuasiStaticGaitParameters:
     sample_step: float = 0.05
     knot_interval: float = 0.1
     centroid_weight: float = 10.0
+    force_ramp_duration: float = 0.0
 
     def __post_init__(self) -> None:
         """Validate every field; raise GaitError naming the offending one."""
@@ -180,6 +184,7 @@ class QuasiStaticGaitParameters:
         if self.knot_interval > self.duration:
             raise GaitError(f"knot_interval {self.knot_interval} s exceeds duration {self.duration} s")
         _check_number("centroid_weight", self.centroid_weight, positive=True)
+        _check_number("force_ramp_duration", self.force_ramp_duration, positive=False)
 
     @property
     def slot_duration(self) -> float:
@@ -290,6 +295,25 @@ class Gait:
         """(N,) signed distance [m] of the cart-table ZMP to the nearest edge
         of the support polygon at each sample (> 0 inside)."""
         return self._margins(self.zmp())
+
+    def force_ramp(self, leg: str) -> np.ndarray:
+        """(N,) load factor ``r_j = min(1, d_j / T)`` of a foot at each sample [-].
+
+        ``d_j`` is the time from sample j to the nearest lift-off or
+        touchdown of ``leg`` [s] and ``T`` the ``force_ramp_duration``: the
+        normal force is held below ``r_j W`` (``W`` the robot's weight) where
+        ``r_j < 1`` (:class:`codesign_nlp.nlp.contacts.ContactForces`), so it
+        is zero at the transition instants and grows at most linearly, ``W /
+        T`` per second, away from them. All ones when ``T = 0`` (no ramp) or
+        the leg never swings.
+        """
+        T = self.parameters.force_ramp_duration
+        transitions = np.array([t for name, t0, t1 in self.swings if name == leg for t in (t0, t1)])
+        if T <= 0.0 or transitions.size == 0:
+            return np.ones(len(self.times))
+        distance = np.abs(self.times[:, None] - transitions[None, :]).min(axis=1)
+        distance[distance < _TIME_TOLERANCE] = 0.0
+        return np.minimum(1.0, distance / T)
 
     def _margins(self, points: np.ndarray) -> np.ndarray:
         """Polygon margins of one ground point per sample."""

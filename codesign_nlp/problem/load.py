@@ -646,7 +646,7 @@ def _parse_reference_q(t: _Table, model: pin.Model) -> dict[str, float]:
     if isinstance(value, list):
         angles = t.vector("reference_q", None)
         if len(angles) != len(joints):
-            t.fail("reference_q", f"must have one angle per joint of the model, {len(joints)} ({joints}), "
+            t.fail("reference_q", f"must have one angle per joint of the model ({len(joints)}: {joints}), "
                                   f"got {len(angles)} (or give a table joint = angle)")
         return dict(zip(joints, angles))
     if not isinstance(value, dict):
@@ -1032,6 +1032,7 @@ _GAIT_FIELD_READERS: Mapping[str, Callable[[_Table, str], Any]] = types.MappingP
     "n_cycles": lambda t, key: t.integer(key, ge=1),
     "swing_order": lambda t, key: t.strings(key),
     "com_offset": lambda t, key: t.vector(key, 3),
+    "force_ramp_duration": lambda t, key: t.number(key, ge=0.0),
 })
 """Readers of the gait parameters that are not plain numbers (the others: ``_Table.number``)."""
 _GAIT_FIELDS = tuple(f.name for f in fields(QuasiStaticGaitParameters))

@@ -285,7 +285,9 @@ class RobotSpec:
 
     def _model_design(self) -> tuple[Design, dict[str, pin.Inertia], pin.Inertia | None]:
         reference = self.model if self.source == "model" else str(self.urdf)
-        model = load_robot_model(self.source, reference, self.floating_base, self.locked_joints)
+        # floating_base only matters for a URDF (a model's root joint says it): one cache entry per robot
+        model = load_robot_model(self.source, reference, self.floating_base and self.source == "urdf",
+                                 self.locked_joints)
         return design_from_pinocchio_model(model, self.end_effectors, self.reference_q)
 
     def build_design(self) -> Design:
