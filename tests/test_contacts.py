@@ -133,7 +133,8 @@ def ramped(tmp_path_factory):
     path = write_reduced_legs(tmp_path_factory.mktemp("ramp"))
     plain = CodesignNLP(load_problem(path))
     T = 0.5
-    path.write_text(path.read_text().replace("centroid_weight = 10.0", f"centroid_weight = 10.0\nforce_ramp_duration = {T}"))
+    text = path.read_text().replace("centroid_weight = 10.0", f"centroid_weight = 10.0\nforce_ramp_duration = {T}")
+    path.write_text(text)
     return T, plain, CodesignNLP(load_problem(path))
 
 

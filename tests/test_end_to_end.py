@@ -3,6 +3,7 @@
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from codesign_nlp.app.cli import main
@@ -22,3 +23,24 @@ def test_planar_2r_reaches_thesis_optimum_and_verifies_in_mujoco(tmp_path, name)
     assert record["effort_final"] <= THESIS_FINAL_EFFORT
     assert record["tracking_rms_m"] <= 1e-4
     assert main(["verify", str(out)]) == 0
+
+
+@pytest.mark.slow
+def test_go1_legs_solve_with_the_forces_ramped_at_the_transitions(tmp_path):
+    """The Go1 file solves by default; forces are 0 at lift-off and touchdown and f_z steps <= W dt / T."""
+    out = tmp_path / "go1"
+    assert main(["solve", str(PROBLEMS / "go1_quasistatic_legs.toml"), "--out", str(out), "-q"]) == 0
+    record = json.loads((out / "result.json").read_text())
+    assert record["status"] == "Solve_Succeeded"
+    assert record["effort_final"] < record["effort_initial"]
+    assert record["base_equation_residual_max"] < 1e-8
+    assert record["friction_margin_min_n"] > -1e-6
+    weight = 9.81 * 13.100529  # N, example-robot-data's Go1
+    ramp, dt = 0.3, 0.05
+    arrays = np.load(out / "solution.npz")
+    for leg in ("FR", "FL", "RR", "RL"):
+        forces, stance = arrays[f"{leg}/forces"], arrays[f"{leg}/stance"]
+        lift_off_or_touchdown = stance & ~(np.roll(stance, 1) & np.roll(stance, -1))
+        lift_off_or_touchdown[[0, -1]] = False
+        assert np.all(forces[lift_off_or_touchdown] == 0.0)
+        assert np.abs(np.diff(forces[:, 2])).max() <= weight * dt / ramp + 1e-6

@@ -1033,7 +1033,7 @@ def test_reference_q_places_the_design_at_that_configuration(tmp_path):
     ],
 )
 def test_bad_reference_q_is_named(tmp_path, block, key):
-    """An unknown joint, an array of the wrong length or a wrong type in robot.reference_q: a ProblemFileError naming it."""
+    """An unknown joint, a wrong-length array or a wrong type in robot.reference_q: a ProblemFileError naming it."""
     path = tmp_path / "ur5.toml"
     path.write_text(UR5.replace("REFERENCE", block))
     with pytest.raises(ProblemFileError, match=key):

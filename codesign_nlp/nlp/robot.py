@@ -859,7 +859,7 @@ class CodesignNLP:
 
     # ---------------------------------------------------------- constraints
     def _build_constraints(self) -> None:
-        """Kinematic rows (CasADi), friction and force-rate rows (linear), trunk equations (Callbacks), and their bounds."""
+        """Kinematic rows (CasADi), friction and force-rate rows (linear), trunk equations (Callbacks), bounds."""
         x = ca.MX.sym("x", self.n_variables)
         self.kinematic_rows = KinematicRows(
             self.tasks, self.parametrization, self.design0, self.n_design, self.n_variables, x
@@ -905,7 +905,7 @@ class CodesignNLP:
         self.constraint_names = names
 
     def constraints(self, x: np.ndarray) -> np.ndarray:
-        """g(x): tracking errors [m], joint angles [rad], friction faces and force rates [N], trunk equations [N, N m]."""
+        """g(x): tracking errors [m], joint angles [rad], friction faces, force rates [N], trunk equations [N, N m]."""
         x = self.check_shape(x)
         kinematic = self.kinematic_constraint_function(x).full().ravel()
         return np.concatenate([kinematic] + [self.evaluate(x).trunk[t] for t in range(len(self.trunk_equations))])
