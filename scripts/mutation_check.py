@@ -261,9 +261,13 @@ MUTATIONS: tuple[Mutation, ...] = (
     ),
     Mutation(
         "contacts.normal-force-bound-on-wrong-axis", CONTACTS,
-        "lower[chain.force_offset + 2 : chain.force_offset + chain.n_forces : 3] = 0.0",
-        "lower[chain.force_offset + 1 : chain.force_offset + chain.n_forces : 3] = 0.0",
-        T_CONTACTS,
+        "lo[:, 2] = 0.0", "lo[:, 1] = 0.0", T_CONTACTS,
+    ),
+    Mutation(
+        "contacts.ramp-bound-on-wrong-axis", CONTACTS, "hi[:, 2] = limit", "hi[:, 1] = limit", T_CONTACTS,
+    ),
+    Mutation(
+        "contacts.force-rate-row-sign", CONTACTS, "vals += [-1.0, 1.0]", "vals += [1.0, 1.0]", T_CONTACTS,
     ),
     Mutation(
         "contacts.friction-margin-sign", CONTACTS,
