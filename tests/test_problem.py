@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
+import re
 import hashlib
 import tomllib
 from pathlib import Path
@@ -1090,3 +1091,15 @@ def test_a_negative_force_ramp_duration_is_named(tmp_path):
     path.write_text(text)
     with pytest.raises(ProblemFileError, match=r"gait\.force_ramp_duration must be >= 0"):
         load_problem(path)
+
+
+def test_trunk_height_feet_takes_the_feet_depth_from_the_design():
+    """gait.trunk_height = "feet" is the common depth of the design's feet below the trunk frame."""
+    text = re.sub(r"(?m)^trunk_height = .*$", 'trunk_height = "feet"', LEGS_FILE.read_text())
+    assert 'trunk_height = "feet"' in text
+    problem = codesign_nlp.problem.load_problem_text(text, LEGS_FILE)
+    assert problem.gait.parameters.trunk_height == pytest.approx(0.436, abs=1e-15)
+    uneven = text.replace("[0.013, -0.118, -0.436]", "[0.013, -0.118, -0.43]").replace(
+        "[0.013, 0.118, -0.436]", "[0.013, 0.118, -0.43]")  # the front feet (left and right, mirrored) higher
+    with pytest.raises(ProblemFileError, match=r"gait\.trunk_height = \"feet\" needs every foot at one depth"):
+        codesign_nlp.problem.load_problem_text(uneven, LEGS_FILE)

@@ -1056,24 +1056,24 @@ _GAIT_FIELD_READERS: Mapping[str, Callable[[_Table, str], Any]] = types.MappingP
     "swing_order": lambda t, key: t.strings(key),
     "com_offset": lambda t, key: t.vector(key, 3),
     "force_ramp_duration": lambda t, key: t.number(key, ge=0.0),
+    "trunk_height": lambda t, key: "feet" if t.take(key) == "feet" else t.number(key),
 })
 """Readers of the gait parameters that are not plain numbers (the others: ``_Table.number``)."""
 _GAIT_FIELDS = tuple(f.name for f in fields(QuasiStaticGaitParameters))
+_FEET_DEPTH_TOLERANCE = 1e-6  # [m] trunk_height = "feet": the feet's depths may differ by this much
+
+
+def _feet_depth(t: _Table, design: Design, feet: Mapping[str, str]) -> float:
+    """``trunk_height = "feet"``: the common depth of the feet below the trunk frame in the design [m]."""
+    depths = {leg: -float(design[frame].position[2]) for leg, frame in feet.items()}
+    if max(depths.values()) - min(depths.values()) > _FEET_DEPTH_TOLERANCE or min(depths.values()) <= 0.0:
+        t.fail("trunk_height", f'= "feet" needs every foot at one depth below the trunk frame, got '
+                               f"{ {leg: round(d, 9) for leg, d in depths.items()} } m")
+    return float(np.mean(list(depths.values())))
 
 
 def _parse_gait(t: _Table, design: Design) -> GaitSpec:
     t.check_keys((*_GAIT_FIELDS, "feet", "motion", "tracking"), " of [gait]")
-    values = {  # fields left out keep the defaults of gait.py
-        name: _GAIT_FIELD_READERS.get(name, _Table.number)(t, name) for name in _GAIT_FIELDS if name in t
-    }
-    try:
-        parameters = QuasiStaticGaitParameters(**values)
-    except GaitError as error:
-        t.fail(None, f": {error}")
-    if parameters.n_samples > MAX_SAMPLES:
-        t.fail("duration", f"= {parameters.duration} s with sample_step = {parameters.sample_step} s gives "
-                           f"{parameters.n_samples} samples, more than the {MAX_SAMPLES} allowed")
-
     feet_table = t.table("feet", required=True)
     feet_table.check_keys(LEGS, " of [gait.feet] (leg names)")
     feet = {}
@@ -1092,6 +1092,19 @@ def _parse_gait(t: _Table, design: Design) -> GaitSpec:
                                      "separate chains on the trunk)")
             joints_seen[joint] = leg
         feet[leg] = frame
+
+    values = {  # fields left out keep the defaults of gait.py
+        name: _GAIT_FIELD_READERS.get(name, _Table.number)(t, name) for name in _GAIT_FIELDS if name in t
+    }
+    if values.get("trunk_height") == "feet":
+        values["trunk_height"] = _feet_depth(t, design, feet)
+    try:
+        parameters = QuasiStaticGaitParameters(**values)
+    except GaitError as error:
+        t.fail(None, f": {error}")
+    if parameters.n_samples > MAX_SAMPLES:
+        t.fail("duration", f"= {parameters.duration} s with sample_step = {parameters.sample_step} s gives "
+                           f"{parameters.n_samples} samples, more than the {MAX_SAMPLES} allowed")
 
     motion_table = t.table("motion")
     motion_table.check_keys(("degree", "n_control"), " of [gait.motion]")
