@@ -42,14 +42,22 @@ from codesign_nlp.app.console import (
     format_table,
     format_value,
     quiet_native_stderr,
+    refinement_rows,
     solve_summary,
     solver_output_overrides,
     status_line,
 )
 from codesign_nlp.app.comparison import DEFAULT_SOLVERS, compare_transcribed
 from codesign_nlp.app.comparison import format_table as format_comparison_table
-from codesign_nlp.app.figures import write_solve_figures
-from codesign_nlp.app.pipeline import iteration_limit_overrides, load_and_transcribe, solve_transcribed, write_outcome
+from codesign_nlp.app.figures import REFINEMENT_FIGURE, plot_refinement, write_solve_figures
+from codesign_nlp.app.pipeline import (
+    iteration_limit_overrides,
+    load_and_transcribe,
+    solve_refined,
+    solve_transcribed,
+    write_outcome,
+)
+from codesign_nlp.app.refine import RefinementPlan
 from codesign_nlp.app.reproduce import DEFAULT_TIME_LIMIT_S, TARGETS, run_reproduction
 from codesign_nlp.app.reproduce import summary_rows as reproduce_summary_rows
 from codesign_nlp.app.shipped import DEMO_PROBLEM, resolve_problem_path
@@ -102,6 +110,46 @@ def _time_limit(text: str) -> float:
     return value
 
 
+def _refine_tolerance(text: str) -> float:
+    """argparse type of ``--refine-tolerance``: a finite number > 0."""
+    value = _finite_number(text)
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"must be > 0, got {text!r}")
+    return value
+
+
+def _level_count(text: str) -> int:
+    """argparse type of ``--max-levels``: an integer >= 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
+    return value
+
+
+def _refinement_plan(args: argparse.Namespace, transcribed) -> RefinementPlan | None:
+    """The refinement of ``solve``: --refine (or the file's ``[solver] refine``), --check-discretisation, or None.
+
+    Raises:
+        CodesignError: --refine with --check-discretisation, or
+            --refine-tolerance / --max-levels without a refinement.
+    """
+    if args.check_discretisation:
+        if args.refine:
+            raise CodesignError("--refine and --check-discretisation exclude each other (the check is one level up)")
+        if args.refine_tolerance is not None or args.max_levels is not None:
+            raise CodesignError("--refine-tolerance and --max-levels need --refine, not --check-discretisation")
+        return RefinementPlan.discretisation_check()
+    refine = transcribed.refinement.refine if args.refine is None else args.refine
+    if not refine:
+        if args.refine_tolerance is not None or args.max_levels is not None:
+            raise CodesignError("--refine-tolerance and --max-levels need --refine (or [solver] refine = true)")
+        return None
+    return RefinementPlan.from_settings(transcribed.refinement, args.refine_tolerance, args.max_levels)
+
+
 def _print_design(title: str, design) -> None:
     print(f"== {title}")
     for frame in design.frames:
@@ -136,8 +184,14 @@ def _command_solve(args: argparse.Namespace) -> int:
               f"{nlp.constraint_lower.size} constraints, {transcribed.n_residuals} torque residuals "
               f"(set up in {format_value(transcribed.transcription_time_s, 's', 2)})", flush=True)
     progress = ProgressObserver() if verbosity == Verbosity.NORMAL else None
+    plan = _refinement_plan(args, transcribed)
+    refined = None
     try:
-        outcome = solve_transcribed(transcribed, args.solver, observer=progress)
+        if plan is None:
+            outcome = solve_transcribed(transcribed, args.solver, observer=progress)
+        else:
+            refined = solve_refined(transcribed, args.solver, plan, observer=progress)
+            outcome = refined.outcome
     except SolveInterrupted as interrupt:  # Ctrl-C: save the last iterate, then exit 130
         write_outcome(interrupt.outcome, out)
         print(f"codesign: interrupted after {interrupt.outcome.result.iterations} iterations; "
@@ -150,10 +204,23 @@ def _command_solve(args: argparse.Namespace) -> int:
         topology = {f.name: (f.parent, f.kind) for f in transcribed.nlp.design0.frames}
         weights = {task.name: task.weight for task in transcribed.nlp.tasks}
         files += write_solve_figures(arrays, outcome.record, topology, out, weights=weights)
+        if refined is not None:
+            files.append(plot_refinement(refined.discretisation, out / REFINEMENT_FIGURE,
+                                         title=f"{transcribed.problem.name} / {args.solver}: refinement"))
     print(format_table(solve_summary(outcome.record, result, files, time.perf_counter() - started),
                        title=f"{transcribed.problem.name} / {args.solver}"))
+    if refined is not None:
+        print(format_table(refinement_rows(refined.discretisation), title="discretisation (level 0 is the file's)"))
+        if plan.check and not refined.converged:
+            change = refined.changes[-1].largest if refined.changes else float("nan")
+            print(f"codesign: warning: one level finer (knot spans and samples x 2) the effort or a design variable "
+                  f"moves by {100 * change:.2g} % (> {100 * plan.tolerance:g} %): the discretisation, not the "
+                  "physics, limits this optimum; solve with --refine", file=sys.stderr)
     if not result.success:
         print(f"codesign: {status_line(result)}", file=sys.stderr)
+        return EXIT_SOLVER_FAILED
+    if refined is not None and refined.stop_reason.startswith("solve failed"):
+        print(f"codesign: refinement {refined.stop_reason}", file=sys.stderr)
         return EXIT_SOLVER_FAILED
     return 0
 
@@ -354,6 +421,17 @@ def build_parser() -> argparse.ArgumentParser:
                        help="override max_iterations and pg_max_iterations of the file")
     solve.add_argument("--plots", action=argparse.BooleanOptionalAction, default=True,
                        help="write figures beside result.json (default on)")
+    solve.add_argument("--refine", action=argparse.BooleanOptionalAction, default=None,
+                       help="re-solve warm-started with knot spans and samples x 2 until the optimum stops moving "
+                            "(default: the file's [solver] refine)")
+    solve.add_argument("--refine-tolerance", type=_refine_tolerance, default=None,
+                       help="relative change of the effort and every design variable between two levels under "
+                            "which --refine stops (default: [solver] refine_tolerance, else 1e-3)")
+    solve.add_argument("--max-levels", type=_level_count, default=None,
+                       help="most levels --refine solves, the file's included (default: [solver] "
+                            "refine_max_levels, else 4)")
+    solve.add_argument("--check-discretisation", action="store_true",
+                       help="also solve one level finer (warm-started) and warn if the optimum moves by > 1 %%")
     add_output_flags(solve)
     solve.set_defaults(func=_command_solve)
     compare = sub.add_parser("compare", help="run several solvers from one initial point and tabulate them")

@@ -51,6 +51,7 @@ __all__ = [
     "format_table",
     "format_value",
     "quiet_native_stderr",
+    "refinement_rows",
     "solve_summary",
     "solver_output_overrides",
     "status_line",
@@ -144,6 +145,35 @@ def format_table(rows: Sequence[tuple[str, str]], title: str | None = None) -> s
     lines = [title] if title else []
     lines += [f"  {label:<{width}}  {value}" for label, value in rows]
     return "\n".join(lines)
+
+
+def refinement_rows(discretisation: Mapping[str, Any]) -> list[tuple[str, str]]:
+    """Summary rows of a ``discretisation`` record: one per level, then the verdict.
+
+    A level's row: its samples and control points (largest over the
+    chains), iterations, optimal effort, design variables and wall time.
+    """
+    rows = []
+    for level in discretisation.get("levels", []):
+        design = ", ".join(f"{name} {value:.4f}" for name, value in level["design"].items())
+        rows.append((
+            f"level {level['level']}",
+            f"{max(level['samples'].values(), default=0)} samples, {max(level['control_points'].values(), default=0)} "
+            f"control points, {level['iterations']} it, effort {level['effort']:.3f}, {design}, "
+            f"{format_value(level['wall_time_s'], 's', 2)}" + ("" if level["success"] else f" ({level['status']})"),
+        ))
+    last = discretisation.get("change_last")
+    if last is not None:
+        rows.append(("last change", f"effort {last['effort']:.2e}, largest {last['largest']:.2e} "
+                                    f"(tolerance {discretisation['tolerance']:g})"))
+    levels = discretisation.get("levels", [])
+    verdict = (f"converged at level {len(levels) - 1}" if discretisation.get("converged")
+               else f"not converged ({discretisation.get('stop_reason')})")
+    ratio = discretisation.get("wall_time_ratio")
+    rows.append(("discretisation", f"{verdict}; all levels "
+                                   f"{format_value(discretisation.get('total_wall_time_s'), 's', 2)}"
+                                   + ("" if ratio is None else f" = {ratio:.2f} x the first")))
+    return rows
 
 
 # ------------------------------------------------------------------ status

@@ -17,7 +17,9 @@ The figures of every solve (``codesign solve --plots``, :func:`write_solve_figur
   posed along the gait, side view (legged);
 * :func:`plot_convergence`: effort and constraint violation against
   iteration, each run with its own marker and line style
-  (:func:`distinct_style`) so that runs lying on top of each other stay visible.
+  (:func:`distinct_style`) so that runs lying on top of each other stay visible;
+* :func:`plot_refinement`: optimal effort and design variables against the
+  refinement level (``codesign solve --refine``, :data:`REFINEMENT_FIGURE`).
 
 Every function writes one PNG atomically and returns its path.
 """
@@ -36,6 +38,7 @@ from matplotlib.ticker import MaxNLocator
 from codesign_nlp.io import write_bytes_atomic
 
 __all__ = [
+    "REFINEMENT_FIGURE",
     "SOLVE_FIGURES",
     "distinct_style",
     "plot_arm_poses",
@@ -43,6 +46,7 @@ __all__ = [
     "plot_effort_histories",
     "plot_leg_poses",
     "plot_morphology",
+    "plot_refinement",
     "plot_task_trajectories",
     "plot_torques_and_effort",
     "posed_frames",
@@ -52,6 +56,9 @@ __all__ = [
 
 SOLVE_FIGURES = ("torques.png", "design.png", "convergence.png")
 """File names :func:`write_solve_figures` writes into a result folder."""
+
+REFINEMENT_FIGURE = "refinement.png"
+"""File name of :func:`plot_refinement` in a result folder (with a ``discretisation`` record)."""
 
 _MARKERS = ("o", "s", "^", "x", "D", "v", "+", "P")
 _LINESTYLES = ("-", "--", "-.", ":")
@@ -578,6 +585,55 @@ def plot_convergence(histories: Mapping[str, Sequence[dict]], path: str | Path, 
         violation_ax.set_yscale("log")
     effort_ax.set_yscale("log" if effort_ax.lines and _spans_decades(effort_ax) else "linear")
     figure.suptitle(title or "Convergence")
+    figure.tight_layout()
+    return _save(figure, path)
+
+
+def plot_refinement(discretisation: Mapping, path: str | Path, *, title: str = "") -> Path:
+    """Optimal effort [N^2 m^2 s] and every design variable against the refinement level.
+
+    Args:
+        discretisation: A ``result.json`` ``discretisation`` record
+            (:func:`codesign_nlp.results.store.discretisation_record`): its
+            ``levels`` (``level``, ``effort``, ``design``, ``samples``) and
+            ``tolerance``.
+        path: PNG to write.
+        title: Figure title.
+
+    The effort panel labels every level with its samples per chain (the
+    largest); the design panel draws each variable relative to its value at
+    the last level, ``xi_L / xi_last - 1`` (a zero final value: the
+    difference), so that variables of different sizes share an axis and
+    the tolerance band ``+-tolerance`` shows where they agree.
+    """
+    levels = list(discretisation.get("levels") or [])
+    figure = _new_figure(10, 4.2)
+    effort_ax, design_ax = figure.subplots(1, 2)
+    numbers = [int(level["level"]) for level in levels]
+    effort_ax.plot(numbers, [level["effort"] for level in levels], marker="o")
+    for level in levels:
+        samples = max(level.get("samples", {}).values(), default=0)
+        effort_ax.annotate(f"{samples} samples", (level["level"], level["effort"]), textcoords="offset points",
+                           xytext=(4, 6), fontsize=8)
+    names = list(levels[-1]["design"]) if levels else []
+    for k, name in enumerate(names):
+        final = levels[-1]["design"][name]
+        values = [level["design"][name] for level in levels]
+        change = [v / final - 1.0 if final != 0 else v - final for v in values]
+        design_ax.plot(numbers, change, label=name, **distinct_style(k, len(numbers)))
+    tolerance = float(discretisation.get("tolerance") or 0.0)
+    if tolerance > 0 and numbers:
+        design_ax.axhspan(-tolerance, tolerance, color="0.85", label=f"+-{tolerance:g}")
+    for ax, ylabel in ((effort_ax, "optimal effort [N$^2$ m$^2$ s]"),
+                       (design_ax, "design variable / last level's - 1")):
+        ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+        ax.set_xlabel("refinement level (knot spans and samples x 2 per level)")
+        ax.set_ylabel(ylabel)
+        ax.grid(True, alpha=0.3)
+    if design_ax.lines:
+        design_ax.legend(fontsize=8)
+    state = "converged" if discretisation.get("converged") else "not converged"
+    figure.suptitle(f"{title or 'Refinement'} ({state})")
     figure.tight_layout()
     return _save(figure, path)
 

@@ -29,24 +29,42 @@ from typing import TYPE_CHECKING, Any, Mapping
 
 import numpy as np
 
+from codesign_nlp.app.refine import (
+    LevelChange,
+    LevelSummary,
+    WARM_START_OVERRIDES,
+    RefinementPlan,
+    level_summary,
+    refined_problem,
+    relative_changes,
+    warm_start,
+)
 from codesign_nlp.exceptions import CodesignError, ResultWriteError, SolveInterrupted, SolverError
 from codesign_nlp.nlp.transcribe import transcribe
 from codesign_nlp.problem.load import (
     Problem,
     load_problem_text,
+    load_refinement_settings,
     load_solver_settings,
     load_transcription_options,
     read_problem_text,
 )
-from codesign_nlp.results.store import check_output_folder, result_record, solution_arrays, write_result
+from codesign_nlp.results.store import (
+    check_output_folder,
+    discretisation_record,
+    result_record,
+    solution_arrays,
+    write_result,
+)
 from codesign_nlp.solvers.base import CompositeObserver, HistoryObserver, SolveObserver, SolveResult, SolverRegistry
 from codesign_nlp.solvers.registry import SOLVERS
-from codesign_nlp.solvers.settings import SolverSettings
+from codesign_nlp.solvers.settings import RefinementSettings, SolverSettings
 
 if TYPE_CHECKING:
     from codesign_nlp.nlp.base import NLP
 
 __all__ = [
+    "RefinedOutcome",
     "SolveOutcome",
     "Transcribed",
     "apply_overrides",
@@ -54,6 +72,7 @@ __all__ = [
     "iteration_limit_overrides",
     "load_and_transcribe",
     "solve_file",
+    "solve_refined",
     "solve_transcribed",
     "write_outcome",
 ]
@@ -71,6 +90,8 @@ class Transcribed:
         x0: (n_variables,) initial point ``nlp.initial_guess()``.
         transcription_time_s: Wall time of the transcription and the initial
             guess [s].
+        refinement: The file's ``[solver]`` refinement keys (apart from the
+            solver settings, never in the Problem).
     """
 
     path: Path
@@ -79,6 +100,7 @@ class Transcribed:
     nlp: NLP
     x0: np.ndarray
     transcription_time_s: float
+    refinement: RefinementSettings = RefinementSettings()
 
     @property
     def n_residuals(self) -> int:
@@ -101,6 +123,8 @@ class SolveOutcome:
             and the solver's fixed settings applied,
             :meth:`~codesign_nlp.solvers.base.SolverRegistry.settings_for`);
             None: ``transcribed.settings``.
+        discretisation: The ``discretisation`` record of a refinement
+            (:func:`codesign_nlp.results.store.discretisation_record`), or None.
     """
 
     transcribed: Transcribed
@@ -109,6 +133,7 @@ class SolveOutcome:
     result: SolveResult
     setup_time_s: float
     settings: SolverSettings | None = None
+    discretisation: dict | None = None
 
     @property
     def problem(self) -> Problem:
@@ -122,7 +147,8 @@ class SolveOutcome:
     def record(self) -> dict:
         """The ``result.json`` record (:func:`codesign_nlp.results.store.result_record`), computed once."""
         return result_record(self.problem, self.nlp, self.result, self.x0,
-                             self.transcribed.settings if self.settings is None else self.settings)
+                             self.transcribed.settings if self.settings is None else self.settings,
+                             self.discretisation)
 
 
 def iteration_limit_overrides(max_iterations: int | None) -> dict[str, int]:
@@ -167,10 +193,11 @@ def load_and_transcribe(path: str | Path, overrides: Mapping[str, Any] | None = 
     path = Path(path)
     problem = load_problem_text(read_problem_text(path), path)
     settings = apply_overrides(load_solver_settings(path), overrides)
+    refinement = load_refinement_settings(path)
     start = time.perf_counter()
     nlp = transcribe(problem, load_transcription_options(path))
     x0 = nlp.initial_guess()
-    return Transcribed(path, problem, settings, nlp, x0, time.perf_counter() - start)
+    return Transcribed(path, problem, settings, nlp, x0, time.perf_counter() - start, refinement)
 
 
 def solve_transcribed(
@@ -321,3 +348,108 @@ def solve_file(
     if out_dir is not None:
         write_outcome(outcome, out_dir)
     return outcome
+
+
+@dataclass(eq=False)
+class RefinedOutcome:
+    """A solve repeated on ever finer discretisations (:func:`solve_refined`).
+
+    Attributes:
+        plan: The :class:`~codesign_nlp.app.refine.RefinementPlan` it followed.
+        outcomes: One :class:`SolveOutcome` per level, the file's first.
+        levels: Their :class:`~codesign_nlp.app.refine.LevelSummary`.
+        changes: The :class:`~codesign_nlp.app.refine.LevelChange` between
+            successive levels.
+        stop_reason: ``"converged"``, ``"level limit"`` or ``"solve failed
+            at level L"``.
+    """
+
+    plan: RefinementPlan
+    outcomes: list[SolveOutcome]
+    levels: list[LevelSummary]
+    changes: list[LevelChange]
+    stop_reason: str
+
+    @property
+    def converged(self) -> bool:
+        """True when the last two levels agree within the plan's tolerance."""
+        return bool(self.changes) and self.changes[-1].largest < self.plan.tolerance
+
+    @cached_property
+    def discretisation(self) -> dict:
+        """The ``discretisation`` record of ``result.json``."""
+        return discretisation_record(
+            [level.as_record() for level in self.levels], [change.as_record() for change in self.changes],
+            tolerance=self.plan.tolerance, max_levels=self.plan.max_levels, check=self.plan.check,
+            stop_reason=self.stop_reason,
+        )
+
+    @cached_property
+    def outcome(self) -> SolveOutcome:
+        """The file's solve (level 0) carrying the ``discretisation`` record: what :func:`write_outcome` writes."""
+        return dataclasses.replace(self.outcomes[0], discretisation=self.discretisation)
+
+
+def solve_refined(
+    transcribed: Transcribed,
+    solver_name: str,
+    plan: RefinementPlan,
+    *,
+    observer: SolveObserver | None = None,
+    registry: SolverRegistry = SOLVERS,
+) -> RefinedOutcome:
+    """Solve the file's discretisation, then finer ones warm-started, until the optimum stops moving.
+
+    Level ``L + 1`` is :func:`~codesign_nlp.app.refine.refined_problem` of
+    level ``L`` (knot spans and sample steps halved), transcribed with the
+    same options and solved with the same settings (but
+    :data:`~codesign_nlp.app.refine.WARM_START_OVERRIDES`) from
+    :func:`~codesign_nlp.app.refine.warm_start` of level ``L``'s optimum.
+    The loop stops when the effort and every design variable change by less
+    than ``plan.tolerance`` between two levels, after ``plan.max_levels``
+    levels, or when a level's solve fails (its finer levels would start
+    from a non-optimum).
+
+    Args:
+        transcribed: The file's transcribed problem (level 0).
+        solver_name: A registered solver.
+        plan: Tolerance and level limit.
+        observer: Told the start, the iterations and the result of every level.
+        registry: Where the solver is looked up.
+
+    Raises:
+        SolveInterrupted: Ctrl-C; its outcome is the file's level (the last
+            iterate if that was the one interrupted, else its optimum with the
+            finished levels' ``discretisation`` record).
+    """
+    outcome = solve_transcribed(transcribed, solver_name, observer=observer, registry=registry)
+    outcomes = [outcome]
+    levels = [level_summary(0, transcribed.nlp, outcome.x0, outcome.result, transcribed.transcription_time_s)]
+    changes: list[LevelChange] = []
+    stop_reason = "level limit"
+    while len(levels) < plan.max_levels:
+        if not outcome.result.success:
+            stop_reason = f"solve failed at level {len(levels) - 1}"
+            break
+        start = time.perf_counter()
+        coarse = outcome.transcribed
+        problem = refined_problem(coarse.problem)
+        nlp = transcribe(problem, coarse.nlp.options)
+        x0 = warm_start(coarse.nlp, outcome.result.x, nlp)
+        finer = dataclasses.replace(coarse, problem=problem, nlp=nlp, x0=x0,
+                                    settings=apply_overrides(coarse.settings, WARM_START_OVERRIDES),
+                                    transcription_time_s=time.perf_counter() - start)
+        try:
+            outcome = solve_transcribed(finer, solver_name, observer=observer, registry=registry)
+        except SolveInterrupted as interrupt:  # keep the finished levels: the file's optimum is written
+            stopped = RefinedOutcome(plan, outcomes, levels, changes, f"interrupted at level {len(levels)}")
+            raise SolveInterrupted(str(interrupt), stopped.outcome) from interrupt
+        outcomes.append(outcome)
+        levels.append(level_summary(len(levels), nlp, x0, outcome.result, finer.transcription_time_s))
+        changes.append(relative_changes(levels[-2], levels[-1]))
+        if changes[-1].largest < plan.tolerance and outcome.result.success:
+            stop_reason = "converged"
+            break
+    if stop_reason == "level limit" and not outcome.result.success:
+        stop_reason = f"solve failed at level {len(levels) - 1}"
+    return RefinedOutcome(plan, outcomes, levels, changes, stop_reason)

@@ -21,6 +21,14 @@ interior knots, ``degree + 1`` knots at ``duration``, so the spline starts at
 the first control point and ends at the last one. The basis functions and
 their derivatives come from :class:`scipy.interpolate.BSpline` (de Boor's
 recursion, eq. 3.2.9); the end point ``t = duration`` is included.
+
+Refinement (:meth:`ClampedBSpline.refined`, :meth:`ClampedBSpline.insert_knots`):
+halving every knot span gives ``2 (n_c - k)`` spans and ``n_c' = 2 n_c - k``
+control points; the old knot vector is a subset of the new one, so the old
+curve is exactly a spline on the new knots. Its control points follow by
+Boehm's knot insertion (one knot ``u*`` in span ``[u_l, u_{l+1})``: ``c'_i =
+a_i c_i + (1 - a_i) c_{i-1}``, ``a_i = (u* - u_i) / (u_{i+k} - u_i)`` for ``l - k
++ 1 <= i <= l``), here :meth:`scipy.interpolate.BSpline.insert_knot`.
 """
 
 from __future__ import annotations
@@ -37,6 +45,7 @@ __all__ = [
 ]
 
 _TIME_TOLERANCE = 1e-9  # relative to the duration: times this close to [0, T] are clipped
+_KNOT_TOLERANCE = 1e-9  # relative to the duration: knots this close are the same knot
 
 
 @dataclass(frozen=True)
@@ -193,3 +202,61 @@ class ClampedBSpline:
                 "use more (or better spread) sample times"
             )
         return c
+
+    # ------------------------------------------------------------ refinement
+    def refined(self) -> ClampedBSpline:
+        """The same degree and duration with every knot span halved: ``n_control' = 2 n_control - degree``.
+
+        Its knot vector holds every knot of this one (nested), so every curve
+        of this basis is exactly a curve of the refined one
+        (:meth:`insert_knots`).
+        """
+        return ClampedBSpline(self.degree, 2 * self.n_control - self.degree, self.duration)
+
+    def insert_knots(self, control_points: np.ndarray, target: ClampedBSpline) -> np.ndarray:
+        """Control points of the same curve on a finer, nested basis (Boehm's knot insertion).
+
+        Every knot of ``target`` that this basis lacks is inserted once with
+        :meth:`scipy.interpolate.BSpline.insert_knot` (Boehm's algorithm, see
+        the module docstring), so ``target.evaluate(result, t) ==
+        self.evaluate(control_points, t)`` for every ``t`` up to rounding --
+        no fit.
+
+        Args:
+            control_points: (n_control, dof) or (n_control,) control points.
+            target: A basis of the same degree and duration whose knot vector
+                contains this one's (e.g. :meth:`refined`).
+
+        Returns:
+            (target.n_control, dof) (or (target.n_control,)) control points.
+
+        Raises:
+            InputShapeError: control points of the wrong shape, or a target
+                of another degree or duration, or whose knots do not contain
+                this basis's knots.
+        """
+        c = np.asarray(control_points, dtype=float)
+        if c.ndim not in (1, 2) or c.shape[0] != self.n_control:
+            raise InputShapeError(
+                f"control_points must have shape (n_control = {self.n_control}, dof), got {c.shape}"
+            )
+        tol = _KNOT_TOLERANCE * self.duration
+        if target.degree != self.degree or abs(target.duration - self.duration) > tol:
+            raise InputShapeError(
+                f"knot insertion keeps the degree and duration: {self.degree}, {self.duration} s -> "
+                f"{target.degree}, {target.duration} s"
+            )
+        old, new = self.knots, target.knots
+        matched = np.zeros(new.size, dtype=bool)
+        for u in old:  # each old knot must appear in the target (with its multiplicity)
+            free = np.flatnonzero(~matched & (np.abs(new - u) <= tol))
+            if free.size == 0:
+                raise InputShapeError(
+                    f"the target basis ({target.n_control} control points) does not contain the knot {u} s "
+                    f"of this basis ({self.n_control} control points): the knot vectors are not nested"
+                )
+            matched[free[0]] = True
+        spline = BSpline(old, c, self.degree)
+        for u in new[~matched]:
+            spline = spline.insert_knot(float(u))
+        return np.asarray(spline.c, dtype=float)[: target.n_control]

@@ -403,6 +403,19 @@ class CodesignNLP:
                 out.append(name)
         return out
 
+    def with_least_torque_forces(self, x: np.ndarray) -> np.ndarray:
+        """A copy of x whose stance forces are the least-torque distribution of its design and motion.
+
+        Per sample, the forces of :meth:`codesign_nlp.nlp.trunk.TrunkEquation.least_torque_forces`
+        (the trunk equation and the friction pyramid hold); x unchanged for a
+        robot without a trunk equation. A warm start whose motion came from
+        elsewhere (e.g. a coarser discretisation) gets consistent forces.
+        """
+        x = np.array(self.check_shape(x), dtype=float)
+        for trunk in self.trunk_equations:
+            self._initial_forces(x, trunk)
+        return x
+
     def _initial_forces(self, x: np.ndarray, trunk: TrunkEquation) -> None:
         """Fill the force entries of one trunk equation's chains with the least-torque distribution (in place)."""
         design = self.design(x)

@@ -90,7 +90,7 @@ from codesign_nlp.problem.spec import (
     load_robot_model,
 )
 from codesign_nlp.problem.trajectories import DIRECTIONS, TIME_LAWS, plane_basis
-from codesign_nlp.solvers.settings import SolverSettings
+from codesign_nlp.solvers.settings import REFINEMENT_KEYS, RefinementSettings, SolverSettings
 
 __all__ = [
     "DESIGN_VARIABLE_KINDS",
@@ -101,6 +101,7 @@ __all__ = [
     "load_problem",
     "load_problem_text",
     "load_problem_with_settings",
+    "load_refinement_settings",
     "load_solver_settings",
     "load_transcription_options",
     "read_problem_text",
@@ -457,6 +458,30 @@ def load_solver_settings(path: str | Path) -> SolverSettings:
     return _parse_solver(root.table("solver"))
 
 
+def load_refinement_settings(path: str | Path) -> RefinementSettings:
+    """Read ``refine``, ``refine_tolerance`` and ``refine_max_levels`` of the ``[solver]`` table (defaults if absent).
+
+    They say whether the optimum is checked against finer discretisations
+    (:class:`~codesign_nlp.solvers.settings.RefinementSettings`); like the
+    solver settings they stay out of the Problem.
+
+    Raises:
+        ProblemFileError: unreadable or invalid TOML, or an invalid value
+            (names the file and the key).
+    """
+    _, file, _, data = _read(path)
+    solver = _Table(data, "", file).table("solver")
+    values = {}
+    for key, field_name in zip(REFINEMENT_KEYS, ("refine", "tolerance", "max_levels")):
+        if key in solver:
+            value = solver.take(key)
+            problem = RefinementSettings.check_value(key, value)
+            if problem is not None:
+                solver.fail(key, problem)
+            values[field_name] = value
+    return RefinementSettings(**values)
+
+
 def load_transcription_options(path: str | Path) -> TranscriptionOptions:
     """Read the ``[transcription]`` table of a problem file (defaults if absent).
 
@@ -501,7 +526,7 @@ def _parse_transcription(t: _Table, solver: _Table) -> TranscriptionOptions:
 
 
 def _parse_solver(t: _Table) -> SolverSettings:
-    t.check_keys(_SOLVER_KEYS + _LEGACY_SOLVER_KEYS, " of [solver]")
+    t.check_keys(_SOLVER_KEYS + _LEGACY_SOLVER_KEYS + REFINEMENT_KEYS, " of [solver]")
     values = {}
     for key in _SOLVER_KEYS:
         if key in t:

@@ -57,6 +57,7 @@ __all__ = [
     "RESULT_FILE",
     "SOLUTION_FILE",
     "check_output_folder",
+    "discretisation_record",
     "load_result",
     "result_record",
     "solution_arrays",
@@ -84,7 +85,8 @@ def versions() -> dict[str, str]:
     }
 
 
-def result_record(problem, nlp, result, x_initial: np.ndarray, settings: SolverSettings | None = None) -> dict:
+def result_record(problem, nlp, result, x_initial: np.ndarray, settings: SolverSettings | None = None,
+                  discretisation: dict | None = None) -> dict:
     """The ``result.json`` dictionary of one solver run.
 
     Keys: problem (path, sha256, name and the file's text), solver_settings
@@ -106,7 +108,10 @@ def result_record(problem, nlp, result, x_initial: np.ndarray, settings: SolverS
     ``tracking_max_dense_m`` (largest tracked-axis error on the dense grid
     [m], None for legs), ``tracking_dense_within_band`` and
     ``orientation_max_dense_rad`` (None without ``[tasks.orientation]``); a
-    ``RuntimeWarning`` when the dense error leaves the band.
+    ``RuntimeWarning`` when the dense error leaves the band. With a
+    refinement (``codesign solve --refine`` or ``--check-discretisation``),
+    ``discretisation`` (:func:`discretisation_record`); the rest of the
+    record is then the file's own discretisation (level 0).
     """
     names = list(nlp.parametrization.names)
     x = result.x
@@ -154,7 +159,55 @@ def result_record(problem, nlp, result, x_initial: np.ndarray, settings: SolverS
         record["leg_lengths_initial_m"] = leg_lengths(nlp, x_initial)
         record["leg_lengths_m"] = leg_lengths(nlp, x) if finite else None
     record.update(nlp.metrics(x) if finite else dict.fromkeys(nlp.metric_names))
+    if discretisation is not None:
+        record["discretisation"] = discretisation
     return _finite_or_none(record)
+
+
+def discretisation_record(levels: list[dict], changes: list[dict], *, tolerance: float, max_levels: int,
+                          check: bool, stop_reason: str) -> dict:
+    """The ``discretisation`` entry of ``result.json``: every refinement level and how the optimum moved.
+
+    Args:
+        levels: Per level (0 = the file's discretisation), its
+            :meth:`codesign_nlp.app.refine.LevelSummary.as_record`: control
+            points and samples per chain, variables, iterations, status,
+            setup/solve/wall time [s], start effort and violation, optimal
+            effort [N^2 m^2 s], design variables and link lengths [m].
+        changes: Per pair of successive levels, the relative change of the
+            effort, of every design variable and the largest of them.
+        tolerance: The relative tolerance two levels had to meet.
+        max_levels: The level limit.
+        check: True for ``--check-discretisation`` (one level up, a warning).
+        stop_reason: Why the loop stopped (``"converged"``,
+            ``"level limit"``, ``"solve failed at level L"``).
+
+    Returns:
+        ``{"levels", "changes", "tolerance", "max_levels", "check",
+        "converged", "stop_reason", "change_last", "effort_converged",
+        "design_converged", "total_wall_time_s", "wall_time_ratio"}``:
+        ``converged`` is True when the last change is below the tolerance;
+        ``effort_converged`` and ``design_converged`` are the last level's
+        (None unless converged); ``wall_time_ratio`` is the total wall time
+        of all levels over the first's.
+    """
+    last = changes[-1] if changes else None
+    converged = bool(last is not None and last["largest"] < tolerance)
+    total = float(sum(level["wall_time_s"] for level in levels))
+    return {
+        "levels": levels,
+        "changes": changes,
+        "tolerance": float(tolerance),
+        "max_levels": int(max_levels),
+        "check": bool(check),
+        "converged": converged,
+        "stop_reason": stop_reason,
+        "change_last": last,
+        "effort_converged": levels[-1]["effort"] if converged else None,
+        "design_converged": levels[-1]["design"] if converged else None,
+        "total_wall_time_s": total,
+        "wall_time_ratio": total / levels[0]["wall_time_s"] if levels and levels[0]["wall_time_s"] > 0 else None,
+    }
 
 
 def leg_lengths(nlp, x: np.ndarray) -> dict[str, dict[str, float]]:

@@ -28,13 +28,15 @@ import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
-from codesign_nlp.exceptions import SolverError
+from codesign_nlp.exceptions import InputValueError, SolverError
 
 __all__ = [
     "HESSIANS",
     "LINEAR_SOLVERS",
     "MAX_ITERATIONS",
     "MU_STRATEGIES",
+    "REFINEMENT_KEYS",
+    "RefinementSettings",
     "SCALING_METHODS",
     "SolverSettings",
 ]
@@ -77,6 +79,9 @@ class SolverSettings:
             (``equilibration-based`` needs HSL's MC19, not in the wheel).
         bound_push: Ipopt ``bound_push`` > 0 (default 0.01): how far x0 is
             pushed inside the variable bounds.
+        mu_init: Ipopt ``mu_init`` > 0 (default 0.1, Ipopt's): the first
+            barrier parameter. A start near an optimum (a refinement level's
+            warm start) keeps more of its progress with a small one.
 
     Raises:
         SolverError: a value of the wrong type or out of range (message names
@@ -96,6 +101,7 @@ class SolverSettings:
     mu_strategy: str = "monotone"
     nlp_scaling_method: str = "gradient-based"
     bound_push: float = 0.01
+    mu_init: float = 0.1
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
@@ -159,11 +165,12 @@ class SolverSettings:
         }
 
     def barrier_options(self) -> dict[str, Any]:
-        """``mu_strategy``, ``nlp_scaling_method`` and ``bound_push`` as Ipopt options."""
+        """``mu_strategy``, ``nlp_scaling_method``, ``bound_push`` and ``mu_init`` as Ipopt options."""
         return {
             "mu_strategy": self.mu_strategy,
             "nlp_scaling_method": self.nlp_scaling_method,
             "bound_push": self.bound_push,
+            "mu_init": self.mu_init,
         }
 
 
@@ -181,4 +188,60 @@ _RULES: dict[str, tuple[type, Any, str]] = {
     "mu_strategy": (str, lambda v: v in MU_STRATEGIES, f"must be one of {list(MU_STRATEGIES)}"),
     "nlp_scaling_method": (str, lambda v: v in SCALING_METHODS, f"must be one of {list(SCALING_METHODS)}"),
     "bound_push": (float, lambda v: v > 0, "must be > 0"),
+    "mu_init": (float, lambda v: v > 0, "must be > 0"),
 }
+
+
+@dataclass(frozen=True)
+class RefinementSettings:
+    """Whether and how far to refine the discretisation (``[solver] refine``; never part of the Problem).
+
+    The refinement loop (:func:`codesign_nlp.app.pipeline.solve_refined`)
+    solves the file's discretisation, then again warm-started with every
+    B-spline knot span halved (and the samples doubled), until the optimal
+    effort and every design variable change by less than ``tolerance``
+    (relative) between two levels, or ``max_levels`` levels were solved.
+
+    Attributes:
+        refine: Refine after the file's solve (``[solver] refine``; ``codesign
+            solve --refine``).
+        tolerance: Relative change of the effort and of every design variable
+            under which two levels agree, > 0 (``[solver] refine_tolerance``).
+        max_levels: Most levels solved, the file's included, >= 1 (``[solver]
+            refine_max_levels``).
+
+    Raises:
+        InputValueError: a value of the wrong type or out of range (message
+            names the key).
+    """
+
+    refine: bool = False
+    tolerance: float = 1e-3
+    max_levels: int = 4
+
+    def __post_init__(self) -> None:
+        for key, value in (("refine", self.refine), ("refine_tolerance", self.tolerance),
+                           ("refine_max_levels", self.max_levels)):
+            problem = self.check_value(key, value)
+            if problem is not None:
+                raise InputValueError(f"{key} {problem}")
+        object.__setattr__(self, "tolerance", float(self.tolerance))
+
+    @staticmethod
+    def check_value(key: str, value: Any) -> str | None:
+        """Why ``value`` is not valid for the ``[solver]`` key ``key`` (one of :data:`REFINEMENT_KEYS`; None if it is)."""
+        if key == "refine":
+            return None if isinstance(value, bool) else f"must be true or false, got {value!r}"
+        if key == "refine_tolerance":
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or value != value:
+                return f"must be a number, got {value!r}"
+            return None if 0.0 < value < float("inf") else f"must be > 0 and finite, got {value!r}"
+        if key == "refine_max_levels":
+            if isinstance(value, bool) or not isinstance(value, int):
+                return f"must be an integer, got {value!r}"
+            return None if value >= 1 else f"must be >= 1, got {value!r}"
+        return f"is not a refinement setting (known: {list(REFINEMENT_KEYS)})"
+
+
+REFINEMENT_KEYS = ("refine", "refine_tolerance", "refine_max_levels")
+"""The ``[solver]`` keys read into :class:`RefinementSettings` (not into :class:`SolverSettings`)."""

@@ -1,0 +1,248 @@
+"""Discretisation refinement: does the optimum belong to the problem or to its grid?
+
+A solve's optimum depends on the discretisation the file chose: the knot
+spans of the joint B-splines and the samples where torques, tracking bands,
+forces and the trunk equation are evaluated. :func:`refined_problem` halves
+both: every chain's B-spline gets ``2 (n_c - k)`` knot spans (``n_c' = 2 n_c -
+k`` control points, nested knots, :meth:`~codesign_nlp.model.bspline.ClampedBSpline.refined`)
+and every sample step halves (the old samples are among the new ones), so
+each knot span keeps the file's number of samples -- the samples (and with
+them the quadrature points and tracking points) keep resolving the spline.
+An explicit ``tracking.check_step`` halves too; the Gauss rule's points
+follow the knots by construction.
+
+:func:`warm_start` carries an optimum to the finer level exactly: the design
+variables are copied, every chain's control points are refined by knot
+insertion (the same joint motion, to rounding), and stance forces are the
+least-torque forces of that motion at every new sample
+(:meth:`~codesign_nlp.nlp.robot.CodesignNLP.with_least_torque_forces`: the
+trunk equation and the friction pyramid hold there; robots without a trunk
+equation have no forces). Nothing here asks which kind of robot it refines.
+
+:class:`RefinementPlan` says when to stop: two successive levels whose optimal
+effort and every design variable differ by less than ``tolerance`` (relative,
+see :func:`relative_changes`), or ``max_levels`` levels. The loop itself is
+:func:`codesign_nlp.app.pipeline.solve_refined`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+
+from codesign_nlp.exceptions import TranscriptionError
+from codesign_nlp.problem.spec import Problem
+from codesign_nlp.solvers.settings import RefinementSettings
+
+__all__ = [
+    "CHECK_THRESHOLD",
+    "DESIGN_SCALE_FLOOR",
+    "WARM_START_OVERRIDES",
+    "LevelChange",
+    "LevelSummary",
+    "RefinementPlan",
+    "level_summary",
+    "refined_problem",
+    "relative_changes",
+    "warm_start",
+]
+
+CHECK_THRESHOLD = 1e-2
+"""``--check-discretisation`` warns when the effort or a design variable moves by more than this (1 %)."""
+
+DESIGN_SCALE_FLOOR = 1e-3
+"""Smallest scale [m, rad] of a design variable's relative change (a variable near 0 is compared absolutely)."""
+
+WARM_START_OVERRIDES = {"mu_init": 1e-4, "bound_push": 1e-5}
+"""Solver settings of the levels after the first: their start is near an optimum, so Ipopt's barrier
+starts small and the start is barely pushed off the bounds. Measured on planar_2r_three_tasks.toml
+(iterations of levels 1 / 3 with Ipopt's defaults ``mu_init = 0.1, bound_push = 0.01``: 34 / 30; with
+these: 29 / 27; smaller still, ``1e-6, 1e-8``: 41 / 27)."""
+
+
+@dataclass(frozen=True)
+class RefinementPlan:
+    """When the refinement loop stops.
+
+    Attributes:
+        tolerance: Two levels agree when the effort and every design variable
+            change by less than this (relative), > 0.
+        max_levels: Most levels solved, the file's included, >= 1.
+        check: True for ``--check-discretisation``: one level up, a warning
+            (not a failure) when the levels disagree.
+
+    Raises:
+        InputValueError: ``tolerance <= 0`` or ``max_levels < 1``.
+    """
+
+    tolerance: float = 1e-3
+    max_levels: int = 4
+    check: bool = False
+
+    def __post_init__(self) -> None:
+        RefinementSettings(refine=True, tolerance=self.tolerance, max_levels=self.max_levels)  # validates
+
+    @classmethod
+    def from_settings(cls, settings: RefinementSettings, tolerance: float | None = None,
+                      max_levels: int | None = None) -> RefinementPlan:
+        """The plan of a file's ``[solver]`` refinement keys, command-line values replacing them."""
+        return cls(settings.tolerance if tolerance is None else tolerance,
+                   settings.max_levels if max_levels is None else max_levels)
+
+    @classmethod
+    def discretisation_check(cls) -> RefinementPlan:
+        """``--check-discretisation``: one warm-started level up, 1 % threshold (:data:`CHECK_THRESHOLD`)."""
+        return cls(CHECK_THRESHOLD, 2, check=True)
+
+
+def _refined_task(spec):
+    spline = spec.build_spline().refined()
+    tracking = spec.tracking
+    if tracking.check_step is not None:
+        tracking = dataclasses.replace(tracking, check_step=0.5 * tracking.check_step)
+    return dataclasses.replace(spec, sample_step=0.5 * spec.sample_step, tracking=tracking,
+                               motion=dataclasses.replace(spec.motion, n_control=spline.n_control))
+
+
+def _refined_gait(gait):
+    if gait is None:
+        return None
+    spline = gait.build_spline().refined()
+    parameters = dataclasses.replace(gait.parameters, sample_step=0.5 * gait.parameters.sample_step)
+    return dataclasses.replace(gait, parameters=parameters,
+                               motion=dataclasses.replace(gait.motion, n_control=spline.n_control))
+
+
+def refined_problem(problem: Problem) -> Problem:
+    """The problem one level finer: every knot span and every sample step halved (module docstring).
+
+    The statement is otherwise the same (robot, design variables, paths,
+    bands, objective); the file's text and sha256 stay those of the file.
+    """
+    return dataclasses.replace(problem, tasks=tuple(_refined_task(t) for t in problem.tasks),
+                               gait=_refined_gait(problem.gait))
+
+
+def warm_start(coarse, x: np.ndarray, fine) -> np.ndarray:
+    """x of ``coarse`` (an NLP) carried to ``fine``, the NLP of its :func:`refined_problem` (module docstring).
+
+    Args:
+        coarse: The coarser NLP.
+        x: (coarse.n_variables,) its point (e.g. its optimum).
+        fine: The finer NLP: the same design variables and chains, in the
+            same order, on nested knots.
+
+    Returns:
+        (fine.n_variables,) the same design and joint motions (knot
+        insertion, exact to rounding), least-torque stance forces.
+
+    Raises:
+        TranscriptionError: NLPs whose design variables or chains differ.
+        InputShapeError: knot vectors that are not nested.
+    """
+    x = coarse.check_shape(x)
+    if list(coarse.parametrization.names) != list(fine.parametrization.names):
+        raise TranscriptionError("warm start: the two NLPs have different design variables")
+    if [t.name for t in coarse.tasks] != [t.name for t in fine.tasks]:
+        raise TranscriptionError("warm start: the two NLPs have different chains")
+    y = np.zeros(fine.n_variables)
+    y[: fine.n_design] = x[: coarse.n_design]
+    for a, b in zip(coarse.tasks, fine.tasks):
+        refined = a.spline.insert_knots(coarse.control_points(x, a), b.spline)
+        y[b.offset : b.offset + b.n_variables] = refined.ravel()
+    return fine.with_least_torque_forces(y)
+
+
+@dataclass(frozen=True)
+class LevelSummary:
+    """One level of a refinement, as ``result.json`` records it.
+
+    Attributes:
+        level: 0 for the file's discretisation, then 1, 2, ...
+        control_points: Chain name -> control points per joint.
+        samples: Chain name -> samples.
+        n_variables: Variables of the level's NLP.
+        iterations: Solver iterations.
+        status: The solver's status.
+        success: Whether the solver converged.
+        setup_time_s: Transcription and warm start [s].
+        solve_time_s: The solve [s].
+        effort_start: Effort of the level's start point [N^2 m^2 s].
+        start_violation: Largest constraint violation there (m, rad, N).
+        effort: Optimal effort [N^2 m^2 s].
+        design: Design-variable name -> optimal value [m, rad].
+        link_lengths_m: ``"parent->child"`` -> length at the optimum [m].
+    """
+
+    level: int
+    control_points: dict[str, int]
+    samples: dict[str, int]
+    n_variables: int
+    iterations: int
+    status: str
+    success: bool
+    setup_time_s: float
+    solve_time_s: float
+    effort_start: float
+    start_violation: float
+    effort: float
+    design: dict[str, float]
+    link_lengths_m: dict[str, float]
+
+    @property
+    def wall_time_s(self) -> float:
+        """Setup and solve [s]."""
+        return self.setup_time_s + self.solve_time_s
+
+    def as_record(self) -> dict:
+        """The ``result.json`` entry (every attribute and ``wall_time_s``)."""
+        return {**dataclasses.asdict(self), "wall_time_s": self.wall_time_s}
+
+
+def level_summary(level: int, nlp, x0: np.ndarray, result, setup_time_s: float) -> LevelSummary:
+    """The :class:`LevelSummary` of a level's NLP, start point and :class:`~codesign_nlp.solvers.base.SolveResult`."""
+    names = list(nlp.parametrization.names)
+    return LevelSummary(
+        level=level, control_points={t.name: int(t.n_control) for t in nlp.tasks},
+        samples={t.name: len(t.times) for t in nlp.tasks}, n_variables=int(nlp.n_variables),
+        iterations=int(result.iterations), status=str(result.status), success=bool(result.success),
+        setup_time_s=float(setup_time_s), solve_time_s=float(result.wall_time_s),
+        effort_start=float(nlp.effort(x0)), start_violation=float(nlp.constraint_violation(x0)),
+        effort=float(result.effort_final), design=dict(zip(names, map(float, nlp.design_values(result.x)))),
+        link_lengths_m=nlp.design(result.x).link_lengths(),
+    )
+
+
+@dataclass(frozen=True)
+class LevelChange:
+    """How much the optimum moved from one level to the next.
+
+    Attributes:
+        effort: ``|E_fine - E_coarse| / |E_fine|`` [-].
+        design: Variable name -> ``|xi_fine - xi_coarse| / max(|xi_fine|,
+            |xi_coarse|, DESIGN_SCALE_FLOOR)`` [-].
+    """
+
+    effort: float
+    design: dict[str, float]
+
+    @property
+    def largest(self) -> float:
+        """The largest of the effort's and the design variables' changes."""
+        return max([self.effort, *self.design.values()])
+
+    def as_record(self) -> dict:
+        return {"effort": self.effort, "design": dict(self.design), "largest": self.largest}
+
+
+def relative_changes(coarse: LevelSummary, fine: LevelSummary) -> LevelChange:
+    """The relative change of the optimal effort and of every design variable between two levels."""
+    effort = abs(fine.effort - coarse.effort) / max(abs(fine.effort), np.finfo(float).tiny)
+    design = {
+        name: abs(value - coarse.design[name]) / max(abs(value), abs(coarse.design[name]), DESIGN_SCALE_FLOOR)
+        for name, value in fine.design.items()
+    }
+    return LevelChange(float(effort), {k: float(v) for k, v in design.items()})
+
