@@ -237,3 +237,46 @@ def test_derivatives_match_time_differences_for_every_degree(degree):
         numeric = (spline.basis(times + h, d - 1) - spline.basis(times - h, d - 1)) / (2 * h)
         scale = np.abs(numeric).max()
         np.testing.assert_allclose(spline.basis(times, d), numeric, rtol=0, atol=1e-5 * scale, err_msg=f"d = {d}")
+
+
+@pytest.mark.parametrize("degree", [1, 2, 3, 5])
+@pytest.mark.parametrize("n_control, duration", [(8, 1.0), (25, 4.0), (121, 8.0)])
+def test_knot_insertion_reproduces_the_spline_exactly(degree, n_control, duration):
+    """Knot insertion onto the refined basis gives the same curve and derivatives (1e-12 relative) at every point."""
+    if n_control < degree + 1:
+        pytest.skip("too few control points")
+    coarse = ClampedBSpline(degree, n_control, duration)
+    fine = coarse.refined()
+    assert fine.n_control == 2 * n_control - degree
+    assert np.setdiff1d(np.round(coarse.knots, 12), np.round(fine.knots, 12)).size == 0  # nested
+    c = np.random.default_rng(degree + n_control).normal(size=(n_control, 3))
+    refined = coarse.insert_knots(c, fine)
+    times = np.concatenate([np.linspace(0.0, duration, 4001), fine.knots, coarse.greville_abscissae])
+    for derivative in range(degree + 1):
+        before, after = coarse.evaluate(c, times, derivative), fine.evaluate(refined, times, derivative)
+        scale = max(1.0, np.abs(before).max())
+        assert np.abs(after - before).max() <= 1e-12 * scale, derivative
+
+
+def test_knot_insertion_over_several_levels_and_one_dimensional_control_points():
+    """Refining twice in a row is exact too, and (n_control,) control points keep their shape."""
+    coarse = ClampedBSpline(3, 9, 2.0)
+    c = np.random.default_rng(3).normal(size=9)
+    once = coarse.refined()
+    twice = once.refined()
+    refined = once.insert_knots(coarse.insert_knots(c, once), twice)
+    assert refined.shape == (twice.n_control,)
+    times = np.linspace(0.0, 2.0, 1001)
+    np.testing.assert_allclose(twice.evaluate(refined, times), coarse.evaluate(c, times), rtol=0, atol=1e-12)
+
+
+def test_knot_insertion_refuses_a_target_that_is_not_nested():
+    """A target basis whose knots do not contain the spline's, or of another degree, is an InputShapeError."""
+    coarse = ClampedBSpline(3, 8, 1.0)
+    c = np.zeros((8, 2))
+    with pytest.raises(InputShapeError, match="not nested"):
+        coarse.insert_knots(c, ClampedBSpline(3, 10, 1.0))
+    with pytest.raises(InputShapeError, match="keeps the degree and duration"):
+        coarse.insert_knots(c, ClampedBSpline(2, 13, 1.0))
+    with pytest.raises(InputShapeError, match="control_points must have shape"):
+        coarse.insert_knots(np.zeros((7, 2)), coarse.refined())

@@ -189,6 +189,13 @@ def test_non_finite_values_leak_no_warnings_to_stderr(tmp_path, solver):
         (["compare", "P", "--solvers", "ipopt,bogus"], "unknown solver"),
         (["verify", "P", "--kp", "nan"], "argument --kp: must be finite"),
         (["reproduce", "--time-limit", "-1"], "argument --time-limit: must be >= 0 s"),
+        (["solve", "P", "--refine", "--refine-tolerance", "0"], "argument --refine-tolerance: must be > 0"),
+        (["solve", "P", "--refine", "--refine-tolerance=-1e-3"], "argument --refine-tolerance: must be > 0"),
+        (["solve", "P", "--refine", "--refine-tolerance", "inf"], "argument --refine-tolerance: must be finite"),
+        (["solve", "P", "--refine", "--max-levels", "0"], "argument --max-levels: must be >= 1, got 0"),
+        (["solve", "P", "--refine", "--max-levels", "two"], "argument --max-levels: must be an integer"),
+        (["solve", "P", "--max-levels", "3"], "--max-levels need --refine"),
+        (["solve", "P", "--refine", "--check-discretisation"], "exclude each other"),
         (["frobnicate"], "invalid choice: 'frobnicate'"),
     ],
 )
@@ -251,3 +258,27 @@ def test_readme_exit_code_table_matches_the_cli():
     for code, words in ((EXIT_INVALID_INPUT, "invalid input or usage"), (EXIT_SOLVER_FAILED, "solver failure"),
                         (EXIT_INTERRUPTED, "interrupted")):
         assert re.search(rf"\|\s*`?{code}`?\s*\|[^\n]*{words}", readme), (code, words)
+
+
+def test_solve_refine_writes_the_levels_and_their_figure(tmp_path, capsys):
+    """--refine: result.json is the file's level with a discretisation record; refinement.png is written."""
+    out = tmp_path / "out"
+    assert main(["solve", str(write_small_2r(tmp_path)), "--out", str(out), "--refine", "--max-levels", "2",
+                 "-q"]) == 0
+    record = json.loads((out / "result.json").read_text())
+    levels = record["discretisation"]["levels"]
+    assert [level["samples"]["circle"] for level in levels] == [11, 21]
+    assert record["effort_final"] == pytest.approx(levels[0]["effort"])
+    assert record["discretisation"]["stop_reason"] == "level limit"
+    assert (out / "refinement.png").stat().st_size > 0
+    assert "level 1" in capsys.readouterr().out
+
+
+def test_check_discretisation_warns_when_the_optimum_moves(tmp_path, capsys):
+    """--check-discretisation solves one level up and warns on stderr when the optimum moves by > 1 %."""
+    out = tmp_path / "out"
+    assert main(["solve", str(write_small_2r(tmp_path)), "--out", str(out), "--check-discretisation", "-q",
+                 "--no-plots"]) == 0
+    record = json.loads((out / "result.json").read_text())
+    assert record["discretisation"]["check"] and len(record["discretisation"]["levels"]) == 2
+    assert "warning: one level finer" in capsys.readouterr().err

@@ -370,11 +370,13 @@ def _command_animate(args: argparse.Namespace) -> int:
 def _command_reproduce(args: argparse.Namespace) -> int:
     """Reproduce chapter 4; exit 0 when every step ran, 2 when one failed."""
     argv = ["reproduce", *args.targets] + (["--out", str(args.out)] if args.out else []) + (["--quick"] if args.quick else [])
+    argv += ["--refine", "--max-levels", str(args.max_levels)] if args.refine else []
     out = args.out if args.out else Path("results") / "reproduce"
     verbosity = Verbosity.from_flags(args.quiet, args.verbose)
     with contextlib.redirect_stdout(io.StringIO()) if verbosity == Verbosity.QUIET else contextlib.nullcontext():
         run = run_reproduction(args.targets, out, quick=args.quick, argv=argv, time_limit_s=args.time_limit,
-                               verbosity=verbosity, animate=not args.no_animations)
+                               verbosity=verbosity, animate=not args.no_animations,
+                               refine_levels=args.max_levels if args.refine else 0)
     print(format_table(reproduce_summary_rows(run), title="codesign reproduce" + (" (quick)" if args.quick else "")))
     for section in run.sections:
         for step in section.steps:
@@ -476,6 +478,11 @@ def build_parser() -> argparse.ArgumentParser:
                            help=f"wall-time limit of every solve in s (default {DEFAULT_TIME_LIMIT_S:g}; 0: none)")
     reproduce.add_argument("--no-animations", action="store_true",
                            help="do not render the experiments' animations (they need an OpenGL context)")
+    reproduce.add_argument("--refine", action="store_true",
+                           help="also refine Table 4.1's Ipopt solves and Table 4.2's solve and report the thesis's "
+                                "discretisation and the converged one side by side (not Figure 4.10: too costly)")
+    reproduce.add_argument("--max-levels", type=_level_count, default=4,
+                           help="with --refine: most levels per solve, the file's included (default 4)")
     add_output_flags(reproduce)
     reproduce.set_defaults(func=_command_reproduce)
     sweep = sub.add_parser("sweep", help="solve a sweep file's points on Dask (docs/sweeps.md)")

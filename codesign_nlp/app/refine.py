@@ -13,7 +13,9 @@ follow the knots by construction.
 
 :func:`warm_start` carries an optimum to the finer level exactly: the design
 variables are copied, every chain's control points are refined by knot
-insertion (the same joint motion, to rounding), and stance forces are the
+insertion (the same joint motion, to rounding; where the finer grid finds
+the motion outside a tracking band between the coarse samples, the control
+points are moved back inside, so the level starts feasible), and stance forces are the
 least-torque forces of that motion at every new sample
 (:meth:`~codesign_nlp.nlp.robot.CodesignNLP.with_least_torque_forces`: the
 trunk equation and the friction pyramid hold there; robots without a trunk
@@ -39,6 +41,7 @@ from codesign_nlp.solvers.settings import RefinementSettings
 __all__ = [
     "CHECK_THRESHOLD",
     "DESIGN_SCALE_FLOOR",
+    "REPAIR_ITERATIONS",
     "WARM_START_OVERRIDES",
     "LevelChange",
     "LevelSummary",
@@ -54,6 +57,9 @@ CHECK_THRESHOLD = 1e-2
 
 DESIGN_SCALE_FLOOR = 1e-3
 """Smallest scale [m, rad] of a design variable's relative change (a variable near 0 is compared absolutely)."""
+
+REPAIR_ITERATIONS = 10
+"""Most Levenberg-Marquardt steps of the warm start's repair (:func:`warm_start`)."""
 
 WARM_START_OVERRIDES = {"mu_init": 1e-4, "bound_push": 1e-5}
 """Solver settings of the levels after the first: their start is near an optimum, so Ipopt's barrier
@@ -125,7 +131,7 @@ def refined_problem(problem: Problem) -> Problem:
                                gait=_refined_gait(problem.gait))
 
 
-def warm_start(coarse, x: np.ndarray, fine) -> np.ndarray:
+def warm_start(coarse, x: np.ndarray, fine, *, repair: bool = True) -> np.ndarray:
     """x of ``coarse`` (an NLP) carried to ``fine``, the NLP of its :func:`refined_problem` (module docstring).
 
     Args:
@@ -133,10 +139,17 @@ def warm_start(coarse, x: np.ndarray, fine) -> np.ndarray:
         x: (coarse.n_variables,) its point (e.g. its optimum).
         fine: The finer NLP: the same design variables and chains, in the
             same order, on nested knots.
+        repair: If the refined motion leaves a tracking band, orientation
+            cone or joint limit at one of the new points (the coarse
+            optimum is only held at its own samples), move its control
+            points back inside (:meth:`~codesign_nlp.nlp.robot.CodesignNLP.fit_inside_band`,
+            design and forces unchanged); False: the exact refinement.
 
     Returns:
         (fine.n_variables,) the same design and joint motions (knot
-        insertion, exact to rounding), least-torque stance forces.
+        insertion, exact to rounding; repaired where a new point left its
+        band), least-torque stance forces (the trunk equation and friction
+        pyramid hold at every sample).
 
     Raises:
         TranscriptionError: NLPs whose design variables or chains differ.
@@ -152,6 +165,8 @@ def warm_start(coarse, x: np.ndarray, fine) -> np.ndarray:
     for a, b in zip(coarse.tasks, fine.tasks):
         refined = a.spline.insert_knots(coarse.control_points(x, a), b.spline)
         y[b.offset : b.offset + b.n_variables] = refined.ravel()
+    if repair:
+        y = fine.fit_inside_band(y, REPAIR_ITERATIONS, sparse=True)  # y itself when every row already holds
     return fine.with_least_torque_forces(y)
 
 

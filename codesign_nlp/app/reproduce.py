@@ -63,7 +63,14 @@ import numpy as np
 from codesign_nlp.app import figures
 from codesign_nlp.app.animate import AnimationSettings, animate_result
 from codesign_nlp.app.console import Verbosity, format_change, format_value, solver_output_overrides
-from codesign_nlp.app.pipeline import iteration_limit_overrides, load_and_transcribe, solve_transcribed, write_outcome
+from codesign_nlp.app.pipeline import (
+    iteration_limit_overrides,
+    load_and_transcribe,
+    solve_refined,
+    solve_transcribed,
+    write_outcome,
+)
+from codesign_nlp.app.refine import RefinementPlan
 from codesign_nlp.exceptions import CodesignError, SolveFailed, SolveInterrupted, StepTimeout
 from codesign_nlp.io import write_text_atomic
 from codesign_nlp.problem.load import load_problem
@@ -85,6 +92,7 @@ __all__ = [
     "Step",
     "TARGETS",
     "THESIS",
+    "discretisation_note",
     "explanation",
     "relative_difference",
     "run_reproduction",
@@ -394,6 +402,9 @@ class _SolveRequest:
         iteration_limit: Overrides the file's iteration limits (None: keep).
         time_limit_s: Wall-time limit of the solve [s] (None or 0: none).
         verbosity: QUIET prints nothing, NORMAL progress lines, VERBOSE Ipopt's log.
+        refine_levels: 0: solve the file's discretisation only; n >= 1:
+            refine up to n levels (:func:`~codesign_nlp.app.pipeline.solve_refined`);
+            result.json then has its ``discretisation`` record.
     """
 
     path: Path
@@ -402,6 +413,7 @@ class _SolveRequest:
     iteration_limit: int | None
     time_limit_s: float | None
     verbosity: Verbosity = Verbosity.NORMAL
+    refine_levels: int = 0
 
 
 @dataclass(frozen=True)
@@ -416,6 +428,9 @@ class _RunOptions:
         isolate: Run every solve in a spawned child process.
         verbosity: How much the solves print (:class:`~codesign_nlp.app.console.Verbosity`).
         animation: How the animation of every experiment is rendered (None: none).
+        refine_levels: 0: no refinement; n >= 1: the solves of the
+            ``refinable`` tables (Table 4.1's Ipopt solves, Table 4.2) are
+            refined up to n levels (``codesign reproduce --refine``).
     """
 
     quick: bool
@@ -424,6 +439,7 @@ class _RunOptions:
     isolate: bool
     verbosity: Verbosity = Verbosity.NORMAL
     animation: AnimationSettings | None = None
+    refine_levels: int = 0
 
     def iteration_limit(self, solver: str, legged: bool = False) -> int | None:
         """The iteration limit of a solve (None: the problem file's own)."""
@@ -436,10 +452,15 @@ class _RunOptions:
         limit = self.iteration_limit(solver, legged)
         return "" if limit is None else f" --max-iterations {limit}"
 
-    def request(self, path: Path, solver: str, out_dir: Path, legged: bool = False) -> _SolveRequest:
-        """The :class:`_SolveRequest` of one solve under these options."""
+    def request(self, path: Path, solver: str, out_dir: Path, legged: bool = False,
+                refinable: bool = False) -> _SolveRequest:
+        """The :class:`_SolveRequest` of one solve under these options (refined if ``refinable`` and asked for)."""
         return _SolveRequest(path, solver, out_dir, self.iteration_limit(solver, legged), self.time_limit_s,
-                             self.verbosity)
+                             self.verbosity, self.refine_levels if refinable else 0)
+
+    def refine_flag(self, refinable: bool) -> str:
+        """`` --refine --max-levels N`` of the equivalent ``codesign solve`` command ("" without refinement)."""
+        return f" --refine --max-levels {self.refine_levels}" if refinable and self.refine_levels else ""
 
 
 @dataclass
@@ -463,7 +484,11 @@ def _solve(request: _SolveRequest) -> _Solved:
                f"({nlp.n_variables} variables, {nlp.constraint_lower.size} constraints); solving with {request.solver}")
     with _ProgressPrinter(f"{problem.name}/{request.solver}", enabled=request.verbosity == Verbosity.NORMAL) as progress:
         observer = CompositeObserver([progress, _TimeLimit(request.time_limit_s)])
-        outcome = solve_transcribed(transcribed, request.solver, observer=observer)
+        if request.refine_levels:
+            plan = RefinementPlan.from_settings(transcribed.refinement, max_levels=request.refine_levels)
+            outcome = solve_refined(transcribed, request.solver, plan, observer=observer).outcome
+        else:
+            outcome = solve_transcribed(transcribed, request.solver, observer=observer)
     result, record = outcome.result, outcome.record
     arrays = write_outcome(outcome, request.out_dir) if np.all(np.isfinite(result.x)) else {}
     if talk:
@@ -623,6 +648,39 @@ def _two_r_rows(record: dict, verify: dict | None) -> list[Row]:
     return rows
 
 
+def discretisation_note(record: dict) -> str | None:
+    """Markdown table of a refined solve: the file's (thesis) discretisation and the converged one side by side.
+
+    One column per level (samples and control points per chain, effort,
+    link lengths, iterations, wall time), then whether the last two levels
+    agree within the tolerance. None without a ``discretisation`` record.
+    """
+    discretisation = record.get("discretisation")
+    if not discretisation:
+        return None
+    levels = discretisation["levels"]
+    header = ["", "file's discretisation (thesis)"] + [f"level {level['level']}" for level in levels[1:]]
+    rows = [
+        ["samples per chain"] + [", ".join(f"{n}" for n in dict.fromkeys(level["samples"].values())) for level in levels],
+        ["control points per chain"] + [", ".join(str(n) for n in level["control_points"].values()) for level in levels],
+        ["effort"] + [f"{level['effort']:.3f}" for level in levels],
+    ]
+    for name in levels[0]["link_lengths_m"]:
+        rows.append([f"link {name} (m)"] + [f"{level['link_lengths_m'][name]:.4f}" for level in levels])
+    rows.append(["iterations"] + [str(level["iterations"]) for level in levels])
+    rows.append(["wall time (s)"] + [f"{level['wall_time_s']:.2f}" for level in levels])
+    last = discretisation.get("change_last")
+    verdict = ("converged: the last two levels agree within " if discretisation["converged"]
+               else f"NOT converged ({discretisation['stop_reason']}) within ")
+    lines = ["**Discretisation (`--refine`): the thesis's discretisation and the converged one**", "",
+             "| " + " | ".join(header) + " |", "|" + " --- |" * len(header)]
+    lines += ["| " + " | ".join(row) + " |" for row in rows]
+    change = "" if last is None else f" (last change: effort {last['effort']:.2e}, largest {last['largest']:.2e})"
+    lines += ["", f"{verdict}{discretisation['tolerance']:g}{change}; all levels "
+                  f"{discretisation['total_wall_time_s']:.1f} s = {discretisation['wall_time_ratio']:.2f} x the first."]
+    return "\n".join(lines)
+
+
 def _table_4_1(out: Path, problems: Path, options: _RunOptions) -> Section:
     section = Section("table-4.1", "Table 4.1: the 2-R planar manipulator (three tasks)")
     variants = TWO_R_VARIANTS
@@ -630,12 +688,14 @@ def _table_4_1(out: Path, problems: Path, options: _RunOptions) -> Section:
     outcomes: dict[tuple[str, str], _Solved] = {}
     for variant, file in variants:
         for solver in solvers:
-            flag = options.iteration_flag(solver)
+            refinable = solver == "ipopt"
+            flag = options.iteration_flag(solver) + options.refine_flag(refinable)
             folder = out / "table-4.1" / variant / solver
             outcome = _run_step(
                 section, f"solve {file} with {solver}",
                 f"codesign solve problems/{file} --solver {solver} --out {folder}{flag}",
-                lambda: _run_solve(options.request(problems / file, solver, folder), options.isolate),
+                lambda: _run_solve(options.request(problems / file, solver, folder, refinable=refinable),
+                                   options.isolate),
             )
             _mark_solver_status(section, outcome)
             verify = None
@@ -653,6 +713,10 @@ def _table_4_1(out: Path, problems: Path, options: _RunOptions) -> Section:
                     table.note = "MuJoCo check not available (see the steps)."
                 section.tables.append(table)
                 _print(format_table(table, section.target))
+                note = discretisation_note(outcome.record)
+                if note is not None:
+                    section.notes.append(f"{file} ({variant}), {solver}:\n\n{note}")
+                    _print(note)
     # Figures
     histories = {f"{v}/{s}": o.record.get("history") or [] for (v, s), o in outcomes.items()}
     if histories:
@@ -814,12 +878,16 @@ def _table_4_2(out: Path, problems: Path, options: _RunOptions) -> Section:
     section = Section(target, "Table 4.2: Laikago on the quasi-static gait (leg lengths, left-right symmetric)")
     file = "laikago_quasistatic_legs.toml"
     folder = out / target / "ipopt"
-    flag = options.iteration_flag("ipopt", legged=True)
+    flag = options.iteration_flag("ipopt", legged=True) + options.refine_flag(True)
     outcome = _run_step(section, f"solve {file} with ipopt",
                         f"codesign solve problems/{file} --solver ipopt --out {folder}{flag}",
-                        lambda: _run_solve(options.request(problems / file, "ipopt", folder, legged=True),
-                                           options.isolate))
+                        lambda: _run_solve(options.request(problems / file, "ipopt", folder, legged=True,
+                                                           refinable=True), options.isolate))
     _mark_solver_status(section, outcome)
+    note = None if outcome is None else discretisation_note(outcome.record)
+    if note is not None:
+        section.notes.append(note)
+        _print(note)
     verify = None
     verify_reason = "the solve failed"
     if outcome is not None and outcome.arrays:
@@ -897,12 +965,16 @@ def _figure_4_10(out: Path, problems: Path, options: _RunOptions) -> Section:
     section = Section(target, "Figure 4.10: Laikago without design limitation (left-right symmetric frames)")
     file = "laikago_quasistatic_free.toml"
     folder = out / target / "ipopt"
-    flag = options.iteration_flag("ipopt", legged=True)
+    flag = options.iteration_flag("ipopt", legged=True) + options.refine_flag(True)
     outcome = _run_step(section, f"solve {file} with ipopt",
                         f"codesign solve problems/{file} --solver ipopt --out {folder}{flag}",
-                        lambda: _run_solve(options.request(problems / file, "ipopt", folder, legged=True),
-                                           options.isolate))
+                        lambda: _run_solve(options.request(problems / file, "ipopt", folder, legged=True,
+                                                           refinable=True), options.isolate))
     _mark_solver_status(section, outcome)
+    note = None if outcome is None else discretisation_note(outcome.record)
+    if note is not None:
+        section.notes.append(note)
+        _print(note)
     if outcome is not None:
         r = outcome.record
         row = Row("effort", r.get("effort_initial"), r.get("effort_final"),
@@ -1088,6 +1160,7 @@ def run_reproduction(
     quick_iterations: Mapping[str, int] = QUICK_ITERATIONS,
     verbosity: Verbosity = Verbosity.NORMAL,
     animate: bool = True,
+    refine_levels: int = 0,
 ) -> Reproduction:
     """Run the selected reproductions and write ``out_dir/report.md``.
 
@@ -1112,6 +1185,12 @@ def run_reproduction(
             (:func:`~codesign_nlp.app.animate.animate_result`; ``quick``: a
             short, small clip, :data:`QUICK_ANIMATION`); skipped with a note
             when no OpenGL context can be made.
+        refine_levels: 0 (default): the files' discretisations only; n >= 1
+            (``--refine``): Table 4.1's Ipopt solves and Table 4.2's solve are
+            refined up to n levels and the report puts the thesis's
+            discretisation and the converged one side by side. Figure 4.10
+            (the free-design Laikago, ~8 min per level at the file's
+            discretisation) is never refined.
 
     Returns:
         The :class:`Reproduction`; ``ok`` is False when any step failed.
@@ -1132,8 +1211,10 @@ def run_reproduction(
     out.mkdir(parents=True, exist_ok=True)
     problems = Path(problems_dir) if problems_dir is not None else _default_problems_dir()
     animation = (QUICK_ANIMATION if quick else FULL_ANIMATION) if animate else None
+    if isinstance(refine_levels, bool) or not isinstance(refine_levels, int) or refine_levels < 0:
+        raise CodesignError(f"refine_levels must be an integer >= 0, got {refine_levels!r}")
     options = _RunOptions(quick, MappingProxyType(dict(quick_iterations)), time_limit_s, bool(isolate),
-                          Verbosity(verbosity), animation)
+                          Verbosity(verbosity), animation, refine_levels)
     start = time.perf_counter()
     sections = []
     for target in selected:

@@ -72,6 +72,7 @@ from typing import Sequence
 import casadi as ca
 import numpy as np
 import scipy.sparse as sp
+import scipy.sparse.linalg as spla
 
 from codesign_nlp.dynamics.chain import (
     chain_frames,
@@ -318,7 +319,8 @@ class CodesignNLP:
             self._initial_forces(x0, trunk)
         return x0
 
-    def fit_inside_band(self, x: np.ndarray, max_iterations: int = 30, target: float = 0.5) -> np.ndarray:
+    def fit_inside_band(self, x: np.ndarray, max_iterations: int = 30, target: float = 0.5, *,
+                        sparse: bool = False) -> np.ndarray:
         """Refine the control points until every kinematic row holds (the design and forces unchanged).
 
         Levenberg-Marquardt on the violation of the narrowed bounds ``v = g -
@@ -327,6 +329,16 @@ class CodesignNLP:
         the tracking, orientation and joint-limit rows; a step is taken only
         if it lowers ``|v|``, and the refinement stops as soon as every row is
         inside its own bounds.
+
+        Args:
+            x: The point (its design and forces are kept).
+            max_iterations: Most Levenberg-Marquardt steps.
+            target: Fraction of the band the violated rows are pulled into.
+            sparse: Solve the steps' normal equations with a sparse LU
+                (:func:`scipy.sparse.linalg.spsolve`; the refinement's large
+                NLPs, where the dense solve costs seconds per step); False
+                (default): the dense solve of the initial guess, whose
+                results the shipped files pin.
 
         Returns:
             The refined x. Warns (``RuntimeWarning``) naming the rows that
@@ -351,12 +363,16 @@ class CodesignNLP:
             J = self.kinematic_jacobian_function(x).sparse()[:rows][:, motion].tocsc()
             active = np.flatnonzero(violation != 0.0)
             Ja = J[active]
-            A = (Ja.T @ Ja).toarray()
+            A = (Ja.T @ Ja).tocsc() if sparse else (Ja.T @ Ja).toarray()
             b = Ja.T @ violation[active]
             merit = float(violation @ violation)
             while damping < 1e6:  # Levenberg-Marquardt: accept a step only if the violation decreases
                 trial = x.copy()
-                trial[motion] -= np.linalg.solve(A + damping * np.diag(1.0 + np.diag(A)), b)
+                if sparse:
+                    step = spla.spsolve((A + damping * sp.diags(1.0 + A.diagonal())).tocsc(), b)
+                else:
+                    step = np.linalg.solve(A + damping * np.diag(1.0 + np.diag(A)), b)
+                trial[motion] -= step
                 g_trial, v_trial = violation_at(trial)
                 if float(v_trial @ v_trial) < merit:
                     x, g, violation, damping = trial, g_trial, v_trial, max(damping / 10.0, 1e-9)
