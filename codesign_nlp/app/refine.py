@@ -41,11 +41,11 @@ from codesign_nlp.solvers.settings import RefinementSettings
 __all__ = [
     "CHECK_THRESHOLD",
     "DESIGN_SCALE_FLOOR",
-    "REPAIR_ITERATIONS",
-    "WARM_START_OVERRIDES",
     "LevelChange",
     "LevelSummary",
+    "REPAIR_ITERATIONS",
     "RefinementPlan",
+    "WARM_START_OVERRIDES",
     "level_summary",
     "refined_problem",
     "relative_changes",
