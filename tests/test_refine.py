@@ -98,7 +98,7 @@ def test_discretisation_record_is_written_and_read_back(refined_run, tmp_path):
     for key in ("control_points", "samples", "iterations", "wall_time_s", "effort", "design"):
         assert key in levels[0]
     assert record["discretisation"]["wall_time_ratio"] > 1.0
-    assert load_result(tmp_path / "out").record["discretisation"]["converged"] is True
+    assert load_result(tmp_path / "out").discretisation["converged"] is True
 
 
 def test_level_limit_stops_an_unconverged_refinement(small):

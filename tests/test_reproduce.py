@@ -246,3 +246,17 @@ def test_quick_run_links_its_animation_or_says_why_not(quick_2r):
     assert "Animation: [animation_2r.mp4](animation_2r.mp4)" in report
     reader = imageio.get_reader(str(quick_2r.out_dir / "animation_2r.mp4"))
     assert reader.count_frames() >= 2 * 20 * 3  # three tasks, >= 2 s each at 20 fps
+
+
+def test_discretisation_note_puts_the_file_level_beside_the_converged_one():
+    """A refined record gives a markdown table with one column per level and the verdict; none without one."""
+    level = {"samples": {"a": 81}, "control_points": {"a": 25}, "effort": 217.26, "iterations": 64,
+             "wall_time_s": 1.0, "link_lengths_m": {"j1->j2": 0.61}}
+    finer = {**level, "samples": {"a": 161}, "control_points": {"a": 47}, "effort": 151.6,
+             "link_lengths_m": {"j1->j2": 0.54}}
+    record = {"discretisation": {"levels": [{**level, "level": 0}, {**finer, "level": 1}], "converged": False,
+                                 "stop_reason": "level limit", "tolerance": 1e-3, "total_wall_time_s": 2.0,
+                                 "wall_time_ratio": 2.0, "change_last": {"effort": 0.43, "largest": 0.43}}}
+    note = reproduce.discretisation_note(record)
+    assert "| effort | 217.260 | 151.600 |" in note and "NOT converged (level limit)" in note
+    assert reproduce.discretisation_note({}) is None

@@ -30,6 +30,7 @@ see :func:`relative_changes`), or ``max_levels`` levels. The loop itself is
 from __future__ import annotations
 
 import dataclasses
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -44,6 +45,7 @@ __all__ = [
     "LevelChange",
     "LevelSummary",
     "REPAIR_ITERATIONS",
+    "REPAIR_TARGET",
     "RefinementPlan",
     "WARM_START_OVERRIDES",
     "level_summary",
@@ -60,6 +62,10 @@ DESIGN_SCALE_FLOOR = 1e-3
 
 REPAIR_ITERATIONS = 10
 """Most Levenberg-Marquardt steps of the warm start's repair (:func:`warm_start`)."""
+
+REPAIR_TARGET = 0.9
+"""The repair pulls the rows outside ``0.9`` of their band back to it: the motion moves little (with
+the initial guess's 0.5 the 2-R file's level-2 start effort rose from 151.3 to 161.1)."""
 
 WARM_START_OVERRIDES = {"mu_init": 1e-4, "bound_push": 1e-5}
 """Solver settings of the levels after the first: their start is near an optimum, so Ipopt's barrier
@@ -166,7 +172,9 @@ def warm_start(coarse, x: np.ndarray, fine, *, repair: bool = True) -> np.ndarra
         refined = a.spline.insert_knots(coarse.control_points(x, a), b.spline)
         y[b.offset : b.offset + b.n_variables] = refined.ravel()
     if repair:
-        y = fine.fit_inside_band(y, REPAIR_ITERATIONS, sparse=True)  # y itself when every row already holds
+        with warnings.catch_warnings():  # a row it cannot bring inside is reported as the level's start_violation
+            warnings.simplefilter("ignore", RuntimeWarning)
+            y = fine.fit_inside_band(y, REPAIR_ITERATIONS, REPAIR_TARGET, sparse=True)  # y itself if every row holds
     return fine.with_least_torque_forces(y)
 
 

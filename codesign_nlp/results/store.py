@@ -437,6 +437,11 @@ class LoadedResult:
         """One design's array (:meth:`design_key`); raises as :meth:`array`."""
         return self.array(self.design_key(owner, label, quantity))
 
+    @property
+    def discretisation(self) -> dict | None:
+        """The ``discretisation`` record of a refined solve (:func:`discretisation_record`), or None."""
+        return self.record.get("discretisation")
+
     def reported_effort(self, label: str) -> float | None:
         """The planner's effort of a design from ``result.json`` [N^2 m^2 s], None if absent."""
         value = self.record.get(_RECORD_KEYS[label][0])
