@@ -14,12 +14,18 @@ follow the knots by construction.
 :func:`warm_start` carries an optimum to the finer level exactly: the design
 variables are copied, every chain's control points are refined by knot
 insertion (the same joint motion, to rounding; where the finer grid finds
-the motion outside a tracking band between the coarse samples, the control
-points are moved back inside, so the level starts feasible), and stance forces are the
+the motion outside a tracking band between the coarse samples, at most
+:data:`REPAIR_ITERATIONS` Levenberg-Marquardt steps move the control points
+back inside, so the level starts feasible or nearly so: what remains is the
+level's ``start_violation``), and stance forces are the
 least-torque forces of that motion at every new sample
 (:meth:`~codesign_nlp.nlp.robot.CodesignNLP.with_least_torque_forces`: the
 trunk equation and the friction pyramid hold there; robots without a trunk
 equation have no forces). Nothing here asks which kind of robot it refines.
+A gait is planned on its samples (its trunk path keeps the CoM/ZMP margins
+there), so a legged problem's finer level also has a slightly different
+prescribed trunk motion: its warm start is exact in the joint motion but not
+in the foot references, and the optimum moves by that too.
 
 :class:`RefinementPlan` says when to stop: two successive levels whose optimal
 effort and every design variable differ by less than ``tolerance`` (relative,
