@@ -73,6 +73,7 @@ from typing import Sequence
 import casadi as ca
 import numpy as np
 import scipy.sparse as sp
+import scipy.sparse.linalg as spla
 
 from codesign_nlp.dynamics.chain import (
     chain_frames,
@@ -328,7 +329,8 @@ class CodesignNLP:
             self._initial_forces(x0, trunk)
         return x0
 
-    def fit_inside_band(self, x: np.ndarray, max_iterations: int = 30, target: float = 0.5) -> np.ndarray:
+    def fit_inside_band(self, x: np.ndarray, max_iterations: int = 30, target: float = 0.5, *,
+                        sparse: bool = False) -> np.ndarray:
         """Refine the control points until every kinematic row holds (the design and forces unchanged).
 
         Levenberg-Marquardt on the violation of the narrowed bounds ``v = g -
@@ -338,6 +340,16 @@ class CodesignNLP:
         margin's, which the design must meet); a step is taken only if it
         lowers ``|v|``, and the refinement stops as soon as every row is
         inside its own bounds.
+
+        Args:
+            x: The point (its design and forces are kept).
+            max_iterations: Most Levenberg-Marquardt steps.
+            target: Fraction of the band the violated rows are pulled into.
+            sparse: Solve the steps' normal equations with a sparse LU
+                (:func:`scipy.sparse.linalg.spsolve`; the refinement's large
+                NLPs, where the dense solve costs seconds per step); False
+                (default): the dense solve of the initial guess, whose
+                results the shipped files pin.
 
         Returns:
             The refined x. Warns (``RuntimeWarning``) naming the rows that
@@ -364,12 +376,16 @@ class CodesignNLP:
             J = self.kinematic_jacobian_function(x).sparse()[:rows][:, motion].tocsc()
             active = np.flatnonzero(violation != 0.0)
             Ja = J[active]
-            A = (Ja.T @ Ja).toarray()
+            A = (Ja.T @ Ja).tocsc() if sparse else (Ja.T @ Ja).toarray()
             b = Ja.T @ violation[active]
             merit = float(violation @ violation)
             while damping < 1e6:  # Levenberg-Marquardt: accept a step only if the violation decreases
                 trial = x.copy()
-                trial[motion] -= np.linalg.solve(A + damping * np.diag(1.0 + np.diag(A)), b)
+                if sparse:
+                    step = spla.spsolve((A + damping * sp.diags(1.0 + A.diagonal())).tocsc(), b)
+                else:
+                    step = np.linalg.solve(A + damping * np.diag(1.0 + np.diag(A)), b)
+                trial[motion] -= step
                 g_trial, v_trial = violation_at(trial)
                 if float(v_trial @ v_trial) < merit:
                     x, g, violation, damping = trial, g_trial, v_trial, max(damping / 10.0, 1e-9)
@@ -415,6 +431,19 @@ class CodesignNLP:
             if np.abs(plus - minus).max() / (2 * step) <= threshold:
                 out.append(name)
         return out
+
+    def with_least_torque_forces(self, x: np.ndarray) -> np.ndarray:
+        """A copy of x whose stance forces are the least-torque distribution of its design and motion.
+
+        Per sample, the forces of :meth:`codesign_nlp.nlp.trunk.TrunkEquation.least_torque_forces`
+        (the trunk equation and the friction pyramid hold); x unchanged for a
+        robot without a trunk equation. A warm start whose motion came from
+        elsewhere (e.g. a coarser discretisation) gets consistent forces.
+        """
+        x = np.array(self.check_shape(x), dtype=float)
+        for trunk in self.trunk_equations:
+            self._initial_forces(x, trunk)
+        return x
 
     def _initial_forces(self, x: np.ndarray, trunk: TrunkEquation) -> None:
         """Fill the force entries of one trunk equation's chains with the least-torque distribution (in place)."""
