@@ -225,6 +225,7 @@ class NLP(Protocol):
     scenarios: list[Scenario]
     has_contacts: bool
     has_trunk_equation: bool
+    has_actuators: bool
     metric_names: tuple[str, ...]
 
     def check_shape(self, x: np.ndarray) -> np.ndarray: ...

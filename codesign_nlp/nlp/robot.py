@@ -82,6 +82,7 @@ from codesign_nlp.dynamics.chain import (
 from codesign_nlp.exceptions import InputShapeError
 from codesign_nlp.model.design import Design
 from codesign_nlp.model.kinematics import track_positions
+from codesign_nlp.nlp.actuators import ActuatorRows
 from codesign_nlp.nlp.base import ChainTranscription, Scenario
 from codesign_nlp.nlp.callbacks import FixedPattern, SparseFunction
 from codesign_nlp.nlp.contacts import ContactForces, TipWrench
@@ -96,6 +97,11 @@ __all__ = [
     "Evaluation",
 ]
 
+_ACTUATOR_METRICS = (
+    "objective_kind", "gear_ratios", "armature_kg_m2", "joule_energy_j", "positive_work_j", "electrical_energy_j",
+    "torque_effort", "peak_motor_torque_nm", "peak_torque_ratio_max",
+)
+
 
 @dataclass(frozen=True)
 class Evaluation:
@@ -108,7 +114,11 @@ class Evaluation:
         trunk: Per trunk equation, (6 N,) its residual (2) [N, N m].
         trunk_jacobians: Per trunk equation, sparse ``dh/dx``.
         torques: Per chain, (M, n) joint torques at its effort points [N m]
-            (the samples unless ``objective.quadrature = "gauss"``).
+            (the samples unless ``objective.quadrature = "gauss"``; with
+            actuators the reflected rotor inertia included).
+        peak: (n_peak,) motor torques ``tau / N`` of the peak-torque rows [N m]
+            (empty without them).
+        peak_jacobian: Sparse ``d peak / dx``, or None.
     """
 
     residual: np.ndarray
@@ -116,6 +126,8 @@ class Evaluation:
     trunk: tuple[np.ndarray, ...]
     trunk_jacobians: tuple[sp.csc_matrix, ...]
     torques: tuple[np.ndarray, ...]
+    peak: np.ndarray
+    peak_jacobian: sp.csc_matrix | None
 
 
 @dataclass(frozen=True)
@@ -135,7 +147,8 @@ class _ChainTerms:
     """One chain's share of an :class:`Evaluation` (design columns before ``E(xi)``)."""
 
     inputs: np.ndarray  # everything these terms depend on (:meth:`CodesignNLP._chain_inputs`)
-    tau: np.ndarray  # (N, n) [N m]
+    tau: np.ndarray  # (N, n) [N m] joint torques (armature included)
+    rows: np.ndarray  # (N, n) the objective's torque rows
     scale: np.ndarray  # (N, 1, 1) sqrt(w w_q) at the effort points
     s_tau: np.ndarray  # (N, n, 6 nf) scaled d tau / d eta_frames
     d_motion: np.ndarray  # (N, n, p1, n) scaled d tau / d control points
@@ -143,6 +156,8 @@ class _ChainTerms:
     base_wrench: np.ndarray  # (N, 6)
     s_base: np.ndarray | None  # (N, 6, 6 nf) d F_0 / d eta_frames (chains of a trunk equation)
     trunk_blocks: list  # d F_0 / d control points, d F_0 / d forces
+    gear: np.ndarray | None = None  # (N, n, n_gear) d rows / d gear ratios (with actuators)
+    peak: object | None = None  # JointRows of the peak-torque rows (with actuators)
 
 
 class _ConstraintHessian(ca.Callback):
@@ -202,7 +217,9 @@ class CodesignNLP:
         self.rule = problem.build_design_rule()
         self.parametrization = problem.build_parametrization(self.design0)
         self.gravity = np.asarray(problem.gravity, dtype=float)
-        self.n_design = len(self.parametrization.names)
+        self.n_frame_design = len(self.parametrization.names)
+        self.actuator_set = problem.build_actuators(self.n_frame_design, self.design0)
+        self.n_design = self.n_frame_design + self.actuator_set.n_variables  # frame variables, then gear ratios
         self.scenarios, self.tasks, self.n_variables, self.gait = build_scenarios(
             problem, self.design0, self.n_design
         )
@@ -217,8 +234,13 @@ class CodesignNLP:
         self._windows = [basis_window(chain.basis, chain.n_control) for chain in self.tasks]
         self._effort_windows = [basis_window(chain.effort_point_basis, chain.n_control) for chain in self.tasks]
         self.regularization = float(problem.objective.regularization)
+        self.has_actuators = bool(problem.actuators)
+        self.actuators = ActuatorRows(
+            self.actuator_set, problem.objective.kind, self.tasks, self._effort_windows, self.n_design,
+            self.n_variables, problem.constraints.peak_torque, problem.objective.regeneration_efficiency,
+        ) if self.has_actuators else None
         self.trunk_equations = [
-            TrunkEquation(s, [self.tasks[k] for k in s.chains], self.n_design, self.n_variables,
+            TrunkEquation(s, [self.tasks[k] for k in s.chains], self.n_frame_design, self.n_variables,
                           [self._windows[k] for k in s.chains])
             for s in self.scenarios if s.trunk_equation
         ]
@@ -253,8 +275,12 @@ class CodesignNLP:
         return x
 
     def design_values(self, x: np.ndarray) -> np.ndarray:
-        """The reduced design variables xi."""
-        return np.asarray(x)[: self.n_design]
+        """The reduced design variables xi of the frames (the gear ratios follow them in x)."""
+        return np.asarray(x)[: self.n_frame_design]
+
+    def gear_ratios(self, x: np.ndarray) -> dict[str, float]:
+        """Actuator name -> gear ratio at x [-] (empty without ``[[actuators]]``)."""
+        return self.actuator_set.ratio_by_actuator(x)
 
     def design(self, x: np.ndarray) -> Design:
         """The design at x."""
@@ -293,7 +319,8 @@ class CodesignNLP:
                 cannot reach (names the task or leg and the sample).
         """
         x0 = np.zeros(self.n_variables)
-        x0[: self.n_design] = self.parametrization.initial
+        x0[: self.n_frame_design] = self.parametrization.initial
+        x0[self.n_frame_design : self.n_design] = self.actuator_set.initial
         design = self.design0
         model = design.to_model(self.rule.joint_inertias(design))
         for task in self.tasks:
@@ -430,8 +457,10 @@ class CodesignNLP:
         """Variable bounds: design bounds, control points free, ``f_z >= 0`` (eq. 4.2.1)."""
         lower = np.full(self.n_variables, -np.inf)
         upper = np.full(self.n_variables, np.inf)
-        lower[: self.n_design] = self.parametrization.lower
-        upper[: self.n_design] = self.parametrization.upper
+        lower[: self.n_frame_design] = self.parametrization.lower
+        upper[: self.n_frame_design] = self.parametrization.upper
+        lower[self.n_frame_design : self.n_design] = self.actuator_set.lower
+        upper[self.n_frame_design : self.n_design] = self.actuator_set.upper
         if self.contacts is not None:
             self.contacts.apply_bounds(lower, upper)
         return lower, upper
@@ -583,7 +612,20 @@ class CodesignNLP:
         d_motion = np.zeros((N, n, p1, n))
         for d in range(3):
             d_motion += motion_tau[d][:, :, None, :] * basis[d][:, None, :, None]
-        force_block = None if tip is None else (scale * (out.tip_jacobian @ tip.d_force))[task.stance_samples]
+        gear, peak = None, None
+        if self.actuators is None:
+            tau, rows = out.tau, scale[:, :, 0] * out.tau
+            force_block = None if tip is None else (scale * (out.tip_jacobian @ tip.d_force))[task.stance_samples]
+            s_tau, d_motion = scale * s_tau, scale[..., None] * d_motion
+        else:
+            force = None if tip is None else (out.tip_jacobian @ tip.d_force)[task.stance_samples]
+            blocks = (out.tau, ddq, scale, s_tau, d_motion, force, basis[2])
+            objective = self.actuators.rows(x, task, *blocks, peak=False)
+            if self.actuators.has_peak_rows:
+                peak = self.actuators.rows(x, task, *blocks, peak=True)
+            tau = self.actuators.joint_torques(x, task, out.tau, ddq)
+            rows, s_tau, d_motion, force_block, gear = (
+                objective.rows, objective.eta, objective.motion, objective.force, objective.gear)
         s_base, trunk_blocks = None, []
         if task.scenario in self._trunk_of_scenario:
             eta_base = out.base_wrench_jacobian[:, :, : 6 * n]
@@ -607,8 +649,8 @@ class CodesignNLP:
             if tip is not None:
                 trunk_blocks.append((baseJ @ tip.d_force)[task.stance_samples])
         return _ChainTerms(
-            self._chain_inputs(x, terms, k), out.tau, scale, scale * s_tau, scale[..., None] * d_motion, force_block,
-            out.base_wrench, s_base, trunk_blocks,
+            self._chain_inputs(x, terms, k), tau, rows, scale, s_tau, d_motion, force_block,
+            out.base_wrench, s_base, trunk_blocks, gear, peak,
         )
 
     def _assemble(self, x: np.ndarray, terms: _DesignTerms, chains: Sequence[_ChainTerms]) -> Evaluation:
@@ -618,10 +660,18 @@ class CodesignNLP:
         trunk_h = list(terms.trunk_h)
         trunk_s = list(terms.trunk_s)
         trunk_values = [[] for _ in self.trunk_equations]
+        peak_values = []
         for task, c in zip(self.tasks, chains):
-            values += [c.s_tau @ eta_jac, c.d_motion]
+            design_block = c.s_tau @ eta_jac
+            if c.gear is not None:
+                design_block = np.concatenate([design_block, c.gear], axis=2)
+            values += [design_block, c.d_motion]
             if c.force_block is not None:
                 values.append(c.force_block)
+            if c.peak is not None:
+                peak_values += [np.concatenate([c.peak.eta @ eta_jac, c.peak.gear], axis=2), c.peak.motion]
+                if c.peak.force is not None:
+                    peak_values.append(c.peak.force)
             t = self._trunk_of_scenario.get(task.scenario)
             if t is not None:
                 trunk_h[t] = trunk_h[t] + c.base_wrench
@@ -634,12 +684,16 @@ class CodesignNLP:
             trunk.pattern.matrix([s @ eta_jac] + blocks)
             for trunk, s, blocks in zip(self.trunk_equations, trunk_s, trunk_values)
         )
-        residual = [(c.scale[:, :, 0] * c.tau).ravel() for c in chains]
+        residual = [c.rows.ravel() for c in chains]
         if self.regularization > 0.0:
             residual += [r.ravel() for r in self._regularization_residual(x)]
+        peak, peak_jacobian = np.zeros(0), None
+        if peak_values:
+            peak = np.concatenate([c.peak.rows.ravel() for c in chains])
+            peak_jacobian = self.actuators.peak_pattern.matrix(peak_values)
         return Evaluation(
             np.concatenate(residual), J, tuple(h.ravel() for h in trunk_h), trunk_jacobians,
-            tuple(c.tau for c in chains),
+            tuple(c.tau for c in chains), peak, peak_jacobian,
         )
 
     def _trunk_jacobian_values_at(self, x: np.ndarray, t: int, changed: Sequence[int] | None) -> np.ndarray:
@@ -688,8 +742,9 @@ class CodesignNLP:
         """
         return self.torque_values(x)[0]
 
-    def torque_values(self, x: np.ndarray) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
-        """``(r, h)``: the residual and every trunk equation (2) (6 N,) from the torques alone.
+    def torque_values(self, x: np.ndarray) -> tuple[np.ndarray, tuple[np.ndarray, ...], np.ndarray]:
+        """``(r, h, m)``: the residual, every trunk equation (2) (6 N,) and the peak-torque rows (motor
+        torques [N m], empty without actuators) from the torques alone.
 
         Algorithm 1 without derivatives (the base wrench ``F_0`` of every
         chain comes with its torques); the values of :meth:`evaluate` where
@@ -699,7 +754,7 @@ class CodesignNLP:
         """
         x = self.check_shape(x)
         if self._cache_x is not None and np.array_equal(x, self._cache_x):
-            return self._cache.residual, self._cache.trunk
+            return self._cache.residual, self._cache.trunk, self._cache.peak
         if self._values_x is not None and np.array_equal(x, self._values_x):
             return self._values
         design = self.design(x)
@@ -708,7 +763,7 @@ class CodesignNLP:
         if self.trunk_equations:
             phi_base = self.rule.base_inertia(design)
             trunk_h = [trunk.trunk_terms(phi_base)[0] for trunk in self.trunk_equations]
-        residual = []
+        residual, peak = [], []
         for task in self.tasks:
             scenario = self.scenarios[task.scenario]
             q, dq, ddq = self.effort_motion(x, task)  # legged chains: the samples, as the trunk equation's
@@ -719,13 +774,20 @@ class CodesignNLP:
                 design.screws(task.chain), phi[list(task.joint_indices)], q, dq, ddq,
                 scenario.base_acceleration, scenario.base_velocity, wrench,
             )
+            if self.actuators is not None:
+                tau = self.actuators.joint_torques(x, task, tau, ddq)
+                if self.actuators.has_peak_rows:
+                    peak.append(self.actuators.motor_torques(x, task, tau).ravel())
+                tau = self.actuators.objective_rows(x, task, tau)
             residual.append((np.sqrt(task.weight * task.effort_rule.weights)[:, None] * tau).ravel())
             t = self._trunk_of_scenario.get(task.scenario)
             if t is not None:
                 trunk_h[t] = trunk_h[t] + base_wrench
         if self.regularization > 0.0:
             residual += [r.ravel() for r in self._regularization_residual(x)]
-        self._values = (np.concatenate(residual), tuple(h.ravel() for h in trunk_h))
+        self._values = (
+            np.concatenate(residual), tuple(h.ravel() for h in trunk_h), np.concatenate(peak) if peak else np.zeros(0)
+        )
         self._values_x = x.copy()
         return self._values
 
@@ -774,7 +836,15 @@ class CodesignNLP:
             design.screws(task.chain), phi[list(task.joint_indices)], *(basis[d] @ c for d in range(3)),
             base_acceleration, base_velocity, wrench,
         )
+        if self.actuators is not None:
+            tau = self.actuators.joint_torques(x, task, tau, basis[2] @ c)
         return tau
+
+    def _objective_squares(self, x: np.ndarray, task: ChainTranscription, tau: np.ndarray) -> np.ndarray:
+        """(M,) ``sum_i (f_i tau_i)^2`` per point: ``|tau|^2`` for the effort, ``2 sum_i R_i i_i^2`` for Joule."""
+        if self.actuators is not None:
+            tau = self.actuators.objective_rows(x, task, tau)
+        return np.sum(tau * tau, axis=1)
 
     def effort_only(self, x: np.ndarray) -> float:
         """The same effort as :meth:`effort` from the torques alone: no derivatives, no cache (for line searches)."""
@@ -784,7 +854,7 @@ class CodesignNLP:
             basis = None if task.effort_basis is None else task.effort_basis
             tau = self._torques_at(x, task, basis)
             with np.errstate(over="ignore", invalid="ignore"):  # overflow: inf, a failure for the solvers
-                total += 0.5 * task.weight * float(task.effort_rule.weights @ np.sum(tau * tau, axis=1))
+                total += 0.5 * task.weight * float(task.effort_rule.weights @ self._objective_squares(x, task, tau))
         return total
 
     def _rule_basis(self, task: ChainTranscription, rule: str):
@@ -826,7 +896,7 @@ class CodesignNLP:
             points, basis = entry
             tau = self._torques_at(x, task, basis)
             with np.errstate(over="ignore", invalid="ignore"):  # overflow: inf (see effort)
-                total += 0.5 * task.weight * points.integrate(np.sum(tau * tau, axis=1))
+                total += 0.5 * task.weight * points.integrate(self._objective_squares(x, task, tau))
         return total
 
     def torques(self, x: np.ndarray, task: ChainTranscription) -> np.ndarray:
@@ -852,7 +922,7 @@ class CodesignNLP:
         """Kinematic rows (CasADi), friction rows (linear), trunk equations (Callbacks), and their bounds."""
         x = ca.MX.sym("x", self.n_variables)
         self.kinematic_rows = KinematicRows(
-            self.tasks, self.parametrization, self.design0, self.n_design, self.n_variables, x
+            self.tasks, self.parametrization, self.design0, self.n_frame_design, self.n_variables, x
         )
         g = [self.kinematic_rows.expression]
         lower, upper = [self.kinematic_rows.lower], [self.kinematic_rows.upper]
@@ -876,23 +946,39 @@ class CodesignNLP:
             )
             for t, trunk in enumerate(self.trunk_equations)
         ]
+        # the peak-torque rows |tau / N| <= peak of the catalogue motors (an external function as well)
+        self._peak_callbacks = []
+        if self.actuators is not None and self.actuators.has_peak_rows:
+            self._peak_callbacks.append(SparseFunction(
+                "peak_torque", self.n_variables, self.actuators.n_peak_rows,
+                lambda x: self.torque_values(x)[2], lambda x: self.evaluate(x).peak_jacobian,
+                self.actuators.peak_pattern.sparsity,
+            ))
         self.constraint_function = ca.Function(
-            "constraints", [x], [ca.vertcat(g, *[callback(x) for callback in self._trunk_callbacks])]
+            "constraints", [x],
+            [ca.vertcat(g, *[callback(x) for callback in self._trunk_callbacks + self._peak_callbacks])],
         )
         for trunk in self.trunk_equations:
             names += trunk.names
             lower.append(np.zeros(trunk.n_rows))
             upper.append(np.zeros(trunk.n_rows))
         self.n_trunk_rows = sum(trunk.n_rows for trunk in self.trunk_equations)
+        if self._peak_callbacks:
+            names += self.actuators.peak_names
+            lower.append(self.actuators.peak_lower)
+            upper.append(self.actuators.peak_upper)
         self.constraint_lower = np.concatenate(lower)
         self.constraint_upper = np.concatenate(upper)
         self.constraint_names = names
 
     def constraints(self, x: np.ndarray) -> np.ndarray:
-        """g(x): tracking errors [m], joint angles [rad], friction faces [N], trunk equations [N, N m]."""
+        """g(x): tracking errors [m], joint angles [rad], friction faces [N], trunk equations [N, N m], motor
+        torques of the peak-torque rows [N m]."""
         x = self.check_shape(x)
         kinematic = self.kinematic_constraint_function(x).full().ravel()
-        return np.concatenate([kinematic] + [self.evaluate(x).trunk[t] for t in range(len(self.trunk_equations))])
+        e = self.evaluate(x)
+        peak = [e.peak] if self._peak_callbacks else []
+        return np.concatenate([kinematic] + [e.trunk[t] for t in range(len(self.trunk_equations))] + peak)
 
     def constraint_jacobian(self, x: np.ndarray) -> sp.csc_matrix:
         """Sparse dg/dx (kinematic rows from CasADi, trunk rows analytic)."""
@@ -902,9 +988,11 @@ class CodesignNLP:
         Jk = sp.csc_matrix(
             (np.asarray(J.nonzeros()), np.asarray(sparsity.row()), np.asarray(sparsity.colind())), shape=J.shape
         )
-        if not self.trunk_equations:
+        e = self.evaluate(x)
+        peak = [e.peak_jacobian] if self._peak_callbacks else []
+        if not self.trunk_equations and not peak:
             return Jk
-        return sp.vstack([Jk, *self.evaluate(x).trunk_jacobians]).tocsc()
+        return sp.vstack([Jk, *e.trunk_jacobians, *peak]).tocsc()
 
     def constraint_violation(self, x: np.ndarray) -> float:
         """Largest violation of the constraint bounds and variable bounds."""
@@ -925,7 +1013,9 @@ class CodesignNLP:
         trunk_keys = []
         if self.constraint_curvature == "full":
             fixed = np.asarray(self.parametrization.lower) == np.asarray(self.parametrization.upper)
-            self._trunk_colors = [trunk.hessian_colors(nd, n_var, fixed) for trunk in self.trunk_equations]
+            self._trunk_colors = [
+                trunk.hessian_colors(self.n_frame_design, n_var, fixed) for trunk in self.trunk_equations
+            ]
             trunk_keys = [k for colors in self._trunk_colors for k in colors.keys]
         keys = np.unique(np.concatenate([kinematic, diagonal] + trunk_keys))
         self._kinematic_targets = np.searchsorted(keys, kinematic)
@@ -1058,7 +1148,7 @@ class CodesignNLP:
         """Keys of :meth:`metrics`."""
         return (("base_equation_residual_max",) if self.trunk_equations else ()) + (
             ("friction_margin_min_n", "force_jump_max_n") if self.contacts is not None else ()
-        )
+        ) + (_ACTUATOR_METRICS if self.actuators is not None else ())
 
     def metrics(self, x: np.ndarray) -> dict:
         """Figures of the components at x: the largest trunk-equation residual [N, N m], the
@@ -1072,4 +1162,54 @@ class CodesignNLP:
         if self.contacts is not None:
             out["friction_margin_min_n"] = self.friction_margin(x)
             out["force_jump_max_n"] = self.contacts.force_jump(x)
+        if self.actuators is not None:
+            out.update(self.actuator_metrics(x))
         return out
+
+    def actuator_metrics(self, x: np.ndarray) -> dict:
+        """Actuator figures at x on every chain's effort quadrature (keys :data:`_ACTUATOR_METRICS`).
+
+        ``objective_kind``; ``gear_ratios`` (actuator -> N [-]); ``armature_kg_m2``
+        (actuator -> ``N^2 J_m``); ``joule_energy_j``, ``positive_work_j``,
+        ``electrical_energy_j`` (the chains' sums of
+        :func:`~codesign_nlp.model.actuators.energy_figures`, weighted by
+        the chain weights: the objective's quadrature, armature included;
+        evaluated, not optimised unless ``objective.kind = "joule"``);
+        ``torque_effort`` (``1/2 sum w int |tau|^2``, the thesis's effort of
+        the same torques); ``peak_motor_torque_nm`` (actuator -> largest
+        ``|tau / N|``); ``peak_torque_ratio_max`` (largest ``|tau / N| /
+        peak_torque`` over the motors, <= 1 when the limits hold).
+        """
+        x = self.check_shape(x)
+        e = self.evaluate(x)
+        totals = dict.fromkeys(("joule_j", "positive_work_j", "electrical_j"), 0.0)
+        effort, ratio_max = 0.0, 0.0
+        peak_by_joint: dict[str, float] = {}
+        aset = self.actuator_set
+        for task, tau in zip(self.tasks, e.torques):
+            weights = task.effort_rule.weights
+            dq = self.effort_motion(x, task)[1]
+            for key, value in self.actuators.chain_energies(x, task, tau, dq, weights).items():
+                totals[key] += task.weight * value
+            effort += 0.5 * task.weight * float(weights @ np.sum(tau * tau, axis=1))
+            motor = np.abs(self.actuators.motor_torques(x, task, tau)).max(axis=0)
+            for i, joint in enumerate(task.chain):
+                j = task.joint_indices[i]
+                if aset.has_motor[j]:
+                    peak_by_joint[joint] = max(peak_by_joint.get(joint, 0.0), float(motor[i]))
+                    ratio_max = max(ratio_max, float(motor[i] / aset.peak_torque[j]))
+        ratios = self.gear_ratios(x)
+        return {
+            "objective_kind": self.problem.objective.kind,
+            "gear_ratios": ratios,
+            "armature_kg_m2": {a.name: ratios[a.name] ** 2 * a.motor.rotor_inertia for a in aset.actuators},
+            "joule_energy_j": totals["joule_j"],
+            "positive_work_j": totals["positive_work_j"],
+            "electrical_energy_j": totals["electrical_j"],
+            "torque_effort": effort,
+            "peak_motor_torque_nm": {
+                a.name: max((peak_by_joint[j] for j in a.joints if j in peak_by_joint), default=0.0)
+                for a in aset.actuators
+            },
+            "peak_torque_ratio_max": ratio_max,
+        }

@@ -47,6 +47,7 @@ import numpy as np
 import pinocchio as pin
 
 from codesign_nlp.exceptions import CodesignError, DesignError, GaitError, InputShapeError, ProblemFileError
+from codesign_nlp.model.actuators import Actuator, motor_catalogue
 from codesign_nlp.model.design import FRAME_KINDS, Design, design_from_pinocchio_model
 from codesign_nlp.model.design_variables import AXES, DesignParametrization
 from codesign_nlp.nlp.options import CONSTRAINT_CURVATURES, TranscriptionOptions
@@ -261,6 +262,7 @@ class _Table:
 # ================================================================ loading
 _TOP_KEYS = (
     "name", "description", "gravity", "robot", "design_variables", "tasks", "gait", "objective", "constraints",
+    "actuators",
     "solver", "transcription",
 )
 
@@ -410,7 +412,9 @@ def load_problem_text(text: str, path_hint: str | Path) -> Problem:
         if any(other.name == task.name for other in tasks):
             t.fail("name", f"'{task.name}' is used by another task (task names must be unique)")
         tasks.append(task)
+    actuators = _parse_actuators(root, design)
     objective = _parse_objective(root.table("objective"), gait is not None)
+    _check_objective_actuators(root.table("objective"), objective, actuators, design, tasks, gait)
     constraints = _parse_constraints(root.table("constraints"), design)
     _check_initial_q_within_limits(task_tables, tasks, design, constraints)
     problem = Problem(
@@ -425,6 +429,7 @@ def load_problem_text(text: str, path_hint: str | Path) -> Problem:
         objective=objective,
         constraints=constraints,
         gait=gait,
+        actuators=actuators,
         source_text=text,
     )
     if gait is not None:
@@ -954,7 +959,7 @@ def _parse_orientation(t: _Table) -> OrientationSpec:
 
 # ---------------------------------------------------- objective, constraints
 def _parse_objective(t: _Table, legged: bool) -> ObjectiveSpec:
-    t.check_keys(("kind", "weight", "quadrature", "regularization"), " of [objective]")
+    t.check_keys(("kind", "weight", "quadrature", "regularization", "regeneration_efficiency"), " of [objective]")
     kind = t.string("kind", "effort", choices=OBJECTIVE_KINDS)
     weight = t.number("weight", 1.0, gt=0.0)
     # gait problems: forces and the trunk equation live at the samples, so the sample rule
@@ -963,11 +968,66 @@ def _parse_objective(t: _Table, legged: bool) -> ObjectiveSpec:
         t.fail("quadrature", f'= "{quadrature}" is not available with [gait] (the contact forces and the trunk '
                              'equation live at the samples): use "samples"')
     regularization = t.number("regularization", DEFAULT_REGULARIZATION, ge=0.0)
-    return ObjectiveSpec(kind, weight, quadrature, regularization)
+    regeneration = t.number("regeneration_efficiency", 0.0, ge=0.0)
+    if regeneration > 1.0:
+        t.fail("regeneration_efficiency", f"must be in [0, 1], got {regeneration!r}")
+    return ObjectiveSpec(kind, weight, quadrature, regularization, regeneration)
+
+
+def _parse_actuators(root: _Table, design: Design) -> tuple[Actuator, ...]:
+    """The ``[[actuators]]``: motor (a catalogue key), driven joints, gear ratio (fixed, or a design variable)."""
+    tables = root.tables("actuators")
+    if not tables:
+        return ()
+    catalogue = motor_catalogue()
+    actuators: list[Actuator] = []
+    driven: dict[str, str] = {}
+    for t in tables:
+        t.check_keys(("name", "joints", "motor", "gear_ratio", "lower", "upper"), " of an [[actuators]] entry")
+        name = t.string("name")
+        if any(a.name == name for a in actuators):
+            t.fail("name", f"'{name}' is used by another actuator (actuator names must be unique)")
+        joints = t.strings("joints")
+        if not joints:
+            t.fail("joints", "must list at least one joint")
+        for k, joint in enumerate(joints):
+            if joint not in design.joint_names:
+                t.fail(f"joints[{k}]", f": '{joint}' is not a joint of the design (joints: {list(design.joint_names)})")
+            if joint in driven:
+                t.fail(f"joints[{k}]", f": '{joint}' is already driven by actuator '{driven[joint]}'")
+            driven[joint] = name
+        motor = t.string("motor")
+        if motor not in catalogue:
+            close = difflib.get_close_matches(motor, list(catalogue), n=1)
+            hint = f"; did you mean '{close[0]}'?" if close else ""
+            t.fail("motor", f": unknown motor '{motor}' (catalogue codesign_nlp/data/motors.toml: "
+                            f"{', '.join(sorted(catalogue))}){hint}")
+        ratio = t.number("gear_ratio", gt=0.0)
+        lower, upper = t.number("lower", None, gt=0.0), t.number("upper", None, gt=0.0)
+        if (lower is None) != (upper is None):
+            t.fail("lower" if lower is None else "upper", "is required with the other bound (both or neither: "
+                                                          "a variable gear ratio needs lower and upper)")
+        if lower is not None and not lower <= ratio <= upper:
+            t.fail("gear_ratio", f"= {ratio} must lie in [lower, upper] = [{lower}, {upper}]")
+        actuators.append(Actuator(name, tuple(joints), catalogue[motor], ratio, lower, upper))
+    return tuple(actuators)
+
+
+def _check_objective_actuators(t: _Table, objective: ObjectiveSpec, actuators: Sequence[Actuator], design: Design,
+                               tasks: Sequence[TaskSpec], gait: GaitSpec | None) -> None:
+    """Refuse ``objective.kind = "joule"`` unless every joint of the chains has a motor."""
+    if objective.kind != "joule":
+        return
+    ends = [task.end_effector for task in tasks] if gait is None else list(gait.feet.values())
+    driven = {joint for a in actuators for joint in a.joints}
+    missing = [j for end in ends for j in design.chain(end) if j not in driven]
+    if missing:
+        t.fail("kind", f'= "joule" needs a motor on every joint of the chains ([[actuators]]); without one: '
+                       f"{sorted(set(missing))}")
 
 
 def _parse_constraints(t: _Table, design: Design) -> ConstraintsSpec:
-    t.check_keys(("joint_limits", "friction_coefficient"),
+    t.check_keys(("joint_limits", "friction_coefficient", "peak_torque"),
                  " of [constraints] (design bounds come from [[design_variables]])")
     mu = t.number("friction_coefficient", DEFAULT_FRICTION_COEFFICIENT, gt=0.0)
     limits_table = t.table("joint_limits")
@@ -979,7 +1039,7 @@ def _parse_constraints(t: _Table, design: Design) -> ConstraintsSpec:
         if not lower < upper:
             limits_table.fail(joint, f"must be [lower, upper] with lower < upper [rad], got [{lower}, {upper}]")
         limits[joint] = (lower, upper)
-    return ConstraintsSpec(types.MappingProxyType(limits), mu)
+    return ConstraintsSpec(types.MappingProxyType(limits), mu, t.boolean("peak_torque", True))
 
 
 def _check_initial_q_within_limits(

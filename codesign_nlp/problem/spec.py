@@ -32,6 +32,7 @@ import numpy as np
 import pinocchio as pin
 
 from codesign_nlp.exceptions import ProblemFileError
+from codesign_nlp.model.actuators import Actuator, ActuatorSet
 from codesign_nlp.model.bspline import ClampedBSpline
 from codesign_nlp.model.design import Design, Frame, design_from_pinocchio_model
 from codesign_nlp.model.design_rules import DesignRule, ModelInertiaRule, PointMassRodRule
@@ -98,7 +99,7 @@ DEFAULT_N_CONTROL = 25
 DEFAULT_TOLERANCE = 1e-4  # [m]
 DEFAULT_FRICTION_COEFFICIENT = 0.6  # [-] Coulomb mu of the friction pyramid (thesis eq. 3.2.18)
 IDENTITY_ROTATION = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
-OBJECTIVE_KINDS = ("effort",)
+OBJECTIVE_KINDS = ("effort", "joule")
 QUADRATURE_RULES = ("gauss", "samples")
 """``objective.quadrature``: Gauss-Legendre per knot span, or the thesis's sample sum (eq. 3.3.22)."""
 DEFAULT_REGULARIZATION = 1e-6  # [N^2 m^2 s^4 / rad^2], see ObjectiveSpec
@@ -604,10 +605,16 @@ class TaskSpec:
 # ================================================= objective, constraints
 @dataclass(frozen=True)
 class ObjectiveSpec:
-    """``[objective]``: ``weight * 1/2 int tau^T tau dt``, summed over the tasks, plus a regularisation.
+    """``[objective]``: ``weight * 1/2 int tau^T tau dt`` (or the Joule losses), summed over the tasks, plus a
+    regularisation.
 
     Attributes:
-        kind: ``"effort"`` (the only kind, :data:`OBJECTIVE_KINDS`).
+        kind: One of :data:`OBJECTIVE_KINDS`: ``"effort"`` (``1/2 int
+            tau^T tau dt``, eq. 3.1.3; with ``[[actuators]]`` the joint torques
+            include the reflected rotor inertia) or ``"joule"`` (the motors'
+            Joule losses ``int sum_j R_j (tau_j / (k_t,j N_j))^2 dt`` [J],
+            needs a motor on every joint of the chains;
+            :mod:`codesign_nlp.model.actuators`).
         weight: Positive factor [-].
         quadrature: How the integral is discretised (:data:`QUADRATURE_RULES`):
             ``"samples"`` is the thesis's ``1/2 Delta t sum_j tau_j^T tau_j``
@@ -620,12 +627,16 @@ class ObjectiveSpec:
             velocity and acceleration terms are summed as numbers], on the
             same quadrature; it keeps joints that do not move the tracked
             point still and is reported apart from the effort.
+        regeneration_efficiency: Share of negative electrical power recovered
+            in the reported electrical energy [-] (in [0, 1]; reported, not
+            optimised).
     """
 
     kind: str = "effort"
     weight: float = 1.0
     quadrature: str = "gauss"
     regularization: float = DEFAULT_REGULARIZATION
+    regeneration_efficiency: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -638,10 +649,13 @@ class ConstraintsSpec:
         friction_coefficient: Coulomb coefficient mu of the friction pyramid
             ``|f_x|, |f_y| <= mu f_z`` of the stance feet (gait problems,
             thesis eqs. 3.2.18 and 4.2.1) [-].
+        peak_torque: Impose ``|tau_j / N_j| <= peak_torque`` of the joint's
+            catalogue motor at every effort point (joints with an actuator).
     """
 
     joint_limits: Mapping[str, tuple[float, float]] = field(default_factory=_empty_mapping)
     friction_coefficient: float = DEFAULT_FRICTION_COEFFICIENT
+    peak_torque: bool = True
 
 
 @dataclass(frozen=True)
@@ -699,6 +713,7 @@ class Problem:
         constraints: Extra constraints.
         gait: The prescribed gait of a legged floating-base problem (None
             otherwise; then ``tasks`` is empty).
+        actuators: The ``[[actuators]]`` (motors and gear ratios), may be empty.
         source_text: The problem file's text as read (what ``result.json``
             embeds, so that a result folder is self-contained).
     """
@@ -714,6 +729,7 @@ class Problem:
     objective: ObjectiveSpec = ObjectiveSpec()
     constraints: ConstraintsSpec = ConstraintsSpec()
     gait: GaitSpec | None = None
+    actuators: tuple[Actuator, ...] = ()
     source_text: str = field(default="", repr=False, compare=False)
     _gaits: dict = field(default_factory=dict, init=False, repr=False, compare=False)  # feet -> built Gait
 
@@ -771,3 +787,13 @@ class Problem:
         """
         design = self.build_design() if design is None else design
         return DesignParametrization(design, self.design_variables)
+
+    def build_actuators(self, offset: int, design: Design | None = None) -> ActuatorSet:
+        """The :class:`~codesign_nlp.model.actuators.ActuatorSet` of the actuators.
+
+        Args:
+            offset: Index in x of the first gear-ratio variable.
+            design: Initial design (default :meth:`build_design`).
+        """
+        design = self.build_design() if design is None else design
+        return ActuatorSet(design.joint_names, self.actuators, offset)

@@ -278,7 +278,7 @@ def finite_difference_jacobian(nlp, relative_step: float = _FD_RELATIVE_STEP):
     the NLP's residual) otherwise: legged robots, the Gauss rule, the
     regularisation rows.
     """
-    if _fixed_base_without_contacts(nlp) and _residual_is_sampled_torques(nlp):
+    if _fixed_base_without_contacts(nlp) and _residual_is_sampled_torques(nlp) and not nlp.has_actuators:
         return FiniteDifferenceJacobian(nlp, relative_step)
     return GenericFiniteDifferenceJacobian(nlp, relative_step)
 
@@ -426,6 +426,9 @@ class AutomaticDifferentiationJacobian(_CachedProvider):
     """
 
     def __init__(self, nlp):
+        if nlp.has_actuators:
+            raise SolverError("automatic differentiation (ipopt-ad) does not model [[actuators]] (armature, gear "
+                              "ratios, Joule rows): use the analytic solver (ipopt) or ipopt-fd")
         super().__init__(nlp)
         start = time.perf_counter()
         x, r = residual_expression(nlp)
