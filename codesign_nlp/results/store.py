@@ -45,6 +45,7 @@ import pinocchio
 
 from codesign_nlp.exceptions import CodesignError, ProblemFileError
 from codesign_nlp.io import fsync_directory, json_text, npz_bytes, write_bytes_durably
+from codesign_nlp.model.actuators import ActuatorSet
 from codesign_nlp.model.design import Design
 from codesign_nlp.model.design_rules import DesignRule
 from codesign_nlp.problem.load import Problem, load_problem, load_problem_text, read_problem_text
@@ -388,6 +389,27 @@ class LoadedResult:
         """The planner's effort of a design from ``result.json`` [N^2 m^2 s], None if absent."""
         value = self.record.get(_RECORD_KEYS[label][0])
         return value if isinstance(value, (int, float)) else None
+
+    def actuator_set(self) -> ActuatorSet:
+        """The problem's actuators, the gear-ratio block after the frame design variables (as in the NLP)."""
+        design = self.problem.build_design()
+        return self.problem.build_actuators(len(self.problem.build_parametrization(design).names), design)
+
+    def joint_gear_ratios(self, label: str) -> dict[str, float]:
+        """Joint -> gear ratio N of one design [-] (joints with a motor; empty without ``[[actuators]]``)."""
+        if not self.problem.actuators:
+            return {}
+        actuators = self.actuator_set()
+        ratios = actuators.ratios(self.array("x" if label == "optimised" else "x_initial"))
+        return {j: float(n) for j, n, m in zip(actuators.joint_names, ratios, actuators.has_motor) if m}
+
+    def armature(self, label: str) -> dict[str, float]:
+        """Joint -> reflected rotor inertia ``N^2 J_m`` of one design [kg m^2] (MuJoCo joint armature)."""
+        if not self.problem.actuators:
+            return {}
+        actuators = self.actuator_set()
+        inertia = dict(zip(actuators.joint_names, actuators.rotor_inertia))
+        return {j: n**2 * inertia[j] for j, n in self.joint_gear_ratios(label).items()}
 
     def recorded_leg_lengths(self, label: str) -> dict | None:
         """Leg -> link -> length [m] of a design from ``result.json`` (legged results), or None."""

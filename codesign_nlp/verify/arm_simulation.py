@@ -188,6 +188,7 @@ def simulate_task(
     controller: Controller | None = None,
     *,
     min_trunk_height: float | None = None,
+    armature: Mapping[str, float] | None = None,
 ) -> SimulationResult:
     """Replay a task plan on the fixed-base MuJoCo model of a design.
 
@@ -202,6 +203,7 @@ def simulate_task(
         controller: The controller (default :class:`ComputedTorqueController()`).
         min_trunk_height: Fall threshold [m] (:func:`~codesign_nlp.verify.probes.trunk_fell`;
             None: never falls).
+        armature: joint -> reflected rotor inertia ``N^2 J_m`` [kg m^2] (None: none).
 
     Returns:
         The :class:`SimulationResult`.
@@ -229,7 +231,7 @@ def simulate_task(
     if not axes or any(a not in (0, 1, 2) for a in axes):
         raise InputShapeError(f"tracked_axes must be a non-empty subset of (0, 1, 2), got {task.tracked_axes}")
 
-    model = build_mujoco_model(design, joint_inertias, gravity=gravity, settings=settings)
+    model = build_mujoco_model(design, joint_inertias, gravity=gravity, settings=settings, armature=armature)
     grid = StepGrid.spanning(plan.times[0], plan.times[-1], settings.timestep)
     model.opt.timestep = grid.timestep
     data = mujoco.MjData(model)
@@ -271,6 +273,8 @@ def simulate_task(
         tau_plan=tau_plan,
         tau_feedforward=tau_feedforward[:, columns],
         tau_at_samples=tau_at_samples,
+        tau_planned_at_samples=np.asarray(plan.tau, dtype=float),
+        sample_step=sample_step,
         end_effector=end_effector,
         end_effector_positions=ee,
         sample_times=plan.times.copy(),
@@ -352,6 +356,7 @@ def simulate_result_task(loaded: LoadedResult, task: TaskSpec, label: str, optio
         return simulate_task(
             design, loaded.rule.joint_inertias(design), loaded.problem.gravity, plan, options.settings,
             options.controller, min_trunk_height=options.thresholds.min_trunk_height,
+            armature=loaded.armature(label),
         )
     except InputShapeError as error:
         raise CodesignError(f"{loaded.solution_file}: task '{task.name}', {label} design: {error}") from None

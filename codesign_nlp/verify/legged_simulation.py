@@ -115,11 +115,13 @@ def legged_mujoco_model(
     gravity: Sequence[float],
     settings: MujocoSettings,
     foot_radius: float = DEFAULT_FOOT_RADIUS,
+    armature: Mapping[str, float] | None = None,
 ) -> mujoco.MjModel:
-    """Floating-base model with foot spheres and the floor at ``z = -foot_radius``."""
+    """Floating-base model with foot spheres and the floor at ``z = -foot_radius`` (joint armature
+    ``N^2 J_m`` [kg m^2] where given)."""
     spec = build_mujoco_spec(
         design, joint_inertias, floating_base=True, base_inertia=base_inertia, gravity=gravity,
-        settings=settings, foot_radius=foot_radius, floor=True, name="codesign_legged",
+        settings=settings, foot_radius=foot_radius, floor=True, name="codesign_legged", armature=armature,
     )
     spec.geom("floor").pos = [0.0, 0.0, -float(foot_radius)]
     return compile_spec(spec, design, floating_base=True)
@@ -197,6 +199,7 @@ def simulate_legged_plan(
     *,
     foot_radius: float = DEFAULT_FOOT_RADIUS,
     duration: float | None = None,
+    armature: Mapping[str, float] | None = None,
 ) -> LeggedSimulationResult:
     """Walk a legged plan in MuJoCo under a controller.
 
@@ -210,6 +213,7 @@ def simulate_legged_plan(
         thresholds: Fall criteria, default :class:`LeggedThresholds()`.
         foot_radius: Contact sphere radius [m].
         duration: Simulate only ``[0, duration]`` (default: the whole plan).
+        armature: joint -> reflected rotor inertia ``N^2 J_m`` [kg m^2] (None: none).
 
     Returns:
         The :class:`LeggedSimulationResult`.
@@ -224,7 +228,7 @@ def simulate_legged_plan(
     times = plan.times
     sample_step = plan.sample_step
     t_end = times[-1] if duration is None else min(float(duration), times[-1])
-    model = legged_mujoco_model(design, joint_inertias, base_inertia, gravity, settings, foot_radius)
+    model = legged_mujoco_model(design, joint_inertias, base_inertia, gravity, settings, foot_radius, armature)
     grid = StepGrid.spanning(times[0], t_end, settings.timestep)
     model.opt.timestep = grid.timestep
     data = mujoco.MjData(model)
@@ -279,6 +283,8 @@ def simulate_legged_plan(
         tau=log.tau,
         tau_plan=reference.tau,
         tau_at_samples=law.tau,
+        tau_planned_at_samples=np.asarray(samples.tau, dtype=float),
+        sample_step=sample_step,
         trunk_position=trunk.positions,
         trunk_position_plan=trunk_plan,
         foot_positions=feet_at,
@@ -326,7 +332,7 @@ def simulate_result_design(
         simulation = simulate_legged_plan(
             design, loaded.rule.joint_inertias(design), loaded.rule.base_body_inertia(design), loaded.problem.gravity,
             plan, options.settings, options.controller, options.thresholds,
-            foot_radius=options.foot_radius, duration=options.duration,
+            foot_radius=options.foot_radius, duration=options.duration, armature=loaded.armature(label),
         )
     except InputShapeError as error:
         raise CodesignError(f"{loaded.solution_file}: {label} design: {error}") from None

@@ -19,6 +19,7 @@ __all__ = [
     "rms",
     "row_rms",
     "sampled_effort",
+    "sampled_joule_energy",
 ]
 
 
@@ -34,6 +35,21 @@ def sampled_effort(tau: np.ndarray, sample_step: float) -> float:
     """
     tau = np.asarray(tau, dtype=float)
     return 0.5 * float(sample_step) * float(np.sum(tau * tau))
+
+
+def sampled_joule_energy(tau: np.ndarray, sample_step: float, ratios: np.ndarray, resistance: np.ndarray,
+                         torque_constant: np.ndarray) -> float:
+    """The motors' Joule losses ``h sum_j sum_i R_i (tau_ji / (k_t,i N_i))^2`` [J] (the planner's
+    ``objective.kind = "joule"`` on the sample rule, :mod:`codesign_nlp.model.actuators`).
+
+    Args:
+        tau: (N, n) joint torques at the samples [N m].
+        sample_step: h [s].
+        ratios, resistance, torque_constant: (n,) gear ratio N [-], R [Ohm],
+            k_t [N m/A] of every column (R = 0 for a joint without a motor).
+    """
+    current = np.asarray(tau, dtype=float) / (np.asarray(torque_constant) * np.asarray(ratios))
+    return float(sample_step) * float(np.sum(np.asarray(resistance) * current * current))
 
 
 def relative_difference(value: float, reference: float) -> float:

@@ -259,8 +259,9 @@ def _configure(spec: mujoco.MjSpec, name: str, gravity: Sequence[float], setting
     option.gravity = np.asarray(gravity, dtype=float)
 
 
-def _add_hinge(body: mujoco.MjsBody, name: str) -> None:
-    """Undamped, unlimited hinge about the body's z axis at its origin."""
+def _add_hinge(body: mujoco.MjsBody, name: str, armature: float = 0.0) -> None:
+    """Undamped, unlimited hinge about the body's z axis at its origin, with a rotor inertia ``armature``
+    [kg m^2] (the reflected ``N^2 J_m`` of a geared motor, :mod:`codesign_nlp.model.actuators`)."""
     joint = body.add_joint(
         name=name,
         type=mujoco.mjtJoint.mjJNT_HINGE,
@@ -268,7 +269,7 @@ def _add_hinge(body: mujoco.MjsBody, name: str) -> None:
         axis=[0.0, 0.0, 1.0],
         ref=0.0,
         limited=mujoco.mjtLimited.mjLIMITED_FALSE,
-        armature=0.0,
+        armature=float(armature),
         frictionloss=0.0,
     )
     joint.damping = np.zeros_like(joint.damping)  # polynomial coefficients in MuJoCo 4
@@ -339,6 +340,7 @@ def build_mujoco_spec(
     foot_radius: float = 0.02,
     floor: bool = False,
     name: str = "codesign_design",
+    armature: Mapping[str, float] | None = None,
 ) -> mujoco.MjSpec:
     """MuJoCo spec of a design (same dynamics as :meth:`Design.to_model`).
 
@@ -358,6 +360,8 @@ def build_mujoco_spec(
             end-effector of a floating-base design (0: no spheres).
         floor: Add the plane ``z = 0`` (world frame) as ground.
         name: Model name.
+        armature: joint name -> rotor inertia reflected through its gear,
+            ``N^2 J_m`` [kg m^2] (missing joints: 0).
 
     Returns:
         An uncompiled spec; ``spec.compile()`` gives the model and
@@ -387,7 +391,7 @@ def build_mujoco_spec(
         T = relative_placement(design, joint)
         parent = bodies[_body_name(design, design.parent_joint(joint))]
         body = parent.add_body(name=joint, pos=T[:3, 3], quat=_quat_wxyz(T[:3, :3]))
-        _add_hinge(body, joint)
+        _add_hinge(body, joint, (armature or {}).get(joint, 0.0))
         _set_inertial(body, joint_inertias.get(joint, pin.Inertia.Zero()), settings, joint)
         _add_visual_capsule(parent, np.zeros(3), T[:3, 3], settings.visual_radius)
         bodies[joint] = body

@@ -32,7 +32,7 @@ from codesign_nlp.io import write_json_atomic
 from codesign_nlp.results.store import DESIGN_LABELS, LoadedResult, load_result
 from codesign_nlp.verify.arm_simulation import ArmVerification, SimulationResult, simulate_result_task
 from codesign_nlp.verify.legged_simulation import LeggedSimulationResult, LeggedVerification, simulate_result_design
-from codesign_nlp.verify.metrics import finite_or_none, relative_change, relative_difference
+from codesign_nlp.verify.metrics import finite_or_none, relative_change, relative_difference, sampled_joule_energy
 from codesign_nlp.verify.mujoco_model import MujocoSettings
 from codesign_nlp.verify.render import render_all
 from codesign_nlp.verify.thresholds import LeggedThresholds, VerificationThresholds
@@ -62,6 +62,36 @@ def _header(loaded: LoadedResult, settings: MujocoSettings) -> dict:
             "sha256_matches": loaded.sha256_matches,
         },
         "simulator": {"mujoco": mujoco.__version__, "timestep_s": settings.timestep, "integrator": settings.integrator},
+    }
+
+
+# ================================================================= actuators
+def _joule_energies(loaded: LoadedResult, label: str, simulations) -> dict:
+    """Gear ratios, armature and the motors' planned and simulated Joule losses of one design [J] on the
+    sample rule (the simulated from the control law at the samples; empty without ``[[actuators]]``)."""
+    if not loaded.problem.actuators:
+        return {}
+    actuators = loaded.actuator_set()
+    ratios = loaded.joint_gear_ratios(label)
+    index = {joint: i for i, joint in enumerate(actuators.joint_names)}
+    planned, simulated = 0.0, 0.0
+    for simulation in simulations:
+        columns = [index[joint] for joint in simulation.joint_names]
+        data = (
+            np.array([ratios.get(joint, 1.0) for joint in simulation.joint_names]),
+            actuators.resistance[columns], actuators.torque_constant[columns],
+        )
+        done = np.all(np.isfinite(simulation.tau_at_samples), axis=1)
+        planned += sampled_joule_energy(simulation.tau_planned_at_samples[done], simulation.sample_step, *data)
+        simulated = simulated + (
+            sampled_joule_energy(simulation.tau_at_samples, simulation.sample_step, *data) if done.all() else np.nan
+        )
+    return {
+        "gear_ratios": ratios,
+        "armature_kg_m2": loaded.armature(label),
+        "planned_joule_energy_j": planned,
+        "simulated_joule_energy_j": finite_or_none(simulated),
+        "joule_relative_difference": relative_change(finite_or_none(simulated), planned),
     }
 
 
@@ -118,6 +148,7 @@ def _verify_arm(loaded: LoadedResult, options: ArmVerification, render: bool) ->
             "effort_relative_difference": finite_or_none(relative_difference(simulated, planned)),
             "planner_reported_effort": loaded.reported_effort(label),
             "passed": all(t["passed"] for t in tasks.values()),
+            **_joule_energies(loaded, label, [simulations[(label, t.name)] for t in tasks_of_problem]),
         }
     rendered = {"requested": bool(render), "files": [], "skipped": None}
     if render:
@@ -211,6 +242,7 @@ def _verify_legged(loaded: LoadedResult, options: LeggedVerification, render: bo
         designs[label] = _design_entry(
             simulation, loaded.reported_effort(label), loaded.recorded_leg_lengths(label), options.thresholds
         )
+        designs[label].update(_joule_energies(loaded, label, [simulation]))
         height = designs[label]["initial_foot_height_max_m"]
         if height is None or height > _INITIAL_FOOT_TOLERANCE:
             warnings.append(

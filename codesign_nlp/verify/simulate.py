@@ -175,6 +175,8 @@ class ReplayResult:
         tau: (K, n) applied torques [N m].
         tau_plan: (K, n) planner's torques at the step midpoints (interpolated).
         tau_at_samples: (N, n) the control law at the plan's sample times [N m].
+        tau_planned_at_samples: (N, n) the planner's torques at its samples [N m].
+        sample_step: The plan's sample step Delta t [s].
         planned_effort: Planner's sampled effort of the planned torques [N^2 m^2 s].
         planned_effort_integral: Midpoint-rule integral of the plan over the
             steps [N^2 m^2 s].
@@ -199,6 +201,8 @@ class ReplayResult:
     tau: np.ndarray = field(repr=False)
     tau_plan: np.ndarray = field(repr=False)
     tau_at_samples: np.ndarray = field(repr=False)
+    tau_planned_at_samples: np.ndarray = field(repr=False)
+    sample_step: float
     planned_effort: float
     planned_effort_integral: float
     simulated_effort: float
