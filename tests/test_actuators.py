@@ -83,18 +83,21 @@ def test_residual_jacobian_matches_finite_differences(arm):
     assert np.abs(J.toarray() - numeric).max() <= 1e-6 * max(1.0, np.abs(numeric).max())
 
 
-def test_peak_torque_rows_and_jacobian_match_finite_differences(arm):
-    """The peak rows are tau / N and their Jacobian (all columns) matches central differences."""
+def test_limit_rows_and_jacobian_match_finite_differences(arm):
+    """The limit rows are tau / N then N dq, and their Jacobian (all columns) matches central differences."""
     x = _point(arm, 1)
     g = arm.constraints(x)
     rows = slice(arm.n_kinematic_rows, None)
     N = np.array([x[2], x[3]])
     motor = np.concatenate([arm.evaluate(x).torques[k] / N for k in range(len(arm.tasks))]).ravel()
-    np.testing.assert_allclose(g[rows], motor, rtol=1e-12)
+    speed = np.concatenate([N * arm.effort_motion(x, t)[1] for t in arm.tasks]).ravel()
+    np.testing.assert_allclose(g[rows], np.concatenate([motor, speed]), rtol=1e-12)
     numeric = central_difference(lambda y: arm.constraints(y)[rows], x, step=1e-6)
     analytic = arm.constraint_jacobian(x).toarray()[rows]
     assert np.abs(analytic - numeric).max() <= 1e-6 * max(1.0, np.abs(numeric).max())
     np.testing.assert_allclose(arm.constraint_upper[rows][:2], [1.69, 4.38])
+    np.testing.assert_allclose(arm.constraint_upper[rows][motor.size : motor.size + 2], [586.4, 340.3])
+    assert arm.constraint_names[arm.n_kinematic_rows + motor.size].startswith("motor_speed[")
 
 
 def test_joule_objective_is_the_copper_loss_of_armature_torques(arm, tmp_path):
@@ -205,7 +208,7 @@ def test_legged_values_without_derivatives_equal_the_evaluation(legs):
     r, h, peak = nlp.torque_values(y)
     e = nlp.evaluate(y)
     np.testing.assert_allclose(r, e.residual, rtol=1e-12, atol=1e-12)
-    np.testing.assert_allclose(peak, e.peak, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(peak, e.limits, rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(h[0], e.trunk[0], rtol=1e-12, atol=1e-10)
 
 

@@ -328,3 +328,22 @@ def test_invalid_arguments_raise():
         MujocoSettings(timestep=0.0)
     with pytest.raises(InputShapeError, match="gravity"):
         build_mujoco_spec(design, gravity=(0.0, -9.81))
+
+
+def test_armature_adds_the_reflected_rotor_inertia_to_the_joint_diagonal():
+    """Joint armature N^2 J_m enters MuJoCo's inverse dynamics as armature * ddq on that joint only."""
+    rng = np.random.default_rng(11)
+    design = random_design(rng, 3)
+    inertias = {name: random_physical_inertia(rng) for name in design.joint_names}
+    armature = {design.joint_names[1]: 0.25}
+    plain = build_mujoco_model(design, inertias)
+    geared = build_mujoco_model(design, inertias, armature=armature)
+    np.testing.assert_allclose(geared.dof_armature, [0.0, 0.25, 0.0])
+    q, v, a = rng.normal(size=3), rng.normal(size=3), rng.normal(size=3)
+    out = []
+    for model in (plain, geared):
+        data = mujoco.MjData(model)
+        data.qpos[:], data.qvel[:], data.qacc[:] = q, v, a
+        mujoco.mj_inverse(model, data)
+        out.append(data.qfrc_inverse.copy())
+    np.testing.assert_allclose(out[1] - out[0], [0.0, 0.25 * a[1], 0.0], atol=1e-10)

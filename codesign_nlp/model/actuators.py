@@ -136,9 +136,9 @@ class ActuatorSet:
         names: Names of the gear-ratio variables, in x order.
         lower, upper, initial: Their bounds and initial values [-].
         has_motor: (n_joints,) True where a joint has a motor.
-        resistance, torque_constant, rotor_inertia, peak_torque: (n_joints,)
-            motor data (resistance 0, torque constant 1, inertia 0, peak inf
-            where a joint has none).
+        resistance, torque_constant, rotor_inertia, peak_torque, no_load_speed:
+            (n_joints,) motor data (resistance 0, torque constant 1, inertia
+            0, peak torque and speed inf where a joint has none).
         variable: (n_joints,) index of the joint's gear variable in the block,
             or -1 (fixed ratio or no motor).
         fixed_ratio: (n_joints,) the fixed ratio (1 where none).
@@ -155,6 +155,7 @@ class ActuatorSet:
         self.torque_constant = np.ones(n)
         self.rotor_inertia = np.zeros(n)
         self.peak_torque = np.full(n, np.inf)
+        self.no_load_speed = np.full(n, np.inf)
         self.variable = np.full(n, -1, dtype=np.int64)
         self.fixed_ratio = np.ones(n)
         self.joint_actuator: dict[str, str] = {}
@@ -174,6 +175,7 @@ class ActuatorSet:
                 self.torque_constant[j] = actuator.motor.torque_constant
                 self.rotor_inertia[j] = actuator.motor.rotor_inertia
                 self.peak_torque[j] = actuator.motor.peak_torque
+                self.no_load_speed[j] = actuator.motor.no_load_speed
                 self.variable[j] = g
                 self.fixed_ratio[j] = actuator.gear_ratio
                 self.joint_actuator[joint] = actuator.name

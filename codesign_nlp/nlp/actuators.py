@@ -21,9 +21,12 @@ those of ``ID``: frame design ``S``, control points ``D``, stance forces
     dr_qi/dN_i    = sqrt(w w_q) (f_i'(N_i) tau_qi + f_i 2 N_i J_m,i ddq_qi)
 
 (a gear variable shared by several joints sums their columns). The
-peak-torque rows ``tau_qi / N_i`` (the motor torque, bounded by the
-catalogue's ``peak_torque``) are the same transform with ``f = 1/N`` and unit
-scale.
+limit rows are constraints: first the peak-torque rows ``tau_qi / N_i`` (the
+motor torque, bounded by the catalogue's ``peak_torque``; the same transform
+with ``f = 1/N`` and unit scale), then the motor-speed rows ``N_i dq_qi``
+(bounded by the catalogue's ``no_load_speed``: the voltage limit at zero
+torque, the torque-speed line below it is not imposed), with
+``d/dc_m,i = N_i B1_qm`` and ``d/dN_i = dq_qi``.
 """
 
 from __future__ import annotations
@@ -93,12 +96,13 @@ class ActuatorRows:
         n_design: Size of the whole design block (frame and gear variables).
         n_variables: Size of x.
         peak_torque: Build the peak-torque rows.
+        motor_speed: Build the motor-speed rows.
         regeneration: ``objective.regeneration_efficiency`` (reported energy).
     """
 
     def __init__(self, actuators: ActuatorSet, kind: str, tasks: Sequence[ChainTranscription],
                  windows: Sequence[tuple[np.ndarray, int]], n_design: int, n_variables: int, peak_torque: bool,
-                 regeneration: float = 0.0):
+                 motor_speed: bool = False, regeneration: float = 0.0):
         self.set = actuators
         self.kind = kind
         self.factor = OBJECTIVE_FACTORS[kind]
@@ -106,43 +110,71 @@ class ActuatorRows:
         self.tasks = list(tasks)
         self.n_gear = actuators.n_variables
         self.has_peak_rows = bool(peak_torque and actuators.has_motor.any())
-        self.peak_pattern = None
-        self.peak_lower = np.zeros(0)
-        self.peak_upper = np.zeros(0)
-        self.peak_names: list[str] = []
-        if self.has_peak_rows:
-            self._build_peak_pattern(windows, n_design, n_variables)
+        self.has_speed_rows = bool(motor_speed and actuators.has_motor.any())
+        self.has_limit_rows = self.has_peak_rows or self.has_speed_rows
+        self.limit_pattern = None
+        self.limit_lower = np.zeros(0)
+        self.limit_upper = np.zeros(0)
+        self.limit_names: list[str] = []
+        if self.has_limit_rows:
+            self._build_limit_pattern(windows, n_design, n_variables)
 
-    def _build_peak_pattern(self, windows, n_design: int, n_variables: int) -> None:
-        """Rows (chain, effort point, joint); columns as the torque residual's (design, motion window, forces)."""
-        n_rows = sum(t.n_effort_points * t.n_joints for t in self.tasks)
+    def _build_limit_pattern(self, windows, n_design: int, n_variables: int) -> None:
+        """Peak rows (chain, effort point, joint) with the torque residual's columns (design, motion window,
+        forces), then speed rows with the gear columns and their joint's control points."""
+        n_block = sum(t.n_effort_points * t.n_joints for t in self.tasks)
+        n_rows = n_block * (int(self.has_peak_rows) + int(self.has_speed_rows))
         pattern = FixedPattern(n_rows, n_variables)
-        row0 = 0
         lower, upper = [], []
-        for task, (start, p1) in zip(self.tasks, windows):
-            M, n = task.n_effort_points, task.n_joints
-            rows = row0 + np.arange(M * n).reshape(M, n)
-            m_idx = start[:, None] + np.arange(p1)[None, :]
-            motion_cols = task.offset + m_idx[:, :, None] * n + np.arange(n)[None, None, :]
-            pattern.add(rows[:, :, None], np.arange(n_design)[None, None, :])
-            pattern.add(rows[:, :, None, None], motion_cols[:, None, :, :])
-            if task.has_contact:
-                force_cols = task.force_offset + np.arange(task.n_forces).reshape(-1, 3)
-                pattern.add(rows[task.stance_samples][:, :, None], force_cols[:, None, :])
-            peak = self.set.peak_torque[list(task.joint_indices)]
-            lower.append(np.tile(-peak, M))
-            upper.append(np.tile(peak, M))
-            self.peak_names += [f"peak_torque[{task.label}][{q}].{joint}" for q in range(M) for joint in task.chain]
-            row0 += M * n
+        gear_cols = np.arange(n_design - self.n_gear, n_design)
+        for kind, limit in (("peak_torque", self.set.peak_torque), ("motor_speed", self.set.no_load_speed)):
+            if not (self.has_peak_rows if kind == "peak_torque" else self.has_speed_rows):
+                continue
+            row0 = len(self.limit_names)
+            for task, (start, p1) in zip(self.tasks, windows):
+                M, n = task.n_effort_points, task.n_joints
+                rows = row0 + np.arange(M * n).reshape(M, n)
+                m_idx = start[:, None] + np.arange(p1)[None, :]
+                motion_cols = task.offset + m_idx[:, :, None] * n + np.arange(n)[None, None, :]  # (M, p1, n)
+                if kind == "peak_torque":
+                    pattern.add(rows[:, :, None], np.arange(n_design)[None, None, :])
+                    pattern.add(rows[:, :, None, None], motion_cols[:, None, :, :])
+                    if task.has_contact:
+                        force_cols = task.force_offset + np.arange(task.n_forces).reshape(-1, 3)
+                        pattern.add(rows[task.stance_samples][:, :, None], force_cols[:, None, :])
+                else:
+                    pattern.add(rows[:, :, None], gear_cols[None, None, :])
+                    pattern.add(rows[:, :, None], motion_cols.transpose(0, 2, 1))  # (M, n, p1)
+                bound = limit[list(task.joint_indices)]
+                lower.append(np.tile(-bound, M))
+                upper.append(np.tile(bound, M))
+                self.limit_names += [f"{kind}[{task.label}][{q}].{joint}" for q in range(M) for joint in task.chain]
+                row0 += M * n
         pattern.finish()
-        self.peak_pattern = pattern
-        self.peak_lower = np.concatenate(lower)
-        self.peak_upper = np.concatenate(upper)
+        self.limit_pattern = pattern
+        self.limit_lower = np.concatenate(lower)
+        self.limit_upper = np.concatenate(upper)
 
     @property
-    def n_peak_rows(self) -> int:
-        """Peak-torque rows (0 without them)."""
-        return self.peak_lower.size
+    def n_limit_rows(self) -> int:
+        """Peak-torque and motor-speed rows (0 without them)."""
+        return self.limit_lower.size
+
+    def motor_speeds(self, x: np.ndarray, task: ChainTranscription, dq: np.ndarray) -> np.ndarray:
+        """(M, n) motor speeds ``N dq`` [rad/s]."""
+        return self.chain_ratios(x, task) * dq
+
+    def speed_rows(self, x: np.ndarray, task: ChainTranscription, dq: np.ndarray,
+                   basis1: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Motor-speed rows ``N dq`` (M, n), their control-point block (M, n, p1) ``N_i B1`` and gear block
+        (M, n, n_gear) ``dq`` at the joint's variable."""
+        joints = np.asarray(task.joint_indices)
+        ratio = self.chain_ratios(x, task)
+        gear = np.zeros(dq.shape + (self.n_gear,))
+        variable = self.set.variable[joints]
+        for i in np.flatnonzero(variable >= 0):
+            gear[:, i, variable[i]] = dq[:, i]
+        return ratio * dq, ratio[None, :, None] * basis1[:, None, :], gear
 
     # ------------------------------------------------------------ values
     def chain_ratios(self, x: np.ndarray, task: ChainTranscription) -> np.ndarray:

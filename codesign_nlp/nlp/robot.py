@@ -99,7 +99,8 @@ __all__ = [
 
 _ACTUATOR_METRICS = (
     "objective_kind", "gear_ratios", "armature_kg_m2", "joule_energy_j", "positive_work_j", "electrical_energy_j",
-    "torque_effort", "peak_motor_torque_nm", "peak_torque_ratio_max",
+    "torque_effort", "peak_motor_torque_nm", "peak_torque_ratio_max", "peak_motor_speed_rad_s",
+    "motor_speed_ratio_max",
 )
 
 
@@ -116,9 +117,10 @@ class Evaluation:
         torques: Per chain, (M, n) joint torques at its effort points [N m]
             (the samples unless ``objective.quadrature = "gauss"``; with
             actuators the reflected rotor inertia included).
-        peak: (n_peak,) motor torques ``tau / N`` of the peak-torque rows [N m]
+        limits: (n_limit,) the actuator limit rows: motor torques ``tau / N``
+            [N m] of the peak-torque rows, then motor speeds ``N dq`` [rad/s]
             (empty without them).
-        peak_jacobian: Sparse ``d peak / dx``, or None.
+        limits_jacobian: Sparse ``d limits / dx``, or None.
     """
 
     residual: np.ndarray
@@ -126,8 +128,8 @@ class Evaluation:
     trunk: tuple[np.ndarray, ...]
     trunk_jacobians: tuple[sp.csc_matrix, ...]
     torques: tuple[np.ndarray, ...]
-    peak: np.ndarray
-    peak_jacobian: sp.csc_matrix | None
+    limits: np.ndarray
+    limits_jacobian: sp.csc_matrix | None
 
 
 @dataclass(frozen=True)
@@ -158,6 +160,7 @@ class _ChainTerms:
     trunk_blocks: list  # d F_0 / d control points, d F_0 / d forces
     gear: np.ndarray | None = None  # (N, n, n_gear) d rows / d gear ratios (with actuators)
     peak: object | None = None  # JointRows of the peak-torque rows (with actuators)
+    speed: tuple | None = None  # motor-speed rows, their motion and gear blocks (with actuators)
 
 
 class _ConstraintHessian(ca.Callback):
@@ -237,7 +240,8 @@ class CodesignNLP:
         self.has_actuators = bool(problem.actuators)
         self.actuators = ActuatorRows(
             self.actuator_set, problem.objective.kind, self.tasks, self._effort_windows, self.n_design,
-            self.n_variables, problem.constraints.peak_torque, problem.objective.regeneration_efficiency,
+            self.n_variables, problem.constraints.peak_torque, problem.constraints.motor_speed,
+            problem.objective.regeneration_efficiency,
         ) if self.has_actuators else None
         self.trunk_equations = [
             TrunkEquation(s, [self.tasks[k] for k in s.chains], self.n_frame_design, self.n_variables,
@@ -612,7 +616,7 @@ class CodesignNLP:
         d_motion = np.zeros((N, n, p1, n))
         for d in range(3):
             d_motion += motion_tau[d][:, :, None, :] * basis[d][:, None, :, None]
-        gear, peak = None, None
+        gear, peak, speed = None, None, None
         if self.actuators is None:
             tau, rows = out.tau, scale[:, :, 0] * out.tau
             force_block = None if tip is None else (scale * (out.tip_jacobian @ tip.d_force))[task.stance_samples]
@@ -623,6 +627,8 @@ class CodesignNLP:
             objective = self.actuators.rows(x, task, *blocks, peak=False)
             if self.actuators.has_peak_rows:
                 peak = self.actuators.rows(x, task, *blocks, peak=True)
+            if self.actuators.has_speed_rows:
+                speed = self.actuators.speed_rows(x, task, dq, basis[1])
             tau = self.actuators.joint_torques(x, task, out.tau, ddq)
             rows, s_tau, d_motion, force_block, gear = (
                 objective.rows, objective.eta, objective.motion, objective.force, objective.gear)
@@ -650,7 +656,7 @@ class CodesignNLP:
                 trunk_blocks.append((baseJ @ tip.d_force)[task.stance_samples])
         return _ChainTerms(
             self._chain_inputs(x, terms, k), tau, rows, scale, s_tau, d_motion, force_block,
-            out.base_wrench, s_base, trunk_blocks, gear, peak,
+            out.base_wrench, s_base, trunk_blocks, gear, peak, speed,
         )
 
     def _assemble(self, x: np.ndarray, terms: _DesignTerms, chains: Sequence[_ChainTerms]) -> Evaluation:
@@ -660,7 +666,7 @@ class CodesignNLP:
         trunk_h = list(terms.trunk_h)
         trunk_s = list(terms.trunk_s)
         trunk_values = [[] for _ in self.trunk_equations]
-        peak_values = []
+        limit_values = []
         for task, c in zip(self.tasks, chains):
             design_block = c.s_tau @ eta_jac
             if c.gear is not None:
@@ -669,9 +675,12 @@ class CodesignNLP:
             if c.force_block is not None:
                 values.append(c.force_block)
             if c.peak is not None:
-                peak_values += [np.concatenate([c.peak.eta @ eta_jac, c.peak.gear], axis=2), c.peak.motion]
+                limit_values += [np.concatenate([c.peak.eta @ eta_jac, c.peak.gear], axis=2), c.peak.motion]
                 if c.peak.force is not None:
-                    peak_values.append(c.peak.force)
+                    limit_values.append(c.peak.force)
+        for c in chains:
+            if c.speed is not None:
+                limit_values += [c.speed[2], c.speed[1]]
             t = self._trunk_of_scenario.get(task.scenario)
             if t is not None:
                 trunk_h[t] = trunk_h[t] + c.base_wrench
@@ -687,13 +696,14 @@ class CodesignNLP:
         residual = [c.rows.ravel() for c in chains]
         if self.regularization > 0.0:
             residual += [r.ravel() for r in self._regularization_residual(x)]
-        peak, peak_jacobian = np.zeros(0), None
-        if peak_values:
-            peak = np.concatenate([c.peak.rows.ravel() for c in chains])
-            peak_jacobian = self.actuators.peak_pattern.matrix(peak_values)
+        limits, limits_jacobian = np.zeros(0), None
+        if limit_values:
+            limits = np.concatenate([c.peak.rows.ravel() for c in chains if c.peak is not None]
+                                    + [c.speed[0].ravel() for c in chains if c.speed is not None])
+            limits_jacobian = self.actuators.limit_pattern.matrix(limit_values)
         return Evaluation(
             np.concatenate(residual), J, tuple(h.ravel() for h in trunk_h), trunk_jacobians,
-            tuple(c.tau for c in chains), peak, peak_jacobian,
+            tuple(c.tau for c in chains), limits, limits_jacobian,
         )
 
     def _trunk_jacobian_values_at(self, x: np.ndarray, t: int, changed: Sequence[int] | None) -> np.ndarray:
@@ -743,8 +753,8 @@ class CodesignNLP:
         return self.torque_values(x)[0]
 
     def torque_values(self, x: np.ndarray) -> tuple[np.ndarray, tuple[np.ndarray, ...], np.ndarray]:
-        """``(r, h, m)``: the residual, every trunk equation (2) (6 N,) and the peak-torque rows (motor
-        torques [N m], empty without actuators) from the torques alone.
+        """``(r, h, m)``: the residual, every trunk equation (2) (6 N,) and the actuator limit rows (motor
+        torques [N m], motor speeds [rad/s]; empty without actuators) from the torques alone.
 
         Algorithm 1 without derivatives (the base wrench ``F_0`` of every
         chain comes with its torques); the values of :meth:`evaluate` where
@@ -754,7 +764,7 @@ class CodesignNLP:
         """
         x = self.check_shape(x)
         if self._cache_x is not None and np.array_equal(x, self._cache_x):
-            return self._cache.residual, self._cache.trunk, self._cache.peak
+            return self._cache.residual, self._cache.trunk, self._cache.limits
         if self._values_x is not None and np.array_equal(x, self._values_x):
             return self._values
         design = self.design(x)
@@ -763,7 +773,7 @@ class CodesignNLP:
         if self.trunk_equations:
             phi_base = self.rule.base_inertia(design)
             trunk_h = [trunk.trunk_terms(phi_base)[0] for trunk in self.trunk_equations]
-        residual, peak = [], []
+        residual, peak, speed = [], [], []
         for task in self.tasks:
             scenario = self.scenarios[task.scenario]
             q, dq, ddq = self.effort_motion(x, task)  # legged chains: the samples, as the trunk equation's
@@ -778,6 +788,8 @@ class CodesignNLP:
                 tau = self.actuators.joint_torques(x, task, tau, ddq)
                 if self.actuators.has_peak_rows:
                     peak.append(self.actuators.motor_torques(x, task, tau).ravel())
+                if self.actuators.has_speed_rows:
+                    speed.append(self.actuators.motor_speeds(x, task, dq).ravel())
                 tau = self.actuators.objective_rows(x, task, tau)
             residual.append((np.sqrt(task.weight * task.effort_rule.weights)[:, None] * tau).ravel())
             t = self._trunk_of_scenario.get(task.scenario)
@@ -786,7 +798,8 @@ class CodesignNLP:
         if self.regularization > 0.0:
             residual += [r.ravel() for r in self._regularization_residual(x)]
         self._values = (
-            np.concatenate(residual), tuple(h.ravel() for h in trunk_h), np.concatenate(peak) if peak else np.zeros(0)
+            np.concatenate(residual), tuple(h.ravel() for h in trunk_h),
+            np.concatenate(peak + speed) if peak or speed else np.zeros(0),
         )
         self._values_x = x.copy()
         return self._values
@@ -946,38 +959,38 @@ class CodesignNLP:
             )
             for t, trunk in enumerate(self.trunk_equations)
         ]
-        # the peak-torque rows |tau / N| <= peak of the catalogue motors (an external function as well)
-        self._peak_callbacks = []
-        if self.actuators is not None and self.actuators.has_peak_rows:
-            self._peak_callbacks.append(SparseFunction(
-                "peak_torque", self.n_variables, self.actuators.n_peak_rows,
-                lambda x: self.torque_values(x)[2], lambda x: self.evaluate(x).peak_jacobian,
-                self.actuators.peak_pattern.sparsity,
+        # the actuator limits |tau / N| <= peak torque, |N dq| <= no-load speed (an external function as well)
+        self._limit_callbacks = []
+        if self.actuators is not None and self.actuators.has_limit_rows:
+            self._limit_callbacks.append(SparseFunction(
+                "actuator_limits", self.n_variables, self.actuators.n_limit_rows,
+                lambda x: self.torque_values(x)[2], lambda x: self.evaluate(x).limits_jacobian,
+                self.actuators.limit_pattern.sparsity,
             ))
         self.constraint_function = ca.Function(
             "constraints", [x],
-            [ca.vertcat(g, *[callback(x) for callback in self._trunk_callbacks + self._peak_callbacks])],
+            [ca.vertcat(g, *[callback(x) for callback in self._trunk_callbacks + self._limit_callbacks])],
         )
         for trunk in self.trunk_equations:
             names += trunk.names
             lower.append(np.zeros(trunk.n_rows))
             upper.append(np.zeros(trunk.n_rows))
         self.n_trunk_rows = sum(trunk.n_rows for trunk in self.trunk_equations)
-        if self._peak_callbacks:
-            names += self.actuators.peak_names
-            lower.append(self.actuators.peak_lower)
-            upper.append(self.actuators.peak_upper)
+        if self._limit_callbacks:
+            names += self.actuators.limit_names
+            lower.append(self.actuators.limit_lower)
+            upper.append(self.actuators.limit_upper)
         self.constraint_lower = np.concatenate(lower)
         self.constraint_upper = np.concatenate(upper)
         self.constraint_names = names
 
     def constraints(self, x: np.ndarray) -> np.ndarray:
         """g(x): tracking errors [m], joint angles [rad], friction faces [N], trunk equations [N, N m], motor
-        torques of the peak-torque rows [N m]."""
+        torques [N m] and speeds [rad/s] of the actuator limit rows."""
         x = self.check_shape(x)
         kinematic = self.kinematic_constraint_function(x).full().ravel()
         e = self.evaluate(x)
-        peak = [e.peak] if self._peak_callbacks else []
+        peak = [e.limits] if self._limit_callbacks else []
         return np.concatenate([kinematic] + [e.trunk[t] for t in range(len(self.trunk_equations))] + peak)
 
     def constraint_jacobian(self, x: np.ndarray) -> sp.csc_matrix:
@@ -989,7 +1002,7 @@ class CodesignNLP:
             (np.asarray(J.nonzeros()), np.asarray(sparsity.row()), np.asarray(sparsity.colind())), shape=J.shape
         )
         e = self.evaluate(x)
-        peak = [e.peak_jacobian] if self._peak_callbacks else []
+        peak = [e.limits_jacobian] if self._limit_callbacks else []
         if not self.trunk_equations and not peak:
             return Jk
         return sp.vstack([Jk, *e.trunk_jacobians, *peak]).tocsc()
@@ -1178,13 +1191,16 @@ class CodesignNLP:
         ``torque_effort`` (``1/2 sum w int |tau|^2``, the thesis's effort of
         the same torques); ``peak_motor_torque_nm`` (actuator -> largest
         ``|tau / N|``); ``peak_torque_ratio_max`` (largest ``|tau / N| /
-        peak_torque`` over the motors, <= 1 when the limits hold).
+        peak_torque`` over the motors, <= 1 when the limits hold);
+        ``peak_motor_speed_rad_s`` (actuator -> largest ``|N dq|``) and
+        ``motor_speed_ratio_max`` (largest ``|N dq| / no_load_speed``).
         """
         x = self.check_shape(x)
         e = self.evaluate(x)
         totals = dict.fromkeys(("joule_j", "positive_work_j", "electrical_j"), 0.0)
-        effort, ratio_max = 0.0, 0.0
+        effort, ratio_max, speed_max = 0.0, 0.0, 0.0
         peak_by_joint: dict[str, float] = {}
+        speed_by_joint: dict[str, float] = {}
         aset = self.actuator_set
         for task, tau in zip(self.tasks, e.torques):
             weights = task.effort_rule.weights
@@ -1193,11 +1209,14 @@ class CodesignNLP:
                 totals[key] += task.weight * value
             effort += 0.5 * task.weight * float(weights @ np.sum(tau * tau, axis=1))
             motor = np.abs(self.actuators.motor_torques(x, task, tau)).max(axis=0)
+            speed = np.abs(self.actuators.motor_speeds(x, task, dq)).max(axis=0)
             for i, joint in enumerate(task.chain):
                 j = task.joint_indices[i]
                 if aset.has_motor[j]:
                     peak_by_joint[joint] = max(peak_by_joint.get(joint, 0.0), float(motor[i]))
+                    speed_by_joint[joint] = max(speed_by_joint.get(joint, 0.0), float(speed[i]))
                     ratio_max = max(ratio_max, float(motor[i] / aset.peak_torque[j]))
+                    speed_max = max(speed_max, float(speed[i] / aset.no_load_speed[j]))
         ratios = self.gear_ratios(x)
         return {
             "objective_kind": self.problem.objective.kind,
@@ -1212,4 +1231,9 @@ class CodesignNLP:
                 for a in aset.actuators
             },
             "peak_torque_ratio_max": ratio_max,
+            "peak_motor_speed_rad_s": {
+                a.name: max((speed_by_joint[j] for j in a.joints if j in speed_by_joint), default=0.0)
+                for a in aset.actuators
+            },
+            "motor_speed_ratio_max": speed_max,
         }

@@ -1027,7 +1027,7 @@ def _check_objective_actuators(t: _Table, objective: ObjectiveSpec, actuators: S
 
 
 def _parse_constraints(t: _Table, design: Design) -> ConstraintsSpec:
-    t.check_keys(("joint_limits", "friction_coefficient", "peak_torque"),
+    t.check_keys(("joint_limits", "friction_coefficient", "peak_torque", "motor_speed"),
                  " of [constraints] (design bounds come from [[design_variables]])")
     mu = t.number("friction_coefficient", DEFAULT_FRICTION_COEFFICIENT, gt=0.0)
     limits_table = t.table("joint_limits")
@@ -1039,7 +1039,9 @@ def _parse_constraints(t: _Table, design: Design) -> ConstraintsSpec:
         if not lower < upper:
             limits_table.fail(joint, f"must be [lower, upper] with lower < upper [rad], got [{lower}, {upper}]")
         limits[joint] = (lower, upper)
-    return ConstraintsSpec(types.MappingProxyType(limits), mu, t.boolean("peak_torque", True))
+    return ConstraintsSpec(
+        types.MappingProxyType(limits), mu, t.boolean("peak_torque", True), t.boolean("motor_speed", True)
+    )
 
 
 def _check_initial_q_within_limits(

@@ -651,11 +651,14 @@ class ConstraintsSpec:
             thesis eqs. 3.2.18 and 4.2.1) [-].
         peak_torque: Impose ``|tau_j / N_j| <= peak_torque`` of the joint's
             catalogue motor at every effort point (joints with an actuator).
+        motor_speed: Impose ``|N_j dq_j| <= no_load_speed`` of the joint's
+            catalogue motor at every effort point (joints with an actuator).
     """
 
     joint_limits: Mapping[str, tuple[float, float]] = field(default_factory=_empty_mapping)
     friction_coefficient: float = DEFAULT_FRICTION_COEFFICIENT
     peak_torque: bool = True
+    motor_speed: bool = True
 
 
 @dataclass(frozen=True)
