@@ -7,14 +7,20 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from codesign_nlp.app.pipeline import solve_file
 from codesign_nlp.exceptions import ProblemFileError
 from codesign_nlp.model.actuators import MOTOR_FIELDS, energy_figures, motor_catalogue
 from codesign_nlp.nlp.robot import CodesignNLP
 from codesign_nlp.problem.load import load_problem
+from codesign_nlp.results.store import load_result
+from codesign_nlp.verify.report import verify_result
 from finite_differences import central_difference, directional_difference, unit_vector
 from small_problems import SMALL_2R, write_reduced_legs, write_small_2r
 
-pytestmark = pytest.mark.filterwarnings("ignore:the initial motion cannot be fitted inside the band")
+pytestmark = [
+    pytest.mark.filterwarnings("ignore:the initial motion cannot be fitted inside the band"),
+    pytest.mark.filterwarnings("ignore:.*leaves its tracking band between the samples"),
+]
 
 ACTUATORS_2R = '''
 [[actuators]]
@@ -237,3 +243,21 @@ def test_joule_without_a_motor_on_every_joint_is_refused(tmp_path):
     text = _arm_text(actuators=ACTUATORS_2R[: ACTUATORS_2R.index('[[actuators]]\nname = "elbow"')])
     with pytest.raises(ProblemFileError, match=r"objective\.kind = \"joule\" needs a motor .*joint2"):
         load_problem(write_small_2r(tmp_path, text))
+
+
+def test_verify_simulates_with_armature_and_matches_the_planned_joule_energy(tmp_path):
+    """A solved arm with geared motors walks through `codesign verify`: MuJoCo armature N^2 J_m, simulated
+    Joule energy within 5 % of the planned."""
+    text = _arm_text().replace("max_iterations = 200", "max_iterations = 30")
+    path = write_small_2r(tmp_path, text)
+    solve_file(path, "ipopt", out_dir=tmp_path / "out")
+    report = verify_result(tmp_path / "out")
+    loaded = load_result(tmp_path / "out")
+    for label in ("initial", "optimised"):
+        entry = report["designs"][label]
+        ratios = loaded.joint_gear_ratios(label)
+        assert entry["gear_ratios"] == ratios
+        assert entry["armature_kg_m2"]["joint1"] == pytest.approx(ratios["joint1"] ** 2 * 1.81e-5)
+        assert entry["planned_joule_energy_j"] > 0.0
+        assert abs(entry["joule_relative_difference"]) < 0.05
+    assert report["designs"]["initial"]["gear_ratios"] == {"joint1": 20.0, "joint2": 15.0}
