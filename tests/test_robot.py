@@ -362,7 +362,8 @@ def test_torque_values_equal_the_full_evaluation(legs):
     nlp, x0 = legs
     x = _perturbed(nlp, x0, seed=31)
     count = nlp.jacobian_evaluations
-    r, trunk = nlp.torque_values(x)
+    r, trunk, limits = nlp.torque_values(x)
+    assert limits.size == 0
     assert nlp.jacobian_evaluations == count
     e = nlp.evaluate(x)
     assert np.allclose(r, e.residual, rtol=0.0, atol=1e-10)

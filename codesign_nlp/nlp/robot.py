@@ -989,6 +989,8 @@ class CodesignNLP:
         torques [N m] and speeds [rad/s] of the actuator limit rows."""
         x = self.check_shape(x)
         kinematic = self.kinematic_constraint_function(x).full().ravel()
+        if not self.trunk_equations and not self._limit_callbacks:
+            return kinematic
         e = self.evaluate(x)
         peak = [e.limits] if self._limit_callbacks else []
         return np.concatenate([kinematic] + [e.trunk[t] for t in range(len(self.trunk_equations))] + peak)
@@ -1001,10 +1003,10 @@ class CodesignNLP:
         Jk = sp.csc_matrix(
             (np.asarray(J.nonzeros()), np.asarray(sparsity.row()), np.asarray(sparsity.colind())), shape=J.shape
         )
+        if not self.trunk_equations and not self._limit_callbacks:
+            return Jk
         e = self.evaluate(x)
         peak = [e.limits_jacobian] if self._limit_callbacks else []
-        if not self.trunk_equations and not peak:
-            return Jk
         return sp.vstack([Jk, *e.trunk_jacobians, *peak]).tocsc()
 
     def constraint_violation(self, x: np.ndarray) -> float:
