@@ -261,3 +261,12 @@ def test_verify_simulates_with_armature_and_matches_the_planned_joule_energy(tmp
         assert entry["planned_joule_energy_j"] > 0.0
         assert abs(entry["joule_relative_difference"]) < 0.05
     assert report["designs"]["initial"]["gear_ratios"] == {"joint1": 20.0, "joint2": 15.0}
+
+
+def test_shipped_energy_problem_declares_six_gear_ratios_and_the_joule_objective():
+    """problems/laikago_actuators_energy.toml loads: Joule objective, twelve motors, six variable gear ratios."""
+    problem = load_problem(Path(__file__).resolve().parents[1] / "problems" / "laikago_actuators_energy.toml")
+    assert problem.objective.kind == "joule"
+    assert problem.constraints.peak_torque and problem.constraints.motor_speed
+    assert sum(len(a.joints) for a in problem.actuators) == 12
+    assert [a.is_variable for a in problem.actuators] == [True] * 6
