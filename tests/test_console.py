@@ -13,6 +13,7 @@ from codesign_nlp.app.console import (
     format_table,
     format_value,
     quiet_native_stderr,
+    solve_summary,
     solver_output_overrides,
     status_line,
 )
@@ -99,3 +100,11 @@ def test_quiet_native_stderr_captures_file_descriptor_two(capfd):
         np.exp(np.array([1000.0]))
     assert captured == ["Error: urdfdom says hello"]
     assert capfd.readouterr().err == ""
+
+
+@pytest.mark.parametrize("kind, label, unit", [("effort", "effort", "N^2 m^2 s"), ("joule", "Joule energy", "J")])
+def test_summary_names_the_objective_and_its_unit(kind, label, unit):
+    """The summary's objective row is labelled and united by objective.kind (effort or Joule energy)."""
+    record = {"effort_initial": 100.0, "effort_final": 50.0, "objective_kind": kind}
+    rows = dict(solve_summary(record, _result("Solve_Succeeded", True)))
+    assert rows[label] == f"100.0 -> 50.00 {unit} (-50.0 %)"

@@ -44,6 +44,7 @@ from codesign_nlp.solvers.base import IterationRecord, SolveObserver, SolveResul
 __all__ = [
     "DEFAULT_PROGRESS_EVERY",
     "EFFORT_UNIT",
+    "OBJECTIVE_LABELS",
     "ProgressObserver",
     "STOP_REASONS",
     "Verbosity",
@@ -62,6 +63,8 @@ DEFAULT_PROGRESS_EVERY = 25
 """Iterations between two progress lines when stdout is not a terminal."""
 
 EFFORT_UNIT = "N^2 m^2 s"
+OBJECTIVE_LABELS = {"effort": ("effort", EFFORT_UNIT), "joule": ("Joule energy", "J")}
+"""objective.kind -> (summary label, unit) of the optimised objective (``effort_initial``/``effort_final``)."""
 """The unit of the effort (eq. 3.3.22): squared torque integrated over time."""
 
 STOP_REASONS: dict[str, str] = {
@@ -237,10 +240,11 @@ def solve_summary(
     Returns:
         (label, value) rows for :func:`format_table`.
     """
+    label, unit = OBJECTIVE_LABELS[record.get("objective_kind", "effort")]
     rows = [
         ("status", status_line(result)),
         ("iterations", str(result.iterations)),
-        ("effort", format_change(record.get("effort_initial"), record.get("effort_final"), EFFORT_UNIT)),
+        (label, format_change(record.get("effort_initial"), record.get("effort_final"), unit)),
         ("tracking RMS", format_change(record.get("tracking_rms_initial_m"), record.get("tracking_rms_m"), "m", 3)
          .split(" (")[0]),
         ("max violation", "n/a" if record.get("max_constraint_violation") is None
