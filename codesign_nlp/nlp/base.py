@@ -253,6 +253,9 @@ class NLP(Protocol):
 
     def constraint_jacobian(self, x: np.ndarray) -> sp.csc_matrix: ...
 
+    def constraint_hessian_values(self, x: np.ndarray, lam: np.ndarray) -> np.ndarray:
+        """The nonzeros of ``constraint_hessian_function(x, lam)`` (its sparsity's column-major order)."""
+
     def constraint_violation(self, x: np.ndarray) -> float: ...
 
     def design(self, x: np.ndarray) -> "Design": ...

@@ -10,10 +10,18 @@ problem in NumPy (the recursive dynamics) and hands them to CasADi/Ipopt as
   solver, the trunk equation ``h(x)`` in the legged NLP);
 * :class:`FixedPattern`: a sparsity pattern declared block by block, whose
   values are later given in the same block order and permuted once into CSC
-  order (how both NLPs assemble their analytic Jacobians).
+  order (how both NLPs assemble their analytic Jacobians);
+* :class:`BufferedFunction`: the other way round, a small CasADi function
+  mapped over many points and evaluated straight into NumPy arrays (CasADi's
+  function buffers: no ``DM`` conversion, which costs more than the
+  evaluation for large outputs).
 
 The callbacks hold a reference to their Python functions; CasADi only keeps a
-weak reference to a Callback, so the owner must keep the objects alive.
+weak reference to a Callback, so the owner must keep the objects alive. They
+evaluate through CasADi's buffers (``eval_buffer``: NumPy views of CasADi's
+own memory, :func:`buffer_input`, :func:`write_buffer`), since building a
+``DM`` from a NumPy array of 10^5 nonzeros costs 10-20 ms, more than most
+evaluations.
 """
 
 from __future__ import annotations
@@ -25,10 +33,27 @@ import numpy as np
 import scipy.sparse as sp
 
 __all__ = [
+    "BufferedFunction",
     "FixedPattern",
     "SparseFunction",
     "SparseJacobian",
+    "buffer_input",
+    "write_buffer",
 ]
+
+
+def buffer_input(arg) -> np.ndarray:
+    """A float64 NumPy view of one ``eval_buffer`` input (its nonzeros, column-major)."""
+    return np.frombuffer(arg, dtype=float)
+
+
+def write_buffer(res, values: np.ndarray) -> None:
+    """Copy values into one ``eval_buffer`` output (skipped when CasADi does not want that output)."""
+    if res is None:
+        return
+    out = np.frombuffer(res, dtype=float)
+    if out.size:
+        out[:] = np.asarray(values, dtype=float).ravel()
 
 
 class FixedPattern:
@@ -79,6 +104,44 @@ class FixedPattern:
         return sp.csc_matrix((data[self.order], self.indices, self.indptr), shape=self.shape)
 
 
+class BufferedFunction:
+    """A CasADi function of one point mapped over P points, evaluated into NumPy buffers.
+
+    Args:
+        function: The function of one point (dense inputs and outputs).
+        n_points: P.
+        shared: Per input, True if it is the same for every point (given
+            once), False if it is given per point.
+
+    Call it with one array per input: a shared input with the input's
+    number of entries, a per-point input as a (P, entries) C-ordered array
+    (CasADi's column-major ``(entries, P)``). Each output comes back as a new
+    (P, columns, rows) array: point j's matrix transposed (column-major).
+    """
+
+    def __init__(self, function: ca.Function, n_points: int, shared: Sequence[bool]):
+        self.n_points = int(n_points)
+        self.mapped = function.map(self.n_points, [bool(b) for b in shared], [False] * function.n_out())
+        self._sizes = [self.mapped.nnz_in(i) for i in range(self.mapped.n_in())]
+        self._shapes = [(self.n_points, function.size2_out(i), function.size1_out(i)) for i in range(function.n_out())]
+        self._buffer, self._evaluate = self.mapped.buffer()
+
+    def __call__(self, *args: np.ndarray) -> list[np.ndarray]:
+        """The outputs at the given inputs (see the class docstring for the layouts)."""
+        inputs = [np.ascontiguousarray(a, dtype=float) for a in args]
+        if len(inputs) != len(self._sizes):
+            raise ValueError(f"{self.mapped.name()}: {len(inputs)} inputs given, {len(self._sizes)} expected")
+        for i, (a, size) in enumerate(zip(inputs, self._sizes)):
+            if a.size != size:
+                raise ValueError(f"{self.mapped.name()}: input {i} has {a.size} entries, {size} expected")
+            self._buffer.set_arg(i, memoryview(a))
+        outputs = [np.empty(shape) for shape in self._shapes]
+        for i, out in enumerate(outputs):
+            self._buffer.set_res(i, memoryview(out))
+        self._evaluate()
+        return outputs
+
+
 class SparseJacobian(ca.Callback):
     """``(x, y_nominal) -> dy/dx`` as a sparse CasADi matrix of a fixed sparsity.
 
@@ -113,6 +176,13 @@ class SparseJacobian(ca.Callback):
     def eval(self, arg):
         J = self.jacobian_of(np.asarray(arg[0]).ravel())
         return [ca.DM(self.sparsity, J.data)]
+
+    def has_eval_buffer(self):
+        return True
+
+    def eval_buffer(self, arg, res):
+        write_buffer(res[0], self.jacobian_of(buffer_input(arg[0]).copy()).data)
+        return 0
 
 
 class SparseFunction(ca.Callback):
@@ -151,6 +221,13 @@ class SparseFunction(ca.Callback):
 
     def eval(self, arg):
         return [ca.DM(np.asarray(self.value_of(np.asarray(arg[0]).ravel()), dtype=float).ravel())]
+
+    def has_eval_buffer(self):
+        return True
+
+    def eval_buffer(self, arg, res):
+        write_buffer(res[0], self.value_of(buffer_input(arg[0]).copy()))
+        return 0
 
     def has_jacobian(self):
         return True

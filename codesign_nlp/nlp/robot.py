@@ -83,7 +83,7 @@ from codesign_nlp.exceptions import InputShapeError
 from codesign_nlp.model.design import Design
 from codesign_nlp.model.kinematics import track_positions
 from codesign_nlp.nlp.base import ChainTranscription, Scenario
-from codesign_nlp.nlp.callbacks import FixedPattern, SparseFunction
+from codesign_nlp.nlp.callbacks import FixedPattern, SparseFunction, buffer_input, write_buffer
 from codesign_nlp.nlp.contacts import ContactForces, TipWrench
 from codesign_nlp.nlp.options import TranscriptionOptions
 from codesign_nlp.nlp.quadrature import dense_rule, gauss_rule, sample_rule
@@ -169,6 +169,14 @@ class _ConstraintHessian(ca.Callback):
     def eval(self, arg):
         values = self.nlp.constraint_hessian_values(np.asarray(arg[0]).ravel(), np.asarray(arg[1]).ravel())
         return [ca.DM(self.nlp.constraint_hessian_sparsity, values)]
+
+    def has_eval_buffer(self):
+        return True
+
+    def eval_buffer(self, arg, res):
+        write_buffer(res[0], self.nlp.constraint_hessian_values(buffer_input(arg[0]).copy(),
+                                                                buffer_input(arg[1]).copy()))
+        return 0
 
 
 class CodesignNLP:
@@ -857,9 +865,16 @@ class CodesignNLP:
         g = [self.kinematic_rows.expression]
         lower, upper = [self.kinematic_rows.lower], [self.kinematic_rows.upper]
         names = list(self.kinematic_rows.names)
+        # The solver's graph: the kinematic rows as an external with the per-point Jacobian (KinematicRows.jacobian).
+        self._kinematic_callback = SparseFunction(
+            "kinematic_rows", self.n_variables, self.kinematic_rows.n_rows, self.kinematic_rows.values,
+            lambda y: self.kinematic_rows.jacobian(self.tasks, y), self.kinematic_rows.jacobian_sparsity,
+        )
+        g_solver = [self._kinematic_callback(x)]
         if self.contacts is not None:
             friction, friction_names = self.contacts.friction_rows()
             g.append(ca.mtimes(ca.DM(friction), x))
+            g_solver.append(g[-1])
             lower.append(np.zeros(friction.shape[0]))
             upper.append(np.full(friction.shape[0], np.inf))
             names += friction_names
@@ -877,7 +892,7 @@ class CodesignNLP:
             for t, trunk in enumerate(self.trunk_equations)
         ]
         self.constraint_function = ca.Function(
-            "constraints", [x], [ca.vertcat(g, *[callback(x) for callback in self._trunk_callbacks])]
+            "constraints", [x], [ca.vertcat(*g_solver, *[callback(x) for callback in self._trunk_callbacks])]
         )
         for trunk in self.trunk_equations:
             names += trunk.names

@@ -15,12 +15,15 @@ Rows, per chain in chain order (sample-major, axis-minor; then joint-major):
 * joint limits: ``lo_i <= q_i(t_j) <= hi_i`` where a limit is finite.
 
 The end-effector kinematics are one small CasADi SX function of ``(xi, q)``
-per chain, mapped over the samples inside an MX graph, so the Jacobian and
-the Hessian keep the per-sample structure. Curvature: with ``z_j = (xi,
-q_j)`` and ``q_j = sum_m N_m(t_j) c_m`` (linear in x),
-``d2/dx2 sum_a lam_ja p_a(z_j) = L_j^T H_j L_j`` where ``H_j`` is the small
-SX Hessian in z and ``L_j = dz_j/dx`` (B-spline basis); the joint-limit rows
-are linear.
+per chain, mapped over the samples inside an MX graph (the reference
+expression). The solver sees the rows through :meth:`KinematicRows.values` and
+:meth:`KinematicRows.jacobian` instead: with ``z_j = (xi_c, q_j)``, ``xi_c``
+the design variables the chain's kinematics depend on (structurally), and
+``q_j = sum_m N_m(t_j) c_m`` (linear in x), ``dp(z_j)/dx = P_j L_j`` and
+``d2/dx2 sum_a lam_ja p_a(z_j) = L_j^T H_j L_j`` where ``P_j``, ``H_j`` are the
+small SX Jacobian and Hessian in z (one mapped call over all points, read into
+NumPy buffers without conversion) and ``L_j = dz_j/dx`` (B-spline basis); the
+joint-limit rows are linear.
 """
 
 from __future__ import annotations
@@ -34,6 +37,7 @@ import scipy.sparse as sp
 
 from codesign_nlp.model.symbolic_spatial import chain_point_casadi, design_frames_casadi
 from codesign_nlp.nlp.base import ChainTranscription
+from codesign_nlp.nlp.callbacks import BufferedFunction, FixedPattern
 
 __all__ = [
     "KinematicRows",
@@ -77,11 +81,13 @@ class _ChainRows:
     """Where one chain's rows and Hessian blocks are."""
 
     tracking_row: int
-    hessian: ca.Function
-    lift: np.ndarray  # (P, nd + n, K) L_j
+    hessian: BufferedFunction  # (xi, q (P, n), lam (P, n_out)) -> (P, nz, nz) H_j
+    jacobian: BufferedFunction  # (xi, q (P, n)) -> (P, nz, n_out) P_j^T
+    lift: np.ndarray  # (P, nz, K) L_j
     columns: np.ndarray  # (P, K) x index of each local coordinate
     value_basis: np.ndarray  # (P, n_control) basis at the tracking points (samples, then band points)
     n_outputs: int  # rows per point: tracked axes (+ 1 orientation row)
+    limits: list  # (joint, (N, p1) basis values at the samples' windows) of the joints with limit rows
 
 
 class KinematicRows:
@@ -139,44 +145,94 @@ class KinematicRows:
             upper.append(np.tile(row_upper, P))
             outputs = ["xyz"[a] for a in axes] + (["orientation"] if chain.orientation is not None else [])
             names += [f"{chain.name}.{label}.{o}" for label in labels for o in outputs]
+            limited = [] if chain.joint_limits is None else [
+                i for i, (lo, hi) in enumerate(chain.joint_limits) if np.isfinite(lo) or np.isfinite(hi)
+            ]
             self._chains.append(
-                self._hessian_blocks(chain, value_basis, start, p1, xi_s, q_s, end_effector, row, n_out)
+                self._point_blocks(chain, value_basis, start, p1, xi_s, q_s, end_effector, row, n_out, limited)
             )
             row += n_out * P
-            if chain.joint_limits is not None:
-                for i, (lo, hi) in enumerate(chain.joint_limits):
-                    if np.isfinite(lo) or np.isfinite(hi):
-                        g.append(Q[i, :].T)
-                        lower.append(np.full(N, lo))
-                        upper.append(np.full(N, hi))
-                        names += [f"{chain.name}.joint_limit[{j}].{chain.chain[i]}" for j in range(N)]
-                        row += N
+            for i in limited:
+                lo, hi = chain.joint_limits[i]
+                g.append(Q[i, :].T)
+                lower.append(np.full(N, lo))
+                upper.append(np.full(N, hi))
+                names += [f"{chain.name}.joint_limit[{j}].{chain.chain[i]}" for j in range(N)]
+                row += N
         self.expression = ca.vertcat(*g) if g else ca.MX(0, 1)
+        self.values_function = ca.Function("kinematic_rows", [x], [self.expression])
         self.n_rows = row
         self.lower = np.concatenate(lower) if lower else np.zeros(0)
         self.upper = np.concatenate(upper) if upper else np.zeros(0)
         self.names = names
         self._scatter()
+        self._build_jacobian_pattern(chains)
 
-    def _hessian_blocks(self, chain, value_basis, start, p1, xi_s, q_s, end_effector, row, n_out) -> _ChainRows:
-        """Per-point Hessian function of the chain's tracking rows and its lift to x."""
-        N, n, nd = value_basis.shape[0], chain.n_joints, self.n_design
+    def _point_blocks(self, chain, value_basis, start, p1, xi_s, q_s, end_effector, row, n_out, limited) -> _ChainRows:
+        """Per-point Jacobian and Hessian functions of the chain's tracking rows in ``z = (xi_c, q)`` and their
+        lift to x; ``xi_c`` are the design variables the end-effector function depends on (its SX sparsity)."""
+        P, n = value_basis.shape[0], chain.n_joints
         lam = ca.SX.sym("lam", n_out)
-        z = ca.vertcat(xi_s, q_s)
-        H = ca.densify(ca.hessian(ca.dot(lam, end_effector(xi_s, q_s)), z)[0])
-        hessian = ca.Function(f"end_effector_hessian_{chain.name}", [xi_s, q_s, lam], [H]).map(N)
+        point = end_effector(xi_s, q_s)
+        depends = np.flatnonzero(np.asarray(ca.DM(ca.jacobian(point, xi_s).sparsity(), 1)).sum(axis=0))
+        xi_c = [xi_s[int(k)] for k in depends]
+        nd = len(xi_c)
+        z = ca.vertcat(*xi_c, q_s)
+        H = ca.densify(ca.hessian(ca.dot(lam, point), z)[0])
+        Jz = ca.densify(ca.jacobian(point, z))
+        hessian = BufferedFunction(
+            ca.Function(f"end_effector_hessian_{chain.name}", [xi_s, q_s, lam], [H]), P, [True, False, False]
+        )
+        jacobian = BufferedFunction(
+            ca.Function(f"end_effector_jacobian_{chain.name}", [xi_s, q_s], [Jz]), P, [True, False]
+        )
         m_idx = start[:, None] + np.arange(p1)[None, :]
         K = nd + p1 * n
-        L = np.zeros((N, nd + n, K))
+        L = np.zeros((P, nd + n, K))
         L[:, np.arange(nd), np.arange(nd)] = 1.0
-        X = np.empty((N, K), dtype=np.int64)
-        X[:, :nd] = np.arange(nd)
-        B = value_basis[np.arange(N)[:, None], m_idx]  # (N, p1)
+        X = np.empty((P, K), dtype=np.int64)
+        X[:, :nd] = depends
+        B = value_basis[np.arange(P)[:, None], m_idx]  # (P, p1)
         for s in range(p1):
             for i in range(n):
                 L[:, nd + i, nd + s * n + i] = B[:, s]
                 X[:, nd + s * n + i] = chain.offset + m_idx[:, s] * n + i
-        return _ChainRows(row, hessian, L, X, value_basis, n_out)
+        N = len(chain.times)
+        limits = [(i, B[:N]) for i in limited]
+        return _ChainRows(row, hessian, jacobian, L, X, value_basis, n_out, limits)
+
+    def _build_jacobian_pattern(self, chains: Sequence[ChainTranscription]) -> None:
+        """The fixed pattern of ``dg_kin/dx``: per point its design and window columns, per limit row its window."""
+        pattern = FixedPattern(self.n_rows, self.n_variables)
+        for chain, block in zip(chains, self._chains):
+            P, K = block.columns.shape
+            rows = block.tracking_row + np.arange(P * block.n_outputs).reshape(P, block.n_outputs)
+            pattern.add(rows[:, :, None], block.columns[:, None, :])
+            row = block.tracking_row + P * block.n_outputs
+            for i, B in block.limits:
+                N, p1 = B.shape
+                cols = block.columns[:N, K - p1 * chain.n_joints + i :: chain.n_joints]  # (N, p1) joint i's window
+                pattern.add(row + np.arange(N)[:, None], cols)
+                row += N
+        pattern.finish()
+        self.jacobian_pattern = pattern
+        self.jacobian_sparsity = pattern.sparsity
+
+    def values(self, x: np.ndarray) -> np.ndarray:
+        """g_kin(x): the tracking errors [m] (and orientation rows), then the joint angles of the limit rows [rad]."""
+        return self.values_function(x).full().ravel()
+
+    def jacobian(self, chains: Sequence[ChainTranscription], x: np.ndarray) -> sp.csc_matrix:
+        """``dg_kin/dx`` (:attr:`jacobian_sparsity`): ``P_j L_j`` per point, the basis values per limit row."""
+        x = np.asarray(x, dtype=float).ravel()
+        values = []
+        for chain, block in zip(chains, self._chains):
+            q = block.value_basis @ x[chain.offset : chain.offset + chain.n_variables].reshape(
+                chain.n_control, chain.n_joints)
+            Pt = block.jacobian(x[: self.n_design], q)[0]  # (P, nz, n_out): P_j^T
+            values.append(np.einsum("jzk,jzo->jok", block.lift, Pt))  # (P, n_out, K)
+            values += [B for _, B in block.limits]
+        return self.jacobian_pattern.matrix(values)
 
     def _scatter(self) -> None:
         """Fixed scatter of the per-sample blocks into the upper triangle (column-major keys)."""
@@ -210,9 +266,7 @@ class KinematicRows:
             q = block.value_basis @ c
             N, na = q.shape[0], block.n_outputs
             lam_axes = lam[block.tracking_row : block.tracking_row + na * N].reshape(N, na)
-            H = np.asarray(block.hessian(x[: self.n_design], q.T, lam_axes.T))  # (nz, nz N)
-            nz = H.shape[0]
-            H = H.reshape(nz, N, nz).transpose(1, 0, 2)  # (N, nz, nz)
+            H = block.hessian(x[: self.n_design], q, lam_axes)[0].transpose(0, 2, 1)  # (N, nz, nz) H_j
             if convex:
                 w, V = np.linalg.eigh(0.5 * (H + H.transpose(0, 2, 1)))
                 H = (V * np.maximum(w, 0.0)[:, None, :]) @ V.transpose(0, 2, 1)

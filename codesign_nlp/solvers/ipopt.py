@@ -46,7 +46,7 @@ import scipy.sparse as sp
 from threadpoolctl import threadpool_limits
 
 from codesign_nlp.exceptions import SolverError
-from codesign_nlp.nlp.callbacks import SparseFunction
+from codesign_nlp.nlp.callbacks import SparseFunction, buffer_input, write_buffer
 from codesign_nlp.solvers.base import (
     CompositeObserver,
     HistoryObserver,
@@ -109,6 +109,8 @@ class _GaussNewtonHessian(ca.Callback):
         cols = np.concatenate([gn.col, np.asarray(hc.get_triplet()[1], dtype=np.int64)]).astype(np.int64)
         keys = np.unique(cols.astype(np.int64) * n + rows)
         self.keys = keys
+        hc_rows, hc_cols = (np.asarray(v, dtype=np.int64) for v in hc.get_triplet())
+        self._constraint_targets = np.searchsorted(keys, hc_cols * n + hc_rows)  # column-major, as the values
         self.sparsity = ca.Sparsity.triplet(n, n, (keys % n).tolist(), (keys // n).tolist())
         self.n_constraints = nlp.constraint_lower.size
         self.construct("gauss_newton_hessian", {})
@@ -130,24 +132,29 @@ class _GaussNewtonHessian(ca.Callback):
     def get_sparsity_out(self, i):
         return self.sparsity
 
-    def eval(self, arg):
+    def _values(self, x: np.ndarray, lam_f: float, lam_g: np.ndarray) -> np.ndarray:
+        """The nonzeros of :attr:`sparsity` (column-major, as the keys)."""
         n = self.nlp.n_variables
-        x = np.asarray(arg[0]).ravel()
-        lam_f = float(arg[2])
         J = self.jacobian_of(x)
         gn = sp.triu(J.T @ J).tocoo()
-        Hc = self.nlp.constraint_hessian_function(x, arg[3])
-        r_c, c_c = Hc.sparsity().get_triplet()
         values = np.zeros(self.keys.size)
-        np.add.at(values, np.searchsorted(self.keys, gn.col.astype(np.int64) * n + gn.row), lam_f * gn.data)
-        if Hc.nnz():
-            np.add.at(
-                values,
-                np.searchsorted(self.keys, np.asarray(c_c, dtype=np.int64) * n + np.asarray(r_c, dtype=np.int64)),
-                np.asarray(Hc.nonzeros()),
-            )
-        # CasADi's triplet sparsity is column-major sorted, as are the keys.
+        values[np.searchsorted(self.keys, gn.col.astype(np.int64) * n + gn.row)] += lam_f * gn.data
+        if self._constraint_targets.size:
+            values[self._constraint_targets] += self.nlp.constraint_hessian_values(x, lam_g)
+        return values
+
+    def eval(self, arg):
+        values = self._values(np.asarray(arg[0]).ravel(), float(arg[2]), np.asarray(arg[3]).ravel())
         return [ca.DM(self.sparsity, values)]
+
+    def has_eval_buffer(self):
+        return True
+
+    def eval_buffer(self, arg, res):
+        values = self._values(buffer_input(arg[0]).copy(), float(buffer_input(arg[2])[0]),
+                              buffer_input(arg[3]).copy())
+        write_buffer(res[0], values)
+        return 0
 
 
 class _IterationCallback(ca.Callback):
