@@ -23,7 +23,7 @@ curvature, by forward differences of the analytic ``dh/dx``).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable, Sequence
+from typing import Iterable, Sequence
 
 import numpy as np
 from scipy.optimize import minimize
@@ -49,14 +49,20 @@ class TrunkHessianColors:
 
     Attributes:
         variables: Per colour, the x indices perturbed together.
-        targets: Per colour, where each nonzero of ``dh/dx`` (CSC order)
-            lands among the constraint-Hessian keys.
-        weights: Per colour, the weight of each nonzero (1/2 where an entry
-            is estimated twice).
+        targets: Per colour, where each of its entries lands among the
+            constraint-Hessian keys.
+        weights: Per colour, the weight of each of its groups (1/2 where an
+            entry is estimated twice).
         rows: Row of each nonzero of ``dh/dx`` (CSC order).
-        keys: Column-major upper-triangle keys ``col * n + row`` it fills.
+        keys: Per colour, the column-major upper-triangle key ``col * n +
+            row`` of each of its groups.
         chains: Per colour, the NLP chain indices whose dynamics it can
             change (a motion colour), or None (a design colour: any chain).
+        entries: Per colour, the nonzeros of ``dh/dx`` (CSC positions) it can
+            change: for a motion colour those in the design columns and in
+            its chain's columns; for a design colour all.
+        groups: Per colour, the start (in its entries) of every run of
+            entries of one column and one sample: they fill one key.
     """
 
     variables: list[np.ndarray]
@@ -65,6 +71,8 @@ class TrunkHessianColors:
     rows: np.ndarray
     keys: list[np.ndarray]
     chains: list
+    entries: list
+    groups: list
 
 
 class TrunkEquation:
@@ -212,37 +220,55 @@ class TrunkEquation:
                     colors.append((chain.offset + members * n + i, chain.offset + m_j * n + i))
                     changed_chains.append((k,))
                     perturbed[chain.offset + members * n + i] = True
-        keys, weights = [], []
-        for _, v_of_sample in colors:
-            v = v_of_sample[sample]
-            lo, hi = np.minimum(cols, v), np.maximum(cols, v)
+        chain_columns = {}
+        for k, chain in zip(self.scenario.chains, self.chains):
+            own = np.zeros(n_variables, dtype=bool)
+            own[chain.offset : chain.offset + chain.n_variables] = True
+            if chain.has_contact:
+                own[chain.force_offset : chain.force_offset + chain.n_forces] = True
+            chain_columns[k] = np.flatnonzero((cols < n_design) | own[cols])
+        keys, weights, entries, groups = [], [], [], []
+        everything = np.arange(rows.size)
+        for (_, v_of_sample), changed in zip(colors, changed_chains):
+            part = everything if changed is None else chain_columns[changed[0]]
+            v = v_of_sample[sample[part]]
+            c = cols[part]
+            # entries of one (column, sample) are contiguous in CSC order and share their key: summed first
+            first = np.flatnonzero(np.r_[True, (c[1:] != c[:-1]) | (sample[part][1:] != sample[part][:-1])])
+            lo, hi = np.minimum(c[first], v[first]), np.maximum(c[first], v[first])
             keys.append(hi * n_variables + lo)  # column-major upper triangle
-            weights.append(np.where(perturbed[cols] & (cols != v), 0.5, 1.0))
-        return TrunkHessianColors([c for c, _ in colors], [], weights, rows, keys, changed_chains)
+            weights.append(np.where(perturbed[c[first]] & (c[first] != v[first]), 0.5, 1.0))
+            entries.append(part)
+            groups.append(first)
+        return TrunkHessianColors([c for c, _ in colors], [], weights, rows, keys, changed_chains, entries, groups)
 
     @staticmethod
-    def hessian_values(colors: TrunkHessianColors, targets: Sequence[np.ndarray], n_keys: int, x: np.ndarray,
-                       lam_h: np.ndarray, step: float, jacobian_values: Callable[[np.ndarray], np.ndarray]) -> np.ndarray:
+    def hessian_values(colors: TrunkHessianColors, targets: Sequence[np.ndarray], n_keys: int, lam_h: np.ndarray,
+                       step: float, J0: np.ndarray, jacobians: Iterable[tuple[int, np.ndarray]]) -> np.ndarray:
         """Upper-triangle Hessian values of ``lam_h^T h`` by forward differences of ``dh/dx``.
 
         Args:
             colors: :meth:`hessian_colors`.
             targets: Per colour, the positions of its entries among the ``n_keys`` keys.
             n_keys: Number of constraint-Hessian keys.
-            x: The point.
             lam_h: (6N,) multipliers of (2).
             step: Forward-difference step.
-            jacobian_values: ``(x, chains) -> `` the nonzeros of ``dh/dx``
-                (CSC order); ``chains`` is the colour's :attr:`TrunkHessianColors.chains`
-                entry (only those chains can differ from the evaluation at x; None: any).
+            J0: The nonzeros of ``dh/dx`` at the point (CSC order).
+            jacobians: ``(colour, nonzeros of dh/dx at x + step e_colour)``
+                for every colour, in any order; only the colour's
+                :attr:`TrunkHessianColors.entries` are read (the others
+                cannot differ from ``J0``).
+
+        Returns:
+            (n_keys,) values.
         """
-        J0 = jacobian_values(x, ()).copy()
         lam_nz = lam_h[colors.rows] / step
-        contributions = []
-        for variables, weights, chains in zip(colors.variables, colors.weights, colors.chains):
-            xp = x.copy()
-            xp[variables] += step
-            contributions.append(weights * lam_nz * (jacobian_values(xp, chains) - J0))
+        contributions, keys = [], []
+        for c, J in jacobians:
+            part = colors.entries[c]
+            weighted = lam_nz[part] * (J[part] - J0[part])
+            contributions.append(colors.weights[c] * np.add.reduceat(weighted, colors.groups[c]))
+            keys.append(targets[c])
         if not contributions:
             return np.zeros(n_keys)
-        return np.bincount(np.concatenate(targets), weights=np.concatenate(contributions), minlength=n_keys)
+        return np.bincount(np.concatenate(keys), weights=np.concatenate(contributions), minlength=n_keys)

@@ -1,0 +1,235 @@
+"""A CasADi SX function evaluated on many points at once, compiled by numba.
+
+CasADi's SX virtual machine runs one point at a time (about 8 ns an
+instruction); the Hessian of one leg's base wrench has ~10^5 instructions,
+so 161 samples cost ~0.2 s there, and compiling its generated C takes a
+minute. :class:`BatchedSX` instead reads the function's instruction list
+once (``Function.instruction_id`` / ``_input`` / ``_output`` /
+``_constant``) and runs it with every work register a vector over the
+points: one numba kernel (compiled once, cached on disk like
+:mod:`codesign_nlp.dynamics.compiled`) interprets any such list, so a new
+function costs no compilation, and the dispatch per instruction is shared
+by all points (measured: 8 ms for the 161 samples above, the same numbers
+as the virtual machine to the last bit). Where numba is missing or the
+function uses an operation the kernel does not know, the points go through
+CasADi's own mapped function (:class:`~codesign_nlp.nlp.callbacks.BufferedFunction`).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+import casadi as ca
+import numpy as np
+
+from codesign_nlp.nlp.callbacks import BufferedFunction
+
+try:  # optional: without numba the points go through CasADi's mapped function
+    import numba
+except ImportError:  # pragma: no cover - exercised only where numba is missing
+    numba = None
+
+__all__ = [
+    "BatchedSX",
+    "KERNEL_OPERATIONS",
+]
+
+KERNEL_OPERATIONS = {
+    ca.OP_ASSIGN: 0, ca.OP_ADD: 1, ca.OP_SUB: 2, ca.OP_MUL: 3, ca.OP_DIV: 4, ca.OP_NEG: 5, ca.OP_SQRT: 6,
+    ca.OP_SQ: 7, ca.OP_TWICE: 8, ca.OP_SIN: 9, ca.OP_COS: 10, ca.OP_INV: 11, ca.OP_IF_ELSE_ZERO: 12,
+    ca.OP_LT: 13, ca.OP_LE: 14, ca.OP_NOT: 15, ca.OP_CONST: 16, ca.OP_INPUT: 17, ca.OP_OUTPUT: 18,
+    ca.OP_EQ: 19, ca.OP_NE: 20, ca.OP_AND: 21, ca.OP_OR: 22, ca.OP_FABS: 23, ca.OP_EXP: 24, ca.OP_LOG: 25,
+    ca.OP_TAN: 26, ca.OP_ATAN2: 27, ca.OP_FMIN: 28, ca.OP_FMAX: 29, ca.OP_CONSTPOW: 30, ca.OP_POW: 30,
+    ca.OP_ACOS: 31, ca.OP_ASIN: 32, ca.OP_ATAN: 33, ca.OP_TANH: 34,
+}
+"""CasADi operation -> the kernel's code (the operations :func:`_run` knows)."""
+
+
+def _jit(function):
+    """``numba.njit(cache=True)`` where numba exists, else the plain function (never called then)."""
+    if numba is None:  # pragma: no cover
+        return function
+    return numba.njit(cache=True, fastmath=False, error_model="numpy")(function)
+
+
+@_jit
+def _run(code, a, b, out, constant, inputs, outputs, work):  # pragma: no cover - compiled
+    """Run the instruction list on every point (columns of inputs, outputs, work)."""
+    T = inputs.shape[1]
+    for k in range(code.size):
+        c, i, j, o = code[k], a[k], b[k], out[k]
+        if c == 3:
+            for t in range(T):
+                work[o, t] = work[i, t] * work[j, t]
+        elif c == 1:
+            for t in range(T):
+                work[o, t] = work[i, t] + work[j, t]
+        elif c == 2:
+            for t in range(T):
+                work[o, t] = work[i, t] - work[j, t]
+        elif c == 16:
+            for t in range(T):
+                work[o, t] = constant[k]
+        elif c == 17:
+            for t in range(T):
+                work[o, t] = inputs[i, t]
+        elif c == 18:
+            for t in range(T):
+                outputs[o, t] = work[i, t]
+        elif c == 5:
+            for t in range(T):
+                work[o, t] = -work[i, t]
+        elif c == 8:
+            for t in range(T):
+                work[o, t] = 2.0 * work[i, t]
+        elif c == 7:
+            for t in range(T):
+                work[o, t] = work[i, t] * work[i, t]
+        elif c == 4:
+            for t in range(T):
+                work[o, t] = work[i, t] / work[j, t]
+        elif c == 0:
+            for t in range(T):
+                work[o, t] = work[i, t]
+        elif c == 9:
+            for t in range(T):
+                work[o, t] = math.sin(work[i, t])
+        elif c == 10:
+            for t in range(T):
+                work[o, t] = math.cos(work[i, t])
+        elif c == 6:
+            for t in range(T):
+                work[o, t] = math.sqrt(work[i, t])
+        elif c == 11:
+            for t in range(T):
+                work[o, t] = 1.0 / work[i, t]
+        elif c == 12:
+            for t in range(T):
+                work[o, t] = work[j, t] if work[i, t] != 0.0 else 0.0
+        elif c == 13:
+            for t in range(T):
+                work[o, t] = 1.0 if work[i, t] < work[j, t] else 0.0
+        elif c == 14:
+            for t in range(T):
+                work[o, t] = 1.0 if work[i, t] <= work[j, t] else 0.0
+        elif c == 15:
+            for t in range(T):
+                work[o, t] = 1.0 if work[i, t] == 0.0 else 0.0
+        elif c == 19:
+            for t in range(T):
+                work[o, t] = 1.0 if work[i, t] == work[j, t] else 0.0
+        elif c == 20:
+            for t in range(T):
+                work[o, t] = 1.0 if work[i, t] != work[j, t] else 0.0
+        elif c == 21:
+            for t in range(T):
+                work[o, t] = 1.0 if (work[i, t] != 0.0 and work[j, t] != 0.0) else 0.0
+        elif c == 22:
+            for t in range(T):
+                work[o, t] = 1.0 if (work[i, t] != 0.0 or work[j, t] != 0.0) else 0.0
+        elif c == 23:
+            for t in range(T):
+                work[o, t] = abs(work[i, t])
+        elif c == 24:
+            for t in range(T):
+                work[o, t] = math.exp(work[i, t])
+        elif c == 25:
+            for t in range(T):
+                work[o, t] = math.log(work[i, t])
+        elif c == 26:
+            for t in range(T):
+                work[o, t] = math.tan(work[i, t])
+        elif c == 27:
+            for t in range(T):
+                work[o, t] = math.atan2(work[i, t], work[j, t])
+        elif c == 28:
+            for t in range(T):
+                work[o, t] = min(work[i, t], work[j, t])
+        elif c == 29:
+            for t in range(T):
+                work[o, t] = max(work[i, t], work[j, t])
+        elif c == 30:
+            for t in range(T):
+                work[o, t] = work[i, t] ** work[j, t]
+        elif c == 31:
+            for t in range(T):
+                work[o, t] = math.acos(work[i, t])
+        elif c == 32:
+            for t in range(T):
+                work[o, t] = math.asin(work[i, t])
+        elif c == 33:
+            for t in range(T):
+                work[o, t] = math.atan(work[i, t])
+        else:
+            for t in range(T):
+                work[o, t] = math.tanh(work[i, t])
+
+
+class BatchedSX:
+    """An SX function of one point run on P points at once (same interface as BufferedFunction).
+
+    Args:
+        function: The SX function of one point (dense inputs and outputs).
+        n_points: P.
+        shared: Per input, True if it is the same for every point (given once).
+
+    Call it with one array per input: a shared input with the input's number
+    of entries, a per-point input as a (P, entries) array. Each output comes
+    back as a new (P, columns, rows) array: point j's matrix transposed
+    (column-major), as :class:`~codesign_nlp.nlp.callbacks.BufferedFunction`.
+    """
+
+    def __init__(self, function: ca.Function, n_points: int, shared: Sequence[bool]):
+        self.n_points = int(n_points)
+        self.shared = [bool(s) for s in shared]
+        self._sizes = [function.nnz_in(i) for i in range(function.n_in())]
+        self._shapes = [(self.n_points, function.size2_out(i), function.size1_out(i)) for i in range(function.n_out())]
+        n = function.n_instructions()
+        operations = [function.instruction_id(k) for k in range(n)]
+        self.compiled = numba is not None and all(op in KERNEL_OPERATIONS for op in operations)
+        if not self.compiled:
+            self._fallback = BufferedFunction(function, n_points, shared)
+            return
+        input_offsets = np.cumsum([0] + self._sizes)
+        output_offsets = np.cumsum([0] + [function.nnz_out(i) for i in range(function.n_out())])
+        self._code = np.array([KERNEL_OPERATIONS[op] for op in operations], dtype=np.int64)
+        self._a = np.zeros(n, dtype=np.int64)
+        self._b = np.zeros(n, dtype=np.int64)
+        self._out = np.zeros(n, dtype=np.int64)
+        self._constant = np.zeros(n)
+        for k, op in enumerate(operations):
+            arguments, results = function.instruction_input(k), function.instruction_output(k)
+            if op == ca.OP_INPUT:
+                self._a[k], self._out[k] = input_offsets[arguments[0]] + arguments[1], results[0]
+            elif op == ca.OP_OUTPUT:
+                self._a[k], self._out[k] = arguments[0], output_offsets[results[0]] + results[1]
+            else:
+                self._out[k] = results[0]
+                if len(arguments) > 0:
+                    self._a[k] = arguments[0]
+                if len(arguments) > 1:
+                    self._b[k] = arguments[1]
+                if op == ca.OP_CONST:
+                    self._constant[k] = function.instruction_constant(k)
+        self._output_offsets = output_offsets
+        self._work = np.zeros((function.sz_w(), self.n_points))
+
+    def __call__(self, *args: np.ndarray) -> list[np.ndarray]:
+        """The outputs at the given inputs (see the class docstring for the layouts)."""
+        if not self.compiled:
+            return self._fallback(*args)
+        if len(args) != len(self._sizes):
+            raise ValueError(f"{len(args)} inputs given, {len(self._sizes)} expected")
+        columns = []
+        for i, (a, size, shared) in enumerate(zip(args, self._sizes, self.shared)):
+            a = np.asarray(a, dtype=float)
+            if a.size != (size if shared else size * self.n_points):
+                raise ValueError(f"input {i} has {a.size} entries, {size if shared else size * self.n_points} expected")
+            columns.append(np.broadcast_to(a.reshape(size, 1), (size, self.n_points)) if shared
+                           else a.reshape(self.n_points, size).T)
+        inputs = np.ascontiguousarray(np.vstack(columns)) if columns else np.zeros((0, self.n_points))
+        outputs = np.empty((self._output_offsets[-1], self.n_points))
+        _run(self._code, self._a, self._b, self._out, self._constant, inputs, outputs, self._work)
+        return [outputs[lo:hi].T.reshape(shape).copy()
+                for lo, hi, shape in zip(self._output_offsets[:-1], self._output_offsets[1:], self._shapes)]
