@@ -101,6 +101,21 @@ def write_reduced_legs(folder: Path) -> Path:
     path.write_text(text)
     return path
 
+FREE_FILE = LEGS_FILE.with_name("laikago_quasistatic_free.toml")
+
+
+def write_reduced_free(folder: Path) -> Path:
+    """Write the Laikago free-frame problem (frame twists with rotations, mirrored) reduced like
+    :func:`write_reduced_legs` into folder."""
+    text = FREE_FILE.read_text()
+    for old, new in REDUCED_LEGS_EDITS:
+        assert text.count(old) == 1, old
+        text = text.replace(old, new)
+    path = Path(folder) / "reduced_free.toml"
+    path.write_text(text)
+    return path
+
+
 SMALL_2R_DURATION_2_5 = SMALL_2R.replace("duration = 1.0", "duration = 2.5").replace(
     "sample_step = 0.1", "sample_step = 0.125"
 )  # the same arm and circle over 2.5 s (21 samples): the motion's derivatives carry 1/T^d

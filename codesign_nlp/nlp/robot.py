@@ -239,7 +239,6 @@ class CodesignNLP:
         # least-squares fit, whose effort is the thesis's initial number
         self.feasible_start = problem.objective.quadrature == "gauss"
         self.design_damping = 0.0
-        self.trunk_hessian_step = 1e-7
         self.hessian_evaluations = 0
         self.jacobian_evaluations = 0
         self._cache_x: np.ndarray | None = None
@@ -650,129 +649,6 @@ class CodesignNLP:
             np.concatenate(residual), J, tuple(h.ravel() for h in trunk_h), trunk_jacobians,
             tuple(c.tau for c in chains),
         )
-
-    def _trunk_jacobian_values_at(self, x: np.ndarray, t: int, changed: Sequence[int] | None) -> np.ndarray:
-        """Nonzeros of ``dh_t/dx`` at x, recomputing only the chains whose inputs differ from the cached x.
-
-        Args:
-            x: The point (the cache holds the evaluation at a nearby x).
-            t: The trunk equation.
-            changed: Chains known to be the only ones that can change (a
-                motion colour), or None: compare every chain's inputs.
-        """
-        base_terms, base_chains = self._cache_terms
-        design_changed = not np.array_equal(self.design_values(x), self.design_values(self._cache_x))
-        terms = self._design_terms(x) if design_changed else base_terms
-        trunk = self.trunk_equations[t]
-        s = terms.trunk_s[t]
-        blocks = []
-        for k, (task, cached) in enumerate(zip(self.tasks, base_chains)):
-            if self._trunk_of_scenario.get(task.scenario) != t:
-                continue
-            if (changed is not None and k not in changed) or (
-                    changed is None and np.array_equal(self._chain_inputs(x, terms, k), cached.inputs)):
-                s_base, trunk_blocks = cached.s_base, cached.trunk_blocks
-            else:
-                s_base, trunk_blocks = self._chain_trunk_blocks(x, terms, k, [self.control_points(x, task)])[0]
-            s = s + s_base
-            blocks += trunk_blocks
-        return trunk.pattern.matrix([s @ terms.eta_jac] + blocks).data
-
-    def _chain_trunk_blocks(self, x: np.ndarray, terms: _DesignTerms, k: int,
-                            points: Sequence[np.ndarray]) -> list[tuple[np.ndarray, list]]:
-        """Chain k's share of ``dh/dx`` (``s_base`` and its trunk blocks) at m control-point sets in one batch.
-
-        The m sets of chain k's control points (``points``, each (n_control,
-        n)) are stacked along the sample axis, so that the recursive dynamics
-        run once on m N samples (the design ``terms`` and the forces at x are
-        shared). Each sample's computation is that of :meth:`_chain_terms`.
-
-        Returns:
-            Per set, ``(s_base, trunk_blocks)`` as in :class:`_ChainTerms`.
-        """
-        task = self.tasks[k]
-        start, p1 = self._effort_windows[k]
-        design, phi_all, dphi_all = terms.design, terms.phi_all, terms.dphi_all
-        nf6 = terms.eta_jac.shape[0]
-        scenario = self.scenarios[task.scenario]
-        idx = list(task.joint_indices)
-        n, N, m = task.n_joints, task.n_effort_points, len(points)
-        q, dq, ddq = (np.concatenate([task.effort_point_basis[d] @ c for c in points]) for d in range(3))
-        tile = lambda a: None if a is None else np.concatenate([np.broadcast_to(a, (N,) + np.shape(a)[-1:])] * m)  # noqa: E731
-        tip = None
-        if task.has_contact:
-            rotation = None if scenario.base_rotation is None else np.concatenate([scenario.base_rotation] * m)
-            tip = TipWrench.at(design, task, q, np.concatenate([self.contacts.forces(x, task)] * m), rotation)
-        out = serial_chain_derivatives(
-            design.screws(task.chain), phi_all[idx], q, dq, ddq, tile(scenario.base_acceleration),
-            tile(scenario.base_velocity), None if tip is None else tip.wrench,
-        )
-        eta_base = out.base_wrench_jacobian[:, :, : 6 * n]
-        baseJ = out.base_wrench_tip_jacobian
-        if tip is not None:
-            eta_base = eta_base + baseJ @ tip.d_eta
-        s_base = out.base_wrench_regressor @ dphi_all[idx].reshape(10 * n, nf6)
-        for a, name in enumerate(task.chain):
-            f = self._frame_index[name]
-            s_base[:, :, 6 * f : 6 * f + 6] += eta_base[:, :, 6 * a : 6 * a + 6]
-        jb = out.base_wrench_jacobian
-        motion_base = [jb[:, :, 6 * n + d * n : 6 * n + (d + 1) * n] for d in range(3)]
-        if tip is not None:
-            f = self._frame_index[task.end_effector]
-            s_base[:, :, 6 * f : 6 * f + 6] += baseJ @ tip.d_foot
-            motion_base[0] = motion_base[0] + baseJ @ tip.d_q(out.tip_jacobian)
-        m_idx = start[:, None] + np.arange(p1)[None, :]
-        rows = np.arange(N)[:, None]
-        basis = [np.concatenate([task.effort_point_basis[d][rows, m_idx]] * m) for d in range(3)]  # (m N, p1)
-        d_base = np.zeros((m * N, 6, p1, n))
-        for d in range(3):
-            d_base += motion_base[d][:, :, None, :] * basis[d][:, None, :, None]
-        force = None if tip is None else baseJ @ tip.d_force
-        results = []
-        for c in range(m):
-            block = slice(c * N, (c + 1) * N)
-            blocks = [d_base[block]]
-            if tip is not None:
-                blocks.append(force[block][task.stance_samples])
-            results.append((s_base[block], blocks))
-        return results
-
-    def _trunk_colour_jacobians(self, x: np.ndarray, t: int, colors, step: float):
-        """The nonzeros of ``dh_t/dx`` at ``x + step e_colour`` for every colour of :meth:`TrunkEquation.hessian_colors`.
-
-        A motion colour changes one chain: all colours of a chain are
-        evaluated in one batch (:meth:`_chain_trunk_blocks`) on top of the
-        cached evaluation at x; a design colour recomputes the design terms
-        and the chains whose inputs changed (:meth:`_trunk_jacobian_values_at`).
-
-        Yields:
-            ``(colour index, nonzeros)`` (CSC order of the trunk pattern).
-        """
-        base_terms, base_chains = self._cache_terms
-        trunk = self.trunk_equations[t]
-        members = [k for k, task in enumerate(self.tasks) if self._trunk_of_scenario.get(task.scenario) == t]
-        by_chain: dict = {}
-        for c, (variables, chains) in enumerate(zip(colors.variables, colors.chains)):
-            if chains is None:
-                xp = x.copy()
-                xp[variables] += step
-                yield c, self._trunk_jacobian_values_at(xp, t, None)
-            else:
-                by_chain.setdefault(chains[0], []).append(c)
-        for k, colours in by_chain.items():
-            task = self.tasks[k]
-            points = []
-            for c in colours:
-                xp = x.copy()
-                xp[colors.variables[c]] += step
-                points.append(self.control_points(xp, task))
-            for c, (s_base_k, blocks_k) in zip(colours, self._chain_trunk_blocks(x, base_terms, k, points)):
-                s = base_terms.trunk_s[t]
-                blocks = []
-                for l in members:
-                    s = s + (s_base_k if l == k else base_chains[l].s_base)
-                    blocks += blocks_k if l == k else base_chains[l].trunk_blocks
-                yield c, trunk.pattern.matrix([s @ base_terms.eta_jac] + blocks).data
 
     def residual_and_jacobian(self, x: np.ndarray) -> tuple[np.ndarray, sp.csc_matrix]:
         """r(x) = stack_chains sqrt(w dt) tau and its sparse Jacobian dr/dx (fixed pattern).

@@ -21,9 +21,9 @@ expression). The solver sees the rows through :meth:`KinematicRows.values` and
 the design variables the chain's kinematics depend on (structurally), and
 ``q_j = sum_m N_m(t_j) c_m`` (linear in x), ``dp(z_j)/dx = P_j L_j`` and
 ``d2/dx2 sum_a lam_ja p_a(z_j) = L_j^T H_j L_j`` where ``P_j``, ``H_j`` are the
-small SX Jacobian and Hessian in z (one mapped call over all points, read into
-NumPy buffers without conversion) and ``L_j = dz_j/dx`` (B-spline basis); the
-joint-limit rows are linear.
+small SX Jacobian and Hessian in z (run on all points at once,
+:class:`~codesign_nlp.nlp.batched_sx.BatchedSX`) and ``L_j = dz_j/dx``
+(B-spline basis); the joint-limit rows are linear.
 """
 
 from __future__ import annotations
@@ -37,7 +37,8 @@ import scipy.sparse as sp
 
 from codesign_nlp.model.symbolic_spatial import chain_point_casadi, design_frames_casadi
 from codesign_nlp.nlp.base import ChainTranscription
-from codesign_nlp.nlp.callbacks import BufferedFunction, FixedPattern
+from codesign_nlp.nlp.batched_sx import BatchedSX
+from codesign_nlp.nlp.callbacks import FixedPattern
 
 __all__ = [
     "KinematicRows",
@@ -81,8 +82,8 @@ class _ChainRows:
     """Where one chain's rows and Hessian blocks are."""
 
     tracking_row: int
-    hessian: BufferedFunction  # (xi, q (P, n), lam (P, n_out)) -> (P, nz, nz) H_j
-    jacobian: BufferedFunction  # (xi, q (P, n)) -> (P, nz, n_out) P_j^T
+    hessian: BatchedSX  # (xi, q (P, n), lam (P, n_out)) -> (P, nz, nz) H_j
+    jacobian: BatchedSX  # (xi, q (P, n)) -> (P, nz, n_out) P_j^T
     lift: np.ndarray  # (P, nz, K) L_j
     columns: np.ndarray  # (P, K) x index of each local coordinate
     value_basis: np.ndarray  # (P, n_control) basis at the tracking points (samples, then band points)
@@ -180,10 +181,10 @@ class KinematicRows:
         z = ca.vertcat(*xi_c, q_s)
         H = ca.densify(ca.hessian(ca.dot(lam, point), z)[0])
         Jz = ca.densify(ca.jacobian(point, z))
-        hessian = BufferedFunction(
+        hessian = BatchedSX(
             ca.Function(f"end_effector_hessian_{chain.name}", [xi_s, q_s, lam], [H]), P, [True, False, False]
         )
-        jacobian = BufferedFunction(
+        jacobian = BatchedSX(
             ca.Function(f"end_effector_jacobian_{chain.name}", [xi_s, q_s], [Jz]), P, [True, False]
         )
         m_idx = start[:, None] + np.arange(p1)[None, :]

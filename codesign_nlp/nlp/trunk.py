@@ -15,15 +15,14 @@ forces) comes from the recursive differential dynamics
 (:meth:`codesign_nlp.nlp.robot.CodesignNLP.evaluate`).
 
 This module holds what is particular to (2): the trunk's own terms and their
-regressor, the sparsity of ``dh/dx``, the least-torque initial forces that
-satisfy (2), and the colouring of its curvature (the ``"full"`` constraint
-curvature, by forward differences of the analytic ``dh/dx``).
+regressor, the sparsity of ``dh/dx`` and the least-torque initial forces that
+satisfy (2). Its exact curvature (the ``"full"`` constraint curvature) is
+:mod:`codesign_nlp.nlp.trunk_curvature`.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Iterable, Sequence
+from typing import Sequence
 
 import numpy as np
 from scipy.optimize import minimize
@@ -36,43 +35,10 @@ from codesign_nlp.nlp.contacts import friction_faces
 
 __all__ = [
     "TrunkEquation",
-    "TrunkHessianColors",
 ]
 
 _PARAMETER_BASIS = spatial_inertia_matrix(np.eye(10))  # (10, 6, 6): G(phi) = sum_k phi_k G(e_k)
 _WRENCH_LABELS = ("fx", "fy", "fz", "mx", "my", "mz")
-
-
-@dataclass(frozen=True)
-class TrunkHessianColors:
-    """Colouring of the finite-difference Hessian of ``lam_h^T h``.
-
-    Attributes:
-        variables: Per colour, the x indices perturbed together.
-        targets: Per colour, where each of its entries lands among the
-            constraint-Hessian keys.
-        weights: Per colour, the weight of each of its groups (1/2 where an
-            entry is estimated twice).
-        rows: Row of each nonzero of ``dh/dx`` (CSC order).
-        keys: Per colour, the column-major upper-triangle key ``col * n +
-            row`` of each of its groups.
-        chains: Per colour, the NLP chain indices whose dynamics it can
-            change (a motion colour), or None (a design colour: any chain).
-        entries: Per colour, the nonzeros of ``dh/dx`` (CSC positions) it can
-            change: for a motion colour those in the design columns and in
-            its chain's columns; for a design colour all.
-        groups: Per colour, the start (in its entries) of every run of
-            entries of one column and one sample: they fill one key.
-    """
-
-    variables: list[np.ndarray]
-    targets: list[np.ndarray]
-    weights: list[np.ndarray]
-    rows: np.ndarray
-    keys: list[np.ndarray]
-    chains: list
-    entries: list
-    groups: list
 
 
 class TrunkEquation:
@@ -178,97 +144,3 @@ class TrunkEquation:
             for s, k in enumerate(legs):
                 out[k][j] = f[3 * s : 3 * s + 3]
         return out
-
-    def hessian_colors(self, n_design: int, n_variables: int, fixed_design: np.ndarray) -> TrunkHessianColors:
-        """Colouring of the finite-difference Hessian of ``lam_h^T h``.
-
-        ``h_j`` (6 rows of sample j) depends on xi, the control points of
-        the window of every chain and joint at j, and the stance forces at
-        j; it is linear in the forces. One colour perturbs one design
-        variable (all samples), or one (chain, joint, residue s mod p1) set
-        of control points: every window holds exactly one of them, so the
-        change of the per-sample gradient ``J_h,j^T lam_j`` is one column of
-        that sample's Hessian. The force columns follow by symmetry (the
-        force-force block is zero), so forces are not perturbed. Entries
-        estimated twice (both variables perturbed) are averaged.
-
-        Args:
-            n_design, n_variables: Sizes of xi and x.
-            fixed_design: (n_design,) True where a design variable cannot move
-                (equal bounds): not perturbed.
-        """
-        N = self.n_samples
-        pattern = self.pattern
-        rows = pattern.indices  # CSC order of dh/dx
-        cols = np.repeat(np.arange(n_variables), np.diff(pattern.indptr))
-        sample = rows // 6
-        perturbed = np.zeros(n_variables, dtype=bool)
-        colors = []  # (variables perturbed together, (N,) the perturbed variable of each sample)
-        changed_chains = []
-        for d in range(n_design):
-            if not fixed_design[d]:
-                colors.append((np.array([d]), np.full(N, d)))
-                changed_chains.append(None)
-                perturbed[d] = True
-        for k, chain, (start, p1) in zip(self.scenario.chains, self.chains, self.windows):
-            n = chain.n_joints
-            m_idx = start[:, None] + np.arange(p1)[None, :]
-            for i in range(n):
-                for r in range(p1):
-                    members = np.arange(r, chain.n_control, p1)
-                    m_j = m_idx[np.arange(N), (r - start) % p1]
-                    colors.append((chain.offset + members * n + i, chain.offset + m_j * n + i))
-                    changed_chains.append((k,))
-                    perturbed[chain.offset + members * n + i] = True
-        chain_columns = {}
-        for k, chain in zip(self.scenario.chains, self.chains):
-            own = np.zeros(n_variables, dtype=bool)
-            own[chain.offset : chain.offset + chain.n_variables] = True
-            if chain.has_contact:
-                own[chain.force_offset : chain.force_offset + chain.n_forces] = True
-            chain_columns[k] = np.flatnonzero((cols < n_design) | own[cols])
-        keys, weights, entries, groups = [], [], [], []
-        everything = np.arange(rows.size)
-        for (_, v_of_sample), changed in zip(colors, changed_chains):
-            part = everything if changed is None else chain_columns[changed[0]]
-            v = v_of_sample[sample[part]]
-            c = cols[part]
-            # entries of one (column, sample) are contiguous in CSC order and share their key: summed first
-            first = np.flatnonzero(np.r_[True, (c[1:] != c[:-1]) | (sample[part][1:] != sample[part][:-1])])
-            lo, hi = np.minimum(c[first], v[first]), np.maximum(c[first], v[first])
-            keys.append(hi * n_variables + lo)  # column-major upper triangle
-            weights.append(np.where(perturbed[c[first]] & (c[first] != v[first]), 0.5, 1.0))
-            entries.append(part)
-            groups.append(first)
-        return TrunkHessianColors([c for c, _ in colors], [], weights, rows, keys, changed_chains, entries, groups)
-
-    @staticmethod
-    def hessian_values(colors: TrunkHessianColors, targets: Sequence[np.ndarray], n_keys: int, lam_h: np.ndarray,
-                       step: float, J0: np.ndarray, jacobians: Iterable[tuple[int, np.ndarray]]) -> np.ndarray:
-        """Upper-triangle Hessian values of ``lam_h^T h`` by forward differences of ``dh/dx``.
-
-        Args:
-            colors: :meth:`hessian_colors`.
-            targets: Per colour, the positions of its entries among the ``n_keys`` keys.
-            n_keys: Number of constraint-Hessian keys.
-            lam_h: (6N,) multipliers of (2).
-            step: Forward-difference step.
-            J0: The nonzeros of ``dh/dx`` at the point (CSC order).
-            jacobians: ``(colour, nonzeros of dh/dx at x + step e_colour)``
-                for every colour, in any order; only the colour's
-                :attr:`TrunkHessianColors.entries` are read (the others
-                cannot differ from ``J0``).
-
-        Returns:
-            (n_keys,) values.
-        """
-        lam_nz = lam_h[colors.rows] / step
-        contributions, keys = [], []
-        for c, J in jacobians:
-            part = colors.entries[c]
-            weighted = lam_nz[part] * (J[part] - J0[part])
-            contributions.append(colors.weights[c] * np.add.reduceat(weighted, colors.groups[c]))
-            keys.append(targets[c])
-        if not contributions:
-            return np.zeros(n_keys)
-        return np.bincount(np.concatenate(keys), weights=np.concatenate(contributions), minlength=n_keys)

@@ -1,0 +1,44 @@
+"""Tests of codesign_nlp.nlp.batched_sx: the batched SX interpreter equals CasADi's own evaluation."""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from codesign_nlp.nlp.batched_sx import BatchedSX
+from codesign_nlp.nlp.callbacks import BufferedFunction
+
+
+def _function() -> ca.Function:
+    x, y = ca.SX.sym("x", 3), ca.SX.sym("y", 2, 2)
+    e = ca.vertcat(
+        ca.sin(x[0]) * y[0, 1] - ca.cos(x[1]) / y[1, 0], ca.if_else(x[1] < 0.5, x[2] ** 2, ca.sqrt(x[2])),
+        ca.atan2(x[0], y[1, 1]), ca.fmin(x[0], y[0, 0]) + ca.fmax(x[1], 0.3), ca.exp(-x[1]) * ca.log(y[0, 0]),
+        ca.fabs(x[0] - 0.5) + ca.tan(x[1]) + ca.tanh(x[2]) + ca.atan(y[1, 1]), ca.acos(0.5 * x[0]) + ca.asin(0.5 * x[1]),
+        ca.if_else(ca.logic_and(x[0] <= 0.5, ca.logic_not(x[1] == 0.2)), 1.0, 2.0) * (x[2] ** 3) + 1 / x[0],
+        ca.if_else(ca.logic_or(x[0] != 0.1, x[1] > 2.0), x[0], -x[0]) ** x[1],
+    )
+    H = ca.densify(ca.hessian(ca.dot(e, ca.DM.ones(e.shape[0])), x)[0])
+    return ca.Function("f", [x, y], [ca.densify(ca.horzcat(e, 2 * e)), H])
+
+
+def test_batched_evaluation_equals_casadi_on_every_point():
+    """Every output of every point equals CasADi's mapped evaluation to the last bit (shared and per-point inputs)."""
+    f = _function()
+    rng = np.random.default_rng(0)
+    x = rng.uniform(0.05, 0.95, 3)
+    y = rng.uniform(0.2, 1.0, (9, 4))
+    batched = BatchedSX(f, 9, [True, False])
+    assert batched.compiled
+    for got, expected in zip(batched(x, y), BufferedFunction(f, 9, [True, False])(x, y)):
+        assert got.shape == expected.shape and np.array_equal(got, expected)
+    point = f(x, y[4].reshape(2, 2).T)[0]  # row-major (P, 4) entries are column-major matrices
+    np.testing.assert_array_equal(batched(x, y)[0][4], np.asarray(point).T)
+
+
+def test_wrong_input_sizes_are_refused():
+    """An input with the wrong number of entries raises ValueError naming it."""
+    batched = BatchedSX(_function(), 5, [True, False])
+    with pytest.raises(ValueError, match="input 1 has 4 entries, 20 expected"):
+        batched(np.ones(3), np.ones(4))
