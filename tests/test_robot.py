@@ -477,7 +477,7 @@ def test_casadi_constraint_function_and_hessian(legs):
 
 @pytest.fixture(scope="module")
 def legs_full(legs):
-    """The leg-length problem with the full constraint curvature (kinematic + finite-difference trunk)."""
+    """The leg-length problem with the full constraint curvature (kinematic + exact trunk curvature)."""
     return CodesignNLP(load_problem(LEGS), TranscriptionOptions("full")), legs[1]
 
 
@@ -500,7 +500,7 @@ def test_constraint_hessian_full(legs_full):
     assert abs(expected_kin - got_kin).max() < 1e-10 * (1 + abs(expected_kin).max())
     count = nlp.jacobian_evaluations
     H = nlp.constraint_hessian_function(x, lam).sparse()
-    assert nlp.jacobian_evaluations == count  # finite-difference evaluations are counted apart
+    assert nlp.jacobian_evaluations == count  # the curvature needs no Jacobian evaluation
     H = H + sp.triu(H, 1).T
     lam_h = lam[nk:]
     step = 1e-5

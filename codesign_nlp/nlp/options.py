@@ -35,8 +35,9 @@ class TranscriptionOptions:
               semi-definite);
             * ``"kinematic"``: the exact Hessian of the tracking rows;
             * ``"kinematic-convex"``: its positive part, sample by sample;
-            * ``"full"``: ``"kinematic"`` plus the trunk equation's curvature
-              (by differences of its analytic Jacobian); for a robot without a
+            * ``"full"``: ``"kinematic"`` plus the trunk equation's exact
+              curvature (CasADi second derivatives of the base wrenches,
+              :mod:`codesign_nlp.nlp.trunk_curvature`); for a robot without a
               trunk equation it equals ``"kinematic"``;
             * ``"auto"`` (default): ``"kinematic"`` when the problem has no
               trunk equation, ``"none"`` when it has one (measured on the

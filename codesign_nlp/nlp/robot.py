@@ -40,9 +40,7 @@ J_r``), chosen by :attr:`TranscriptionOptions.constraint_curvature
 <codesign_nlp.nlp.options.TranscriptionOptions.constraint_curvature>`:
 ``"none"``, ``"kinematic"`` (exact Hessian of the tracking rows),
 ``"kinematic-convex"`` (its positive part per sample) or ``"full"`` (that plus
-the trunk equation's Hessian by structured forward differences of its analytic
-Jacobian: one dynamics evaluation per design variable and per (chain, joint,
-control point mod p1) colour).
+the trunk equation's exact Hessian, :class:`codesign_nlp.nlp.trunk_curvature.TrunkCurvature`).
 
 Measured on laikago_quasistatic_legs.toml (+-30 % bounds; a loaded 2-core
 machine, OPENBLAS_NUM_THREADS=1): ``"none"`` Solve_Succeeded in 36 iterations /
@@ -51,12 +49,14 @@ machine, OPENBLAS_NUM_THREADS=1): ``"none"`` Solve_Succeeded in 36 iterations /
 ``"kinematic"`` 279 iterations (old bounds) with an inertia correction at
 every iteration and a worse local optimum (980.35 against 966.92 with pure
 Gauss-Newton on the same old bounds); ``"full"`` the same optimum in 38
-iterations / 142 s. The kinematic curvature ``lam^T d2p/dx2`` alone is
+iterations / 142 s (then by forward differences of the analytic trunk
+Jacobian; the exact trunk curvature has replaced them). The kinematic curvature ``lam^T d2p/dx2`` alone is
 indefinite, and Ipopt's regularisation then (probably) damps the weakly-curved
 force directions; so ``"auto"`` uses ``"none"`` with a trunk equation. On
 laikago_quasistatic_free.toml (48 frame twists, most ending on a bound) only
-``"full"`` converged (Solve_Succeeded, 255 iterations); ``"none"`` stops at
-500 iterations. On the fixed-base 2-R files the exact kinematic curvature
+``"full"`` converged (Solve_Succeeded, 255 iterations with the
+finite-difference trunk curvature, 368 with the exact one, the same optimum
+642.78); ``"none"`` stops at 500 iterations. On the fixed-base 2-R files the exact kinematic curvature
 (``"auto"`` there) is what the published numbers use. A separate
 :attr:`CodesignNLP.design_damping` (default 0) adds a constant to the design
 block's diagonal of the Hessian approximation (steps in weakly-curved design
