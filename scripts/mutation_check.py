@@ -281,8 +281,9 @@ MUTATIONS: tuple[Mutation, ...] = (
         "g[block] += K[s].T @ tau0[k][j]", "g[block] -= K[s].T @ tau0[k][j]", T_ROBOT,
     ),
     Mutation(
-        "trunk.hessian-double-count", TRUNK,
-        "(cols != v), 0.5, 1.0)", "(cols != v), 1.0, 1.0)", T_ROBOT,
+        "trunk.curvature-velocity-lift", "codesign_nlp/nlp/trunk_curvature.py",
+        "L[:, m + d * n + i, m + s * n + i] = basis[d][:, s]", "L[:, m + d * n + i, m + s * n + i] = basis[0][:, s]",
+        ("tests/test_trunk_curvature.py",),
     ),
     # ------------------------------------------------------ projected gradient
     Mutation(
