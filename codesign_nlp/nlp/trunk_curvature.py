@@ -19,7 +19,7 @@ foot force at sample j. Its Hessian is, exactly,
 Design variables with equal bounds are left out of ``z`` (Ipopt treats them
 as parameters). Measured on laikago_quasistatic_free.toml (4 legs, 161
 samples, 21 free design variables per leg): ~10^5 instructions a sample,
-about 35 ms for the whole Hessian, against ~0.75 s for the forward
+about 45 ms CPU for the whole Hessian, against ~0.75-1.0 s for the forward
 differences of the analytic Jacobian it replaces.
 """
 
