@@ -41,9 +41,7 @@ J_r``), chosen by :attr:`TranscriptionOptions.constraint_curvature
 <codesign_nlp.nlp.options.TranscriptionOptions.constraint_curvature>`:
 ``"none"``, ``"kinematic"`` (exact Hessian of the tracking rows),
 ``"kinematic-convex"`` (its positive part per sample) or ``"full"`` (that plus
-the trunk equation's Hessian by structured forward differences of its analytic
-Jacobian: one dynamics evaluation per design variable and per (chain, joint,
-control point mod p1) colour).
+the trunk equation's exact Hessian, :class:`codesign_nlp.nlp.trunk_curvature.TrunkCurvature`).
 
 Measured on laikago_quasistatic_legs.toml (+-30 % bounds; a loaded 2-core
 machine, OPENBLAS_NUM_THREADS=1): ``"none"`` Solve_Succeeded in 36 iterations /
@@ -52,12 +50,14 @@ machine, OPENBLAS_NUM_THREADS=1): ``"none"`` Solve_Succeeded in 36 iterations /
 ``"kinematic"`` 279 iterations (old bounds) with an inertia correction at
 every iteration and a worse local optimum (980.35 against 966.92 with pure
 Gauss-Newton on the same old bounds); ``"full"`` the same optimum in 38
-iterations / 142 s. The kinematic curvature ``lam^T d2p/dx2`` alone is
+iterations / 142 s (then by forward differences of the analytic trunk
+Jacobian; the exact trunk curvature has replaced them). The kinematic curvature ``lam^T d2p/dx2`` alone is
 indefinite, and Ipopt's regularisation then (probably) damps the weakly-curved
 force directions; so ``"auto"`` uses ``"none"`` with a trunk equation. On
 laikago_quasistatic_free.toml (48 frame twists, most ending on a bound) only
-``"full"`` converged (Solve_Succeeded, 255 iterations); ``"none"`` stops at
-500 iterations. On the fixed-base 2-R files the exact kinematic curvature
+``"full"`` converged (Solve_Succeeded, 255 iterations with the
+finite-difference trunk curvature, 368 with the exact one, the same optimum
+642.78); ``"none"`` stops at 500 iterations. On the fixed-base 2-R files the exact kinematic curvature
 (``"auto"`` there) is what the published numbers use. A separate
 :attr:`CodesignNLP.design_damping` (default 0) adds a constant to the design
 block's diagonal of the Hessian approximation (steps in weakly-curved design
@@ -86,7 +86,7 @@ from codesign_nlp.model.design import Design
 from codesign_nlp.model.kinematics import track_positions
 from codesign_nlp.nlp.actuators import ActuatorRows
 from codesign_nlp.nlp.base import ChainTranscription, Scenario
-from codesign_nlp.nlp.callbacks import FixedPattern, SparseFunction
+from codesign_nlp.nlp.callbacks import FixedPattern, SparseFunction, buffer_input, write_buffer
 from codesign_nlp.nlp.contacts import ContactForces, TipWrench
 from codesign_nlp.nlp.options import TranscriptionOptions
 from codesign_nlp.nlp.quadrature import dense_rule, gauss_rule, sample_rule
@@ -94,6 +94,7 @@ from codesign_nlp.nlp.scenarios import build_scenarios
 from codesign_nlp.nlp.singularity import position_jacobians, singularity_measure
 from codesign_nlp.nlp.tracking import KinematicRows, basis_window
 from codesign_nlp.nlp.trunk import TrunkEquation
+from codesign_nlp.nlp.trunk_curvature import TrunkCurvature
 
 __all__ = [
     "CodesignNLP",
@@ -191,6 +192,14 @@ class _ConstraintHessian(ca.Callback):
         values = self.nlp.constraint_hessian_values(np.asarray(arg[0]).ravel(), np.asarray(arg[1]).ravel())
         return [ca.DM(self.nlp.constraint_hessian_sparsity, values)]
 
+    def has_eval_buffer(self):
+        return True
+
+    def eval_buffer(self, arg, res):
+        write_buffer(res[0], self.nlp.constraint_hessian_values(buffer_input(arg[0]).copy(),
+                                                                buffer_input(arg[1]).copy()))
+        return 0
+
 
 class CodesignNLP:
     """A co-design problem transcribed to an NLP (no solver options here).
@@ -260,7 +269,6 @@ class CodesignNLP:
         # least-squares fit, whose effort is the thesis's initial number
         self.feasible_start = problem.objective.quadrature == "gauss"
         self.design_damping = 0.0
-        self.trunk_hessian_step = 1e-7
         self.hessian_evaluations = 0
         self.jacobian_evaluations = 0
         self._cache_x: np.ndarray | None = None
@@ -749,35 +757,6 @@ class CodesignNLP:
             tuple(c.tau for c in chains), limits, limits_jacobian,
         )
 
-    def _trunk_jacobian_values_at(self, x: np.ndarray, t: int, changed: Sequence[int] | None) -> np.ndarray:
-        """Nonzeros of ``dh_t/dx`` at x, recomputing only the chains whose inputs differ from the cached x.
-
-        Args:
-            x: The point (the cache holds the evaluation at a nearby x).
-            t: The trunk equation.
-            changed: Chains known to be the only ones that can change (a
-                motion colour), or None: compare every chain's inputs.
-        """
-        base_terms, base_chains = self._cache_terms
-        design_changed = not np.array_equal(self.design_values(x), self.design_values(self._cache_x))
-        terms = self._design_terms(x) if design_changed else base_terms
-        chains = []
-        for k, cached in enumerate(base_chains):
-            if changed is not None and k not in changed:
-                chains.append(cached)
-            elif changed is None and np.array_equal(self._chain_inputs(x, terms, k), cached.inputs):
-                chains.append(cached)
-            else:
-                chains.append(self._chain_terms(x, terms, k))
-        trunk = self.trunk_equations[t]
-        s = terms.trunk_s[t]
-        blocks = []
-        for task, c in zip(self.tasks, chains):
-            if self._trunk_of_scenario.get(task.scenario) == t:
-                s = s + c.s_base
-                blocks += c.trunk_blocks
-        return trunk.pattern.matrix([s @ terms.eta_jac] + blocks).data
-
     def residual_and_jacobian(self, x: np.ndarray) -> tuple[np.ndarray, sp.csc_matrix]:
         """r(x) = stack_chains sqrt(w dt) tau and its sparse Jacobian dr/dx (fixed pattern).
 
@@ -983,15 +962,23 @@ class CodesignNLP:
         g = [self.kinematic_rows.expression]
         lower, upper = [self.kinematic_rows.lower], [self.kinematic_rows.upper]
         names = list(self.kinematic_rows.names)
+        # The solver's graph: the kinematic rows as an external with the per-point Jacobian (KinematicRows.jacobian).
+        self._kinematic_callback = SparseFunction(
+            "kinematic_rows", self.n_variables, self.kinematic_rows.n_rows, self.kinematic_rows.values,
+            lambda y: self.kinematic_rows.jacobian(self.tasks, y), self.kinematic_rows.jacobian_sparsity,
+        )
+        g_solver = [self._kinematic_callback(x)]
         if self.contacts is not None:
             friction, friction_names = self.contacts.friction_rows()
             g.append(ca.mtimes(ca.DM(friction), x))
+            g_solver.append(g[-1])
             lower.append(np.zeros(friction.shape[0]))
             upper.append(np.full(friction.shape[0], np.inf))
             names += friction_names
             rate, rate_names, rate_limits = self.contacts.rate_rows()
             if rate_names:
                 g.append(ca.mtimes(ca.DM(rate), x))
+                g_solver.append(g[-1])
                 lower.append(-rate_limits)
                 upper.append(rate_limits)
                 names += rate_names
@@ -1018,7 +1005,7 @@ class CodesignNLP:
             ))
         self.constraint_function = ca.Function(
             "constraints", [x],
-            [ca.vertcat(g, *[callback(x) for callback in self._trunk_callbacks + self._limit_callbacks])],
+            [ca.vertcat(*g_solver, *[callback(x) for callback in self._trunk_callbacks + self._limit_callbacks])],
         )
         for trunk in self.trunk_equations:
             names += trunk.names
@@ -1073,17 +1060,18 @@ class CodesignNLP:
         n_var, nd = self.n_variables, self.n_design
         diagonal = np.arange(nd, dtype=np.int64) * (n_var + 1)  # design block diagonal (for design_damping)
         kinematic = self.kinematic_rows.keys if self.constraint_curvature != "none" else np.zeros(0, np.int64)
-        self._trunk_colors = []
-        trunk_keys = []
+        self._trunk_curvatures = []
         if self.constraint_curvature == "full":
-            fixed = np.asarray(self.parametrization.lower) == np.asarray(self.parametrization.upper)
-            self._trunk_colors = [
-                trunk.hessian_colors(self.n_frame_design, n_var, fixed) for trunk in self.trunk_equations
+            self._trunk_curvatures = [
+                TrunkCurvature(trunk, self.parametrization, self.design0, self.rule,
+                               self.n_frame_design, n_var,
+                               [self._effort_windows[k] for k in trunk.scenario.chains])
+                for trunk in self.trunk_equations
             ]
-            trunk_keys = [k for colors in self._trunk_colors for k in colors.keys]
+        trunk_keys = [curvature.keys for curvature in self._trunk_curvatures]
         keys = np.unique(np.concatenate([kinematic, diagonal] + trunk_keys))
         self._kinematic_targets = np.searchsorted(keys, kinematic)
-        self._trunk_targets = [[np.searchsorted(keys, k).astype(np.int64) for k in c.keys] for c in self._trunk_colors]
+        self._trunk_targets = [np.searchsorted(keys, k) for k in trunk_keys]
         self._constraint_hessian_keys = keys
         self._design_diagonal_targets = np.searchsorted(keys, diagonal)
         self.constraint_hessian_sparsity = ca.Sparsity.triplet(
@@ -1097,30 +1085,18 @@ class CodesignNLP:
         return self.kinematic_rows.hessian_values(self.tasks, x, np.asarray(lam, dtype=float).ravel(), convex)
 
     def trunk_hessian_values(self, x: np.ndarray, lam_h: np.ndarray) -> np.ndarray:
-        """Values (:attr:`constraint_hessian_sparsity`) of the upper triangle of ``d2/dx2 lam_h^T h(x)``.
-
-        Forward differences of the analytic ``dh/dx``, one colour per design
-        variable and per (chain, joint, control point mod p1); each colour
-        recomputes only what it changes (a motion colour its chain's
-        dynamics; a design colour the design rule and the chains whose
-        frames or inertias moved) on top of the cached evaluation at x, which
-        is kept. Colours are counted in :attr:`hessian_evaluations`.
-        """
+        """Values (:attr:`constraint_hessian_sparsity`) of the upper triangle of ``d2/dx2 lam_h^T h(x)``, exact
+        (:class:`~codesign_nlp.nlp.trunk_curvature.TrunkCurvature`); zero unless ``constraint_curvature`` is
+        ``"full"``. Evaluations are counted in :attr:`hessian_evaluations`."""
         x = self.check_shape(x)
         lam_h = np.asarray(lam_h, dtype=float).ravel()
-        count = self.jacobian_evaluations
-        self.evaluate(x)  # the base point (kept in the cache), counted with the colours
-        self.hessian_evaluations += self.jacobian_evaluations - count
-        self.jacobian_evaluations = count
         values = np.zeros(self._constraint_hessian_keys.size)
         row = 0
-        for t, (trunk, colors, targets) in enumerate(zip(self.trunk_equations, self._trunk_colors, self._trunk_targets)):
-            values += TrunkEquation.hessian_values(
-                colors, targets, values.size, x, lam_h[row : row + trunk.n_rows], self.trunk_hessian_step,
-                lambda xp, chains, t=t: self._trunk_jacobian_values_at(xp, t, chains),
-            )
+        for trunk, curvature, targets in zip(self.trunk_equations, self._trunk_curvatures, self._trunk_targets):
+            forces = [self.forces(x, chain) for chain in trunk.chains]
+            values[targets] += curvature.hessian_values(x, forces, lam_h[row : row + trunk.n_rows])
             row += trunk.n_rows
-            self.hessian_evaluations += len(colors.variables)
+            self.hessian_evaluations += 1
         return values
 
     def constraint_hessian_values(self, x: np.ndarray, lam: np.ndarray) -> np.ndarray:
@@ -1128,8 +1104,8 @@ class CodesignNLP:
 
         Nothing (``"none"``), the tracking rows' exact ``d2/dx2 lam_kin^T
         g_kin`` (``"kinematic"``, or its per-sample positive part with
-        ``"kinematic-convex"``), or that plus the trunk equations'
-        finite-difference Hessian (``"full"``); plus :attr:`design_damping`
+        ``"kinematic-convex"``), or that plus the trunk equations' exact
+        Hessian (``"full"``, :class:`~codesign_nlp.nlp.trunk_curvature.TrunkCurvature`); plus :attr:`design_damping`
         on the design diagonal.
         """
         lam = np.asarray(lam, dtype=float).ravel()

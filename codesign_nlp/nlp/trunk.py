@@ -15,15 +15,14 @@ forces) comes from the recursive differential dynamics
 (:meth:`codesign_nlp.nlp.robot.CodesignNLP.evaluate`).
 
 This module holds what is particular to (2): the trunk's own terms and their
-regressor, the sparsity of ``dh/dx``, the least-torque initial forces that
-satisfy (2), and the colouring of its curvature (the ``"full"`` constraint
-curvature, by forward differences of the analytic ``dh/dx``).
+regressor, the sparsity of ``dh/dx`` and the least-torque initial forces that
+satisfy (2). Its exact curvature (the ``"full"`` constraint curvature) is
+:mod:`codesign_nlp.nlp.trunk_curvature`.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Callable, Sequence
+from typing import Sequence
 
 import numpy as np
 from scipy.optimize import minimize
@@ -36,35 +35,10 @@ from codesign_nlp.nlp.contacts import friction_faces
 
 __all__ = [
     "TrunkEquation",
-    "TrunkHessianColors",
 ]
 
 _PARAMETER_BASIS = spatial_inertia_matrix(np.eye(10))  # (10, 6, 6): G(phi) = sum_k phi_k G(e_k)
 _WRENCH_LABELS = ("fx", "fy", "fz", "mx", "my", "mz")
-
-
-@dataclass(frozen=True)
-class TrunkHessianColors:
-    """Colouring of the finite-difference Hessian of ``lam_h^T h``.
-
-    Attributes:
-        variables: Per colour, the x indices perturbed together.
-        targets: Per colour, where each nonzero of ``dh/dx`` (CSC order)
-            lands among the constraint-Hessian keys.
-        weights: Per colour, the weight of each nonzero (1/2 where an entry
-            is estimated twice).
-        rows: Row of each nonzero of ``dh/dx`` (CSC order).
-        keys: Column-major upper-triangle keys ``col * n + row`` it fills.
-        chains: Per colour, the NLP chain indices whose dynamics it can
-            change (a motion colour), or None (a design colour: any chain).
-    """
-
-    variables: list[np.ndarray]
-    targets: list[np.ndarray]
-    weights: list[np.ndarray]
-    rows: np.ndarray
-    keys: list[np.ndarray]
-    chains: list
 
 
 class TrunkEquation:
@@ -186,79 +160,3 @@ class TrunkEquation:
                     force = force * (normal_limits[k][j] / force[2])  # (stays inside the pyramid)
                 out[k][j] = force
         return out
-
-    def hessian_colors(self, n_design: int, n_variables: int, fixed_design: np.ndarray) -> TrunkHessianColors:
-        """Colouring of the finite-difference Hessian of ``lam_h^T h``.
-
-        ``h_j`` (6 rows of sample j) depends on xi, the control points of
-        the window of every chain and joint at j, and the stance forces at
-        j; it is linear in the forces. One colour perturbs one design
-        variable (all samples), or one (chain, joint, residue s mod p1) set
-        of control points: every window holds exactly one of them, so the
-        change of the per-sample gradient ``J_h,j^T lam_j`` is one column of
-        that sample's Hessian. The force columns follow by symmetry (the
-        force-force block is zero), so forces are not perturbed. Entries
-        estimated twice (both variables perturbed) are averaged.
-
-        Args:
-            n_design, n_variables: Sizes of xi and x.
-            fixed_design: (n_design,) True where a design variable cannot move
-                (equal bounds): not perturbed.
-        """
-        N = self.n_samples
-        pattern = self.pattern
-        rows = pattern.indices  # CSC order of dh/dx
-        cols = np.repeat(np.arange(n_variables), np.diff(pattern.indptr))
-        sample = rows // 6
-        perturbed = np.zeros(n_variables, dtype=bool)
-        colors = []  # (variables perturbed together, (N,) the perturbed variable of each sample)
-        changed_chains = []
-        for d in range(n_design):
-            if not fixed_design[d]:
-                colors.append((np.array([d]), np.full(N, d)))
-                changed_chains.append(None)
-                perturbed[d] = True
-        for k, chain, (start, p1) in zip(self.scenario.chains, self.chains, self.windows):
-            n = chain.n_joints
-            m_idx = start[:, None] + np.arange(p1)[None, :]
-            for i in range(n):
-                for r in range(p1):
-                    members = np.arange(r, chain.n_control, p1)
-                    m_j = m_idx[np.arange(N), (r - start) % p1]
-                    colors.append((chain.offset + members * n + i, chain.offset + m_j * n + i))
-                    changed_chains.append((k,))
-                    perturbed[chain.offset + members * n + i] = True
-        keys, weights = [], []
-        for _, v_of_sample in colors:
-            v = v_of_sample[sample]
-            lo, hi = np.minimum(cols, v), np.maximum(cols, v)
-            keys.append(hi * n_variables + lo)  # column-major upper triangle
-            weights.append(np.where(perturbed[cols] & (cols != v), 0.5, 1.0))
-        return TrunkHessianColors([c for c, _ in colors], [], weights, rows, keys, changed_chains)
-
-    @staticmethod
-    def hessian_values(colors: TrunkHessianColors, targets: Sequence[np.ndarray], n_keys: int, x: np.ndarray,
-                       lam_h: np.ndarray, step: float, jacobian_values: Callable[[np.ndarray], np.ndarray]) -> np.ndarray:
-        """Upper-triangle Hessian values of ``lam_h^T h`` by forward differences of ``dh/dx``.
-
-        Args:
-            colors: :meth:`hessian_colors`.
-            targets: Per colour, the positions of its entries among the ``n_keys`` keys.
-            n_keys: Number of constraint-Hessian keys.
-            x: The point.
-            lam_h: (6N,) multipliers of (2).
-            step: Forward-difference step.
-            jacobian_values: ``(x, chains) -> `` the nonzeros of ``dh/dx``
-                (CSC order); ``chains`` is the colour's :attr:`TrunkHessianColors.chains`
-                entry (only those chains can differ from the evaluation at x; None: any).
-        """
-        J0 = jacobian_values(x, ()).copy()
-        lam_nz = lam_h[colors.rows] / step
-        contributions = []
-        for variables, weights, chains in zip(colors.variables, colors.weights, colors.chains):
-            xp = x.copy()
-            xp[variables] += step
-            contributions.append(weights * lam_nz * (jacobian_values(xp, chains) - J0))
-        if not contributions:
-            return np.zeros(n_keys)
-        return np.bincount(np.concatenate(targets), weights=np.concatenate(contributions), minlength=n_keys)
