@@ -513,6 +513,7 @@ _TRAJECTORIES = {
     "square": 'kind = "square"\ncenter = [0, 2, 0]\nside_length = 0.5',
     "polygon": 'kind = "polygon"\nsides = 6\ncenter = [0, 2, 0]\nside_length = 0.3',
     "csv": 'kind = "csv"\npath = "path.csv"',
+    "pose_csv": 'kind = "pose_csv"\npath = "pose.csv"',
     "helix": 'kind = "helix"\ncenter = [0.3, 2, 0]\nradius = 0.3\nheight = 0.0\nturns = 1',
     "line": 'kind = "line"\nstart = [0.3, 2, 0]\nend = [0.0, 2.3, 0]',
     "waypoints": 'kind = "waypoints"\npoints = [[0.3, 2, 0], [0, 2.3, 0], [0.3, 2, 0]]\ntimes = [0, 2, 4]',
@@ -529,10 +530,12 @@ _DESIGN_VARIABLES = {
 def test_every_trajectory_kind_loads(tmp_path, kind):
     """Each kind of the trajectory registry loads into a spec of that kind (the list of kinds is the registry's)."""
     assert list(TRAJECTORY_KINDS) == list(_TRAJECTORIES) == [
-        "circle", "triangle", "square", "polygon", "csv", "helix", "line", "waypoints",
+        "circle", "triangle", "square", "polygon", "csv", "pose_csv", "helix", "line", "waypoints",
     ]
     times = np.arange(81) * 0.05
     (tmp_path / "path.csv").write_text("t,x,y,z\n" + "\n".join(f"{t:.2f},0.3,2.0,0" for t in times) + "\n")
+    (tmp_path / "pose.csv").write_text("t,x,y,z,qw,qx,qy,qz\n" + "\n".join(f"{t:.2f},0.3,2.0,0,1,0,0,0"
+                                                                             for t in times) + "\n")
     text = _variant('kind = "circle"\ncenter = [0, 2, 0]\ndiameter = 1.0', _TRAJECTORIES[kind])
     (task,) = load_problem(_write(tmp_path, text)).tasks
     assert task.trajectory.kind == kind
@@ -916,6 +919,48 @@ def test_unit_quaternion_gives_its_rotation(tmp_path):
     orientation = load_problem(write_small_2r(tmp_path, text)).tasks[0].orientation
     assert np.allclose(orientation.rotation, [[0, -1, 0], [1, 0, 0], [0, 0, 1]], atol=1e-12)
     assert orientation.tolerance == 0.1
+
+
+def _pose_path_file(tmp_path, rows: str, orientation: str = 'keep = "trajectory"') -> Path:
+    """The small 2-R file on a pose_csv path (tmp_path/pose.csv holds ``rows`` after the header)."""
+    (tmp_path / "pose.csv").write_text("t,x,y,z,qw,qx,qy,qz\n" + rows)
+    text = SMALL_2R.replace('kind = "circle"\ncenter = [0.0, 1.4, 0.0]\ndiameter = 0.4',
+                            'kind = "pose_csv"\npath = "pose.csv"')
+    text = text.replace("[objective]", f"[tasks.orientation]\n{orientation}\ntolerance = 0.1\n\n[objective]")
+    return write_small_2r(tmp_path, text)
+
+
+@pytest.mark.parametrize(
+    "rows, match",
+    [
+        ("0,0,1.4,0,1,0,0,0\n1,0,1.4,0,1,0.01,0,0\n", r"tasks\[0\]\.trajectory\.path: .*pose.csv: the quaternion "
+                                                  r"\[qw, qx, qy, qz\] on line 3 \(data row 2, t = 1.0 s\)"),
+        ("0,0,1.4,0,1,0,0,0\n0,0,1.4,0,1,0,0,0\n", r"tasks\[0\]\.trajectory\.path: .*strictly increasing"),
+        ("0,0,1.4,0,1,0,0,0\n1,0,1.4,0,1,0,0\n", r"tasks\[0\]\.trajectory\.path: .*7 columns, expected 8"),
+        ("0,0,1.4,0,1,0,0,0\n0.5,0,1.4,0,1,0,0,0\n", r"tasks\[0\]\.trajectory: .*covers t in \[0.0, 0.5\]"),
+    ],
+)
+def test_bad_pose_path_file_is_named(tmp_path, rows, match):
+    """A non-unit quaternion, times out of order, a wrong column count or a short file: ProblemFileError naming the
+    key (and the file's row)."""
+    with pytest.raises(ProblemFileError, match=match):
+        load_problem(_pose_path_file(tmp_path, rows))
+
+
+def test_pose_path_keys_are_checked(tmp_path):
+    """A missing pose file names trajectory.path; keep = "trajectory" on a path without rotations names the key."""
+    text = SMALL_2R.replace('kind = "circle"\ncenter = [0.0, 1.4, 0.0]\ndiameter = 0.4',
+                            'kind = "pose_csv"\npath = "nowhere.csv"')
+    with pytest.raises(ProblemFileError, match=r"tasks\[0\]\.trajectory\.path 'nowhere.csv' does not exist"):
+        load_problem(write_small_2r(tmp_path, text))
+    text = SMALL_2R.replace("[objective]", '[tasks.orientation]\nkeep = "trajectory"\ntolerance = 0.1\n\n[objective]')
+    with pytest.raises(ProblemFileError, match=r"tasks\[0\]\.orientation\.keep = \"trajectory\" needs a trajectory "
+                                               r"with rotations \(kind 'pose_csv'\), got kind 'circle'"):
+        load_problem(write_small_2r(tmp_path, text))
+    rows = "0,0,1.4,0,1,0,0,0\n1,0,1.4,0,0,0,0,1\n"
+    (task,) = load_problem(_pose_path_file(tmp_path, rows)).tasks
+    assert task.orientation.follow_trajectory and task.trajectory.kind == "pose_csv"
+    assert np.allclose(task.trajectory.rotations(np.array([1.0]), 1.0)[0], np.diag([-1.0, -1.0, 1.0]), atol=1e-12)
 
 
 PANDA = '''

@@ -25,6 +25,7 @@ from codesign_nlp.nlp.options import TranscriptionOptions
 from codesign_nlp.nlp.robot import CodesignNLP
 from codesign_nlp.nlp.trunk import TrunkEquation
 from codesign_nlp.problem.load import load_problem
+from codesign_nlp.problem.trajectories import circle_trajectory
 from finite_differences import central_difference, directional_difference, unit_vector
 from codesign_nlp.problem.spec import DEFAULT_REGULARIZATION
 from codesign_nlp.solvers.registry import SOLVERS
@@ -690,7 +691,7 @@ def test_orientation_rows_and_jacobian_match_an_independent_rotation(tmp_path):
     design = nlp.design(x)
     q, _, _ = nlp.motion(x, task)
     R = (chain_frames(design.screws(task.chain), q)[:, -1] @ design.placement("ee"))[:, :3, :3]
-    relative = np.einsum("ji,njk->nik", task.orientation, R)
+    relative = np.einsum("nji,njk->nik", task.orientation, R)
     angle = np.arccos(np.clip((np.trace(relative, axis1=1, axis2=2) - 1.0) / 2.0, -1.0, 1.0))
     assert np.allclose(nlp.constraints(x)[rows], 1.0 - np.cos(angle), atol=1e-12)
     assert nlp.constraint_upper[rows] == pytest.approx(1.0 - np.cos(0.5))
@@ -704,6 +705,59 @@ def test_orientation_rows_and_jacobian_match_an_independent_rotation(tmp_path):
     v = np.random.default_rng(4).standard_normal(n)
     Hv = directional_difference(lambda y: nlp.constraint_jacobian(y).T @ lam, x, v, 1e-5)
     assert np.abs(H @ v - Hv).max() < 1e-5 * max(1.0, np.abs(Hv).max())
+
+
+def _pose_path_3r(tmp_path):
+    """The roll arm on an SE(3) path file whose rows (every 0.05 s) hold R_ref(t) = exp([0.3 t, -0.2 t, 0.6 t]^)
+    R_0; samples every 0.1 s and band points every 0.05 s fall on rows. Returns the NLP and R_ref(t)."""
+    times = np.round(np.arange(21) * 0.05, 10)
+    positions = circle_trajectory(times, center=(0.0, 1.4, 0.0), diameter=0.4, duration=1.0)
+    R0 = pin.exp3(np.array([0.0, 0.0, 0.4]))
+
+    def target(t):
+        return np.array([pin.exp3(np.array([0.3, -0.2, 0.6]) * ti) @ R0 for ti in np.atleast_1d(t)])
+
+    rows = ["t,x,y,z,qw,qx,qy,qz"]
+    for t, p, R in zip(times, positions, target(times)):
+        x, y, z, w = pin.Quaternion(R).coeffs()
+        rows.append(",".join(f"{v:.15f}" for v in (t, *p, w, x, y, z)))
+    (tmp_path / "pose.csv").write_text("\n".join(rows) + "\n")
+    text = ROLL_3R.replace('kind = "circle"\ncenter = [0.0, 1.4, 0.0]\ndiameter = 0.4', 'kind = "pose_csv"\npath = "pose.csv"')
+    text = text.replace("tolerance = 1e-3\n", "tolerance = 1e-3\ncheck_step = 0.05\n").replace(
+        "[objective]", '[tasks.orientation]\nkeep = "trajectory"\ntolerance = 0.5\n\n[objective]')
+    return CodesignNLP(load_problem(write_small_2r(tmp_path, text))), target
+
+
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")
+def test_time_varying_orientation_rows_and_derivatives_match_differences(tmp_path):
+    """Along an SE(3) path the orientation rows are 1 - cos(angle of R_ref(t)^T R) at the samples and band points
+    with R_ref(t) of the file's rows; dg/dx and the rows' Hessian match finite differences."""
+    nlp, target = _pose_path_3r(tmp_path)
+    task = nlp.tasks[0]
+    assert np.allclose(task.orientation, target(task.times), atol=1e-12)
+    x = _random_point(nlp, seed=41)
+    x[task.offset : task.offset + task.n_variables] += 0.3 * np.random.default_rng(5).standard_normal(task.n_variables)
+    design = nlp.design(x)
+    band_times = np.round(np.arange(1, 20, 2) * 0.05, 10)
+    times = np.concatenate([task.times, band_times])
+    q = task.spline.evaluate(nlp.control_points(x, task), times)
+    R = (chain_frames(design.screws(task.chain), q)[:, -1] @ design.placement("ee"))[:, :3, :3]
+    relative = np.einsum("nji,njk->nik", target(times), R)
+    angle = np.arccos(np.clip((np.trace(relative, axis1=1, axis2=2) - 1.0) / 2.0, -1.0, 1.0))
+    rows = [i for i, n in enumerate(nlp.constraint_names) if n.endswith(".orientation")]
+    assert len(rows) == len(times)
+    assert np.allclose(nlp.constraints(x)[rows], 1.0 - np.cos(angle), atol=1e-10)
+    numeric = central_difference(nlp.constraints, x, step=1e-6)
+    assert np.abs(nlp.constraint_jacobian(x).toarray() - numeric).max() < 1e-7
+    n, nk = nlp.n_variables, nlp.n_kinematic_rows
+    lam = np.random.default_rng(6).standard_normal(nk)
+    keys = nlp.kinematic_rows.keys
+    H = sp.csc_matrix((nlp.kinematic_hessian_values(x, lam), (keys % n, keys // n)), shape=(n, n)).toarray()
+    H = H + np.triu(H, 1).T
+    v = np.random.default_rng(7).standard_normal(n)
+    Hv = directional_difference(lambda y: nlp.constraint_jacobian(y).T @ lam, x, v, 1e-5)
+    assert np.abs(H @ v - Hv).max() < 1e-5 * max(1.0, np.abs(Hv).max())
+    assert nlp.orientation_max_dense(x) >= float(angle.max()) - 1e-9
 
 
 def _gauss_small_2r(tmp_path, tolerance: str, n_control: str):

@@ -1,8 +1,9 @@
-"""Tests of codesign_nlp.problem.trajectories: circles, regular polygons, CSV files, time laws."""
+"""Tests of codesign_nlp.problem.trajectories: circles, regular polygons, CSV files, SE(3) path files, time laws."""
 
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 import pytest
 from finite_differences import directional_difference
 
@@ -15,6 +16,9 @@ from codesign_nlp.problem.trajectories import (
     plane_basis,
     polygon_trajectory,
     polygon_vertices,
+    pose_path_positions,
+    pose_path_rotations,
+    read_pose_csv,
     smootherstep,
     waypoint_trajectory,
 )
@@ -226,6 +230,63 @@ def test_csv_errors(tmp_path):
         csv_trajectory(np.array([0.0]), path)
     with pytest.raises(TrajectoryError, match="cannot read"):
         csv_trajectory(np.array([0.0]), tmp_path / "missing.csv")
+
+
+# -------------------------------------------------------------- SE(3) paths
+_POSE_HEADER = "t,x,y,z,qw,qx,qy,qz\n"
+
+
+def test_pose_csv_reproduces_rows_and_interpolates_smoothly(tmp_path):
+    """Rows (quaternions [w, x, y, z]) are reproduced at their times; between them the rotation of a constant-rate
+    turn about one axis is that turn, and positions on a cubic in time are that cubic."""
+    times = np.linspace(0.0, 2.0, 9)
+    axis = np.array([1.0, 2.0, -2.0]) / 3.0
+    lines = []
+    for t in times:
+        x, y, z, w = pin.Quaternion(pin.exp3(0.7 * t * axis)).coeffs()
+        lines.append(f"{t},{t**3},{1 - t},{2 * t**2},{w:.15f},{x:.15f},{y:.15f},{z:.15f}")
+    path = tmp_path / "pose.csv"
+    path.write_text("# a comment\n t , x , y , z , qw , qx , qy , qz\n" + "\n".join(lines) + "\n")
+    file_times, positions, quaternions = read_pose_csv(path)
+    assert np.allclose(np.linalg.norm(quaternions, axis=1), 1.0, atol=1e-15)
+    R = pose_path_rotations(file_times, file_times, quaternions)
+    assert np.allclose(R, [pin.exp3(0.7 * t * axis) for t in times], atol=1e-12)
+    between = np.array([0.1, 0.77, 1.3, 1.95])
+    assert np.allclose(pose_path_rotations(between, file_times, quaternions),
+                       [pin.exp3(0.7 * t * axis) for t in between], atol=1e-9)
+    p = pose_path_positions(between, file_times, positions)
+    assert np.allclose(p, np.column_stack([between**3, 1 - between, 2 * between**2]), atol=1e-12)
+
+
+@pytest.mark.parametrize(
+    "rows, match",
+    [
+        ("0,0,0,0,1,0,0,0\n1,0,0,0,0.9,0,0,0\n", r"quaternion \[qw, qx, qy, qz\] on line 3 \(data row 2, t = 1.0 s\) has norm 0.9,"),
+        ("0,0,0,0,1,0,0,0\n0,0,0,0,1,0,0,0\n", r"strictly increasing, but line 3 has t = 0.0 s after 0.0 s"),
+        ("0,0,0,0,1,0,0,0\n1,0,0,0,1,0,0\n", r"line 3 has 7 columns, expected 8 \(t,x,y,z,qw,qx,qy,qz\)"),
+        ("0,0,0,0,1,0,0,0\n", "at least 2 rows"),
+    ],
+)
+def test_pose_csv_errors_name_the_line(tmp_path, rows, match):
+    """A non-unit quaternion, times not increasing, a wrong column count or one row raise TrajectoryError."""
+    path = tmp_path / "pose.csv"
+    path.write_text(_POSE_HEADER + rows)
+    with pytest.raises(TrajectoryError, match=match):
+        read_pose_csv(path)
+
+
+def test_pose_csv_needs_its_header_and_file(tmp_path):
+    """A position-only header or a missing file raise TrajectoryError; samples outside the file's times too."""
+    path = tmp_path / "pose.csv"
+    path.write_text("t,x,y,z\n0,0,0,0\n1,0,0,0\n")
+    with pytest.raises(TrajectoryError, match="header t,x,y,z,qw,qx,qy,qz"):
+        read_pose_csv(path)
+    with pytest.raises(TrajectoryError, match="cannot read"):
+        read_pose_csv(tmp_path / "missing.csv")
+    path.write_text(_POSE_HEADER + "0,0,0,0,1,0,0,0\n1,0,0,0,1,0,0,0\n")
+    file_times, _, quaternions = read_pose_csv(path)
+    with pytest.raises(TrajectoryError, match=r"covers t in \[0.0, 1.0\]"):
+        pose_path_rotations(np.array([0.0, 1.5]), file_times, quaternions)
 
 
 # ------------------------------------------------------------------ 3-D paths

@@ -125,8 +125,12 @@ class ChainTranscription:
         band_reference: (K, 3) reference positions there [m], base frame.
         band_margin: The imposed band is ``(1 - band_margin) tolerance``
             (``tracking.check_margin``).
-        orientation: (3, 3) ``R_ref`` the tool's rotation is held near, or
-            None (``[tasks.orientation]``).
+        orientation: (N, 3, 3) ``R_ref(t_j)`` the tool's rotation is held
+            near at the samples, or None (``[tasks.orientation]``; a fixed
+            target repeats one rotation).
+        band_orientation: (K, 3, 3) ``R_ref`` at the band points, or None.
+        orientation_at: ``times (M,) -> (M, 3, 3)`` ``R_ref`` at any time
+            (the dense check), or None.
         orientation_tolerance: Largest angle of ``R_ref^T R`` [rad].
         reference_at: ``times (M,) -> (M, 3)`` base-frame reference positions
             at any time [m] (fixed-base tasks), or None (legs: the gait is
@@ -162,6 +166,8 @@ class ChainTranscription:
     reference_at: Callable[[np.ndarray], np.ndarray] | None = None
     band_margin: float = 0.0
     orientation: np.ndarray | None = None
+    band_orientation: np.ndarray | None = None
+    orientation_at: Callable[[np.ndarray], np.ndarray] | None = None
     orientation_tolerance: float = 0.0
 
     @property

@@ -1016,17 +1016,18 @@ class CodesignNLP:
         return (p - np.asarray(task.reference_at(points.times), dtype=float))[:, list(task.axes)]
 
     def orientation_max_dense(self, x: np.ndarray) -> float | None:
-        """Largest angle of ``R_ref^T R`` on the dense grid over the chains whose orientation is tracked [rad]
+        """Largest angle of ``R_ref(t)^T R(t)`` on the dense grid over the chains whose orientation is tracked [rad]
         (None without any)."""
         worst = None
         design = self.design(x)
         for task in self.tasks:
             entry = self._rule_basis(task, "dense")
-            if task.orientation is None or entry is None:
+            if task.orientation_at is None or entry is None:
                 continue
             q = entry[1][0] @ self.control_points(x, task)
             R = (chain_frames(design.screws(task.chain), q)[:, -1] @ design.placement(task.end_effector))[:, :3, :3]
-            cosine = (np.einsum("ji,nji->n", task.orientation, R) - 1.0) / 2.0
+            target = np.asarray(task.orientation_at(entry[0].times), dtype=float)
+            cosine = (np.einsum("nji,nji->n", target, R) - 1.0) / 2.0
             largest = float(np.arccos(np.clip(cosine, -1.0, 1.0)).max())
             worst = largest if worst is None else max(worst, largest)
         return worst

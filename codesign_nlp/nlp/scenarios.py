@@ -61,14 +61,22 @@ def band_times(times: np.ndarray, check_step: float | None) -> np.ndarray:
     return grid[gap > 1e-9 * max(duration, 1.0)]
 
 
-def _orientation_target(spec, design0: Design, chain) -> np.ndarray:
-    """(3, 3) ``R_ref`` of a task's ``[tasks.orientation]``: given, or the tool's at ``motion.initial_q``."""
+def _fixed_rotation(rotation: np.ndarray, times: np.ndarray) -> np.ndarray:
+    """``rotation`` (3, 3) at every time: (M, 3, 3)."""
+    return np.broadcast_to(rotation, (len(times), 3, 3)).copy()
+
+
+def _orientation_target(spec, design0: Design, chain):
+    """``times (M,) -> (M, 3, 3)`` ``R_ref(t)`` of a task's ``[tasks.orientation]``: the trajectory's rotations
+    (``keep = "trajectory"``), or a fixed rotation: given, or the tool's at ``motion.initial_q``."""
+    if spec.orientation.follow_trajectory:
+        return partial(spec.trajectory.rotations, duration=spec.duration)
     if spec.orientation.rotation is not None:
-        return np.asarray(spec.orientation.rotation, dtype=float)
+        return partial(_fixed_rotation, np.asarray(spec.orientation.rotation, dtype=float))
     q = np.zeros((1, len(chain)))
     q[0, : len(spec.motion.initial_q)] = spec.motion.initial_q
     pose = chain_frames(design0.screws(chain), q)[0, -1] @ design0.placement(spec.end_effector)
-    return pose[:3, :3]
+    return partial(_fixed_rotation, pose[:3, :3].copy())
 
 
 def _task_scenarios(problem, design0: Design, offset: int):
@@ -99,9 +107,13 @@ def _task_scenarios(problem, design0: Design, offset: int):
                 margin = DEFAULT_CHECK_MARGIN
         extra = band_times(times, check_step)
         band_basis, band_reference = None, None
+        orientation_at = None if spec.orientation is None else _orientation_target(spec, design0, chain)
+        band_orientation = None
         if extra.size:
             band_basis = spline.basis(extra)
             band_reference = np.asarray(reference_at(extra), dtype=float)
+            if orientation_at is not None:
+                band_orientation = orientation_at(extra)
         chains.append(
             ChainTranscription(
                 name=spec.name, label=spec.name, end_effector=spec.end_effector, chain=chain,
@@ -114,7 +126,8 @@ def _task_scenarios(problem, design0: Design, offset: int):
                 stance=np.zeros(N, dtype=bool), stance_samples=np.zeros(0, dtype=np.int64),
                 spline=spline, effort=effort, effort_basis=effort_basis, band_basis=band_basis,
                 band_reference=band_reference, reference_at=reference_at, band_margin=float(margin or 0.0),
-                orientation=None if spec.orientation is None else _orientation_target(spec, design0, chain),
+                orientation=None if orientation_at is None else orientation_at(times),
+                band_orientation=band_orientation, orientation_at=orientation_at,
                 orientation_tolerance=0.0 if spec.orientation is None else float(spec.orientation.tolerance),
             )
         )

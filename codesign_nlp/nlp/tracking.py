@@ -9,9 +9,12 @@ Rows, per chain in chain order (sample-major, axis-minor; then joint-major):
   :attr:`ChainTranscription.band_basis
   <codesign_nlp.nlp.base.ChainTranscription.band_basis>`);
 * orientation (``[tasks.orientation]``), one row per point after its
-  position rows: ``(3 - trace(R_ref^T R)) / 2 = 1 - cos(theta) <= 1 -
+  position rows: ``(3 - trace(R_ref(t)^T R)) / 2 = 1 - cos(theta) <= 1 -
   cos(tolerance)``, ``R`` the end-effector's rotation in the base frame
-  (its columns from the positions of three points of the tool frame);
+  (its columns from the positions of three points of the tool frame) and
+  ``R_ref(t)`` the target at that point (one rotation for a fixed target,
+  the path's rotation for an SE(3) path), a parameter of the per-point
+  function;
 * joint limits: ``lo_i <= q_i(t_j) <= hi_i`` where a limit is finite.
 
 The end-effector kinematics are one small CasADi SX function of ``(xi, q)``
@@ -42,12 +45,18 @@ __all__ = [
 ]
 
 
-def orientation_error_casadi(frames: dict, chain, end_effector: str, q, target: np.ndarray):
+def orientation_error_casadi(frames: dict, chain, end_effector: str, q, target):
     """``(3 - trace(R_ref^T R(q))) / 2 = 1 - cos(theta)``, symbolic (0 when the tool's rotation is ``R_ref``).
 
     ``R``'s column k is ``p_k - p`` with ``p_k`` the position of the point one
     metre along the tool frame's axis k (eq. A.3.11 applied to three points).
+
+    Args:
+        frames, chain, end_effector, q: As for ``chain_point_casadi``.
+        target: ``R_ref``: a (3, 3) array, or a 3x3 CasADi symbol (a
+            parameter: the target of the point the function is evaluated at).
     """
+    target = ca.DM(target) if isinstance(target, np.ndarray) else target
     origin = chain_point_casadi(frames, chain, end_effector, q)
     trace = 0.0
     for k in range(3):
@@ -56,7 +65,7 @@ def orientation_error_casadi(frames: dict, chain, end_effector: str, q, target: 
         shifted = dict(frames)
         shifted["__axis__"] = frames[end_effector] @ ca.DM(offset)
         column = chain_point_casadi(shifted, chain, "__axis__", q) - origin
-        trace = trace + ca.dot(ca.DM(target[:, k]), column)
+        trace = trace + ca.dot(target[:, k], column)
     return (3.0 - trace) / 2.0
 
 
@@ -82,6 +91,7 @@ class _ChainRows:
     columns: np.ndarray  # (P, K) x index of each local coordinate
     value_basis: np.ndarray  # (P, n_control) basis at the tracking points (samples, then band points)
     n_outputs: int  # rows per point: tracked axes (+ 1 orientation row)
+    parameters: list  # [] or [(9, P) R_ref per point, column-major]
 
 
 class KinematicRows:
@@ -119,18 +129,23 @@ class KinematicRows:
             n_out = len(axes)
             row_lower = [-(1.0 - chain.band_margin) * chain.tolerance] * n_out
             row_upper = [(1.0 - chain.band_margin) * chain.tolerance] * n_out
+            symbols, parameters = [xi_s, q_s], []
             if chain.orientation is not None:
-                point = ca.vertcat(
-                    point, orientation_error_casadi(frames, chain.chain, chain.end_effector, q_s, chain.orientation)
-                )
+                r_s = ca.SX.sym("R_ref", 3, 3)
+                point = ca.vertcat(point, orientation_error_casadi(frames, chain.chain, chain.end_effector, q_s, r_s))
                 n_out += 1
                 row_lower.append(-1.0)  # 1 - cos(theta) >= 0 anyway
                 row_upper.append(1.0 - np.cos((1.0 - chain.band_margin) * chain.orientation_tolerance))
-            end_effector = ca.Function(f"end_effector_{chain.name}", [xi_s, q_s], [point])
+                targets_R = chain.orientation
+                if chain.band_basis is not None:
+                    targets_R = np.concatenate([targets_R, chain.band_orientation])
+                symbols.append(ca.reshape(r_s, 9, 1))
+                parameters.append(np.asarray(targets_R, dtype=float).transpose(0, 2, 1).reshape(P, 9).T)
+            end_effector = ca.Function(f"end_effector_{chain.name}", symbols, [point])
             c = ca.reshape(x[chain.offset : chain.offset + chain.n_variables], n, chain.n_control)
             Q_all = ca.mtimes(c, ca.DM(sp.csc_matrix(value_basis.T)))  # (n, P) joint angles at the points
             Q = Q_all[:, :N]  # at the samples
-            positions = end_effector.map(P)(x[:n_design], Q_all)  # (n_out, P)
+            positions = end_effector.map(P)(x[:n_design], Q_all, *map(ca.DM, parameters))  # (n_out, P)
             targets = reference[:, axes].T
             if chain.orientation is not None:
                 targets = np.vstack([targets, np.zeros((1, P))])
@@ -140,7 +155,7 @@ class KinematicRows:
             outputs = ["xyz"[a] for a in axes] + (["orientation"] if chain.orientation is not None else [])
             names += [f"{chain.name}.{label}.{o}" for label in labels for o in outputs]
             self._chains.append(
-                self._hessian_blocks(chain, value_basis, start, p1, xi_s, q_s, end_effector, row, n_out)
+                self._hessian_blocks(chain, value_basis, start, p1, symbols, end_effector, row, n_out, parameters)
             )
             row += n_out * P
             if chain.joint_limits is not None:
@@ -158,13 +173,15 @@ class KinematicRows:
         self.names = names
         self._scatter()
 
-    def _hessian_blocks(self, chain, value_basis, start, p1, xi_s, q_s, end_effector, row, n_out) -> _ChainRows:
+    def _hessian_blocks(self, chain, value_basis, start, p1, symbols, end_effector, row, n_out,
+                        parameters) -> _ChainRows:
         """Per-point Hessian function of the chain's tracking rows and its lift to x."""
         N, n, nd = value_basis.shape[0], chain.n_joints, self.n_design
+        xi_s, q_s, *parameter_symbols = symbols
         lam = ca.SX.sym("lam", n_out)
         z = ca.vertcat(xi_s, q_s)
-        H = ca.densify(ca.hessian(ca.dot(lam, end_effector(xi_s, q_s)), z)[0])
-        hessian = ca.Function(f"end_effector_hessian_{chain.name}", [xi_s, q_s, lam], [H]).map(N)
+        H = ca.densify(ca.hessian(ca.dot(lam, end_effector(*symbols)), z)[0])
+        hessian = ca.Function(f"end_effector_hessian_{chain.name}", [xi_s, q_s, lam, *parameter_symbols], [H]).map(N)
         m_idx = start[:, None] + np.arange(p1)[None, :]
         K = nd + p1 * n
         L = np.zeros((N, nd + n, K))
@@ -176,7 +193,7 @@ class KinematicRows:
             for i in range(n):
                 L[:, nd + i, nd + s * n + i] = B[:, s]
                 X[:, nd + s * n + i] = chain.offset + m_idx[:, s] * n + i
-        return _ChainRows(row, hessian, L, X, value_basis, n_out)
+        return _ChainRows(row, hessian, L, X, value_basis, n_out, parameters)
 
     def _scatter(self) -> None:
         """Fixed scatter of the per-sample blocks into the upper triangle (column-major keys)."""
@@ -210,7 +227,7 @@ class KinematicRows:
             q = block.value_basis @ c
             N, na = q.shape[0], block.n_outputs
             lam_axes = lam[block.tracking_row : block.tracking_row + na * N].reshape(N, na)
-            H = np.asarray(block.hessian(x[: self.n_design], q.T, lam_axes.T))  # (nz, nz N)
+            H = np.asarray(block.hessian(x[: self.n_design], q.T, lam_axes.T, *block.parameters))  # (nz, nz N)
             nz = H.shape[0]
             H = H.reshape(nz, N, nz).transpose(1, 0, 2)  # (N, nz, nz)
             if convex:

@@ -46,7 +46,14 @@ from typing import Any, Callable, Mapping, NoReturn, Sequence
 import numpy as np
 import pinocchio as pin
 
-from codesign_nlp.exceptions import CodesignError, DesignError, GaitError, InputShapeError, ProblemFileError
+from codesign_nlp.exceptions import (
+    CodesignError,
+    DesignError,
+    GaitError,
+    InputShapeError,
+    ProblemFileError,
+    TrajectoryError,
+)
 from codesign_nlp.model.design import FRAME_KINDS, Design, design_from_pinocchio_model
 from codesign_nlp.model.design_variables import AXES, DesignParametrization
 from codesign_nlp.nlp.options import CONSTRAINT_CURVATURES, TranscriptionOptions
@@ -62,6 +69,7 @@ from codesign_nlp.problem.spec import (
     DESIGN_RULE_KINDS,
     IDENTITY_ROTATION,
     OBJECTIVE_KINDS,
+    POSE_TRAJECTORY_KINDS,
     QUADRATURE_RULES,
     STEP_TOLERANCE,
     CircleTrajectory,
@@ -79,6 +87,7 @@ from codesign_nlp.problem.spec import (
     ObjectiveSpec,
     OrientationSpec,
     PolygonTrajectory,
+    PoseCsvTrajectory,
     Problem,
     RobotSpec,
     TaskSpec,
@@ -89,7 +98,7 @@ from codesign_nlp.problem.spec import (
     has_free_flyer,
     load_robot_model,
 )
-from codesign_nlp.problem.trajectories import DIRECTIONS, TIME_LAWS, plane_basis
+from codesign_nlp.problem.trajectories import DIRECTIONS, TIME_LAWS, plane_basis, read_pose_csv
 from codesign_nlp.solvers.settings import SolverSettings
 
 __all__ = [
@@ -805,6 +814,20 @@ def _parse_csv(t: _Table, folder: Path) -> CsvTrajectory:
     return CsvTrajectory(path)
 
 
+def _parse_pose_csv(t: _Table, folder: Path) -> PoseCsvTrajectory:
+    """An SE(3) path file, read and checked here (errors under ``trajectory.path``, naming the file's line)."""
+    t.check_keys(("kind", "path"), " of a pose_csv trajectory (its times come from the file)")
+    text = t.string("path")
+    path = (folder / text).resolve()
+    if not path.is_file():
+        t.fail("path", f"'{text}' does not exist (resolved to {path})")
+    try:
+        times, positions, quaternions = read_pose_csv(path)
+    except TrajectoryError as error:
+        t.fail("path", f": {error}")
+    return PoseCsvTrajectory(path, times, positions, quaternions)
+
+
 def _parse_helix(t: _Table, folder: Path) -> HelixTrajectory:
     t.check_keys(("kind", "center", "radius", "height", "turns", "axis", "start_angle", "direction", "time_law"),
                  " of a helix trajectory")
@@ -851,6 +874,7 @@ _TRAJECTORY_PARSERS: Mapping[str, Callable[[_Table, Path], Any]] = types.Mapping
     "square": functools.partial(_parse_polygon, kind="square", sides=4),
     "polygon": functools.partial(_parse_polygon, kind="polygon", sides=None),
     "csv": _parse_csv,
+    "pose_csv": _parse_pose_csv,
     "helix": _parse_helix,
     "line": _parse_line,
     "waypoints": _parse_waypoints,
@@ -917,9 +941,15 @@ def _parse_task(t: _Table, design: Design, folder: Path) -> TaskSpec:
     tracking = TrackingSpec(tuple(a for a in AXES if a in axes), tolerance, check_step, check_margin)
 
     orientation = _parse_orientation(t.table("orientation")) if "orientation" in t else None
+    if orientation is not None and orientation.follow_trajectory and trajectory.kind not in POSE_TRAJECTORY_KINDS:
+        t.table("orientation").fail("keep", f'= "trajectory" needs a trajectory with rotations (kind '
+                                            f'{" or ".join(repr(k) for k in POSE_TRAJECTORY_KINDS)}), '
+                                            f'got kind {trajectory.kind!r}')
     task = TaskSpec(name, end_effector, duration, step, trajectory, motion, tracking, orientation)
     try:
         task.reference_positions()
+        if orientation is not None and orientation.follow_trajectory:
+            trajectory.rotations(task.sample_times(), duration)
         task.build_spline()
     except (CodesignError, ValueError) as error:
         t.fail("trajectory", f": {error}")
@@ -927,12 +957,13 @@ def _parse_task(t: _Table, design: Design, folder: Path) -> TaskSpec:
 
 
 def _parse_orientation(t: _Table) -> OrientationSpec:
-    """``[tasks.orientation]``: exactly one of ``rotation``, ``quaternion`` ([w, x, y, z]), ``keep = "initial"``."""
+    """``[tasks.orientation]``: exactly one of ``rotation``, ``quaternion`` ([w, x, y, z]), ``keep = "initial"`` or
+    ``keep = "trajectory"`` (the rotations of a ``pose_csv`` path)."""
     t.check_keys(("rotation", "quaternion", "keep", "tolerance"), " of [tasks.orientation]")
     given = [k for k in ("rotation", "quaternion", "keep") if k in t]
     if len(given) != 1:
         t.fail(None, f"needs exactly one of 'rotation', 'quaternion' or 'keep', got {given or 'none'}")
-    rotation = None
+    rotation, follow = None, False
     if "rotation" in t:
         R = np.array(t.matrix3("rotation"))
         if not np.allclose(R @ R.T, np.eye(3), atol=1e-6) or np.linalg.det(R) < 0:
@@ -945,11 +976,11 @@ def _parse_orientation(t: _Table) -> OrientationSpec:
             t.fail("quaternion", f"must be a unit quaternion [w, x, y, z] (norm within 1e-6 of 1), got norm {norm!r}")
         rotation = tuple(map(tuple, pin.Quaternion(w, x, y, z).toRotationMatrix()))
     else:
-        t.string("keep", choices=("initial",))
+        follow = t.string("keep", choices=("initial", "trajectory")) == "trajectory"
     tolerance = t.number("tolerance", gt=0.0)
     if tolerance >= math.pi:
         t.fail("tolerance", f"must be an angle below pi [rad], got {tolerance!r}")
-    return OrientationSpec(rotation, tolerance)
+    return OrientationSpec(rotation, tolerance, follow)
 
 
 # ---------------------------------------------------- objective, constraints

@@ -49,6 +49,8 @@ from codesign_nlp.problem.trajectories import (
     helix_trajectory,
     line_trajectory,
     polygon_trajectory,
+    pose_path_positions,
+    pose_path_rotations,
     waypoint_trajectory,
 )
 
@@ -77,7 +79,9 @@ __all__ = [
     "OBJECTIVE_KINDS",
     "ObjectiveSpec",
     "OrientationSpec",
+    "POSE_TRAJECTORY_KINDS",
     "PolygonTrajectory",
+    "PoseCsvTrajectory",
     "Problem",
     "QUADRATURE_RULES",
     "RobotSpec",
@@ -482,6 +486,42 @@ class CsvTrajectory:
         return csv_trajectory(times, self.path)
 
 
+@dataclass(frozen=True, eq=False)
+class PoseCsvTrajectory:
+    """``kind = "pose_csv"``: an SE(3) path read from a ``t,x,y,z,qw,qx,qy,qz`` file (read once, at load time).
+
+    Positions follow the C2 cubic spline through the rows
+    (:func:`~codesign_nlp.problem.trajectories.pose_path_positions`),
+    rotations the C2 spline on SO(3)
+    (:func:`~codesign_nlp.problem.trajectories.pose_path_rotations`); the
+    rotations are tracked with ``[tasks.orientation] keep = "trajectory"``.
+
+    Attributes:
+        path: Absolute path of the file (resolved against the problem file's folder).
+        file_times: (K,) the rows' times [s].
+        file_positions: (K, 3) the rows' positions [m], base frame.
+        file_quaternions: (K, 4) the rows' unit quaternions ``[w, x, y, z]``.
+    """
+
+    path: Path
+    file_times: np.ndarray
+    file_positions: np.ndarray
+    file_quaternions: np.ndarray
+    kind: str = "pose_csv"
+
+    def positions(self, times: np.ndarray, duration: float) -> np.ndarray:
+        """(N, 3) positions [m] at the sample times [s]."""
+        return pose_path_positions(times, self.file_times, self.file_positions, self.path)
+
+    def rotations(self, times: np.ndarray, duration: float) -> np.ndarray:
+        """(N, 3, 3) tool rotations in the base frame at the sample times [s]."""
+        return pose_path_rotations(times, self.file_times, self.file_quaternions, self.path)
+
+
+POSE_TRAJECTORY_KINDS = ("pose_csv",)
+"""Trajectory kinds that also give rotations (``[tasks.orientation] keep = "trajectory"``)."""
+
+
 @dataclass(frozen=True)
 class MotionSpec:
     """``[tasks.motion]``: the joint B-spline of a task.
@@ -531,19 +571,24 @@ class OrientationSpec:
     """``[tasks.orientation]``: the tool's orientation held within an angle.
 
     The constraint is ``theta(t) <= tolerance`` with ``theta`` the angle of
-    ``R_ref^T R(t)`` (``R`` the end-effector frame's rotation in the base
+    ``R_ref(t)^T R(t)`` (``R`` the end-effector frame's rotation in the base
     frame), imposed as ``(3 - trace(R_ref^T R)) / 2 = 1 - cos(theta) <= 1 -
     cos(tolerance)`` on the same points as the position band.
 
     Attributes:
         rotation: ``R_ref`` as rows (from ``rotation`` or ``quaternion``), or
             None: keep the orientation the tool has at ``motion.initial_q`` in
-            the initial design (``keep = "initial"``).
+            the initial design (``keep = "initial"``), or follow the
+            trajectory's rotations (``follow_trajectory``).
         tolerance: Largest angle [rad], > 0.
+        follow_trajectory: ``keep = "trajectory"``: ``R_ref(t)`` is the
+            rotation of the task's SE(3) path (a ``pose_csv`` trajectory) at
+            every point.
     """
 
     rotation: tuple[tuple[float, ...], ...] | None
     tolerance: float
+    follow_trajectory: bool = False
 
 
 @dataclass(frozen=True)
@@ -556,17 +601,21 @@ class TaskSpec:
         duration: Task time t_f [s].
         sample_step: Time between samples Delta t [s] (also the step of the
             effort quadrature, eq. 3.3.22).
-        trajectory: :class:`CircleTrajectory`, :class:`PolygonTrajectory` or
-            :class:`CsvTrajectory`.
+        trajectory: :class:`CircleTrajectory`, :class:`PolygonTrajectory`,
+            :class:`CsvTrajectory`, :class:`HelixTrajectory`,
+            :class:`LineTrajectory`, :class:`WaypointTrajectory` or
+            :class:`PoseCsvTrajectory`.
         motion: The B-spline settings and IK seed.
         tracking: The tracking band.
+        orientation: The tool's orientation constraint (``[tasks.orientation]``), or None.
     """
 
     name: str
     end_effector: str
     duration: float
     sample_step: float
-    trajectory: CircleTrajectory | PolygonTrajectory | CsvTrajectory
+    trajectory: (CircleTrajectory | PolygonTrajectory | CsvTrajectory | HelixTrajectory | LineTrajectory
+                 | WaypointTrajectory | PoseCsvTrajectory)
     motion: MotionSpec = MotionSpec()
     tracking: TrackingSpec = TrackingSpec()
     orientation: OrientationSpec | None = None

@@ -4,6 +4,10 @@ Pure functions of the sample times and the shape parameters; the problem
 file's ``[tasks.trajectory]`` tables (see ``docs/problem-files.md``) call them.
 Every function returns an ``(N, 3)`` array of positions [m] in the frame the
 shape parameters are given in (the robot's base frame for the problem files).
+An SE(3) path file (``kind = "pose_csv"``) also gives rotations:
+:func:`read_pose_csv` reads its rows (quaternions ``[w, x, y, z]``),
+:func:`pose_path_positions` and :func:`pose_path_rotations` interpolate them
+(C2 cubic spline; C2 spline on SO(3), ``scipy.spatial.transform.RotationSpline``).
 
 Plane of a shape
     A planar shape lies in the plane through ``center`` with unit normal
@@ -40,12 +44,16 @@ from typing import Sequence
 
 import numpy as np
 from scipy.interpolate import CubicSpline
+from scipy.spatial.transform import Rotation, RotationSpline
 
 from codesign_nlp.exceptions import InputShapeError, TrajectoryError
 
 __all__ = [
     "DIRECTIONS",
+    "POSE_CSV_HEADER",
+    "POSITION_CSV_HEADER",
     "TIME_LAWS",
+    "UNIT_QUATERNION_TOLERANCE",
     "circle_trajectory",
     "csv_trajectory",
     "helix_trajectory",
@@ -53,12 +61,21 @@ __all__ = [
     "plane_basis",
     "polygon_trajectory",
     "polygon_vertices",
+    "pose_path_positions",
+    "pose_path_rotations",
+    "read_pose_csv",
     "smootherstep",
     "waypoint_trajectory",
 ]
 
 DIRECTIONS = ("ccw", "cw")
 TIME_LAWS = ("uniform", "smooth")
+POSITION_CSV_HEADER = ("t", "x", "y", "z")
+"""Header of a ``kind = "csv"`` position file (time [s], position [m])."""
+POSE_CSV_HEADER = ("t", "x", "y", "z", "qw", "qx", "qy", "qz")
+"""Header of a ``kind = "pose_csv"`` SE(3) path file (time [s], position [m], quaternion [w, x, y, z])."""
+UNIT_QUATERNION_TOLERANCE = 1e-6
+"""Largest ``| |q| - 1 |`` of a quaternion read from a file (as ``[tasks.orientation] quaternion``)."""
 _TIME_TOLERANCE = 1e-9  # [s]: sample times this far outside [0, duration] are clipped
 
 
@@ -407,6 +424,76 @@ def waypoint_trajectory(
     return CubicSpline(T, P, bc_type="clamped")(x)
 
 
+def _read_csv_table(path: str | Path, header: Sequence[str]) -> tuple[np.ndarray, list[int]]:
+    """Rows of numbers of a CSV file whose first row is ``header``, checked (no interpolation yet).
+
+    Blank lines and lines starting with ``#`` are skipped; names in the
+    header may have spaces around them and any case. The first column is the
+    time [s], strictly increasing, with at least two rows.
+
+    Returns:
+        (K, len(header)) values and the file line of every row.
+
+    Raises:
+        TrajectoryError: an unreadable file, another header, a row with
+            another number of columns, a cell that is not a finite number,
+            fewer than 2 rows, times not strictly increasing (the message
+            names the file and the line).
+    """
+    path = Path(path)
+    names = ",".join(header)
+    try:
+        text = path.read_text()
+    except OSError as error:
+        raise TrajectoryError(f"{path}: cannot read trajectory file ({error.strerror or error})") from None
+    rows: list[tuple[int, list[str]]] = []
+    for line_number, row in enumerate(csv.reader(text.splitlines()), start=1):
+        if not row or all(not cell.strip() for cell in row) or row[0].lstrip().startswith("#"):
+            continue
+        rows.append((line_number, [cell.strip() for cell in row]))
+    if not rows or [name.lower() for name in rows[0][1]] != list(header):
+        found = rows[0][1] if rows else []
+        raise TrajectoryError(f"{path}: the first row must be the header {names}, got {','.join(found)!r}")
+    values, lines = [], []
+    for line_number, row in rows[1:]:
+        if len(row) != len(header):
+            raise TrajectoryError(
+                f"{path}: line {line_number} has {len(row)} columns, expected {len(header)} ({names})"
+            )
+        try:
+            numbers = [float(cell) for cell in row]
+        except ValueError:
+            raise TrajectoryError(f"{path}: line {line_number} holds a value that is not a number: {row}") from None
+        if not all(np.isfinite(numbers)):
+            raise TrajectoryError(f"{path}: line {line_number} holds NaN or inf")
+        values.append(numbers)
+        lines.append(line_number)
+    data = np.array(values, dtype=float).reshape(-1, len(header))
+    if len(data) < 2:
+        raise TrajectoryError(f"{path}: needs at least 2 rows of data, got {len(data)}")
+    steps = np.diff(data[:, 0])
+    if np.any(steps <= 0.0):
+        k = int(np.flatnonzero(steps <= 0.0)[0]) + 1
+        raise TrajectoryError(f"{path}: times (column t) must be strictly increasing, but line {lines[k]} has "
+                              f"t = {data[k, 0]} s after {data[k - 1, 0]} s")
+    return data, lines
+
+
+def _times_within(times: np.ndarray, file_times: np.ndarray, path: str | Path) -> np.ndarray:
+    """The sample times clipped to the file's range, after checking that they lie in it (up to 1e-9 s)."""
+    t = np.asarray(times, dtype=float)
+    if t.ndim != 1:
+        raise InputShapeError(f"times must be a 1-D array [s], got shape {t.shape}")
+    if not np.all(np.isfinite(t)):
+        raise InputShapeError("times hold NaN or inf")
+    t0, t1 = file_times[0], file_times[-1]
+    if t.size and (t.min() < t0 - _TIME_TOLERANCE or t.max() > t1 + _TIME_TOLERANCE):
+        raise TrajectoryError(
+            f"{path}: the file covers t in [{t0}, {t1}] s but samples are needed in [{t.min()}, {t.max()}] s"
+        )
+    return np.clip(t, t0, t1)
+
+
 def csv_trajectory(times: np.ndarray, path: str | Path) -> np.ndarray:
     """Positions read from a CSV file, linearly interpolated at the sample times.
 
@@ -430,44 +517,85 @@ def csv_trajectory(times: np.ndarray, path: str | Path) -> np.ndarray:
             file and the line), times not increasing, or sample times outside
             the file's range.
     """
-    path = Path(path)
-    t = np.asarray(times, dtype=float)
-    if t.ndim != 1:
-        raise InputShapeError(f"times must be a 1-D array [s], got shape {t.shape}")
-    if not np.all(np.isfinite(t)):
-        raise InputShapeError("times hold NaN or inf")
-    try:
-        text = path.read_text()
-    except OSError as error:
-        raise TrajectoryError(f"{path}: cannot read trajectory file ({error.strerror or error})") from None
-    rows: list[tuple[int, list[str]]] = []
-    for line_number, row in enumerate(csv.reader(text.splitlines()), start=1):
-        if not row or all(not cell.strip() for cell in row) or row[0].lstrip().startswith("#"):
-            continue
-        rows.append((line_number, [cell.strip() for cell in row]))
-    if not rows or [name.lower() for name in rows[0][1]] != ["t", "x", "y", "z"]:
-        found = rows[0][1] if rows else []
-        raise TrajectoryError(f"{path}: the first row must be the header t,x,y,z, got {','.join(found)!r}")
-    values = []
-    for line_number, row in rows[1:]:
-        if len(row) != 4:
-            raise TrajectoryError(f"{path}: line {line_number} has {len(row)} columns, expected 4 (t,x,y,z)")
-        try:
-            numbers = [float(cell) for cell in row]
-        except ValueError:
-            raise TrajectoryError(f"{path}: line {line_number} holds a value that is not a number: {row}") from None
-        if not all(np.isfinite(numbers)):
-            raise TrajectoryError(f"{path}: line {line_number} holds NaN or inf")
-        values.append(numbers)
-    data = np.array(values, dtype=float).reshape(-1, 4)
-    if len(data) < 2:
-        raise TrajectoryError(f"{path}: needs at least 2 rows of data, got {len(data)}")
-    if np.any(np.diff(data[:, 0]) <= 0.0):
-        raise TrajectoryError(f"{path}: times (column t) must be strictly increasing")
-    t0, t1 = data[0, 0], data[-1, 0]
-    if t.size and (t.min() < t0 - _TIME_TOLERANCE or t.max() > t1 + _TIME_TOLERANCE):
-        raise TrajectoryError(
-            f"{path}: the file covers t in [{t0}, {t1}] s but samples are needed in [{t.min()}, {t.max()}] s"
-        )
-    tc = np.clip(t, t0, t1)
+    data, _ = _read_csv_table(path, POSITION_CSV_HEADER)
+    tc = _times_within(times, data[:, 0], path)
     return np.column_stack([np.interp(tc, data[:, 0], data[:, k]) for k in (1, 2, 3)])
+
+
+def read_pose_csv(path: str | Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The rows of an SE(3) path file: times, positions and unit quaternions.
+
+    The file has the header row ``t,x,y,z,qw,qx,qy,qz`` (:data:`POSE_CSV_HEADER`),
+    then one row per pose: time [s] (strictly increasing), tool position [m]
+    and tool rotation as a quaternion ``[w, x, y, z]`` (scalar first, as
+    ``[tasks.orientation] quaternion``), both in the base frame. Every
+    quaternion must have a norm within :data:`UNIT_QUATERNION_TOLERANCE` of 1
+    (write at least 7 decimals); it is normalised here. ``q`` and ``-q`` are
+    the same rotation.
+
+    Args:
+        path: CSV file.
+
+    Returns:
+        ``(times (K,) [s], positions (K, 3) [m], quaternions (K, 4) [w, x, y, z])``.
+
+    Raises:
+        TrajectoryError: the errors of a CSV file (see :func:`csv_trajectory`:
+            header, column count, numbers, increasing times) and a quaternion
+            that is not unit (the message names the line).
+    """
+    data, lines = _read_csv_table(path, POSE_CSV_HEADER)
+    quaternions = data[:, 4:8]
+    norms = np.linalg.norm(quaternions, axis=1)
+    bad = np.flatnonzero(np.abs(norms - 1.0) > UNIT_QUATERNION_TOLERANCE)
+    if bad.size:
+        k = int(bad[0])
+        raise TrajectoryError(
+            f"{path}: the quaternion [qw, qx, qy, qz] on line {lines[k]} (data row {k + 1}, t = {data[k, 0]} s) has "
+            f"norm {float(norms[k])!r}, not 1 within {UNIT_QUATERNION_TOLERANCE} (a unit quaternion [w, x, y, z])"
+        )
+    return data[:, 0].copy(), data[:, 1:4].copy(), quaternions / norms[:, None]
+
+
+def pose_path_positions(times: np.ndarray, file_times: np.ndarray, positions: np.ndarray,
+                        path: str | Path = "pose path") -> np.ndarray:
+    """Positions of an SE(3) path at the sample times: the C2 cubic spline through its rows.
+
+    ``scipy.interpolate.CubicSpline`` (not-a-knot ends) through ``(t_k,
+    p_k)``: rows are reproduced at their times, and velocity and acceleration
+    are continuous (a C2 joint spline can follow it; linear interpolation
+    would make the velocity jump at every row).
+
+    Args:
+        times: (N,) sample times within the file's range [s].
+        file_times: (K,) the rows' times [s], strictly increasing.
+        positions: (K, 3) the rows' positions [m].
+        path: Name of the file for messages.
+
+    Returns:
+        (N, 3) positions [m].
+    """
+    return CubicSpline(file_times, positions)(_times_within(times, file_times, path))
+
+
+def pose_path_rotations(times: np.ndarray, file_times: np.ndarray, quaternions: np.ndarray,
+                        path: str | Path = "pose path") -> np.ndarray:
+    """Rotations of an SE(3) path at the sample times: a C2 spline on SO(3) through its rows.
+
+    ``scipy.spatial.transform.RotationSpline``: rows are reproduced at their
+    times; between them the rotation is a cubic spline in the rotation vector
+    of each step, with continuous angular velocity and acceleration; each
+    step between consecutive rows turns the short way (by at most pi).
+
+    Args:
+        times: (N,) sample times within the file's range [s].
+        file_times: (K,) the rows' times [s], strictly increasing.
+        quaternions: (K, 4) unit quaternions ``[w, x, y, z]``.
+        path: Name of the file for messages.
+
+    Returns:
+        (N, 3, 3) rotation matrices (base frame).
+    """
+    scalar_last = np.asarray(quaternions, dtype=float)[:, [1, 2, 3, 0]]
+    spline = RotationSpline(file_times, Rotation.from_quat(scalar_last))
+    return spline(_times_within(times, file_times, path)).as_matrix()
