@@ -11,7 +11,7 @@ from codesign_nlp.exceptions import SolverError
 from codesign_nlp.nlp.robot import CodesignNLP
 from codesign_nlp.problem.load import load_problem, load_solver_settings
 from codesign_nlp.solvers.base import HistoryObserver
-from codesign_nlp.solvers.ipopt import IpoptSolver
+from codesign_nlp.solvers.ipopt import IpoptSolver, constraint_scales
 
 
 @pytest.fixture(scope="module")
@@ -65,3 +65,27 @@ def test_iteration_history_reports_the_violation(problem_path):
     assert history.records[0].constraint_violation == pytest.approx(nlp.constraint_violation(nlp.initial_guess()))
     assert history.records[-1].constraint_violation == pytest.approx(nlp.constraint_violation(result.x), abs=1e-12)
     assert set(result.history[0]) == {"iteration", "effort", "time_s", "constraint_violation"}
+
+
+def test_constraint_scales_are_the_nearest_non_zero_bound():
+    """A band row scales by its half-width, an orientation row by its upper bound, a joint limit by the nearer
+    limit; an equality 0 = 0 or a one-sided >= 0 row keeps 1."""
+    lower = np.array([-9.5e-5, -1.0, -2.0, 0.0, 0.0])
+    upper = np.array([9.5e-5, 1.5e-4, 3.0, 0.0, np.inf])
+    np.testing.assert_array_equal(constraint_scales(lower, upper), [9.5e-5, 1.5e-4, 2.0, 1.0, 1.0])
+
+
+def test_scaled_constraints_reach_the_same_solution_and_report_unscaled_violations(problem_path):
+    """constraint_scaling = "bounds" ends at the unscaled solve's effort (within 1e-4: unscaled, Ipopt's
+    bound_relax_factor 1e-8 lets the 1e-3 m band rows end 1e-8 m outside, which lowers the effort by ~1e-5; scaled,
+    the relaxation is 1e-8 of the band); the observer sees violations in the constraints' own units (m, rad, N)."""
+    nlp = CodesignNLP(load_problem(problem_path))
+    settings = dataclasses.replace(load_solver_settings(problem_path), print_level=0)
+    plain = IpoptSolver(dataclasses.replace(settings, constraint_scaling="none")).solve(nlp)
+    history = HistoryObserver()
+    scaled = IpoptSolver(dataclasses.replace(settings, constraint_scaling="bounds")).solve(nlp, observer=history)
+    assert scaled.success and plain.success
+    assert scaled.effort_final == pytest.approx(plain.effort_final, rel=1e-4)
+    assert nlp.constraint_violation(scaled.x) <= max(nlp.constraint_violation(plain.x), 1e-10)
+    assert history.records[0].constraint_violation == pytest.approx(nlp.constraint_violation(nlp.initial_guess()))
+    assert history.records[-1].constraint_violation == pytest.approx(nlp.constraint_violation(scaled.x), abs=1e-12)

@@ -1004,7 +1004,8 @@ def test_an_unknown_locked_joint_is_named(tmp_path):
 
 
 def test_barrier_settings_reach_ipopt_and_bad_values_are_named():
-    """mu_strategy, nlp_scaling_method and bound_push are passed to Ipopt; bad values name the field."""
+    """mu_strategy, mu_init, nlp_scaling_method and bound_push are passed to Ipopt; bad values (and a bad
+    constraint_scaling) name the field."""
     options = SolverSettings(mu_strategy="adaptive", bound_push=1e-5).ipopt_options()
     assert (options["mu_strategy"], options["nlp_scaling_method"], options["bound_push"]) == (
         "adaptive", "gradient-based", 1e-5)
@@ -1014,6 +1015,11 @@ def test_barrier_settings_reach_ipopt_and_bad_values_are_named():
         SolverSettings(nlp_scaling_method="equilibration-based")
     with pytest.raises(SolverError, match="SolverSettings.bound_push must be > 0"):
         SolverSettings(bound_push=0.0)
+    assert SolverSettings(mu_init=1e-3).ipopt_options()["mu_init"] == 1e-3
+    with pytest.raises(SolverError, match="SolverSettings.mu_init must be > 0"):
+        SolverSettings(mu_init=0.0)
+    with pytest.raises(SolverError, match=r"SolverSettings.constraint_scaling must be one of \['none', 'bounds'\]"):
+        SolverSettings(constraint_scaling="gradient")
 
 
 def test_gait_is_built_once():

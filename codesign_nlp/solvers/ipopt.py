@@ -68,12 +68,33 @@ __all__ = [
     "IPOPT_LBFGS_DESCRIPTION",
     "IpoptSolver",
     "JacobianProvider",
+    "constraint_scales",
     "register_ipopt_solvers",
 ]
 
 _ALLOWED_LINEAR_SOLVERS = ("mumps", "spral")
 IPOPT_DESCRIPTION = "Ipopt, analytic torque Jacobians, Gauss-Newton Hessian"
 IPOPT_LBFGS_DESCRIPTION = "Ipopt, analytic torque Jacobians, L-BFGS Hessian approximation"
+
+
+def constraint_scales(lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
+    """Scale ``b_i`` of every constraint row: the smallest non-zero finite ``|lower_i|``, ``|upper_i|`` (1 if none).
+
+    A tracking row ``|p_a - p_ref,a| <= (1 - m) tol`` gets ``b = (1 - m) tol``,
+    an orientation row ``[-1, 1 - cos((1 - m) tol)]`` gets ``1 - cos((1 - m)
+    tol)``, a joint limit ``[lo, hi]`` the nearer limit, an equality ``0 = 0``
+    (trunk equation) or a one-sided ``>= 0`` row (friction) 1.
+
+    Args:
+        lower, upper: (m,) row bounds (``-inf``/``inf`` where absent).
+
+    Returns:
+        (m,) positive scales; Ipopt sees ``g_i / b_i`` within ``[lower_i / b_i, upper_i / b_i]``.
+    """
+    bounds = np.abs(np.stack([np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)]))
+    usable = np.isfinite(bounds) & (bounds > 0.0)
+    smallest = np.where(usable, bounds, np.inf).min(axis=0)
+    return np.where(np.isfinite(smallest), smallest, 1.0)
 
 
 class JacobianProvider(Protocol):
@@ -94,10 +115,11 @@ class JacobianProvider(Protocol):
 class _GaussNewtonHessian(ca.Callback):
     """Upper triangle of lam_f J^T J + Hessian of lam_g^T g (hess_lag)."""
 
-    def __init__(self, nlp: NLP, jacobian_of):
+    def __init__(self, nlp: NLP, jacobian_of, row_scales: np.ndarray):
         ca.Callback.__init__(self)
         self.nlp = nlp
         self.jacobian_of = jacobian_of
+        self.row_scales = row_scales  # Ipopt's multipliers belong to g / b: the NLP's are lam / b
         n = nlp.n_variables
         pattern_r = sp.csc_matrix(
             (np.ones(nlp.residual_sparsity.nnz()), nlp.residual_sparsity.row(), nlp.residual_sparsity.colind()),
@@ -136,7 +158,7 @@ class _GaussNewtonHessian(ca.Callback):
         lam_f = float(arg[2])
         J = self.jacobian_of(x)
         gn = sp.triu(J.T @ J).tocoo()
-        Hc = self.nlp.constraint_hessian_function(x, arg[3])
+        Hc = self.nlp.constraint_hessian_function(x, np.asarray(arg[3]).ravel() / self.row_scales)
         r_c, c_c = Hc.sparsity().get_triplet()
         values = np.zeros(self.keys.size)
         np.add.at(values, np.searchsorted(self.keys, gn.col.astype(np.int64) * n + gn.row), lam_f * gn.data)
@@ -159,9 +181,10 @@ class _IterationCallback(ca.Callback):
     solve's :class:`_InterruptWatch`) has seen Ctrl-C.
     """
 
-    def __init__(self, observer: SolveObserver, lower, upper, g_lower, g_upper):
+    def __init__(self, observer: SolveObserver, lower, upper, g_lower, g_upper, row_scales):
         ca.Callback.__init__(self)
         self.observer = observer
+        self.row_scales = np.asarray(row_scales, dtype=float)  # Ipopt's g is g / b
         self.bounds = (np.asarray(lower, dtype=float), np.asarray(upper, dtype=float),
                        np.asarray(g_lower, dtype=float), np.asarray(g_upper, dtype=float))
         self.nx, self.ng = self.bounds[0].size, self.bounds[2].size
@@ -196,7 +219,7 @@ class _IterationCallback(ca.Callback):
         return ca.Sparsity(0, 0)
 
     def eval(self, arg):
-        x, g = np.asarray(arg[self._x]).ravel(), np.asarray(arg[self._g]).ravel()
+        x, g = np.asarray(arg[self._x]).ravel(), np.asarray(arg[self._g]).ravel() * self.row_scales
         if np.all(np.isfinite(x)) and np.all(np.isfinite(g)) and np.isfinite(float(arg[self._f])):
             self.last_finite_x = x.copy()
         record = IterationRecord(
@@ -307,8 +330,10 @@ class IpoptSolver:
         x = ca.MX.sym("x", nlp.n_variables)
         r = self._residual(x)
         f = 0.5 * ca.dot(r, r)
-        g = nlp.constraint_function(x)
         s = self.settings
+        row_scales = (constraint_scales(nlp.constraint_lower, nlp.constraint_upper)
+                      if s.constraint_scaling == "bounds" else np.ones(nlp.constraint_lower.size))
+        g = nlp.constraint_function(x) / ca.DM(row_scales)
         options = {
             "ipopt.max_iter": int(s.max_iterations),
             "ipopt.tol": float(s.tolerance),
@@ -324,10 +349,11 @@ class IpoptSolver:
         lower, upper = nlp.bounds()
         history = HistoryObserver()
         observers = CompositeObserver([history, observer])
-        self._callback = _IterationCallback(observers, lower, upper, nlp.constraint_lower, nlp.constraint_upper)
+        self._callback = _IterationCallback(observers, lower, upper, nlp.constraint_lower, nlp.constraint_upper,
+                                            row_scales)
         options["iteration_callback"] = self._callback
         if s.hessian == "gauss-newton":
-            self._hessian = _GaussNewtonHessian(nlp, jacobian_of)
+            self._hessian = _GaussNewtonHessian(nlp, jacobian_of, row_scales)
             options["hess_lag"] = self._hessian
         else:
             options["ipopt.hessian_approximation"] = "limited-memory"
@@ -341,7 +367,8 @@ class IpoptSolver:
         self._callback.interrupt = watch
         try:
             with watch, threadpool_limits(limits=1, user_api="blas"):  # 6x6 blocks: BLAS threads only contend
-                solution = solver(x0=x0, lbx=lower, ubx=upper, lbg=nlp.constraint_lower, ubg=nlp.constraint_upper)
+                solution = solver(x0=x0, lbx=lower, ubx=upper, lbg=nlp.constraint_lower / row_scales,
+                                  ubg=nlp.constraint_upper / row_scales)
         except RuntimeError as error:  # a failing callback surfaces here
             if watch.interrupted or "KeyboardInterrupt" in str(error):  # Ctrl-C inside a callback, wrapped by CasADi
                 raise KeyboardInterrupt(str(error)) from error

@@ -31,6 +31,7 @@ from typing import Any
 from codesign_nlp.exceptions import SolverError
 
 __all__ = [
+    "CONSTRAINT_SCALINGS",
     "HESSIANS",
     "LINEAR_SOLVERS",
     "MAX_ITERATIONS",
@@ -45,6 +46,7 @@ MAX_ITERATIONS = 10_000_000
 LINEAR_SOLVERS = ("mumps", "spral")
 MU_STRATEGIES = ("monotone", "adaptive")
 SCALING_METHODS = ("gradient-based", "none")
+CONSTRAINT_SCALINGS = ("none", "bounds")
 _HSL_SOLVERS = ("ma27", "ma57", "ma77", "ma86", "ma97", "pardiso", "pardisomkl", "wsmp")
 
 
@@ -77,6 +79,13 @@ class SolverSettings:
             (``equilibration-based`` needs HSL's MC19, not in the wheel).
         bound_push: Ipopt ``bound_push`` > 0 (default 0.01): how far x0 is
             pushed inside the variable bounds.
+        constraint_scaling: ``"none"`` or ``"bounds"``: every constraint
+            row ``g_i`` is handed to Ipopt as ``g_i / b_i`` with ``b_i`` the
+            smallest non-zero finite ``|lower_i|``, ``|upper_i|`` (1 if there
+            is none), so that a tracking row of band ``(1 - m) tol`` reads
+            +-1 (see :func:`codesign_nlp.solvers.ipopt.constraint_scales`).
+        mu_init: Ipopt ``mu_init`` > 0 (default 0.1), the initial barrier
+            parameter.
 
     Raises:
         SolverError: a value of the wrong type or out of range (message names
@@ -96,6 +105,8 @@ class SolverSettings:
     mu_strategy: str = "monotone"
     nlp_scaling_method: str = "gradient-based"
     bound_push: float = 0.01
+    constraint_scaling: str = "none"
+    mu_init: float = 0.1
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
@@ -159,9 +170,10 @@ class SolverSettings:
         }
 
     def barrier_options(self) -> dict[str, Any]:
-        """``mu_strategy``, ``nlp_scaling_method`` and ``bound_push`` as Ipopt options."""
+        """``mu_strategy``, ``mu_init``, ``nlp_scaling_method`` and ``bound_push`` as Ipopt options."""
         return {
             "mu_strategy": self.mu_strategy,
+            "mu_init": self.mu_init,
             "nlp_scaling_method": self.nlp_scaling_method,
             "bound_push": self.bound_push,
         }
@@ -181,4 +193,6 @@ _RULES: dict[str, tuple[type, Any, str]] = {
     "mu_strategy": (str, lambda v: v in MU_STRATEGIES, f"must be one of {list(MU_STRATEGIES)}"),
     "nlp_scaling_method": (str, lambda v: v in SCALING_METHODS, f"must be one of {list(SCALING_METHODS)}"),
     "bound_push": (float, lambda v: v > 0, "must be > 0"),
+    "constraint_scaling": (str, lambda v: v in CONSTRAINT_SCALINGS, f"must be one of {list(CONSTRAINT_SCALINGS)}"),
+    "mu_init": (float, lambda v: v > 0, "must be > 0"),
 }
