@@ -1,6 +1,7 @@
 """Tests of the Ipopt solver on transcribed problems (codesign_nlp.solvers.ipopt)."""
 
 import dataclasses
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,6 +13,9 @@ from codesign_nlp.nlp.robot import CodesignNLP
 from codesign_nlp.problem.load import load_problem, load_solver_settings
 from codesign_nlp.solvers.base import HistoryObserver
 from codesign_nlp.solvers.ipopt import IpoptSolver, constraint_scales
+
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture(scope="module")
@@ -67,12 +71,12 @@ def test_iteration_history_reports_the_violation(problem_path):
     assert set(result.history[0]) == {"iteration", "effort", "time_s", "constraint_violation"}
 
 
-def test_constraint_scales_are_the_nearest_non_zero_bound():
-    """A band row scales by its half-width, an orientation row by its upper bound, a joint limit by the nearer
-    limit; an equality 0 = 0 or a one-sided >= 0 row keeps 1."""
+def test_constraint_scales_are_the_half_widths_of_two_sided_rows():
+    """A band row scales by its half-width, a joint limit by its half-range, an orientation row [-1, c] by
+    (1 + c) / 2; an equality 0 = 0 or a one-sided >= 0 row keeps 1."""
     lower = np.array([-9.5e-5, -1.0, -2.0, 0.0, 0.0])
     upper = np.array([9.5e-5, 1.5e-4, 3.0, 0.0, np.inf])
-    np.testing.assert_array_equal(constraint_scales(lower, upper), [9.5e-5, 1.5e-4, 2.0, 1.0, 1.0])
+    np.testing.assert_allclose(constraint_scales(lower, upper), [9.5e-5, 0.500075, 2.5, 1.0, 1.0], rtol=1e-15)
 
 
 def test_scaled_constraints_reach_the_same_solution_and_report_unscaled_violations(problem_path):
@@ -89,3 +93,37 @@ def test_scaled_constraints_reach_the_same_solution_and_report_unscaled_violatio
     assert nlp.constraint_violation(scaled.x) <= max(nlp.constraint_violation(plain.x), 1e-10)
     assert history.records[0].constraint_violation == pytest.approx(nlp.constraint_violation(nlp.initial_guess()))
     assert history.records[-1].constraint_violation == pytest.approx(nlp.constraint_violation(scaled.x), abs=1e-12)
+
+
+def _helix_41(tmp_path, tolerance: str = "1e-4"):
+    """spatial_3r_helix.toml with 41 control points, the band at the samples only (the fragile case of issue 12)."""
+    text = (ROOT / "problems" / "spatial_3r_helix.toml").read_text()
+    text = text.replace("n_control = 61", "n_control = 41").replace(
+        "tolerance = 1e-4 ", f"tolerance = {tolerance} ") + '\n[objective]\nquadrature = "samples"\n'
+    path = tmp_path / "helix_41.toml"
+    path.write_text(text)
+    nlp = CodesignNLP(load_problem(path))
+    x0 = nlp.initial_guess()
+    return nlp, x0, dataclasses.replace(load_solver_settings(path), print_level=0, max_iterations=300)
+
+
+@pytest.mark.slow
+def test_helix_with_too_few_control_points_is_reported_infeasible_instead_of_diverging(tmp_path):
+    """With 41 control points no motion keeps the 1e-4 m band (a pure feasibility solve stops 1.18e-5 m outside):
+    unscaled, Ipopt runs into its iteration limit with the barrier parameter stuck; with the rows scaled by their
+    band (the default) it reports Infeasible_Problem_Detected at the least violation."""
+    nlp, x0, settings = _helix_41(tmp_path)
+    assert 4e-5 < nlp.constraint_violation(x0) < 5e-5  # nearly feasible start
+    scaled = IpoptSolver(dataclasses.replace(settings, constraint_scaling="bounds")).solve(nlp, x0)
+    assert scaled.status == "Infeasible_Problem_Detected" and scaled.iterations < 300
+    assert nlp.constraint_violation(scaled.x) < 1.3e-5
+    plain = IpoptSolver(dataclasses.replace(settings, constraint_scaling="none")).solve(nlp, x0)
+    assert plain.status == "Maximum_Iterations_Exceeded" and nlp.constraint_violation(plain.x) > 1e-4
+
+
+@pytest.mark.slow
+def test_helix_from_a_start_just_outside_a_feasible_band_converges(tmp_path):
+    """With a 1.2e-4 m band the 41-point helix is feasible and its start 2.6e-5 m outside: Solve_Succeeded."""
+    nlp, x0, settings = _helix_41(tmp_path, "1.2e-4")
+    result = IpoptSolver(settings).solve(nlp, x0)
+    assert result.status == "Solve_Succeeded" and nlp.constraint_violation(result.x) < 1e-7

@@ -78,12 +78,16 @@ IPOPT_LBFGS_DESCRIPTION = "Ipopt, analytic torque Jacobians, L-BFGS Hessian appr
 
 
 def constraint_scales(lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
-    """Scale ``b_i`` of every constraint row: the smallest non-zero finite ``|lower_i|``, ``|upper_i|`` (1 if none).
+    """Scale ``b_i`` of every constraint row: the half-width ``(upper_i - lower_i) / 2`` of a finite two-sided
+    interval, 1 for an equality or a one-sided row.
 
-    A tracking row ``|p_a - p_ref,a| <= (1 - m) tol`` gets ``b = (1 - m) tol``,
-    an orientation row ``[-1, 1 - cos((1 - m) tol)]`` gets ``1 - cos((1 - m)
-    tol)``, a joint limit ``[lo, hi]`` the nearer limit, an equality ``0 = 0``
-    (trunk equation) or a one-sided ``>= 0`` row (friction) 1.
+    A tracking row ``|p_a - p_ref,a| <= (1 - m) tol`` gets ``b = (1 - m) tol``
+    (Ipopt sees the band as +-1), a joint limit ``[lo, hi]`` its half-range,
+    an orientation row ``[-1, 1 - cos(tol)]`` about 0.5 (essentially
+    unscaled: its value ``1 - cos(theta)`` is quadratic in the angle, and
+    scaling it by ``1 - cos(tol)`` made ur5_pick_place.toml run into its
+    iteration limit), an equality ``0 = 0`` (trunk equation) or a ``>= 0``
+    row (friction) 1.
 
     Args:
         lower, upper: (m,) row bounds (``-inf``/``inf`` where absent).
@@ -91,10 +95,10 @@ def constraint_scales(lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
     Returns:
         (m,) positive scales; Ipopt sees ``g_i / b_i`` within ``[lower_i / b_i, upper_i / b_i]``.
     """
-    bounds = np.abs(np.stack([np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)]))
-    usable = np.isfinite(bounds) & (bounds > 0.0)
-    smallest = np.where(usable, bounds, np.inf).min(axis=0)
-    return np.where(np.isfinite(smallest), smallest, 1.0)
+    lower, upper = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
+    half_width = 0.5 * (upper - lower)
+    usable = np.isfinite(half_width) & (half_width > 0.0)
+    return np.where(usable, half_width, 1.0)
 
 
 class JacobianProvider(Protocol):

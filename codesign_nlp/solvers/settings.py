@@ -81,9 +81,9 @@ class SolverSettings:
             pushed inside the variable bounds.
         constraint_scaling: ``"none"`` or ``"bounds"``: every constraint
             row ``g_i`` is handed to Ipopt as ``g_i / b_i`` with ``b_i`` the
-            smallest non-zero finite ``|lower_i|``, ``|upper_i|`` (1 if there
-            is none), so that a tracking row of band ``(1 - m) tol`` reads
-            +-1 (see :func:`codesign_nlp.solvers.ipopt.constraint_scales`).
+            half-width of its finite two-sided interval (1 for equalities
+            and one-sided rows), so that a tracking row of band ``(1 - m)
+            tol`` reads +-1 (see :func:`codesign_nlp.solvers.ipopt.constraint_scales`).
         mu_init: Ipopt ``mu_init`` > 0 (default 0.1), the initial barrier
             parameter.
 
