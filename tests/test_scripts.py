@@ -1,4 +1,4 @@
-"""Tests of the scripts: the derivative benchmark's exit status and the mutation runner."""
+"""Tests of the scripts: the derivative benchmark's exit status, the mutation runner, the Ipopt settings table."""
 
 from __future__ import annotations
 
@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from small_problems import write_small_2r
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -118,3 +119,19 @@ def test_mutation_runner_reports_killed_and_survived_and_restores_files(mutation
     missing = (Mutation("calc.missing", "codesign_nlp/calc.py", "a / b", "a * b", ("tests/test_calc.py",)),)
     with pytest.raises(mutation_check.MutationSetupError, match="calc.missing: the snippet occurs 0 times"):
         mutation_check.run(missing, source=repo, timeout=120)
+
+
+# ------------------------------------------------------------------ bench_ipopt_settings
+def test_ipopt_settings_benchmark_prints_one_row_per_file_and_variant(tmp_path, capsys):
+    """On the small 2-R file, two variants give two table rows with status, iterations and effort; the helix
+    variants are copies of the shipped file with n_control replaced, with the Gauss and the sample rule."""
+    bench_ipopt = _load_script("bench_ipopt_settings")
+    path = write_small_2r(tmp_path)
+    assert bench_ipopt.main(["--files", str(path), "--helix-controls", "--variants", "file", "bounds"]) == 0
+    table = capsys.readouterr().out.splitlines()
+    rows = [line for line in table if line.startswith("| small_2r.toml")]
+    assert len(rows) == 2 and all("| Solve_Succeeded |" in row for row in rows)
+    assert rows[0].split("|")[2].strip() == "file" and rows[1].split("|")[2].strip() == "bounds"
+    paths = bench_ipopt.helix_variants([25], tmp_path)
+    assert [p.name for p in paths] == ["spatial_3r_helix_n25_gauss.toml", "spatial_3r_helix_n25_samples.toml"]
+    assert "n_control = 25" in paths[0].read_text() and 'quadrature = "samples"' in paths[1].read_text()

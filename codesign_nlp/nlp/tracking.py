@@ -12,9 +12,9 @@ Rows, per chain in chain order (sample-major, axis-minor; then joint-major):
   position rows: ``(3 - trace(R_ref(t)^T R)) / 2 = 1 - cos(theta) <= 1 -
   cos(tolerance)``, ``R`` the end-effector's rotation in the base frame
   (its columns from the positions of three points of the tool frame) and
-  ``R_ref(t)`` the target at that point (one rotation for a fixed target,
-  the path's rotation for an SE(3) path), a parameter of the per-point
-  function;
+  ``R_ref(t)`` the target at that point: a constant of the per-point
+  function for a fixed target, a parameter of it (one value per point) for
+  an SE(3) path;
 * joint limits: ``lo_i <= q_i(t_j) <= hi_i`` where a limit is finite.
 
 The end-effector kinematics are one small CasADi SX function of ``(xi, q)``
@@ -131,16 +131,21 @@ class KinematicRows:
             row_upper = [(1.0 - chain.band_margin) * chain.tolerance] * n_out
             symbols, parameters = [xi_s, q_s], []
             if chain.orientation is not None:
-                r_s = ca.SX.sym("R_ref", 3, 3)
-                point = ca.vertcat(point, orientation_error_casadi(frames, chain.chain, chain.end_effector, q_s, r_s))
+                targets_R = np.asarray(chain.orientation, dtype=float)
+                if chain.band_basis is not None:
+                    targets_R = np.concatenate([targets_R, chain.band_orientation])
+                if np.all(targets_R == targets_R[0]):  # a fixed target: a constant of the function
+                    target = targets_R[0]
+                else:  # a path: R_ref of every point is a parameter
+                    target = ca.SX.sym("R_ref", 3, 3)
+                    symbols.append(ca.reshape(target, 9, 1))
+                    parameters.append(targets_R.transpose(0, 2, 1).reshape(P, 9).T)
+                point = ca.vertcat(
+                    point, orientation_error_casadi(frames, chain.chain, chain.end_effector, q_s, target)
+                )
                 n_out += 1
                 row_lower.append(-1.0)  # 1 - cos(theta) >= 0 anyway
                 row_upper.append(1.0 - np.cos((1.0 - chain.band_margin) * chain.orientation_tolerance))
-                targets_R = chain.orientation
-                if chain.band_basis is not None:
-                    targets_R = np.concatenate([targets_R, chain.band_orientation])
-                symbols.append(ca.reshape(r_s, 9, 1))
-                parameters.append(np.asarray(targets_R, dtype=float).transpose(0, 2, 1).reshape(P, 9).T)
             end_effector = ca.Function(f"end_effector_{chain.name}", symbols, [point])
             c = ca.reshape(x[chain.offset : chain.offset + chain.n_variables], n, chain.n_control)
             Q_all = ca.mtimes(c, ca.DM(sp.csc_matrix(value_basis.T)))  # (n, P) joint angles at the points
