@@ -9,10 +9,10 @@ control points (``--helix-controls``, default 25 and 41), each with the
 file's Gauss rule and with ``objective.quadrature = "samples"`` (band at the
 samples only), written to a temporary folder.
 
-The table (Markdown) has one row per file and variant: status, iterations,
-final effort, largest constraint violation and wall time of the solve (not
-the transcription). ``uptime`` is printed first: say quiet or loaded when
-quoting times.
+The table (Markdown, a row printed as each solve ends) has one row per file
+and variant: status, iterations, final effort, largest constraint violation
+and wall time of the solve (not the transcription). ``uptime`` is printed
+before and after: say quiet or loaded when quoting times.
 
 Usage::
 
@@ -52,14 +52,17 @@ HELIX_FILE = "spatial_3r_helix.toml"
 HELIX_CONTROL_LINE = "n_control = 61"
 VARIANTS: Mapping[str, Mapping[str, Any]] = {
     "file": {},
-    "adaptive": {"mu_strategy": "adaptive"},
+    "none": {"constraint_scaling": "none"},
     "bounds": {"constraint_scaling": "bounds"},
+    "adaptive": {"mu_strategy": "adaptive"},
+    "none+adaptive": {"constraint_scaling": "none", "mu_strategy": "adaptive"},
     "bounds+adaptive": {"constraint_scaling": "bounds", "mu_strategy": "adaptive"},
+    "mu_init=1e-3": {"mu_init": 1e-3},
     "no-nlp-scaling": {"nlp_scaling_method": "none"},
     "bound_push=1e-5": {"bound_push": 1e-5},
 }
-"""Setting variants: fields replacing the file's ``[solver]`` values."""
-QUICK_VARIANTS = ("file", "bounds")
+"""Setting variants: fields replacing the file's ``[solver]`` values (``"file"``: none replaced)."""
+QUICK_VARIANTS = ("none", "bounds")
 
 
 @dataclass(frozen=True)
@@ -91,7 +94,7 @@ def helix_variants(controls: Sequence[int], folder: Path) -> list[Path]:
 
 
 def solve_variants(path: Path, variants: Mapping[str, Mapping[str, Any]], max_iterations: int | None) -> list[Row]:
-    """Solve one file from its start once per variant (transcribed once)."""
+    """Solve one file from its start once per variant (transcribed once), printing each table row when done."""
     overrides: dict[str, Any] = {"print_level": 0}
     if max_iterations is not None:
         overrides["max_iterations"] = max_iterations
@@ -107,18 +110,18 @@ def solve_variants(path: Path, variants: Mapping[str, Mapping[str, Any]], max_it
             result = solver.solve(transcribed.nlp, transcribed.x0.copy(), None)
         rows.append(Row(path.name, name, result.status, result.iterations, result.effort_final,
                         transcribed.nlp.constraint_violation(result.x), result.wall_time_s))
-        print(f"  {path.name} / {name}: {result.status}, {result.iterations} it", file=sys.stderr, flush=True)
+        print(markdown_row(rows[-1]), flush=True)
     return rows
 
 
-def markdown_table(rows: Sequence[Row]) -> str:
-    """The rows as a Markdown table."""
-    lines = ["| file | setting | status | iterations | effort | max violation | wall time [s] |",
-             "| --- | --- | --- | --- | --- | --- | --- |"]
-    for r in rows:
-        lines.append(f"| {r.file} | {r.variant} | {r.status} | {r.iterations} | {r.effort:.6f} | "
-                     f"{r.violation:.1e} | {r.wall_s:.1f} |")
-    return "\n".join(lines)
+TABLE_HEADER = ("| file | setting | status | iterations | effort | max violation | wall time [s] |\n"
+                "| --- | --- | --- | --- | --- | --- | --- |")
+
+
+def markdown_row(r: Row) -> str:
+    """One row of the Markdown table."""
+    return (f"| {r.file} | {r.variant} | {r.status} | {r.iterations} | {r.effort:.6f} | {r.violation:.1e} | "
+            f"{r.wall_s:.1f} |")
 
 
 def parse_arguments(argv: Sequence[str] | None) -> argparse.Namespace:
@@ -135,18 +138,18 @@ def parse_arguments(argv: Sequence[str] | None) -> argparse.Namespace:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Print ``uptime`` and the table; exit 0."""
+    """Print ``uptime``, the table (a row as each solve ends) and ``uptime`` again; exit 0."""
     args = parse_arguments(argv)
     names = args.variants or (QUICK_VARIANTS if args.quick else tuple(VARIANTS))
     variants = {name: VARIANTS[name] for name in names}
     files = [Path(f) if Path(f).exists() else PROBLEMS / f for f in (args.files or (QUICK_FILES if args.quick else FILES))]
     controls = args.helix_controls if args.helix_controls is not None else ([41] if args.quick else [25, 41])
     print(subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip())
-    rows: list[Row] = []
+    print(TABLE_HEADER, flush=True)
     with tempfile.TemporaryDirectory() as folder:
         for path in [*files, *helix_variants(controls, Path(folder))]:
-            rows += solve_variants(path, variants, args.max_iterations)
-    print(markdown_table(rows))
+            solve_variants(path, variants, args.max_iterations)
+    print(subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip())
     return 0
 
 

@@ -161,9 +161,9 @@ def test_shipped_file_loads():
 
 
 def test_shipped_solver_settings_are_defaults():
-    """The shipped [solver] table spells out the defaults."""
+    """The shipped [solver] table spells out the defaults, but for the thesis's unscaled constraints (pinned)."""
     problem, settings = load_problem_with_settings(SHIPPED)
-    assert settings == SolverSettings() == load_solver_settings(SHIPPED)
+    assert settings == dataclasses.replace(SolverSettings(), constraint_scaling="none") == load_solver_settings(SHIPPED)
     assert isinstance(problem, Problem)
 
 

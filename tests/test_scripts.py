@@ -127,11 +127,11 @@ def test_ipopt_settings_benchmark_prints_one_row_per_file_and_variant(tmp_path, 
     variants are copies of the shipped file with n_control replaced, with the Gauss and the sample rule."""
     bench_ipopt = _load_script("bench_ipopt_settings")
     path = write_small_2r(tmp_path)
-    assert bench_ipopt.main(["--files", str(path), "--helix-controls", "--variants", "file", "bounds"]) == 0
+    assert bench_ipopt.main(["--files", str(path), "--helix-controls", "--variants", "none", "bounds"]) == 0
     table = capsys.readouterr().out.splitlines()
     rows = [line for line in table if line.startswith("| small_2r.toml")]
     assert len(rows) == 2 and all("| Solve_Succeeded |" in row for row in rows)
-    assert rows[0].split("|")[2].strip() == "file" and rows[1].split("|")[2].strip() == "bounds"
+    assert rows[0].split("|")[2].strip() == "none" and rows[1].split("|")[2].strip() == "bounds"
     paths = bench_ipopt.helix_variants([25], tmp_path)
     assert [p.name for p in paths] == ["spatial_3r_helix_n25_gauss.toml", "spatial_3r_helix_n25_samples.toml"]
     assert "n_control = 25" in paths[0].read_text() and 'quadrature = "samples"' in paths[1].read_text()

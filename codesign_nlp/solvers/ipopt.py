@@ -10,7 +10,28 @@ approximation of the effort plus the NLP's ``constraint_hessian_function``
 
     H = lam_f * J_r^T J_r + sum_i lam_g,i * d^2 g_i / dx^2
 
-(L-BFGS is available with ``hessian = "lbfgs"``). Callback objects are kept
+(L-BFGS is available with ``hessian = "lbfgs"``).
+
+Scaling. With ``constraint_scaling = "bounds"`` (the default) Ipopt sees
+every constraint row divided by :func:`constraint_scales`, the half-width
+``b_i = (upper_i - lower_i) / 2`` of its finite two-sided interval (1 for
+equalities such as the trunk equation and for one-sided rows such as the
+friction pyramid): a tracking row ``|p_a - p_ref,a| <= (1 - m) tol`` reads
+``g / b`` in ``[-1, 1]``, a joint limit its angle over its half-range; an
+orientation row ``1 - cos(theta)`` in ``[-1, 1 - cos(tol)]`` is divided by
+about 0.5 (its value is quadratic in the angle: divided by ``1 - cos(tol)``
+it made ur5_pick_place.toml run into its iteration limit). The multipliers
+Ipopt hands to ``hess_lag`` belong to ``g / b``, so the NLP's curvature is
+asked for ``lam / b``; the iteration observer sees ``g`` in its own units.
+Ipopt's ``nlp_scaling_method = "gradient-based"`` then applies on top
+(every function whose gradient at x0 exceeds 100 in max-norm is scaled down
+to 100). Variables are not scaled: design variables [m] and control points
+[rad] are O(0.1-1); the force variables [N] of legged problems are
+O(body weight / feet) (not scaled either: laikago_quasistatic_legs.toml
+converges in 36 iterations as it is). ``casadi`` 3.8's Ipopt interface does
+not implement ``get_scaling_parameters``, so Ipopt's own
+``nlp_scaling_method = "user-scaling"`` is not available; the scaling is
+done in the formulation here. Callback objects are kept
 alive as attributes for as long as the solver exists. The solve runs with one
 BLAS thread (``threadpoolctl``): the dynamics work on 6x6 blocks, and
 multi-threaded BLAS only contends on a loaded machine.

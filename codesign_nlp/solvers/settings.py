@@ -79,11 +79,16 @@ class SolverSettings:
             (``equilibration-based`` needs HSL's MC19, not in the wheel).
         bound_push: Ipopt ``bound_push`` > 0 (default 0.01): how far x0 is
             pushed inside the variable bounds.
-        constraint_scaling: ``"none"`` or ``"bounds"``: every constraint
-            row ``g_i`` is handed to Ipopt as ``g_i / b_i`` with ``b_i`` the
-            half-width of its finite two-sided interval (1 for equalities
-            and one-sided rows), so that a tracking row of band ``(1 - m)
-            tol`` reads +-1 (see :func:`codesign_nlp.solvers.ipopt.constraint_scales`).
+        constraint_scaling: ``"bounds"`` (default) or ``"none"``: with
+            ``"bounds"`` every constraint row ``g_i`` is handed to Ipopt as
+            ``g_i / b_i`` with ``b_i`` the half-width of its finite two-sided
+            interval (1 for equalities and one-sided rows), so that a
+            tracking row of band ``(1 - m) tol`` reads +-1 (see
+            :func:`codesign_nlp.solvers.ipopt.constraint_scales`). Chosen by
+            measurement (README, "Robust Ipopt"): on a helix with too few
+            control points Ipopt then reports Infeasible_Problem_Detected
+            instead of running into its iteration limit with the barrier
+            parameter stuck; the thesis files pin ``"none"``.
         mu_init: Ipopt ``mu_init`` > 0 (default 0.1), the initial barrier
             parameter.
 
@@ -105,7 +110,7 @@ class SolverSettings:
     mu_strategy: str = "monotone"
     nlp_scaling_method: str = "gradient-based"
     bound_push: float = 0.01
-    constraint_scaling: str = "none"
+    constraint_scaling: str = "bounds"
     mu_init: float = 0.1
 
     def __post_init__(self) -> None:
