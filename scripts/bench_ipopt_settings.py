@@ -128,7 +128,8 @@ def parse_arguments(argv: Sequence[str] | None) -> argparse.Namespace:
     """The command line."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="the 2-R files and the 41-point helix, 2 variants")
-    parser.add_argument("--files", nargs="*", default=None, help=f"problem files (default: {', '.join(FILES)})")
+    parser.add_argument("--files", nargs="*", default=None,
+                        help=f"problem files (default: {', '.join(FILES)}; none: --files)")
     parser.add_argument("--helix-controls", nargs="*", type=int, default=None,
                         help="control points of the helix variants (default 25 41; none: --helix-controls)")
     parser.add_argument("--variants", nargs="*", default=None, choices=sorted(VARIANTS),
@@ -142,7 +143,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parse_arguments(argv)
     names = args.variants or (QUICK_VARIANTS if args.quick else tuple(VARIANTS))
     variants = {name: VARIANTS[name] for name in names}
-    files = [Path(f) if Path(f).exists() else PROBLEMS / f for f in (args.files or (QUICK_FILES if args.quick else FILES))]
+    chosen = args.files if args.files is not None else (QUICK_FILES if args.quick else FILES)
+    files = [Path(f) if Path(f).exists() else PROBLEMS / f for f in chosen]
     controls = args.helix_controls if args.helix_controls is not None else ([41] if args.quick else [25, 41])
     print(subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip())
     print(TABLE_HEADER, flush=True)

@@ -85,7 +85,7 @@ class SolverSettings:
             interval (1 for equalities and one-sided rows), so that a
             tracking row of band ``(1 - m) tol`` reads +-1 (see
             :func:`codesign_nlp.solvers.ipopt.constraint_scales`). Chosen by
-            measurement (README, "Robust Ipopt"): on a helix with too few
+            measurement (README, "SE(3) paths and robust Ipopt"): on a helix with too few
             control points Ipopt then reports Infeasible_Problem_Detected
             instead of running into its iteration limit with the barrier
             parameter stuck; the thesis files pin ``"none"``.
