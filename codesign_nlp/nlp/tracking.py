@@ -9,9 +9,12 @@ Rows, per chain in chain order (sample-major, axis-minor; then joint-major):
   :attr:`ChainTranscription.band_basis
   <codesign_nlp.nlp.base.ChainTranscription.band_basis>`);
 * orientation (``[tasks.orientation]``), one row per point after its
-  position rows: ``(3 - trace(R_ref^T R)) / 2 = 1 - cos(theta) <= 1 -
+  position rows: ``(3 - trace(R_ref(t)^T R)) / 2 = 1 - cos(theta) <= 1 -
   cos(tolerance)``, ``R`` the end-effector's rotation in the base frame
-  (its columns from the positions of three points of the tool frame);
+  (its columns from the positions of three points of the tool frame) and
+  ``R_ref(t)`` the target at that point: a constant of the per-point
+  function for a fixed target, a parameter of it (one value per point) for
+  an SE(3) path;
 * singularity margin (``[constraints.singularity]``), after those rows of
   every point: ``det(G) >= mu^2`` or ``e_k(G - mu^2 I) >= 0`` with ``G`` the
   Gram matrix of ``J = dp_a/dq`` (:mod:`codesign_nlp.nlp.singularity`; ``J``
@@ -53,12 +56,18 @@ __all__ = [
 ]
 
 
-def orientation_error_casadi(frames: dict, chain, end_effector: str, q, target: np.ndarray):
+def orientation_error_casadi(frames: dict, chain, end_effector: str, q, target):
     """``(3 - trace(R_ref^T R(q))) / 2 = 1 - cos(theta)``, symbolic (0 when the tool's rotation is ``R_ref``).
 
     ``R``'s column k is ``p_k - p`` with ``p_k`` the position of the point one
     metre along the tool frame's axis k (eq. A.3.11 applied to three points).
+
+    Args:
+        frames, chain, end_effector, q: As for ``chain_point_casadi``.
+        target: ``R_ref``: a (3, 3) array, or a 3x3 CasADi symbol (a
+            parameter: the target of the point the function is evaluated at).
     """
+    target = ca.DM(target) if isinstance(target, np.ndarray) else target
     origin = chain_point_casadi(frames, chain, end_effector, q)
     trace = 0.0
     for k in range(3):
@@ -67,7 +76,7 @@ def orientation_error_casadi(frames: dict, chain, end_effector: str, q, target: 
         shifted = dict(frames)
         shifted["__axis__"] = frames[end_effector] @ ca.DM(offset)
         column = chain_point_casadi(shifted, chain, "__axis__", q) - origin
-        trace = trace + ca.dot(ca.DM(target[:, k]), column)
+        trace = trace + ca.dot(target[:, k], column)
     return (3.0 - trace) / 2.0
 
 
@@ -95,6 +104,7 @@ class _ChainRows:
     value_basis: np.ndarray  # (P, n_control) basis at the tracking points (samples, then band points)
     n_outputs: int  # rows per point: tracked axes (+ 1 orientation row)
     limits: list  # (joint, (N, p1) basis values at the samples' windows) of the joints with limit rows
+    parameters: list  # [] or [(P, 9) R_ref per point, column-major]: per-point inputs after q
 
 
 class KinematicRows:
@@ -136,9 +146,19 @@ class KinematicRows:
             n_out = len(axes)
             row_lower = [-(1.0 - chain.band_margin) * chain.tolerance] * n_out
             row_upper = [(1.0 - chain.band_margin) * chain.tolerance] * n_out
+            symbols, parameters = [xi_s, q_s], []
             if chain.orientation is not None:
+                targets_R = np.asarray(chain.orientation, dtype=float)
+                if chain.band_basis is not None:
+                    targets_R = np.concatenate([targets_R, chain.band_orientation])
+                if np.all(targets_R == targets_R[0]):  # a fixed target: a constant of the function
+                    target = targets_R[0]
+                else:  # a path: R_ref of every point is a parameter
+                    target = ca.SX.sym("R_ref", 3, 3)
+                    symbols.append(ca.reshape(target, 9, 1))
+                    parameters.append(targets_R.transpose(0, 2, 1).reshape(P, 9))
                 point = ca.vertcat(
-                    point, orientation_error_casadi(frames, chain.chain, chain.end_effector, q_s, chain.orientation)
+                    point, orientation_error_casadi(frames, chain.chain, chain.end_effector, q_s, target)
                 )
                 n_out += 1
                 row_lower.append(-1.0)  # 1 - cos(theta) >= 0 anyway
@@ -151,11 +171,11 @@ class KinematicRows:
                 n_out += len(rows)
                 row_lower += bounds
                 row_upper += [np.inf] * len(rows)
-            end_effector = ca.Function(f"end_effector_{chain.name}", [xi_s, q_s], [point])
+            end_effector = ca.Function(f"end_effector_{chain.name}", symbols, [point])
             c = ca.reshape(x[chain.offset : chain.offset + chain.n_variables], n, chain.n_control)
             Q_all = ca.mtimes(c, ca.DM(sp.csc_matrix(value_basis.T)))  # (n, P) joint angles at the points
             Q = Q_all[:, :N]  # at the samples
-            positions = end_effector.map(P)(x[:n_design], Q_all)  # (n_out, P)
+            positions = end_effector.map(P)(x[:n_design], Q_all, *(ca.DM(p.T) for p in parameters))  # (n_out, P)
             targets = np.vstack([reference[:, axes].T, np.zeros((n_out - len(axes), P))])
             g.append(ca.reshape(positions - ca.DM(targets), n_out * P, 1))  # point-major
             lower.append(np.tile(row_lower, P))
@@ -169,7 +189,8 @@ class KinematicRows:
                 i for i, (lo, hi) in enumerate(chain.joint_limits) if np.isfinite(lo) or np.isfinite(hi)
             ]
             self._chains.append(
-                self._point_blocks(chain, value_basis, start, p1, xi_s, q_s, end_effector, row, n_out, limited)
+                self._point_blocks(chain, value_basis, start, p1, symbols, end_effector, row, n_out, limited,
+                                   parameters)
             )
             row += n_out * P
             for i in limited:
@@ -190,12 +211,14 @@ class KinematicRows:
         self._scatter()
         self._build_jacobian_pattern(chains)
 
-    def _point_blocks(self, chain, value_basis, start, p1, xi_s, q_s, end_effector, row, n_out, limited) -> _ChainRows:
+    def _point_blocks(self, chain, value_basis, start, p1, symbols, end_effector, row, n_out, limited,
+                      parameters) -> _ChainRows:
         """Per-point Jacobian and Hessian functions of the chain's tracking rows in ``z = (xi_c, q)`` and their
         lift to x; ``xi_c`` are the design variables the end-effector function depends on (its SX sparsity)."""
         P, n = value_basis.shape[0], chain.n_joints
+        xi_s, q_s, *parameter_symbols = symbols
         lam = ca.SX.sym("lam", n_out)
-        point = end_effector(xi_s, q_s)
+        point = end_effector(*symbols)
         depends = np.flatnonzero(np.asarray(ca.DM(ca.jacobian(point, xi_s).sparsity(), 1)).sum(axis=0))
         xi_c = [xi_s[int(k)] for k in depends]
         nd = len(xi_c)
@@ -203,10 +226,12 @@ class KinematicRows:
         H = ca.densify(ca.hessian(ca.dot(lam, point), z)[0])
         Jz = ca.densify(ca.jacobian(point, z))
         hessian = BatchedSX(
-            ca.Function(f"end_effector_hessian_{chain.name}", [xi_s, q_s, lam], [H]), P, [True, False, False]
+            ca.Function(f"end_effector_hessian_{chain.name}", [xi_s, q_s, lam, *parameter_symbols], [H]), P,
+            [True, False, False] + [False] * len(parameter_symbols),
         )
         jacobian = BatchedSX(
-            ca.Function(f"end_effector_jacobian_{chain.name}", [xi_s, q_s], [Jz]), P, [True, False]
+            ca.Function(f"end_effector_jacobian_{chain.name}", [xi_s, q_s, *parameter_symbols], [Jz]), P,
+            [True, False] + [False] * len(parameter_symbols),
         )
         m_idx = start[:, None] + np.arange(p1)[None, :]
         K = nd + p1 * n
@@ -221,7 +246,7 @@ class KinematicRows:
                 X[:, nd + s * n + i] = chain.offset + m_idx[:, s] * n + i
         N = len(chain.times)
         limits = [(i, B[:N]) for i in limited]
-        return _ChainRows(row, hessian, jacobian, L, X, value_basis, n_out, limits)
+        return _ChainRows(row, hessian, jacobian, L, X, value_basis, n_out, limits, parameters)
 
     def _build_jacobian_pattern(self, chains: Sequence[ChainTranscription]) -> None:
         """The fixed pattern of ``dg_kin/dx``: per point its design and window columns, per limit row its window."""
@@ -251,7 +276,7 @@ class KinematicRows:
         for chain, block in zip(chains, self._chains):
             q = block.value_basis @ x[chain.offset : chain.offset + chain.n_variables].reshape(
                 chain.n_control, chain.n_joints)
-            Pt = block.jacobian(x[: self.n_design], q)[0]  # (P, nz, n_out): P_j^T
+            Pt = block.jacobian(x[: self.n_design], q, *block.parameters)[0]  # (P, nz, n_out): P_j^T
             values.append(np.einsum("jzk,jzo->jok", block.lift, Pt))  # (P, n_out, K)
             values += [B for _, B in block.limits]
         return self.jacobian_pattern.matrix(values)
@@ -288,7 +313,7 @@ class KinematicRows:
             q = block.value_basis @ c
             N, na = q.shape[0], block.n_outputs
             lam_axes = lam[block.tracking_row : block.tracking_row + na * N].reshape(N, na)
-            H = block.hessian(x[: self.n_design], q, lam_axes)[0].transpose(0, 2, 1)  # (N, nz, nz) H_j
+            H = block.hessian(x[: self.n_design], q, lam_axes, *block.parameters)[0].transpose(0, 2, 1)  # H_j
             if convex:
                 w, V = np.linalg.eigh(0.5 * (H + H.transpose(0, 2, 1)))
                 H = (V * np.maximum(w, 0.0)[:, None, :]) @ V.transpose(0, 2, 1)

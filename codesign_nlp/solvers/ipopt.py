@@ -10,7 +10,28 @@ approximation of the effort plus the NLP's ``constraint_hessian_function``
 
     H = lam_f * J_r^T J_r + sum_i lam_g,i * d^2 g_i / dx^2
 
-(L-BFGS is available with ``hessian = "lbfgs"``). Callback objects are kept
+(L-BFGS is available with ``hessian = "lbfgs"``).
+
+Scaling. With ``constraint_scaling = "bounds"`` (the default) Ipopt sees
+every constraint row divided by :func:`constraint_scales`, the half-width
+``b_i = (upper_i - lower_i) / 2`` of its finite two-sided interval (1 for
+equalities such as the trunk equation and for one-sided rows such as the
+friction pyramid): a tracking row ``|p_a - p_ref,a| <= (1 - m) tol`` reads
+``g / b`` in ``[-1, 1]``, a joint limit its angle over its half-range; an
+orientation row ``1 - cos(theta)`` in ``[-1, 1 - cos(tol)]`` is divided by
+about 0.5 (its value is quadratic in the angle: divided by ``1 - cos(tol)``
+it made ur5_pick_place.toml run into its iteration limit). The multipliers
+Ipopt hands to ``hess_lag`` belong to ``g / b``, so the NLP's curvature is
+asked for ``lam / b``; the iteration observer sees ``g`` in its own units.
+Ipopt's ``nlp_scaling_method = "gradient-based"`` then applies on top
+(every function whose gradient at x0 exceeds 100 in max-norm is scaled down
+to 100). Variables are not scaled: design variables [m] and control points
+[rad] are O(0.1-1); the force variables [N] of legged problems are
+O(body weight / feet) (not scaled either: laikago_quasistatic_legs.toml
+converges in 36 iterations as it is). ``casadi`` 3.8's Ipopt interface does
+not implement ``get_scaling_parameters``, so Ipopt's own
+``nlp_scaling_method = "user-scaling"`` is not available; the scaling is
+done in the formulation here. Callback objects are kept
 alive as attributes for as long as the solver exists. The solve runs with one
 BLAS thread (``threadpoolctl``): the dynamics work on 6x6 blocks, and
 multi-threaded BLAS only contends on a loaded machine.
@@ -68,12 +89,37 @@ __all__ = [
     "IPOPT_LBFGS_DESCRIPTION",
     "IpoptSolver",
     "JacobianProvider",
+    "constraint_scales",
     "register_ipopt_solvers",
 ]
 
 _ALLOWED_LINEAR_SOLVERS = ("mumps", "spral")
 IPOPT_DESCRIPTION = "Ipopt, analytic torque Jacobians, Gauss-Newton Hessian"
 IPOPT_LBFGS_DESCRIPTION = "Ipopt, analytic torque Jacobians, L-BFGS Hessian approximation"
+
+
+def constraint_scales(lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
+    """Scale ``b_i`` of every constraint row: the half-width ``(upper_i - lower_i) / 2`` of a finite two-sided
+    interval, 1 for an equality or a one-sided row.
+
+    A tracking row ``|p_a - p_ref,a| <= (1 - m) tol`` gets ``b = (1 - m) tol``
+    (Ipopt sees the band as +-1), a joint limit ``[lo, hi]`` its half-range,
+    an orientation row ``[-1, 1 - cos(tol)]`` about 0.5 (essentially
+    unscaled: its value ``1 - cos(theta)`` is quadratic in the angle, and
+    scaling it by ``1 - cos(tol)`` made ur5_pick_place.toml run into its
+    iteration limit), an equality ``0 = 0`` (trunk equation) or a ``>= 0``
+    row (friction) 1.
+
+    Args:
+        lower, upper: (m,) row bounds (``-inf``/``inf`` where absent).
+
+    Returns:
+        (m,) positive scales; Ipopt sees ``g_i / b_i`` within ``[lower_i / b_i, upper_i / b_i]``.
+    """
+    lower, upper = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
+    half_width = 0.5 * (upper - lower)
+    usable = np.isfinite(half_width) & (half_width > 0.0)
+    return np.where(usable, half_width, 1.0)
 
 
 class JacobianProvider(Protocol):
@@ -94,10 +140,11 @@ class JacobianProvider(Protocol):
 class _GaussNewtonHessian(ca.Callback):
     """Upper triangle of lam_f J^T J + Hessian of lam_g^T g (hess_lag)."""
 
-    def __init__(self, nlp: NLP, jacobian_of):
+    def __init__(self, nlp: NLP, jacobian_of, row_scales: np.ndarray):
         ca.Callback.__init__(self)
         self.nlp = nlp
         self.jacobian_of = jacobian_of
+        self.row_scales = row_scales  # Ipopt's multipliers belong to g / b: the NLP's are lam / b
         n = nlp.n_variables
         pattern_r = sp.csc_matrix(
             (np.ones(nlp.residual_sparsity.nnz()), nlp.residual_sparsity.row(), nlp.residual_sparsity.colind()),
@@ -140,7 +187,7 @@ class _GaussNewtonHessian(ca.Callback):
         values = np.zeros(self.keys.size)
         values[np.searchsorted(self.keys, gn.col.astype(np.int64) * n + gn.row)] += lam_f * gn.data
         if self._constraint_targets.size:
-            values[self._constraint_targets] += self.nlp.constraint_hessian_values(x, lam_g)
+            values[self._constraint_targets] += self.nlp.constraint_hessian_values(x, lam_g / self.row_scales)
         return values
 
     def eval(self, arg):
@@ -166,9 +213,10 @@ class _IterationCallback(ca.Callback):
     solve's :class:`_InterruptWatch`) has seen Ctrl-C.
     """
 
-    def __init__(self, observer: SolveObserver, lower, upper, g_lower, g_upper):
+    def __init__(self, observer: SolveObserver, lower, upper, g_lower, g_upper, row_scales):
         ca.Callback.__init__(self)
         self.observer = observer
+        self.row_scales = np.asarray(row_scales, dtype=float)  # Ipopt's g is g / b
         self.bounds = (np.asarray(lower, dtype=float), np.asarray(upper, dtype=float),
                        np.asarray(g_lower, dtype=float), np.asarray(g_upper, dtype=float))
         self.nx, self.ng = self.bounds[0].size, self.bounds[2].size
@@ -203,7 +251,7 @@ class _IterationCallback(ca.Callback):
         return ca.Sparsity(0, 0)
 
     def eval(self, arg):
-        x, g = np.asarray(arg[self._x]).ravel(), np.asarray(arg[self._g]).ravel()
+        x, g = np.asarray(arg[self._x]).ravel(), np.asarray(arg[self._g]).ravel() * self.row_scales
         if np.all(np.isfinite(x)) and np.all(np.isfinite(g)) and np.isfinite(float(arg[self._f])):
             self.last_finite_x = x.copy()
         record = IterationRecord(
@@ -314,8 +362,10 @@ class IpoptSolver:
         x = ca.MX.sym("x", nlp.n_variables)
         r = self._residual(x)
         f = 0.5 * ca.dot(r, r)
-        g = nlp.constraint_function(x)
         s = self.settings
+        row_scales = (constraint_scales(nlp.constraint_lower, nlp.constraint_upper)
+                      if s.constraint_scaling == "bounds" else np.ones(nlp.constraint_lower.size))
+        g = nlp.constraint_function(x) / ca.DM(row_scales)
         options = {
             "ipopt.max_iter": int(s.max_iterations),
             "ipopt.tol": float(s.tolerance),
@@ -331,10 +381,11 @@ class IpoptSolver:
         lower, upper = nlp.bounds()
         history = HistoryObserver()
         observers = CompositeObserver([history, observer])
-        self._callback = _IterationCallback(observers, lower, upper, nlp.constraint_lower, nlp.constraint_upper)
+        self._callback = _IterationCallback(observers, lower, upper, nlp.constraint_lower, nlp.constraint_upper,
+                                            row_scales)
         options["iteration_callback"] = self._callback
         if s.hessian == "gauss-newton":
-            self._hessian = _GaussNewtonHessian(nlp, jacobian_of)
+            self._hessian = _GaussNewtonHessian(nlp, jacobian_of, row_scales)
             options["hess_lag"] = self._hessian
         else:
             options["ipopt.hessian_approximation"] = "limited-memory"
@@ -348,7 +399,8 @@ class IpoptSolver:
         self._callback.interrupt = watch
         try:
             with watch, threadpool_limits(limits=1, user_api="blas"):  # 6x6 blocks: BLAS threads only contend
-                solution = solver(x0=x0, lbx=lower, ubx=upper, lbg=nlp.constraint_lower, ubg=nlp.constraint_upper)
+                solution = solver(x0=x0, lbx=lower, ubx=upper, lbg=nlp.constraint_lower / row_scales,
+                                  ubg=nlp.constraint_upper / row_scales)
         except RuntimeError as error:  # a failing callback surfaces here
             if watch.interrupted or "KeyboardInterrupt" in str(error):  # Ctrl-C inside a callback, wrapped by CasADi
                 raise KeyboardInterrupt(str(error)) from error

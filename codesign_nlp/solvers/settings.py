@@ -31,6 +31,7 @@ from typing import Any
 from codesign_nlp.exceptions import InputValueError, SolverError
 
 __all__ = [
+    "CONSTRAINT_SCALINGS",
     "HESSIANS",
     "LINEAR_SOLVERS",
     "MAX_ITERATIONS",
@@ -47,6 +48,7 @@ MAX_ITERATIONS = 10_000_000
 LINEAR_SOLVERS = ("mumps", "spral")
 MU_STRATEGIES = ("monotone", "adaptive")
 SCALING_METHODS = ("gradient-based", "none")
+CONSTRAINT_SCALINGS = ("none", "bounds")
 _HSL_SOLVERS = ("ma27", "ma57", "ma77", "ma86", "ma97", "pardiso", "pardisomkl", "wsmp")
 
 
@@ -79,6 +81,16 @@ class SolverSettings:
             (``equilibration-based`` needs HSL's MC19, not in the wheel).
         bound_push: Ipopt ``bound_push`` > 0 (default 0.01): how far x0 is
             pushed inside the variable bounds.
+        constraint_scaling: ``"bounds"`` (default) or ``"none"``: with
+            ``"bounds"`` every constraint row ``g_i`` is handed to Ipopt as
+            ``g_i / b_i`` with ``b_i`` the half-width of its finite two-sided
+            interval (1 for equalities and one-sided rows), so that a
+            tracking row of band ``(1 - m) tol`` reads +-1 (see
+            :func:`codesign_nlp.solvers.ipopt.constraint_scales`). Chosen by
+            measurement (README, "SE(3) paths and robust Ipopt"): on a helix with too few
+            control points Ipopt then reports Infeasible_Problem_Detected
+            instead of running into its iteration limit with the barrier
+            parameter stuck; the thesis files pin ``"none"``.
         mu_init: Ipopt ``mu_init`` > 0 (default 0.1, Ipopt's): the first
             barrier parameter. A start near an optimum (a refinement level's
             warm start) keeps more of its progress with a small one.
@@ -101,6 +113,7 @@ class SolverSettings:
     mu_strategy: str = "monotone"
     nlp_scaling_method: str = "gradient-based"
     bound_push: float = 0.01
+    constraint_scaling: str = "bounds"
     mu_init: float = 0.1
 
     def __post_init__(self) -> None:
@@ -168,9 +181,9 @@ class SolverSettings:
         """``mu_strategy``, ``nlp_scaling_method``, ``bound_push`` and ``mu_init`` as Ipopt options."""
         return {
             "mu_strategy": self.mu_strategy,
+            "mu_init": self.mu_init,
             "nlp_scaling_method": self.nlp_scaling_method,
             "bound_push": self.bound_push,
-            "mu_init": self.mu_init,
         }
 
 
@@ -188,6 +201,7 @@ _RULES: dict[str, tuple[type, Any, str]] = {
     "mu_strategy": (str, lambda v: v in MU_STRATEGIES, f"must be one of {list(MU_STRATEGIES)}"),
     "nlp_scaling_method": (str, lambda v: v in SCALING_METHODS, f"must be one of {list(SCALING_METHODS)}"),
     "bound_push": (float, lambda v: v > 0, "must be > 0"),
+    "constraint_scaling": (str, lambda v: v in CONSTRAINT_SCALINGS, f"must be one of {list(CONSTRAINT_SCALINGS)}"),
     "mu_init": (float, lambda v: v > 0, "must be > 0"),
 }
 
