@@ -50,215 +50,202 @@ def _jit(function):
 
 
 @_jit
-def _hat_into(x, out, r0, c0, scale):
-    """``out[r0:r0+3, c0:c0+3] += scale * [x]`` (skew matrix of a 3-vector)."""
-    out[r0 + 0, c0 + 1] -= scale * x[2]
-    out[r0 + 0, c0 + 2] += scale * x[1]
-    out[r0 + 1, c0 + 0] += scale * x[2]
-    out[r0 + 1, c0 + 2] -= scale * x[0]
-    out[r0 + 2, c0 + 0] -= scale * x[1]
-    out[r0 + 2, c0 + 1] += scale * x[0]
+def _cross(a0, a1, a2, b0, b1, b2):
+    """``a x b`` of two 3-vectors given as scalars."""
+    return a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
 
 
 @_jit
-def _ad_into(V, out):
-    """``out = ad(V) = [[[w], [v]], [0, [w]]]`` for V = (v, w)."""
-    out[:, :] = 0.0
-    _hat_into(V[3:], out, 0, 0, 1.0)
-    _hat_into(V[3:], out, 3, 3, 1.0)
-    _hat_into(V[:3], out, 0, 3, 1.0)
+def _ad_apply(v0, v1, v2, w0, w1, w2, x0, x1, x2, x3, x4, x5):
+    """``ad(V) X = (w x x_v + v x x_w, w x x_w)`` for V = (v, w), X = (x_v, x_w)."""
+    a0, a1, a2 = _cross(w0, w1, w2, x0, x1, x2)
+    b0, b1, b2 = _cross(v0, v1, v2, x3, x4, x5)
+    c0, c1, c2 = _cross(w0, w1, w2, x3, x4, x5)
+    return a0 + b0, a1 + b1, a2 + b2, c0, c1, c2
 
 
 @_jit
-def _ad_wrench_into(F, out):
-    """``out = B(F) = [[0, [f]], [[f], [m]]]`` with ``ad(V)^T F = B(F) V``."""
-    out[:, :] = 0.0
-    _hat_into(F[:3], out, 0, 3, 1.0)
-    _hat_into(F[:3], out, 3, 0, 1.0)
-    _hat_into(F[3:], out, 3, 3, 1.0)
+def _ad_transpose_apply(v0, v1, v2, w0, w1, w2, f0, f1, f2, m0, m1, m2):
+    """``ad(V)^T F = (-w x f, -v x f - w x m) = B(F) V`` for V = (v, w), F = (f, m)."""
+    a0, a1, a2 = _cross(f0, f1, f2, w0, w1, w2)
+    b0, b1, b2 = _cross(f0, f1, f2, v0, v1, v2)
+    c0, c1, c2 = _cross(m0, m1, m2, w0, w1, w2)
+    return a0, a1, a2, b0 + c0, b1 + c1, b2 + c2
 
 
 @_jit
-def _momentum_regressor_into(V, out):
-    """``out = K(V)`` (6x10) with ``G(phi) V = K(V) phi``."""
-    out[:, :] = 0.0
-    for k in range(3):
-        out[k, 0] = V[k]
-    _hat_into(V[3:], out, 0, 1, 1.0)
-    _hat_into(V[:3], out, 3, 1, -1.0)
-    w0, w1, w2 = V[3], V[4], V[5]
-    out[3, 4], out[3, 5], out[3, 7] = w0, w1, w2
-    out[4, 5], out[4, 6], out[4, 8] = w0, w1, w2
-    out[5, 7], out[5, 8], out[5, 9] = w0, w1, w2
-
-
-@_jit
-def _matmul(A, B, out):
-    """``out = A @ B`` (2-D)."""
-    rows, inner = A.shape
-    cols = B.shape[1]
-    for i in range(rows):
-        for j in range(cols):
-            s = 0.0
-            for k in range(inner):
-                s += A[i, k] * B[k, j]
-            out[i, j] = s
-
-
-@_jit
-def _matmul_tn(A, B, out):
-    """``out = A.T @ B`` (2-D)."""
-    inner, rows = A.shape
-    cols = B.shape[1]
-    for i in range(rows):
-        for j in range(cols):
-            s = 0.0
-            for k in range(inner):
-                s += A[k, i] * B[k, j]
-            out[i, j] = s
-
-
-@_jit
-def _matvec(A, x, out):
-    """``out = A @ x``."""
-    rows, inner = A.shape
-    for i in range(rows):
-        s = 0.0
-        for k in range(inner):
-            s += A[i, k] * x[k]
-        out[i] = s
-
-
-@_jit
-def _matvec_t(A, x, out):
-    """``out = A.T @ x``."""
-    inner, cols = A.shape
-    for j in range(cols):
-        s = 0.0
-        for k in range(inner):
-            s += A[k, j] * x[k]
-        out[j] = s
-
-
-@_jit
-def _link_adjoints(A, q_t, Cinv_ext, Ct, m33, v3):
-    """``Cinv_ext[i+1] = Ad(T_{0,i})``, ``Ct[i] = Ad(T_{0,i}^-1)^T`` of one sample (Rodrigues, eq. 2.1.8).
-
-    ``m33`` (6, 3, 3) and ``v3`` (2, 3) are scratch space.
-    """
+def _poses(A, q_t, R, p, Cinv):
+    """Poses ``T_{0,i} = (R[i], p[i])`` (Rodrigues, eq. 2.1.8) and ``Cinv[i+1] = Ad(T_{0,i})`` (6x6, ``Cinv[0] = 1``)."""
     n = A.shape[0]
-    W, W2, R, R0, R0_new, PR = m33[0], m33[1], m33[2], m33[3], m33[4], m33[5]
-    p0, p = v3[0], v3[1]
-    R0[:, :] = 0.0
-    for k in range(3):
-        R0[k, k] = 1.0
-    p0[:] = 0.0
-    Cinv_ext[0, :, :] = 0.0
+    Cinv[0, :, :] = 0.0
     for k in range(6):
-        Cinv_ext[0, k, k] = 1.0
+        Cinv[0, k, k] = 1.0
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0
+    p0, p1, p2 = 0.0, 0.0, 0.0
     for i in range(n):
-        W[:, :] = 0.0
-        _hat_into(A[i, 3:], W, 0, 0, 1.0)
-        _matmul(W, W, W2)
-        s = math.sin(q_t[i])
-        c = 1.0 - math.cos(q_t[i])
-        for r in range(3):
-            for k in range(3):
-                R[r, k] = s * W[r, k] + c * W2[r, k]
-            R[r, r] += 1.0
-        for r in range(3):
-            wv = 0.0
-            w2v = 0.0
-            for k in range(3):
-                wv += W[r, k] * A[i, k]
-                w2v += W2[r, k] * A[i, k]
-            p[r] = q_t[i] * A[i, r] + c * wv + (q_t[i] - s) * w2v
-        for r in range(3):  # p0 <- R0 p + p0, R0 <- R0 R
-            for k in range(3):
-                p0[r] += R0[r, k] * p[k]
-        _matmul(R0, R, R0_new)
-        R0[:, :] = R0_new
-        for k in range(3):  # [p0] R0
-            PR[0, k] = -p0[2] * R0[1, k] + p0[1] * R0[2, k]
-            PR[1, k] = p0[2] * R0[0, k] - p0[0] * R0[2, k]
-            PR[2, k] = -p0[1] * R0[0, k] + p0[0] * R0[1, k]
-        C = Cinv_ext[i + 1]
-        D = Ct[i]
-        C[:, :] = 0.0
-        D[:, :] = 0.0
-        for r in range(3):
-            for k in range(3):
-                C[r, k] = R0[r, k]
-                C[3 + r, 3 + k] = R0[r, k]
-                C[r, 3 + k] = PR[r, k]
-                D[r, k] = R0[r, k]
-                D[3 + r, 3 + k] = R0[r, k]
-                D[3 + r, k] = PR[r, k]
+        v0, v1, v2, w0, w1, w2 = A[i, 0], A[i, 1], A[i, 2], A[i, 3], A[i, 4], A[i, 5]
+        qi = q_t[i]
+        s = math.sin(qi)
+        c = 1.0 - math.cos(qi)
+        # exp([w] q) = 1 + s W + c W^2 (unit w), W^2 = w w^T - 1
+        e00 = 1.0 + c * (w0 * w0 - 1.0)
+        e11 = 1.0 + c * (w1 * w1 - 1.0)
+        e22 = 1.0 + c * (w2 * w2 - 1.0)
+        e01 = -s * w2 + c * w0 * w1
+        e10 = s * w2 + c * w0 * w1
+        e02 = s * w1 + c * w0 * w2
+        e20 = -s * w1 + c * w0 * w2
+        e12 = -s * w0 + c * w1 * w2
+        e21 = s * w0 + c * w1 * w2
+        # translation q v + c (w x v) + (q - s) w x (w x v)
+        a0, a1, a2 = _cross(w0, w1, w2, v0, v1, v2)
+        b0, b1, b2 = _cross(w0, w1, w2, a0, a1, a2)
+        d = qi - s
+        t0 = qi * v0 + c * a0 + d * b0
+        t1 = qi * v1 + c * a1 + d * b1
+        t2 = qi * v2 + c * a2 + d * b2
+        p0, p1, p2 = (p0 + r00 * t0 + r01 * t1 + r02 * t2, p1 + r10 * t0 + r11 * t1 + r12 * t2,
+                      p2 + r20 * t0 + r21 * t1 + r22 * t2)
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = (
+            r00 * e00 + r01 * e10 + r02 * e20, r00 * e01 + r01 * e11 + r02 * e21, r00 * e02 + r01 * e12 + r02 * e22,
+            r10 * e00 + r11 * e10 + r12 * e20, r10 * e01 + r11 * e11 + r12 * e21, r10 * e02 + r11 * e12 + r12 * e22,
+            r20 * e00 + r21 * e10 + r22 * e20, r20 * e01 + r21 * e11 + r22 * e21, r20 * e02 + r21 * e12 + r22 * e22,
+        )
+        R[i, 0, 0], R[i, 0, 1], R[i, 0, 2] = r00, r01, r02
+        R[i, 1, 0], R[i, 1, 1], R[i, 1, 2] = r10, r11, r12
+        R[i, 2, 0], R[i, 2, 1], R[i, 2, 2] = r20, r21, r22
+        p[i, 0], p[i, 1], p[i, 2] = p0, p1, p2
+        C = Cinv[i + 1]
+        for k in range(3):  # Ad(T) = [[R, [p] R], [0, R]]
+            x0, x1, x2 = R[i, 0, k], R[i, 1, k], R[i, 2, k]
+            y0, y1, y2 = _cross(p0, p1, p2, x0, x1, x2)
+            C[0, k], C[1, k], C[2, k] = x0, x1, x2
+            C[3, k], C[4, k], C[5, k] = 0.0, 0.0, 0.0
+            C[0, 3 + k], C[1, 3 + k], C[2, 3 + k] = y0, y1, y2
+            C[3, 3 + k], C[4, 3 + k], C[5, 3 + k] = x0, x1, x2
 
 
 @_jit
-def _twists(A, dq_t, ddq_t, a0_t, v0_t, Cinv_ext, Ahat, V_ext, dV_ext, adV_ext, tmp):
-    """Screws at q, link twists and accelerations in base coordinates (cumulative sums); ``tmp`` (6,) scratch."""
+def _twists(A, dq_t, ddq_t, a0_t, v0_t, Cinv, Ah, V, dV):
+    """Screws at q ``Ah[i] = Ad(T_{0,i}) A_i`` and the twists and accelerations ``V, dV`` (n+1, 6) in base coordinates."""
     n = A.shape[0]
-    V_ext[0, :] = v0_t
-    dV_ext[0, :] = a0_t
-    _ad_into(V_ext[0], adV_ext[0])
+    for k in range(6):
+        V[0, k] = v0_t[k]
+        dV[0, k] = a0_t[k]
     for i in range(n):
-        _matvec(Cinv_ext[i + 1], A[i], Ahat[i])
+        C = Cinv[i + 1]
+        for r in range(6):
+            s = 0.0
+            for k in range(6):
+                s += C[r, k] * A[i, k]
+            Ah[i, r] = s
         for k in range(6):
-            V_ext[i + 1, k] = V_ext[i, k] + Ahat[i, k] * dq_t[i]
-        _ad_into(V_ext[i + 1], adV_ext[i + 1])
-        _matvec(adV_ext[i + 1], Ahat[i], tmp)
+            V[i + 1, k] = V[i, k] + Ah[i, k] * dq_t[i]
+        x = _ad_apply(V[i + 1, 0], V[i + 1, 1], V[i + 1, 2], V[i + 1, 3], V[i + 1, 4], V[i + 1, 5],
+                      Ah[i, 0], Ah[i, 1], Ah[i, 2], Ah[i, 3], Ah[i, 4], Ah[i, 5])
         for k in range(6):
-            dV_ext[i + 1, k] = dV_ext[i, k] + tmp[k] * dq_t[i] + Ahat[i, k] * ddq_t[i]
+            dV[i + 1, k] = dV[i, k] + x[k] * dq_t[i] + Ah[i, k] * ddq_t[i]
 
 
 @_jit
-def _wrenches(G, tip_t, Ct, V_ext, dV_ext, Gt, B_momentum, Ft, tmp66, v6):
-    """``Gt = Ct G Ct^T``, ``B(Gt Vt)`` and the base-coordinate wrenches ``Ft`` (reverse cumulative sum).
+def _inertias(G, R, p, Gt):
+    """``Gt[i] = Ad(T_{0,i}^-1)^T G_i Ad(T_{0,i}^-1)``: the link inertia in base coordinates (eq. 2.2.24).
 
-    ``tmp66`` (6, 6) and ``v6`` (3, 6) are scratch space.
+    By its parameters: ``m`` stays, ``h' = R h + m p``, ``I' = R I R^T + (2 u.p + m p.p) 1 - (u p^T + p u^T
+    + m p p^T)`` with ``u = R h`` (parallel axes, no division by the mass).
     """
     n = G.shape[0]
-    GV, GdV, BV = v6[0], v6[1], v6[2]
     for i in range(n):
-        _matmul(Ct[i], G[i], tmp66)
-        for r in range(6):
-            for k in range(6):
+        m = G[i, 0, 0]
+        h0, h1, h2 = G[i, 5, 1], G[i, 3, 2], G[i, 4, 0]
+        u0 = R[i, 0, 0] * h0 + R[i, 0, 1] * h1 + R[i, 0, 2] * h2
+        u1 = R[i, 1, 0] * h0 + R[i, 1, 1] * h1 + R[i, 1, 2] * h2
+        u2 = R[i, 2, 0] * h0 + R[i, 2, 1] * h1 + R[i, 2, 2] * h2
+        p0, p1, p2 = p[i, 0], p[i, 1], p[i, 2]
+        g = Gt[i]
+        for r in range(3):  # R I R^T into the lower-right block
+            for c in range(3):
                 s = 0.0
-                for m in range(6):
-                    s += tmp66[r, m] * Ct[i, k, m]
-                Gt[i, r, k] = s
-        _matvec(Gt[i], V_ext[i + 1], GV)
-        _ad_wrench_into(GV, B_momentum[i])
-        _matvec(Gt[i], dV_ext[i + 1], GdV)
-        _matvec(B_momentum[i], V_ext[i + 1], BV)
+                for a in range(3):
+                    ra = 0.0
+                    for b in range(3):
+                        ra += G[i, 3 + a, 3 + b] * R[i, c, b]
+                    s += R[i, r, a] * ra
+                g[3 + r, 3 + c] = s
+        diag = 2.0 * (u0 * p0 + u1 * p1 + u2 * p2) + m * (p0 * p0 + p1 * p1 + p2 * p2)
+        uu = (u0, u1, u2)
+        pp = (p0, p1, p2)
+        for r in range(3):
+            for c in range(3):
+                g[3 + r, 3 + c] -= uu[r] * pp[c] + pp[r] * uu[c] + m * pp[r] * pp[c]
+            g[3 + r, 3 + r] += diag
+        k0, k1, k2 = u0 + m * p0, u1 + m * p1, u2 + m * p2  # h'
+        for r in range(3):
+            for c in range(3):
+                g[r, c] = 0.0
+            g[r, r] = m
+        g[0, 3], g[0, 4], g[0, 5] = 0.0, k2, -k1  # -[h']
+        g[1, 3], g[1, 4], g[1, 5] = -k2, 0.0, k0
+        g[2, 3], g[2, 4], g[2, 5] = k1, -k0, 0.0
+        g[3, 0], g[3, 1], g[3, 2] = 0.0, -k2, k1  # [h']
+        g[4, 0], g[4, 1], g[4, 2] = k2, 0.0, -k0
+        g[5, 0], g[5, 1], g[5, 2] = -k1, k0, 0.0
+
+
+@_jit
+def _wrenches(Gt, R, p, V, dV, tip_t, P, Ft):
+    """Momenta ``P[i] = Gt_i Vt_i`` and base-coordinate wrenches ``Ft`` (reverse cumulative sum, minus the tip)."""
+    n = Gt.shape[0]
+    for i in range(n):
+        g = Gt[i]
+        for r in range(6):
+            s = 0.0
+            a = 0.0
+            for k in range(6):
+                s += g[r, k] * V[i + 1, k]
+                a += g[r, k] * dV[i + 1, k]
+            P[i, r] = s
+            Ft[i, r] = a
+        x = _ad_transpose_apply(V[i + 1, 0], V[i + 1, 1], V[i + 1, 2], V[i + 1, 3], V[i + 1, 4], V[i + 1, 5],
+                                P[i, 0], P[i, 1], P[i, 2], P[i, 3], P[i, 4], P[i, 5])
         for k in range(6):
-            Ft[i, k] = GdV[k] - BV[k]
+            Ft[i, k] -= x[k]
     for i in range(n - 2, -1, -1):
         for k in range(6):
             Ft[i, k] += Ft[i + 1, k]
-    _matvec(Ct[n - 1], tip_t, GV)
+    # Ad(T_{0,n}^-1)^T F_tip = (R f, p x R f + R m)
+    e = n - 1
+    f0 = R[e, 0, 0] * tip_t[0] + R[e, 0, 1] * tip_t[1] + R[e, 0, 2] * tip_t[2]
+    f1 = R[e, 1, 0] * tip_t[0] + R[e, 1, 1] * tip_t[1] + R[e, 1, 2] * tip_t[2]
+    f2 = R[e, 2, 0] * tip_t[0] + R[e, 2, 1] * tip_t[1] + R[e, 2, 2] * tip_t[2]
+    c0, c1, c2 = _cross(p[e, 0], p[e, 1], p[e, 2], f0, f1, f2)
+    m0 = c0 + R[e, 0, 0] * tip_t[3] + R[e, 0, 1] * tip_t[4] + R[e, 0, 2] * tip_t[5]
+    m1 = c1 + R[e, 1, 0] * tip_t[3] + R[e, 1, 1] * tip_t[4] + R[e, 1, 2] * tip_t[5]
+    m2 = c2 + R[e, 2, 0] * tip_t[3] + R[e, 2, 1] * tip_t[4] + R[e, 2, 2] * tip_t[5]
     for i in range(n):
-        for k in range(6):
-            Ft[i, k] -= GV[k]
+        Ft[i, 0] -= f0
+        Ft[i, 1] -= f1
+        Ft[i, 2] -= f2
+        Ft[i, 3] -= m0
+        Ft[i, 4] -= m1
+        Ft[i, 5] -= m2
 
 
 @_jit
 def _forward_terms(A, G, q_t, dq_t, ddq_t, a0_t, v0_t, tip_t, work):
-    """Kinematics and wrenches of one sample into the work arrays."""
-    Cinv_ext, Ct, Ahat, V_ext, dV_ext, adV_ext, Gt, B_momentum, Ft, m33, v3, v6, m66 = work
-    _link_adjoints(A, q_t, Cinv_ext, Ct, m33, v3)
-    _twists(A, dq_t, ddq_t, a0_t, v0_t, Cinv_ext, Ahat, V_ext, dV_ext, adV_ext, v6[0])
-    _wrenches(G, tip_t, Ct, V_ext, dV_ext, Gt, B_momentum, Ft, m66, v6)
+    """Kinematics, inertias and wrenches of one sample into the work arrays."""
+    R, p, Cinv, Ah, V, dV, Gt, P, Ft = work
+    _poses(A, q_t, R, p, Cinv)
+    _twists(A, dq_t, ddq_t, a0_t, v0_t, Cinv, Ah, V, dV)
+    _inertias(G, R, p, Gt)
+    _wrenches(Gt, R, p, V, dV, tip_t, P, Ft)
 
 
 @_jit
 def _work_arrays(n):
     return (
-        np.empty((n + 1, 6, 6)), np.empty((n, 6, 6)), np.empty((n, 6)), np.empty((n + 1, 6)),
-        np.empty((n + 1, 6)), np.empty((n + 1, 6, 6)), np.empty((n, 6, 6)), np.empty((n, 6, 6)),
-        np.empty((n, 6)), np.empty((6, 3, 3)), np.empty((2, 3)), np.empty((3, 6)), np.empty((6, 6)),
+        np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((n + 1, 6, 6)), np.empty((n, 6)), np.empty((n + 1, 6)),
+        np.empty((n + 1, 6)), np.empty((n, 6, 6)), np.empty((n, 6)), np.empty((n, 6)),
     )
 
 
@@ -266,172 +253,310 @@ def _work_arrays(n):
 def _inverse_dynamics_kernel(A, G, q, dq, ddq, a0, v0, tip, tau, base):
     samples, n = q.shape
     work = _work_arrays(n)
-    Ahat, Ft = work[2], work[8]
+    Ah, Ft = work[3], work[8]
     for t in range(samples):
         _forward_terms(A, G, q[t], dq[t], ddq[t], a0[t], v0[t], tip[t], work)
         for i in range(n):
             s = 0.0
             for k in range(6):
-                s += Ahat[i, k] * Ft[i, k]
+                s += Ah[i, k] * Ft[i, k]
             tau[t, i] = s
-        base[t, :] = Ft[0]
+        for k in range(6):
+            base[t, k] = Ft[0, k]
+
+
+@_jit
+def _twist_columns(Cinv, Ah, V, dV, SC, Z_eta, Z_motion):
+    """``SC_k = S_k Cinv_k`` with ``S_k = [ad(Vt_k); ad(Vt_k)^2 + ad(dVt_k)]`` column by column (cross products),
+    the eta columns ``Z_eta_j = SC_j - SC_{j-1}`` and the motion columns ``-S_{j-1} [Ahat_j, ...]``."""
+    n = Ah.shape[0]
+    for k in range(n + 1):
+        v0, v1, v2, w0, w1, w2 = V[k, 0], V[k, 1], V[k, 2], V[k, 3], V[k, 4], V[k, 5]
+        a0, a1, a2, b0, b1, b2 = dV[k, 0], dV[k, 1], dV[k, 2], dV[k, 3], dV[k, 4], dV[k, 5]
+        for c in range(6):
+            x = _ad_apply(v0, v1, v2, w0, w1, w2, Cinv[k, 0, c], Cinv[k, 1, c], Cinv[k, 2, c],
+                          Cinv[k, 3, c], Cinv[k, 4, c], Cinv[k, 5, c])
+            y = _ad_apply(v0, v1, v2, w0, w1, w2, x[0], x[1], x[2], x[3], x[4], x[5])
+            z = _ad_apply(a0, a1, a2, b0, b1, b2, Cinv[k, 0, c], Cinv[k, 1, c], Cinv[k, 2, c],
+                          Cinv[k, 3, c], Cinv[k, 4, c], Cinv[k, 5, c])
+            for r in range(6):
+                SC[k, r, c] = x[r]
+                SC[k, 6 + r, c] = y[r] + z[r]
+    for j in range(n):
+        for r in range(12):
+            for c in range(6):
+                Z_eta[j, r, c] = SC[j + 1, r, c] - SC[j, r, c]
+        v0, v1, v2, w0, w1, w2 = V[j, 0], V[j, 1], V[j, 2], V[j, 3], V[j, 4], V[j, 5]
+        x = _ad_apply(v0, v1, v2, w0, w1, w2, Ah[j, 0], Ah[j, 1], Ah[j, 2], Ah[j, 3], Ah[j, 4], Ah[j, 5])
+        y = _ad_apply(v0, v1, v2, w0, w1, w2, x[0], x[1], x[2], x[3], x[4], x[5])
+        z = _ad_apply(dV[j, 0], dV[j, 1], dV[j, 2], dV[j, 3], dV[j, 4], dV[j, 5],
+                      Ah[j, 0], Ah[j, 1], Ah[j, 2], Ah[j, 3], Ah[j, 4], Ah[j, 5])
+        for r in range(6):
+            Z_motion[j, r, 0] = -x[r]
+            Z_motion[j, 6 + r, 0] = -(y[r] + z[r])
+            Z_motion[j, r, 1] = -Ah[j, r]
+            Z_motion[j, 6 + r, 1] = -2.0 * x[r]
+            Z_motion[j, r, 2] = 0.0
+            Z_motion[j, 6 + r, 2] = -Ah[j, r]
+
+
+@_jit
+def _wrench_columns(Gt, V, P, KG):
+    """``KG_i = [K_i, -Gt_i]`` with ``K = ad(Vt)^T Gt + B(Gt Vt) + Gt ad(Vt)``, then the reverse cumulative sum.
+
+    ``Gt ad(Vt) = (ad(Vt)^T Gt)^T`` since ``Gt`` is symmetric.
+    """
+    n = Gt.shape[0]
+    for i in range(n):
+        v0, v1, v2, w0, w1, w2 = V[i + 1, 0], V[i + 1, 1], V[i + 1, 2], V[i + 1, 3], V[i + 1, 4], V[i + 1, 5]
+        g = Gt[i]
+        K = KG[i]
+        for c in range(6):
+            x = _ad_transpose_apply(v0, v1, v2, w0, w1, w2, g[0, c], g[1, c], g[2, c], g[3, c], g[4, c], g[5, c])
+            for r in range(6):
+                K[r, c] = x[r]
+        for r in range(6):
+            for c in range(r + 1):
+                s = K[r, c] + K[c, r]
+                K[r, c] = s
+                K[c, r] = s
+        f0, f1, f2, m0, m1, m2 = P[i, 0], P[i, 1], P[i, 2], P[i, 3], P[i, 4], P[i, 5]
+        # + B(P) = [[0, [f]], [[f], [m]]]
+        K[0, 4] -= f2
+        K[0, 5] += f1
+        K[1, 3] += f2
+        K[1, 5] -= f0
+        K[2, 3] -= f1
+        K[2, 4] += f0
+        K[3, 1] -= f2
+        K[3, 2] += f1
+        K[4, 0] += f2
+        K[4, 2] -= f0
+        K[5, 0] -= f1
+        K[5, 1] += f0
+        K[3, 4] -= m2
+        K[3, 5] += m1
+        K[4, 3] += m2
+        K[4, 5] -= m0
+        K[5, 3] -= m1
+        K[5, 4] += m0
+        for r in range(6):
+            for c in range(6):
+                K[r, 6 + c] = -g[r, c]
+    for i in range(n - 2, -1, -1):
+        for r in range(6):
+            for c in range(12):
+                KG[i, r, c] += KG[i + 1, r, c]
+
+
+@_jit
+def _body_twist(src, k, Rj, p0, p1, p2, dst):
+    """``dst = Ad(T^-1) src[k] = (R^T (v - p x w), R^T w)`` for ``T = (Rj, p)``."""
+    c0, c1, c2 = _cross(p0, p1, p2, src[k, 3], src[k, 4], src[k, 5])
+    x0, x1, x2 = src[k, 0] - c0, src[k, 1] - c1, src[k, 2] - c2
+    for r in range(3):
+        dst[r] = Rj[0, r] * x0 + Rj[1, r] * x1 + Rj[2, r] * x2
+        dst[3 + r] = Rj[0, r] * src[k, 3] + Rj[1, r] * src[k, 4] + Rj[2, r] * src[k, 5]
+
+
+@_jit
+def _regressor_body(V, dV, Yb):
+    """``Yb = K(dV) - ad(V)^T K(V)`` (6x10): ``G(phi) dV - ad(V)^T G(phi) V = Yb phi`` (eq. 2.2.26).
+
+    Columns of ``K(V)`` (``G(phi) V = (m v - h x w, h x v + I w)``): mass ``(v, 0)``; ``h_k``
+    ``(w x e_k, -(v x e_k))``; the six ``I`` entries ``(0, d(I w))``.
+    """
+    v0, v1, v2, w0, w1, w2 = V[0], V[1], V[2], V[3], V[4], V[5]
+    a0, a1, a2, b0, b1, b2 = dV[0], dV[1], dV[2], dV[3], dV[4], dV[5]
+    for c in range(10):
+        # columns of K(V) and K(dV)
+        if c == 0:
+            k = (v0, v1, v2, 0.0, 0.0, 0.0)
+            kd = (a0, a1, a2, 0.0, 0.0, 0.0)
+        elif c == 1:
+            k = (0.0, w2, -w1, 0.0, -v2, v1)
+            kd = (0.0, b2, -b1, 0.0, -a2, a1)
+        elif c == 2:
+            k = (-w2, 0.0, w0, v2, 0.0, -v0)
+            kd = (-b2, 0.0, b0, a2, 0.0, -a0)
+        elif c == 3:
+            k = (w1, -w0, 0.0, -v1, v0, 0.0)
+            kd = (b1, -b0, 0.0, -a1, a0, 0.0)
+        elif c == 4:
+            k = (0.0, 0.0, 0.0, w0, 0.0, 0.0)
+            kd = (0.0, 0.0, 0.0, b0, 0.0, 0.0)
+        elif c == 5:
+            k = (0.0, 0.0, 0.0, w1, w0, 0.0)
+            kd = (0.0, 0.0, 0.0, b1, b0, 0.0)
+        elif c == 6:
+            k = (0.0, 0.0, 0.0, 0.0, w1, 0.0)
+            kd = (0.0, 0.0, 0.0, 0.0, b1, 0.0)
+        elif c == 7:
+            k = (0.0, 0.0, 0.0, w2, 0.0, w0)
+            kd = (0.0, 0.0, 0.0, b2, 0.0, b0)
+        elif c == 8:
+            k = (0.0, 0.0, 0.0, 0.0, w2, w1)
+            kd = (0.0, 0.0, 0.0, 0.0, b2, b1)
+        else:
+            k = (0.0, 0.0, 0.0, 0.0, 0.0, w2)
+            kd = (0.0, 0.0, 0.0, 0.0, 0.0, b2)
+        x = _ad_transpose_apply(v0, v1, v2, w0, w1, w2, k[0], k[1], k[2], k[3], k[4], k[5])
+        for r in range(6):
+            Yb[r, c] = kd[r] - x[r]
+
 
 
 @_jit
 def _derivatives_kernel(A, G, q, dq, ddq, a0, v0, tip, tau, jac, Y, tip_jac, base, base_jac, Y0, base_tip):
     samples, n = q.shape
     work = _work_arrays(n)
-    Cinv_ext, Ct, Ahat, V_ext, dV_ext, adV_ext, Gt, B_momentum, Ft = work[:9]
-    S = np.empty((n + 1, 12, 6))
+    R, p, Cinv, Ah, V, dV, Gt, P, Ft = work
     SC = np.empty((n + 1, 12, 6))
     Z_eta = np.empty((n, 12, 6))
     Z_motion = np.empty((n, 12, 3))
     KG = np.empty((n, 6, 12))
-    BF = np.empty((n, 6, 6))
-    BF_Ahat = np.empty((n, 6))
-    tmp66 = np.empty((6, 6))
-    tmp66b = np.empty((6, 6))
+    BF_Ah = np.empty((n, 6))
     lower = np.empty(12)
-    Vb = np.empty(6)
-    dVb = np.empty(6)
-    K_v = np.empty((6, 10))
-    K_dv = np.empty((6, 10))
     Yb = np.empty((6, 10))
     Yt = np.empty((6, 10))
+    vb = np.empty(6)
+    ab = np.empty(6)
+    tip_ct = np.empty((6, 6))
     e6 = 6 * n
     for t in range(samples):
         _forward_terms(A, G, q[t], dq[t], ddq[t], a0[t], v0[t], tip[t], work)
         for i in range(n):
             s = 0.0
             for k in range(6):
-                s += Ahat[i, k] * Ft[i, k]
+                s += Ah[i, k] * Ft[i, k]
             tau[t, i] = s
-        base[t, :] = Ft[0]
-        # S_k = [ad(Vt_k); ad(Vt_k)^2 + ad(dVt_k)], SC_k = S_k Cinv_k (k = base, links)
-        for k in range(n + 1):
-            _ad_into(dV_ext[k], tmp66)
-            _matmul(adV_ext[k], adV_ext[k], tmp66b)
-            for r in range(6):
-                for c in range(6):
-                    S[k, r, c] = adV_ext[k, r, c]
-                    S[k, 6 + r, c] = tmp66b[r, c] + tmp66[r, c]
-            _matmul(S[k], Cinv_ext[k], SC[k])
-        # twist columns -[D_j; E_j]
+        for k in range(6):
+            base[t, k] = Ft[0, k]
+        _twist_columns(Cinv, Ah, V, dV, SC, Z_eta, Z_motion)
+        _wrench_columns(Gt, V, P, KG)
+        for i in range(n):  # B(Ft_i) Ahat_i = ad(Ahat_i)^T Ft_i
+            x = _ad_transpose_apply(Ah[i, 0], Ah[i, 1], Ah[i, 2], Ah[i, 3], Ah[i, 4], Ah[i, 5],
+                                    Ft[i, 0], Ft[i, 1], Ft[i, 2], Ft[i, 3], Ft[i, 4], Ft[i, 5])
+            for k in range(6):
+                BF_Ah[i, k] = x[k]
+        # base-wrench blocks Gamma_j = KG_j Z_j + Dw_j (public column order) straight into base_jac
+        bj = base_jac[t]
         for j in range(n):
-            for r in range(12):
-                for c in range(6):
-                    Z_eta[j, r, c] = SC[j + 1, r, c] - SC[j, r, c]
-            for r in range(12):
-                s = 0.0
-                for k in range(6):
-                    s += S[j, r, k] * Ahat[j, k]
-                Z_motion[j, r, 0] = -s
-            for r in range(6):
-                Z_motion[j, r, 1] = -Ahat[j, r]
-                Z_motion[j, 6 + r, 1] = 2.0 * Z_motion[j, r, 0]
-                Z_motion[j, r, 2] = 0.0
-                Z_motion[j, 6 + r, 2] = -Ahat[j, r]
-        # KG_i = [ad(Vt)^T Gt + B(Gt Vt) + Gt ad(Vt), -Gt], reverse cumulative sum
-        for i in range(n):
-            adV = adV_ext[i + 1]
-            _matmul_tn(adV, Gt[i], tmp66)
-            _matmul(Gt[i], adV, tmp66b)
-            for r in range(6):
-                for c in range(6):
-                    KG[i, r, c] = tmp66[r, c] + B_momentum[i, r, c] + tmp66b[r, c]
-                    KG[i, r, 6 + c] = -Gt[i, r, c]
-        for i in range(n - 2, -1, -1):
-            for r in range(6):
-                for c in range(12):
-                    KG[i, r, c] += KG[i + 1, r, c]
-        for i in range(n):
-            _ad_wrench_into(Ft[i], BF[i])
-            _matvec(BF[i], Ahat[i], BF_Ahat[i])
-        # base-wrench blocks Gamma_j (public column order) straight into base_jac
-        for j in range(n):
-            _matmul(BF[j], Cinv_ext[j + 1], tmp66)
-            _matmul(BF[j], Cinv_ext[j], tmp66b)
-            for r in range(6):
-                for c in range(6):
-                    s = tmp66[r, c] - tmp66b[r, c]
+            K = KG[j]
+            f0, f1, f2, m0, m1, m2 = Ft[j, 0], Ft[j, 1], Ft[j, 2], Ft[j, 3], Ft[j, 4], Ft[j, 5]
+            for c in range(6):  # B(Ft_j) (C_j^-1 - C_{j-1}^-1)
+                d = _ad_transpose_apply(
+                    Cinv[j + 1, 0, c] - Cinv[j, 0, c], Cinv[j + 1, 1, c] - Cinv[j, 1, c],
+                    Cinv[j + 1, 2, c] - Cinv[j, 2, c], Cinv[j + 1, 3, c] - Cinv[j, 3, c],
+                    Cinv[j + 1, 4, c] - Cinv[j, 4, c], Cinv[j + 1, 5, c] - Cinv[j, 5, c],
+                    f0, f1, f2, m0, m1, m2)
+                for r in range(6):
+                    s = d[r]
                     for k in range(12):
-                        s += KG[j, r, k] * Z_eta[j, k, c]
-                    base_jac[t, r, 6 * j + c] = s
-                for d in range(3):
-                    s = 0.0
-                    for k in range(12):
-                        s += KG[j, r, k] * Z_motion[j, k, d]
-                    if d == 0:
-                        s -= BF_Ahat[j, r]
-                    base_jac[t, r, e6 + d * n + j] = s
+                        s += K[r, k] * Z_eta[j, k, c]
+                    bj[r, 6 * j + c] = s
+            for r in range(6):
+                s0 = -BF_Ah[j, r]
+                s1 = 0.0
+                s2 = 0.0
+                for k in range(12):
+                    s0 += K[r, k] * Z_motion[j, k, 0]
+                    s1 += K[r, k] * Z_motion[j, k, 1]
+                for k in range(6, 12):
+                    s2 += K[r, k] * Z_motion[j, k, 2]
+                bj[r, e6 + j] = s0
+                bj[r, e6 + n + j] = s1
+                bj[r, e6 + 2 * n + j] = s2
         # torque rows: (Ahat_i^T KG_i) Z_j for j <= i, Ahat_i^T Gamma_j for j > i
+        jt = jac[t]
         for i in range(n):
             for k in range(12):
                 s = 0.0
                 for r in range(6):
-                    s += Ahat[i, r] * KG[i, r, k]
+                    s += Ah[i, r] * KG[i, r, k]
                 lower[k] = s
             for j in range(i + 1):
                 for c in range(6):
                     s = 0.0
                     for k in range(12):
                         s += lower[k] * Z_eta[j, k, c]
-                    jac[t, i, 6 * j + c] = s
-                for d in range(3):
-                    s = 0.0
-                    for k in range(12):
-                        s += lower[k] * Z_motion[j, k, d]
-                    jac[t, i, e6 + d * n + j] = s
-            for j in range(i + 1, n):
-                for c in range(6):
+                    jt[i, 6 * j + c] = s
+                s0 = 0.0
+                s1 = 0.0
+                s2 = 0.0
+                for k in range(12):
+                    s0 += lower[k] * Z_motion[j, k, 0]
+                    s1 += lower[k] * Z_motion[j, k, 1]
+                for k in range(6, 12):
+                    s2 += lower[k] * Z_motion[j, k, 2]
+                jt[i, e6 + j] = s0
+                jt[i, e6 + n + j] = s1
+                jt[i, e6 + 2 * n + j] = s2
+            for col in range((i + 1) * 6, e6):
+                s = 0.0
+                for r in range(6):
+                    s += Ah[i, r] * bj[r, col]
+                jt[i, col] = s
+            for d in range(3):
+                for j in range(i + 1, n):
+                    col = e6 + d * n + j
                     s = 0.0
                     for r in range(6):
-                        s += Ahat[i, r] * base_jac[t, r, 6 * j + c]
-                    jac[t, i, 6 * j + c] = s
-                for d in range(3):
-                    s = 0.0
-                    for r in range(6):
-                        s += Ahat[i, r] * base_jac[t, r, e6 + d * n + j]
-                    jac[t, i, e6 + d * n + j] = s
+                        s += Ah[i, r] * bj[r, col]
+                    jt[i, col] = s
             for c in range(6):  # - Ft_i^T ad(Ahat_i) C_i^-1
                 s = 0.0
                 for r in range(6):
-                    s += BF_Ahat[i, r] * Cinv_ext[i + 1, r, c]
-                jac[t, i, 6 * i + c] -= s
+                    s += BF_Ah[i, r] * Cinv[i + 1, r, c]
+                jt[i, 6 * i + c] -= s
         # regressors (eq. 2.2.26): Yt_j = Ct_j Yb_j, Yb_j = K(dV_j) - ad(V_j)^T K(V_j) in body coordinates
         for j in range(n):
-            _matvec_t(Ct[j], V_ext[j + 1], Vb)
-            _matvec_t(Ct[j], dV_ext[j + 1], dVb)
-            _momentum_regressor_into(Vb, K_v)
-            _momentum_regressor_into(dVb, K_dv)
-            _ad_into(Vb, tmp66)
-            _matmul_tn(tmp66, K_v, Yb)
-            for r in range(6):
-                for c in range(10):
-                    Yb[r, c] = K_dv[r, c] - Yb[r, c]
-            _matmul(Ct[j], Yb, Yt)
+            Rj = R[j]
+            p0, p1, p2 = p[j, 0], p[j, 1], p[j, 2]
+            _body_twist(V, j + 1, Rj, p0, p1, p2, vb)
+            _body_twist(dV, j + 1, Rj, p0, p1, p2, ab)
+            _regressor_body(vb, ab, Yb)
+            for c in range(10):  # Ct (f, m) = (R f, p x R f + R m)
+                f0 = Rj[0, 0] * Yb[0, c] + Rj[0, 1] * Yb[1, c] + Rj[0, 2] * Yb[2, c]
+                f1 = Rj[1, 0] * Yb[0, c] + Rj[1, 1] * Yb[1, c] + Rj[1, 2] * Yb[2, c]
+                f2 = Rj[2, 0] * Yb[0, c] + Rj[2, 1] * Yb[1, c] + Rj[2, 2] * Yb[2, c]
+                c0, c1, c2 = _cross(p0, p1, p2, f0, f1, f2)
+                Yt[0, c], Yt[1, c], Yt[2, c] = f0, f1, f2
+                Yt[3, c] = c0 + Rj[0, 0] * Yb[3, c] + Rj[0, 1] * Yb[4, c] + Rj[0, 2] * Yb[5, c]
+                Yt[4, c] = c1 + Rj[1, 0] * Yb[3, c] + Rj[1, 1] * Yb[4, c] + Rj[1, 2] * Yb[5, c]
+                Yt[5, c] = c2 + Rj[2, 0] * Yb[3, c] + Rj[2, 1] * Yb[4, c] + Rj[2, 2] * Yb[5, c]
             for r in range(6):
                 for c in range(10):
                     Y0[t, r, 10 * j + c] = Yt[r, c]
             for i in range(n):
-                for c in range(10):
-                    if i <= j:
+                if i <= j:
+                    for c in range(10):
                         s = 0.0
                         for r in range(6):
-                            s += Ahat[i, r] * Yt[r, c]
+                            s += Ah[i, r] * Yt[r, c]
                         Y[t, i, 10 * j + c] = s
-                    else:
+                else:
+                    for c in range(10):
                         Y[t, i, 10 * j + c] = 0.0
-        last = Ct[n - 1]
+        e = n - 1
+        Ct = tip_ct
+        for r in range(3):  # Ct_n = Ad(T_{0,n}^-1)^T = [[R, 0], [[p] R, R]]
+            for c in range(3):
+                Ct[r, c] = R[e, r, c]
+                Ct[3 + r, 3 + c] = R[e, r, c]
+                Ct[r, 3 + c] = 0.0
+        for c in range(3):
+            x = _cross(p[e, 0], p[e, 1], p[e, 2], R[e, 0, c], R[e, 1, c], R[e, 2, c])
+            Ct[3, c], Ct[4, c], Ct[5, c] = x[0], x[1], x[2]
         for i in range(n):
             for c in range(6):
                 s = 0.0
                 for r in range(6):
-                    s += Ahat[i, r] * last[r, c]
+                    s += Ah[i, r] * Ct[r, c]
                 tip_jac[t, i, c] = -s
         for r in range(6):
             for c in range(6):
-                base_tip[t, r, c] = -last[r, c]
+                base_tip[t, r, c] = -Ct[r, c]
 
 
 def chain_inverse_dynamics(screws, inertia_matrices, q, dq, ddq, base_acceleration, base_velocity, tip_wrench):
