@@ -169,6 +169,7 @@ def _momentum_basis() -> np.ndarray:
 
 
 _MOMENTUM_BASIS = _momentum_basis()
+_ROTATIONAL_INDEX = [4, 5, 7, 5, 6, 8, 7, 8, 9]  # phi entries of [[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]]
 
 
 @dataclass(frozen=True)
@@ -253,9 +254,23 @@ def _check_inertias(inertias, n: int) -> np.ndarray:
     if inertias.shape != (n, 10):
         raise InputShapeError(f"inertias has shape {inertias.shape} but screws imply ({n}, 10)")
     _finite("inertias", inertias)
-    for i, phi in enumerate(inertias):
-        _check_physical(phi, i)
+    bad = np.flatnonzero(~_physical(inertias))
+    if bad.size:  # the first offending body raises its own message
+        _check_physical(inertias[bad[0]], int(bad[0]))
     return inertias
+
+
+def _physical(inertias: np.ndarray) -> np.ndarray:
+    """(n,) True where a body passes :func:`_check_physical` (the same tests, batched over the bodies)."""
+    mass, h = inertias[:, 0], inertias[:, 1:4]
+    rotational = inertias[:, _ROTATIONAL_INDEX].reshape(-1, 3, 3)
+    positive = mass > 0.0
+    c = h * (positive / np.where(positive, mass, 1.0))[:, None]
+    about_com = rotational + (mass * np.einsum("ij,ij->i", c, c))[:, None, None] * -np.eye(3)
+    about_com += mass[:, None, None] * c[:, :, None] * c[:, None, :]
+    scale = 1e-9 * np.maximum(1.0, np.abs(inertias[:, 4:]).max(axis=1))
+    zero_mass_moment = (mass == 0.0) & np.any(h != 0.0, axis=1)
+    return (mass >= 0.0) & ~zero_mass_moment & (np.linalg.eigvalsh(about_com)[:, 0] >= -scale)
 
 
 def _check_physical(phi: np.ndarray, i: int) -> None:

@@ -46,7 +46,7 @@ def _jit(function):
     """``numba.njit(cache=True)`` where numba exists, else the plain function (never called then)."""
     if numba is None:  # pragma: no cover
         return function
-    return numba.njit(cache=True, fastmath=False, error_model="numpy")(function)
+    return numba.njit(cache=True, fastmath={"reassoc", "contract", "nsz", "arcp"}, error_model="numpy")(function)
 
 
 @_jit
@@ -266,9 +266,10 @@ def _inverse_dynamics_kernel(A, G, q, dq, ddq, a0, v0, tip, tau, base):
 
 
 @_jit
-def _twist_columns(Cinv, Ah, V, dV, SC, Z_eta, Z_motion):
+def _twist_columns(Cinv, Ah, V, dV, SC, Z):
     """``SC_k = S_k Cinv_k`` with ``S_k = [ad(Vt_k); ad(Vt_k)^2 + ad(dVt_k)]`` column by column (cross products),
-    the eta columns ``Z_eta_j = SC_j - SC_{j-1}`` and the motion columns ``-S_{j-1} [Ahat_j, ...]``."""
+    and the columns ``Z[j] = -[D_j; E_j]`` (12 x 9) of joint j: eta ``SC_j - SC_{j-1}`` (6), then the motion
+    columns q, dq, ddq: ``-S_{j-1} Ahat_j``, ``-[Ahat_j; 2 ad(Vt_{j-1}) Ahat_j]``, ``-[0; Ahat_j]``."""
     n = Ah.shape[0]
     for k in range(n + 1):
         v0, v1, v2, w0, w1, w2 = V[k, 0], V[k, 1], V[k, 2], V[k, 3], V[k, 4], V[k, 5]
@@ -285,19 +286,19 @@ def _twist_columns(Cinv, Ah, V, dV, SC, Z_eta, Z_motion):
     for j in range(n):
         for r in range(12):
             for c in range(6):
-                Z_eta[j, r, c] = SC[j + 1, r, c] - SC[j, r, c]
+                Z[j, r, c] = SC[j + 1, r, c] - SC[j, r, c]
         v0, v1, v2, w0, w1, w2 = V[j, 0], V[j, 1], V[j, 2], V[j, 3], V[j, 4], V[j, 5]
         x = _ad_apply(v0, v1, v2, w0, w1, w2, Ah[j, 0], Ah[j, 1], Ah[j, 2], Ah[j, 3], Ah[j, 4], Ah[j, 5])
         y = _ad_apply(v0, v1, v2, w0, w1, w2, x[0], x[1], x[2], x[3], x[4], x[5])
         z = _ad_apply(dV[j, 0], dV[j, 1], dV[j, 2], dV[j, 3], dV[j, 4], dV[j, 5],
                       Ah[j, 0], Ah[j, 1], Ah[j, 2], Ah[j, 3], Ah[j, 4], Ah[j, 5])
         for r in range(6):
-            Z_motion[j, r, 0] = -x[r]
-            Z_motion[j, 6 + r, 0] = -(y[r] + z[r])
-            Z_motion[j, r, 1] = -Ah[j, r]
-            Z_motion[j, 6 + r, 1] = -2.0 * x[r]
-            Z_motion[j, r, 2] = 0.0
-            Z_motion[j, 6 + r, 2] = -Ah[j, r]
+            Z[j, r, 6] = -x[r]
+            Z[j, 6 + r, 6] = -(y[r] + z[r])
+            Z[j, r, 7] = -Ah[j, r]
+            Z[j, 6 + r, 7] = -2.0 * x[r]
+            Z[j, r, 8] = 0.0
+            Z[j, 6 + r, 8] = -Ah[j, r]
 
 
 @_jit
@@ -407,16 +408,36 @@ def _regressor_body(V, dV, Yb):
 
 
 @_jit
+def _row_times_columns(M, r, Z, out, o):
+    """``out[o, :9] = M[r, :12] @ Z`` for one 12 x 9 column block ``Z`` (scalar accumulators)."""
+    s0 = s1 = s2 = s3 = s4 = s5 = s6 = s7 = s8 = 0.0
+    for k in range(12):
+        a = M[r, k]
+        s0 += a * Z[k, 0]
+        s1 += a * Z[k, 1]
+        s2 += a * Z[k, 2]
+        s3 += a * Z[k, 3]
+        s4 += a * Z[k, 4]
+        s5 += a * Z[k, 5]
+        s6 += a * Z[k, 6]
+        s7 += a * Z[k, 7]
+        s8 += a * Z[k, 8]
+    out[o, 0], out[o, 1], out[o, 2], out[o, 3], out[o, 4] = s0, s1, s2, s3, s4
+    out[o, 5], out[o, 6], out[o, 7], out[o, 8] = s5, s6, s7, s8
+
+
+@_jit
 def _derivatives_kernel(A, G, q, dq, ddq, a0, v0, tip, tau, jac, Y, tip_jac, base, base_jac, Y0, base_tip):
     samples, n = q.shape
     work = _work_arrays(n)
     R, p, Cinv, Ah, V, dV, Gt, P, Ft = work
     SC = np.empty((n + 1, 12, 6))
-    Z_eta = np.empty((n, 12, 6))
-    Z_motion = np.empty((n, 12, 3))
+    Z = np.empty((n, 12, 9))
+    gamma = np.empty((6, 9))
+    acc_row = np.empty((1, 9))
     KG = np.empty((n, 6, 12))
     BF_Ah = np.empty((n, 6))
-    lower = np.empty(12)
+    lower_row = np.empty((1, 12))
     Yb = np.empty((6, 10))
     Yt = np.empty((6, 10))
     vb = np.empty(6)
@@ -432,7 +453,7 @@ def _derivatives_kernel(A, G, q, dq, ddq, a0, v0, tip, tau, jac, Y, tip_jac, bas
             tau[t, i] = s
         for k in range(6):
             base[t, k] = Ft[0, k]
-        _twist_columns(Cinv, Ah, V, dV, SC, Z_eta, Z_motion)
+        _twist_columns(Cinv, Ah, V, dV, SC, Z)
         _wrench_columns(Gt, V, P, KG)
         for i in range(n):  # B(Ft_i) Ahat_i = ad(Ahat_i)^T Ft_i
             x = _ad_transpose_apply(Ah[i, 0], Ah[i, 1], Ah[i, 2], Ah[i, 3], Ah[i, 4], Ah[i, 5],
@@ -443,30 +464,22 @@ def _derivatives_kernel(A, G, q, dq, ddq, a0, v0, tip, tau, jac, Y, tip_jac, bas
         bj = base_jac[t]
         for j in range(n):
             K = KG[j]
+            Zj = Z[j]
+            for r in range(6):
+                _row_times_columns(K, r, Zj, gamma, r)
             f0, f1, f2, m0, m1, m2 = Ft[j, 0], Ft[j, 1], Ft[j, 2], Ft[j, 3], Ft[j, 4], Ft[j, 5]
-            for c in range(6):  # B(Ft_j) (C_j^-1 - C_{j-1}^-1)
+            for c in range(6):  # Dw_j: B(Ft_j) (C_j^-1 - C_{j-1}^-1)
                 d = _ad_transpose_apply(
                     Cinv[j + 1, 0, c] - Cinv[j, 0, c], Cinv[j + 1, 1, c] - Cinv[j, 1, c],
                     Cinv[j + 1, 2, c] - Cinv[j, 2, c], Cinv[j + 1, 3, c] - Cinv[j, 3, c],
                     Cinv[j + 1, 4, c] - Cinv[j, 4, c], Cinv[j + 1, 5, c] - Cinv[j, 5, c],
                     f0, f1, f2, m0, m1, m2)
                 for r in range(6):
-                    s = d[r]
-                    for k in range(12):
-                        s += K[r, k] * Z_eta[j, k, c]
-                    bj[r, 6 * j + c] = s
+                    bj[r, 6 * j + c] = gamma[r, c] + d[r]
             for r in range(6):
-                s0 = -BF_Ah[j, r]
-                s1 = 0.0
-                s2 = 0.0
-                for k in range(12):
-                    s0 += K[r, k] * Z_motion[j, k, 0]
-                    s1 += K[r, k] * Z_motion[j, k, 1]
-                for k in range(6, 12):
-                    s2 += K[r, k] * Z_motion[j, k, 2]
-                bj[r, e6 + j] = s0
-                bj[r, e6 + n + j] = s1
-                bj[r, e6 + 2 * n + j] = s2
+                bj[r, e6 + j] = gamma[r, 6] - BF_Ah[j, r]
+                bj[r, e6 + n + j] = gamma[r, 7]
+                bj[r, e6 + 2 * n + j] = gamma[r, 8]
         # torque rows: (Ahat_i^T KG_i) Z_j for j <= i, Ahat_i^T Gamma_j for j > i
         jt = jac[t]
         for i in range(n):
@@ -474,36 +487,27 @@ def _derivatives_kernel(A, G, q, dq, ddq, a0, v0, tip, tau, jac, Y, tip_jac, bas
                 s = 0.0
                 for r in range(6):
                     s += Ah[i, r] * KG[i, r, k]
-                lower[k] = s
+                lower_row[0, k] = s
             for j in range(i + 1):
+                Zj = Z[j]
+                _row_times_columns(lower_row, 0, Zj, acc_row, 0)
                 for c in range(6):
-                    s = 0.0
-                    for k in range(12):
-                        s += lower[k] * Z_eta[j, k, c]
-                    jt[i, 6 * j + c] = s
-                s0 = 0.0
-                s1 = 0.0
-                s2 = 0.0
-                for k in range(12):
-                    s0 += lower[k] * Z_motion[j, k, 0]
-                    s1 += lower[k] * Z_motion[j, k, 1]
-                for k in range(6, 12):
-                    s2 += lower[k] * Z_motion[j, k, 2]
-                jt[i, e6 + j] = s0
-                jt[i, e6 + n + j] = s1
-                jt[i, e6 + 2 * n + j] = s2
+                    jt[i, 6 * j + c] = acc_row[0, c]
+                jt[i, e6 + j] = acc_row[0, 6]
+                jt[i, e6 + n + j] = acc_row[0, 7]
+                jt[i, e6 + 2 * n + j] = acc_row[0, 8]
             for col in range((i + 1) * 6, e6):
-                s = 0.0
-                for r in range(6):
-                    s += Ah[i, r] * bj[r, col]
-                jt[i, col] = s
+                jt[i, col] = 0.0
             for d in range(3):
-                for j in range(i + 1, n):
-                    col = e6 + d * n + j
-                    s = 0.0
-                    for r in range(6):
-                        s += Ah[i, r] * bj[r, col]
-                    jt[i, col] = s
+                for col in range(e6 + d * n + i + 1, e6 + (d + 1) * n):
+                    jt[i, col] = 0.0
+            for r in range(6):
+                a = Ah[i, r]
+                for col in range((i + 1) * 6, e6):
+                    jt[i, col] += a * bj[r, col]
+                for d in range(3):
+                    for col in range(e6 + d * n + i + 1, e6 + (d + 1) * n):
+                        jt[i, col] += a * bj[r, col]
             for c in range(6):  # - Ft_i^T ad(Ahat_i) C_i^-1
                 s = 0.0
                 for r in range(6):
@@ -529,15 +533,14 @@ def _derivatives_kernel(A, G, q, dq, ddq, a0, v0, tip, tau, jac, Y, tip_jac, bas
                 for c in range(10):
                     Y0[t, r, 10 * j + c] = Yt[r, c]
             for i in range(n):
+                y = Y[t, i]
+                for c in range(10):
+                    y[10 * j + c] = 0.0
                 if i <= j:
-                    for c in range(10):
-                        s = 0.0
-                        for r in range(6):
-                            s += Ah[i, r] * Yt[r, c]
-                        Y[t, i, 10 * j + c] = s
-                else:
-                    for c in range(10):
-                        Y[t, i, 10 * j + c] = 0.0
+                    for r in range(6):
+                        a = Ah[i, r]
+                        for c in range(10):
+                            y[10 * j + c] += a * Yt[r, c]
         e = n - 1
         Ct = tip_ct
         for r in range(3):  # Ct_n = Ad(T_{0,n}^-1)^T = [[R, 0], [[p] R, R]]
