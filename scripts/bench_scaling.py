@@ -2,11 +2,17 @@
 
 (a) UR5 (example-robot-data), ``--samples`` samples: the compiled kernel
 (:mod:`codesign_nlp.dynamics.compiled`, numba), the NumPy reference
-(``method="closed_form"``), central finite differences of ``pin.rnea`` in the
-joint coordinates only (3n columns, the cheapest finite differences there
-are; the 6n design columns would cost 4x more), and
+(``method="closed_form"``), central finite differences of ``pin.rnea``
+(step 1e-6; the joint columns q, dq, ddq with the arguments perturbed in place,
+3n columns, and all 9n columns, the 6n design columns on the 12n perturbed
+models ``T_i <- exp(+-eta) T_i`` built before the timing, so that each column
+costs its two ``pin.rnea`` calls a sample and nothing else: a lower bound of
+finite differences; checked against the analytic Jacobian), and
 ``pin.computeRNEADerivatives`` per sample (C++, 3n columns: the compiled lower
-bound). Ratios are against the compiled kernel in the same run.
+bound). Ratios are against the compiled kernel in the same run; every row is
+timed by the wall clock and by the process's CPU time (a loaded machine
+preempts a long run, such as the finite differences, more often than a short
+one: the CPU-time ratios are the fairer ones under load).
 
 (b) Scaling: random chains of n = 2..32 joints and T = 41..2561 samples,
 compiled and NumPy kernels (all 9n columns, regressor, base wrench), with
@@ -47,15 +53,26 @@ import matplotlib.pyplot as plt  # noqa: E402 - after choosing the file backend
 GRAVITY_ACCELERATION = np.array([0.0, 0.0, 9.81, 0.0, 0.0, 0.0])
 
 
-def best_times(functions: dict[str, Callable[[], object]], repeats: int) -> dict[str, float]:
-    """Best wall time [s] of each function, the variants interleaved repeat by repeat."""
+def best_times(functions: dict[str, Callable[[], object]], repeats: int, clock=time.perf_counter) -> dict[str, float]:
+    """Best time [s] of each function by ``clock``, the variants interleaved repeat by repeat."""
     best = {name: np.inf for name in functions}
     for _ in range(repeats):
         for name, function in functions.items():
-            start = time.perf_counter()
+            start = clock()
             function()
-            best[name] = min(best[name], time.perf_counter() - start)
+            best[name] = min(best[name], clock() - start)
     return best
+
+
+def wall_and_cpu_times(functions: dict[str, Callable[[], object]], repeats: int) -> dict[str, tuple[float, float]]:
+    """(best wall time, best CPU time of this process) [s] of each function, variants interleaved.
+
+    The CPU time (``time.process_time``) leaves out the time other processes hold the core, which a
+    long run (finite differences: ~0.1 s) suffers more often than a short one on a loaded machine.
+    """
+    wall = best_times(functions, repeats)
+    cpu = best_times(functions, repeats, clock=time.process_time)
+    return {name: (wall[name], cpu[name]) for name in functions}
 
 
 def random_chain(n: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
@@ -68,8 +85,8 @@ def random_chain(n: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarr
     return screws, inertias
 
 
-def ur5_table(samples: int, repeats: int) -> list[tuple[str, float]]:
-    """Per-call times [s] of the four ways on the UR5."""
+def ur5_table(samples: int, repeats: int) -> list[tuple[str, tuple[float, float]]]:
+    """Per-call (wall, CPU) times [s] of the ways on the UR5."""
     case = ur5_case()
     model = chain_model(case.design, case.inertias, case.joint_names)
     data = model.createData()
@@ -85,25 +102,56 @@ def ur5_table(samples: int, repeats: int) -> list[tuple[str, float]]:
         for t in range(samples):
             pin.computeRNEADerivatives(model, data, q[t], dq[t], ddq[t])
 
-    def finite_differences(step=1e-6):
-        out = np.empty((samples, n, 3 * n))
+    step = 1e-6
+    # design columns: the 12n perturbed models (joint frame T_i <- exp(+-eta) T_i) are built outside the
+    # timing, so finite differences pay only their two pin.rnea calls per column and sample (a lower bound)
+    perturbed = []
+    for name in case.joint_names:
+        for k in range(6):
+            eta = np.zeros(6)
+            eta[k] = step
+            pair = []
+            for sign in (1.0, -1.0):
+                m = chain_model(case.design.perturbed({name: sign * eta}), inertias, case.joint_names)
+                m.gravity = model.gravity
+                pair.append((m, m.createData()))
+            perturbed.append(pair)
+
+    def finite_differences_joints():
+        """Central differences of pin.rnea in q, dq, ddq (3n columns), arguments perturbed in place."""
+        out = np.empty((samples, 3 * n, n))
         for t in range(samples):
-            for k, base in enumerate((0, n, 2 * n)):
+            args = (q[t].copy(), dq[t].copy(), ddq[t].copy())
+            col = 0
+            for x in args:
                 for i in range(n):
-                    args = [q[t].copy(), dq[t].copy(), ddq[t].copy()]
-                    args[k][i] += step
+                    x[i] += step
                     plus = pin.rnea(model, data, *args)
-                    args[k][i] -= 2 * step
-                    minus = pin.rnea(model, data, *args)
-                    out[t, :, base + i] = (plus - minus) / (2 * step)
-        return out
+                    x[i] -= 2.0 * step
+                    out[t, col] = plus - pin.rnea(model, data, *args)
+                    x[i] += step
+                    col += 1
+        return out / (2.0 * step)
+
+    def finite_differences_all():
+        """All 9n columns: the 6n design columns on the prebuilt perturbed models, then the 3n joint columns."""
+        out = np.empty((samples, 6 * n, n))
+        for col, ((mp, dp), (mm, dm)) in enumerate(perturbed):
+            for t in range(samples):
+                out[t, col] = pin.rnea(mp, dp, q[t], dq[t], ddq[t]) - pin.rnea(mm, dm, q[t], dq[t], ddq[t])
+        return np.concatenate([out / (2.0 * step), finite_differences_joints()], axis=1)
 
     variants = {"numpy closed_form (9n cols)": kernel("closed_form"),
                 "pin.computeRNEADerivatives (3n cols)": pinocchio_derivatives}
     if compiled.AVAILABLE:
         variants = {"compiled (9n cols)": kernel("compiled"), **variants}
-    times = best_times(variants, repeats)
-    times["central FD of pin.rnea (3n cols)"] = best_times({"fd": finite_differences}, max(1, repeats // 5))["fd"]
+    times = wall_and_cpu_times(variants, repeats)
+    fd = wall_and_cpu_times({"joints": finite_differences_joints, "all": finite_differences_all}, max(2, repeats // 4))
+    times["central FD of pin.rnea (3n cols)"] = fd["joints"]
+    times["central FD of pin.rnea (9n cols)"] = fd["all"]
+    jac = serial_chain_derivatives(screws, inertias, q, dq, ddq, GRAVITY_ACCELERATION).jacobian
+    fd_error = np.abs(finite_differences_all().transpose(0, 2, 1) - jac).max() / np.abs(jac).max()
+    print(f"central FD (9n cols) vs the compiled Jacobian: largest difference {fd_error:.1e} max|J|")
     return list(times.items())
 
 
@@ -145,10 +193,11 @@ def main(argv: list[str] | None = None) -> int:
         ur5 = ur5_table(21 if args.quick else args.samples, repeats)
         reference = dict(ur5).get("compiled (9n cols)", ur5[0][1])
         T = 21 if args.quick else args.samples
-        print(f"\nUR5, {T} samples (ratio = time / compiled)")
-        print(f"{'method':40s} {'ms':>10s} {'us/sample':>10s} {'ratio':>8s}")
-        for name, t in ur5:
-            print(f"{name:40s} {t * 1e3:10.3f} {t / T * 1e6:10.2f} {t / reference:8.2f}")
+        print(f"\nUR5, {T} samples (ratio = time / compiled; wall: best wall-clock time, cpu: best process CPU time)")
+        print(f"{'method':40s} {'wall ms':>10s} {'us/sample':>10s} {'ratio':>8s} {'cpu ms':>10s} {'ratio':>8s}")
+        for name, (wall, cpu) in ur5:
+            print(f"{name:40s} {wall * 1e3:10.3f} {wall / T * 1e6:10.2f} {wall / reference[0]:8.2f} "
+                  f"{cpu * 1e3:10.3f} {cpu / reference[1]:8.2f}")
         table = scaling_table(joints, samples, max(1, repeats // 4))
     print("\nscaling: ms per call (all 9n columns, regressor, base wrench)")
     for method, times in table.items():
