@@ -14,6 +14,7 @@ import pytest
 
 from codesign_nlp import __version__
 from codesign_nlp.app import cli
+from codesign_nlp.app.commands import solve as solve_command
 from codesign_nlp.app.cli import EXIT_INTERRUPTED, EXIT_INVALID_INPUT, EXIT_SOLVER_FAILED, main
 from codesign_nlp.results.store import load_result
 from codesign_nlp.solvers.settings import SolverSettings
@@ -205,7 +206,7 @@ def test_interrupt_exits_130(tmp_path, capsys, monkeypatch):
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(cli, "solve_transcribed", interrupted)
+    monkeypatch.setattr(solve_command, "solve_transcribed", interrupted)
     assert main(["solve", str(write_small_2r(tmp_path)), "--out", str(tmp_path / "out")]) == EXIT_INTERRUPTED
     assert capsys.readouterr().err.strip() == "codesign: interrupted"
 
@@ -251,3 +252,21 @@ def test_readme_exit_code_table_matches_the_cli():
     for code, words in ((EXIT_INVALID_INPUT, "invalid input or usage"), (EXIT_SOLVER_FAILED, "solver failure"),
                         (EXIT_INTERRUPTED, "interrupted")):
         assert re.search(rf"\|\s*`?{code}`?\s*\|[^\n]*{words}", readme), (code, words)
+
+
+def test_solve_without_plots_imports_no_optional_dependency():
+    """`codesign solve` (its command module) imports neither MuJoCo nor Matplotlib, Dask, PyArrow or imageio."""
+    code = ("import sys; import codesign_nlp.app.commands.solve; heavy = ('mujoco', 'matplotlib', 'distributed', "
+            "'dask', 'pyarrow', 'imageio'); print(sorted(m for m in heavy if m in sys.modules))")
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, env=env).stdout
+    assert out.strip() == "[]"
+
+
+def test_every_registered_command_has_arguments_and_a_runner():
+    """Each entry of the command registry names a module with add_arguments and run; the full parser has them all."""
+    for name, command in cli.COMMANDS.items():
+        module = command.load()
+        assert callable(module.add_arguments) and callable(module.run), name
+    choices = cli.build_parser()._subparsers._group_actions[0].choices
+    assert list(choices) == list(cli.COMMANDS)

@@ -5,7 +5,10 @@ from __future__ import annotations
 import ast
 import importlib
 import inspect
+import os
 import pkgutil
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -118,3 +121,23 @@ def test_all_is_sorted(name):
     module = importlib.import_module(name)
     names = list(getattr(module, "__all__", []))
     assert names == sorted(names), f"{name}.__all__ is not sorted"
+
+
+def test_public_names_are_loaded_from_their_modules():
+    """Every name of codesign_nlp.__all__ but __version__ has an entry in the lazy-export table and resolves
+    to the object its module defines."""
+    exports = codesign_nlp._EXPORTS
+    assert set(exports) == set(codesign_nlp.__all__) - {"__version__"}
+    for name, module in exports.items():
+        assert getattr(codesign_nlp, name) is getattr(importlib.import_module(module), name)
+    with pytest.raises(AttributeError, match="no attribute 'no_such_name'"):
+        getattr(codesign_nlp, "no_such_name")
+
+
+def test_importing_the_package_loads_no_heavy_dependency():
+    """`import codesign_nlp` imports neither NumPy nor Pinocchio, CasADi, MuJoCo, Matplotlib or Dask."""
+    code = ("import sys, codesign_nlp; heavy = ('numpy', 'pinocchio', 'casadi', 'mujoco', 'matplotlib', "
+            "'distributed', 'dask'); print(sorted(m for m in heavy if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                         env={**os.environ, "PYTHONPATH": str(PACKAGE.parent)}).stdout
+    assert out.strip() == "[]"
