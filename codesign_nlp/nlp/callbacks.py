@@ -14,6 +14,14 @@ problem in NumPy (the recursive dynamics) and hands them to CasADi/Ipopt as
 
 The callbacks hold a reference to their Python functions; CasADi only keeps a
 weak reference to a Callback, so the owner must keep the objects alive.
+
+They are evaluated through CasADi's copy-free buffer interface
+(``has_eval_buffer`` / ``eval_buffer``: memoryviews of the nonzeros of every
+input and output) rather than ``eval``: building a ``casadi.DM`` from a NumPy
+array costs about 50 ns a nonzero (1 ms for a 20 000-nonzero Jacobian), a
+copy into the output buffer a few microseconds. :func:`buffer_input` and
+:func:`write_output` are the two halves, shared by every callback of the
+package.
 """
 
 from __future__ import annotations
@@ -28,7 +36,24 @@ __all__ = [
     "FixedPattern",
     "SparseFunction",
     "SparseJacobian",
+    "buffer_input",
+    "write_output",
 ]
+
+
+def buffer_input(view) -> np.ndarray:
+    """A copy (float64) of the nonzeros of one callback input given by CasADi's ``eval_buffer``.
+
+    A copy, not a view: CasADi reuses its buffers, and callees may keep ``x`` (caches by x).
+    """
+    return np.array(np.frombuffer(view, dtype=float))
+
+
+def write_output(view, values) -> None:
+    """Write ``values`` into the nonzeros of one callback output of ``eval_buffer``; an output CasADi
+    did not ask for (no buffer, or an empty one) is skipped."""
+    if view is not None and len(view):
+        np.frombuffer(view, dtype=float)[:] = np.asarray(values, dtype=float).ravel()
 
 
 class FixedPattern:
@@ -110,9 +135,12 @@ class SparseJacobian(ca.Callback):
     def get_sparsity_out(self, i):
         return self.sparsity
 
-    def eval(self, arg):
-        J = self.jacobian_of(np.asarray(arg[0]).ravel())
-        return [ca.DM(self.sparsity, J.data)]
+    def has_eval_buffer(self):
+        return True
+
+    def eval_buffer(self, arg, res):
+        write_output(res[0], self.jacobian_of(buffer_input(arg[0])).data)
+        return 0
 
 
 class SparseFunction(ca.Callback):
@@ -149,8 +177,12 @@ class SparseFunction(ca.Callback):
     def get_sparsity_out(self, i):
         return ca.Sparsity.dense(self.n_out, 1)
 
-    def eval(self, arg):
-        return [ca.DM(np.asarray(self.value_of(np.asarray(arg[0]).ravel()), dtype=float).ravel())]
+    def has_eval_buffer(self):
+        return True
+
+    def eval_buffer(self, arg, res):
+        write_output(res[0], self.value_of(buffer_input(arg[0])))
+        return 0
 
     def has_jacobian(self):
         return True

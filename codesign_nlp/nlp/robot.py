@@ -83,7 +83,7 @@ from codesign_nlp.exceptions import InputShapeError
 from codesign_nlp.model.design import Design
 from codesign_nlp.model.kinematics import track_positions
 from codesign_nlp.nlp.base import ChainTranscription, Scenario
-from codesign_nlp.nlp.callbacks import FixedPattern, SparseFunction
+from codesign_nlp.nlp.callbacks import FixedPattern, SparseFunction, buffer_input, write_output
 from codesign_nlp.nlp.contacts import ContactForces, TipWrench
 from codesign_nlp.nlp.options import TranscriptionOptions
 from codesign_nlp.nlp.quadrature import dense_rule, gauss_rule, sample_rule
@@ -166,9 +166,12 @@ class _ConstraintHessian(ca.Callback):
     def get_sparsity_out(self, i):
         return self.nlp.constraint_hessian_sparsity
 
-    def eval(self, arg):
-        values = self.nlp.constraint_hessian_values(np.asarray(arg[0]).ravel(), np.asarray(arg[1]).ravel())
-        return [ca.DM(self.nlp.constraint_hessian_sparsity, values)]
+    def has_eval_buffer(self):
+        return True
+
+    def eval_buffer(self, arg, res):
+        write_output(res[0], self.nlp.constraint_hessian_values(buffer_input(arg[0]), buffer_input(arg[1])))
+        return 0
 
 
 class CodesignNLP:

@@ -46,7 +46,7 @@ import scipy.sparse as sp
 from threadpoolctl import threadpool_limits
 
 from codesign_nlp.exceptions import SolverError
-from codesign_nlp.nlp.callbacks import SparseFunction
+from codesign_nlp.nlp.callbacks import SparseFunction, buffer_input, write_output
 from codesign_nlp.solvers.base import (
     CompositeObserver,
     HistoryObserver,
@@ -130,13 +130,16 @@ class _GaussNewtonHessian(ca.Callback):
     def get_sparsity_out(self, i):
         return self.sparsity
 
-    def eval(self, arg):
+    def has_eval_buffer(self):
+        return True
+
+    def eval_buffer(self, arg, res):
         n = self.nlp.n_variables
-        x = np.asarray(arg[0]).ravel()
-        lam_f = float(arg[2])
+        x = buffer_input(arg[0])
+        lam_f = float(buffer_input(arg[2])[0])
         J = self.jacobian_of(x)
         gn = sp.triu(J.T @ J).tocoo()
-        Hc = self.nlp.constraint_hessian_function(x, arg[3])
+        Hc = self.nlp.constraint_hessian_function(x, buffer_input(arg[3]))
         r_c, c_c = Hc.sparsity().get_triplet()
         values = np.zeros(self.keys.size)
         np.add.at(values, np.searchsorted(self.keys, gn.col.astype(np.int64) * n + gn.row), lam_f * gn.data)
@@ -147,7 +150,8 @@ class _GaussNewtonHessian(ca.Callback):
                 np.asarray(Hc.nonzeros()),
             )
         # CasADi's triplet sparsity is column-major sorted, as are the keys.
-        return [ca.DM(self.sparsity, values)]
+        write_output(res[0], values)
+        return 0
 
 
 class _IterationCallback(ca.Callback):
