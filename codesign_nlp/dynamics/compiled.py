@@ -5,13 +5,20 @@ The same equations as the default ``method="closed_form"`` of
 docstring of :mod:`codesign_nlp.dynamics.chain` for the formulas: Algorithm 1
 and Proposition 2.3.1 of the thesis, eqs. 2.3.30-2.3.34, solved in base-frame
 coordinates; the regressor of eq. 2.2.26; the base wrench of eqs.
-A.3.16-A.3.17), written sample by sample on 6x6 blocks so that numba compiles
-the whole batch into machine code: no Python and no NumPy temporaries in the
-per-sample path. The NumPy kernel stays the reference (tests compare to
-1e-12).
+A.3.16-A.3.17), written sample by sample so that numba compiles the whole
+batch into machine code: no Python and no NumPy temporaries in the
+per-sample path. The kernel works on the spatial structure instead of 6x6
+products: poses as a rotation and a translation, ``Ad(T)`` columns as
+``(R x, p x R x)``, the link inertia moved to base coordinates by its ten
+parameters (``h' = R h + m p``, ``I'`` by parallel axes), and every
+``ad(V) X``, ``ad(V)^T F = B(F) V`` as cross products; the 12 x 9 column
+blocks of the Jacobian are contracted with scalar accumulators. Floating-
+point reassociation and contraction are allowed (``fastmath`` without
+``nnan``/``ninf``: inputs are checked finite by the callers). The NumPy
+kernel stays the reference (tests compare to 1e-12).
 
-Why numba (measured, ``scripts/bench_derivatives.py``): the JIT compiles
-this module in about 10 s once and loads it from its on-disk cache
+Why numba (measured, ``scripts/bench_derivatives.py``, ``scripts/bench_scaling.py``):
+the JIT compiles this module in about 10 s once and loads it from its on-disk cache
 (``cache=True``, next to this file) in well under a second afterwards;
 CasADi AD of the same torques compiled by gcc took 6-7 minutes to compile
 and was slower than the NumPy kernel. numba is an ordinary dependency
