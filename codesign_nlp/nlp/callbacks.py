@@ -43,8 +43,11 @@ __all__ = [
 
 
 def buffer_input(arg) -> np.ndarray:
-    """A float64 NumPy view of one ``eval_buffer`` input (its nonzeros, column-major)."""
-    return np.frombuffer(arg, dtype=float)
+    """A float64 copy of the nonzeros (column-major) of one ``eval_buffer`` input.
+
+    A copy, not a view: CasADi reuses its buffers, and callees may keep ``x`` (caches by x).
+    """
+    return np.array(np.frombuffer(arg, dtype=float))
 
 
 def write_buffer(res, values: np.ndarray) -> None:
@@ -181,7 +184,7 @@ class SparseJacobian(ca.Callback):
         return True
 
     def eval_buffer(self, arg, res):
-        write_buffer(res[0], self.jacobian_of(buffer_input(arg[0]).copy()).data)
+        write_buffer(res[0], self.jacobian_of(buffer_input(arg[0])).data)
         return 0
 
 
@@ -226,7 +229,7 @@ class SparseFunction(ca.Callback):
         return True
 
     def eval_buffer(self, arg, res):
-        write_buffer(res[0], self.value_of(buffer_input(arg[0]).copy()))
+        write_buffer(res[0], self.value_of(buffer_input(arg[0])))
         return 0
 
     def has_jacobian(self):

@@ -188,16 +188,12 @@ class _ConstraintHessian(ca.Callback):
     def get_sparsity_out(self, i):
         return self.nlp.constraint_hessian_sparsity
 
-    def eval(self, arg):
-        values = self.nlp.constraint_hessian_values(np.asarray(arg[0]).ravel(), np.asarray(arg[1]).ravel())
-        return [ca.DM(self.nlp.constraint_hessian_sparsity, values)]
-
     def has_eval_buffer(self):
         return True
 
     def eval_buffer(self, arg, res):
-        write_buffer(res[0], self.nlp.constraint_hessian_values(buffer_input(arg[0]).copy(),
-                                                                buffer_input(arg[1]).copy()))
+        write_buffer(res[0], self.nlp.constraint_hessian_values(buffer_input(arg[0]),
+                                                                buffer_input(arg[1])))
         return 0
 
 

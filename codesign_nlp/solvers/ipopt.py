@@ -198,8 +198,8 @@ class _GaussNewtonHessian(ca.Callback):
         return True
 
     def eval_buffer(self, arg, res):
-        values = self._values(buffer_input(arg[0]).copy(), float(buffer_input(arg[2])[0]),
-                              buffer_input(arg[3]).copy())
+        values = self._values(buffer_input(arg[0]), float(buffer_input(arg[2])[0]),
+                              buffer_input(arg[3]))
         write_buffer(res[0], values)
         return 0
 
