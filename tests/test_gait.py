@@ -137,6 +137,15 @@ def test_trunk_keeps_height_orientation_and_com_offset():
     assert np.all(g.com_margin() >= params.stability_margin - 1e-9)
 
 
+def test_centroid_offset_moves_the_body_ahead_of_its_feet():
+    """A forward centroid_offset moves the CoM forward on average, and the CoM margins still hold."""
+    plain = quasi_static_gait(LAIKAGO_FEET)
+    ahead = quasi_static_gait(LAIKAGO_FEET, QuasiStaticGaitParameters(centroid_offset=(0.05, 0.0)))
+    assert np.mean(ahead.com_position[:, 0] - plain.com_position[:, 0]) > 0.02
+    assert np.all(ahead.com_margin() >= ahead.parameters.stability_margin - 1e-9)
+    np.testing.assert_allclose(ahead.foot_positions["FR"], plain.foot_positions["FR"])  # feet unchanged
+
+
 def test_support_polygon_and_com_margin_helpers(gait):
     """support_polygon drops the swing foot; com_margin is the least edge distance."""
     mid_swing = 1.5  # inside swing-1-FL
@@ -186,6 +195,8 @@ def test_gait_leaving_the_support_polygon_is_rejected(overrides, pattern):
         ({"n_cycles": 0}, r"n_cycles must be an integer >= 1"),
         ({"step_height": float("nan")}, r"step_height must be finite"),
         ({"com_offset": (0.0, 0.0)}, r"com_offset must be 3 finite numbers"),
+        ({"centroid_offset": (0.0, 0.0, 0.0)}, r"centroid_offset must be 2 finite numbers"),
+        ({"centroid_offset": (float("inf"), 0.0)}, r"centroid_offset must be 2 finite numbers"),
     ],
 )
 def test_invalid_parameters_are_rejected(overrides, pattern):

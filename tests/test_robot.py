@@ -751,3 +751,23 @@ def test_torques_only_residual_equals_the_full_evaluation_on_a_gauss_rule_file()
     alone = nlp.residual(x).copy()
     np.testing.assert_allclose(alone, nlp.residual_and_jacobian(x)[0], rtol=1e-12, atol=1e-12)
     assert nlp.effort_only(x) == pytest.approx(nlp.effort(x), rel=1e-12)
+
+
+def test_fix_design_pins_the_bounds_and_starts_inside_the_band(nlp):
+    """fix_design sets lower = upper = the values on the design entries and returns a start at that design."""
+    values = nlp.parametrization.initial + 0.01
+    x = nlp.fix_design(values)
+    lower, upper = nlp.bounds()
+    np.testing.assert_array_equal(lower[: nlp.n_design], values)
+    np.testing.assert_array_equal(upper[: nlp.n_design], values)
+    np.testing.assert_array_equal(x[: nlp.n_design], values)
+    assert np.isfinite(nlp.effort(x))
+
+
+def test_fix_design_rejects_values_outside_the_bounds(tmp_path):
+    """Design values outside the problem's bounds (or of the wrong length) are an InputShapeError."""
+    nlp = CodesignNLP(load_problem(write_small_2r(tmp_path)))
+    with pytest.raises(InputShapeError, match="outside the design bounds"):
+        nlp.fix_design(nlp.parametrization.upper + 1.0)
+    with pytest.raises(InputShapeError, match="finite design values"):
+        nlp.fix_design(np.zeros(nlp.n_design + 1))

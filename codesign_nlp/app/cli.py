@@ -307,7 +307,8 @@ def _command_reproduce(args: argparse.Namespace) -> int:
     verbosity = Verbosity.from_flags(args.quiet, args.verbose)
     with contextlib.redirect_stdout(io.StringIO()) if verbosity == Verbosity.QUIET else contextlib.nullcontext():
         run = run_reproduction(args.targets, out, quick=args.quick, argv=argv, time_limit_s=args.time_limit,
-                               verbosity=verbosity, animate=not args.no_animations)
+                               verbosity=verbosity, animate=not args.no_animations,
+                               calibrated=not args.no_calibrated)
     print(format_table(reproduce_summary_rows(run), title="codesign reproduce" + (" (quick)" if args.quick else "")))
     for section in run.sections:
         for step in section.steps:
@@ -398,6 +399,8 @@ def build_parser() -> argparse.ArgumentParser:
                            help=f"wall-time limit of every solve in s (default {DEFAULT_TIME_LIMIT_S:g}; 0: none)")
     reproduce.add_argument("--no-animations", action="store_true",
                            help="do not render the experiments' animations (they need an OpenGL context)")
+    reproduce.add_argument("--no-calibrated", action="store_true",
+                           help="skip the like-for-like rows of the calibrated files (problems/thesis/)")
     add_output_flags(reproduce)
     reproduce.set_defaults(func=_command_reproduce)
     sweep = sub.add_parser("sweep", help="solve a sweep file's points on Dask (docs/sweeps.md)")

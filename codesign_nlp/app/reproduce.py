@@ -44,6 +44,7 @@ the differences in :data:`EXPLANATIONS`.
 
 from __future__ import annotations
 
+import dataclasses
 import importlib.metadata
 import math
 import multiprocessing
@@ -183,10 +184,17 @@ def thesis_value(target: str, row: str, phase: str) -> float | None:
 
 
 def explanation(target: str, row: str, phase: str) -> str:
-    """The explanation of a row's difference from the thesis (most specific key first)."""
+    """The explanation of a row's difference from the thesis (most specific key first).
+
+    Rows of the calibrated files (names ending in :data:`CALIBRATED_SUFFIX`)
+    are explained by :data:`CALIBRATED_EXPLANATIONS`.
+    """
+    table = EXPLANATIONS
+    if row.endswith(CALIBRATED_SUFFIX):
+        table, row = CALIBRATED_EXPLANATIONS, row[: -len(CALIBRATED_SUFFIX)]
     for key in ((target, row, phase), (target, row, "*"), (target, "*", phase), (target, "*", "*")):
-        if key in EXPLANATIONS:
-            return EXPLANATIONS[key]
+        if key in table:
+            return table[key]
     return "No explanation recorded."
 
 
@@ -402,6 +410,7 @@ class _SolveRequest:
     iteration_limit: int | None
     time_limit_s: float | None
     verbosity: Verbosity = Verbosity.NORMAL
+    fixed_design: tuple[float, ...] | None = None  # pin the design here (CodesignNLP.fix_design)
 
 
 @dataclass(frozen=True)
@@ -461,9 +470,10 @@ def _solve(request: _SolveRequest) -> _Solved:
     if talk:
         _print(f"    {problem.name}: transcribed in {format_value(transcribed.transcription_time_s, 's', 2)} "
                f"({nlp.n_variables} variables, {nlp.constraint_lower.size} constraints); solving with {request.solver}")
+    x0 = None if request.fixed_design is None else nlp.fix_design(np.array(request.fixed_design))
     with _ProgressPrinter(f"{problem.name}/{request.solver}", enabled=request.verbosity == Verbosity.NORMAL) as progress:
         observer = CompositeObserver([progress, _TimeLimit(request.time_limit_s)])
-        outcome = solve_transcribed(transcribed, request.solver, observer=observer)
+        outcome = solve_transcribed(transcribed, request.solver, x0=x0, observer=observer)
     result, record = outcome.result, outcome.record
     arrays = write_outcome(outcome, request.out_dir) if np.all(np.isfinite(result.x)) else {}
     if talk:
@@ -932,6 +942,263 @@ def _figure_4_10(out: Path, problems: Path, options: _RunOptions) -> Section:
     return section
 
 
+# ------------------------------------------------------------------ calibrated files (problems/thesis/)
+# The like-for-like comparison of issue "closer to the thesis": the files written by
+# scripts/calibrate_thesis.py, whose unstated setup is fitted to the thesis's initial efforts.
+CALIBRATED_DIR = "thesis"  # under the problems folder
+CALIBRATED_SUFFIX = " (calibrated)"  # ends the name of every row of a calibrated table
+# Why a calibrated row differs from the thesis: (target, row without the suffix, phase) -> text.
+CALIBRATED_EXPLANATIONS: Mapping[tuple[str, str, str], str] = MappingProxyType({
+    ("table-4.1", "effort at the thesis's final design (motion re-optimised)", "after"): (
+        "No placement of the shapes found gives both 978.649 initially and 789.453 at the thesis's final "
+        "design (the trade-off table of the calibration below): the calibration keeps the initial effort within "
+        "1 % and takes the candidate with the least error at the thesis's design."
+    ),
+    ("table-4.1", "*", "after"): (
+        "The calibrated setup changes where the shapes lie, not the problem: without design bounds the optimum "
+        "is again reach-limited (the arm stretches until it just reaches the farthest task point), so our "
+        "optimiser goes past the thesis's final design to a lower effort; the row 'at the thesis's final "
+        "design' compares like for like."
+    ),
+    ("table-4.1", "*", "*"): "Calibrated setup: the fitted placement is in the file's header and the log below.",
+    ("table-4.2", "effort at the thesis's final legs (motion re-optimised)", "after"): (
+        "The thesis's final legs in the calibrated gait (design fixed, motion and foot forces re-optimised): "
+        "the calibration chose, among gaits within 2 % of 4477.644 initially, the one nearest to 3660.171 here."
+    ),
+    ("table-4.2", "effort (MuJoCo)", "*"): (
+        "MuJoCo replays our calibrated plan with our controller (feed-forward + joint PD + foot-force P): its "
+        "overhead over the optimiser's effort is ours, not the thesis's controller's."
+    ),
+    ("table-4.2", "*", "after"): (
+        "In the calibrated gait the trunk is low (the knees bent) and shorter legs stand straighter, so every "
+        "length falls (the lower legs to their bound) and the effort falls far below the thesis's 3660.171; "
+        "the thesis's own final legs in this gait (row 'at the thesis's final legs') give nearly its number, "
+        "i.e. our optimiser finds a better design for this gait. The table with the design bounds the "
+        "thesis's result implies stops the lengths where the thesis's stopped."
+    ),
+    ("table-4.2", "*", "*"): "Calibrated gait: the fitted values are in the file's header and the log below.",
+    ("figure-4.10", "*", "after"): (
+        "Every frame free (+-0.03 m, +-0.1 rad, left-right symmetric) in the calibrated gait: as for the leg "
+        "lengths, the low trunk lets the optimiser straighten the legs, far below the thesis's 2910.441."
+    ),
+    ("figure-4.10", "*", "*"): "Calibrated gait (the legs file's): see the file's header.",
+})
+CALIBRATION_LOGS = ("calibration_log.md", "calibration_log.csv")
+# The thesis's final designs as the calibrated files' design variables (in their order).
+THESIS_FINAL_DESIGNS: Mapping[str, tuple[float, ...]] = MappingProxyType({
+    "table-4.1": (0.994, 0.994 + 1.844),  # [m] joint2.y, ee.y: links 0.994 / 1.844 m (Table 4.1)
+    "table-4.2": (0.269, 0.237, 0.278, 0.230),  # [m] front upper/lower, rear upper/lower (Table 4.2)
+})
+
+
+def _mark_calibrated(rows: list[Row]) -> list[Row]:
+    """The rows with :data:`CALIBRATED_SUFFIX` appended to their names (their explanations differ)."""
+    for row in rows:
+        row.name += CALIBRATED_SUFFIX
+    return rows
+
+
+def _reduction(before: float | None, after: float | None) -> float | None:
+    """after / before - 1 (None when either is missing)."""
+    if before is None or after is None or not before:
+        return None
+    return after / before - 1.0
+
+
+def _thesis_reduction(target: str, row: str) -> float:
+    before, after = THESIS[target][row]
+    return after / before - 1.0
+
+
+def _calibrated_solve(section: Section, out: Path, path: Path, label: str, options: _RunOptions,
+                      legged: bool, fixed_design: tuple[float, ...] | None = None) -> _Solved | None:
+    """One solve of a calibrated file (its design pinned with ``fixed_design``), as a step."""
+    folder = out / section.target / "calibrated" / label
+    request = options.request(path, "ipopt", folder, legged=legged)
+    if fixed_design is not None:
+        request = dataclasses.replace(request, fixed_design=tuple(fixed_design))
+    pinned = "" if fixed_design is None else f" (design fixed at {', '.join(f'{v:g}' for v in fixed_design)})"
+    command = (f"codesign solve {path} --solver ipopt --out {folder}{options.iteration_flag('ipopt', legged)}"
+               if fixed_design is None else "(codesign reproduce: CodesignNLP.fix_design, then ipopt)")
+    outcome = _run_step(section, f"solve {path.name}{pinned}", command, lambda: _run_solve(request, options.isolate))
+    _mark_solver_status(section, outcome)
+    return outcome
+
+
+def _caption(path: Path, what: str, outcome: _Solved) -> str:
+    r = outcome.record
+    return f"{path.name} ({what}), ipopt: {r['status']}, {r['iterations']} iterations, {r['wall_time_s']:.1f} s"
+
+
+def _calibration_notes(section: Section, out: Path, problems: Path, robot_title: str) -> None:
+    """Copy the calibration log beside report.md and quote its trade-off table for one robot."""
+    folder = problems / CALIBRATED_DIR
+    for name in CALIBRATION_LOGS:
+        if (folder / name).exists():
+            write_text_atomic(out / name, (folder / name).read_text())
+    log = folder / CALIBRATION_LOGS[0]
+    if not log.exists():
+        section.notes.append(f"No calibration log ({log}): run scripts/calibrate_thesis.py.")
+        return
+    lines, keep = [], False
+    for line in log.read_text().splitlines():
+        if line.startswith("## "):
+            keep = line.startswith(f"## {robot_title}")
+            if keep:
+                line = "**Calibration of the unstated setup: " + line.split(":", 1)[-1].strip() + "**"
+        if keep:
+            lines.append(line)
+    if lines:
+        section.notes.append("\n".join(lines) + f"\n\nEvery candidate: [{CALIBRATION_LOGS[1]}]({CALIBRATION_LOGS[1]}) "
+                             f"(scripts/calibrate_thesis.py).")
+
+
+def _calibrated_table_4_1(section: Section, out: Path, problems: Path, options: _RunOptions) -> None:
+    """Table 4.1, like for like: the calibrated 2-R file, and the thesis's final design in its setup."""
+    target = section.target
+    path = problems / CALIBRATED_DIR / "planar_2r_calibrated.toml"
+    if not path.exists():
+        section.notes.append(f"Calibrated file {path} missing: run scripts/calibrate_thesis.py.")
+        return
+    free = _calibrated_solve(section, out, path, "ipopt", options, legged=False)
+    fixed = _calibrated_solve(section, out, path, "thesis-design", options, legged=False,
+                              fixed_design=THESIS_FINAL_DESIGNS[target])
+    if free is not None:
+        rows = _two_r_rows(free.record, None)
+        ours_before = free.record.get("effort_initial")
+        thesis_drop = _thesis_reduction(target, "effort")
+        rows.append(Row("effort reduction", None, _reduction(ours_before, free.record.get("effort_final")),
+                        None, thesis_drop, fmt=".4f"))
+        if fixed is not None:
+            fixed_after = fixed.record.get("effort_final")
+            rows.append(Row("effort at the thesis's final design (motion re-optimised)",
+                            fixed.record.get("effort_initial"), fixed_after, None, THESIS[target]["effort"][1],
+                            fmt=".3f"))
+            rows.append(Row("effort reduction at the thesis's final design", None,
+                            _reduction(ours_before, fixed_after), None, thesis_drop, fmt=".4f"))
+        table = Table("Like for like: " + _caption(path, "calibrated setup", free), _mark_calibrated(rows),
+                      note="Calibrated file: the shapes' placement fitted to the thesis's initial effort "
+                           "(scripts/calibrate_thesis.py; fitted values in the file's header). 'At the thesis's final "
+                           "design': links fixed at 0.994 / 1.844 m, the motion re-optimised by Ipopt (before: its "
+                           "start, the inverse-kinematics motion). Reductions: after / before - 1, against our "
+                           "calibrated initial effort.")
+        section.tables.append(table)
+        _print(format_table(table, target))
+    _calibration_notes(section, out, problems, "2-R")
+
+
+def _legged_rows(target: str, record: dict, verify: dict | None = None) -> list[Row]:
+    """Leg lengths and efforts of a legged record against Table 4.2."""
+    rows = [Row(name, _leg_length(record.get("leg_lengths_initial_m"), leg, i),
+                _leg_length(record.get("leg_lengths_m"), leg, i), fmt=".4f") for name, leg, i in _LEG_ROWS]
+    rows.append(Row("effort (Matlab)", record.get("effort_initial"), record.get("effort_final"), fmt=".3f"))
+    if verify is not None:
+        rows.append(Row("effort (MuJoCo)", *_verify_totals(verify), fmt=".3f"))
+    for row in rows:
+        row.thesis_before = thesis_value(target, row.name, "before")
+        row.thesis_after = thesis_value(target, row.name, "after")
+    return rows
+
+
+def _calibrated_table_4_2(section: Section, out: Path, problems: Path, options: _RunOptions) -> None:
+    """Table 4.2, like for like: the calibrated legs file (with its MuJoCo check), the thesis's final legs
+    in its gait, and the file with the design bounds the thesis's result implies."""
+    target = section.target
+    folder = problems / CALIBRATED_DIR
+    path, bounded = folder / "laikago_legs_calibrated.toml", folder / "laikago_legs_calibrated_bounded.toml"
+    if not path.exists():
+        section.notes.append(f"Calibrated file {path} missing: run scripts/calibrate_thesis.py.")
+        return
+    free = _calibrated_solve(section, out, path, "ipopt", options, legged=True)
+    verify = None
+    if free is not None and free.arrays:
+        duration = QUICK_MUJOCO_DURATION_S if options.quick else None
+        verify = _run_step(section, "MuJoCo check (calibrated legs)", f"codesign verify {free.out_dir}",
+                           lambda: _legged_verify(free.out_dir, duration))
+    fixed = _calibrated_solve(section, out, path, "thesis-design", options, legged=True,
+                              fixed_design=THESIS_FINAL_DESIGNS[target])
+    implied = _calibrated_solve(section, out, bounded, "implied-bounds", options, legged=True) \
+        if bounded.exists() else None
+    thesis_drop = _thesis_reduction(target, "effort (Matlab)")
+    if free is not None:
+        rows = _legged_rows(target, free.record, verify)
+        before = free.record.get("effort_initial")
+        rows.append(Row("effort reduction", None, _reduction(before, free.record.get("effort_final")), None,
+                        thesis_drop, fmt=".4f"))
+        if fixed is not None:
+            rows.append(Row("effort at the thesis's final legs (motion re-optimised)", fixed.record.get("effort_initial"),
+                            fixed.record.get("effort_final"), None, THESIS[target]["effort (Matlab)"][1], fmt=".3f"))
+            rows.append(Row("effort reduction at the thesis's final legs", None,
+                            _reduction(before, fixed.record.get("effort_final")), None, thesis_drop, fmt=".4f"))
+        mj = _verify_totals(verify)
+        ratios = ""
+        if None not in (*mj, before, free.record.get("effort_final")):
+            (tb, ta), (mb, ma) = THESIS[target]["effort (Matlab)"], THESIS[target]["effort (MuJoCo)"]
+            ratios = (f" Ratio MuJoCo / optimiser effort: ours {mj[0] / before:.3f} (before), "
+                      f"{mj[1] / free.record['effort_final']:.3f} (after); thesis {mb / tb:.3f}, {ma / ta:.3f}.")
+        table = Table("Like for like: " + _caption(path, "calibrated gait", free), _mark_calibrated(rows),
+                      note="Calibrated file: the gait fitted to the thesis's initial effort (fitted values in the "
+                           "file's header). 'At the thesis's final legs': front 0.269 / 0.237, rear 0.278 / 0.230 m "
+                           "fixed, the joint motions and foot forces re-optimised in the same gait."
+                           + (_legged_note(verify) + ratios if verify is not None else "")
+                           + _bounds_note(free.problem, free.record, rows))
+        section.tables.append(table)
+        _print(format_table(table, target))
+    if implied is not None:
+        rows = _legged_rows(target, implied.record)
+        rows.append(Row("effort reduction", None, _reduction(implied.record.get("effort_initial"),
+                                                             implied.record.get("effort_final")),
+                        None, thesis_drop, fmt=".4f"))
+        table = Table("Like for like, design bounds implied by the thesis's result: "
+                      + _caption(bounded, "calibrated gait", implied), _mark_calibrated(rows),
+                      note="Bounds (file header): every leg length within [0.8276, 1.1010] x its Table A.1 length, "
+                           "the smallest box of common relative bounds that holds the thesis's final legs "
+                           "(rear lower 0.230 / 0.2779 = 0.8276, rear upper 0.278 / 0.2525 = 1.1010), so that no "
+                           "length can go further than the thesis's own result went."
+                           + _bounds_note(implied.problem, implied.record, rows))
+        section.tables.append(table)
+        _print(format_table(table, target))
+    _calibration_notes(section, out, problems, "Laikago")
+
+
+def _calibrated_figure_4_10(section: Section, out: Path, problems: Path, options: _RunOptions) -> None:
+    """Figure 4.10, like for like: the calibrated free file and its MuJoCo check (full runs only: ~10 min)."""
+    target = section.target
+    path = problems / CALIBRATED_DIR / "laikago_free_calibrated.toml"
+    if options.quick:
+        section.notes.append("Calibrated free design (laikago_free_calibrated.toml): full runs only "
+                             "(`codesign reproduce all`), not --quick.")
+        return
+    if not path.exists():
+        section.notes.append(f"Calibrated file {path} missing: run scripts/calibrate_thesis.py.")
+        return
+    free = _calibrated_solve(section, out, path, "ipopt", options, legged=True)
+    if free is None:
+        return
+    verify = None
+    if free.arrays:
+        verify = _run_step(section, "MuJoCo check (calibrated free design)", f"codesign verify {free.out_dir}",
+                           lambda: _legged_verify(free.out_dir))
+    r = free.record
+    rows = [Row("effort", r.get("effort_initial"), r.get("effort_final"), *THESIS[target]["effort"], fmt=".3f"),
+            Row("effort reduction", None, _reduction(r.get("effort_initial"), r.get("effort_final")), None,
+                _thesis_reduction(target, "effort"), fmt=".4f")]
+    if verify is not None:
+        rows.append(Row("effort (MuJoCo)", *_verify_totals(verify), fmt=".3f"))
+    rows += [Row(name, _leg_length(r.get("leg_lengths_initial_m"), leg, i), _leg_length(r.get("leg_lengths_m"), leg, i),
+                 fmt=".4f") for name, leg, i in _LEG_ROWS]
+    table = Table("Like for like: " + _caption(path, "calibrated gait", free), _mark_calibrated(rows),
+                  note="Calibrated gait (the legs file's); the thesis gives only the effort and did not check this "
+                       "design in MuJoCo." + (_legged_note(verify) if verify is not None else ""))
+    section.tables.append(table)
+    _print(format_table(table, target))
+
+
+_CALIBRATED_RUNNERS = {"table-4.1": _calibrated_table_4_1, "table-4.2": _calibrated_table_4_2,
+                       "figure-4.10": _calibrated_figure_4_10}
+# ------------------------------------------------------------------ end of the calibrated files
+
+
 # ------------------------------------------------------------------ formatting
 def _cell(value: float | None, fmt: str) -> str:
     if value is None or (isinstance(value, float) and not math.isfinite(value)):
@@ -1088,6 +1355,7 @@ def run_reproduction(
     quick_iterations: Mapping[str, int] = QUICK_ITERATIONS,
     verbosity: Verbosity = Verbosity.NORMAL,
     animate: bool = True,
+    calibrated: bool = False,
 ) -> Reproduction:
     """Run the selected reproductions and write ``out_dir/report.md``.
 
@@ -1112,6 +1380,13 @@ def run_reproduction(
             (:func:`~codesign_nlp.app.animate.animate_result`; ``quick``: a
             short, small clip, :data:`QUICK_ANIMATION`); skipped with a note
             when no OpenGL context can be made.
+        calibrated: Also the like-for-like tables of the calibrated files
+            (``problems_dir/thesis/``, written by
+            ``scripts/calibrate_thesis.py``): ours before/after, the thesis's
+            final design evaluated in our setup, relative reductions and the
+            calibration log (:func:`_calibrated_table_4_1` and the two
+            after it; Figure 4.10's only without ``quick``). ``codesign
+            reproduce`` turns it on (``--no-calibrated``: off).
 
     Returns:
         The :class:`Reproduction`; ``ok`` is False when any step failed.
@@ -1141,6 +1416,8 @@ def run_reproduction(
         section_start = time.perf_counter()
         try:
             section = _RUNNERS[target](out, problems, options)
+            if calibrated:
+                _CALIBRATED_RUNNERS[target](section, out, problems, options)
         except SolveInterrupted:
             raise
         except Exception as error:  # noqa: BLE001 - belt and braces: a section never crashes the run

@@ -229,6 +229,7 @@ class CodesignNLP:
         # files on the Gauss rule start inside the band; the thesis files (sample rule) keep the thesis's
         # least-squares fit, whose effort is the thesis's initial number
         self.feasible_start = problem.objective.quadrature == "gauss"
+        self._fixed_design: np.ndarray | None = None  # set by fix_design
         self.design_damping = 0.0
         self.trunk_hessian_step = 1e-7
         self.hessian_evaluations = 0
@@ -426,12 +427,52 @@ class CodesignNLP:
             if task.has_contact:
                 x[task.force_offset : task.force_offset + task.n_forces] = f[task.stance_samples].ravel()
 
+    def fix_design(self, values: np.ndarray) -> np.ndarray:
+        """Pin the design variables at ``values`` and return a start point for that design.
+
+        From then on :meth:`bounds` has ``lower = upper = values`` on the
+        design entries, so a solver optimises the motion (and the stance
+        forces) of that one design on this NLP's own paths and gait: the
+        gait stays the one built from the initial design (used to evaluate a
+        published final design in this setup).
+
+        Args:
+            values: (n_design,) design variables xi [m, rad], inside the
+                problem's design bounds.
+
+        Returns:
+            x: :meth:`initial_guess` with the design entries set to values,
+            its control points refitted inside the band for that design
+            (:meth:`fit_inside_band`) and least-torque stance forces.
+
+        Raises:
+            InputShapeError: values of the wrong length, not finite, or
+                outside the design bounds.
+        """
+        values = np.asarray(values, dtype=float).ravel()
+        if values.shape != (self.n_design,) or not np.all(np.isfinite(values)):
+            raise InputShapeError(f"fix_design needs {self.n_design} finite design values, got {values.tolist()}")
+        lower, upper = self.parametrization.lower, self.parametrization.upper
+        outside = [self.parametrization.names[i] for i in np.flatnonzero((values < lower) | (values > upper))]
+        if outside:
+            raise InputShapeError(f"fix_design: values outside the design bounds of {outside}")
+        x = self.initial_guess()
+        x[: self.n_design] = values
+        x = self.fit_inside_band(x)
+        for trunk in self.trunk_equations:
+            self._initial_forces(x, trunk)
+        self._fixed_design = values.copy()
+        return x
+
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
-        """Variable bounds: design bounds, control points free, ``f_z >= 0`` (eq. 4.2.1)."""
+        """Variable bounds: design bounds (or the values of :meth:`fix_design`), control points free,
+        ``f_z >= 0`` (eq. 4.2.1)."""
         lower = np.full(self.n_variables, -np.inf)
         upper = np.full(self.n_variables, np.inf)
         lower[: self.n_design] = self.parametrization.lower
         upper[: self.n_design] = self.parametrization.upper
+        if self._fixed_design is not None:
+            lower[: self.n_design] = upper[: self.n_design] = self._fixed_design
         if self.contacts is not None:
             self.contacts.apply_bounds(lower, upper)
         return lower, upper

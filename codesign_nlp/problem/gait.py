@@ -28,7 +28,9 @@ Trunk. Orientation is the identity and the trunk frame origin stays at
 com_offset`` moves horizontally along a quintic B-spline (C4, hence C2)
 found as in Kalakrishnan et al. [32]: it minimises
 ``integral |com''|^2 dt + centroid_weight * integral |com - c(t)|^2 dt``
-(``c(t)`` the centroid of the four current footholds) subject to, on a dense
+(``c(t)`` the centroid of the four current footholds plus
+``centroid_offset``, the ground point the body is meant to rest over)
+subject to, on a dense
 time grid that contains every output sample,
 
 * the CoM ground projection at least ``stability_margin`` inside the support
@@ -110,7 +112,10 @@ class QuasiStaticGaitParameters:
         step_height: Peak foot clearance during a swing [m]. 0.06 m (not
             given): clears small obstacles, keeps joint speeds moderate.
         trunk_height: Height of the trunk frame origin above the ground [m];
-            0.436 m is Table A.1's foot depth below the base frame.
+            0.436 m is Table A.1's foot depth below the base frame. A
+            problem file's feet stand on the ground below its design's
+            zero-configuration feet (:meth:`codesign_nlp.problem.spec.Problem.nominal_feet`),
+            so a lower trunk bends the legs.
         com_offset: Trunk centre of mass in the trunk frame [m]; (0, 0, 0)
             (the thesis gives the body inertia "with respect to the base
             frame").
@@ -126,6 +131,12 @@ class QuasiStaticGaitParameters:
             10 keeps the Laikago CoM within 0.09 m of that centroid (the
             legs stay inside their reach) for a peak CoM acceleration of
             0.75 m/s^2 (weight 1: 0.18 m and 0.56 m/s^2).
+        centroid_offset: Ground (x, y) offset [m] of the point the CoM is
+            pulled towards from the centroid of the four current footholds;
+            (0, 0). A forward offset keeps the body ahead of its feet (the
+            feet behind the hips, knees bent as in Table A.1's zero
+            configuration, whose CoM lies 0.2035 m ahead of its feet's
+            centroid) wherever the CoM/ZMP margins allow it.
     """
 
     duration: float = 8.0
@@ -141,6 +152,7 @@ class QuasiStaticGaitParameters:
     sample_step: float = 0.05
     knot_interval: float = 0.1
     centroid_weight: float = 10.0
+    centroid_offset: tuple[float, float] = (0.0, 0.0)
 
     def __post_init__(self) -> None:
         """Validate every field; raise GaitError naming the offending one."""
@@ -180,6 +192,13 @@ class QuasiStaticGaitParameters:
         if self.knot_interval > self.duration:
             raise GaitError(f"knot_interval {self.knot_interval} s exceeds duration {self.duration} s")
         _check_number("centroid_weight", self.centroid_weight, positive=True)
+        try:
+            centroid_offset = np.asarray(self.centroid_offset, dtype=float)
+        except (TypeError, ValueError):
+            centroid_offset = np.full(1, np.nan)
+        if centroid_offset.shape != (2,) or not np.all(np.isfinite(centroid_offset)):
+            raise GaitError(f"centroid_offset must be 2 finite numbers [m], got {self.centroid_offset!r}")
+        object.__setattr__(self, "centroid_offset", tuple(float(x) for x in centroid_offset))
 
     @property
     def slot_duration(self) -> float:
@@ -308,7 +327,7 @@ class _Phase:
     t_end: float
     support: tuple[str, ...]
     vertices: np.ndarray  # (k, 2) counterclockwise
-    centroid: np.ndarray  # (2,) centroid of the four current footholds
+    centroid: np.ndarray  # (2,) centroid of the four current footholds + centroid_offset
 
 
 def _check_nominal_feet(nominal_feet: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
@@ -353,7 +372,7 @@ def _schedule(feet: dict[str, np.ndarray], params: QuasiStaticGaitParameters):
         t0, t1, t2 = j * slot, j * slot + shift, (j + 1) * slot
         quad = np.array([current[k][:2] for k in _RING])
         _check_convex(f"footholds before swing-{cycle}-{leg}", quad)
-        centroid = quad.mean(axis=0)
+        centroid = quad.mean(axis=0) + np.asarray(params.centroid_offset)
         phases.append(_Phase(f"shift-{cycle}-{leg}", t0, t1, _RING, quad, centroid))
         support = tuple(k for k in _RING if k != leg)
         triangle = np.array([current[k][:2] for k in support])
@@ -500,7 +519,7 @@ def _cost(phases, params, knots, n_coef) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _centroid_at(phases, t: float) -> np.ndarray:
-    """Centroid of the four current footholds at t (the phase's centroid)."""
+    """Target of the CoM pull at t: the phase's centroid (footholds' centroid + centroid_offset)."""
     for phase in phases:
         if t <= phase.t_end:
             return phase.centroid

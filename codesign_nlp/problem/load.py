@@ -1003,6 +1003,7 @@ _GAIT_FIELD_READERS: Mapping[str, Callable[[_Table, str], Any]] = types.MappingP
     "n_cycles": lambda t, key: t.integer(key, ge=1),
     "swing_order": lambda t, key: t.strings(key),
     "com_offset": lambda t, key: t.vector(key, 3),
+    "centroid_offset": lambda t, key: t.vector(key, 2),
 })
 """Readers of the gait parameters that are not plain numbers (the others: ``_Table.number``)."""
 _GAIT_FIELDS = tuple(f.name for f in fields(QuasiStaticGaitParameters))

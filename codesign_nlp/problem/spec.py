@@ -723,8 +723,14 @@ class Problem:
         return self.robot.floating_base
 
     def nominal_feet(self, design: Design | None = None) -> dict[str, np.ndarray]:
-        """Leg -> world foot position at t = 0 [m]: the zero-configuration foot
-        of the design, with the trunk frame ``trunk_height`` above the ground.
+        """Leg -> world foot position at t = 0 [m]: on the ground (z = 0) below
+        the zero-configuration foot of the design, with the trunk frame
+        ``trunk_height`` above the ground and at the world origin.
+
+        When ``trunk_height`` equals the feet's depth below the trunk frame
+        the legs start in their zero configuration; a lower trunk bends them
+        (the joint angles come from the inverse kinematics of the initial
+        guess; a trunk too high for the legs' reach is an unreachable task).
 
         Raises:
             ProblemFileError: the problem has no ``[gait]``.
@@ -732,8 +738,8 @@ class Problem:
         if self.gait is None:
             raise ProblemFileError(f"{self.path}: the problem has no [gait]")
         design = self.build_design() if design is None else design
-        lift = np.array([0.0, 0.0, self.gait.parameters.trunk_height])
-        return {leg: design[frame].position + lift for leg, frame in self.gait.feet.items()}
+        ground = np.array([1.0, 1.0, 0.0])
+        return {leg: design[frame].position * ground for leg, frame in self.gait.feet.items()}
 
     def build_gait(self, design: Design | None = None) -> Gait:
         """The sampled :class:`~codesign_nlp.problem.gait.Gait` from the design's feet (thesis 4.2.1).
