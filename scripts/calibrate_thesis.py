@@ -72,6 +72,7 @@ THESIS_LEGS_FINAL = 3660.171  # [N^2 m^2 s] Table 4.2
 THESIS_LEGS_DESIGN = (0.269, 0.237, 0.278, 0.230)  # [m] front upper/lower, rear upper/lower (Table 4.2)
 INITIAL_TOLERANCE = 0.02  # relative: the acceptance band of the initial effort
 FEASIBLE = 1e-9  # largest constraint violation of a start counted as feasible (numerical equality residuals)
+NEAR_BAND = 1e-3  # [m] candidates whose start misses the band by more are left out of the trade-off table
 UNREACHABLE_PENALTY = 10.0  # objective of a candidate the arm or a leg cannot reach
 
 # search ranges (physically sensible; stated in the files' headers)
@@ -320,6 +321,14 @@ def finish_planar(setup: PlanarSetup, base: str, log: Log) -> tuple[PlanarSetup,
     return setup, notes
 
 
+def _check(log: Log, layout: str, what: str = "initial") -> str:
+    """The last logged 2-R check of a kind: its initial effort and error, or its band violation."""
+    row = next(r for r in reversed(log.rows) if r["robot"] == "planar_2r" and r["layout"] == layout)
+    if what == "violation":
+        return f"{row['violation']:.1e}"
+    return f"{row['initial']:.3f} ({100 * row['initial_error']:+.2f} %)"
+
+
 def planar_header(setup: PlanarSetup, log: Log, seed: int, quick: bool) -> str:
     """The calibrated 2-R file's header."""
     chosen = next(r for r in reversed(log.rows) if r["robot"] == "planar_2r" and r["parameters"]
@@ -340,12 +349,14 @@ Fitted (search range):
     (x in [{RANGE_2R_CENTRE_X[0]}, {RANGE_2R_CENTRE_X[1]}] m, y in [{RANGE_2R_CENTRE_Y[0]}, {RANGE_2R_CENTRE_Y[1]}] m; one shared centre or one per shape)
   triangle rotation (first vertex) {setup.triangle_rotation:.4f} rad (range [0, 2 pi/3))
   square rotation (first vertex) {setup.square_rotation:.4f} rad (range [0, pi/2))
-  sense: ccw for all (cw gives the same effort: the time-reversed motion of
-    a closed path has the same torques at every sample; checked in the log)
-  start point: the circle's start angle and the polygons' first vertex do not
-    change the effort (a cyclic shift of a closed path; checked in the log)
+  sense: ccw for all (cw: initial effort {_check(log, 'sense check')}; the time-reversed
+    motion of a closed path has the same torques at every sample)
+  start point: circle from its rightmost point, polygons from the vertex at
+    the rotation (starting one vertex later: initial effort {_check(log, 'start-vertex check')},
+    only the spline's fit at the ends changes)
   polygons' time law: {setup.time_law} (rest to rest on every edge; "uniform" jumps
-    the velocity at the corners and leaves the band, see the log)
+    the velocity at the corners: its start misses the band by {_check(log, 'time-law check', 'violation')} m
+    even with 65 control points, see the log)
   control points: triangle {setup.n_control[0]}, square {setup.n_control[1]} (the fewest of
     {list(POLYGON_CONTROL_POINTS)} that put the initial motion inside its 7e-5 m band)
 Result: initial effort {chosen['initial']:.3f} ({100 * chosen['initial_error']:+.2f} % of 978.649), start
@@ -516,10 +527,13 @@ def write_log(log: Log, out: Path, chosen: dict[str, str]) -> None:
              "initial against the thesis's initial effort, thesis design against the thesis's final effort "
              "(2-R 789.453; Laikago 3660.171), at the thesis's final design in the candidate's setup.", ""]
     for robot, title in (("planar_2r", "2-R (Table 4.1)"), ("laikago", "Laikago (Table 4.2)")):
-        rows = [r for r in log.rows if r["robot"] == robot and not r["note"] and np.isfinite(r["thesis_design"])]
+        rows = [r for r in log.rows if r["robot"] == robot and not r["note"] and np.isfinite(r["thesis_design"])
+                and r["violation"] <= NEAR_BAND]
         front = _pareto(rows)
         lines += [f"## {title}: trade-off (the Pareto front of both errors, {len(front)} of {len(rows)})", "",
                   f"Chosen: {chosen.get(robot, '-')}", "",
+                  f"(Candidates whose initial motion misses its band by more than {NEAR_BAND:g} m, e.g. the 2-R "
+                  "polygons on the uniform time law, are left out of the front; every row is in the CSV.)", "",
                   "| setup | initial | error | thesis design | error |", "| --- | ---: | ---: | ---: | ---: |"]
         lines += [f"| {r['parameters']} | {r['initial']:.3f} | {100 * r['initial_error']:+.2f} % | "
                   f"{r['thesis_design']:.3f} | {100 * r['thesis_design_error']:+.2f} % |" for r in front]

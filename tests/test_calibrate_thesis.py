@@ -30,7 +30,11 @@ def _load_script():
     return module
 
 
-@pytest.mark.parametrize("name", sorted(INITIAL))
+@pytest.mark.parametrize("name", [  # the free file's transcription (trunk curvature colouring) takes ~10 s
+    "planar_2r_calibrated.toml", "laikago_legs_calibrated.toml",
+    pytest.param("laikago_legs_calibrated_bounded.toml", marks=pytest.mark.slow),
+    pytest.param("laikago_free_calibrated.toml", marks=pytest.mark.slow),
+])
 def test_calibrated_file_starts_feasible_within_two_percent_of_the_thesis(name):
     """A calibrated file loads, its initial motion is inside its band and its initial effort is within 2 %."""
     path = THESIS / name

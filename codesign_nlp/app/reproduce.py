@@ -984,6 +984,7 @@ CALIBRATED_EXPLANATIONS: Mapping[tuple[str, str, str], str] = MappingProxyType({
     ("figure-4.10", "*", "*"): "Calibrated gait (the legs file's): see the file's header.",
 })
 CALIBRATION_LOGS = ("calibration_log.md", "calibration_log.csv")
+CALIBRATION_ROWS_SHOWN = 10  # rows of a calibration trade-off front quoted in report.md
 # The thesis's final designs as the calibrated files' design variables (in their order).
 THESIS_FINAL_DESIGNS: Mapping[str, tuple[float, ...]] = MappingProxyType({
     "table-4.1": (0.994, 0.994 + 1.844),  # [m] joint2.y, ee.y: links 0.994 / 1.844 m (Table 4.1)
@@ -1040,17 +1041,24 @@ def _calibration_notes(section: Section, out: Path, problems: Path, robot_title:
     if not log.exists():
         section.notes.append(f"No calibration log ({log}): run scripts/calibrate_thesis.py.")
         return
-    lines, keep = [], False
+    lines, body, keep = [], [], False
     for line in log.read_text().splitlines():
         if line.startswith("## "):
             keep = line.startswith(f"## {robot_title}")
             if keep:
                 line = "**Calibration of the unstated setup: " + line.split(":", 1)[-1].strip() + "**"
         if keep:
-            lines.append(line)
+            (body if line.startswith("| ") and not line.startswith(("| setup", "| ---")) else lines).append(line)
+    shown = body
+    if len(body) > CALIBRATION_ROWS_SHOWN:  # a small table: rows evenly spaced along the front
+        picks = np.unique(np.round(np.linspace(0, len(body) - 1, CALIBRATION_ROWS_SHOWN)).astype(int))
+        shown = [body[i] for i in picks]
+    while lines and not lines[-1].strip():
+        lines.pop()
     if lines:
-        section.notes.append("\n".join(lines) + f"\n\nEvery candidate: [{CALIBRATION_LOGS[1]}]({CALIBRATION_LOGS[1]}) "
-                             f"(scripts/calibrate_thesis.py).")
+        section.notes.append("\n".join(lines + shown) + f"\n\n{len(shown)} of the {len(body)} candidates of the front "
+                             f"shown; all in [{CALIBRATION_LOGS[0]}]({CALIBRATION_LOGS[0]}), every candidate in "
+                             f"[{CALIBRATION_LOGS[1]}]({CALIBRATION_LOGS[1]}) (scripts/calibrate_thesis.py).")
 
 
 def _calibrated_table_4_1(section: Section, out: Path, problems: Path, options: _RunOptions) -> None:
