@@ -40,6 +40,17 @@ Laikago design (Figure 4.10) is not simulated (nor was it in the thesis).
 
 The thesis's numbers live only here, in :data:`THESIS`; the explanations of
 the differences in :data:`EXPLANATIONS`.
+
+Calibrated files (``codesign reproduce``; ``run_reproduction(calibrated=True)``):
+each target also solves its file of ``problems/thesis/`` (written by
+``scripts/calibrate_thesis.py``, the setup the thesis leaves unstated fitted
+to its initial effort) and adds a like-for-like table: ours before/after, the
+thesis's final design evaluated in that setup (the design pinned,
+:meth:`~codesign_nlp.nlp.robot.CodesignNLP.fix_design`, the motion
+re-optimised), the relative reductions, for Table 4.2 also the MuJoCo check
+and the design bounds the thesis's result implies, and the calibration's
+trade-off table (its log is copied beside report.md). Figure 4.10's
+calibrated free design runs only without ``--quick`` (it takes minutes).
 """
 
 from __future__ import annotations
@@ -960,6 +971,7 @@ CALIBRATED_EXPLANATIONS: Mapping[tuple[str, str, str], str] = MappingProxyType({
         "optimiser goes past the thesis's final design to a lower effort; the row 'at the thesis's final "
         "design' compares like for like."
     ),
+    ("table-4.1", "tracking error (m)", "*"): EXPLANATIONS[("table-4.1", "tracking error (m)", "*")],
     ("table-4.1", "*", "*"): "Calibrated setup: the fitted placement is in the file's header and the log below.",
     ("table-4.2", "effort at the thesis's final legs (motion re-optimised)", "after"): (
         "The thesis's final legs in the calibrated gait (design fixed, motion and foot forces re-optimised): "
