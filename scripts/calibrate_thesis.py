@@ -178,6 +178,53 @@ def replace_header(text: str, header: str) -> str:
     return "".join(f"# {line}".rstrip() + "\n" for line in header.splitlines()) + "".join(lines[k:])
 
 
+def replace_comment(text: str, start: str, end: str, new: str) -> str:
+    """Replace the comment lines from the one starting with ``start`` through the first one containing ``end``.
+
+    The shipped files' comments that describe a value the calibration
+    changes are replaced, so that no comment contradicts the file.
+    """
+    lines = text.splitlines(keepends=True)
+    first = next((i for i, line in enumerate(lines) if line.startswith(start)), None)
+    if first is None:
+        raise ValueError(f"no comment line starts with {start!r}")
+    last = next((i for i in range(first, len(lines)) if end in lines[i]), None)
+    if last is None:
+        raise ValueError(f"no comment line after {start!r} contains {end!r}")
+    replacement = "".join(f"# {line}".rstrip() + "\n" for line in new.splitlines())
+    return "".join(lines[:first]) + replacement + "".join(lines[last + 1:])
+
+
+PLANAR_COMMENTS = (  # (start, end, replacement) in the shipped 2-R file
+    ("# The three tasks. Figure 4.1", "traced counter-clockwise about +z.",
+     "The three tasks. Figure 4.1 (where the shapes lie) is missing from the\nthesis text: the centres, the "
+     "polygons' orientations and time law are\nfitted (see the header); all three are traced counter-clockwise about +z."),
+    ("# initial_q seeds the inverse kinematics", "# path.",
+     "initial_q seeds the inverse kinematics of the first sample and so picks the\nelbow branch: q2 < 0 for all "
+     "three tasks, as in the shipped file."),
+    ("# misses the vertex by about 1 mm", "variant with 25 everywhere).",
+     "misses the vertex by about 1 mm -- no band of 1e-4 m is feasible: the\npolygons' control points are "
+     "the fewest that put the initial motion inside\nits band (see the header)."),
+)
+GAIT_COMMENT = ("# Quasi-static crawl gait (thesis 4.2.1;", "defaults, written out here.",
+                "Quasi-static crawl gait (thesis 4.2.1; codesign_nlp.problem.gait): 8 s, swing\norder FR, FL, RR, RL, "
+                "0.15 s four-leg shifts, samples every 0.05 s (161);\nstep length, step height, trunk height, "
+                "margins and centroid offset are\nfitted (see the header).")
+DESIGN_COMMENTS = {  # source file -> (start, end, replacement) of its design-variable comment
+    "legs": ("# Table 4.2's design limitation", "not by an interior optimum.",
+             "Table 4.2's design limitation: left-right symmetry, only the upper and lower\nleg lengths change. "
+             "Bounds: +-30 % of the Table A.1 lengths, as in\nproblems/laikago_quasistatic_legs.toml (whose "
+             "comment discusses them)."),
+    "bounded": ("# Table 4.2's design limitation", "not by an interior optimum.",
+                "Table 4.2's design limitation: left-right symmetry, only the upper and lower\nleg lengths change. "
+                "Bounds: those the thesis's result implies (see the header)."),
+    "free": ("# Figure 4.10: every joint frame free", "as for the legs file).",
+             "Figure 4.10: every joint frame free except left-right symmetry: the right\nlegs' T1, T2, T3 and foot "
+             "frames each get a whole twist eta = (v, w),\nmirrored to the left, bounds +-0.03 m / +-0.1 rad (the "
+             "foot's rotation\nfixed), as in problems/laikago_quasistatic_free.toml (whose comment\ndiscusses them)."),
+}
+
+
 def set_name(text: str, name: str) -> str:
     """The text with its top-level ``name`` replaced."""
     return re.sub(r'(?m)^name = ".*"$', f'name = "{name}"', text, count=1)
@@ -569,6 +616,8 @@ def run(quick: bool, seed: int, out: Path, robots: str = "all") -> dict[str, Pat
         chosen["planar_2r"] = _planar_parameters(setup)
         text = set_name(replace_header(setup.text(base), planar_header(setup, log, seed, quick)),
                         "planar_2r_calibrated")
+        for comment in PLANAR_COMMENTS:
+            text = replace_comment(text, *comment)
         written["planar_2r"] = out / "planar_2r_calibrated.toml"
         written["planar_2r"].write_text(text)
     if robots in ("all", "laikago"):
@@ -579,10 +628,14 @@ def run(quick: bool, seed: int, out: Path, robots: str = "all") -> dict[str, Pat
                                         ("laikago_free", SHIPPED_FREE, "laikago_free_calibrated", True)):
             text = set_name(replace_header(setup.text(source.read_text()), gait_header(setup, log, seed, quick, free)),
                             name)
+            text = replace_comment(text, *GAIT_COMMENT)
+            unbounded = text
+            text = replace_comment(text, *DESIGN_COMMENTS["free" if free else "legs"])
             written[key] = out / f"{name}.toml"
             written[key].write_text(text)
             if not free:
-                bounded, (low, high) = implied_bounds_text(text, SHIPPED_LEGS)
+                bounded, (low, high) = implied_bounds_text(unbounded, SHIPPED_LEGS)
+                bounded = replace_comment(bounded, *DESIGN_COMMENTS["bounded"])
                 note = (f"\n\nDESIGN BOUNDS IMPLIED BY THE THESIS'S RESULT (this variant only): every leg length in\n"
                         f"[{low:.4f}, {high:.4f}] x its Table A.1 length, the smallest common relative box that\n"
                         f"holds the thesis's final legs (front 0.269 / 0.237, rear 0.278 / 0.230 m): no length\n"
