@@ -1176,6 +1176,7 @@ _GAIT_FIELD_READERS: Mapping[str, Callable[[_Table, str], Any]] = types.MappingP
     "com_offset": lambda t, key: t.vector(key, 3),
     "force_ramp_duration": lambda t, key: t.number(key, ge=0.0),
     "trunk_height": lambda t, key: "feet" if t.take(key) == "feet" else t.number(key),
+    "centroid_offset": lambda t, key: t.vector(key, 2),
 })
 """Readers of the gait parameters that are not plain numbers (the others: ``_Table.number``)."""
 _GAIT_FIELDS = tuple(f.name for f in fields(QuasiStaticGaitParameters))

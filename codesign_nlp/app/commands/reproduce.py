@@ -28,6 +28,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help=f"wall-time limit of every solve in s (default {DEFAULT_TIME_LIMIT_S:g}; 0: none)")
     parser.add_argument("--no-animations", action="store_true",
                         help="do not render the experiments' animations (they need an OpenGL context)")
+    parser.add_argument("--no-calibrated", action="store_true",
+                        help="skip the like-for-like rows of the calibrated files (problems/thesis/)")
     parser.add_argument("--refine", action="store_true",
                         help="also refine Table 4.1's Ipopt solves and Table 4.2's solve and report the thesis's "
                              "discretisation and the converged one side by side (not Figure 4.10: too costly)")
@@ -45,7 +47,8 @@ def run(args: argparse.Namespace) -> int:
     with contextlib.redirect_stdout(io.StringIO()) if verbosity == Verbosity.QUIET else contextlib.nullcontext():
         run = run_reproduction(args.targets, out, quick=args.quick, argv=argv, time_limit_s=args.time_limit,
                                verbosity=verbosity, animate=not args.no_animations,
-                               refine_levels=args.max_levels if args.refine else 0)
+                               refine_levels=args.max_levels if args.refine else 0,
+                               calibrated=not args.no_calibrated)
     print(format_table(reproduce_summary_rows(run), title="codesign reproduce" + (" (quick)" if args.quick else "")))
     for section in run.sections:
         for step in section.steps:
