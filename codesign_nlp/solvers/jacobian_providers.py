@@ -42,7 +42,7 @@ import pinocchio as pin
 import scipy.sparse as sp
 
 from codesign_nlp.model.symbolic_spatial import design_frames_casadi, exp6_casadi
-from codesign_nlp.model.design_rules import ModelInertiaRule, PointMassRodRule
+from codesign_nlp.model.symbolic_design_rules import link_inertia_casadi
 from codesign_nlp.dynamics.chain import chain_model
 from codesign_nlp.dynamics.symbolic import chain_inverse_dynamics_symbolic
 from codesign_nlp.exceptions import SolverError
@@ -284,52 +284,6 @@ def finite_difference_jacobian(nlp, relative_step: float = _FD_RELATIVE_STEP):
 
 
 # ---------------------------------------------------- automatic differentiation
-def _rotational(S):
-    """[I_xx, I_xy, I_yy, I_xz, I_yz, I_zz] of ``tr(S) 1 - S`` (S symmetric, SX)."""
-    I = ca.trace(S) * ca.DM.eye(3) - S
-    return ca.vertcat(I[0, 0], I[0, 1], I[1, 1], I[0, 2], I[1, 2], I[2, 2])
-
-
-def _point_mass_symbolic(mass: float, p):
-    """phi = (M, M p, M (|p|^2 1 - p p^T)) of a point mass (eq. A.2.5), SX."""
-    return ca.vertcat(mass, mass * p, _rotational(mass * (p @ p.T)))
-
-
-def _rod_symbolic(density: float, a, b):
-    """phi of a thin rod a -> b of linear density rho [kg/m] (eq. A.2.5), SX."""
-    d = b - a
-    mass = density * ca.sqrt(ca.dot(d, d))
-    S = a @ a.T + 0.5 * (a @ d.T + d @ a.T) + (d @ d.T) / 3.0
-    return ca.vertcat(mass, 0.5 * mass * (a + b), _rotational(mass * S))
-
-
-def _carried_inertia_symbolic(inertia: pin.Inertia, T):
-    """phi of ``SE3(T).act(inertia)``: a body carried rigidly by frame T, SX."""
-    R, p = T[0:3, 0:3], T[0:3, 3]
-    m = float(inertia.mass)
-    c = R @ ca.DM(np.asarray(inertia.lever)) + p
-    I_o = R @ ca.DM(np.asarray(inertia.inertia)) @ R.T + m * (ca.dot(c, c) * ca.DM.eye(3) - c @ c.T)
-    return ca.vertcat(m, m * c, I_o[0, 0], I_o[0, 1], I_o[1, 1], I_o[0, 2], I_o[1, 2], I_o[2, 2])
-
-
-def _link_inertia_symbolic(rule, design0, frames, joint: str):
-    """phi_i of the body joint i moves, base frame, as a function of the frames (SX)."""
-    if isinstance(rule, PointMassRodRule):
-        phi = ca.SX.zeros(10)
-        a = frames[joint][0:3, 3]
-        for child in design0.children(joint):
-            b = frames[child][0:3, 3]
-            mass = rule.point_masses.get(child, 0.0)
-            if mass:
-                phi += _point_mass_symbolic(mass, b)
-            if rule.linear_density:
-                phi += _rod_symbolic(rule.linear_density, a, b)
-        return phi
-    if isinstance(rule, ModelInertiaRule):
-        return _carried_inertia_symbolic(rule.inertias[joint], frames[joint])
-    raise SolverError(f"automatic differentiation does not know the design rule {type(rule).__name__}")
-
-
 def _tip_wrench_symbolic(screws, q, foot, force, base_rotation):
     """Tip wrench ``(f_n, p_ee x f_n)``, ``f_n = R_n(q)^T R_b^T f`` of a world foot force (SX, contacts eq. 1).
 
@@ -385,7 +339,7 @@ def residual_expression(nlp):
             T = frames[joint]
             z, p = T[0:3, 2], T[0:3, 3]
             screws.append(ca.vertcat(ca.cross(p, z), z))  # A_i = (p x z, z), eq. A.1.2
-            inertias.append(_link_inertia_symbolic(nlp.rule, nlp.design0, frames, joint))
+            inertias.append(link_inertia_casadi(nlp.rule, nlp.design0, frames, joint))
         screws, inertias = ca.vertcat(*screws), ca.vertcat(*inertias)
         C = ca.reshape(x[task.offset : task.offset + task.n_variables], n, task.n_control).T
         Q, dQ, ddQ = (ca.mtimes(ca.sparsify(ca.DM(basis[d])), C) for d in range(3))
