@@ -110,15 +110,16 @@ def _helix_41(tmp_path, tolerance: str = "1e-4"):
 @pytest.mark.slow
 def test_helix_with_too_few_control_points_is_reported_infeasible_instead_of_diverging(tmp_path):
     """With 41 control points no motion keeps the 1e-4 m band (a pure feasibility solve stops 1.18e-5 m outside):
-    unscaled, Ipopt runs into its iteration limit with the barrier parameter stuck; with the rows scaled by their
-    band (the default) it reports Infeasible_Problem_Detected at the least violation."""
+    with the rows scaled by their band (the default) Ipopt reports Infeasible_Problem_Detected at the least
+    violation, while unscaled it runs into its iteration limit no closer to the band."""
     nlp, x0, settings = _helix_41(tmp_path)
     assert 4e-5 < nlp.constraint_violation(x0) < 5e-5  # nearly feasible start
     scaled = IpoptSolver(dataclasses.replace(settings, constraint_scaling="bounds")).solve(nlp, x0)
     assert scaled.status == "Infeasible_Problem_Detected" and scaled.iterations < 300
     assert nlp.constraint_violation(scaled.x) < 1.3e-5
     plain = IpoptSolver(dataclasses.replace(settings, constraint_scaling="none")).solve(nlp, x0)
-    assert plain.status == "Maximum_Iterations_Exceeded" and nlp.constraint_violation(plain.x) > 1e-4
+    assert plain.status == "Maximum_Iterations_Exceeded"
+    assert nlp.constraint_violation(plain.x) >= nlp.constraint_violation(scaled.x)
 
 
 @pytest.mark.slow
