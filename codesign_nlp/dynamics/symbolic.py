@@ -29,6 +29,7 @@ whose rotational part is not unit.
 from __future__ import annotations
 
 import casadi as ca
+import numpy as np
 
 from codesign_nlp.model.symbolic_spatial import exp6_casadi
 
@@ -37,6 +38,8 @@ __all__ = [
     "casadi_chain_jacobian_function",
     "casadi_chain_torque_function",
     "chain_inverse_dynamics_symbolic",
+    "chain_screws_casadi",
+    "tip_wrench_casadi",
 ]
 
 INPUT_NAMES = (
@@ -50,6 +53,35 @@ INPUT_NAMES = (
     "tip_wrench",
     "eta",
 )
+
+
+def chain_screws_casadi(frames: dict, joints) -> ca.SX:
+    """(6n,) stacked screws ``A_i = (p_i x z_i, z_i)`` (eq. A.1.2) of the chain's joint frames (SX 4x4 each,
+    base frame, z = joint axis)."""
+    screws = []
+    for joint in joints:
+        T = frames[joint]
+        z, p = T[0:3, 2], T[0:3, 3]
+        screws.append(ca.vertcat(ca.cross(p, z), z))
+    return ca.vertcat(*screws)
+
+
+def tip_wrench_casadi(screws, q, foot, force, base_rotation):
+    """Tip wrench ``(f_n, p_ee x f_n)``, ``f_n = R_n(q)^T R_b^T f`` of a world foot force (SX; contacts eq. 1).
+
+    Args:
+        screws: (6n,) stacked screws at q = 0 (base frame).
+        q: (n,) joint angles [rad].
+        foot: (3,) the foot's position in link frame {n} (= trunk frame at q = 0) [m].
+        force: (3,) world ground reaction force [N].
+        base_rotation: (3, 3) trunk orientation R_b in the world (array or symbol).
+    """
+    R_n = ca.DM.eye(3)
+    for i in range(q.shape[0]):
+        R_n = R_n @ exp6_casadi(screws[6 * i : 6 * i + 6] * q[i])[0:3, 0:3]  # T_0n = prod exp([A_i] q_i)
+    R_b = ca.DM(base_rotation) if isinstance(base_rotation, np.ndarray) else base_rotation
+    f_n = R_n.T @ (R_b.T @ force)
+    return ca.vertcat(f_n, ca.cross(foot, f_n))
 
 
 def _twist_to_child(R, p, V):

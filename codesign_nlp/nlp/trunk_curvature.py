@@ -30,9 +30,9 @@ from typing import Sequence
 import casadi as ca
 import numpy as np
 
-from codesign_nlp.dynamics.symbolic import chain_inverse_dynamics_symbolic
+from codesign_nlp.dynamics.symbolic import chain_inverse_dynamics_symbolic, chain_screws_casadi, tip_wrench_casadi
 from codesign_nlp.model.symbolic_design_rules import base_inertia_casadi, link_inertia_casadi
-from codesign_nlp.model.symbolic_spatial import design_frames_casadi, exp6_casadi
+from codesign_nlp.model.symbolic_spatial import design_frames_casadi
 from codesign_nlp.nlp.base import ChainTranscription
 from codesign_nlp.nlp.batched_sx import BatchedSX
 from codesign_nlp.nlp.trunk import TrunkEquation
@@ -54,20 +54,11 @@ def base_wrench_casadi(parametrization, design0, rule, chain: ChainTranscription
     """
     frames = design_frames_casadi(parametrization, design0, xi)
     n = chain.n_joints
-    screws, inertias = [], []
-    for joint in chain.chain:
-        T = frames[joint]
-        z, p = T[0:3, 2], T[0:3, 3]
-        screws.append(ca.vertcat(ca.cross(p, z), z))
-        inertias.append(link_inertia_casadi(rule, design0, frames, joint))
-    screws, inertias = ca.vertcat(*screws), ca.vertcat(*inertias)
+    screws = chain_screws_casadi(frames, chain.chain)
+    inertias = ca.vertcat(*(link_inertia_casadi(rule, design0, frames, joint) for joint in chain.chain))
     tip = ca.SX.zeros(6)
     if chain.has_contact:
-        R_n = ca.SX.eye(3)
-        for i in range(n):
-            R_n = R_n @ exp6_casadi(screws[6 * i : 6 * i + 6] * q[i])[0:3, 0:3]
-        f_n = R_n.T @ (base_rotation.T @ force)
-        tip = ca.vertcat(f_n, ca.cross(frames[chain.end_effector][0:3, 3], f_n))
+        tip = tip_wrench_casadi(screws, q, frames[chain.end_effector][0:3, 3], force, base_rotation)
     _, wrench = chain_inverse_dynamics_symbolic(
         screws, inertias, q, dq, ddq, base_acceleration, base_velocity, tip, ca.DM.zeros(6 * n)
     )

@@ -41,10 +41,10 @@ import numpy as np
 import pinocchio as pin
 import scipy.sparse as sp
 
-from codesign_nlp.model.symbolic_spatial import design_frames_casadi, exp6_casadi
+from codesign_nlp.model.symbolic_spatial import design_frames_casadi
 from codesign_nlp.model.symbolic_design_rules import link_inertia_casadi
 from codesign_nlp.dynamics.chain import chain_model
-from codesign_nlp.dynamics.symbolic import chain_inverse_dynamics_symbolic
+from codesign_nlp.dynamics.symbolic import chain_inverse_dynamics_symbolic, chain_screws_casadi, tip_wrench_casadi
 from codesign_nlp.exceptions import SolverError
 from codesign_nlp.solvers.base import SolveObserver, SolveResult, SolverRegistry
 from codesign_nlp.solvers.ipopt import IpoptSolver
@@ -284,23 +284,6 @@ def finite_difference_jacobian(nlp, relative_step: float = _FD_RELATIVE_STEP):
 
 
 # ---------------------------------------------------- automatic differentiation
-def _tip_wrench_symbolic(screws, q, foot, force, base_rotation):
-    """Tip wrench ``(f_n, p_ee x f_n)``, ``f_n = R_n(q)^T R_b^T f`` of a world foot force (SX, contacts eq. 1).
-
-    Args:
-        screws: (6n,) stacked screws at q = 0 (base frame).
-        q: (n,) joint angles [rad].
-        foot: (3,) the foot's position in link frame {n} (= trunk frame at q = 0) [m].
-        force: (3,) world ground reaction force [N].
-        base_rotation: (3, 3) trunk orientation R_b in the world.
-    """
-    R_n = ca.DM.eye(3)
-    for i in range(q.shape[0]):
-        R_n = R_n @ exp6_casadi(screws[6 * i : 6 * i + 6] * q[i])[0:3, 0:3]  # T_0n = prod exp([A_i] q_i)
-    f_n = R_n.T @ (ca.DM(base_rotation).T @ force)
-    return ca.vertcat(f_n, ca.cross(foot, f_n))
-
-
 def _stance_forces_symbolic(x, task) -> list:
     """Per sample, the chain's world foot force (3,) as SX entries of x (zero in swing)."""
     forces = [ca.DM.zeros(3) for _ in task.times]
@@ -318,7 +301,7 @@ def residual_expression(nlp):
     ``objective.regularization`` rho > 0, per chain the rows
     ``sqrt(rho w_q) (dq(t_q), ddq(t_q))``. Fixed-base chains and legs alike:
     the scenario's base acceleration and body twist at every point, and on a
-    leg the tip wrench of its foot force (:func:`_tip_wrench_symbolic`,
+    leg the tip wrench of its foot force (:func:`~codesign_nlp.dynamics.symbolic.tip_wrench_casadi`,
     ``tau = ID - J_n^T F_tip``; a legged chain's effort points are its samples).
     """
     x = ca.SX.sym("x", nlp.n_variables)
@@ -334,13 +317,8 @@ def residual_expression(nlp):
         base_velocity = (np.zeros((M, 6)) if scenario.base_velocity is None
                          else np.asarray(scenario.base_velocity, dtype=float))
         n = task.n_joints
-        screws, inertias = [], []
-        for joint in task.chain:
-            T = frames[joint]
-            z, p = T[0:3, 2], T[0:3, 3]
-            screws.append(ca.vertcat(ca.cross(p, z), z))  # A_i = (p x z, z), eq. A.1.2
-            inertias.append(link_inertia_casadi(nlp.rule, nlp.design0, frames, joint))
-        screws, inertias = ca.vertcat(*screws), ca.vertcat(*inertias)
+        screws = chain_screws_casadi(frames, task.chain)
+        inertias = ca.vertcat(*(link_inertia_casadi(nlp.rule, nlp.design0, frames, joint) for joint in task.chain))
         C = ca.reshape(x[task.offset : task.offset + task.n_variables], n, task.n_control).T
         Q, dQ, ddQ = (ca.mtimes(ca.sparsify(ca.DM(basis[d])), C) for d in range(3))
         scale = np.sqrt(task.weight * weights)  # (M,) sqrt(w w_q)
@@ -350,7 +328,7 @@ def residual_expression(nlp):
         for j in range(M):
             tip = zero6
             if forces is not None and task.stance[j]:
-                tip = _tip_wrench_symbolic(screws, Q[j, :].T, foot, forces[j], scenario.base_rotation[j])
+                tip = tip_wrench_casadi(screws, Q[j, :].T, foot, forces[j], scenario.base_rotation[j])
             tau, _ = chain_inverse_dynamics_symbolic(
                 screws, inertias, Q[j, :].T, dQ[j, :].T, ddQ[j, :].T, ca.DM(base_acceleration[j]),
                 ca.DM(base_velocity[j]), tip, eta,
