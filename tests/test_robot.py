@@ -358,6 +358,16 @@ def test_trunk_terms_match_newton_euler_of_a_spinning_trunk(legs):
     np.testing.assert_allclose(Y @ phi, h, rtol=0, atol=1e-12 * np.abs(expected).max())
 
 
+def test_kept_kinematic_jacobian_follows_the_point(nlp):
+    """The kinematic rows' Jacobian kept for the last point is not returned at another point: it equals
+    CasADi's Jacobian of the rows at each of x, y, x in turn."""
+    x, y = _random_point(nlp, 0), _random_point(nlp, 1)
+    for point in (x, y, x):
+        got = nlp.kinematic_rows.jacobian(nlp.tasks, point).toarray()
+        expected = nlp.constraint_jacobian(point).toarray()
+        np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-12)
+
+
 def test_torque_values_equal_the_full_evaluation(legs):
     """torque_values gives the residual and the trunk equation of evaluate, without derivatives."""
     nlp, x0 = legs

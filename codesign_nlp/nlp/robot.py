@@ -87,7 +87,7 @@ from codesign_nlp.model.kinematics import track_positions
 from codesign_nlp.nlp.actuators import ActuatorRows
 from codesign_nlp.nlp.base import ChainTranscription, Scenario
 from codesign_nlp.nlp.callbacks import FixedPattern, SparseFunction, buffer_input, write_buffer
-from codesign_nlp.nlp.contacts import ContactForces, TipWrench
+from codesign_nlp.nlp.contacts import ContactForces, TipWrench, tip_wrench
 from codesign_nlp.nlp.options import TranscriptionOptions
 from codesign_nlp.nlp.quadrature import dense_rule, gauss_rule, sample_rule
 from codesign_nlp.nlp.scenarios import build_scenarios
@@ -838,7 +838,7 @@ class CodesignNLP:
             q, dq, ddq = self.effort_motion(x, task)  # legged chains: the samples, as the trunk equation's
             wrench = None
             if task.has_contact:
-                wrench = TipWrench.at(design, task, q, self.contacts.forces(x, task), scenario.base_rotation).wrench
+                wrench = tip_wrench(design, task, q, self.contacts.forces(x, task), scenario.base_rotation)
             tau, base_wrench = serial_chain_inverse_dynamics(
                 design.screws(task.chain), phi[list(task.joint_indices)], q, dq, ddq,
                 scenario.base_acceleration, scenario.base_velocity, wrench,
@@ -899,7 +899,7 @@ class CodesignNLP:
             base_acceleration, base_velocity = scenario.base_acceleration, scenario.base_velocity
             if task.has_contact:
                 q = basis[0] @ c
-                wrench = TipWrench.at(design, task, q, self.contacts.forces(x, task), scenario.base_rotation).wrench
+                wrench = tip_wrench(design, task, q, self.contacts.forces(x, task), scenario.base_rotation)
         elif scenario.base_velocity is None:
             base_acceleration, base_velocity = scenario.base_acceleration, None
         else:

@@ -210,6 +210,7 @@ class KinematicRows:
         self.margin_rows = np.concatenate(margin_rows) if margin_rows else np.zeros(0, dtype=bool)
         self._scatter()
         self._build_jacobian_pattern(chains)
+        self._last_jacobian: tuple[np.ndarray, sp.csc_matrix] | None = None
 
     def _point_blocks(self, chain, value_basis, start, p1, symbols, end_effector, row, n_out, limited,
                       parameters) -> _ChainRows:
@@ -270,8 +271,14 @@ class KinematicRows:
         return self.values_function(x).full().ravel()
 
     def jacobian(self, chains: Sequence[ChainTranscription], x: np.ndarray) -> sp.csc_matrix:
-        """``dg_kin/dx`` (:attr:`jacobian_sparsity`): ``P_j L_j`` per point, the basis values per limit row."""
+        """``dg_kin/dx`` (:attr:`jacobian_sparsity`): ``P_j L_j`` per point, the basis values per limit row.
+
+        The last one is kept: Ipopt asks for the constraint Jacobian at a point twice (its equality and its
+        inequality rows), and the same matrix comes back (not to be modified).
+        """
         x = np.asarray(x, dtype=float).ravel()
+        if self._last_jacobian is not None and np.array_equal(x, self._last_jacobian[0]):
+            return self._last_jacobian[1]
         values = []
         for chain, block in zip(chains, self._chains):
             q = block.value_basis @ x[chain.offset : chain.offset + chain.n_variables].reshape(
@@ -279,7 +286,9 @@ class KinematicRows:
             Pt = block.jacobian(x[: self.n_design], q, *block.parameters)[0]  # (P, nz, n_out): P_j^T
             values.append(np.einsum("jzk,jzo->jok", block.lift, Pt))  # (P, n_out, K)
             values += [B for _, B in block.limits]
-        return self.jacobian_pattern.matrix(values)
+        jacobian = self.jacobian_pattern.matrix(values)
+        self._last_jacobian = (x.copy(), jacobian)
+        return jacobian
 
     def _scatter(self) -> None:
         """Fixed scatter of the per-sample blocks into the upper triangle (column-major keys)."""

@@ -79,6 +79,7 @@ from codesign_nlp.solvers.base import (
     checked_start,
     maximum_violation,
 )
+from codesign_nlp.solvers.gram import UpperGram
 from codesign_nlp.solvers.settings import SolverSettings
 
 if TYPE_CHECKING:
@@ -146,18 +147,16 @@ class _GaussNewtonHessian(ca.Callback):
         self.jacobian_of = jacobian_of
         self.row_scales = row_scales  # Ipopt's multipliers belong to g / b: the NLP's are lam / b
         n = nlp.n_variables
-        pattern_r = sp.csc_matrix(
-            (np.ones(nlp.residual_sparsity.nnz()), nlp.residual_sparsity.row(), nlp.residual_sparsity.colind()),
-            shape=(nlp.residual_sparsity.size1(), n),
-        )
-        gn = sp.triu(pattern_r.T @ pattern_r).tocoo()
+        sparsity = nlp.residual_sparsity
+        self.gram = UpperGram(np.asarray(sparsity.colind()), np.asarray(sparsity.row()), sparsity.size1())
+        gn_keys = self.gram.cols * n + self.gram.rows
         hc = nlp.constraint_hessian_function.sparsity_out(0)
-        rows = np.concatenate([gn.row, np.asarray(hc.get_triplet()[0], dtype=np.int64)]).astype(np.int64)
-        cols = np.concatenate([gn.col, np.asarray(hc.get_triplet()[1], dtype=np.int64)]).astype(np.int64)
-        keys = np.unique(cols.astype(np.int64) * n + rows)
-        self.keys = keys
         hc_rows, hc_cols = (np.asarray(v, dtype=np.int64) for v in hc.get_triplet())
-        self._constraint_targets = np.searchsorted(keys, hc_cols * n + hc_rows)  # column-major, as the values
+        hc_keys = hc_cols * n + hc_rows  # column-major, as the values
+        keys = np.unique(np.concatenate([gn_keys, hc_keys]))
+        self.keys = keys
+        self._gram_targets = np.searchsorted(keys, gn_keys)
+        self._constraint_targets = np.searchsorted(keys, hc_keys)
         self.sparsity = ca.Sparsity.triplet(n, n, (keys % n).tolist(), (keys // n).tolist())
         self.n_constraints = nlp.constraint_lower.size
         self.construct("gauss_newton_hessian", {})
@@ -181,11 +180,9 @@ class _GaussNewtonHessian(ca.Callback):
 
     def _values(self, x: np.ndarray, lam_f: float, lam_g: np.ndarray) -> np.ndarray:
         """The nonzeros of :attr:`sparsity` (column-major, as the keys)."""
-        n = self.nlp.n_variables
         J = self.jacobian_of(x)
-        gn = sp.triu(J.T @ J).tocoo()
         values = np.zeros(self.keys.size)
-        values[np.searchsorted(self.keys, gn.col.astype(np.int64) * n + gn.row)] += lam_f * gn.data
+        values[self._gram_targets] += lam_f * self.gram.values(J.data)
         if self._constraint_targets.size:
             values[self._constraint_targets] += self.nlp.constraint_hessian_values(x, lam_g / self.row_scales)
         return values

@@ -1,0 +1,121 @@
+"""The upper triangle of ``J^T J`` for a sparse J of fixed pattern, summed in a precomputed order.
+
+The Gauss-Newton Hessian of the effort (:mod:`codesign_nlp.solvers.ipopt`) is
+``lam_f J^T J`` for the torque residual's Jacobian J, whose pattern is fixed.
+:class:`UpperGram` finds once, for every entry ``(i, k)``, ``i <= k``, of the
+upper triangle of ``J^T J``, where its products are::
+
+    (J^T J)_ik = sum_r J_ri J_rk    (r ascending),
+
+grouping consecutive rows of J with the same columns (a sample's torque rows:
+the same design, window and force columns), which share their list of pairs
+and target entries. An evaluation then walks the rows once and adds every
+product to its entry (one numba loop; without numba one NumPy scatter per
+row): no sparse product, no ``triu``, no key search. The products of an
+entry are added in ascending r, starting from zero: the order of SciPy's
+``csr_matmat``, so the values equal ``scipy.sparse.triu(J.T @ J)``'s to the
+last bit (an entry that product drops because its sum is exactly zero is a
+zero here).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+try:  # optional: without numba the rows are added by NumPy
+    import numba
+except ImportError:  # pragma: no cover - exercised only where numba is missing
+    numba = None
+
+__all__ = [
+    "UpperGram",
+]
+
+
+def _jit(function):
+    """``numba.njit(cache=True)`` where numba exists, else the plain function (never called then)."""
+    if numba is None:  # pragma: no cover
+        return function
+    return numba.njit(cache=True, fastmath=False, error_model="numpy")(function)
+
+
+@_jit
+def _accumulate(data, positions, group_rows, row_offsets, widths, pair_offsets, first, second, targets,
+                out):  # pragma: no cover - compiled
+    """``out[targets[p]] += row[first[p]] * row[second[p]]`` for every row of every group, rows ascending."""
+    row = np.empty(widths.max() if widths.size else 0)
+    for g in range(pair_offsets.size - 1):
+        for r in range(group_rows[g], group_rows[g + 1]):
+            base = row_offsets[r]
+            for j in range(widths[g]):
+                row[j] = data[positions[base + j]]
+            for p in range(pair_offsets[g], pair_offsets[g + 1]):
+                out[targets[p]] += row[first[p]] * row[second[p]]
+
+
+class UpperGram:
+    """Upper triangle of ``J^T J`` for the CSC pattern ``(indptr, indices)`` of an (m, n) J.
+
+    Args:
+        indptr: (n + 1,) CSC column pointers of J.
+        indices: (nnz,) row indices of J's nonzeros, ascending within each column.
+        n_rows: m.
+
+    Attributes:
+        rows, cols: (k,) the structural entries ``i <= k`` of ``J^T J``'s
+            upper triangle, column-major (``cols * n + rows`` ascending).
+    """
+
+    def __init__(self, indptr: np.ndarray, indices: np.ndarray, n_rows: int):
+        indptr = np.asarray(indptr, dtype=np.int64)
+        indices = np.asarray(indices, dtype=np.int64)
+        n, m = indptr.size - 1, int(n_rows)
+        self.nnz_jacobian = indices.size
+        columns = np.repeat(np.arange(n, dtype=np.int64), np.diff(indptr))
+        by_row = np.lexsort((columns, indices))  # CSR order: rows, then ascending columns
+        row_start = np.searchsorted(indices[by_row], np.arange(m + 1))
+        row_columns = [columns[by_row[row_start[r] : row_start[r + 1]]] for r in range(m)]
+        groups = [r for r in range(m) if r == 0 or not np.array_equal(row_columns[r], row_columns[r - 1])]
+        group_rows = np.array(groups + [m], dtype=np.int64)
+        pair_first, pair_second, pair_keys, pair_offsets = [], [], [], [0]
+        for g in groups:
+            a, b = np.triu_indices(row_columns[g].size)
+            pair_first.append(a)
+            pair_second.append(b)
+            pair_keys.append(row_columns[g][b] * n + row_columns[g][a])
+            pair_offsets.append(pair_offsets[-1] + a.size)
+        keys = np.concatenate(pair_keys) if pair_keys else np.zeros(0, np.int64)
+        unique, targets = np.unique(keys, return_inverse=True)
+        self.rows, self.cols = unique % n, unique // n
+        self._positions = by_row.astype(np.int64)
+        self._group_rows = group_rows
+        self._row_offsets = row_start[:-1].astype(np.int64)
+        self._pair_offsets = np.asarray(pair_offsets, dtype=np.int64)
+        self._first = np.concatenate(pair_first).astype(np.int32) if pair_first else np.zeros(0, np.int32)
+        self._second = np.concatenate(pair_second).astype(np.int32) if pair_second else np.zeros(0, np.int32)
+        self._targets = targets.astype(np.int32).ravel()
+        self._widths = np.array([row_columns[g].size for g in groups], dtype=np.int64)
+
+    @property
+    def n_entries(self) -> int:
+        """Number of upper-triangle entries."""
+        return self.rows.size
+
+    def values(self, data: np.ndarray) -> np.ndarray:
+        """``(J^T J)_ik`` at (:attr:`rows`, :attr:`cols`) for J's nonzeros ``data`` (CSC order)."""
+        data = np.ascontiguousarray(data, dtype=float)
+        if data.size != self.nnz_jacobian:
+            raise ValueError(f"{data.size} nonzeros given, the pattern has {self.nnz_jacobian}")
+        out = np.zeros(self.n_entries)
+        if numba is not None:
+            _accumulate(data, self._positions, self._group_rows, self._row_offsets, self._widths, self._pair_offsets,
+                        self._first, self._second, self._targets, out)
+            return out
+        for g in range(self._group_rows.size - 1):  # pragma: no cover - exercised only where numba is missing
+            pairs = slice(self._pair_offsets[g], self._pair_offsets[g + 1])
+            first, second, targets = self._first[pairs], self._second[pairs], self._targets[pairs]
+            for r in range(self._group_rows[g], self._group_rows[g + 1]):
+                offset = self._row_offsets[r]
+                row = data[self._positions[offset : offset + self._widths[g]]]
+                out[targets] += row[first] * row[second]
+        return out
