@@ -369,7 +369,7 @@ class IpoptSolver:
             "ipopt.print_level": int(s.print_level),
             "ipopt.linear_solver": s.linear_solver,
             "print_time": False,
-            **{f"ipopt.{key}": value for key, value in s.barrier_options().items()},
+            **{f"ipopt.{key}": value for key, value in {**s.barrier_options(), **s.linear_solver_options()}.items()},
         }
         if s.print_level == 0:
             options["ipopt.sb"] = "yes"  # print_level 0 still prints Ipopt's banner; "sb" hides it

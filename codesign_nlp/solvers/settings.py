@@ -35,6 +35,7 @@ __all__ = [
     "HESSIANS",
     "LINEAR_SOLVERS",
     "MAX_ITERATIONS",
+    "MUMPS_ORDERINGS",
     "MU_STRATEGIES",
     "REFINEMENT_KEYS",
     "RefinementSettings",
@@ -49,6 +50,8 @@ LINEAR_SOLVERS = ("mumps", "spral")
 MU_STRATEGIES = ("monotone", "adaptive")
 SCALING_METHODS = ("gradient-based", "none")
 CONSTRAINT_SCALINGS = ("none", "bounds")
+MUMPS_ORDERINGS = {"amd": 0, "amf": 2, "pord": 4, "metis": 5, "qamd": 6, "auto": 7}
+"""``mumps_ordering`` -> Ipopt's ``mumps_pivot_order`` (MUMPS ``ICNTL(7)``; 3, SCOTCH, is not in the wheel)."""
 _HSL_SOLVERS = ("ma27", "ma57", "ma77", "ma86", "ma97", "pardiso", "pardisomkl", "wsmp")
 
 
@@ -94,6 +97,14 @@ class SolverSettings:
         mu_init: Ipopt ``mu_init`` > 0 (default 0.1, Ipopt's): the first
             barrier parameter. A start near an optimum (a refinement level's
             warm start) keeps more of its progress with a small one.
+        mumps_ordering: The fill-reducing ordering MUMPS uses on Ipopt's KKT
+            matrix (Ipopt ``mumps_pivot_order``, a key of
+            :data:`MUMPS_ORDERINGS`): ``"amd"`` (default) or ``"auto"``
+            (Ipopt's default, MUMPS's choice: METIS on these problems),
+            ``"metis"``, ``"qamd"``, ``"amf"``, ``"pord"``. Measured (README):
+            AMD factors the legged problems' KKT matrices in ~40 % less time
+            than METIS, with the same iterates on the thesis files. Ignored
+            with SPRAL.
 
     Raises:
         SolverError: a value of the wrong type or out of range (message names
@@ -115,6 +126,7 @@ class SolverSettings:
     bound_push: float = 0.01
     constraint_scaling: str = "bounds"
     mu_init: float = 0.1
+    mumps_ordering: str = "amd"
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
@@ -166,7 +178,7 @@ class SolverSettings:
             ``max_iter``, ``tol``, ``linear_solver``, ``print_level`` and
             ``hessian_approximation`` (``"exact"`` for Gauss-Newton, where the
             caller supplies the Gauss-Newton Hessian; ``"limited-memory"`` for
-            L-BFGS).
+            L-BFGS), the barrier options and the linear solver's.
         """
         return {
             "max_iter": self.max_iterations,
@@ -175,7 +187,14 @@ class SolverSettings:
             "print_level": self.print_level,
             "hessian_approximation": "exact" if self.hessian == "gauss-newton" else "limited-memory",
             **self.barrier_options(),
+            **self.linear_solver_options(),
         }
+
+    def linear_solver_options(self) -> dict[str, Any]:
+        """``mumps_pivot_order`` from ``mumps_ordering`` with MUMPS; nothing with SPRAL."""
+        if self.linear_solver != "mumps":
+            return {}
+        return {"mumps_pivot_order": MUMPS_ORDERINGS[self.mumps_ordering]}
 
     def barrier_options(self) -> dict[str, Any]:
         """``mu_strategy``, ``nlp_scaling_method``, ``bound_push`` and ``mu_init`` as Ipopt options."""
@@ -203,6 +222,7 @@ _RULES: dict[str, tuple[type, Any, str]] = {
     "bound_push": (float, lambda v: v > 0, "must be > 0"),
     "constraint_scaling": (str, lambda v: v in CONSTRAINT_SCALINGS, f"must be one of {list(CONSTRAINT_SCALINGS)}"),
     "mu_init": (float, lambda v: v > 0, "must be > 0"),
+    "mumps_ordering": (str, lambda v: v in MUMPS_ORDERINGS, f"must be one of {list(MUMPS_ORDERINGS)}"),
 }
 
 
