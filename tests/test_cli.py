@@ -1,12 +1,14 @@
 """Tests of the ``codesign`` command line (codesign_nlp.app.cli)."""
 
 import dataclasses
+import gc
 import json
 import os
 import re
 import signal
 import subprocess
 import sys
+import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -65,6 +67,21 @@ def test_solver_failure_exits_two_and_keeps_the_result(tmp_path):
     code = main(["solve", str(write_small_2r(tmp_path)), "--out", str(out), "--max-iterations", "1"])
     assert code == EXIT_SOLVER_FAILED
     assert json.loads((out / "result.json").read_text())["success"] is False
+
+
+def test_console_script_exits_with_the_commands_code_and_leaves_the_collector_on(tmp_path, monkeypatch):
+    """The console script (pyproject's ``codesign`` = cli.run) exits with main's code (1 for a missing file);
+    the garbage collector is enabled again after it."""
+    scripts = tomllib.loads((Path(__file__).resolve().parents[1] / "pyproject.toml").read_text())["project"]["scripts"]
+    assert scripts["codesign"] == "codesign_nlp.app.cli:run"
+    monkeypatch.setattr(sys, "argv", ["codesign", "solve", str(tmp_path / "nope.toml")])
+    try:
+        with pytest.raises(SystemExit) as exit_info:
+            cli.run()
+    finally:
+        gc.unfreeze()
+    assert exit_info.value.code == EXIT_INVALID_INPUT
+    assert gc.isenabled()
 
 
 def test_missing_file_exits_one(tmp_path):

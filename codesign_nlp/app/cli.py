@@ -34,6 +34,7 @@ MuJoCo, Dask, Matplotlib's animation writers or the reproduction.
 from __future__ import annotations
 
 import argparse
+import gc
 import importlib
 import sys
 from dataclasses import dataclass
@@ -43,7 +44,9 @@ from codesign_nlp.app.commands.arguments import EXIT_INTERRUPTED, EXIT_INVALID_I
 from codesign_nlp.exceptions import CodesignError, SolverError
 from codesign_nlp.version import __version__
 
-__all__ = ["COMMANDS", "Command", "EXIT_INTERRUPTED", "EXIT_INVALID_INPUT", "EXIT_SOLVER_FAILED", "build_parser", "main"]
+__all__ = [
+    "COMMANDS", "Command", "EXIT_INTERRUPTED", "EXIT_INVALID_INPUT", "EXIT_SOLVER_FAILED", "build_parser", "main", "run",
+]
 
 
 @dataclass(frozen=True)
@@ -97,21 +100,18 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     return parser
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Entry point of the ``codesign`` console script.
-
-    Returns:
-        The exit code: 0 success, 1 invalid input or usage (argparse's own
-        usage errors, exit 2 there, are mapped to 1), 2 solver failure, 130
-        interrupted (Ctrl-C). ``--help`` and ``--version`` exit 0 (SystemExit).
-    """
-    argv = sys.argv[1:] if argv is None else list(argv)
+def _parse(argv: list[str]) -> argparse.Namespace | int:
+    """The parsed arguments (importing the chosen command's module), or the exit code of a usage error."""
     try:
-        args = build_parser(_chosen_command(argv) or "").parse_args(argv)
+        return build_parser(_chosen_command(argv) or "").parse_args(argv)
     except SystemExit as error:
         if error.code in (0, None):
             raise
         return EXIT_INVALID_INPUT
+
+
+def _dispatch(args: argparse.Namespace) -> int:
+    """Run the parsed command; its errors become exit codes (see :func:`main`)."""
     try:
         return args.func(args)
     except KeyboardInterrupt:
@@ -125,5 +125,40 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_INVALID_INPUT
 
 
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the command line (also called in-process, e.g. by the tests).
+
+    Returns:
+        The exit code: 0 success, 1 invalid input or usage (argparse's own
+        usage errors, exit 2 there, are mapped to 1), 2 solver failure, 130
+        interrupted (Ctrl-C). ``--help`` and ``--version`` exit 0 (SystemExit).
+    """
+    args = _parse(sys.argv[1:] if argv is None else list(argv))
+    return args if isinstance(args, int) else _dispatch(args)
+
+
+def run() -> None:
+    """The ``codesign`` console script: :func:`main` in a process of its own, then ``sys.exit``.
+
+    The command's imports (SciPy, numba, CasADi, Pinocchio) leave ~10^6
+    long-lived objects that Python's cyclic garbage collector would otherwise
+    traverse in full collections during the imports and once more at
+    interpreter exit (measured on the 2-R file, 2 full collections and the
+    exit's: ~0.1-0.3 s of a ~1.6 s command, README). Here the collector is
+    paused while the command's module is imported and those objects are then
+    moved to its permanent generation (``gc.freeze``), as they are again
+    before exit; collections during the command itself run as usual.
+    """
+    gc.disable()
+    try:
+        args = _parse(sys.argv[1:])
+    finally:
+        gc.freeze()
+        gc.enable()
+    code = args if isinstance(args, int) else _dispatch(args)
+    gc.freeze()
+    sys.exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    run()
