@@ -140,14 +140,16 @@ def main(argv: list[str] | None = None) -> int:
 def run() -> None:
     """The ``codesign`` console script: :func:`main` in a process of its own, then ``sys.exit``.
 
-    The command's imports (SciPy, numba, CasADi, Pinocchio) leave ~10^6
-    long-lived objects that Python's cyclic garbage collector would otherwise
-    traverse in full collections during the imports and once more at
-    interpreter exit (measured on the 2-R file, 2 full collections and the
-    exit's: ~0.1-0.3 s of a ~1.6 s command, README). Here the collector is
-    paused while the command's module is imported and those objects are then
-    moved to its permanent generation (``gc.freeze``), as they are again
-    before exit; collections during the command itself run as usual.
+    The command's imports (SciPy, numba, CasADi, Pinocchio: ~1200 modules)
+    leave many long-lived objects that Python's cyclic garbage collector
+    would otherwise traverse in full collections during the imports and once
+    more at interpreter exit (measured on planar_2r_three_tasks.toml at load
+    5-8 on 2 cores: two full collections of ~0.15 s each during the imports,
+    and 0.2-0.3 s less CPU for the whole ``solve -q --no-plots`` with the
+    objects frozen before exit). Here the collector is paused while the
+    command's module is imported and those objects are then moved to its
+    permanent generation (``gc.freeze``), as everything is again before exit;
+    collections during the command itself run as usual.
     """
     gc.disable()
     try:
