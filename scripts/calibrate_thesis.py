@@ -160,6 +160,22 @@ def set_key(block: str, key: str, literal: str, after: str | None = None) -> str
     return block[: match.end()] + "\n" + line + block[match.end():]
 
 
+FREE_CURVATURE_NOTE = (
+    "# Newton's Hessian of the effort (docs/problem-files.md, [transcription]): with the\n"
+    "# Gauss-Newton Hessian alone this calibrated gait's free design crawls (500 iterations,\n"
+    "# effort still falling by ~0.05 % every 25); with it Ipopt converges."
+)
+
+
+def exact_objective_curvature(text: str) -> str:
+    """The free-design text with ``objective_curvature = "exact"`` after its ``constraint_curvature`` line."""
+    pattern = re.compile(r'(?m)^constraint_curvature\s*=.*$')
+    match = pattern.search(text)
+    if match is None:
+        raise ValueError("constraint_curvature not in the free-design file")
+    return text[: match.end()] + "\n" + FREE_CURVATURE_NOTE + '\nobjective_curvature = "exact"' + text[match.end():]
+
+
 def toml_literal(value) -> str:
     """A TOML literal of a number, string or list (floats to 6 decimals)."""
     if isinstance(value, str):
@@ -631,6 +647,8 @@ def run(quick: bool, seed: int, out: Path, robots: str = "all") -> dict[str, Pat
             text = replace_comment(text, *GAIT_COMMENT)
             unbounded = text
             text = replace_comment(text, *DESIGN_COMMENTS["free" if free else "legs"])
+            if free:
+                text = exact_objective_curvature(text)
             written[key] = out / f"{name}.toml"
             written[key].write_text(text)
             if not free:

@@ -631,8 +631,9 @@ def test_transcription_unknown_value_or_key_is_refused(tmp_path):
         _error(tmp_path, text, rf"{table}\.constraint_curvature {choices}")
         with pytest.raises(ProblemFileError, match=rf"{table}\.constraint_curvature {choices}"):
             load_transcription_options(_write(tmp_path, text))
-    _error(tmp_path, MINIMAL + "\n[transcription]\ncurvature = \"full\"\n",
-           r"transcription\.curvature is not a known key of \[transcription\].*did you mean 'constraint_curvature'")
+    _error(tmp_path, MINIMAL + "\n[transcription]\nconstraint_curvatur = \"full\"\n",
+           r"transcription\.constraint_curvatur is not a known key of \[transcription\].*"
+           r"did you mean 'constraint_curvature'")
 
 
 def test_shipped_free_gait_file_uses_the_transcription_table():

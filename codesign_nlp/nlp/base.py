@@ -247,6 +247,7 @@ class NLP(Protocol):
     has_contacts: bool
     has_trunk_equation: bool
     has_actuators: bool
+    has_objective_curvature: bool
     metric_names: tuple[str, ...]
 
     def check_shape(self, x: np.ndarray) -> np.ndarray: ...
@@ -282,6 +283,9 @@ class NLP(Protocol):
 
     def constraint_hessian_values(self, x: np.ndarray, lam: np.ndarray) -> np.ndarray:
         """The nonzeros of ``constraint_hessian_function(x, lam)`` (its sparsity's column-major order)."""
+
+    def objective_curvature_values(self, x: np.ndarray) -> np.ndarray:
+        """The residual curvature ``sum_k r_k d2 r_k/dx2`` on ``constraint_hessian_function``'s sparsity."""
 
     def constraint_violation(self, x: np.ndarray) -> float: ...
 

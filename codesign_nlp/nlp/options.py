@@ -15,11 +15,14 @@ from codesign_nlp.exceptions import TranscriptionError
 
 __all__ = [
     "CONSTRAINT_CURVATURES",
+    "OBJECTIVE_CURVATURES",
     "TranscriptionOptions",
 ]
 
 CONSTRAINT_CURVATURES = ("auto", "none", "kinematic", "kinematic-convex", "full")
 """Valid values of :attr:`TranscriptionOptions.constraint_curvature` (the one list)."""
+OBJECTIVE_CURVATURES = ("gauss-newton", "exact")
+"""Valid values of :attr:`TranscriptionOptions.objective_curvature` (the one list)."""
 
 
 @dataclass(frozen=True)
@@ -44,17 +47,31 @@ class TranscriptionOptions:
               Laikago files: the indefinite kinematic curvature slows the
               legged solves, see :mod:`codesign_nlp.nlp.robot`).
 
+        objective_curvature: The objective part of that Hessian:
+            ``"gauss-newton"`` (default: ``J_r^T J_r`` alone, positive
+            semi-definite) or ``"exact"`` (plus the residual curvature
+            ``sum_k r_k d2 r_k/dx2`` of the torque rows,
+            :mod:`codesign_nlp.nlp.effort_curvature`: Newton's Hessian of the
+            effort, for optima whose Gauss-Newton steps crawl; not with
+            ``[[actuators]]``).
+
     Raises:
-        TranscriptionError: an unknown ``constraint_curvature``.
+        TranscriptionError: an unknown ``constraint_curvature`` or ``objective_curvature``.
     """
 
     constraint_curvature: str = "auto"
+    objective_curvature: str = "gauss-newton"
 
     def __post_init__(self) -> None:
         if self.constraint_curvature not in CONSTRAINT_CURVATURES:
             raise TranscriptionError(
                 f"constraint_curvature must be one of {list(CONSTRAINT_CURVATURES)}, "
                 f"got {self.constraint_curvature!r}"
+            )
+        if self.objective_curvature not in OBJECTIVE_CURVATURES:
+            raise TranscriptionError(
+                f"objective_curvature must be one of {list(OBJECTIVE_CURVATURES)}, "
+                f"got {self.objective_curvature!r}"
             )
 
     def resolved_curvature(self, has_trunk_equation: bool) -> str:

@@ -81,13 +81,14 @@ from codesign_nlp.dynamics.chain import (
     serial_chain_inverse_dynamics,
     spatial_inertia_matrix,
 )
-from codesign_nlp.exceptions import InputShapeError
+from codesign_nlp.exceptions import InputShapeError, TranscriptionError
 from codesign_nlp.model.design import Design
 from codesign_nlp.model.kinematics import track_positions
 from codesign_nlp.nlp.actuators import ActuatorRows
 from codesign_nlp.nlp.base import ChainTranscription, Scenario
 from codesign_nlp.nlp.callbacks import FixedPattern, SparseFunction, buffer_input, write_buffer
 from codesign_nlp.nlp.contacts import ContactForces, TipWrench
+from codesign_nlp.nlp.effort_curvature import EffortCurvature
 from codesign_nlp.nlp.options import TranscriptionOptions
 from codesign_nlp.nlp.quadrature import dense_rule, gauss_rule, sample_rule
 from codesign_nlp.nlp.scenarios import build_scenarios
@@ -1106,7 +1107,21 @@ class CodesignNLP:
                 for trunk in self.trunk_equations
             ]
         trunk_keys = [curvature.keys for curvature in self._trunk_curvatures]
-        keys = np.unique(np.concatenate([kinematic, diagonal] + trunk_keys))
+        self._effort_curvature = None
+        if self.options.objective_curvature == "exact":
+            if self.has_actuators:
+                raise TranscriptionError(
+                    "transcription.objective_curvature = \"exact\" is not available with [[actuators]] (their "
+                    "objective rows are not joint torques); use \"gauss-newton\""
+                )
+            self._effort_curvature = EffortCurvature(
+                self.tasks, self.scenarios, self.parametrization, self.design0, self.rule, self.n_frame_design,
+                n_var, self._effort_windows,
+            )
+        effort_keys = [] if self._effort_curvature is None else [self._effort_curvature.keys]
+        keys = np.unique(np.concatenate([kinematic, diagonal] + trunk_keys + effort_keys))
+        self._effort_targets = (None if self._effort_curvature is None
+                                else np.searchsorted(keys, self._effort_curvature.keys))
         self._kinematic_targets = np.searchsorted(keys, kinematic)
         self._trunk_targets = [np.searchsorted(keys, k) for k in trunk_keys]
         self._constraint_hessian_keys = keys
@@ -1134,6 +1149,33 @@ class CodesignNLP:
             values[targets] += curvature.hessian_values(x, forces, lam_h[row : row + trunk.n_rows])
             row += trunk.n_rows
             self.hessian_evaluations += 1
+        return values
+
+    @property
+    def has_objective_curvature(self) -> bool:
+        """Whether :meth:`objective_curvature_values` is nonzero (``objective_curvature = "exact"``)."""
+        return self._effort_curvature is not None
+
+    def objective_curvature_values(self, x: np.ndarray) -> np.ndarray:
+        """Values (:attr:`constraint_hessian_sparsity`) of the upper triangle of ``sum_k r_k d2 r_k/dx2``.
+
+        The part of the effort's Hessian the Gauss-Newton term ``J_r^T J_r``
+        leaves out (:class:`~codesign_nlp.nlp.effort_curvature.EffortCurvature`),
+        for one unit of Ipopt's objective factor; zero unless
+        ``objective_curvature = "exact"``.
+        """
+        x = self.check_shape(x)
+        values = np.zeros(self._constraint_hessian_keys.size)
+        if self._effort_curvature is None:
+            return values
+        residual = self.evaluate(x).residual
+        rows, forces = [], []
+        for task, row in zip(self.tasks, self._chain_rows):
+            M, n = task.n_effort_points, task.n_joints
+            rows.append(residual[row : row + M * n].reshape(M, n))
+            forces.append(self.forces(x, task) if task.has_contact else None)
+        values[self._effort_targets] += self._effort_curvature.hessian_values(x, rows, forces)
+        self.hessian_evaluations += 1
         return values
 
     def constraint_hessian_values(self, x: np.ndarray, lam: np.ndarray) -> np.ndarray:

@@ -57,7 +57,7 @@ from codesign_nlp.exceptions import (
 from codesign_nlp.model.actuators import Actuator, motor_catalogue
 from codesign_nlp.model.design import FRAME_KINDS, Design, design_from_pinocchio_model
 from codesign_nlp.model.design_variables import AXES, DesignParametrization
-from codesign_nlp.nlp.options import CONSTRAINT_CURVATURES, TranscriptionOptions
+from codesign_nlp.nlp.options import CONSTRAINT_CURVATURES, OBJECTIVE_CURVATURES, TranscriptionOptions
 from codesign_nlp.problem.gait import LEGS, QuasiStaticGaitParameters
 from codesign_nlp.problem.spec import (
     DEFAULT_DEGREE,
@@ -526,7 +526,7 @@ def load_problem_with_settings(path: str | Path) -> tuple[Problem, SolverSetting
 
 # ------------------------------------------------- solver, transcription
 _SOLVER_KEYS = tuple(f.name for f in fields(SolverSettings))
-_TRANSCRIPTION_KEYS = ("constraint_curvature",)
+_TRANSCRIPTION_KEYS = ("constraint_curvature", "objective_curvature")
 _LEGACY_SOLVER_KEYS = ("constraint_curvature",)  # transcription options still read from [solver]
 
 
@@ -539,6 +539,8 @@ def _parse_transcription(t: _Table, solver: _Table) -> TranscriptionOptions:
         values["constraint_curvature"] = solver.string("constraint_curvature", choices=CONSTRAINT_CURVATURES)
     if "constraint_curvature" in t:
         values["constraint_curvature"] = t.string("constraint_curvature", choices=CONSTRAINT_CURVATURES)
+    if "objective_curvature" in t:
+        values["objective_curvature"] = t.string("objective_curvature", choices=OBJECTIVE_CURVATURES)
     return TranscriptionOptions(**values)
 
 

@@ -188,6 +188,8 @@ class _GaussNewtonHessian(ca.Callback):
         values[np.searchsorted(self.keys, gn.col.astype(np.int64) * n + gn.row)] += lam_f * gn.data
         if self._constraint_targets.size:
             values[self._constraint_targets] += self.nlp.constraint_hessian_values(x, lam_g / self.row_scales)
+        if self.nlp.has_objective_curvature and lam_f != 0.0:
+            values[self._constraint_targets] += lam_f * self.nlp.objective_curvature_values(x)
         return values
 
     def eval(self, arg):
