@@ -71,3 +71,15 @@ def test_quick_calibration_reruns_identically(tmp_path):
     assert set(first) == set(second)
     for path in first.values():
         load_problem(path)
+
+
+def test_free_calibrated_file_uses_the_exact_objective_curvature():
+    """The script gives the free design Newton's Hessian of the effort, and the shipped calibrated file has it."""
+    script = _load_script()
+    text = script.exact_objective_curvature('[transcription]\nconstraint_curvature = "full"\n')
+    assert text.splitlines()[-1] == 'objective_curvature = "exact"'
+    with pytest.raises(ValueError, match="constraint_curvature"):
+        script.exact_objective_curvature("[transcription]\n")
+    options = load_transcription_options(THESIS / "laikago_free_calibrated.toml")
+    assert (options.constraint_curvature, options.objective_curvature) == ("full", "exact")
+    assert load_transcription_options(THESIS / "laikago_legs_calibrated.toml").objective_curvature == "gauss-newton"
