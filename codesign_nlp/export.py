@@ -231,9 +231,10 @@ def export_result_design(
     loaded = load_result(result_dir)
     problem = loaded.problem
     design = loaded.designs[design_label]
-    inertias = loaded.rule.joint_inertias(design)
+    rule = loaded.design_rule(design_label)
+    inertias = rule.joint_inertias(design)
     floating = problem.floating_base
-    base_inertia = loaded.rule.base_body_inertia(design) if floating else None
+    base_inertia = rule.base_body_inertia(design) if floating else None
     name = f"{problem.name}_{design_label}"
     if fmt == "urdf":
         text = design_to_urdf(design, inertias, floating_base=floating, base_inertia=base_inertia, name=name)

@@ -185,10 +185,11 @@ def _view_normal(points: np.ndarray) -> int:
     return int(np.argmin(np.ptp(points, axis=0)))
 
 
-def _arm_model(loaded: LoadedResult, design: Design, points: np.ndarray) -> mujoco.MjModel:
+def _arm_model(loaded: LoadedResult, label: str, points: np.ndarray) -> mujoco.MjModel:
     """The arm with a light, a sky and a chequered backdrop behind the points (seen from the arm camera)."""
+    design = loaded.designs[label]
     extent = float(np.ptp(points, axis=0).max()) or 1.0
-    spec = build_mujoco_spec(design, loaded.rule.joint_inertias(design), gravity=loaded.problem.gravity,
+    spec = build_mujoco_spec(design, loaded.design_rule(label).joint_inertias(design), gravity=loaded.problem.gravity,
                              settings=MujocoSettings(visual_radius=0.012 * extent))
     _add_motors(spec, design, 0.035 * extent, 0.025 * extent)
     spec.worldbody.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.022 * extent] * 3, contype=0, conaffinity=0,
@@ -207,12 +208,13 @@ def _arm_model(loaded: LoadedResult, design: Design, points: np.ndarray) -> mujo
     return compile_spec(spec, design, floating_base=False)
 
 
-def _legged_model(loaded: LoadedResult, design: Design, centre: np.ndarray) -> mujoco.MjModel:
+def _legged_model(loaded: LoadedResult, label: str, centre: np.ndarray) -> mujoco.MjModel:
     """The legged verification model (foot spheres, floor at -r) with a trunk box, a chequered floor and a light."""
     radius = DEFAULT_FOOT_RADIUS
+    design, rule = loaded.designs[label], loaded.design_rule(label)
     spec = build_mujoco_spec(
-        design, loaded.rule.joint_inertias(design), floating_base=True,
-        base_inertia=loaded.rule.base_body_inertia(design), gravity=loaded.problem.gravity,
+        design, rule.joint_inertias(design), floating_base=True,
+        base_inertia=rule.base_body_inertia(design), gravity=loaded.problem.gravity,
         settings=dataclasses.replace(DEFAULT_LEGGED_SETTINGS, visual_radius=0.014), foot_radius=radius, floor=False, name="codesign_legged",
     )
     hips = np.array([relative_placement(design, j)[:3, 3] for j in design.joint_names if design.parent_joint(j) is None])
@@ -391,7 +393,7 @@ def _arm_clips(loaded: LoadedResult, tasks: list[str], settings: AnimationSettin
     points = np.vstack([np.asarray(loaded.array(f"{t}/reference")) for t in tasks]
                        + [d.placements_array()[:, :3, 3] for d in loaded.designs.values()])
     bead = 0.006 * (float(np.ptp(points, axis=0).max()) or 1.0) + 0.003
-    models = {label: _arm_model(loaded, design, points) for label, design in loaded.designs.items()}
+    models = {label: _arm_model(loaded, label, points) for label in loaded.designs}
     camera = _arm_camera(models["initial"], points)
     renderers = _make_renderers(models, settings)
 
@@ -417,7 +419,7 @@ def _legged_clips(loaded: LoadedResult, settings: AnimationSettings,
     everything = np.vstack([feet, trunk])
     centre = 0.5 * (everything.min(axis=0) + everything.max(axis=0))
     largest = max(float(np.linalg.norm(plan.forces, axis=2).max()) for plan in plans.values()) or 1.0
-    models = {label: _legged_model(loaded, design, centre) for label, design in loaded.designs.items()}
+    models = {label: _legged_model(loaded, label, centre) for label in loaded.designs}
     points = np.vstack([feet, trunk + np.array([0.0, 0.0, 0.1])])
     camera = _fitting_camera(models["initial"], points, azimuth=140.0, elevation=-18.0, margin=1.2)
     renderers = _make_renderers(models, settings)

@@ -191,6 +191,38 @@ class DesignRule(abc.ABC):
     def base_inertia_derivative(self, design: Design) -> np.ndarray:
         """(10, 6 n_frames) derivative of :meth:`base_inertia` with respect to eta."""
 
+    # Rules with their own design variables (e.g. the tube's radii and wall thicknesses) override these; their
+    # variables form the block of x after the frame variables, and the base body never depends on them.
+    @property
+    def parameter_names(self) -> tuple[str, ...]:
+        """Names of the rule's own design variables (none for a rule of the frames alone)."""
+        return ()
+
+    @property
+    def parameter_values(self) -> np.ndarray:
+        """(n_parameters,) current values of the rule's own variables."""
+        return np.zeros(0)
+
+    @property
+    def parameter_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(lower, upper)`` (n_parameters,) bounds of the rule's own variables."""
+        return np.zeros(0), np.zeros(0)
+
+    def with_parameters(self, values: np.ndarray) -> "DesignRule":
+        """The same rule with its own variables at ``values`` (this rule when it has none).
+
+        Raises:
+            DesignError: values of the wrong length.
+        """
+        values = np.asarray(values, dtype=float).ravel()
+        if values.size != 0:
+            raise DesignError(f"{type(self).__name__} has no design variables of its own, got {values.size} values")
+        return self
+
+    def link_inertias_parameter_derivative(self, design: Design) -> np.ndarray:
+        """(n_joints, 10, n_parameters) d phi_i / d p of the rule's own variables (empty here)."""
+        return np.zeros((len(design.joint_names), N_PARAMETERS, 0))
+
     def joint_inertias(self, design: Design) -> dict[str, pin.Inertia]:
         """Joint name -> inertia of its body in that joint's frame (for ``Design.to_model``).
 

@@ -200,8 +200,10 @@ class ActuatorRows:
     # -------------------------------------------------------- derivatives
     def rows(self, x: np.ndarray, task: ChainTranscription, tau_id: np.ndarray, ddq: np.ndarray,
              scale: np.ndarray, eta: np.ndarray, motion: np.ndarray, force: np.ndarray | None,
-             basis2: np.ndarray, peak: bool) -> JointRows:
-        """The objective rows (``peak`` False) or the peak-torque rows (True) of one chain and their blocks.
+             basis2: np.ndarray, peak: bool, joint: bool = False) -> JointRows:
+        """The objective rows (``peak`` False), the peak-torque rows (True) or, with ``joint``, the joint torques
+        ``tau = ID + N^2 J_m ddq`` themselves (``f = 1``, unscaled: the strength rows' input) of one chain and
+        their blocks.
 
         Args:
             x: The point.
@@ -213,11 +215,15 @@ class ActuatorRows:
                 (frame twists, control-point window, stance forces).
             basis2: (M, p1) second-derivative basis on the window.
             peak: Which rows.
+            joint: The joint torques (overrides ``peak``).
         """
         joints = np.asarray(task.joint_indices)
         ratio = self.chain_ratios(x, task)
         inertia = self.set.rotor_inertia[joints]
-        if peak:
+        if joint:
+            f, df = np.ones(task.n_joints), np.zeros(task.n_joints)
+            s = np.ones(tau_id.shape[0])
+        elif peak:
             f, df = 1.0 / ratio, -1.0 / ratio**2
             s = np.ones(tau_id.shape[0])
         else:

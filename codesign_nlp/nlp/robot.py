@@ -67,7 +67,7 @@ directions are damped; the solution is unchanged).
 from __future__ import annotations
 
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Sequence
 
 import casadi as ca
@@ -81,9 +81,10 @@ from codesign_nlp.dynamics.chain import (
     serial_chain_inverse_dynamics,
     spatial_inertia_matrix,
 )
-from codesign_nlp.exceptions import InputShapeError
+from codesign_nlp.exceptions import InputShapeError, TranscriptionError
 from codesign_nlp.model.design import Design
 from codesign_nlp.model.kinematics import track_positions
+from codesign_nlp.model.tube import TubeRule
 from codesign_nlp.nlp.actuators import ActuatorRows
 from codesign_nlp.nlp.base import ChainTranscription, Scenario
 from codesign_nlp.nlp.callbacks import FixedPattern, SparseFunction, buffer_input, write_buffer
@@ -92,6 +93,7 @@ from codesign_nlp.nlp.options import TranscriptionOptions
 from codesign_nlp.nlp.quadrature import dense_rule, gauss_rule, sample_rule
 from codesign_nlp.nlp.scenarios import build_scenarios
 from codesign_nlp.nlp.singularity import position_jacobians, singularity_measure
+from codesign_nlp.nlp.strength import StrengthRows
 from codesign_nlp.nlp.tracking import KinematicRows, basis_window
 from codesign_nlp.nlp.trunk import TrunkEquation
 from codesign_nlp.nlp.trunk_curvature import TrunkCurvature
@@ -106,6 +108,7 @@ _ACTUATOR_METRICS = (
     "torque_effort", "peak_motor_torque_nm", "peak_torque_ratio_max", "peak_motor_speed_rad_s",
     "motor_speed_ratio_max",
 )
+_TUBE_METRICS = ("tube_sections_m", "tube_masses_kg", "stress_ratio_max")
 
 
 @dataclass(frozen=True)
@@ -125,6 +128,9 @@ class Evaluation:
             [N m] of the peak-torque rows, then motor speeds ``N dq`` [rad/s]
             (empty without them).
         limits_jacobian: Sparse ``d limits / dx``, or None.
+        strength: (n_strength,) the tubes' stress ratios ``sigma / sigma_allow``
+            (:mod:`codesign_nlp.nlp.strength`; empty without them).
+        strength_jacobian: Sparse ``d strength / dx``, or None.
     """
 
     residual: np.ndarray
@@ -134,6 +140,8 @@ class Evaluation:
     torques: tuple[np.ndarray, ...]
     limits: np.ndarray
     limits_jacobian: sp.csc_matrix | None
+    strength: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    strength_jacobian: sp.csc_matrix | None = None
 
 
 @dataclass(frozen=True)
@@ -142,10 +150,11 @@ class _DesignTerms:
 
     design: Design
     phi_all: np.ndarray  # (n_joints, 10) link inertias, base frame
-    dphi_all: np.ndarray  # (n_joints, 10, 6 nf) their derivative D
-    eta_jac: np.ndarray  # (6 nf, n_design) E(xi)
+    dphi_all: np.ndarray  # (n_joints, 10, 6 nf + n_p) their derivative D, then d/d(rule variables)
+    eta_jac: np.ndarray  # (6 nf + n_p, n_frame_design + n_p) blockdiag(E(xi), 1)
     trunk_h: list  # per trunk equation, (N, 6) the trunk's own terms
-    trunk_s: list  # per trunk equation, (N, 6, 6 nf) their design derivative
+    trunk_s: list  # per trunk equation, (N, 6, 6 nf + n_p) their design derivative
+    factors: tuple | None = None  # the tubes' bending factors and their derivative (with strength rows)
 
 
 @dataclass(frozen=True)
@@ -165,6 +174,7 @@ class _ChainTerms:
     gear: np.ndarray | None = None  # (N, n, n_gear) d rows / d gear ratios (with actuators)
     peak: object | None = None  # JointRows of the peak-torque rows (with actuators)
     speed: tuple | None = None  # motor-speed rows, their motion and gear blocks (with actuators)
+    strength: object | None = None  # StrengthBlocks of the strength rows (with allowable_stress)
 
 
 class _ConstraintHessian(ca.Callback):
@@ -229,8 +239,10 @@ class CodesignNLP:
         self.parametrization = problem.build_parametrization(self.design0)
         self.gravity = np.asarray(problem.gravity, dtype=float)
         self.n_frame_design = len(self.parametrization.names)
-        self.actuator_set = problem.build_actuators(self.n_frame_design, self.design0)
-        self.n_design = self.n_frame_design + self.actuator_set.n_variables  # frame variables, then gear ratios
+        self.n_rule_design = len(self.rule.parameter_names)  # the rule's own variables (tube sections)
+        self.actuator_set = problem.build_actuators(self.n_frame_design + self.n_rule_design, self.design0)
+        # frame variables, then the rule's variables, then gear ratios
+        self.n_design = self.n_frame_design + self.n_rule_design + self.actuator_set.n_variables
         self.scenarios, self.tasks, self.n_variables, self.gait = build_scenarios(
             problem, self.design0, self.n_design
         )
@@ -252,8 +264,15 @@ class CodesignNLP:
             self.n_variables, problem.constraints.peak_torque, problem.constraints.motor_speed,
             problem.objective.regeneration_efficiency,
         ) if self.has_actuators else None
+        self.strength = None
+        if problem.constraints.allowable_stress is not None:
+            if not isinstance(self.rule, TubeRule):
+                raise TranscriptionError("constraints.allowable_stress needs the tube design rule")
+            self.strength = StrengthRows(self.rule, self.design0, problem.constraints.allowable_stress, self.tasks,
+                                         self._effort_windows, self.n_design, self.n_variables)
         self.trunk_equations = [
-            TrunkEquation(s, [self.tasks[k] for k in s.chains], self.n_frame_design, self.n_variables,
+            TrunkEquation(s, [self.tasks[k] for k in s.chains], self.n_frame_design + self.n_rule_design,
+                          self.n_variables,
                           [self._windows[k] for k in s.chains])
             for s in self.scenarios if s.trunk_equation
         ]
@@ -273,6 +292,7 @@ class CodesignNLP:
         self._cache_terms: tuple[_DesignTerms, list[_ChainTerms]] | None = None
         self._values_x: np.ndarray | None = None
         self._values: tuple[np.ndarray, tuple[np.ndarray, ...]] | None = None
+        self._values_strength = np.zeros(0)
         self._build_residual_pattern()
         self._build_constraints()
         self._build_constraint_hessian()
@@ -305,6 +325,14 @@ class CodesignNLP:
     def design(self, x: np.ndarray) -> Design:
         """The design at x."""
         return self.parametrization.design(self.design_values(x))
+
+    def rule_values(self, x: np.ndarray) -> np.ndarray:
+        """The design rule's own variables at x (tube radii and wall thicknesses [m]; empty for other rules)."""
+        return np.asarray(x)[self.n_frame_design : self.n_frame_design + self.n_rule_design]
+
+    def rule_at(self, x: np.ndarray):
+        """The design rule with its own variables at their values in x."""
+        return self.rule.with_parameters(self.rule_values(x))
 
     def control_points(self, x: np.ndarray, task: ChainTranscription) -> np.ndarray:
         """(n_control, n_joints) control points of a chain."""
@@ -340,7 +368,8 @@ class CodesignNLP:
         """
         x0 = np.zeros(self.n_variables)
         x0[: self.n_frame_design] = self.parametrization.initial
-        x0[self.n_frame_design : self.n_design] = self.actuator_set.initial
+        x0[self.n_frame_design : self.n_frame_design + self.n_rule_design] = self.rule.parameter_values
+        x0[self.n_frame_design + self.n_rule_design : self.n_design] = self.actuator_set.initial
         design = self.design0
         model = design.to_model(self.rule.joint_inertias(design))
         for task in self.tasks:
@@ -484,9 +513,10 @@ class CodesignNLP:
     def _initial_forces(self, x: np.ndarray, trunk: TrunkEquation) -> None:
         """Fill the force entries of one trunk equation's chains with the least-torque distribution (in place)."""
         design = self.design(x)
-        phi_all = self.rule.link_inertias(design)
+        rule = self.rule_at(x)
+        phi_all = rule.link_inertias(design)
         scenario = trunk.scenario
-        h0 = trunk.trunk_terms(self.rule.base_inertia(design))[0]
+        h0 = trunk.trunk_terms(rule.base_inertia(design))[0]
         tau0, K_tau, K_base = [], [], []
         for task in trunk.chains:
             q, dq, ddq = self.motion(x, task)
@@ -549,8 +579,11 @@ class CodesignNLP:
         upper = np.full(self.n_variables, np.inf)
         lower[: self.n_frame_design] = self.parametrization.lower
         upper[: self.n_frame_design] = self.parametrization.upper
-        lower[self.n_frame_design : self.n_design] = self.actuator_set.lower
-        upper[self.n_frame_design : self.n_design] = self.actuator_set.upper
+        rule_lower, rule_upper = self.rule.parameter_bounds
+        nr = self.n_frame_design + self.n_rule_design
+        lower[self.n_frame_design : nr], upper[self.n_frame_design : nr] = rule_lower, rule_upper
+        lower[nr : self.n_design] = self.actuator_set.lower
+        upper[nr : self.n_design] = self.actuator_set.upper
         if self._fixed_design is not None:
             lower[: self.n_frame_design] = upper[: self.n_frame_design] = self._fixed_design
         if self.contacts is not None:
@@ -634,21 +667,32 @@ class CodesignNLP:
         """What every chain shares at x: the design, the rule's inertias and derivatives, the trunk's own terms."""
         xi = self.design_values(x)
         design = self.parametrization.design(xi)
+        rule = self.rule_at(x)
+        n_p = self.n_rule_design
         trunk_h, trunk_s = [], []
         if self.trunk_equations:
-            phi_base = self.rule.base_inertia(design)
-            dphi_base = self.rule.base_inertia_derivative(design)
+            phi_base = rule.base_inertia(design)
+            dphi_base = rule.base_inertia_derivative(design)  # the base body never depends on the rule's variables
+            dphi_base = np.concatenate([dphi_base, np.zeros((dphi_base.shape[0], n_p))], axis=1)
             for trunk in self.trunk_equations:
                 h, Y_base = trunk.trunk_terms(phi_base)
                 trunk_h.append(h)
-                trunk_s.append(Y_base @ dphi_base)  # (N, 6, nf6)
+                trunk_s.append(Y_base @ dphi_base)  # (N, 6, nf6 + n_p)
+        E = self.parametrization.eta_jacobian(xi)  # (6 nf, n_frame_design)
+        eta_jac = np.zeros((E.shape[0] + n_p, E.shape[1] + n_p))
+        eta_jac[: E.shape[0], : E.shape[1]] = E
+        eta_jac[E.shape[0] :, E.shape[1] :] = np.eye(n_p)
+        dphi = np.concatenate(
+            [rule.link_inertias_derivative(design), rule.link_inertias_parameter_derivative(design)], axis=2
+        )  # (n_joints, 10, 6 nf + n_p)
         return _DesignTerms(
             design,
-            self.rule.link_inertias(design),  # (n_joints, 10)
-            self.rule.link_inertias_derivative(design),  # (n_joints, 10, 6 nf)
-            self.parametrization.eta_jacobian(xi),  # (6 nf, n_design)
+            rule.link_inertias(design),  # (n_joints, 10)
+            dphi,
+            eta_jac,
             trunk_h,
             trunk_s,
+            rule.bending_factors(design) if self.strength is not None else None,
         )
 
     def _chain_inputs(self, x: np.ndarray, terms: _DesignTerms, k: int) -> np.ndarray:
@@ -657,6 +701,7 @@ class CodesignNLP:
         idx = list(task.joint_indices)
         parts = [terms.design.placement(name).ravel() for name in task.chain + (task.end_effector,)]
         parts += [terms.phi_all[idx].ravel(), terms.dphi_all[idx].ravel(),
+                  np.asarray(x)[self.n_frame_design : self.n_design],
                   np.asarray(x)[task.offset : task.offset + task.n_variables]]
         if task.has_contact:
             parts.append(np.asarray(x)[task.force_offset : task.force_offset + task.n_forces])
@@ -704,7 +749,16 @@ class CodesignNLP:
         d_motion = np.zeros((N, n, p1, n))
         for d in range(3):
             d_motion += motion_tau[d][:, :, None, :] * basis[d][:, None, :, None]
-        gear, peak, speed = None, None, None
+        gear, peak, speed, strength = None, None, None, None
+        force_tau = None if tip is None else (out.tip_jacobian @ tip.d_force)[task.stance_samples]
+        if self.strength is not None:  # the unscaled joint-torque blocks
+            if self.actuators is None:
+                joint = (out.tau, s_tau, d_motion, force_tau, None)
+            else:
+                j = self.actuators.rows(x, task, out.tau, ddq, scale, s_tau, d_motion, force_tau, basis[2],
+                                        peak=False, joint=True)
+                joint = (j.rows, j.eta, j.motion, j.force, j.gear)
+            strength = self.strength.blocks(*terms.factors, k, *joint)
         if self.actuators is None:
             tau, rows = out.tau, scale[:, :, 0] * out.tau
             force_block = None if tip is None else (scale * (out.tip_jacobian @ tip.d_force))[task.stance_samples]
@@ -744,7 +798,7 @@ class CodesignNLP:
                 trunk_blocks.append((baseJ @ tip.d_force)[task.stance_samples])
         return _ChainTerms(
             self._chain_inputs(x, terms, k), tau, rows, scale, s_tau, d_motion, force_block,
-            out.base_wrench, s_base, trunk_blocks, gear, peak, speed,
+            out.base_wrench, s_base, trunk_blocks, gear, peak, speed, strength,
         )
 
     def _assemble(self, x: np.ndarray, terms: _DesignTerms, chains: Sequence[_ChainTerms]) -> Evaluation:
@@ -754,7 +808,7 @@ class CodesignNLP:
         trunk_h = list(terms.trunk_h)
         trunk_s = list(terms.trunk_s)
         trunk_values = [[] for _ in self.trunk_equations]
-        limit_values = []
+        limit_values, strength_values = [], []
         for task, c in zip(self.tasks, chains):
             design_block = c.s_tau @ eta_jac
             if c.gear is not None:
@@ -766,6 +820,11 @@ class CodesignNLP:
                 limit_values += [np.concatenate([c.peak.eta @ eta_jac, c.peak.gear], axis=2), c.peak.motion]
                 if c.peak.force is not None:
                     limit_values.append(c.peak.force)
+            if c.strength is not None and c.strength.rows.shape[1]:
+                strength_values += [np.concatenate([c.strength.eta @ eta_jac, c.strength.gear], axis=2),
+                                    c.strength.motion]
+                if c.strength.force is not None:
+                    strength_values.append(c.strength.force)
         for c in chains:
             if c.speed is not None:
                 limit_values += [c.speed[2], c.speed[1]]
@@ -789,9 +848,13 @@ class CodesignNLP:
             limits = np.concatenate([c.peak.rows.ravel() for c in chains if c.peak is not None]
                                     + [c.speed[0].ravel() for c in chains if c.speed is not None])
             limits_jacobian = self.actuators.limit_pattern.matrix(limit_values)
+        strength, strength_jacobian = np.zeros(0), None
+        if self.strength is not None:
+            strength = np.concatenate([c.strength.rows.ravel() for c in chains])
+            strength_jacobian = self.strength.pattern.matrix(strength_values)
         return Evaluation(
             np.concatenate(residual), J, tuple(h.ravel() for h in trunk_h), trunk_jacobians,
-            tuple(c.tau for c in chains), limits, limits_jacobian,
+            tuple(c.tau for c in chains), limits, limits_jacobian, strength, strength_jacobian,
         )
 
     def residual_and_jacobian(self, x: np.ndarray) -> tuple[np.ndarray, sp.csc_matrix]:
@@ -827,13 +890,15 @@ class CodesignNLP:
         if self._values_x is not None and np.array_equal(x, self._values_x):
             return self._values
         design = self.design(x)
-        phi = self.rule.link_inertias(design)
+        rule = self.rule_at(x)
+        phi = rule.link_inertias(design)
         trunk_h = []
         if self.trunk_equations:
-            phi_base = self.rule.base_inertia(design)
+            phi_base = rule.base_inertia(design)
             trunk_h = [trunk.trunk_terms(phi_base)[0] for trunk in self.trunk_equations]
-        residual, peak, speed = [], [], []
-        for task in self.tasks:
+        factors = rule.bending_factors(design)[0] if self.strength is not None else None
+        residual, peak, speed, strength = [], [], [], []
+        for k, task in enumerate(self.tasks):
             scenario = self.scenarios[task.scenario]
             q, dq, ddq = self.effort_motion(x, task)  # legged chains: the samples, as the trunk equation's
             wrench = None
@@ -845,6 +910,9 @@ class CodesignNLP:
             )
             if self.actuators is not None:
                 tau = self.actuators.joint_torques(x, task, tau, ddq)
+            if self.strength is not None:
+                strength.append(self.strength.ratios(factors, k, tau).ravel())
+            if self.actuators is not None:
                 if self.actuators.has_peak_rows:
                     peak.append(self.actuators.motor_torques(x, task, tau).ravel())
                 if self.actuators.has_speed_rows:
@@ -860,8 +928,18 @@ class CodesignNLP:
             np.concatenate(residual), tuple(h.ravel() for h in trunk_h),
             np.concatenate(peak + speed) if peak or speed else np.zeros(0),
         )
+        self._values_strength = np.concatenate(strength) if strength else np.zeros(0)
         self._values_x = x.copy()
         return self._values
+
+    def strength_values(self, x: np.ndarray) -> np.ndarray:
+        """The strength rows (stress ratios ``sigma / sigma_allow``, :mod:`codesign_nlp.nlp.strength`) from the
+        torques alone (the evaluation's where it holds x); empty without ``constraints.allowable_stress``."""
+        x = self.check_shape(x)
+        if self._cache_x is not None and np.array_equal(x, self._cache_x):
+            return self._cache.strength
+        self.torque_values(x)
+        return self._values_strength
 
     def effort(self, x: np.ndarray) -> float:
         """Effort ``1/2 sum_chains w sum_q w_q |tau(t_q)|^2`` [N^2 m^2 s] on each chain's quadrature
@@ -890,7 +968,7 @@ class CodesignNLP:
         """(M, n) torques [N m] of a chain on the motion ``basis @ c`` (None: the samples, with the contact
         forces and the base motion there); no derivatives."""
         design = self.design(x)
-        phi = self.rule.link_inertias(design)
+        phi = self.rule_at(x).link_inertias(design)
         scenario = self.scenarios[task.scenario]
         c = self.control_points(x, task)
         wrench = None
@@ -987,7 +1065,7 @@ class CodesignNLP:
 
     def trunk_inertia(self, x: np.ndarray) -> np.ndarray:
         """(6, 6) spatial inertia G_b of the trunk body (trunk + motors on it), trunk frame."""
-        return spatial_inertia_matrix(self.rule.base_inertia(self.design(x)))
+        return spatial_inertia_matrix(self.rule_at(x).base_inertia(self.design(x)))
 
     # ---------------------------------------------------------- constraints
     def _build_constraints(self) -> None:
@@ -1040,6 +1118,11 @@ class CodesignNLP:
                 lambda x: self.torque_values(x)[2], lambda x: self.evaluate(x).limits_jacobian,
                 self.actuators.limit_pattern.sparsity,
             ))
+        if self.strength is not None and self.strength.n_rows:  # the tubes' stress ratios (an external function)
+            self._limit_callbacks.append(SparseFunction(
+                "strength", self.n_variables, self.strength.n_rows, self.strength_values,
+                lambda x: self.evaluate(x).strength_jacobian, self.strength.pattern.sparsity,
+            ))
         self.constraint_function = ca.Function(
             "constraints", [x],
             [ca.vertcat(*g_solver, *[callback(x) for callback in self._trunk_callbacks + self._limit_callbacks])],
@@ -1049,10 +1132,14 @@ class CodesignNLP:
             lower.append(np.zeros(trunk.n_rows))
             upper.append(np.zeros(trunk.n_rows))
         self.n_trunk_rows = sum(trunk.n_rows for trunk in self.trunk_equations)
-        if self._limit_callbacks:
+        if self.actuators is not None and self.actuators.has_limit_rows:
             names += self.actuators.limit_names
             lower.append(self.actuators.limit_lower)
             upper.append(self.actuators.limit_upper)
+        if self.strength is not None and self.strength.n_rows:
+            names += self.strength.names
+            lower.append(self.strength.lower)
+            upper.append(self.strength.upper)
         self.constraint_lower = np.concatenate(lower)
         self.constraint_upper = np.concatenate(upper)
         self.constraint_names = names
@@ -1065,7 +1152,7 @@ class CodesignNLP:
         if not self.trunk_equations and not self._limit_callbacks:
             return kinematic
         e = self.evaluate(x)
-        peak = [e.limits] if self._limit_callbacks else []
+        peak = self._limit_blocks(e.limits, e.strength)
         return np.concatenate([kinematic] + [e.trunk[t] for t in range(len(self.trunk_equations))] + peak)
 
     def constraint_jacobian(self, x: np.ndarray) -> sp.csc_matrix:
@@ -1079,8 +1166,13 @@ class CodesignNLP:
         if not self.trunk_equations and not self._limit_callbacks:
             return Jk
         e = self.evaluate(x)
-        peak = [e.limits_jacobian] if self._limit_callbacks else []
+        peak = self._limit_blocks(e.limits_jacobian, e.strength_jacobian)
         return sp.vstack([Jk, *e.trunk_jacobians, *peak]).tocsc()
+
+    def _limit_blocks(self, actuator_block, strength_block) -> list:
+        """The actuator-limit and strength blocks of g (or of its Jacobian), in row order, where the NLP has them."""
+        out = [actuator_block] if self.actuators is not None and self.actuators.has_limit_rows else []
+        return out + ([strength_block] if self.strength is not None and self.strength.n_rows else [])
 
     def constraint_violation(self, x: np.ndarray) -> float:
         """Largest violation of the constraint bounds and variable bounds."""
@@ -1245,7 +1337,7 @@ class CodesignNLP:
             ("friction_margin_min_n", "force_jump_max_n") if self.contacts is not None else ()
         ) + (("singularity_margin_min",) if any(t.singularity is not None for t in self.tasks) else ()) + (
             _ACTUATOR_METRICS if self.actuators is not None else ()
-        )
+        ) + (_TUBE_METRICS if isinstance(self.rule, TubeRule) else ())
 
     def metrics(self, x: np.ndarray) -> dict:
         """Figures of the components at x: the largest trunk-equation residual [N, N m], the
@@ -1266,7 +1358,24 @@ class CodesignNLP:
             out["singularity_margin_min"] = float(min(margins))
         if self.actuators is not None:
             out.update(self.actuator_metrics(x))
+        if isinstance(self.rule, TubeRule):
+            out.update(self.tube_metrics(x))
         return out
+
+    def tube_metrics(self, x: np.ndarray) -> dict:
+        """Tube figures at x (keys :data:`_TUBE_METRICS`): ``tube_sections_m`` (link ``joint->child`` ->
+        ``[r_o, t]`` [m]), ``tube_masses_kg`` (link -> ``rho A L``) and ``stress_ratio_max`` (largest ``|sigma| /
+        sigma_allow`` over the strength rows, <= 1 when they hold; None without ``constraints.allowable_stress``)."""
+        x = self.check_shape(x)
+        design, rule = self.design(x), self.rule_at(x)
+        masses = rule.link_masses(design)
+        links = rule.links(design)
+        strength = self.strength_values(x) if self.strength is not None else np.zeros(0)
+        return {
+            "tube_sections_m": {f"{l.joint}->{l.child}": [l.outer_radius, l.wall_thickness] for l in links},
+            "tube_masses_kg": {f"{l.joint}->{l.child}": masses[l.child] for l in links},
+            "stress_ratio_max": float(np.abs(strength).max()) if strength.size else None,
+        }
 
     def actuator_metrics(self, x: np.ndarray) -> dict:
         """Actuator figures at x on every chain's effort quadrature (keys :data:`_ACTUATOR_METRICS`).

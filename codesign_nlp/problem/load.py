@@ -55,6 +55,7 @@ from codesign_nlp.exceptions import (
     TrajectoryError,
 )
 from codesign_nlp.model.actuators import Actuator, motor_catalogue
+from codesign_nlp.model.tube import TubeGroup
 from codesign_nlp.model.design import FRAME_KINDS, Design, design_from_pinocchio_model
 from codesign_nlp.model.design_variables import AXES, DesignParametrization
 from codesign_nlp.nlp.options import CONSTRAINT_CURVATURES, TranscriptionOptions
@@ -430,6 +431,9 @@ def load_problem_text(text: str, path_hint: str | Path) -> Problem:
     chain_names = tuple(gait.feet) if gait is not None else tuple(task.name for task in tasks)
     constraints = _parse_constraints(root.table("constraints"), design, chain_names)
     _check_initial_q_within_limits(task_tables, tasks, design, constraints)
+    if constraints.allowable_stress is not None and robot.design_rule.kind != "tube":
+        root.table("constraints").fail("allowable_stress", f'needs robot.design_rule.kind = "tube" (the strength rows '
+                                                           f'bound the tubes\' bending stress), got "{robot.design_rule.kind}"')
     problem = Problem(
         name=name,
         description=description,
@@ -728,6 +732,12 @@ def _parse_model_inertia_rule(t: _Table, source: str, design: Design) -> DesignR
 def _parse_point_mass_rod_rule(t: _Table, source: str, design: Design) -> DesignRuleSpec:
     t.check_keys(("kind", "linear_density", "point_masses"), " of a point_mass_rod design rule")
     density = t.number("linear_density", ge=0.0)
+    masses = _parse_point_masses(t, design)
+    return DesignRuleSpec("point_mass_rod", density, types.MappingProxyType(masses))
+
+
+def _parse_point_masses(t: _Table, design: Design) -> dict[str, float]:
+    """``point_masses``: frame -> mass [kg] >= 0 at its origin (not the base frame)."""
     masses_table = t.table("point_masses")
     masses = {}
     for frame in masses_table.data:
@@ -736,11 +746,79 @@ def _parse_point_mass_rod_rule(t: _Table, source: str, design: Design) -> Design
         if frame == design.base_name:
             masses_table.fail(frame, ": the base frame cannot carry a point mass (use [robot.trunk])")
         masses[frame] = masses_table.number(frame, ge=0.0)
-    return DesignRuleSpec("point_mass_rod", density, types.MappingProxyType(masses))
+    return masses
+
+
+def _parse_section(t: _Table, radius: float | None, thickness: float | None) -> tuple[float, float]:
+    """``outer_radius`` > 0 and ``wall_thickness`` in (0, outer_radius) [m] (defaults: the given values)."""
+    ro = t.number("outer_radius", _MISSING if radius is None else radius, gt=0.0)
+    th = t.number("wall_thickness", _MISSING if thickness is None else thickness, gt=0.0)
+    if not th < ro:
+        t.fail("wall_thickness", f"must be < outer_radius ({ro!r} m), got {th!r} (the inner radius r_o - t must be > 0)")
+    return ro, th
+
+
+def _parse_tube_bounds(t: _Table, key: str, value: float) -> tuple[float, float] | None:
+    """``<quantity>_bounds = [lower, upper]`` [m] with 0 < lower <= value <= upper, or None (fixed)."""
+    if key not in t:
+        return None
+    lower, upper = t.vector(key, 2)
+    if not 0.0 < lower <= value <= upper:
+        t.fail(key, f"must be [lower, upper] with 0 < lower <= {value!r} (the value) <= upper [m], "
+                    f"got [{lower!r}, {upper!r}]")
+    return lower, upper
+
+
+def _parse_tube_group(t: _Table, design: Design, radius: float, thickness: float, taken: dict) -> TubeGroup:
+    t.check_keys(("name", "links", "outer_radius", "wall_thickness", "outer_radius_bounds", "wall_thickness_bounds"),
+                 " of a [[robot.design_rule.tubes]] entry")
+    name = t.string("name")
+    links = t.strings("links")
+    if not links:
+        t.fail("links", "must name at least one link (its child frame)")
+    for k, frame in enumerate(links):
+        if frame not in design:
+            t.fail(f"links[{k}]", f": frame '{frame}' does not exist (frames: {list(design.names)})")
+        parent = design[frame].parent
+        if parent is None or design[parent].kind != "joint":
+            t.fail(f"links[{k}]", f": frame '{frame}' does not hang directly on a joint (a tube runs from a joint to "
+                                  "one of its child frames)")
+        if frame in taken:
+            t.fail(f"links[{k}]", f": link '{frame}' is already in tube group '{taken[frame]}'")
+        taken[frame] = name
+    ro, th = _parse_section(t, radius, thickness)
+    ro_bounds = _parse_tube_bounds(t, "outer_radius_bounds", ro)
+    th_bounds = _parse_tube_bounds(t, "wall_thickness_bounds", th)
+    if ro_bounds is not None or th_bounds is not None:
+        smallest = ro_bounds[0] if ro_bounds else ro
+        largest = th_bounds[1] if th_bounds else th
+        if not largest < smallest:
+            t.fail("wall_thickness_bounds" if th_bounds else "outer_radius_bounds",
+                   f": the largest wall thickness {largest!r} m must be < the smallest outer radius {smallest!r} m "
+                   "(an inner radius > 0 everywhere inside the bounds)")
+    return TubeGroup(name, tuple(links), ro, th, ro_bounds, th_bounds)
+
+
+def _parse_tube_rule(t: _Table, source: str, design: Design) -> DesignRuleSpec:
+    t.check_keys(("kind", "density", "outer_radius", "wall_thickness", "point_masses", "tubes"),
+                 " of a tube design rule")
+    density = t.number("density", gt=0.0)
+    ro, th = _parse_section(t, None, None)
+    masses = _parse_point_masses(t, design)
+    groups: list[TubeGroup] = []
+    taken: dict[str, str] = {}
+    for entry in t.tables("tubes"):
+        group = _parse_tube_group(entry, design, ro, th, taken)
+        if any(g.name == group.name for g in groups):
+            entry.fail("name", f"'{group.name}' is used by another tube group (names must be unique)")
+        groups.append(group)
+    return DesignRuleSpec("tube", point_masses=types.MappingProxyType(masses), density=density, outer_radius=ro,
+                          wall_thickness=th, tubes=tuple(groups))
 
 
 _DESIGN_RULE_PARSERS: Mapping[str, Callable[[_Table, str, Design], DesignRuleSpec]] = types.MappingProxyType({
     "point_mass_rod": _parse_point_mass_rod_rule,
+    "tube": _parse_tube_rule,
     "model_inertia": _parse_model_inertia_rule,
 })
 """One parser per :data:`~codesign_nlp.problem.spec.DESIGN_RULE_KINDS` (the kinds the statement can build)."""
@@ -1115,7 +1193,8 @@ def _check_objective_actuators(t: _Table, objective: ObjectiveSpec, actuators: S
 
 
 def _parse_constraints(t: _Table, design: Design, chain_names: Sequence[str]) -> ConstraintsSpec:
-    t.check_keys(("joint_limits", "friction_coefficient", "singularity", "peak_torque", "motor_speed"),
+    t.check_keys(("joint_limits", "friction_coefficient", "singularity", "peak_torque", "motor_speed",
+                  "allowable_stress"),
                  " of [constraints] (design bounds come from [[design_variables]])")
     mu = t.number("friction_coefficient", DEFAULT_FRICTION_COEFFICIENT, gt=0.0)
     limits_table = t.table("joint_limits")
@@ -1130,7 +1209,7 @@ def _parse_constraints(t: _Table, design: Design, chain_names: Sequence[str]) ->
     singularity = _parse_singularity(t.table("singularity"), chain_names) if "singularity" in t else None
     return ConstraintsSpec(
         types.MappingProxyType(limits), mu, singularity, t.boolean("peak_torque", True),
-        t.boolean("motor_speed", True),
+        t.boolean("motor_speed", True), t.number("allowable_stress", None, gt=0.0),
     )
 
 

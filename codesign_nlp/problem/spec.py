@@ -36,6 +36,7 @@ from codesign_nlp.model.actuators import Actuator, ActuatorSet
 from codesign_nlp.model.bspline import ClampedBSpline
 from codesign_nlp.model.design import Design, Frame, design_from_pinocchio_model
 from codesign_nlp.model.design_rules import DesignRule, ModelInertiaRule, PointMassRodRule
+from codesign_nlp.model.tube import TubeGroup, TubeRule
 from codesign_nlp.model.design_variables import (
     AXES,
     DesignParametrization,
@@ -181,14 +182,22 @@ class DesignRuleSpec:
 
     Attributes:
         kind: One of :data:`DESIGN_RULE_KINDS`: ``"point_mass_rod"`` (thesis
-            A.2) or ``"model_inertia"``.
+            A.2), ``"tube"`` (:mod:`codesign_nlp.model.tube`) or
+            ``"model_inertia"``.
         linear_density: Rod density [kg/m] (point_mass_rod only, else None).
-        point_masses: frame -> point mass at its origin [kg] (point_mass_rod).
+        point_masses: frame -> point mass at its origin [kg] (point_mass_rod, tube).
+        density: Material density [kg/m^3] (tube).
+        outer_radius, wall_thickness: Section of the links in no tube group [m] (tube).
+        tubes: The tube groups (tube).
     """
 
     kind: str
     linear_density: float | None = None
     point_masses: Mapping[str, float] = field(default_factory=_empty_mapping)
+    density: float | None = None
+    outer_radius: float | None = None
+    wall_thickness: float | None = None
+    tubes: tuple[TubeGroup, ...] = ()
 
     def build(self, joint_inertias: Mapping[str, pin.Inertia], base_inertia: pin.Inertia | None) -> DesignRule:
         """The :class:`~codesign_nlp.model.design_rules.DesignRule` of this kind.
@@ -208,6 +217,13 @@ def _point_mass_rod_rule(
     return PointMassRodRule(dict(spec.point_masses), float(spec.linear_density), base_inertia=base_inertia)
 
 
+def _tube_rule(
+    spec: DesignRuleSpec, joint_inertias: Mapping[str, pin.Inertia], base_inertia: pin.Inertia | None
+) -> TubeRule:
+    return TubeRule(dict(spec.point_masses), float(spec.density), float(spec.outer_radius),
+                    float(spec.wall_thickness), spec.tubes, base_inertia=base_inertia)
+
+
 def _model_inertia_rule(
     spec: DesignRuleSpec, joint_inertias: Mapping[str, pin.Inertia], base_inertia: pin.Inertia | None
 ) -> ModelInertiaRule:
@@ -216,6 +232,7 @@ def _model_inertia_rule(
 
 _DESIGN_RULE_BUILDERS: Mapping[str, Callable[..., DesignRule]] = types.MappingProxyType({
     "point_mass_rod": _point_mass_rod_rule,
+    "tube": _tube_rule,
     "model_inertia": _model_inertia_rule,
 })
 DESIGN_RULE_KINDS = tuple(_DESIGN_RULE_BUILDERS)
@@ -738,6 +755,9 @@ class ConstraintsSpec:
             catalogue motor at every effort point (joints with an actuator).
         motor_speed: Impose ``|N_j dq_j| <= no_load_speed`` of the joint's
             catalogue motor at every effort point (joints with an actuator).
+        allowable_stress: sigma_allow [Pa] of the strength rows ``|sigma| <=
+            sigma_allow`` of every tube at every effort point
+            (:mod:`codesign_nlp.nlp.strength`; tube rule only), or None.
     """
 
     joint_limits: Mapping[str, tuple[float, float]] = field(default_factory=_empty_mapping)
@@ -745,6 +765,7 @@ class ConstraintsSpec:
     singularity: SingularitySpec | None = None
     peak_torque: bool = True
     motor_speed: bool = True
+    allowable_stress: float | None = None
 
 
 @dataclass(frozen=True)

@@ -48,6 +48,7 @@ from codesign_nlp.io import fsync_directory, json_text, npz_bytes, write_bytes_d
 from codesign_nlp.model.actuators import ActuatorSet
 from codesign_nlp.model.design import Design
 from codesign_nlp.model.design_rules import DesignRule
+from codesign_nlp.model.tube import TubeRule
 from codesign_nlp.problem.load import Problem, load_problem, load_problem_text, read_problem_text
 from codesign_nlp.solvers.settings import SolverSettings
 from codesign_nlp.version import __version__
@@ -160,6 +161,8 @@ def result_record(problem, nlp, result, x_initial: np.ndarray, settings: SolverS
         record["leg_lengths_initial_m"] = leg_lengths(nlp, x_initial)
         record["leg_lengths_m"] = leg_lengths(nlp, x) if finite else None
     record.update(nlp.metrics(x) if finite else dict.fromkeys(nlp.metric_names))
+    if isinstance(nlp.rule, TubeRule):  # the tubes of the initial design as well (sections, masses, stress)
+        record.update({f"{key}_initial": value for key, value in nlp.tube_metrics(x_initial).items()})
     if discretisation is not None:
         record["discretisation"] = discretisation
     return _finite_or_none(record)
@@ -387,7 +390,7 @@ class LoadedResult:
         problem: The problem it was solved for.
         designs: ``"initial"`` and ``"optimised"`` designs (problem design
             with the saved frame placements).
-        rule: The problem's design rule.
+        rule: The problem's design rule (at the initial values of its own variables; see :meth:`design_rule`).
         warnings: Non-fatal findings (e.g. the problem file changed since).
     """
 
@@ -398,6 +401,13 @@ class LoadedResult:
     designs: dict[str, Design] = field(repr=False)
     rule: DesignRule = field(repr=False)
     warnings: tuple[str, ...] = ()
+
+    def design_rule(self, label: str) -> DesignRule:
+        """The design rule of one design: :attr:`rule` with its own variables (tube sections) at that design's
+        values in x (the rule itself for rules without variables)."""
+        n_frames = len(self.problem.build_parametrization(self.problem.build_design()).names)
+        x = self.array("x" if label == "optimised" else "x_initial")
+        return self.rule.with_parameters(x[n_frames : n_frames + len(self.rule.parameter_names)])
 
     @property
     def result_file(self) -> Path:
@@ -451,7 +461,8 @@ class LoadedResult:
     def actuator_set(self) -> ActuatorSet:
         """The problem's actuators, the gear-ratio block after the frame design variables (as in the NLP)."""
         design = self.problem.build_design()
-        return self.problem.build_actuators(len(self.problem.build_parametrization(design).names), design)
+        offset = len(self.problem.build_parametrization(design).names) + len(self.problem.build_design_rule().parameter_names)
+        return self.problem.build_actuators(offset, design)
 
     def joint_gear_ratios(self, label: str) -> dict[str, float]:
         """Joint -> gear ratio N of one design [-] (joints with a motor; empty without ``[[actuators]]``)."""

@@ -133,7 +133,7 @@ class FiniteDifferenceJacobian(_CachedProvider):
     def _models(self, x: np.ndarray) -> list:
         """Per task, a (model, data) of its chain on the design of x (rebuilt)."""
         design = self.nlp.design(x)
-        phi = self.nlp.rule.link_inertias(design)
+        phi = self.nlp.rule_at(x).link_inertias(design)
         out = []
         for task in self.nlp.tasks:
             model = chain_model(design, phi[list(task.joint_indices)], task.chain)
@@ -361,6 +361,9 @@ class AutomaticDifferentiationJacobian(_CachedProvider):
         if nlp.has_actuators:
             raise SolverError("automatic differentiation (ipopt-ad) does not model [[actuators]] (armature, gear "
                               "ratios, Joule rows): use the analytic solver (ipopt) or ipopt-fd")
+        if nlp.n_rule_design or nlp.strength is not None:
+            raise SolverError("automatic differentiation (ipopt-ad) does not model the tube design rule's section "
+                              "variables or strength rows: use the analytic solver (ipopt) or ipopt-fd")
         super().__init__(nlp)
         start = time.perf_counter()
         x, r = residual_expression(nlp)

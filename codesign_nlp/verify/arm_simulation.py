@@ -354,7 +354,7 @@ def simulate_result_task(loaded: LoadedResult, task: TaskSpec, label: str, optio
     try:
         plan = task_plan_from_result(loaded, task, label)
         return simulate_task(
-            design, loaded.rule.joint_inertias(design), loaded.problem.gravity, plan, options.settings,
+            design, loaded.design_rule(label).joint_inertias(design), loaded.problem.gravity, plan, options.settings,
             options.controller, min_trunk_height=options.thresholds.min_trunk_height,
             armature=loaded.armature(label),
         )

@@ -327,10 +327,11 @@ def simulate_result_design(
             and design).
     """
     design = loaded.designs[label]
+    rule = loaded.design_rule(label)
     try:
         plan = legged_plan_from_result(loaded, label)
         simulation = simulate_legged_plan(
-            design, loaded.rule.joint_inertias(design), loaded.rule.base_body_inertia(design), loaded.problem.gravity,
+            design, rule.joint_inertias(design), rule.base_body_inertia(design), loaded.problem.gravity,
             plan, options.settings, options.controller, options.thresholds,
             foot_radius=options.foot_radius, duration=options.duration, armature=loaded.armature(label),
         )
