@@ -22,6 +22,7 @@ from codesign_nlp.exceptions import ProblemFileError, SolverError, UnreachableTa
 from codesign_nlp.model.bspline import ClampedBSpline
 from codesign_nlp.model.design import Design
 from codesign_nlp.model.design_rules import ModelInertiaRule, PointMassRodRule
+from codesign_nlp.model.tube import TubeRule
 from codesign_nlp.model.design_variables import DesignVariable, FramePerturbation, FrameTranslation, LinkLength
 from codesign_nlp.nlp.options import TranscriptionOptions
 from codesign_nlp.problem import (
@@ -559,8 +560,12 @@ def test_every_design_variable_kind_loads(tmp_path, kind):
 @pytest.mark.parametrize("kind", DESIGN_RULE_KINDS)
 def test_every_design_rule_kind_loads(tmp_path, kind):
     """Each design-rule kind the statement can build is read by the loader."""
-    assert list(DESIGN_RULE_KINDS) == ["point_mass_rod", "model_inertia"]
+    assert list(DESIGN_RULE_KINDS) == ["point_mass_rod", "tube", "model_inertia"]
     text = MINIMAL
+    if kind == "tube":
+        text = MINIMAL.replace('kind = "point_mass_rod"\nlinear_density = 0.1\n',
+                               'kind = "tube"\ndensity = 2700.0\nouter_radius = 0.01\nwall_thickness = 0.001\n')
+        assert 'kind = "tube"' in text
     if kind == "model_inertia":
         (tmp_path / "two_r.urdf").write_text(URDF_2R)
         start, end = MINIMAL.index("[robot]"), MINIMAL.index("[[design_variables]]")
@@ -569,7 +574,7 @@ def test_every_design_rule_kind_loads(tmp_path, kind):
     problem = load_problem(_write(tmp_path, text))
     assert problem.robot.design_rule.kind == kind
     rule = problem.build_design_rule()
-    assert isinstance(rule, {"point_mass_rod": PointMassRodRule, "model_inertia": ModelInertiaRule}[kind])
+    assert isinstance(rule, {"point_mass_rod": PointMassRodRule, "tube": TubeRule, "model_inertia": ModelInertiaRule}[kind])
 
 
 # --------------------------------------------------------- design variables

@@ -104,6 +104,9 @@ def test_tube_parameter_derivative_matches_finite_differences(ur5):
     s, ds = rule.bending_factors(design)
     fd_s = central_difference(lambda p: rule.with_parameters(p).bending_factors(design)[0], p0, 1e-8)
     np.testing.assert_allclose(ds, fd_s, rtol=1e-5, atol=1e-6 * np.abs(fd_s).max())
+    H = rule.bending_factor_hessians(design)
+    fd_h = central_difference(lambda p: rule.with_parameters(p).bending_factors(design)[1], p0, 1e-8)
+    np.testing.assert_allclose(H.reshape(-1, p0.size), fd_h, rtol=1e-5, atol=1e-6 * np.abs(fd_h).max())
     links = rule.links(design)
     ro, ri = links[0].outer_radius, links[0].inner_radius
     assert s[0] == pytest.approx(ro / (np.pi / 4 * (ro**4 - ri**4)))
@@ -348,3 +351,40 @@ def test_shipped_tube_problem_declares_eight_section_variables_and_the_stress_li
     assert problem.constraints.allowable_stress == 92.0e6
     lower, upper = rule.parameter_bounds
     assert np.all(lower < rule.parameter_values) and np.all(rule.parameter_values <= upper)
+
+
+def test_strength_curvature_is_the_section_part_of_the_rows_hessian(tube_arm):
+    """The strength curvature equals the Hessian of lam^T g minus that of sum lam_r s_r(p0) tau_r / sigma (the
+    torques' own curvature, left out), both by central differences of analytic gradients."""
+    nlp, x = tube_arm
+    st = nlp.strength
+    lam = np.random.default_rng(2).normal(size=st.n_rows)
+    rows = slice(nlp.constraint_lower.size - st.n_rows, None)
+    design0 = nlp.design(x)
+    s0 = nlp.rule_at(x).bending_factors(design0)[0][st.row_links]
+
+    def gradients(y):
+        e = nlp.evaluate(y)
+        J = nlp.constraint_jacobian(y)[rows].toarray()
+        rule, design = nlp.rule_at(y), nlp.design(y)
+        s, ds = rule.bending_factors(design)
+        s_r = s[st.row_links]
+        a = np.zeros((st.n_rows, y.size))
+        a[:, nlp.n_frame_design : nlp.n_frame_design + nlp.n_rule_design] = ds[st.row_links]
+        frozen = (s0 / s_r)[:, None] * (J - (e.strength / s_r)[:, None] * a)  # s_r0 dtau_r/dx / sigma
+        return np.concatenate([lam @ J, lam @ frozen])
+
+    fd = central_difference(gradients, x, step=1e-7)
+    n = x.size
+    expected = fd[:n] - fd[n:]
+    expected = 0.5 * (expected + expected.T)
+    values = nlp.strength_hessian_values(x, lam)
+    keys = st.curvature_keys
+    H = np.zeros((n, n))
+    H[keys % n, keys // n] = values
+    upper = np.triu(expected)
+    assert np.abs(values).max() > 1e-3 * np.abs(upper).max() > 0.0
+    assert np.abs(np.triu(H) - upper).max() <= 1e-5 * np.abs(upper).max()
+    outside = np.ones((n, n), dtype=bool)
+    outside[keys % n, keys // n] = False
+    assert np.abs(np.triu(expected)[outside]).max() <= 1e-5 * np.abs(upper).max()

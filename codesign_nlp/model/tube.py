@@ -159,6 +159,22 @@ class TubeLink:
         I_r, I_t = np.pi * (ro**3 - ri**3), np.pi * ri**3
         return ro / I, 1.0 / I - ro * I_r / I**2, -ro * I_t / I**2
 
+    def bending_factor_hessian(self) -> np.ndarray:
+        """(2, 2) second derivatives of ``s = r_o / I_area`` in ``(r_o, t)`` [m^-5].
+
+        With ``I_r = pi (r_o^3 - r_i^3)``, ``I_t = pi r_i^3``, ``I_rr = 3 pi (r_o^2 - r_i^2)``, ``I_rt = 3 pi
+        r_i^2``, ``I_tt = -3 pi r_i^2``: ``s_rr = -2 I_r/I^2 + 2 r_o I_r^2/I^3 - r_o I_rr/I^2``, ``s_rt = -I_t/I^2 -
+        r_o I_rt/I^2 + 2 r_o I_r I_t/I^3``, ``s_tt = -r_o I_tt/I^2 + 2 r_o I_t^2/I^3``.
+        """
+        ro, ri = self.outer_radius, self.inner_radius
+        I = 0.25 * np.pi * (ro**4 - ri**4)
+        I_r, I_t = np.pi * (ro**3 - ri**3), np.pi * ri**3
+        I_rr, I_rt, I_tt = 3.0 * np.pi * (ro**2 - ri**2), 3.0 * np.pi * ri**2, -3.0 * np.pi * ri**2
+        s_rr = -2.0 * I_r / I**2 + 2.0 * ro * I_r**2 / I**3 - ro * I_rr / I**2
+        s_rt = -I_t / I**2 - ro * I_rt / I**2 + 2.0 * ro * I_r * I_t / I**3
+        s_tt = -ro * I_tt / I**2 + 2.0 * ro * I_t**2 / I**3
+        return np.array([[s_rr, s_rt], [s_rt, s_tt]])
+
 
 def _section_parameters(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """phi_section (10,) of ``C = L 1 - d d^T / L`` (mass and first moment zero)."""
@@ -370,6 +386,18 @@ class TubeRule(DesignRule):
         return self.masses.base_inertia_derivative(design)
 
     # ------------------------------------------------------ strength
+    def bending_factor_hessians(self, design: Design) -> np.ndarray:
+        """(n_links, n_parameters, n_parameters) second derivatives of every tube's ``s`` in the rule's variables."""
+        links = self.links(design)
+        out = np.zeros((len(links), len(self._names), len(self._names)))
+        for l, link in enumerate(links):
+            H = link.bending_factor_hessian()
+            for a in range(2):
+                for b in range(2):
+                    if link.variables[a] >= 0 and link.variables[b] >= 0:
+                        out[l, link.variables[a], link.variables[b]] += H[a, b]
+        return out
+
     def bending_factors(self, design: Design) -> tuple[np.ndarray, np.ndarray]:
         """``s = r_o / I_area`` per link of :meth:`links` (n_links,) [m^-3] and ds/dp (n_links, n_parameters)."""
         links = self.links(design)

@@ -269,7 +269,7 @@ class CodesignNLP:
             if not isinstance(self.rule, TubeRule):
                 raise TranscriptionError("constraints.allowable_stress needs the tube design rule")
             self.strength = StrengthRows(self.rule, self.design0, problem.constraints.allowable_stress, self.tasks,
-                                         self._effort_windows, self.n_design, self.n_variables)
+                                         self._effort_windows, self.n_design, self.n_variables, self.n_frame_design)
         self.trunk_equations = [
             TrunkEquation(s, [self.tasks[k] for k in s.chains], self.n_frame_design + self.n_rule_design,
                           self.n_variables,
@@ -1198,7 +1198,9 @@ class CodesignNLP:
                 for trunk in self.trunk_equations
             ]
         trunk_keys = [curvature.keys for curvature in self._trunk_curvatures]
-        keys = np.unique(np.concatenate([kinematic, diagonal] + trunk_keys))
+        strength = self.strength.curvature_keys if self.strength is not None else np.zeros(0, np.int64)
+        keys = np.unique(np.concatenate([kinematic, diagonal, strength] + trunk_keys))
+        self._strength_targets = np.searchsorted(keys, strength)
         self._kinematic_targets = np.searchsorted(keys, kinematic)
         self._trunk_targets = [np.searchsorted(keys, k) for k in trunk_keys]
         self._constraint_hessian_keys = keys
@@ -1228,6 +1230,16 @@ class CodesignNLP:
             self.hessian_evaluations += 1
         return values
 
+    def strength_hessian_values(self, x: np.ndarray, lam_s: np.ndarray) -> np.ndarray:
+        """Values at ``strength.curvature_keys`` of the section part of ``d2/dx2 lam_s^T g_strength``
+        (:meth:`codesign_nlp.nlp.strength.StrengthRows.hessian`; added whatever ``constraint_curvature``)."""
+        x = self.check_shape(x)
+        e = self.evaluate(x)
+        design, rule = self.design(x), self.rule_at(x)
+        factors, d_factors = rule.bending_factors(design)
+        return self.strength.hessian(e.strength, e.strength_jacobian, factors, d_factors,
+                                     rule.bending_factor_hessians(design), np.asarray(lam_s, dtype=float))
+
     def constraint_hessian_values(self, x: np.ndarray, lam: np.ndarray) -> np.ndarray:
         """Values (:attr:`constraint_hessian_sparsity`) of the upper triangle of the chosen constraint curvature.
 
@@ -1235,11 +1247,14 @@ class CodesignNLP:
         g_kin`` (``"kinematic"``, or its per-sample positive part with
         ``"kinematic-convex"``), or that plus the trunk equations' exact
         Hessian (``"full"``, :class:`~codesign_nlp.nlp.trunk_curvature.TrunkCurvature`); plus :attr:`design_damping`
-        on the design diagonal.
+        on the design diagonal and, whatever the option, the strength rows' curvature in the tube sections
+        (:meth:`strength_hessian_values`).
         """
         lam = np.asarray(lam, dtype=float).ravel()
         values = np.zeros(self._constraint_hessian_keys.size)
         values[self._design_diagonal_targets] = self.design_damping
+        if self._strength_targets.size:
+            values[self._strength_targets] += self.strength_hessian_values(x, lam[lam.size - self.strength.n_rows :])
         if self.constraint_curvature == "none":
             return values
         values[self._kinematic_targets] += self.kinematic_hessian_values(

@@ -26,6 +26,17 @@ ratios)::
 
     dg/d(.)  = s_l / sigma_allow  dtau_qj/d(.),
     dg/dp_k += tau_qj / sigma_allow  ds_l/dp_k   (the tube's r_o, t).
+
+Curvature (:meth:`StrengthRows.hessian`): with multipliers ``lam``, the part
+of ``d2/dx2 lam^T g`` that comes from the section factor::
+
+    sum_r lam_r [ tau_r / sigma_allow  d2s_l/dp2  +  (a_r g_r^T + g_r a_r^T) ],
+    a_r = ds_l/dp (at the columns of p),   g_r = dtau_qj/dx / sigma_allow,
+
+the torques' own second derivatives left out (as Gauss-Newton leaves out the
+objective's). The rows bind where a tube is as thin as the stress allows,
+and their curvature in ``p`` (``s ~ 1 / (r_o^2 t)``) is what Newton steps in
+the sections need: without it Ipopt creeps along the stress boundary.
 """
 
 from __future__ import annotations
@@ -34,6 +45,7 @@ from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
+import scipy.sparse as sp
 
 from codesign_nlp.model.design import Design
 from codesign_nlp.model.tube import TubeRule
@@ -87,8 +99,10 @@ class StrengthRows:
 
     def __init__(self, rule: TubeRule, design0: Design, allowable_stress: float,
                  tasks: Sequence[ChainTranscription], windows: Sequence[tuple[np.ndarray, int]], n_design: int,
-                 n_variables: int):
+                 n_variables: int, rule_offset: int = 0):
         self.allowable_stress = float(allowable_stress)
+        self.rule_offset = int(rule_offset)
+        self.n_variables = int(n_variables)
         self.tasks = list(tasks)
         links = rule.links(design0)
         self.link_labels = tuple(f"{link.joint}->{link.child}" for link in links)
@@ -121,6 +135,63 @@ class StrengthRows:
         self.pattern = pattern
         self.lower = -np.ones(n_rows)
         self.upper = np.ones(n_rows)
+        self.row_links = np.concatenate(
+            [np.tile(held, t.n_effort_points) for t, held in zip(self.tasks, self.chain_links)] or [np.zeros(0, int)]
+        ).astype(np.int64)
+        self._build_curvature_pattern(links)
+
+    def _build_curvature_pattern(self, links) -> None:
+        """The upper-triangle keys ``col * n + row`` of :meth:`hessian` (none without section variables)."""
+        n = self.n_variables
+        n_p = 1 + max([max(link.variables) for link in links], default=-1)
+        self.n_parameters = n_p
+        self.curvature_keys = np.zeros(0, dtype=np.int64)
+        if n_p == 0 or self.n_rows == 0:
+            return
+        link_columns = np.zeros((len(links), n_p), dtype=bool)
+        for l, link in enumerate(links):
+            link_columns[l, [v for v in link.variables if v >= 0]] = True
+        A = sp.csr_matrix(link_columns[self.row_links].astype(float))  # (rows, n_p): where a_r can be nonzero
+        A = sp.hstack([sp.csr_matrix((self.n_rows, self.rule_offset)), A,
+                       sp.csr_matrix((self.n_rows, n - self.rule_offset - n_p))]).tocsr()
+        P = sp.csc_matrix((np.ones(self.pattern.nnz), self.pattern.indices, self.pattern.indptr),
+                          shape=self.pattern.shape)
+        block = sp.csr_matrix(np.ones((n_p, n_p)))
+        pp = sp.block_diag([sp.csr_matrix((self.rule_offset, self.rule_offset)), block,
+                            sp.csr_matrix((n - self.rule_offset - n_p, n - self.rule_offset - n_p))])
+        structure = (abs(A.T) @ abs(P)).tocoo()
+        full = (sp.csr_matrix((np.ones(structure.nnz), (structure.row, structure.col)), shape=(n, n))
+                + sp.csr_matrix((np.ones(structure.nnz), (structure.col, structure.row)), shape=(n, n)) + pp).tocoo()
+        upper = full.row <= full.col
+        self.curvature_keys = np.unique(full.col[upper].astype(np.int64) * n + full.row[upper])
+        self._A_pattern = A
+
+    def hessian(self, ratios: np.ndarray, jacobian: sp.csc_matrix, factors: np.ndarray, d_factors: np.ndarray,
+                h_factors: np.ndarray, lam: np.ndarray) -> np.ndarray:
+        """Values at :attr:`curvature_keys` of the section part of ``d2/dx2 lam^T g`` (module docstring).
+
+        Args:
+            ratios: (n_rows,) the rows g = s tau / sigma_allow.
+            jacobian: Their Jacobian (n_rows, n).
+            factors, d_factors, h_factors: ``s``, ``ds/dp``, ``d2s/dp2`` of every tube.
+            lam: (n_rows,) multipliers.
+        """
+        if self.curvature_keys.size == 0:
+            return np.zeros(0)
+        n, n_p, o = self.n_variables, self.n_parameters, self.rule_offset
+        s_r = factors[self.row_links]  # (rows,)
+        tau_r = ratios / s_r  # tau / sigma
+        a = d_factors[self.row_links]  # (rows, n_p)
+        A = sp.hstack([sp.csr_matrix((self.n_rows, o)), sp.csr_matrix(a),
+                       sp.csr_matrix((self.n_rows, n - o - n_p))]).tocsr()
+        G = sp.diags(1.0 / s_r) @ jacobian - sp.diags(tau_r / s_r) @ A  # dtau/dx / sigma per row
+        C = (A.T @ sp.diags(lam) @ G).tocsr()
+        pp = np.einsum("r,rab->ab", lam * tau_r, h_factors[self.row_links])
+        H = (C + C.T).tolil()
+        H[o : o + n_p, o : o + n_p] = H[o : o + n_p, o : o + n_p].toarray() + pp
+        H = H.tocsr()
+        rows, cols = self.curvature_keys % n, self.curvature_keys // n
+        return np.asarray(H[rows, cols]).ravel()
 
     @property
     def n_rows(self) -> int:
