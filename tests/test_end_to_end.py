@@ -62,3 +62,18 @@ def test_go1_legs_solve_with_the_forces_ramped_at_the_transitions(tmp_path):
         lift_off_or_touchdown[[0, -1]] = False
         assert np.all(forces[lift_off_or_touchdown] == 0.0)
         assert np.abs(np.diff(forces[:, 2])).max() <= weight * dt / ramp + 1e-6
+
+
+@pytest.mark.slow
+def test_laikago_tube_legs_converge_on_the_stress_limit(tmp_path):
+    """laikago_tube_legs converges with every tube's bending stress within the limit, and some tube sized by it."""
+    path = PROBLEMS / "laikago_tube_legs.toml"
+    out = tmp_path / "tube"
+    assert main(["solve", str(path), "--out", str(out), "--no-plots", "-q"]) == 0
+    record = json.loads((out / "result.json").read_text())
+    assert record["status"] == "Solve_Succeeded"
+    assert record["effort_final"] < record["effort_initial"]
+    assert record["stress_ratio_max_initial"] < 1.0
+    assert 1.0 - 1e-4 < record["stress_ratio_max"] <= 1.0 + 1e-6
+    radii = [section[0] for section in record["tube_sections_m"].values()]
+    assert min(radii) < 0.010 - 1e-4  # a radius inside its bounds, held by the stress limit

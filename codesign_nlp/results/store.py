@@ -405,6 +405,8 @@ class LoadedResult:
     def design_rule(self, label: str) -> DesignRule:
         """The design rule of one design: :attr:`rule` with its own variables (tube sections) at that design's
         values in x (the rule itself for rules without variables)."""
+        if not self.rule.parameter_names:
+            return self.rule
         n_frames = len(self.problem.build_parametrization(self.problem.build_design()).names)
         x = self.array("x" if label == "optimised" else "x_initial")
         return self.rule.with_parameters(x[n_frames : n_frames + len(self.rule.parameter_names)])
