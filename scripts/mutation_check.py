@@ -285,7 +285,7 @@ MUTATIONS: tuple[Mutation, ...] = (
         "g[block] += K[s].T @ tau0[k][j]", "g[block] -= K[s].T @ tau0[k][j]", T_ROBOT,
     ),
     Mutation(
-        "trunk.curvature-velocity-lift", "codesign_nlp/nlp/trunk_curvature.py",
+        "trunk.curvature-velocity-lift", "codesign_nlp/nlp/chain_curvature.py",
         "L[:, m + d * n + i, m + s * n + i] = basis[d][:, s]", "L[:, m + d * n + i, m + s * n + i] = basis[0][:, s]",
         ("tests/test_trunk_curvature.py",),
     ),
