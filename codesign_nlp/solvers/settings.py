@@ -101,10 +101,14 @@ class SolverSettings:
             matrix (Ipopt ``mumps_pivot_order``, a key of
             :data:`MUMPS_ORDERINGS`): ``"amd"`` (default) or ``"auto"``
             (Ipopt's default, MUMPS's choice: METIS on these problems),
-            ``"metis"``, ``"qamd"``, ``"amf"``, ``"pord"``. Measured (README):
-            AMD factors the legged problems' KKT matrices in ~40 % less time
-            than METIS, with the same iterates on the thesis files. Ignored
-            with SPRAL.
+            ``"metis"``, ``"qamd"``, ``"amf"``, ``"pord"``. Measured (Ipopt's
+            ``print_timing_statistics``, CPU of its linear solves):
+            laikago_quasistatic_legs.toml 0.57 s against 0.93 s with
+            ``"auto"``, laikago_quasistatic_free.toml 13.1 s in 282 iterations
+            against 20.8-22.0 s in 270 (QAMD 15.0 s in 271); the same iteration
+            counts and efforts on the other shipped files but
+            ur5_se3_path.toml (49 -> 51 iterations) and
+            panda_pose_circle.toml (191 -> 190). Ignored with SPRAL.
 
     Raises:
         SolverError: a value of the wrong type or out of range (message names
