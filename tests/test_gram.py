@@ -65,6 +65,22 @@ def test_pattern_is_the_structural_product():
     assert got == set(zip(structural.row.tolist(), structural.col.tolist()))
 
 
+def test_empty_rows_and_columns_are_handled():
+    """Rows and columns without nonzeros (and a J without any) give the same entries as SciPy."""
+    rng = np.random.default_rng(3)
+    J = sp.random(9, 7, density=0.4, format="csc", random_state=4)
+    J = sp.csc_matrix(sp.vstack([J[:4], sp.csc_matrix((2, 7)), J[4:]]))  # two empty rows in the middle
+    J = sp.csc_matrix(J @ sp.diags(np.arange(7) != 3).astype(float))  # an empty column
+    J.eliminate_zeros()
+    J.sort_indices()
+    J.data = rng.standard_normal(J.nnz)
+    product = UpperGram(J.indptr, J.indices, J.shape[0])
+    got = dict(zip(zip(product.rows.tolist(), product.cols.tolist()), product.values(J.data)))
+    assert got == _scipy_upper(J)
+    empty = UpperGram(np.zeros(4, dtype=np.int64), np.zeros(0, dtype=np.int64), 5)
+    assert empty.n_entries == 0 and empty.values(np.zeros(0)).size == 0
+
+
 def test_wrong_number_of_nonzeros_is_refused():
     """Values of another pattern's size raise ValueError naming both sizes."""
     J = _blocked_jacobian()

@@ -193,26 +193,25 @@ class BatchedSX:
             return
         input_offsets = np.cumsum([0] + self._sizes)
         output_offsets = np.cumsum([0] + [function.nnz_out(i) for i in range(function.n_out())])
-        # one CasADi call per instruction and field (the per-call cost dominates), then NumPy
-        arguments = [function.instruction_input(k) for k in range(n)]
-        results = [function.instruction_output(k) for k in range(n)]
-        op = np.array(operations, dtype=np.int64)
-        codes = np.zeros(max(KERNEL_OPERATIONS) + 1, dtype=np.int64)
-        codes[list(KERNEL_OPERATIONS)] = list(KERNEL_OPERATIONS.values())
-        self._code = codes[op]
-        self._a = np.array([a[0] if a else 0 for a in arguments], dtype=np.int64)
-        self._b = np.array([a[1] if len(a) > 1 else 0 for a in arguments], dtype=np.int64)
-        self._out = np.array([r[0] for r in results], dtype=np.int64)
-        is_input, is_output = op == ca.OP_INPUT, op == ca.OP_OUTPUT
-        # OP_INPUT: (input, nonzero) -> row of the stacked inputs; OP_OUTPUT: (output, nonzero) -> its row
-        self._a[is_input] = input_offsets[self._a[is_input]] + self._b[is_input]
-        self._b[is_input] = 0
-        output_nz = np.array([r[1] if len(r) > 1 else 0 for r in results], dtype=np.int64)
-        self._out[is_output] = output_offsets[self._out[is_output]] + output_nz[is_output]
-        self._b[is_output] = 0
+        self._code = np.array([KERNEL_OPERATIONS[op] for op in operations], dtype=np.int64)
+        self._a = np.zeros(n, dtype=np.int64)
+        self._b = np.zeros(n, dtype=np.int64)
+        self._out = np.zeros(n, dtype=np.int64)
         self._constant = np.zeros(n)
-        for k in np.flatnonzero(op == ca.OP_CONST):
-            self._constant[k] = function.instruction_constant(int(k))
+        for k, op in enumerate(operations):
+            arguments, results = function.instruction_input(k), function.instruction_output(k)
+            if op == ca.OP_INPUT:
+                self._a[k], self._out[k] = input_offsets[arguments[0]] + arguments[1], results[0]
+            elif op == ca.OP_OUTPUT:
+                self._a[k], self._out[k] = arguments[0], output_offsets[results[0]] + results[1]
+            else:
+                self._out[k] = results[0]
+                if len(arguments) > 0:
+                    self._a[k] = arguments[0]
+                if len(arguments) > 1:
+                    self._b[k] = arguments[1]
+                if op == ca.OP_CONST:
+                    self._constant[k] = function.instruction_constant(k)
         self._output_offsets = output_offsets
         self._work = np.zeros((function.sz_w(), self.n_points))
 

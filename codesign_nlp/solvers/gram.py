@@ -74,15 +74,24 @@ class UpperGram:
         columns = np.repeat(np.arange(n, dtype=np.int64), np.diff(indptr))
         by_row = np.lexsort((columns, indices))  # CSR order: rows, then ascending columns
         row_start = np.searchsorted(indices[by_row], np.arange(m + 1))
-        row_columns = [columns[by_row[row_start[r] : row_start[r + 1]]] for r in range(m)]
-        groups = [r for r in range(m) if r == 0 or not np.array_equal(row_columns[r], row_columns[r - 1])]
+        counts = np.diff(row_start)
+        # the rows' columns side by side (padded with -1): a group starts where a row differs from the previous
+        padded = np.full((m, int(counts.max(initial=0))), -1, dtype=np.int64)
+        padded[indices[by_row], np.arange(indices.size) - row_start[indices[by_row]]] = columns[by_row]
+        starts = np.ones(m, dtype=bool)
+        starts[1:] = np.any(padded[1:] != padded[:-1], axis=1)
+        groups = np.flatnonzero(starts).tolist()
         group_rows = np.array(groups + [m], dtype=np.int64)
+        triangles: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         pair_first, pair_second, pair_keys, pair_offsets = [], [], [], [0]
         for g in groups:
-            a, b = np.triu_indices(row_columns[g].size)
+            width = int(counts[g])
+            if width not in triangles:
+                triangles[width] = np.triu_indices(width)
+            a, b = triangles[width]
             pair_first.append(a)
             pair_second.append(b)
-            pair_keys.append(row_columns[g][b] * n + row_columns[g][a])
+            pair_keys.append(padded[g, b] * n + padded[g, a])
             pair_offsets.append(pair_offsets[-1] + a.size)
         keys = np.concatenate(pair_keys) if pair_keys else np.zeros(0, np.int64)
         unique, targets = np.unique(keys, return_inverse=True)
@@ -94,7 +103,7 @@ class UpperGram:
         self._first = np.concatenate(pair_first).astype(np.int32) if pair_first else np.zeros(0, np.int32)
         self._second = np.concatenate(pair_second).astype(np.int32) if pair_second else np.zeros(0, np.int32)
         self._targets = targets.astype(np.int32).ravel()
-        self._widths = np.array([row_columns[g].size for g in groups], dtype=np.int64)
+        self._widths = counts[groups].astype(np.int64) if groups else np.zeros(0, np.int64)
 
     @property
     def n_entries(self) -> int:
