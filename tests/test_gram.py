@@ -70,7 +70,7 @@ def test_empty_rows_and_columns_are_handled():
     rng = np.random.default_rng(3)
     J = sp.random(9, 7, density=0.4, format="csc", random_state=4)
     J = sp.csc_matrix(sp.vstack([J[:4], sp.csc_matrix((2, 7)), J[4:]]))  # two empty rows in the middle
-    J = sp.csc_matrix(J @ sp.diags(np.arange(7) != 3).astype(float))  # an empty column
+    J = sp.csc_matrix(J @ sp.diags((np.arange(7) != 3).astype(float)))  # an empty column
     J.eliminate_zeros()
     J.sort_indices()
     J.data = rng.standard_normal(J.nnz)
