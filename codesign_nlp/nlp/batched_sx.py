@@ -47,10 +47,10 @@ KERNEL_OPERATIONS = {
 
 
 def _jit(function):
-    """``numba.njit(cache=True)`` where numba exists, else the plain function (never called then)."""
+    """``numba.njit(cache=True, nogil=True)`` (other threads run meanwhile) where numba exists, else the plain function."""
     if numba is None:  # pragma: no cover
         return function
-    return numba.njit(cache=True, fastmath=False, error_model="numpy")(function)
+    return numba.njit(cache=True, nogil=True, fastmath=False, error_model="numpy")(function)
 
 
 @_jit

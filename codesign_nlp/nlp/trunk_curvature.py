@@ -25,6 +25,8 @@ differences of the analytic Jacobian it replaces.
 
 from __future__ import annotations
 
+import os
+from concurrent.futures import ThreadPoolExecutor
 from typing import Sequence
 
 import casadi as ca
@@ -53,6 +55,13 @@ def base_wrench_casadi(parametrization, design0, rule, chain: ChainTranscription
 class TrunkCurvature:
     """Exact upper-triangle Hessian of ``lam_h^T h`` for one trunk equation.
 
+    The chains' Hessians are evaluated side by side on a thread pool of one
+    thread a core (at most one a chain): the SX interpreter releases the GIL
+    (:class:`~codesign_nlp.nlp.batched_sx.BatchedSX`), and each chain has its
+    own work buffers. Measured on laikago_quasistatic_free.toml at load 0.6
+    on 2 cores: 24.5 ms a Hessian against 43.9 ms one chain after the other,
+    the same values to the last bit.
+
     Args:
         trunk: The :class:`~codesign_nlp.nlp.trunk.TrunkEquation`.
         parametrization, design0, rule: The NLP's design parametrization,
@@ -77,6 +86,8 @@ class TrunkCurvature:
             ChainCurvature(chain, "base_wrench", parametrization, design0, rule, n_design, n_variables, window)
             for chain, window in zip(trunk.chains, windows)
         ]
+        # the chains' Hessians run side by side (the SX interpreter releases the GIL): one thread a core
+        self._pool = ThreadPoolExecutor(max_workers=max(1, min(len(self._chains), os.cpu_count() or 1)))
         rows = [chain.rows for chain in self._chains]
         cols = [chain.cols for chain in self._chains]
         phi_b = base_inertia_casadi(rule, design0, design_frames_casadi(parametrization, design0, xi))
@@ -109,7 +120,7 @@ class TrunkCurvature:
         Rb = np.swapaxes(Rb, -1, -2).reshape(N, 9)  # column-major
         a0 = np.broadcast_to(scenario.base_acceleration, (N, 6))
         V = np.broadcast_to(scenario.base_velocity, (N, 6))
-        values = [curvature.values(x, f, a0, V, Rb, lam) for curvature, f in zip(self._chains, forces)]
+        values = list(self._pool.map(lambda c, f: c.values(x, f, a0, V, Rb, lam), self._chains, forces))
         w = np.einsum("tab,ta->b", self.trunk.regressor, lam)
         values.append(np.asarray(self._base_hessian(xi, w))[self._base_mask])
         return np.bincount(self._inverse, weights=np.concatenate(values), minlength=self.keys.size)
