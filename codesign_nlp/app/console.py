@@ -63,7 +63,10 @@ DEFAULT_PROGRESS_EVERY = 25
 """Iterations between two progress lines when stdout is not a terminal."""
 
 EFFORT_UNIT = "N^2 m^2 s"
-OBJECTIVE_LABELS = {"effort": ("effort", EFFORT_UNIT), "joule": ("Joule energy", "J")}
+OBJECTIVE_LABELS = {
+    "effort": ("effort", EFFORT_UNIT), "electrical": ("electrical energy", "J"), "joule": ("Joule energy", "J"),
+    "positive_work": ("positive work", "J"),
+}
 """objective.kind -> (summary label, unit) of the optimised objective (``effort_initial``/``effort_final``)."""
 """The unit of the effort (eq. 3.3.22): squared torque integrated over time."""
 

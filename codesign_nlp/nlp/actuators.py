@@ -9,6 +9,7 @@ least-squares objective is (``objective.kind``, registry
     r_qi = sqrt(w w_q) f_i(N_i) tau_qi,
     effort: f = 1                       1/2 r^T r = 1/2 w sum_q w_q |tau_q|^2
     joule:  f = sqrt(2 R_i) / (k_t,i N_i)   1/2 r^T r = w sum_q w_q sum_i R_i i_qi^2   [J]
+    positive_work, electrical: f = 0     (slack form, :mod:`codesign_nlp.nlp.energy`)
 
 so the Gauss-Newton Hessian ``J_r^T J_r`` still applies. With ``g_qi =
 sqrt(w w_q) f_i`` and ``A_i = N_i^2 J_m,i`` the derivatives of a row are (from
@@ -53,6 +54,11 @@ def _effort_factor(actuators: ActuatorSet, joints: np.ndarray, ratios: np.ndarra
     return np.ones(joints.size), np.zeros(joints.size)
 
 
+def _no_factor(actuators: ActuatorSet, joints: np.ndarray, ratios: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``f = 0``: no least-squares torque rows (the energy objectives in slack form, :mod:`codesign_nlp.nlp.energy`)."""
+    return np.zeros(joints.size), np.zeros(joints.size)
+
+
 def _joule_factor(actuators: ActuatorSet, joints: np.ndarray, ratios: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``f = sqrt(2 R) / (k_t N)``, ``f' = -f / N``."""
     f = np.sqrt(2.0 * actuators.resistance[joints]) / (actuators.torque_constant[joints] * ratios)
@@ -61,7 +67,9 @@ def _joule_factor(actuators: ActuatorSet, joints: np.ndarray, ratios: np.ndarray
 
 OBJECTIVE_FACTORS: Mapping[str, Callable] = types.MappingProxyType({
     "effort": _effort_factor,
+    "electrical": _no_factor,
     "joule": _joule_factor,
+    "positive_work": _no_factor,
 })
 """``objective.kind`` -> ``(actuators, joints, N) -> (f, df/dN)`` of the torque rows."""
 
@@ -216,13 +224,30 @@ class ActuatorRows:
         """
         joints = np.asarray(task.joint_indices)
         ratio = self.chain_ratios(x, task)
-        inertia = self.set.rotor_inertia[joints]
         if peak:
             f, df = 1.0 / ratio, -1.0 / ratio**2
             s = np.ones(tau_id.shape[0])
         else:
             f, df = self.factor(self.set, joints, ratio)
             s = scale[:, 0, 0]
+        return self._scaled_rows(x, task, tau_id, ddq, s, f, df, eta, motion, force, basis2)
+
+    def torque_rows(self, x: np.ndarray, task: ChainTranscription, tau_id: np.ndarray, ddq: np.ndarray,
+                    eta: np.ndarray, motion: np.ndarray, force: np.ndarray | None,
+                    basis2: np.ndarray) -> JointRows:
+        """The joint torques ``tau = ID + N^2 J_m ddq`` themselves (``f = 1``, unscaled) and their blocks
+        (the energy objectives, :mod:`codesign_nlp.nlp.energy`); arguments as :meth:`rows`."""
+        n = tau_id.shape[1]
+        return self._scaled_rows(x, task, tau_id, ddq, np.ones(tau_id.shape[0]), np.ones(n), np.zeros(n),
+                                 eta, motion, force, basis2)
+
+    def _scaled_rows(self, x: np.ndarray, task: ChainTranscription, tau_id: np.ndarray, ddq: np.ndarray,
+                     s: np.ndarray, f: np.ndarray, df: np.ndarray, eta: np.ndarray, motion: np.ndarray,
+                     force: np.ndarray | None, basis2: np.ndarray) -> JointRows:
+        """Rows ``s_q f_i(N_i) tau_qi`` and their blocks (module docstring; ``s`` (M,), ``f``, ``df`` (n,))."""
+        joints = np.asarray(task.joint_indices)
+        ratio = self.chain_ratios(x, task)
+        inertia = self.set.rotor_inertia[joints]
         armature = ratio**2 * inertia
         tau = tau_id + armature * ddq
         g = s[:, None] * f  # (M, n)

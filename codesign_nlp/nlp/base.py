@@ -247,6 +247,7 @@ class NLP(Protocol):
     has_contacts: bool
     has_trunk_equation: bool
     has_actuators: bool
+    objective_linear: np.ndarray | None  # c of an energy objective's c^T x (None: f = 1/2 r^T r alone)
     metric_names: tuple[str, ...]
 
     def check_shape(self, x: np.ndarray) -> np.ndarray: ...

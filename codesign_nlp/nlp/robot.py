@@ -67,7 +67,7 @@ directions are damped; the solution is unchanged).
 from __future__ import annotations
 
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Sequence
 
 import casadi as ca
@@ -88,6 +88,7 @@ from codesign_nlp.nlp.actuators import ActuatorRows
 from codesign_nlp.nlp.base import ChainTranscription, Scenario
 from codesign_nlp.nlp.callbacks import FixedPattern, SparseFunction, buffer_input, write_buffer
 from codesign_nlp.nlp.contacts import ContactForces, TipWrench
+from codesign_nlp.nlp.energy import POWER_OBJECTIVES, PowerRows
 from codesign_nlp.nlp.options import TranscriptionOptions
 from codesign_nlp.nlp.quadrature import dense_rule, gauss_rule, sample_rule
 from codesign_nlp.nlp.scenarios import build_scenarios
@@ -125,6 +126,11 @@ class Evaluation:
             [N m] of the peak-torque rows, then motor speeds ``N dq`` [rad/s]
             (empty without them).
         limits_jacobian: Sparse ``d limits / dx``, or None.
+        power_rows: (n_power,) the energy objective's rows ``s - c P``
+            (:mod:`codesign_nlp.nlp.energy`; empty without them).
+        power_jacobian: Sparse ``d power_rows / dx``, or None.
+        power_terms: Per chain, its :class:`~codesign_nlp.nlp.energy.PowerTerms`
+            (empty without an energy objective).
     """
 
     residual: np.ndarray
@@ -134,6 +140,9 @@ class Evaluation:
     torques: tuple[np.ndarray, ...]
     limits: np.ndarray
     limits_jacobian: sp.csc_matrix | None
+    power_rows: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    power_jacobian: sp.csc_matrix | None = None
+    power_terms: tuple = ()
 
 
 @dataclass(frozen=True)
@@ -165,6 +174,7 @@ class _ChainTerms:
     gear: np.ndarray | None = None  # (N, n, n_gear) d rows / d gear ratios (with actuators)
     peak: object | None = None  # JointRows of the peak-torque rows (with actuators)
     speed: tuple | None = None  # motor-speed rows, their motion and gear blocks (with actuators)
+    power: object | None = None  # PowerTerms of an energy objective
 
 
 class _ConstraintHessian(ca.Callback):
@@ -234,6 +244,15 @@ class CodesignNLP:
         self.scenarios, self.tasks, self.n_variables, self.gait = build_scenarios(
             problem, self.design0, self.n_design
         )
+        self._windows = [basis_window(chain.basis, chain.n_control) for chain in self.tasks]
+        self._effort_windows = [basis_window(chain.effort_point_basis, chain.n_control) for chain in self.tasks]
+        # an energy objective (positive work, electrical): one slack per power group, a block ending x
+        self.power = None
+        if problem.objective.kind in POWER_OBJECTIVES:
+            self.power = PowerRows(self.actuator_set, problem.objective.kind, problem.objective.regeneration_efficiency,
+                                   self.tasks, self._effort_windows, self.n_design, self.n_variables)
+            self.n_variables += self.power.n_slacks
+        self.objective_linear = None if self.power is None else self.power.objective_gradient(self.n_variables)
         self.has_contacts = any(chain.has_contact for chain in self.tasks)
         self.has_trunk_equation = any(s.trunk_equation for s in self.scenarios)
         self.constraint_curvature = options.resolved_curvature(self.has_trunk_equation)
@@ -243,8 +262,6 @@ class CodesignNLP:
             if self.has_contacts else None
         )
         self._frame_index = {name: i for i, name in enumerate(self.design0.names)}
-        self._windows = [basis_window(chain.basis, chain.n_control) for chain in self.tasks]
-        self._effort_windows = [basis_window(chain.effort_point_basis, chain.n_control) for chain in self.tasks]
         self.regularization = float(problem.objective.regularization)
         self.has_actuators = bool(problem.actuators)
         self.actuators = ActuatorRows(
@@ -363,7 +380,7 @@ class CodesignNLP:
             x0 = self.fit_inside_band(x0)
         for trunk in self.trunk_equations:
             self._initial_forces(x0, trunk)
-        return x0
+        return self._set_slacks(x0)
 
     def fit_inside_band(self, x: np.ndarray, max_iterations: int = 30, target: float = 0.5, *,
                         sparse: bool = False) -> np.ndarray:
@@ -479,6 +496,15 @@ class CodesignNLP:
         x = np.array(self.check_shape(x), dtype=float)
         for trunk in self.trunk_equations:
             self._initial_forces(x, trunk)
+        return self._set_slacks(x)
+
+    def _set_slacks(self, x: np.ndarray) -> np.ndarray:
+        """x with the energy objective's slacks at ``max(P, eta P)`` of its powers (in place; x unchanged
+        without an energy objective)."""
+        if self.power is not None:
+            powers = [self.power.powers(x, task, self._torques_at(x, task, task.effort_basis),
+                                        self.effort_motion(x, task)[1]) for task in self.tasks]
+            x[self.power.slack_offset : self.power.slack_offset + self.power.n_slacks] = self.power.slack_values(powers)
         return x
 
     def _initial_forces(self, x: np.ndarray, trunk: TrunkEquation) -> None:
@@ -540,7 +566,7 @@ class CodesignNLP:
         for trunk in self.trunk_equations:
             self._initial_forces(x, trunk)
         self._fixed_design = values.copy()
-        return x
+        return self._set_slacks(x)
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """Variable bounds: design bounds (or the values of :meth:`fix_design`), control points free,
@@ -555,6 +581,8 @@ class CodesignNLP:
             lower[: self.n_frame_design] = upper[: self.n_frame_design] = self._fixed_design
         if self.contacts is not None:
             self.contacts.apply_bounds(lower, upper)
+        if self.power is not None:
+            lower[self.power.slack_offset :] = self.power.slack_lower
         return lower, upper
 
     # ------------------------------------------------------------- dynamics
@@ -704,7 +732,7 @@ class CodesignNLP:
         d_motion = np.zeros((N, n, p1, n))
         for d in range(3):
             d_motion += motion_tau[d][:, :, None, :] * basis[d][:, None, :, None]
-        gear, peak, speed = None, None, None
+        gear, peak, speed, power = None, None, None, None
         if self.actuators is None:
             tau, rows = out.tau, scale[:, :, 0] * out.tau
             force_block = None if tip is None else (scale * (out.tip_jacobian @ tip.d_force))[task.stance_samples]
@@ -712,6 +740,9 @@ class CodesignNLP:
         else:
             force = None if tip is None else (out.tip_jacobian @ tip.d_force)[task.stance_samples]
             blocks = (out.tau, ddq, scale, s_tau, d_motion, force, basis[2])
+            if self.power is not None:
+                torque = self.actuators.torque_rows(x, task, out.tau, ddq, s_tau, d_motion, force, basis[2])
+                power = self.power.terms(x, k, torque, dq, basis[1], terms.eta_jac)
             objective = self.actuators.rows(x, task, *blocks, peak=False)
             if self.actuators.has_peak_rows:
                 peak = self.actuators.rows(x, task, *blocks, peak=True)
@@ -744,7 +775,7 @@ class CodesignNLP:
                 trunk_blocks.append((baseJ @ tip.d_force)[task.stance_samples])
         return _ChainTerms(
             self._chain_inputs(x, terms, k), tau, rows, scale, s_tau, d_motion, force_block,
-            out.base_wrench, s_base, trunk_blocks, gear, peak, speed,
+            out.base_wrench, s_base, trunk_blocks, gear, peak, speed, power,
         )
 
     def _assemble(self, x: np.ndarray, terms: _DesignTerms, chains: Sequence[_ChainTerms]) -> Evaluation:
@@ -789,9 +820,14 @@ class CodesignNLP:
             limits = np.concatenate([c.peak.rows.ravel() for c in chains if c.peak is not None]
                                     + [c.speed[0].ravel() for c in chains if c.speed is not None])
             limits_jacobian = self.actuators.limit_pattern.matrix(limit_values)
+        power_rows, power_jacobian, power_terms = np.zeros(0), None, ()
+        if self.power is not None:
+            power_terms = tuple(c.power for c in chains)
+            power_rows = self.power.rows(x, [t.power for t in power_terms])
+            power_jacobian = self._power_pattern.matrix(self.power.jacobian_values(power_terms))
         return Evaluation(
             np.concatenate(residual), J, tuple(h.ravel() for h in trunk_h), trunk_jacobians,
-            tuple(c.tau for c in chains), limits, limits_jacobian,
+            tuple(c.tau for c in chains), limits, limits_jacobian, power_rows, power_jacobian, power_terms,
         )
 
     def residual_and_jacobian(self, x: np.ndarray) -> tuple[np.ndarray, sp.csc_matrix]:
@@ -832,7 +868,7 @@ class CodesignNLP:
         if self.trunk_equations:
             phi_base = self.rule.base_inertia(design)
             trunk_h = [trunk.trunk_terms(phi_base)[0] for trunk in self.trunk_equations]
-        residual, peak, speed = [], [], []
+        residual, peak, speed, powers = [], [], [], []
         for task in self.tasks:
             scenario = self.scenarios[task.scenario]
             q, dq, ddq = self.effort_motion(x, task)  # legged chains: the samples, as the trunk equation's
@@ -849,6 +885,8 @@ class CodesignNLP:
                     peak.append(self.actuators.motor_torques(x, task, tau).ravel())
                 if self.actuators.has_speed_rows:
                     speed.append(self.actuators.motor_speeds(x, task, dq).ravel())
+                if self.power is not None:
+                    powers.append(self.power.powers(x, task, tau, dq))
                 tau = self.actuators.objective_rows(x, task, tau)
             residual.append((np.sqrt(task.weight * task.effort_rule.weights)[:, None] * tau).ravel())
             t = self._trunk_of_scenario.get(task.scenario)
@@ -860,8 +898,18 @@ class CodesignNLP:
             np.concatenate(residual), tuple(h.ravel() for h in trunk_h),
             np.concatenate(peak + speed) if peak or speed else np.zeros(0),
         )
+        self._power_values = np.zeros(0) if self.power is None else self.power.rows(x, powers)
         self._values_x = x.copy()
         return self._values
+
+    def power_rows(self, x: np.ndarray) -> np.ndarray:
+        """The energy objective's rows ``s - c P`` (:mod:`codesign_nlp.nlp.energy`) from the torques alone
+        (the evaluation's where it holds x); empty without an energy objective."""
+        x = self.check_shape(x)
+        if self._cache_x is not None and np.array_equal(x, self._cache_x):
+            return self._cache.power_rows
+        self.torque_values(x)
+        return self._power_values
 
     def effort(self, x: np.ndarray) -> float:
         """Effort ``1/2 sum_chains w sum_q w_q |tau(t_q)|^2`` [N^2 m^2 s] on each chain's quadrature
@@ -873,7 +921,11 @@ class CodesignNLP:
         """
         r = self.evaluate(x).residual[: self.n_torque_residuals]
         with np.errstate(over="ignore", invalid="ignore"):
-            return 0.5 * float(r @ r)
+            return 0.5 * float(r @ r) + self._linear_objective(x)
+
+    def _linear_objective(self, x: np.ndarray) -> float:
+        """``c^T x``: the energy objective's ``sum_g w_g s_g`` [J] (0 without one, :mod:`codesign_nlp.nlp.energy`)."""
+        return 0.0 if self.objective_linear is None else float(self.objective_linear @ np.asarray(x))
 
     def regularization_term(self, x: np.ndarray) -> float:
         """``1/2 rho sum_chains sum_q w_q (|dq(t_q)|^2 + |ddq(t_q)|^2)`` (``objective.regularization``)."""
@@ -913,15 +965,25 @@ class CodesignNLP:
         return tau
 
     def _objective_squares(self, x: np.ndarray, task: ChainTranscription, tau: np.ndarray) -> np.ndarray:
-        """(M,) ``sum_i (f_i tau_i)^2`` per point: ``|tau|^2`` for the effort, ``2 sum_i R_i i_i^2`` for Joule."""
+        """(M,) ``sum_i (f_i tau_i)^2`` per point: ``|tau|^2`` for the effort, ``2 sum_i R_i i_i^2`` for Joule
+        (0 for the energy objectives)."""
         if self.actuators is not None:
             tau = self.actuators.objective_rows(x, task, tau)
         return np.sum(tau * tau, axis=1)
 
+    def _chain_objective(self, x: np.ndarray, task: ChainTranscription, tau: np.ndarray, dq: np.ndarray,
+                         weights: np.ndarray) -> float:
+        """One chain's objective on a quadrature (weights [s]) without the chain weight: the least-squares part
+        ``1/2 sum_q w_q sum_i (f_i tau_i)^2``, or the energy objective's figure [J] (positive work, electrical)."""
+        with np.errstate(over="ignore", invalid="ignore"):  # overflow: inf, a failure for the solvers
+            if self.power is None:
+                return 0.5 * float(weights @ self._objective_squares(x, task, tau))
+            return self.actuators.chain_energies(x, task, tau, dq, weights)[self.power.spec.figure]
+
     def effort_only(self, x: np.ndarray) -> float:
         """The same effort as :meth:`effort` from the torques alone: no derivatives, no cache (for line searches)."""
         x = self.check_shape(x)
-        total = 0.0
+        total = self._linear_objective(x)
         for task in self.tasks:
             basis = None if task.effort_basis is None else task.effort_basis
             tau = self._torques_at(x, task, basis)
@@ -967,8 +1029,8 @@ class CodesignNLP:
                 return None
             points, basis = entry
             tau = self._torques_at(x, task, basis)
-            with np.errstate(over="ignore", invalid="ignore"):  # overflow: inf (see effort)
-                total += 0.5 * task.weight * points.integrate(self._objective_squares(x, task, tau))
+            dq = (task.basis if basis is None else basis)[1] @ self.control_points(x, task)
+            total += task.weight * self._chain_objective(x, task, tau, dq, points.weights)
         return total
 
     def torques(self, x: np.ndarray, task: ChainTranscription) -> np.ndarray:
@@ -1040,6 +1102,13 @@ class CodesignNLP:
                 lambda x: self.torque_values(x)[2], lambda x: self.evaluate(x).limits_jacobian,
                 self.actuators.limit_pattern.sparsity,
             ))
+        # the energy objective's rows s - c P >= 0 (an external function as well)
+        if self.power is not None:
+            self._power_pattern, power_names = self.power.build_pattern(self.n_variables)
+            self._limit_callbacks.append(SparseFunction(
+                "energy_power_rows", self.n_variables, self.power.n_rows, self.power_rows,
+                lambda x: self.evaluate(x).power_jacobian, self._power_pattern.sparsity,
+            ))
         self.constraint_function = ca.Function(
             "constraints", [x],
             [ca.vertcat(*g_solver, *[callback(x) for callback in self._trunk_callbacks + self._limit_callbacks])],
@@ -1049,10 +1118,14 @@ class CodesignNLP:
             lower.append(np.zeros(trunk.n_rows))
             upper.append(np.zeros(trunk.n_rows))
         self.n_trunk_rows = sum(trunk.n_rows for trunk in self.trunk_equations)
-        if self._limit_callbacks:
+        if self.actuators is not None and self.actuators.has_limit_rows:
             names += self.actuators.limit_names
             lower.append(self.actuators.limit_lower)
             upper.append(self.actuators.limit_upper)
+        if self.power is not None:
+            names += power_names
+            lower.append(np.zeros(self.power.n_rows))
+            upper.append(np.full(self.power.n_rows, np.inf))
         self.constraint_lower = np.concatenate(lower)
         self.constraint_upper = np.concatenate(upper)
         self.constraint_names = names
@@ -1065,8 +1138,9 @@ class CodesignNLP:
         if not self.trunk_equations and not self._limit_callbacks:
             return kinematic
         e = self.evaluate(x)
-        peak = [e.limits] if self._limit_callbacks else []
-        return np.concatenate([kinematic] + [e.trunk[t] for t in range(len(self.trunk_equations))] + peak)
+        peak = [e.limits] if self.actuators is not None and self.actuators.has_limit_rows else []
+        power = [e.power_rows] if self.power is not None else []
+        return np.concatenate([kinematic] + [e.trunk[t] for t in range(len(self.trunk_equations))] + peak + power)
 
     def constraint_jacobian(self, x: np.ndarray) -> sp.csc_matrix:
         """Sparse dg/dx (kinematic rows from CasADi, trunk rows analytic)."""
@@ -1079,8 +1153,9 @@ class CodesignNLP:
         if not self.trunk_equations and not self._limit_callbacks:
             return Jk
         e = self.evaluate(x)
-        peak = [e.limits_jacobian] if self._limit_callbacks else []
-        return sp.vstack([Jk, *e.trunk_jacobians, *peak]).tocsc()
+        peak = [e.limits_jacobian] if self.actuators is not None and self.actuators.has_limit_rows else []
+        power = [e.power_jacobian] if self.power is not None else []
+        return sp.vstack([Jk, *e.trunk_jacobians, *peak, *power]).tocsc()
 
     def constraint_violation(self, x: np.ndarray) -> float:
         """Largest violation of the constraint bounds and variable bounds."""
@@ -1106,7 +1181,11 @@ class CodesignNLP:
                 for trunk in self.trunk_equations
             ]
         trunk_keys = [curvature.keys for curvature in self._trunk_curvatures]
-        keys = np.unique(np.concatenate([kinematic, diagonal] + trunk_keys))
+        power_keys = np.zeros(0, np.int64)
+        if self.power is not None:  # the energy objective's curvature, whatever the option
+            power_keys, self._power_layout = self.power.hessian_layout(n_var)
+        keys = np.unique(np.concatenate([kinematic, diagonal, power_keys] + trunk_keys))
+        self._power_targets = np.searchsorted(keys, power_keys)
         self._kinematic_targets = np.searchsorted(keys, kinematic)
         self._trunk_targets = [np.searchsorted(keys, k) for k in trunk_keys]
         self._constraint_hessian_keys = keys
@@ -1136,6 +1215,12 @@ class CodesignNLP:
             self.hessian_evaluations += 1
         return values
 
+    def power_hessian_values(self, x: np.ndarray, lam_p: np.ndarray) -> np.ndarray:
+        """Values at the energy objective's curvature keys of the upper triangle of ``sum lam_p d2(s - c P)``,
+        the structured approximation of :mod:`codesign_nlp.nlp.energy` (multipliers ``lam_p`` of its rows)."""
+        e = self.evaluate(x)
+        return self.power.hessian_values(x, e.power_terms, lam_p, self._power_layout, self._power_targets.size)
+
     def constraint_hessian_values(self, x: np.ndarray, lam: np.ndarray) -> np.ndarray:
         """Values (:attr:`constraint_hessian_sparsity`) of the upper triangle of the chosen constraint curvature.
 
@@ -1143,11 +1228,13 @@ class CodesignNLP:
         g_kin`` (``"kinematic"``, or its per-sample positive part with
         ``"kinematic-convex"``), or that plus the trunk equations' exact
         Hessian (``"full"``, :class:`~codesign_nlp.nlp.trunk_curvature.TrunkCurvature`); plus :attr:`design_damping`
-        on the design diagonal.
+        on the design diagonal and, with an energy objective, its rows' curvature (:meth:`power_hessian_values`).
         """
         lam = np.asarray(lam, dtype=float).ravel()
         values = np.zeros(self._constraint_hessian_keys.size)
         values[self._design_diagonal_targets] = self.design_damping
+        if self.power is not None:
+            values[self._power_targets] += self.power_hessian_values(x, lam[lam.size - self.power.n_rows :])
         if self.constraint_curvature == "none":
             return values
         values[self._kinematic_targets] += self.kinematic_hessian_values(

@@ -1103,14 +1103,15 @@ def _parse_actuators(root: _Table, design: Design) -> tuple[Actuator, ...]:
 
 def _check_objective_actuators(t: _Table, objective: ObjectiveSpec, actuators: Sequence[Actuator], design: Design,
                                tasks: Sequence[TaskSpec], gait: GaitSpec | None) -> None:
-    """Refuse ``objective.kind = "joule"`` unless every joint of the chains has a motor."""
-    if objective.kind != "joule":
+    """Refuse ``objective.kind = "joule"``, ``"positive_work"`` or ``"electrical"`` unless every joint of the
+    chains has a motor."""
+    if objective.kind == "effort":
         return
     ends = [task.end_effector for task in tasks] if gait is None else list(gait.feet.values())
     driven = {joint for a in actuators for joint in a.joints}
     missing = [j for end in ends for j in design.chain(end) if j not in driven]
     if missing:
-        t.fail("kind", f'= "joule" needs a motor on every joint of the chains ([[actuators]]); without one: '
+        t.fail("kind", f'= "{objective.kind}" needs a motor on every joint of the chains ([[actuators]]); without one: '
                        f"{sorted(set(missing))}")
 
 

@@ -105,7 +105,7 @@ DEFAULT_N_CONTROL = 25
 DEFAULT_TOLERANCE = 1e-4  # [m]
 DEFAULT_FRICTION_COEFFICIENT = 0.6  # [-] Coulomb mu of the friction pyramid (thesis eq. 3.2.18)
 IDENTITY_ROTATION = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
-OBJECTIVE_KINDS = ("effort", "joule")
+OBJECTIVE_KINDS = ("effort", "electrical", "joule", "positive_work")
 QUADRATURE_RULES = ("gauss", "samples")
 """``objective.quadrature``: Gauss-Legendre per knot span, or the thesis's sample sum (eq. 3.3.22)."""
 DEFAULT_REGULARIZATION = 1e-6  # [N^2 m^2 s^4 / rad^2], see ObjectiveSpec
@@ -676,7 +676,13 @@ class ObjectiveSpec:
             include the reflected rotor inertia) or ``"joule"`` (the motors'
             Joule losses ``int sum_j R_j (tau_j / (k_t,j N_j))^2 dt`` [J],
             needs a motor on every joint of the chains;
-            :mod:`codesign_nlp.model.actuators`).
+            :mod:`codesign_nlp.model.actuators`), ``"positive_work"`` (``int
+            sum_j max(0, tau_j dq_j) dt`` [J]) or ``"electrical"`` (``int
+            max(P, 0) + eta min(P, 0) dt`` [J] of each chain's electrical power
+            ``P = sum_j R_j I_j^2 + tau_j dq_j``); these two are minimised in
+            the exact slack form of :mod:`codesign_nlp.nlp.energy`. ``"joule"``,
+            ``"positive_work"`` and ``"electrical"`` need a motor on every
+            joint of the chains.
         weight: Positive factor [-].
         quadrature: How the integral is discretised (:data:`QUADRATURE_RULES`):
             ``"samples"`` is the thesis's ``1/2 Delta t sum_j tau_j^T tau_j``
@@ -689,9 +695,9 @@ class ObjectiveSpec:
             velocity and acceleration terms are summed as numbers], on the
             same quadrature; it keeps joints that do not move the tracked
             point still and is reported apart from the effort.
-        regeneration_efficiency: Share of negative electrical power recovered
-            in the reported electrical energy [-] (in [0, 1]; reported, not
-            optimised).
+        regeneration_efficiency: Share ``eta`` of negative electrical power
+            recovered [-] (in [0, 1]): in the reported electrical energy, and
+            in the objective with ``kind = "electrical"``.
     """
 
     kind: str = "effort"

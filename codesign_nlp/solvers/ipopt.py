@@ -10,6 +10,10 @@ approximation of the effort plus the NLP's ``constraint_hessian_function``
 
     H = lam_f * J_r^T J_r + sum_i lam_g,i * d^2 g_i / dx^2
 
+An energy objective (:mod:`codesign_nlp.nlp.energy`) adds the linear term
+``c^T x`` (``nlp.objective_linear``) to ``f = 1/2 r^T r``; its curvature is
+that of its constraint rows, in the second term.
+
 (L-BFGS is available with ``hessian = "lbfgs"``).
 
 Scaling. With ``constraint_scaling = "bounds"`` (the default) Ipopt sees
@@ -362,6 +366,8 @@ class IpoptSolver:
         x = ca.MX.sym("x", nlp.n_variables)
         r = self._residual(x)
         f = 0.5 * ca.dot(r, r)
+        if nlp.objective_linear is not None:  # an energy objective's c^T x (slack form, zero Hessian)
+            f = f + ca.dot(ca.DM(nlp.objective_linear), x)
         s = self.settings
         row_scales = (constraint_scales(nlp.constraint_lower, nlp.constraint_upper)
                       if s.constraint_scaling == "bounds" else np.ones(nlp.constraint_lower.size))

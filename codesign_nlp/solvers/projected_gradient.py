@@ -74,7 +74,7 @@ import casadi as ca
 import numpy as np
 import scipy.linalg as sl
 
-from codesign_nlp.exceptions import CodesignError
+from codesign_nlp.exceptions import CodesignError, SolverError
 from codesign_nlp.model.kinematics import track_positions
 from codesign_nlp.solvers.base import (
     CompositeObserver,
@@ -735,7 +735,15 @@ class ProjectedGradientSolver:
             ``"converged_relative_decrease"`` (success), ``"max_iterations"``,
             ``"step_size_collapsed"``, ``"infeasible_start"`` or
             ``"numerical_failure"`` (no success).
+
+        Raises:
+            SolverError: an energy objective (``nlp.objective_linear``: positive work, electrical).
         """
+        if nlp.objective_linear is not None:
+            raise SolverError(
+                f"the projected gradient minimises least-squares objectives only; objective.kind = "
+                f"'{nlp.problem.objective.kind}' (slack form with its own constraint rows) needs an Ipopt solver"
+            )
         s = self.settings
         start = time.perf_counter()
         self._nlp = nlp

@@ -274,6 +274,8 @@ def simulate_task(
         tau_feedforward=tau_feedforward[:, columns],
         tau_at_samples=tau_at_samples,
         tau_planned_at_samples=np.asarray(plan.tau, dtype=float),
+        dq_at_samples=interpolate_rows(grid.times, dq_sim, plan.times),
+        dq_planned_at_samples=np.asarray(plan.evaluate(plan.times)[1], dtype=float),
         sample_step=sample_step,
         end_effector=end_effector,
         end_effector_positions=ee,

@@ -284,6 +284,8 @@ def simulate_legged_plan(
         tau_plan=reference.tau,
         tau_at_samples=law.tau,
         tau_planned_at_samples=np.asarray(samples.tau, dtype=float),
+        dq_at_samples=law.dq,
+        dq_planned_at_samples=np.asarray(samples.dq, dtype=float),
         sample_step=sample_step,
         trunk_position=trunk.positions,
         trunk_position_plan=trunk_plan,

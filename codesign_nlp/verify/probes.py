@@ -74,6 +74,7 @@ class SampledLawProbe(Probe):
 
     Attributes:
         tau: (N, n) torques [N m] (NaN for samples not reached).
+        dq: (N, n) the measured joint rates there [rad/s] (NaN for samples not reached).
     """
 
     def __init__(
@@ -98,6 +99,7 @@ class SampledLawProbe(Probe):
         self.sample_of_step = dict(sample_of_step)
         self.feedforward, self.forces = feedforward, forces
         self.tau = np.full(feedforward.shape, np.nan)
+        self.dq = np.full(feedforward.shape, np.nan)
 
     def observe(self, step: int, model: mujoco.MjModel, data: mujoco.MjData, state: Measurement) -> None:
         """Evaluate the law when ``step`` is a sample's step."""
@@ -108,6 +110,7 @@ class SampledLawProbe(Probe):
                 None if self.forces is None else self.forces[j],
             )
             self.tau[j] = self.controller.torque(model, data, self.actuation, state, target)
+            self.dq[j] = state.dq
 
 
 def trunk_fell(model: mujoco.MjModel, data: mujoco.MjData, min_trunk_height: float | None) -> bool:

@@ -29,6 +29,7 @@ import numpy as np
 
 from codesign_nlp.exceptions import CodesignError
 from codesign_nlp.io import write_json_atomic
+from codesign_nlp.model.actuators import energy_figures
 from codesign_nlp.results.store import DESIGN_LABELS, LoadedResult, load_result
 from codesign_nlp.verify.arm_simulation import ArmVerification, SimulationResult, simulate_result_task
 from codesign_nlp.verify.legged_simulation import LeggedSimulationResult, LeggedVerification, simulate_result_design
@@ -67,14 +68,21 @@ def _header(loaded: LoadedResult, settings: MujocoSettings) -> dict:
 
 # ================================================================= actuators
 def _joule_energies(loaded: LoadedResult, label: str, simulations) -> dict:
-    """Gear ratios, armature and the motors' planned and simulated Joule losses of one design [J] on the
-    sample rule (the simulated from the control law at the samples; empty without ``[[actuators]]``)."""
+    """Gear ratios, armature and the motors' planned and simulated energies of one design [J] on the sample
+    rule (the simulated from the control law and the measured joint rates at the samples; empty without
+    ``[[actuators]]``): Joule losses, positive mechanical work and electrical energy (one supply per chain,
+    ``objective.regeneration_efficiency``; :func:`~codesign_nlp.model.actuators.energy_figures`)."""
     if not loaded.problem.actuators:
         return {}
+    problem = loaded.problem
     actuators = loaded.actuator_set()
     ratios = loaded.joint_gear_ratios(label)
     index = {joint: i for i, joint in enumerate(actuators.joint_names)}
-    planned, simulated = 0.0, 0.0
+    design = problem.build_design()
+    ends = list(problem.gait.feet.values()) if problem.gait is not None else [t.end_effector for t in problem.tasks]
+    chains = [set(design.chain(end)) for end in ends]
+    planned = dict.fromkeys(("joule_j", "positive_work_j", "electrical_j"), 0.0)
+    simulated = dict.fromkeys(planned, 0.0)
     for simulation in simulations:
         columns = [index[joint] for joint in simulation.joint_names]
         data = (
@@ -82,17 +90,41 @@ def _joule_energies(loaded: LoadedResult, label: str, simulations) -> dict:
             actuators.resistance[columns], actuators.torque_constant[columns],
         )
         done = np.all(np.isfinite(simulation.tau_at_samples), axis=1)
-        planned += sampled_joule_energy(simulation.tau_planned_at_samples[done], simulation.sample_step, *data)
-        simulated = simulated + (
+        planned["joule_j"] += sampled_joule_energy(simulation.tau_planned_at_samples[done], simulation.sample_step,
+                                                   *data)
+        simulated["joule_j"] = simulated["joule_j"] + (
             sampled_joule_energy(simulation.tau_at_samples, simulation.sample_step, *data) if done.all() else np.nan
         )
-    return {
+        if simulation.dq_at_samples is None:
+            planned["positive_work_j"] = planned["electrical_j"] = np.nan
+            simulated["positive_work_j"] = simulated["electrical_j"] = np.nan
+            continue
+        weights = np.full(int(done.sum()), simulation.sample_step)
+        for chain in chains:  # one supply per chain, as the planner
+            group = [i for i, joint in enumerate(simulation.joint_names) if joint in chain]
+            if not group:
+                continue
+            motor = actuators.has_motor[[columns[i] for i in group]]
+            args = (data[0][group], data[1][group], data[2][group], motor, weights,
+                    problem.objective.regeneration_efficiency)
+            plan = energy_figures(simulation.tau_planned_at_samples[done][:, group],
+                                  simulation.dq_planned_at_samples[done][:, group], *args)
+            sim = energy_figures(simulation.tau_at_samples[done][:, group], simulation.dq_at_samples[done][:, group],
+                                 *args) if done.all() else dict.fromkeys(planned, np.nan)
+            for key in ("positive_work_j", "electrical_j"):
+                planned[key] += plan[key]
+                simulated[key] = simulated[key] + sim[key]
+    out = {
         "gear_ratios": ratios,
         "armature_kg_m2": loaded.armature(label),
-        "planned_joule_energy_j": planned,
-        "simulated_joule_energy_j": finite_or_none(simulated),
-        "joule_relative_difference": relative_change(finite_or_none(simulated), planned),
     }
+    for key, name in (("joule_j", "joule"), ("positive_work_j", "positive_work"), ("electrical_j", "electrical")):
+        unit = "_j" if name == "positive_work" else "_energy_j"
+        out[f"planned_{name}{unit}"] = finite_or_none(planned[key])
+        out[f"simulated_{name}{unit}"] = finite_or_none(simulated[key])
+        out[f"{name}_relative_difference"] = relative_change(finite_or_none(simulated[key]),
+                                                             finite_or_none(planned[key]))
+    return out
 
 
 # ====================================================================== arms

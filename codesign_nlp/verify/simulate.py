@@ -176,6 +176,9 @@ class ReplayResult:
         tau_plan: (K, n) planner's torques at the step midpoints (interpolated).
         tau_at_samples: (N, n) the control law at the plan's sample times [N m].
         tau_planned_at_samples: (N, n) the planner's torques at its samples [N m].
+        dq_at_samples: (N, n) simulated joint rates at the sample times [rad/s]
+            (NaN for samples not reached), or None.
+        dq_planned_at_samples: (N, n) planned joint rates at the samples [rad/s], or None.
         sample_step: The plan's sample step Delta t [s].
         planned_effort: Planner's sampled effort of the planned torques [N^2 m^2 s].
         planned_effort_integral: Midpoint-rule integral of the plan over the
@@ -211,6 +214,9 @@ class ReplayResult:
     fell: bool
     diverged: bool
     model: mujoco.MjModel = field(repr=False, compare=False)
+    # joint rates at the samples (the energy figures of the actuators)
+    dq_at_samples: np.ndarray | None = field(default=None, repr=False, kw_only=True)
+    dq_planned_at_samples: np.ndarray | None = field(default=None, repr=False, kw_only=True)
 
     @property
     def effort_relative_difference(self) -> float:
