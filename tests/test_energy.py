@@ -287,3 +287,20 @@ def test_verify_reports_planned_and_simulated_electrical_energy(tmp_path):
             assert entry["planned_positive_work_j"] == pytest.approx(metrics["positive_work_j"], rel=1e-6)
         for name in ("joule", "electrical", "positive_work"):
             assert abs(entry[f"{name}_relative_difference"]) < 0.05, (label, name, entry)
+
+
+@pytest.mark.slow
+def test_shipped_electrical_file_solves_and_verifies_within_five_percent(tmp_path):
+    """laikago_actuators_electrical.toml converges, lowers the electrical energy, keeps every motor torque within
+    its peak, and MuJoCo (armature N^2 J_m) gives its electrical energy within 5 % of the plan."""
+    out = tmp_path / "electrical"
+    solve_file(ELECTRICAL_FILE, "ipopt", out_dir=out)
+    record = load_result(out).record
+    assert record["status"] == "Solve_Succeeded"
+    assert record["electrical_energy_j"] < record["effort_initial"]
+    assert record["effort_final"] == pytest.approx(record["electrical_energy_j"], rel=1e-5)
+    assert record["peak_torque_ratio_max"] <= 1.0 + 1e-6
+    assert record["motor_speed_ratio_max"] <= 1.0 + 1e-6
+    report = verify_result(out)
+    for label in ("initial", "optimised"):
+        assert abs(report["designs"][label]["electrical_relative_difference"]) < 0.05

@@ -46,7 +46,12 @@ square)::
 
 Ipopt's multipliers of ``>= 0`` rows are ``<= 0``, so the Joule part is
 positive semi-definite; the mechanical part is indefinite (rank two per
-joint), which Ipopt's inertia correction handles.
+joint), which Ipopt's inertia correction handles. Measured on
+problems/laikago_actuators_electrical.toml without its load ramp (2 cores
+shared, load 4-6): this Hessian, Solve_Succeeded in 68 iterations (51 s),
+75.656 J; without the mechanical term (:attr:`PowerRows.mechanical_curvature`
+= 0) the 500-iteration limit (345 s) at 76.65 J; L-BFGS
+(``ipopt-lbfgs``) the 500-iteration limit (247 s) at 75.69 J.
 """
 
 from __future__ import annotations
@@ -150,7 +155,7 @@ class PowerRows:
         self.chain_offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
         self.n_slacks = int(self.chain_offsets[-1])
         self.n_rows = len(self.coefficients) * self.n_slacks
-        self.mechanical_curvature = 1.0
+        self.mechanical_curvature = 1.0  # factor of the indefinite T^T V + V^T T term (0 drops it; measured worse)
 
     # --------------------------------------------------------------- layout
     @property

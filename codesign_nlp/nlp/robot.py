@@ -9,6 +9,11 @@ Objective (thesis eq. 3.1.3 discretised as eq. 3.3.22, eq. 4.2.1)::
     effort(x) = sum_chains 1/2 w dt sum_j tau_j^T tau_j = 1/2 r(x)^T r(x),
     r = stack_chains sqrt(w dt) tau          (chain-major, sample, joint)
 
+(``objective.kind = "joule"``: other torque-row factors, :mod:`codesign_nlp.nlp.actuators`;
+``"positive_work"`` and ``"electrical"``: ``c^T x`` over a block of slack
+variables ending x, :attr:`CodesignNLP.objective_linear`, with their power
+rows as constraints, :mod:`codesign_nlp.nlp.energy`.)
+
 Torques of chain l at sample t_j (docs/conventions.md): base velocity =
 the scenario's base body twist ``V_b`` (none on a fixed base), base
 acceleration ``a_0 = dV_b - (R_b^T g, 0)``, and, where the chain touches the
@@ -1363,7 +1368,7 @@ class CodesignNLP:
         ``electrical_energy_j`` (the chains' sums of
         :func:`~codesign_nlp.model.actuators.energy_figures`, weighted by
         the chain weights: the objective's quadrature, armature included;
-        evaluated, not optimised unless ``objective.kind = "joule"``);
+        the one of ``objective.kind`` is the optimised one);
         ``torque_effort`` (``1/2 sum w int |tau|^2``, the thesis's effort of
         the same torques); ``peak_motor_torque_nm`` (actuator -> largest
         ``|tau / N|``); ``peak_torque_ratio_max`` (largest ``|tau / N| /

@@ -46,6 +46,11 @@ def _print_legged_verify(report: dict, result_dir: Path) -> int:
         ("trunk tilt max [rad]", "trunk_tilt_max_rad", "12.2e"),
         ("max |torque| [N m]", "max_abs_torque_Nm", "12.2f"),
     ]
+    if "planned_electrical_energy_j" in designs["initial"]:  # [[actuators]]: the motors' energies at the samples
+        for title, name, unit in (("Joule", "joule", "_energy_j"), ("pos. work", "positive_work", "_j"),
+                                  ("electrical", "electrical", "_energy_j")):
+            rows += [(f"{title} planned [J]", f"planned_{name}{unit}", "12.3f"),
+                     (f"{title} sim/planned - 1 [%]", f"{name}_relative_difference", "pct")]
     print(f"{'':<30} {'initial':>12} {'optimised':>12}")
     for title, key, spec in rows:
         cells = []
