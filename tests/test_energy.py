@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from codesign_nlp.app.pipeline import solve_file
-from codesign_nlp.exceptions import ProblemFileError, SolverError
+from codesign_nlp.exceptions import NotSupportedError, ProblemFileError
 from codesign_nlp.model.actuators import motor_catalogue
 from codesign_nlp.nlp.robot import CodesignNLP
 from codesign_nlp.problem.load import load_problem
@@ -235,7 +235,7 @@ def test_arm_solve_converges_with_tight_slacks(tmp_path, kind, eta, hessian):
 
 def test_projected_gradient_refuses_an_energy_objective(arm):
     """The projected gradient (least squares only) refuses the slack-form objectives naming the kind."""
-    with pytest.raises(SolverError, match=rf"objective\.kind = '{arm.power.kind}'"):
+    with pytest.raises(NotSupportedError, match=rf"objective\.kind = '{arm.power.kind}'"):
         ProjectedGradientSolver(SolverSettings()).solve(arm)
 
 

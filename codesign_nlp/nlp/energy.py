@@ -51,7 +51,10 @@ problems/laikago_actuators_electrical.toml without its load ramp (2 cores
 shared, load 4-6): this Hessian, Solve_Succeeded in 68 iterations (51 s),
 75.656 J; without the mechanical term (:attr:`PowerRows.mechanical_curvature`
 = 0) the 500-iteration limit (345 s) at 76.65 J; L-BFGS
-(``ipopt-lbfgs``) the 500-iteration limit (247 s) at 75.69 J.
+(``ipopt-lbfgs``) the 500-iteration limit (247 s) at 75.69 J. The shipped
+file (``codesign solve problems/laikago_actuators_electrical.toml``, with
+``--solver ipopt-lbfgs``): 58 iterations (61 s), 77.889 J, against the
+500-iteration limit (458 s) at 77.92 J.
 """
 
 from __future__ import annotations
@@ -136,6 +139,10 @@ class PowerRows:
         windows: Per chain, the B-spline window ``(start, p1)`` at its effort points.
         n_design: Size of the design block (frames, then gear ratios).
         slack_offset: Index in x of the first slack (the slacks end x).
+
+    Attributes:
+        mechanical_curvature: Factor of the indefinite ``T^T V + V^T T`` term of
+            the curvature (1; 0 drops it, measured worse: module docstring).
     """
 
     def __init__(self, actuators: ActuatorSet, kind: str, regeneration: float,
@@ -155,7 +162,7 @@ class PowerRows:
         self.chain_offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
         self.n_slacks = int(self.chain_offsets[-1])
         self.n_rows = len(self.coefficients) * self.n_slacks
-        self.mechanical_curvature = 1.0  # factor of the indefinite T^T V + V^T T term (0 drops it; measured worse)
+        self.mechanical_curvature = 1.0
 
     # --------------------------------------------------------------- layout
     @property

@@ -74,7 +74,7 @@ import casadi as ca
 import numpy as np
 import scipy.linalg as sl
 
-from codesign_nlp.exceptions import CodesignError, SolverError
+from codesign_nlp.exceptions import CodesignError, NotSupportedError
 from codesign_nlp.model.kinematics import track_positions
 from codesign_nlp.solvers.base import (
     CompositeObserver,
@@ -737,10 +737,10 @@ class ProjectedGradientSolver:
             ``"numerical_failure"`` (no success).
 
         Raises:
-            SolverError: an energy objective (``nlp.objective_linear``: positive work, electrical).
+            NotSupportedError: an energy objective (``nlp.objective_linear``: positive work, electrical).
         """
         if nlp.objective_linear is not None:
-            raise SolverError(
+            raise NotSupportedError(
                 f"the projected gradient minimises least-squares objectives only; objective.kind = "
                 f"'{nlp.problem.objective.kind}' (slack form with its own constraint rows) needs an Ipopt solver"
             )
