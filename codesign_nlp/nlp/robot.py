@@ -918,7 +918,9 @@ class CodesignNLP:
 
     def effort(self, x: np.ndarray) -> float:
         """Effort ``1/2 sum_chains w sum_q w_q |tau(t_q)|^2`` [N^2 m^2 s] on each chain's quadrature
-        (eqs. 3.3.22, 4.2.1; the regularisation is apart, :meth:`regularization_term`).
+        (eqs. 3.3.22, 4.2.1; the regularisation is apart, :meth:`regularization_term`): the objective's
+        least-squares torque rows (Joule: [J]), plus ``c^T x`` of an energy objective (``sum w w_q s`` [J],
+        :attr:`objective_linear`).
 
         Absurd inputs (e.g. ``linear_density = 1e300``) overflow the sum of
         squares to ``inf``, which every solver treats as a failure; numpy's

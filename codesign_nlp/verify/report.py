@@ -67,7 +67,7 @@ def _header(loaded: LoadedResult, settings: MujocoSettings) -> dict:
 
 
 # ================================================================= actuators
-def _joule_energies(loaded: LoadedResult, label: str, simulations) -> dict:
+def _motor_energies(loaded: LoadedResult, label: str, simulations) -> dict:
     """Gear ratios, armature and the motors' planned and simulated energies of one design [J] on the sample
     rule (the simulated from the control law and the measured joint rates at the samples; empty without
     ``[[actuators]]``): Joule losses, positive mechanical work and electrical energy (one supply per chain,
@@ -180,7 +180,7 @@ def _verify_arm(loaded: LoadedResult, options: ArmVerification, render: bool) ->
             "effort_relative_difference": finite_or_none(relative_difference(simulated, planned)),
             "planner_reported_effort": loaded.reported_effort(label),
             "passed": all(t["passed"] for t in tasks.values()),
-            **_joule_energies(loaded, label, [simulations[(label, t.name)] for t in tasks_of_problem]),
+            **_motor_energies(loaded, label, [simulations[(label, t.name)] for t in tasks_of_problem]),
         }
     rendered = {"requested": bool(render), "files": [], "skipped": None}
     if render:
@@ -274,7 +274,7 @@ def _verify_legged(loaded: LoadedResult, options: LeggedVerification, render: bo
         designs[label] = _design_entry(
             simulation, loaded.reported_effort(label), loaded.recorded_leg_lengths(label), options.thresholds
         )
-        designs[label].update(_joule_energies(loaded, label, [simulation]))
+        designs[label].update(_motor_energies(loaded, label, [simulation]))
         height = designs[label]["initial_foot_height_max_m"]
         if height is None or height > _INITIAL_FOOT_TOLERANCE:
             warnings.append(
