@@ -10,8 +10,10 @@ import pytest
 from codesign_nlp.app.pipeline import solve_file
 from codesign_nlp.exceptions import NotSupportedError, ProblemFileError
 from codesign_nlp.model.actuators import motor_catalogue
+from codesign_nlp.nlp.energy import POWER_OBJECTIVES
 from codesign_nlp.nlp.robot import CodesignNLP
 from codesign_nlp.problem.load import load_problem
+from codesign_nlp.problem.spec import ENERGY_OBJECTIVE_KINDS, OBJECTIVE_KINDS
 from codesign_nlp.results.store import load_result
 from codesign_nlp.solvers.ipopt import IpoptSolver
 from codesign_nlp.solvers.projected_gradient import ProjectedGradientSolver
@@ -30,20 +32,23 @@ ROOT = Path(__file__).resolve().parents[1]
 ELECTRICAL_FILE = ROOT / "problems" / "laikago_actuators_electrical.toml"
 
 
-def _energy_text(kind: str, quadrature: str = "samples", regeneration: float | None = None) -> str:
+def _energy_text(kind: str, quadrature: str = "samples", regeneration: float | None = None,
+                 torque_regularization: float | None = None) -> str:
     text = _arm_text(kind=kind, quadrature=quadrature)
     if regeneration is not None:
         text = text.replace(f'kind = "{kind}"', f'kind = "{kind}"\nregeneration_efficiency = {regeneration}')
+    if torque_regularization is not None:
+        text = text.replace(f'kind = "{kind}"', f'kind = "{kind}"\ntorque_regularization = {torque_regularization}')
     return text
 
 
-@pytest.fixture(scope="module", params=[("positive_work", "samples", None), ("electrical", "gauss", 0.6),
-                                        ("electrical", "samples", 0.0)],
-                ids=["work-samples", "electrical-gauss-0.6", "electrical-samples-0"])
+@pytest.fixture(scope="module", params=[("positive_work", "samples", None, 1e-3), ("electrical", "gauss", 0.6, None),
+                                        ("electrical", "samples", 0.0, 0.01)],
+                ids=["work-samples-rho", "electrical-gauss-0.6", "electrical-samples-0-rho"])
 def arm(request, tmp_path_factory):
-    """The small 2-R arm with motors and variable gears, an energy objective (kind, quadrature, eta)."""
-    kind, quadrature, eta = request.param
-    path = write_small_2r(tmp_path_factory.mktemp("e"), _energy_text(kind, quadrature, eta))
+    """The small 2-R arm with motors and variable gears, an energy objective (kind, quadrature, eta, rho_tau)."""
+    kind, quadrature, eta, rho = request.param
+    path = write_small_2r(tmp_path_factory.mktemp("e"), _energy_text(kind, quadrature, eta, rho))
     return CodesignNLP(load_problem(path))
 
 
@@ -113,15 +118,22 @@ def test_power_rows_jacobian_matches_finite_differences(arm):
 
 
 def test_objective_gradient_is_the_quadrature_weight_at_every_slack(arm):
-    """The linear objective's c is w w_q at each slack (zero elsewhere): c^T x differences like effort()."""
+    """effort() is c^T x with c = w w_q at each slack (zero elsewhere); the torque rows are sqrt(rho_tau w w_q) tau
+    (objective.torque_regularization) and count in regularization_term, whose gradient J^T r matches central
+    differences."""
     x = _point(arm, 2)
     c = arm.objective_linear
     assert np.all(c[: arm.power.slack_offset] == 0.0)
     numeric = central_difference(lambda y: np.array([arm.effort(y)]), x, step=1e-6).ravel()
-    J = arm.residual_and_jacobian(x)[1]
-    r = arm.residual_and_jacobian(x)[0][: arm.n_torque_residuals]
-    analytic = c + J[: arm.n_torque_residuals].T @ r
-    np.testing.assert_allclose(analytic, numeric, atol=1e-7 * (1.0 + np.abs(numeric).max()))
+    np.testing.assert_allclose(c, numeric, atol=1e-7)
+    rho = arm.problem.objective.torque_regularization
+    r, J = arm.residual_and_jacobian(x)
+    torque = sum(0.5 * rho * t.weight * t.effort_rule.weights @ np.sum(arm.evaluate(x).torques[k] ** 2, axis=1)
+                 for k, t in enumerate(arm.tasks))
+    motion = 0.5 * float(r[arm.n_torque_residuals :] @ r[arm.n_torque_residuals :])
+    assert arm.regularization_term(x) == pytest.approx(torque + motion, rel=1e-10, abs=1e-14)
+    numeric = central_difference(lambda y: np.array([arm.regularization_term(y)]), x, step=1e-6).ravel()
+    np.testing.assert_allclose(J.T @ r, numeric, atol=1e-7 * (1.0 + np.abs(numeric).max()))
 
 
 def test_power_curvature_is_the_structured_product_of_finite_difference_jacobians(arm):
@@ -248,6 +260,25 @@ def test_energy_kinds_without_a_motor_on_every_joint_are_refused(tmp_path, kind)
         text = _arm_text(kind=kind, actuators=actuators)
         with pytest.raises(ProblemFileError, match=rf'objective\.kind = "{kind}" needs a motor .*{missing}'):
             load_problem(write_small_2r(tmp_path, text))
+
+
+@pytest.mark.parametrize("kind", ["effort", "joule"])
+def test_torque_regularization_outside_the_energy_kinds_is_refused(tmp_path, kind):
+    """objective.torque_regularization with kind effort or joule names the key."""
+    text = _energy_text(kind, "samples", None, 0.1)
+    with pytest.raises(ProblemFileError, match=r"objective\.torque_regularization applies to kind"):
+        load_problem(write_small_2r(tmp_path, text))
+
+
+def test_negative_torque_regularization_is_refused(tmp_path):
+    """objective.torque_regularization < 0 names the key."""
+    with pytest.raises(ProblemFileError, match=r"objective\.torque_regularization"):
+        load_problem(write_small_2r(tmp_path, _energy_text("positive_work", "samples", None, -1.0)))
+
+
+def test_energy_kinds_of_the_loader_are_the_registry():
+    """The loader's energy kinds are the keys of POWER_OBJECTIVES and kinds of OBJECTIVE_KINDS."""
+    assert set(ENERGY_OBJECTIVE_KINDS) == set(POWER_OBJECTIVES) <= set(OBJECTIVE_KINDS)
 
 
 @pytest.mark.parametrize("value", ["1.5", "-0.1"])

@@ -9,7 +9,9 @@ least-squares objective is (``objective.kind``, registry
     r_qi = sqrt(w w_q) f_i(N_i) tau_qi,
     effort: f = 1                       1/2 r^T r = 1/2 w sum_q w_q |tau_q|^2
     joule:  f = sqrt(2 R_i) / (k_t,i N_i)   1/2 r^T r = w sum_q w_q sum_i R_i i_qi^2   [J]
-    positive_work, electrical: f = 0     (slack form, :mod:`codesign_nlp.nlp.energy`)
+    positive_work, electrical: f = 1, times row_weight = sqrt(rho_tau)
+                            (objective.torque_regularization; the energy itself
+                            is in slack form, :mod:`codesign_nlp.nlp.energy`)
 
 so the Gauss-Newton Hessian ``J_r^T J_r`` still applies. With ``g_qi =
 sqrt(w w_q) f_i`` and ``A_i = N_i^2 J_m,i`` the derivatives of a row are (from
@@ -54,11 +56,6 @@ def _effort_factor(actuators: ActuatorSet, joints: np.ndarray, ratios: np.ndarra
     return np.ones(joints.size), np.zeros(joints.size)
 
 
-def _no_factor(actuators: ActuatorSet, joints: np.ndarray, ratios: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``f = 0``: no least-squares torque rows (the energy objectives in slack form, :mod:`codesign_nlp.nlp.energy`)."""
-    return np.zeros(joints.size), np.zeros(joints.size)
-
-
 def _joule_factor(actuators: ActuatorSet, joints: np.ndarray, ratios: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``f = sqrt(2 R) / (k_t N)``, ``f' = -f / N``."""
     f = np.sqrt(2.0 * actuators.resistance[joints]) / (actuators.torque_constant[joints] * ratios)
@@ -67,9 +64,9 @@ def _joule_factor(actuators: ActuatorSet, joints: np.ndarray, ratios: np.ndarray
 
 OBJECTIVE_FACTORS: Mapping[str, Callable] = types.MappingProxyType({
     "effort": _effort_factor,
-    "electrical": _no_factor,
+    "electrical": _effort_factor,
     "joule": _joule_factor,
-    "positive_work": _no_factor,
+    "positive_work": _effort_factor,
 })
 """``objective.kind`` -> ``(actuators, joints, N) -> (f, df/dN)`` of the torque rows."""
 
@@ -106,14 +103,16 @@ class ActuatorRows:
         peak_torque: Build the peak-torque rows.
         motor_speed: Build the motor-speed rows.
         regeneration: ``objective.regeneration_efficiency`` (reported energy).
+        row_weight: Multiplier of every objective row's factor ``f``
+            (``sqrt(objective.torque_regularization)`` for the energy objectives, else 1).
     """
 
     def __init__(self, actuators: ActuatorSet, kind: str, tasks: Sequence[ChainTranscription],
                  windows: Sequence[tuple[np.ndarray, int]], n_design: int, n_variables: int, peak_torque: bool,
-                 motor_speed: bool = False, regeneration: float = 0.0):
+                 motor_speed: bool = False, regeneration: float = 0.0, row_weight: float = 1.0):
         self.set = actuators
         self.kind = kind
-        self.factor = OBJECTIVE_FACTORS[kind]
+        self.row_weight = float(row_weight)
         self.regeneration = float(regeneration)
         self.tasks = list(tasks)
         self.n_gear = actuators.n_variables
@@ -194,6 +193,11 @@ class ActuatorRows:
         """(M, n) ``tau = ID + N^2 J_m ddq`` [N m]."""
         joints = np.asarray(task.joint_indices)
         return tau_id + self.chain_ratios(x, task) ** 2 * self.set.rotor_inertia[joints] * ddq
+
+    def factor(self, actuators: ActuatorSet, joints: np.ndarray, ratios: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(f, df/dN)`` of :data:`OBJECTIVE_FACTORS` for ``objective.kind``, times :attr:`row_weight`."""
+        f, df = OBJECTIVE_FACTORS[self.kind](actuators, joints, ratios)
+        return self.row_weight * f, self.row_weight * df
 
     def objective_rows(self, x: np.ndarray, task: ChainTranscription, tau: np.ndarray) -> np.ndarray:
         """(M, n) ``f_i(N_i) tau`` of joint torques ``tau`` (armature included), unscaled."""

@@ -23,9 +23,12 @@ active together), the objective is linear (its Hessian is zero) and at a
 solution ``s_g = max(P_g, eta P_g)``. This is preferred to a smoothed
 positive part, which changes the optimum by the smoothing and is badly
 conditioned as the smoothing shrinks. The slacks are a block of x after
-everything else; the torque rows of the least-squares part are zero for these
-kinds (:data:`~codesign_nlp.nlp.actuators.OBJECTIVE_FACTORS`), only
-``objective.regularization`` remains there.
+everything else; the torque rows of the least-squares part are ``sqrt(rho_tau w
+w_q) tau`` (``objective.torque_regularization``, default 0; reported with the
+regularisation), beside the ``objective.regularization`` rows. Positive work
+alone is nearly flat in the gear ratios (they enter through the armature only)
+and in the split of the stance forces, so a small ``rho_tau`` is what makes it
+converge (numbers in docs/problem-files.md).
 
 Derivatives (``T = dtau/dx``: design incl. the gear ratios, control points,
 stance forces; :meth:`~codesign_nlp.nlp.actuators.ActuatorRows.torque_rows`;

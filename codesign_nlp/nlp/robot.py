@@ -273,6 +273,7 @@ class CodesignNLP:
             self.actuator_set, problem.objective.kind, self.tasks, self._effort_windows, self.n_design,
             self.n_variables, problem.constraints.peak_torque, problem.constraints.motor_speed,
             problem.objective.regeneration_efficiency,
+            np.sqrt(problem.objective.torque_regularization) if self.power is not None else 1.0,
         ) if self.has_actuators else None
         self.trunk_equations = [
             TrunkEquation(s, [self.tasks[k] for k in s.chains], self.n_frame_design, self.n_variables,
@@ -919,24 +920,28 @@ class CodesignNLP:
     def effort(self, x: np.ndarray) -> float:
         """Effort ``1/2 sum_chains w sum_q w_q |tau(t_q)|^2`` [N^2 m^2 s] on each chain's quadrature
         (eqs. 3.3.22, 4.2.1; the regularisation is apart, :meth:`regularization_term`): the objective's
-        least-squares torque rows (Joule: [J]), plus ``c^T x`` of an energy objective (``sum w w_q s`` [J],
-        :attr:`objective_linear`).
+        least-squares torque rows (Joule: [J]); for an energy objective ``c^T x = sum w w_q s`` [J]
+        (:attr:`objective_linear`) alone, its torque rows (``objective.torque_regularization``) counting in
+        :meth:`regularization_term`.
 
         Absurd inputs (e.g. ``linear_density = 1e300``) overflow the sum of
         squares to ``inf``, which every solver treats as a failure; numpy's
         overflow warning is silenced here (and in the other effort sums).
         """
+        if self.power is not None:
+            return self._linear_objective(self.check_shape(x))
         r = self.evaluate(x).residual[: self.n_torque_residuals]
         with np.errstate(over="ignore", invalid="ignore"):
-            return 0.5 * float(r @ r) + self._linear_objective(x)
+            return 0.5 * float(r @ r)
 
     def _linear_objective(self, x: np.ndarray) -> float:
         """``c^T x``: the energy objective's ``sum_g w_g s_g`` [J] (0 without one, :mod:`codesign_nlp.nlp.energy`)."""
         return 0.0 if self.objective_linear is None else float(self.objective_linear @ np.asarray(x))
 
     def regularization_term(self, x: np.ndarray) -> float:
-        """``1/2 rho sum_chains sum_q w_q (|dq(t_q)|^2 + |ddq(t_q)|^2)`` (``objective.regularization``)."""
-        r = self.evaluate(x).residual[self.n_torque_residuals :]
+        """``1/2 rho sum_chains sum_q w_q (|dq(t_q)|^2 + |ddq(t_q)|^2)`` (``objective.regularization``), plus
+        ``1/2 rho_tau sum w w_q |tau|^2`` of an energy objective (``objective.torque_regularization``)."""
+        r = self.evaluate(x).residual[0 if self.power is not None else self.n_torque_residuals :]
         with np.errstate(over="ignore", invalid="ignore"):
             return 0.5 * float(r @ r)
 
@@ -981,7 +986,8 @@ class CodesignNLP:
     def _chain_objective(self, x: np.ndarray, task: ChainTranscription, tau: np.ndarray, dq: np.ndarray,
                          weights: np.ndarray) -> float:
         """One chain's objective on a quadrature (weights [s]) without the chain weight: the least-squares part
-        ``1/2 sum_q w_q sum_i (f_i tau_i)^2``, or the energy objective's figure [J] (positive work, electrical)."""
+        ``1/2 sum_q w_q sum_i (f_i tau_i)^2``, or the energy objective's figure [J] (positive work, electrical;
+        without its torque regularisation)."""
         with np.errstate(over="ignore", invalid="ignore"):  # overflow: inf, a failure for the solvers
             if self.power is None:
                 return 0.5 * float(weights @ self._objective_squares(x, task, tau))
@@ -990,7 +996,9 @@ class CodesignNLP:
     def effort_only(self, x: np.ndarray) -> float:
         """The same effort as :meth:`effort` from the torques alone: no derivatives, no cache (for line searches)."""
         x = self.check_shape(x)
-        total = self._linear_objective(x)
+        if self.power is not None:
+            return self._linear_objective(x)
+        total = 0.0
         for task in self.tasks:
             basis = None if task.effort_basis is None else task.effort_basis
             tau = self._torques_at(x, task, basis)

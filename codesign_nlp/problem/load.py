@@ -69,6 +69,7 @@ from codesign_nlp.problem.spec import (
     DEFAULT_TOLERANCE,
     DESIGN_RULE_KINDS,
     IDENTITY_ROTATION,
+    ENERGY_OBJECTIVE_KINDS,
     OBJECTIVE_KINDS,
     POSE_TRAJECTORY_KINDS,
     QUADRATURE_RULES,
@@ -1047,7 +1048,8 @@ def _parse_orientation(t: _Table) -> OrientationSpec:
 
 # ---------------------------------------------------- objective, constraints
 def _parse_objective(t: _Table, legged: bool) -> ObjectiveSpec:
-    t.check_keys(("kind", "weight", "quadrature", "regularization", "regeneration_efficiency"), " of [objective]")
+    t.check_keys(("kind", "weight", "quadrature", "regularization", "regeneration_efficiency",
+                  "torque_regularization"), " of [objective]")
     kind = t.string("kind", "effort", choices=OBJECTIVE_KINDS)
     weight = t.number("weight", 1.0, gt=0.0)
     # gait problems: forces and the trunk equation live at the samples, so the sample rule
@@ -1059,7 +1061,11 @@ def _parse_objective(t: _Table, legged: bool) -> ObjectiveSpec:
     regeneration = t.number("regeneration_efficiency", 0.0, ge=0.0)
     if regeneration > 1.0:
         t.fail("regeneration_efficiency", f"must be in [0, 1], got {regeneration!r}")
-    return ObjectiveSpec(kind, weight, quadrature, regularization, regeneration)
+    torque_regularization = t.number("torque_regularization", 0.0, ge=0.0)
+    if torque_regularization > 0.0 and kind not in ENERGY_OBJECTIVE_KINDS:
+        t.fail("torque_regularization", f'applies to kind = {" or ".join(map(repr, ENERGY_OBJECTIVE_KINDS))} only '
+                                        f'(kind = "{kind}")')
+    return ObjectiveSpec(kind, weight, quadrature, regularization, regeneration, torque_regularization)
 
 
 def _parse_actuators(root: _Table, design: Design) -> tuple[Actuator, ...]:

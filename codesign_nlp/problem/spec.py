@@ -77,6 +77,7 @@ __all__ = [
     "LineTrajectory",
     "LinkLengthVariableSpec",
     "MotionSpec",
+    "ENERGY_OBJECTIVE_KINDS",
     "OBJECTIVE_KINDS",
     "ObjectiveSpec",
     "OrientationSpec",
@@ -106,6 +107,8 @@ DEFAULT_TOLERANCE = 1e-4  # [m]
 DEFAULT_FRICTION_COEFFICIENT = 0.6  # [-] Coulomb mu of the friction pyramid (thesis eq. 3.2.18)
 IDENTITY_ROTATION = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
 OBJECTIVE_KINDS = ("effort", "electrical", "joule", "positive_work")
+ENERGY_OBJECTIVE_KINDS = ("electrical", "positive_work")
+"""The kinds minimised in slack form (:data:`codesign_nlp.nlp.energy.POWER_OBJECTIVES`)."""
 QUADRATURE_RULES = ("gauss", "samples")
 """``objective.quadrature``: Gauss-Legendre per knot span, or the thesis's sample sum (eq. 3.3.22)."""
 DEFAULT_REGULARIZATION = 1e-6  # [N^2 m^2 s^4 / rad^2], see ObjectiveSpec
@@ -698,6 +701,9 @@ class ObjectiveSpec:
         regeneration_efficiency: Share ``eta`` of negative electrical power
             recovered [-] (in [0, 1]): in the reported electrical energy, and
             in the objective with ``kind = "electrical"``.
+        torque_regularization: ``rho_tau >= 0`` of ``1/2 rho_tau int tau^T tau
+            dt`` added to an energy objective (:data:`ENERGY_OBJECTIVE_KINDS`;
+            0 elsewhere), reported with the regularisation, not the energy.
     """
 
     kind: str = "effort"
@@ -705,6 +711,7 @@ class ObjectiveSpec:
     quadrature: str = "gauss"
     regularization: float = DEFAULT_REGULARIZATION
     regeneration_efficiency: float = 0.0
+    torque_regularization: float = 0.0
 
 
 @dataclass(frozen=True)
