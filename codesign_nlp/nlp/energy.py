@@ -56,8 +56,8 @@ shared, load 4-6): this Hessian, Solve_Succeeded in 68 iterations (51 s),
 = 0) the 500-iteration limit (345 s) at 76.65 J; L-BFGS
 (``ipopt-lbfgs``) the 500-iteration limit (247 s) at 75.69 J. The shipped
 file (``codesign solve problems/laikago_actuators_electrical.toml``, with
-``--solver ipopt-lbfgs``): 58 iterations (61 s), 77.889 J, against the
-500-iteration limit (458 s) at 77.92 J.
+``--solver ipopt-lbfgs``): 58 iterations (61 s at load ~6, 10.8 s at load
+2.5), 77.889 J, against the 500-iteration limit (458 s, load ~6) at 77.92 J.
 """
 
 from __future__ import annotations
