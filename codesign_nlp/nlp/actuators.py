@@ -9,6 +9,9 @@ least-squares objective is (``objective.kind``, registry
     r_qi = sqrt(w w_q) f_i(N_i) tau_qi,
     effort: f = 1                       1/2 r^T r = 1/2 w sum_q w_q |tau_q|^2
     joule:  f = sqrt(2 R_i) / (k_t,i N_i)   1/2 r^T r = w sum_q w_q sum_i R_i i_qi^2   [J]
+    positive_work, electrical: f = 1, times row_weight = sqrt(rho_tau)
+                            (objective.torque_regularization; the energy itself
+                            is in slack form, :mod:`codesign_nlp.nlp.energy`)
 
 so the Gauss-Newton Hessian ``J_r^T J_r`` still applies. With ``g_qi =
 sqrt(w w_q) f_i`` and ``A_i = N_i^2 J_m,i`` the derivatives of a row are (from
@@ -61,7 +64,9 @@ def _joule_factor(actuators: ActuatorSet, joints: np.ndarray, ratios: np.ndarray
 
 OBJECTIVE_FACTORS: Mapping[str, Callable] = types.MappingProxyType({
     "effort": _effort_factor,
+    "electrical": _effort_factor,
     "joule": _joule_factor,
+    "positive_work": _effort_factor,
 })
 """``objective.kind`` -> ``(actuators, joints, N) -> (f, df/dN)`` of the torque rows."""
 
@@ -98,14 +103,16 @@ class ActuatorRows:
         peak_torque: Build the peak-torque rows.
         motor_speed: Build the motor-speed rows.
         regeneration: ``objective.regeneration_efficiency`` (reported energy).
+        row_weight: Multiplier of every objective row's factor ``f``
+            (``sqrt(objective.torque_regularization)`` for the energy objectives, else 1).
     """
 
     def __init__(self, actuators: ActuatorSet, kind: str, tasks: Sequence[ChainTranscription],
                  windows: Sequence[tuple[np.ndarray, int]], n_design: int, n_variables: int, peak_torque: bool,
-                 motor_speed: bool = False, regeneration: float = 0.0):
+                 motor_speed: bool = False, regeneration: float = 0.0, row_weight: float = 1.0):
         self.set = actuators
         self.kind = kind
-        self.factor = OBJECTIVE_FACTORS[kind]
+        self.row_weight = float(row_weight)
         self.regeneration = float(regeneration)
         self.tasks = list(tasks)
         self.n_gear = actuators.n_variables
@@ -187,6 +194,11 @@ class ActuatorRows:
         joints = np.asarray(task.joint_indices)
         return tau_id + self.chain_ratios(x, task) ** 2 * self.set.rotor_inertia[joints] * ddq
 
+    def factor(self, actuators: ActuatorSet, joints: np.ndarray, ratios: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(f, df/dN)`` of :data:`OBJECTIVE_FACTORS` for ``objective.kind``, times :attr:`row_weight`."""
+        f, df = OBJECTIVE_FACTORS[self.kind](actuators, joints, ratios)
+        return self.row_weight * f, self.row_weight * df
+
     def objective_rows(self, x: np.ndarray, task: ChainTranscription, tau: np.ndarray) -> np.ndarray:
         """(M, n) ``f_i(N_i) tau`` of joint torques ``tau`` (armature included), unscaled."""
         joints = np.asarray(task.joint_indices)
@@ -200,10 +212,8 @@ class ActuatorRows:
     # -------------------------------------------------------- derivatives
     def rows(self, x: np.ndarray, task: ChainTranscription, tau_id: np.ndarray, ddq: np.ndarray,
              scale: np.ndarray, eta: np.ndarray, motion: np.ndarray, force: np.ndarray | None,
-             basis2: np.ndarray, peak: bool, joint: bool = False) -> JointRows:
-        """The objective rows (``peak`` False), the peak-torque rows (True) or, with ``joint``, the joint torques
-        ``tau = ID + N^2 J_m ddq`` themselves (``f = 1``, unscaled: the strength rows' input) of one chain and
-        their blocks.
+             basis2: np.ndarray, peak: bool) -> JointRows:
+        """The objective rows (``peak`` False) or the peak-torque rows (True) of one chain and their blocks.
 
         Args:
             x: The point.
@@ -215,20 +225,34 @@ class ActuatorRows:
                 (frame twists, control-point window, stance forces).
             basis2: (M, p1) second-derivative basis on the window.
             peak: Which rows.
-            joint: The joint torques (overrides ``peak``).
         """
         joints = np.asarray(task.joint_indices)
         ratio = self.chain_ratios(x, task)
-        inertia = self.set.rotor_inertia[joints]
-        if joint:
-            f, df = np.ones(task.n_joints), np.zeros(task.n_joints)
-            s = np.ones(tau_id.shape[0])
-        elif peak:
+        if peak:
             f, df = 1.0 / ratio, -1.0 / ratio**2
             s = np.ones(tau_id.shape[0])
         else:
             f, df = self.factor(self.set, joints, ratio)
             s = scale[:, 0, 0]
+        return self._scaled_rows(x, task, tau_id, ddq, s, f, df, eta, motion, force, basis2)
+
+    def torque_rows(self, x: np.ndarray, task: ChainTranscription, tau_id: np.ndarray, ddq: np.ndarray,
+                    eta: np.ndarray, motion: np.ndarray, force: np.ndarray | None,
+                    basis2: np.ndarray) -> JointRows:
+        """The joint torques ``tau = ID + N^2 J_m ddq`` themselves (``f = 1``, unscaled) and their blocks
+        (the energy objectives, :mod:`codesign_nlp.nlp.energy`, and the strength rows,
+        :mod:`codesign_nlp.nlp.strength`); arguments as :meth:`rows`."""
+        n = tau_id.shape[1]
+        return self._scaled_rows(x, task, tau_id, ddq, np.ones(tau_id.shape[0]), np.ones(n), np.zeros(n),
+                                 eta, motion, force, basis2)
+
+    def _scaled_rows(self, x: np.ndarray, task: ChainTranscription, tau_id: np.ndarray, ddq: np.ndarray,
+                     s: np.ndarray, f: np.ndarray, df: np.ndarray, eta: np.ndarray, motion: np.ndarray,
+                     force: np.ndarray | None, basis2: np.ndarray) -> JointRows:
+        """Rows ``s_q f_i(N_i) tau_qi`` and their blocks (module docstring; ``s`` (M,), ``f``, ``df`` (n,))."""
+        joints = np.asarray(task.joint_indices)
+        ratio = self.chain_ratios(x, task)
+        inertia = self.set.rotor_inertia[joints]
         armature = ratio**2 * inertia
         tau = tau_id + armature * ddq
         g = s[:, None] * f  # (M, n)

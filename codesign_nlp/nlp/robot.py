@@ -9,6 +9,11 @@ Objective (thesis eq. 3.1.3 discretised as eq. 3.3.22, eq. 4.2.1)::
     effort(x) = sum_chains 1/2 w dt sum_j tau_j^T tau_j = 1/2 r(x)^T r(x),
     r = stack_chains sqrt(w dt) tau          (chain-major, sample, joint)
 
+(``objective.kind = "joule"``: other torque-row factors, :mod:`codesign_nlp.nlp.actuators`;
+``"positive_work"`` and ``"electrical"``: ``c^T x`` over a block of slack
+variables ending x, :attr:`CodesignNLP.objective_linear`, with their power
+rows as constraints, :mod:`codesign_nlp.nlp.energy`.)
+
 Torques of chain l at sample t_j (docs/conventions.md): base velocity =
 the scenario's base body twist ``V_b`` (none on a fixed base), base
 acceleration ``a_0 = dV_b - (R_b^T g, 0)``, and, where the chain touches the
@@ -90,6 +95,7 @@ from codesign_nlp.nlp.base import ChainTranscription, Scenario
 from codesign_nlp.nlp.callbacks import FixedPattern, SparseFunction, buffer_input, write_buffer
 from codesign_nlp.nlp.contacts import ContactForces, TipWrench
 from codesign_nlp.nlp.effort_curvature import EffortCurvature
+from codesign_nlp.nlp.energy import POWER_OBJECTIVES, PowerRows
 from codesign_nlp.nlp.options import TranscriptionOptions
 from codesign_nlp.nlp.quadrature import dense_rule, gauss_rule, sample_rule
 from codesign_nlp.nlp.scenarios import build_scenarios
@@ -132,6 +138,11 @@ class Evaluation:
         strength: (n_strength,) the tubes' stress ratios ``sigma / sigma_allow``
             (:mod:`codesign_nlp.nlp.strength`; empty without them).
         strength_jacobian: Sparse ``d strength / dx``, or None.
+        power_rows: (n_power,) the energy objective's rows ``s - c P``
+            (:mod:`codesign_nlp.nlp.energy`; empty without them).
+        power_jacobian: Sparse ``d power_rows / dx``, or None.
+        power_terms: Per chain, its :class:`~codesign_nlp.nlp.energy.PowerTerms`
+            (empty without an energy objective).
     """
 
     residual: np.ndarray
@@ -143,6 +154,9 @@ class Evaluation:
     limits_jacobian: sp.csc_matrix | None
     strength: np.ndarray = field(default_factory=lambda: np.zeros(0))
     strength_jacobian: sp.csc_matrix | None = None
+    power_rows: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    power_jacobian: sp.csc_matrix | None = None
+    power_terms: tuple = ()
 
 
 @dataclass(frozen=True)
@@ -176,6 +190,7 @@ class _ChainTerms:
     peak: object | None = None  # JointRows of the peak-torque rows (with actuators)
     speed: tuple | None = None  # motor-speed rows, their motion and gear blocks (with actuators)
     strength: object | None = None  # StrengthBlocks of the strength rows (with allowable_stress)
+    power: object | None = None  # PowerTerms of an energy objective
 
 
 class _ConstraintHessian(ca.Callback):
@@ -247,6 +262,15 @@ class CodesignNLP:
         self.scenarios, self.tasks, self.n_variables, self.gait = build_scenarios(
             problem, self.design0, self.n_design
         )
+        self._windows = [basis_window(chain.basis, chain.n_control) for chain in self.tasks]
+        self._effort_windows = [basis_window(chain.effort_point_basis, chain.n_control) for chain in self.tasks]
+        # an energy objective (positive work, electrical): one slack per power group, a block ending x
+        self.power = None
+        if problem.objective.kind in POWER_OBJECTIVES:
+            self.power = PowerRows(self.actuator_set, problem.objective.kind, problem.objective.regeneration_efficiency,
+                                   self.tasks, self._effort_windows, self.n_design, self.n_variables)
+            self.n_variables += self.power.n_slacks
+        self.objective_linear = None if self.power is None else self.power.objective_gradient(self.n_variables)
         self.has_contacts = any(chain.has_contact for chain in self.tasks)
         self.has_trunk_equation = any(s.trunk_equation for s in self.scenarios)
         self.constraint_curvature = options.resolved_curvature(self.has_trunk_equation)
@@ -256,14 +280,13 @@ class CodesignNLP:
             if self.has_contacts else None
         )
         self._frame_index = {name: i for i, name in enumerate(self.design0.names)}
-        self._windows = [basis_window(chain.basis, chain.n_control) for chain in self.tasks]
-        self._effort_windows = [basis_window(chain.effort_point_basis, chain.n_control) for chain in self.tasks]
         self.regularization = float(problem.objective.regularization)
         self.has_actuators = bool(problem.actuators)
         self.actuators = ActuatorRows(
             self.actuator_set, problem.objective.kind, self.tasks, self._effort_windows, self.n_design,
             self.n_variables, problem.constraints.peak_torque, problem.constraints.motor_speed,
             problem.objective.regeneration_efficiency,
+            np.sqrt(problem.objective.torque_regularization) if self.power is not None else 1.0,
         ) if self.has_actuators else None
         self.strength = None
         if problem.constraints.allowable_stress is not None:
@@ -393,7 +416,7 @@ class CodesignNLP:
             x0 = self.fit_inside_band(x0)
         for trunk in self.trunk_equations:
             self._initial_forces(x0, trunk)
-        return x0
+        return self._set_slacks(x0)
 
     def fit_inside_band(self, x: np.ndarray, max_iterations: int = 30, target: float = 0.5, *,
                         sparse: bool = False) -> np.ndarray:
@@ -509,6 +532,15 @@ class CodesignNLP:
         x = np.array(self.check_shape(x), dtype=float)
         for trunk in self.trunk_equations:
             self._initial_forces(x, trunk)
+        return self._set_slacks(x)
+
+    def _set_slacks(self, x: np.ndarray) -> np.ndarray:
+        """x with the energy objective's slacks at ``max(P, eta P)`` of its powers (in place; x unchanged
+        without an energy objective)."""
+        if self.power is not None:
+            powers = [self.power.powers(x, task, self._torques_at(x, task, task.effort_basis),
+                                        self.effort_motion(x, task)[1]) for task in self.tasks]
+            x[self.power.slack_offset : self.power.slack_offset + self.power.n_slacks] = self.power.slack_values(powers)
         return x
 
     def _initial_forces(self, x: np.ndarray, trunk: TrunkEquation) -> None:
@@ -571,7 +603,7 @@ class CodesignNLP:
         for trunk in self.trunk_equations:
             self._initial_forces(x, trunk)
         self._fixed_design = values.copy()
-        return x
+        return self._set_slacks(x)
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """Variable bounds: design bounds (or the values of :meth:`fix_design`), control points free,
@@ -589,6 +621,8 @@ class CodesignNLP:
             lower[: self.n_frame_design] = upper[: self.n_frame_design] = self._fixed_design
         if self.contacts is not None:
             self.contacts.apply_bounds(lower, upper)
+        if self.power is not None:
+            lower[self.power.slack_offset :] = self.power.slack_lower
         return lower, upper
 
     # ------------------------------------------------------------- dynamics
@@ -750,14 +784,13 @@ class CodesignNLP:
         d_motion = np.zeros((N, n, p1, n))
         for d in range(3):
             d_motion += motion_tau[d][:, :, None, :] * basis[d][:, None, :, None]
-        gear, peak, speed, strength = None, None, None, None
+        gear, peak, speed, strength, power = None, None, None, None, None
         force_tau = None if tip is None else (out.tip_jacobian @ tip.d_force)[task.stance_samples]
         if self.strength is not None:  # the unscaled joint-torque blocks
             if self.actuators is None:
                 joint = (out.tau, s_tau, d_motion, force_tau, None)
             else:
-                j = self.actuators.rows(x, task, out.tau, ddq, scale, s_tau, d_motion, force_tau, basis[2],
-                                        peak=False, joint=True)
+                j = self.actuators.torque_rows(x, task, out.tau, ddq, s_tau, d_motion, force_tau, basis[2])
                 joint = (j.rows, j.eta, j.motion, j.force, j.gear)
             strength = self.strength.blocks(*terms.factors, k, *joint)
         if self.actuators is None:
@@ -767,6 +800,9 @@ class CodesignNLP:
         else:
             force = None if tip is None else (out.tip_jacobian @ tip.d_force)[task.stance_samples]
             blocks = (out.tau, ddq, scale, s_tau, d_motion, force, basis[2])
+            if self.power is not None:
+                torque = self.actuators.torque_rows(x, task, out.tau, ddq, s_tau, d_motion, force, basis[2])
+                power = self.power.terms(x, k, torque, dq, basis[1], terms.eta_jac)
             objective = self.actuators.rows(x, task, *blocks, peak=False)
             if self.actuators.has_peak_rows:
                 peak = self.actuators.rows(x, task, *blocks, peak=True)
@@ -799,7 +835,7 @@ class CodesignNLP:
                 trunk_blocks.append((baseJ @ tip.d_force)[task.stance_samples])
         return _ChainTerms(
             self._chain_inputs(x, terms, k), tau, rows, scale, s_tau, d_motion, force_block,
-            out.base_wrench, s_base, trunk_blocks, gear, peak, speed, strength,
+            out.base_wrench, s_base, trunk_blocks, gear, peak, speed, strength, power,
         )
 
     def _assemble(self, x: np.ndarray, terms: _DesignTerms, chains: Sequence[_ChainTerms]) -> Evaluation:
@@ -853,9 +889,15 @@ class CodesignNLP:
         if self.strength is not None:
             strength = np.concatenate([c.strength.rows.ravel() for c in chains])
             strength_jacobian = self.strength.pattern.matrix(strength_values)
+        power_rows, power_jacobian, power_terms = np.zeros(0), None, ()
+        if self.power is not None:
+            power_terms = tuple(c.power for c in chains)
+            power_rows = self.power.rows(x, [t.power for t in power_terms])
+            power_jacobian = self._power_pattern.matrix(self.power.jacobian_values(power_terms))
         return Evaluation(
             np.concatenate(residual), J, tuple(h.ravel() for h in trunk_h), trunk_jacobians,
             tuple(c.tau for c in chains), limits, limits_jacobian, strength, strength_jacobian,
+            power_rows, power_jacobian, power_terms,
         )
 
     def residual_and_jacobian(self, x: np.ndarray) -> tuple[np.ndarray, sp.csc_matrix]:
@@ -898,7 +940,7 @@ class CodesignNLP:
             phi_base = rule.base_inertia(design)
             trunk_h = [trunk.trunk_terms(phi_base)[0] for trunk in self.trunk_equations]
         factors = rule.bending_factors(design)[0] if self.strength is not None else None
-        residual, peak, speed, strength = [], [], [], []
+        residual, peak, speed, strength, powers = [], [], [], [], []
         for k, task in enumerate(self.tasks):
             scenario = self.scenarios[task.scenario]
             q, dq, ddq = self.effort_motion(x, task)  # legged chains: the samples, as the trunk equation's
@@ -918,6 +960,8 @@ class CodesignNLP:
                     peak.append(self.actuators.motor_torques(x, task, tau).ravel())
                 if self.actuators.has_speed_rows:
                     speed.append(self.actuators.motor_speeds(x, task, dq).ravel())
+                if self.power is not None:
+                    powers.append(self.power.powers(x, task, tau, dq))
                 tau = self.actuators.objective_rows(x, task, tau)
             residual.append((np.sqrt(task.weight * task.effort_rule.weights)[:, None] * tau).ravel())
             t = self._trunk_of_scenario.get(task.scenario)
@@ -930,6 +974,7 @@ class CodesignNLP:
             np.concatenate(peak + speed) if peak or speed else np.zeros(0),
         )
         self._values_strength = np.concatenate(strength) if strength else np.zeros(0)
+        self._power_values = np.zeros(0) if self.power is None else self.power.rows(x, powers)
         self._values_x = x.copy()
         return self._values
 
@@ -942,21 +987,40 @@ class CodesignNLP:
         self.torque_values(x)
         return self._values_strength
 
+    def power_rows(self, x: np.ndarray) -> np.ndarray:
+        """The energy objective's rows ``s - c P`` (:mod:`codesign_nlp.nlp.energy`) from the torques alone
+        (the evaluation's where it holds x); empty without an energy objective."""
+        x = self.check_shape(x)
+        if self._cache_x is not None and np.array_equal(x, self._cache_x):
+            return self._cache.power_rows
+        self.torque_values(x)
+        return self._power_values
+
     def effort(self, x: np.ndarray) -> float:
         """Effort ``1/2 sum_chains w sum_q w_q |tau(t_q)|^2`` [N^2 m^2 s] on each chain's quadrature
-        (eqs. 3.3.22, 4.2.1; the regularisation is apart, :meth:`regularization_term`).
+        (eqs. 3.3.22, 4.2.1; the regularisation is apart, :meth:`regularization_term`): the objective's
+        least-squares torque rows (Joule: [J]); for an energy objective ``c^T x = sum w w_q s`` [J]
+        (:attr:`objective_linear`) alone, its torque rows (``objective.torque_regularization``) counting in
+        :meth:`regularization_term`.
 
         Absurd inputs (e.g. ``linear_density = 1e300``) overflow the sum of
         squares to ``inf``, which every solver treats as a failure; numpy's
         overflow warning is silenced here (and in the other effort sums).
         """
+        if self.power is not None:
+            return self._linear_objective(self.check_shape(x))
         r = self.evaluate(x).residual[: self.n_torque_residuals]
         with np.errstate(over="ignore", invalid="ignore"):
             return 0.5 * float(r @ r)
 
+    def _linear_objective(self, x: np.ndarray) -> float:
+        """``c^T x``: the energy objective's ``sum_g w_g s_g`` [J] (0 without one, :mod:`codesign_nlp.nlp.energy`)."""
+        return 0.0 if self.objective_linear is None else float(self.objective_linear @ np.asarray(x))
+
     def regularization_term(self, x: np.ndarray) -> float:
-        """``1/2 rho sum_chains sum_q w_q (|dq(t_q)|^2 + |ddq(t_q)|^2)`` (``objective.regularization``)."""
-        r = self.evaluate(x).residual[self.n_torque_residuals :]
+        """``1/2 rho sum_chains sum_q w_q (|dq(t_q)|^2 + |ddq(t_q)|^2)`` (``objective.regularization``), plus
+        ``1/2 rho_tau sum w w_q |tau|^2`` of an energy objective (``objective.torque_regularization``)."""
+        r = self.evaluate(x).residual[0 if self.power is not None else self.n_torque_residuals :]
         with np.errstate(over="ignore", invalid="ignore"):
             return 0.5 * float(r @ r)
 
@@ -992,14 +1056,27 @@ class CodesignNLP:
         return tau
 
     def _objective_squares(self, x: np.ndarray, task: ChainTranscription, tau: np.ndarray) -> np.ndarray:
-        """(M,) ``sum_i (f_i tau_i)^2`` per point: ``|tau|^2`` for the effort, ``2 sum_i R_i i_i^2`` for Joule."""
+        """(M,) ``sum_i (f_i tau_i)^2`` per point: ``|tau|^2`` for the effort, ``2 sum_i R_i i_i^2`` for Joule
+        (0 for the energy objectives)."""
         if self.actuators is not None:
             tau = self.actuators.objective_rows(x, task, tau)
         return np.sum(tau * tau, axis=1)
 
+    def _chain_objective(self, x: np.ndarray, task: ChainTranscription, tau: np.ndarray, dq: np.ndarray,
+                         weights: np.ndarray) -> float:
+        """One chain's objective on a quadrature (weights [s]) without the chain weight: the least-squares part
+        ``1/2 sum_q w_q sum_i (f_i tau_i)^2``, or the energy objective's figure [J] (positive work, electrical;
+        without its torque regularisation)."""
+        with np.errstate(over="ignore", invalid="ignore"):  # overflow: inf, a failure for the solvers
+            if self.power is None:
+                return 0.5 * float(weights @ self._objective_squares(x, task, tau))
+            return self.actuators.chain_energies(x, task, tau, dq, weights)[self.power.spec.figure]
+
     def effort_only(self, x: np.ndarray) -> float:
         """The same effort as :meth:`effort` from the torques alone: no derivatives, no cache (for line searches)."""
         x = self.check_shape(x)
+        if self.power is not None:
+            return self._linear_objective(x)
         total = 0.0
         for task in self.tasks:
             basis = None if task.effort_basis is None else task.effort_basis
@@ -1046,8 +1123,8 @@ class CodesignNLP:
                 return None
             points, basis = entry
             tau = self._torques_at(x, task, basis)
-            with np.errstate(over="ignore", invalid="ignore"):  # overflow: inf (see effort)
-                total += 0.5 * task.weight * points.integrate(self._objective_squares(x, task, tau))
+            dq = (task.basis if basis is None else basis)[1] @ self.control_points(x, task)
+            total += task.weight * self._chain_objective(x, task, tau, dq, points.weights)
         return total
 
     def torques(self, x: np.ndarray, task: ChainTranscription) -> np.ndarray:
@@ -1124,6 +1201,13 @@ class CodesignNLP:
                 "strength", self.n_variables, self.strength.n_rows, self.strength_values,
                 lambda x: self.evaluate(x).strength_jacobian, self.strength.pattern.sparsity,
             ))
+        # the energy objective's rows s - c P >= 0 (an external function as well)
+        if self.power is not None:
+            self._power_pattern, power_names = self.power.build_pattern(self.n_variables)
+            self._limit_callbacks.append(SparseFunction(
+                "energy_power_rows", self.n_variables, self.power.n_rows, self.power_rows,
+                lambda x: self.evaluate(x).power_jacobian, self._power_pattern.sparsity,
+            ))
         self.constraint_function = ca.Function(
             "constraints", [x],
             [ca.vertcat(*g_solver, *[callback(x) for callback in self._trunk_callbacks + self._limit_callbacks])],
@@ -1141,6 +1225,10 @@ class CodesignNLP:
             names += self.strength.names
             lower.append(self.strength.lower)
             upper.append(self.strength.upper)
+        if self.power is not None:
+            names += power_names
+            lower.append(np.zeros(self.power.n_rows))
+            upper.append(np.full(self.power.n_rows, np.inf))
         self.constraint_lower = np.concatenate(lower)
         self.constraint_upper = np.concatenate(upper)
         self.constraint_names = names
@@ -1153,7 +1241,7 @@ class CodesignNLP:
         if not self.trunk_equations and not self._limit_callbacks:
             return kinematic
         e = self.evaluate(x)
-        peak = self._limit_blocks(e.limits, e.strength)
+        peak = self._limit_blocks(e.limits, e.strength, e.power_rows)
         return np.concatenate([kinematic] + [e.trunk[t] for t in range(len(self.trunk_equations))] + peak)
 
     def constraint_jacobian(self, x: np.ndarray) -> sp.csc_matrix:
@@ -1167,13 +1255,15 @@ class CodesignNLP:
         if not self.trunk_equations and not self._limit_callbacks:
             return Jk
         e = self.evaluate(x)
-        peak = self._limit_blocks(e.limits_jacobian, e.strength_jacobian)
+        peak = self._limit_blocks(e.limits_jacobian, e.strength_jacobian, e.power_jacobian)
         return sp.vstack([Jk, *e.trunk_jacobians, *peak]).tocsc()
 
-    def _limit_blocks(self, actuator_block, strength_block) -> list:
-        """The actuator-limit and strength blocks of g (or of its Jacobian), in row order, where the NLP has them."""
+    def _limit_blocks(self, actuator_block, strength_block, power_block) -> list:
+        """The actuator-limit, strength and energy-objective blocks of g (or of its Jacobian), in row order, where
+        the NLP has them."""
         out = [actuator_block] if self.actuators is not None and self.actuators.has_limit_rows else []
-        return out + ([strength_block] if self.strength is not None and self.strength.n_rows else [])
+        out += [strength_block] if self.strength is not None and self.strength.n_rows else []
+        return out + ([power_block] if self.power is not None else [])
 
     def constraint_violation(self, x: np.ndarray) -> float:
         """Largest violation of the constraint bounds and variable bounds."""
@@ -1212,8 +1302,12 @@ class CodesignNLP:
             )
         effort_keys = [] if self._effort_curvature is None else [self._effort_curvature.keys]
         strength = self.strength.curvature_keys if self.strength is not None else np.zeros(0, np.int64)
-        keys = np.unique(np.concatenate([kinematic, diagonal, strength] + trunk_keys + effort_keys))
+        power_keys = np.zeros(0, np.int64)
+        if self.power is not None:  # the energy objective's curvature, whatever the option
+            power_keys, self._power_layout = self.power.hessian_layout(n_var)
+        keys = np.unique(np.concatenate([kinematic, diagonal, strength, power_keys] + trunk_keys + effort_keys))
         self._strength_targets = np.searchsorted(keys, strength)
+        self._power_targets = np.searchsorted(keys, power_keys)
         self._effort_targets = (None if self._effort_curvature is None
                                 else np.searchsorted(keys, self._effort_curvature.keys))
         self._kinematic_targets = np.searchsorted(keys, kinematic)
@@ -1282,6 +1376,12 @@ class CodesignNLP:
         return self.strength.hessian(e.strength, e.strength_jacobian, factors, d_factors,
                                      rule.bending_factor_hessians(design), np.asarray(lam_s, dtype=float))
 
+    def power_hessian_values(self, x: np.ndarray, lam_p: np.ndarray) -> np.ndarray:
+        """Values at the energy objective's curvature keys of the upper triangle of ``sum lam_p d2(s - c P)``,
+        the structured approximation of :mod:`codesign_nlp.nlp.energy` (multipliers ``lam_p`` of its rows)."""
+        e = self.evaluate(x)
+        return self.power.hessian_values(x, e.power_terms, lam_p, self._power_layout, self._power_targets.size)
+
     def constraint_hessian_values(self, x: np.ndarray, lam: np.ndarray) -> np.ndarray:
         """Values (:attr:`constraint_hessian_sparsity`) of the upper triangle of the chosen constraint curvature.
 
@@ -1290,13 +1390,17 @@ class CodesignNLP:
         ``"kinematic-convex"``), or that plus the trunk equations' exact
         Hessian (``"full"``, :class:`~codesign_nlp.nlp.trunk_curvature.TrunkCurvature`); plus :attr:`design_damping`
         on the design diagonal and, whatever the option, the strength rows' curvature in the tube sections
-        (:meth:`strength_hessian_values`).
+        (:meth:`strength_hessian_values`) and an energy objective's rows' curvature (:meth:`power_hessian_values`).
         """
         lam = np.asarray(lam, dtype=float).ravel()
         values = np.zeros(self._constraint_hessian_keys.size)
         values[self._design_diagonal_targets] = self.design_damping
+        n_power = self.power.n_rows if self.power is not None else 0  # the last rows; the strength rows before
         if self._strength_targets.size:
-            values[self._strength_targets] += self.strength_hessian_values(x, lam[lam.size - self.strength.n_rows :])
+            end = lam.size - n_power
+            values[self._strength_targets] += self.strength_hessian_values(x, lam[end - self.strength.n_rows : end])
+        if self.power is not None:
+            values[self._power_targets] += self.power_hessian_values(x, lam[lam.size - n_power :])
         if self.constraint_curvature == "none":
             return values
         values[self._kinematic_targets] += self.kinematic_hessian_values(
@@ -1442,7 +1546,7 @@ class CodesignNLP:
         ``electrical_energy_j`` (the chains' sums of
         :func:`~codesign_nlp.model.actuators.energy_figures`, weighted by
         the chain weights: the objective's quadrature, armature included;
-        evaluated, not optimised unless ``objective.kind = "joule"``);
+        the one of ``objective.kind`` is the optimised one);
         ``torque_effort`` (``1/2 sum w int |tau|^2``, the thesis's effort of
         the same torques); ``peak_motor_torque_nm`` (actuator -> largest
         ``|tau / N|``); ``peak_torque_ratio_max`` (largest ``|tau / N| /
