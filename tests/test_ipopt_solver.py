@@ -95,6 +95,27 @@ def test_scaled_constraints_reach_the_same_solution_and_report_unscaled_violatio
     assert history.records[-1].constraint_violation == pytest.approx(nlp.constraint_violation(scaled.x), abs=1e-12)
 
 
+@pytest.mark.parametrize("scaling", ["bounds", "none"])
+def test_result_multipliers_make_the_lagrangian_stationary(problem_path, scaling):
+    """The result's multipliers are the NLP's own (not Ipopt's scaled rows'): grad f + J_g^T lam_g + lam_x = 0
+    at the optimum to 1e-6 of |grad f|; a row's multiplier is > 0 only nearer its upper bound, < 0 nearer its lower."""
+    nlp = CodesignNLP(load_problem(problem_path))
+    settings = dataclasses.replace(load_solver_settings(problem_path), print_level=0, constraint_scaling=scaling)
+    result = IpoptSolver(settings).solve(nlp)
+    assert result.success, result.status
+    lam = result.multipliers
+    assert lam.constraints.shape == (len(nlp.constraint_names),) and lam.bounds.shape == (nlp.n_variables,)
+    r, J = nlp.residual_and_jacobian(result.x)
+    gradient = J.T @ r
+    stationarity = gradient + nlp.constraint_jacobian(result.x).T @ lam.constraints + lam.bounds
+    assert np.abs(stationarity).max() <= 1e-6 * np.abs(gradient).max()
+    g = nlp.constraints(result.x)
+    significant = np.abs(lam.constraints) > 1e-6 * np.abs(lam.constraints).max()
+    side = np.sign(g - 0.5 * (nlp.constraint_lower + nlp.constraint_upper))  # the two-sided tracking rows
+    assert significant.sum() >= 2
+    np.testing.assert_array_equal(np.sign(lam.constraints[significant]), side[significant])
+
+
 def _helix_41(tmp_path, tolerance: str = "1e-4"):
     """spatial_3r_helix.toml with 41 control points, the band at the samples only (the fragile case of issue 12)."""
     text = (ROOT / "problems" / "spatial_3r_helix.toml").read_text()

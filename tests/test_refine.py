@@ -188,3 +188,25 @@ def test_planar_2r_refinement_converges_to_the_resolved_optimum(tmp_path):
     assert all(level.success for level in run.levels)
     # the repair brings every start inside or within a quarter of the 7e-5 m band (measured: 0, 1.3e-5, 0)
     assert all(level.start_violation <= 0.25 * 7e-5 for level in run.levels[1:])
+
+
+def test_multipliers_carried_to_the_refined_rows_by_name_and_sample(small):
+    """Row family[2j] gets lam_j / 2, family[2j+1] half the mean of lam_j and lam_j+1; one per fine row and variable."""
+    from codesign_nlp.app.refine import refined_multipliers
+    from codesign_nlp.solvers.base import Multipliers
+    transcribed, fine = small
+    coarse = transcribed.nlp
+    rows = np.arange(1.0, len(coarse.constraint_names) + 1.0)
+    carried = refined_multipliers(coarse, Multipliers(rows, np.full(coarse.n_variables, 3.0)), fine)
+    assert carried.constraints.shape == (len(fine.constraint_names),)
+    assert carried.bounds.shape == (fine.n_variables,)
+    index = {name: i for i, name in enumerate(coarse.constraint_names)}
+    for i, name in enumerate(fine.constraint_names):
+        family, rest = name.split("[")
+        sample, suffix = rest.split("]")
+        j = int(sample)
+        around = [rows[index[f"{family}[{k}]{suffix}"]] for k in {j // 2, (j + 1) // 2}
+                  if f"{family}[{k}]{suffix}" in index]
+        assert carried.constraints[i] == pytest.approx(0.5 * np.mean(around))
+    np.testing.assert_array_equal(carried.bounds[: fine.n_design], 3.0)  # the design bounds' own
+    np.testing.assert_array_equal(carried.bounds[fine.n_design :], 0.0)  # control points: no bounds

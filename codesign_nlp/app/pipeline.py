@@ -35,6 +35,8 @@ from codesign_nlp.app.refine import (
     WARM_START_OVERRIDES,
     RefinementPlan,
     level_summary,
+    refined_multipliers,
+    refined_options,
     refined_problem,
     relative_changes,
     warm_start,
@@ -56,7 +58,14 @@ from codesign_nlp.results.store import (
     solution_arrays,
     write_result,
 )
-from codesign_nlp.solvers.base import CompositeObserver, HistoryObserver, SolveObserver, SolveResult, SolverRegistry
+from codesign_nlp.solvers.base import (
+    CompositeObserver,
+    HistoryObserver,
+    Multipliers,
+    SolveObserver,
+    SolveResult,
+    SolverRegistry,
+)
 from codesign_nlp.solvers.registry import SOLVERS
 from codesign_nlp.solvers.settings import RefinementSettings, SolverSettings
 
@@ -207,6 +216,7 @@ def solve_transcribed(
     x0: np.ndarray | None = None,
     observer: SolveObserver | None = None,
     registry: SolverRegistry = SOLVERS,
+    multipliers: Multipliers | None = None,
 ) -> SolveOutcome:
     """Build a registered solver and run it on a transcribed problem.
 
@@ -214,6 +224,8 @@ def solve_transcribed(
         transcribed: From :func:`load_and_transcribe`.
         solver_name: A name of the registry.
         x0: Start point (default ``transcribed.x0``; the solver gets a copy).
+        multipliers: Start multipliers (a warm start; a solver without
+            multipliers ignores them), or None.
         observer: Told the start, every iteration and the result.
         registry: Where the solver is looked up (default the package's).
 
@@ -234,7 +246,7 @@ def solve_transcribed(
     settings = registry.settings_for(solver_name, transcribed.settings)
     solve_start = time.perf_counter()
     try:
-        result = solver.solve(transcribed.nlp, x0.copy(), CompositeObserver([history, observer]))
+        result = solver.solve(transcribed.nlp, x0.copy(), CompositeObserver([history, observer]), multipliers)
     except KeyboardInterrupt as interrupt:
         result = interrupted_result(
             solver_name, history, x0, time.perf_counter() - solve_start,
@@ -434,13 +446,15 @@ def solve_refined(
         start = time.perf_counter()
         coarse = outcome.transcribed
         problem = refined_problem(coarse.problem)
-        nlp = transcribe(problem, coarse.nlp.options)
+        nlp = transcribe(problem, refined_options(coarse.nlp.options, coarse.nlp.has_trunk_equation))
         x0 = warm_start(coarse.nlp, outcome.result.x, nlp)
         finer = dataclasses.replace(coarse, problem=problem, nlp=nlp, x0=x0,
                                     settings=apply_overrides(coarse.settings, WARM_START_OVERRIDES),
                                     transcription_time_s=time.perf_counter() - start)
+        duals = (None if outcome.result.multipliers is None
+                 else refined_multipliers(coarse.nlp, outcome.result.multipliers, nlp))
         try:
-            outcome = solve_transcribed(finer, solver_name, observer=observer, registry=registry)
+            outcome = solve_transcribed(finer, solver_name, observer=observer, registry=registry, multipliers=duals)
         except SolveInterrupted as interrupt:  # keep the finished levels: the file's optimum is written
             stopped = RefinedOutcome(plan, outcomes, levels, changes, f"interrupted at level {len(levels)}")
             raise SolveInterrupted(str(interrupt), stopped.outcome) from interrupt

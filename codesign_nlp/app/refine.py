@@ -36,13 +36,16 @@ see :func:`relative_changes`), or ``max_levels`` levels. The loop itself is
 from __future__ import annotations
 
 import dataclasses
+import re
 import warnings
 from dataclasses import dataclass
 
 import numpy as np
 
 from codesign_nlp.exceptions import TranscriptionError
+from codesign_nlp.nlp.options import TranscriptionOptions
 from codesign_nlp.problem.spec import Problem
+from codesign_nlp.solvers.base import Multipliers
 from codesign_nlp.solvers.settings import RefinementSettings
 
 __all__ = [
@@ -50,11 +53,14 @@ __all__ = [
     "DESIGN_SCALE_FLOOR",
     "LevelChange",
     "LevelSummary",
+    "REFINED_CURVATURE",
     "REPAIR_ITERATIONS",
     "REPAIR_TARGET",
     "RefinementPlan",
     "WARM_START_OVERRIDES",
     "level_summary",
+    "refined_multipliers",
+    "refined_options",
     "refined_problem",
     "relative_changes",
     "warm_start",
@@ -78,6 +84,31 @@ WARM_START_OVERRIDES = {"mu_init": 1e-4, "bound_push": 1e-5}
 starts small and the start is barely pushed off the bounds. Measured on planar_2r_three_tasks.toml
 (iterations of levels 1 / 3 with Ipopt's defaults ``mu_init = 0.1, bound_push = 0.01``: 34 / 30; with
 these: 29 / 27; smaller still, ``1e-6, 1e-8``: 41 / 27)."""
+
+
+REFINED_CURVATURE = "kinematic-convex"
+"""The constraint curvature of the finer levels where the file's ``"auto"`` resolves to ``"none"`` (robots
+with a trunk equation; :func:`refined_options`). Measured on laikago_quasistatic_legs.toml, level 1 (321
+samples, 239 control points per joint): with the pure Gauss-Newton Hessian Ipopt ran into its 500-iteration
+limit from the warm start and 150 iterations did not converge from a cold start either (the forces at the
+four-foot samples swing by several N from iteration to iteration); with the tracking rows' curvature (its
+positive part, or ``"full"``) it converged in 31 iterations from the warm start."""
+
+
+def refined_options(options: TranscriptionOptions, has_trunk_equation: bool) -> TranscriptionOptions:
+    """The transcription options of a finer level: the file's, but ``"auto"`` curvature that resolves to
+    ``"none"`` becomes :data:`REFINED_CURVATURE`.
+
+    The tracking rows of a refined level hold the motion in its bands at
+    twice the samples with twice the control points; their curvature
+    ``lam^T d^2 g / dx^2`` is then no longer negligible beside the effort's
+    Gauss-Newton term (the positive part keeps the Hessian positive
+    semi-definite, as the Gauss-Newton term alone is). A curvature the file
+    names explicitly is kept.
+    """
+    if options.constraint_curvature == "auto" and options.resolved_curvature(has_trunk_equation) == "none":
+        return dataclasses.replace(options, constraint_curvature=REFINED_CURVATURE)
+    return options
 
 
 @dataclass(frozen=True)
@@ -184,6 +215,89 @@ def warm_start(coarse, x: np.ndarray, fine, *, repair: bool = True) -> np.ndarra
     return fine.with_least_torque_forces(y)
 
 
+_SAMPLE_ROW = re.compile(r"^(.*)\[(\d+)\](.*)$")
+
+
+def _sample_key(name: str) -> tuple[str, int | None]:
+    """``(family, sample)`` of a name ``prefix[sample]suffix`` (family ``prefix[]suffix``), else ``(name, None)``."""
+    match = _SAMPLE_ROW.match(name)
+    return (match.group(1) + "[]" + match.group(3), int(match.group(2))) if match else (name, None)
+
+
+def _sampled(values, names) -> dict:
+    """``{(family, sample): value}`` of named values (:func:`_sample_key`); empty names are left out."""
+    return {_sample_key(name): value for name, value in zip(names, values) if name}
+
+
+def _carried(old: dict, new_names) -> np.ndarray:
+    """The values of the finer level's names: an unsampled name's own, sample ``2 j`` the coarse sample
+    ``j``'s times 1/2, an odd sample ``2 j + 1`` half the mean of the coarse ``j`` and ``j + 1`` it has
+    (0 if neither; 0 for an empty name)."""
+    out = np.zeros(len(new_names))
+    for i, name in enumerate(new_names):
+        if not name:
+            continue
+        family, sample = key = _sample_key(name)
+        if sample is None:
+            out[i] = old.get(key, 0.0)
+            continue
+        around = [old[(family, j)] for j in {sample // 2, (sample + 1) // 2} if (family, j) in old]
+        out[i] = 0.5 * float(np.mean(around)) if around else 0.0
+    return out
+
+
+def _variable_names(nlp) -> list[str]:
+    """A name of every variable of nlp whose bound multiplier is carried: ``design:<name>`` (``design#i``
+    for an actuator variable), ``chain.force[sample].axis`` for a stance force; ``""`` for a control
+    point (no bounds)."""
+    keys = [f"design:{name}" for name in nlp.parametrization.names]  # no "[j]": carried by name
+    keys += [f"design#{i}" for i in range(len(keys), nlp.n_design)]
+    keys += [""] * (nlp.n_variables - len(keys))
+    for task in nlp.tasks:
+        for k, j in enumerate(task.stance_samples):
+            for axis, label in enumerate("xyz"):
+                keys[task.force_offset + 3 * k + axis] = f"{task.name}.force[{int(j)}].{label}"
+    return keys
+
+
+def refined_multipliers(coarse, multipliers: Multipliers, fine) -> Multipliers:
+    """The multipliers of ``coarse`` (an NLP) carried to ``fine``, the NLP of its :func:`refined_problem`.
+
+    A sampled row ``family[j]`` (tracking, orientation, joint limit,
+    friction, trunk equation, ...: every name ``prefix[sample]suffix`` of
+    ``constraint_names``) is a point condition of an integral objective
+    (the effort's quadrature weights ``Delta t``): its multiplier is a
+    density times the sample weight. The finer level's sample ``2 j`` is
+    the coarse sample ``j`` (:func:`refined_problem` halves every step), so
+    it gets ``lam_j / 2`` (half the weight), and an in-between sample
+    ``2 j + 1`` half the mean of ``lam_j`` and ``lam_{j+1}`` (one of them
+    where the other row does not exist, 0 where neither does). The stance
+    forces' bound multipliers (``f_z >= 0``, the load ramp) are carried in
+    the same way by their samples, a design variable's bound multiplier
+    as it is (the same bound on the same variable), a row without a sample
+    by its name. Control points have no bounds: theirs are 0.
+
+    Args:
+        coarse: The coarser NLP.
+        multipliers: Its :class:`~codesign_nlp.solvers.base.Multipliers`
+            (e.g. of its optimum).
+        fine: The finer NLP (same design variables, refined samples).
+
+    Returns:
+        (fine's rows, fine's variables) :class:`~codesign_nlp.solvers.base.Multipliers`.
+
+    Raises:
+        SolverError: multipliers that are not coarse's size.
+        TranscriptionError: NLPs with different design variables.
+    """
+    multipliers = multipliers.check_sizes(coarse)
+    if list(coarse.parametrization.names) != list(fine.parametrization.names):
+        raise TranscriptionError("multipliers: the two NLPs have different design variables")
+    rows = _carried(_sampled(multipliers.constraints, coarse.constraint_names), fine.constraint_names)
+    bounds = _carried(_sampled(multipliers.bounds, _variable_names(coarse)), _variable_names(fine))
+    return Multipliers(rows, bounds)
+
+
 @dataclass(frozen=True)
 class LevelSummary:
     """One level of a refinement, as ``result.json`` records it.
@@ -203,6 +317,8 @@ class LevelSummary:
         effort: Optimal effort [N^2 m^2 s].
         design: Design-variable name -> optimal value [m, rad].
         link_lengths_m: ``"parent->child"`` -> length at the optimum [m].
+        constraint_curvature: The constraint curvature of the level's
+            Hessian (resolved, :func:`refined_options`).
     """
 
     level: int
@@ -219,6 +335,7 @@ class LevelSummary:
     effort: float
     design: dict[str, float]
     link_lengths_m: dict[str, float]
+    constraint_curvature: str = ""
 
     @property
     def wall_time_s(self) -> float:
@@ -240,7 +357,7 @@ def level_summary(level: int, nlp, x0: np.ndarray, result, setup_time_s: float) 
         setup_time_s=float(setup_time_s), solve_time_s=float(result.wall_time_s),
         effort_start=float(nlp.effort(x0)), start_violation=float(nlp.constraint_violation(x0)),
         effort=float(result.effort_final), design=dict(zip(names, map(float, nlp.design_values(result.x)))),
-        link_lengths_m=nlp.design(result.x).link_lengths(),
+        link_lengths_m=nlp.design(result.x).link_lengths(), constraint_curvature=str(nlp.constraint_curvature),
     )
 
 

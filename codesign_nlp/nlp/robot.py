@@ -245,6 +245,10 @@ class CodesignNLP:
         self._frame_index = {name: i for i, name in enumerate(self.design0.names)}
         self._windows = [basis_window(chain.basis, chain.n_control) for chain in self.tasks]
         self._effort_windows = [basis_window(chain.effort_point_basis, chain.n_control) for chain in self.tasks]
+        # the bases as sparse matrices (a B-spline value has k + 1 nonzeros): motions in O(points), not
+        # O(points x control points) (a refined level has many of both)
+        self._sparse_bases = {id(b): (b, tuple(sp.csr_matrix(d) for d in b))
+                              for chain in self.tasks for b in (chain.basis, chain.effort_point_basis)}
         self.regularization = float(problem.objective.regularization)
         self.has_actuators = bool(problem.actuators)
         self.actuators = ActuatorRows(
@@ -312,8 +316,7 @@ class CodesignNLP:
 
     def motion(self, x: np.ndarray, task: ChainTranscription) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Sampled (q, dq, ddq) of a chain, each (N, n_joints) [rad, rad/s, rad/s^2] (eq. 3.2.10)."""
-        c = self.control_points(x, task)
-        return tuple(task.basis[d] @ c for d in range(3))
+        return self._basis_products(task.basis, self.control_points(x, task))
 
     def forces(self, x: np.ndarray, task: ChainTranscription) -> np.ndarray:
         """(N, 3) world ground reaction force on the chain's end-effector at every sample [N] (zero in swing)."""
@@ -883,8 +886,15 @@ class CodesignNLP:
 
     def effort_motion(self, x: np.ndarray, task: ChainTranscription) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(q, dq, ddq) of a chain at its effort quadrature's points, each (M, n_joints)."""
-        c = self.control_points(x, task)
-        return tuple(task.effort_point_basis[d] @ c for d in range(3))
+        return self._basis_products(task.effort_point_basis, self.control_points(x, task))
+
+    def _basis_products(self, basis: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(basis[0] @ c, basis[1] @ c, basis[2] @ c)``, through the sparse copy of a chain's basis
+        (the dense product for a basis that is not one of this NLP's chains')."""
+        cached = self._sparse_bases.get(id(basis))
+        if cached is None or cached[0] is not basis:
+            return tuple(basis[d] @ c for d in range(3))
+        return tuple(b @ c for b in cached[1])
 
     def _torques_at(self, x: np.ndarray, task: ChainTranscription, basis: np.ndarray | None) -> np.ndarray:
         """(M, n) torques [N m] of a chain on the motion ``basis @ c`` (None: the samples, with the contact

@@ -101,7 +101,7 @@ class _ChainRows:
     jacobian: BatchedSX  # (xi, q (P, n)) -> (P, nz, n_out) P_j^T
     lift: np.ndarray  # (P, nz, K) L_j
     columns: np.ndarray  # (P, K) x index of each local coordinate
-    value_basis: np.ndarray  # (P, n_control) basis at the tracking points (samples, then band points)
+    value_basis: sp.csr_matrix  # (P, n_control) basis at the tracking points (samples, then band points), sparse
     n_outputs: int  # rows per point: tracked axes (+ 1 orientation row)
     limits: list  # (joint, (N, p1) basis values at the samples' windows) of the joints with limit rows
     parameters: list  # [] or [(P, 9) R_ref per point, column-major]: per-point inputs after q
@@ -246,7 +246,7 @@ class KinematicRows:
                 X[:, nd + s * n + i] = chain.offset + m_idx[:, s] * n + i
         N = len(chain.times)
         limits = [(i, B[:N]) for i in limited]
-        return _ChainRows(row, hessian, jacobian, L, X, value_basis, n_out, limits, parameters)
+        return _ChainRows(row, hessian, jacobian, L, X, sp.csr_matrix(value_basis), n_out, limits, parameters)
 
     def _build_jacobian_pattern(self, chains: Sequence[ChainTranscription]) -> None:
         """The fixed pattern of ``dg_kin/dx``: per point its design and window columns, per limit row its window."""

@@ -174,7 +174,8 @@ def discretisation_record(levels: list[dict], changes: list[dict], *, tolerance:
             :meth:`codesign_nlp.app.refine.LevelSummary.as_record`: control
             points and samples per chain, variables, iterations, status,
             setup/solve/wall time [s], start effort and violation, optimal
-            effort [N^2 m^2 s], design variables and link lengths [m].
+            effort [N^2 m^2 s], design variables, link lengths [m] and the
+            constraint curvature of its Hessian.
         changes: Per pair of successive levels, the relative change of the
             effort, of every design variable and the largest of them.
         tolerance: The relative tolerance two levels had to meet.

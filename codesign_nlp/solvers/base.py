@@ -38,6 +38,7 @@ __all__ = [
     "CompositeObserver",
     "HistoryObserver",
     "IterationRecord",
+    "Multipliers",
     "SolveObserver",
     "SolveResult",
     "SolveStart",
@@ -48,6 +49,38 @@ __all__ = [
     "checked_start",
     "maximum_violation",
 ]
+
+
+@dataclass(frozen=True)
+class Multipliers:
+    """Lagrange multipliers of an NLP's rows and variable bounds (CasADi's sign convention).
+
+    The Lagrangian is ``L = f(x) + lam_g^T g(x) + lam_x^T x``: a row or a
+    variable at its upper bound has a multiplier >= 0, at its lower bound
+    <= 0, an inactive one 0. Both belong to the NLP's own rows and
+    variables (its units, not a solver's scaled ones).
+
+    Attributes:
+        constraints: (m,) ``lam_g``, one per row of ``nlp.constraint_names``.
+        bounds: (n,) ``lam_x``, one per variable.
+    """
+
+    constraints: np.ndarray
+    bounds: np.ndarray
+
+    def check_sizes(self, nlp: NLP) -> Multipliers:
+        """These multipliers as float vectors, checked against nlp's rows and variables.
+
+        Raises:
+            SolverError: a length that is not the NLP's, or a non-finite value.
+        """
+        g, x = np.asarray(self.constraints, dtype=float).ravel(), np.asarray(self.bounds, dtype=float).ravel()
+        if g.size != nlp.constraint_lower.size or x.size != nlp.n_variables:
+            raise SolverError(f"multipliers of {g.size} rows and {x.size} variables for an NLP of "
+                              f"{nlp.constraint_lower.size} rows and {nlp.n_variables} variables")
+        if not (np.all(np.isfinite(g)) and np.all(np.isfinite(x))):
+            raise SolverError("multipliers must be finite")
+        return Multipliers(g, x)
 
 
 @dataclass
@@ -66,6 +99,8 @@ class SolveResult:
         jacobian_evaluations: Torque-Jacobian evaluations.
         history: Per-iteration records ``{"iteration", "effort", "time_s",
             "constraint_violation", ...}`` (:meth:`IterationRecord.history_entry`).
+        multipliers: The final point's :class:`Multipliers` (None: a solver
+            without them, e.g. the projected gradient).
     """
 
     solver: str
@@ -78,6 +113,7 @@ class SolveResult:
     effort_final: float
     jacobian_evaluations: int
     history: list[dict] = field(default_factory=list)
+    multipliers: Multipliers | None = None
 
 
 # ------------------------------------------------------------------ observers
@@ -226,9 +262,14 @@ class Solver(Protocol):
     description: str
 
     def solve(
-        self, nlp: NLP, x0: np.ndarray | None = None, observer: SolveObserver | None = None
+        self, nlp: NLP, x0: np.ndarray | None = None, observer: SolveObserver | None = None,
+        multipliers: Multipliers | None = None,
     ) -> SolveResult:
         """Solve nlp from x0 (default ``nlp.initial_guess()``), telling observer.
+
+        ``multipliers`` are start values of the Lagrange multipliers (a warm
+        start, e.g. a coarser level's mapped onto this NLP's rows); a solver
+        without multipliers ignores them.
 
         Returns the result also when the solver stops without converging
         (``success`` False); raises :class:`~codesign_nlp.exceptions.SolverError`

@@ -72,6 +72,7 @@ from codesign_nlp.solvers.base import (
     CompositeObserver,
     HistoryObserver,
     IterationRecord,
+    Multipliers,
     SolveObserver,
     SolveResult,
     SolverRegistry,
@@ -335,14 +336,29 @@ class IpoptSolver:
         self.residual_and_jacobian = residual_and_jacobian
         self.extra_options = dict(extra_options or {})
 
+    def warm_start_options(self) -> dict[str, float | str]:
+        """Ipopt's options of a start from given multipliers: ``warm_start_init_point = yes`` and its
+        primal, slack and multiplier pushes all the settings' ``bound_push`` (Ipopt's own default 1e-3)."""
+        push = float(self.settings.bound_push)
+        return {"warm_start_init_point": "yes", "warm_start_bound_push": push,
+                "warm_start_slack_bound_push": push, "warm_start_mult_bound_push": push}
+
     def _jacobian_evaluations(self, nlp: NLP) -> int:
         """The running count of torque-Jacobian evaluations (the provider's, else the NLP's)."""
         if self.residual_and_jacobian is not None:
             return self.residual_and_jacobian.jacobian_evaluations
         return nlp.jacobian_evaluations
 
-    def solve(self, nlp: NLP, x0: np.ndarray | None = None, observer: SolveObserver | None = None) -> SolveResult:
+    def solve(self, nlp: NLP, x0: np.ndarray | None = None, observer: SolveObserver | None = None,
+              multipliers: Multipliers | None = None) -> SolveResult:
         """Solve the NLP from x0 (default: ``nlp.initial_guess()``), telling observer every iteration.
+
+        With ``multipliers`` Ipopt starts from them as well
+        (``warm_start_init_point``; the start is pushed off the bounds, and
+        zero multipliers off zero, by the settings' ``bound_push`` only:
+        :meth:`warm_start_options`). The result carries the final point's
+        multipliers, in the NLP's units (Ipopt's rows are ``g / b``:
+        ``lam = lam_Ipopt / b``).
 
         Raises:
             SolverError: Ipopt failed (e.g. a callback raised).
@@ -377,6 +393,9 @@ class IpoptSolver:
         if s.print_level == 0:
             options["ipopt.sb"] = "yes"  # print_level 0 still prints Ipopt's banner; "sb" hides it
             options["show_eval_warnings"] = False  # "NaN detected": Ipopt already stops on it (Invalid_Number_Detected)
+        if multipliers is not None:
+            multipliers = multipliers.check_sizes(nlp)
+            options.update({f"ipopt.{key}": value for key, value in self.warm_start_options().items()})
         options.update(self.extra_options)
         lower, upper = nlp.bounds()
         history = HistoryObserver()
@@ -399,8 +418,10 @@ class IpoptSolver:
         self._callback.interrupt = watch
         try:
             with watch, threadpool_limits(limits=1, user_api="blas"):  # 6x6 blocks: BLAS threads only contend
+                duals = {} if multipliers is None else {"lam_g0": multipliers.constraints * row_scales,
+                                                         "lam_x0": multipliers.bounds}
                 solution = solver(x0=x0, lbx=lower, ubx=upper, lbg=nlp.constraint_lower / row_scales,
-                                  ubg=nlp.constraint_upper / row_scales)
+                                  ubg=nlp.constraint_upper / row_scales, **duals)
         except RuntimeError as error:  # a failing callback surfaces here
             if watch.interrupted or "KeyboardInterrupt" in str(error):  # Ctrl-C inside a callback, wrapped by CasADi
                 raise KeyboardInterrupt(str(error)) from error
@@ -427,6 +448,8 @@ class IpoptSolver:
             effort_final=nlp.effort(x_final),
             jacobian_evaluations=self._jacobian_evaluations(nlp) - evaluations_before,
             history=history.history(),
+            multipliers=Multipliers(np.asarray(solution["lam_g"]).ravel() / row_scales,
+                                    np.asarray(solution["lam_x"]).ravel()),
         )
         observers.on_finish(result)
         return result
