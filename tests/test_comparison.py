@@ -102,7 +102,7 @@ def test_failing_solver_is_a_row_not_a_crash(small, tmp_path):
         name = "pg"
         description = "raises"
 
-        def solve(self, nlp, x0=None, observer=None, multipliers=None):
+        def solve(self, nlp, x0=None, observer=None):
             raise RuntimeError("boom")
 
     with SOLVERS.temporarily("pg", "raises", lambda settings, nlp: Exploding()):
@@ -125,7 +125,7 @@ def test_ctrl_c_stops_the_comparison_instead_of_becoming_a_row(small, tmp_path):
         name = "pg"
         description = "Ctrl-C"
 
-        def solve(self, nlp, x0=None, observer=None, multipliers=None):
+        def solve(self, nlp, x0=None, observer=None):
             raise KeyboardInterrupt
 
     with SOLVERS.temporarily("pg", "Ctrl-C", lambda settings, nlp: Interrupted()):

@@ -116,6 +116,24 @@ def test_result_multipliers_make_the_lagrangian_stationary(problem_path, scaling
     np.testing.assert_array_equal(np.sign(lam.constraints[significant]), side[significant])
 
 
+def test_gauss_newton_hessian_values_are_the_upper_triangle_of_the_lagrangian_hessian(problem_path):
+    """hess_lag's values are triu(lam_f J^T J + sum lam_i / b_i d2 g_i) at two points (the kept product pattern)."""
+    from codesign_nlp.solvers.ipopt import _GaussNewtonHessian
+    nlp = CodesignNLP(load_problem(problem_path))
+    scales = constraint_scales(nlp.constraint_lower, nlp.constraint_upper)
+    hessian = _GaussNewtonHessian(nlp, lambda y: nlp.residual_and_jacobian(y)[1], scales)
+    rng = np.random.default_rng(3)
+    n, keys = nlp.n_variables, hessian.keys
+    for x in (nlp.initial_guess(), nlp.initial_guess() + 1e-2 * rng.standard_normal(n)):
+        lam = rng.standard_normal(scales.size)
+        J = nlp.residual_and_jacobian(x)[1].toarray()
+        expected = 0.7 * J.T @ J
+        pattern = nlp.constraint_hessian_function.sparsity_out(0)
+        rows, cols = (np.asarray(v) for v in pattern.get_triplet())
+        np.add.at(expected, (rows, cols), nlp.constraint_hessian_values(x, lam / scales))
+        np.testing.assert_allclose(hessian._values(x, 0.7, lam), expected[keys % n, keys // n], rtol=1e-12, atol=1e-9)
+
+
 def _helix_41(tmp_path, tolerance: str = "1e-4"):
     """spatial_3r_helix.toml with 41 control points, the band at the samples only (the fragile case of issue 12)."""
     text = (ROOT / "problems" / "spatial_3r_helix.toml").read_text()

@@ -6,19 +6,25 @@ import numpy as np
 import pytest
 
 from codesign_nlp.app.pipeline import load_and_transcribe, solve_refined, write_outcome
+from codesign_nlp.app.pipeline import apply_overrides
 from codesign_nlp.app.refine import (
     DESIGN_SCALE_FLOOR,
+    REFINED_CURVATURE,
+    WARM_START_OVERRIDES,
     LevelSummary,
     RefinementPlan,
+    refined_options,
     refined_problem,
     relative_changes,
     warm_start,
 )
 from codesign_nlp.exceptions import InputValueError, ProblemFileError
+from codesign_nlp.nlp.options import TranscriptionOptions
 from codesign_nlp.nlp.transcribe import transcribe
 from codesign_nlp.problem.load import load_refinement_settings
 from codesign_nlp.results.store import load_result
-from codesign_nlp.solvers.settings import RefinementSettings
+from codesign_nlp.solvers.ipopt import IpoptSolver
+from codesign_nlp.solvers.settings import RefinementSettings, SolverSettings
 from small_problems import SMALL_2R, write_reduced_legs, write_small_2r
 
 # The small 2-R arm sampled finely enough that its optimum moves by ~1.3e-3 one level up.
@@ -95,7 +101,8 @@ def test_discretisation_record_is_written_and_read_back(refined_run, tmp_path):
     assert record["effort_final"] == pytest.approx(run.levels[0].effort)
     levels = record["discretisation"]["levels"]
     assert [level["level"] for level in levels] == [0, 1]
-    for key in ("control_points", "samples", "iterations", "wall_time_s", "effort", "design"):
+    for key in ("control_points", "samples", "iterations", "wall_time_s", "effort", "design", "solver_tolerance",
+                "constraint_curvature"):
         assert key in levels[0]
     assert record["discretisation"]["wall_time_ratio"] > 1.0
     assert load_result(tmp_path / "out").discretisation["converged"] is True
@@ -190,23 +197,56 @@ def test_planar_2r_refinement_converges_to_the_resolved_optimum(tmp_path):
     assert all(level.start_violation <= 0.25 * 7e-5 for level in run.levels[1:])
 
 
-def test_multipliers_carried_to_the_refined_rows_by_name_and_sample(small):
-    """Row family[2j] gets lam_j / 2, family[2j+1] half the mean of lam_j and lam_j+1; one per fine row and variable."""
-    from codesign_nlp.app.refine import refined_multipliers
-    from codesign_nlp.solvers.base import Multipliers
-    transcribed, fine = small
-    coarse = transcribed.nlp
-    rows = np.arange(1.0, len(coarse.constraint_names) + 1.0)
-    carried = refined_multipliers(coarse, Multipliers(rows, np.full(coarse.n_variables, 3.0)), fine)
-    assert carried.constraints.shape == (len(fine.constraint_names),)
-    assert carried.bounds.shape == (fine.n_variables,)
-    index = {name: i for i, name in enumerate(coarse.constraint_names)}
-    for i, name in enumerate(fine.constraint_names):
-        family, rest = name.split("[")
-        sample, suffix = rest.split("]")
-        j = int(sample)
-        around = [rows[index[f"{family}[{k}]{suffix}"]] for k in {j // 2, (j + 1) // 2}
-                  if f"{family}[{k}]{suffix}" in index]
-        assert carried.constraints[i] == pytest.approx(0.5 * np.mean(around))
-    np.testing.assert_array_equal(carried.bounds[: fine.n_design], 3.0)  # the design bounds' own
-    np.testing.assert_array_equal(carried.bounds[fine.n_design :], 0.0)  # control points: no bounds
+
+def test_warm_started_level_takes_fewer_iterations_than_a_cold_one(tmp_path):
+    """One level up, the refined optimum with the level settings needs fewer Ipopt iterations than the level's own
+    initial guess with the file's settings, and both reach the same optimum (measured: 24 and 31)."""
+    transcribed = load_and_transcribe(write_small_2r(tmp_path, RESOLVED_2R), {"print_level": 0})
+    coarse = IpoptSolver(transcribed.settings).solve(transcribed.nlp, transcribed.x0)
+    fine = transcribe(refined_problem(transcribed.problem), transcribed.nlp.options)
+    plan = RefinementPlan()
+    warm = IpoptSolver(plan.level_settings(transcribed.settings)).solve(
+        fine, warm_start(transcribed.nlp, coarse.x, fine))
+    cold = IpoptSolver(transcribed.settings).solve(fine, fine.initial_guess())
+    assert warm.success and cold.success
+    assert warm.iterations < cold.iterations
+    assert warm.effort_final == pytest.approx(cold.effort_final, rel=1e-5)
+
+
+def test_level_settings_are_the_warm_start_overrides_and_a_tolerance_of_the_plans():
+    """Finer levels: mu_init and bound_push of WARM_START_OVERRIDES, Ipopt tol 1e-3 of the plan's (never below the
+    file's); everything else as the file says."""
+    settings = SolverSettings(tolerance=1e-8, max_iterations=321)
+    level = RefinementPlan(tolerance=1e-3).level_settings(settings)
+    assert level.tolerance == pytest.approx(1e-6) and level.max_iterations == 321
+    assert level.mu_init == WARM_START_OVERRIDES["mu_init"] and level.bound_push == WARM_START_OVERRIDES["bound_push"]
+    assert RefinementPlan(tolerance=1e-3).level_settings(SolverSettings(tolerance=1e-4)).tolerance == 1e-4
+
+
+def test_refined_levels_of_a_trunk_equation_use_the_tracking_curvature():
+    """auto -> none (a trunk equation) becomes the tracking rows' convex curvature one level up; a curvature the
+    file names, and auto without a trunk equation, are kept."""
+    auto = TranscriptionOptions()
+    assert refined_options(auto, True).constraint_curvature == REFINED_CURVATURE
+    assert refined_options(auto, True).resolved_curvature(True) == "kinematic-convex"
+    assert refined_options(auto, False) == auto
+    explicit = TranscriptionOptions("none")
+    assert refined_options(explicit, True) == explicit
+
+
+@pytest.mark.slow
+def test_refined_legged_level_converges_with_the_tracking_curvature_and_not_without(tmp_path):
+    """Reduced legs, one level up from an approximate optimum: the pure Gauss-Newton Hessian runs into 150
+    iterations, the tracking rows' curvature (refined_options) converges (measured: 114 iterations)."""
+    transcribed = load_and_transcribe(write_reduced_legs(tmp_path), {"print_level": 0})
+    options = refined_options(transcribed.nlp.options, transcribed.nlp.has_trunk_equation)
+    coarse_nlp = transcribe(transcribed.problem, options)
+    coarse = IpoptSolver(apply_overrides(transcribed.settings, {"max_iterations": 100})).solve(
+        coarse_nlp, transcribed.x0)
+    settings = apply_overrides(RefinementPlan().level_settings(transcribed.settings), {"max_iterations": 150})
+    runs = {}
+    for curvature in (transcribed.nlp.options, options):
+        fine = transcribe(refined_problem(transcribed.problem), curvature)
+        runs[fine.constraint_curvature] = IpoptSolver(settings).solve(fine, warm_start(coarse_nlp, coarse.x, fine))
+    assert not runs["none"].success and runs["none"].iterations == 150
+    assert runs[REFINED_CURVATURE].success

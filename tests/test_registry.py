@@ -24,7 +24,7 @@ class ToySolver:
     def __init__(self, settings, nlp):
         self.settings = settings
 
-    def solve(self, nlp, x0=None, observer=None, multipliers=None):
+    def solve(self, nlp, x0=None, observer=None):
         x = nlp.initial_guess() if x0 is None else np.array(x0, dtype=float)
         effort = nlp.effort(x)
         if observer is not None:

@@ -32,10 +32,8 @@ import numpy as np
 from codesign_nlp.app.refine import (
     LevelChange,
     LevelSummary,
-    WARM_START_OVERRIDES,
     RefinementPlan,
     level_summary,
-    refined_multipliers,
     refined_options,
     refined_problem,
     relative_changes,
@@ -61,7 +59,6 @@ from codesign_nlp.results.store import (
 from codesign_nlp.solvers.base import (
     CompositeObserver,
     HistoryObserver,
-    Multipliers,
     SolveObserver,
     SolveResult,
     SolverRegistry,
@@ -216,7 +213,6 @@ def solve_transcribed(
     x0: np.ndarray | None = None,
     observer: SolveObserver | None = None,
     registry: SolverRegistry = SOLVERS,
-    multipliers: Multipliers | None = None,
 ) -> SolveOutcome:
     """Build a registered solver and run it on a transcribed problem.
 
@@ -224,8 +220,6 @@ def solve_transcribed(
         transcribed: From :func:`load_and_transcribe`.
         solver_name: A name of the registry.
         x0: Start point (default ``transcribed.x0``; the solver gets a copy).
-        multipliers: Start multipliers (a warm start; a solver without
-            multipliers ignores them), or None.
         observer: Told the start, every iteration and the result.
         registry: Where the solver is looked up (default the package's).
 
@@ -246,7 +240,7 @@ def solve_transcribed(
     settings = registry.settings_for(solver_name, transcribed.settings)
     solve_start = time.perf_counter()
     try:
-        result = solver.solve(transcribed.nlp, x0.copy(), CompositeObserver([history, observer]), multipliers)
+        result = solver.solve(transcribed.nlp, x0.copy(), CompositeObserver([history, observer]))
     except KeyboardInterrupt as interrupt:
         result = interrupted_result(
             solver_name, history, x0, time.perf_counter() - solve_start,
@@ -414,8 +408,10 @@ def solve_refined(
 
     Level ``L + 1`` is :func:`~codesign_nlp.app.refine.refined_problem` of
     level ``L`` (knot spans and sample steps halved), transcribed with the
-    same options and solved with the same settings (but
-    :data:`~codesign_nlp.app.refine.WARM_START_OVERRIDES`) from
+    same options (but :func:`~codesign_nlp.app.refine.refined_options`) and
+    solved with the same settings (but
+    :meth:`~codesign_nlp.app.refine.RefinementPlan.level_settings`: a small
+    barrier and bound push, a tolerance of 1e-3 of the plan's) from
     :func:`~codesign_nlp.app.refine.warm_start` of level ``L``'s optimum.
     The loop stops when the effort and every design variable change by less
     than ``plan.tolerance`` between two levels, after ``plan.max_levels``
@@ -436,7 +432,8 @@ def solve_refined(
     """
     outcome = solve_transcribed(transcribed, solver_name, observer=observer, registry=registry)
     outcomes = [outcome]
-    levels = [level_summary(0, transcribed.nlp, outcome.x0, outcome.result, transcribed.transcription_time_s)]
+    levels = [level_summary(0, transcribed.nlp, outcome.x0, outcome.result, transcribed.transcription_time_s,
+                            transcribed.settings.tolerance)]
     changes: list[LevelChange] = []
     stop_reason = "level limit"
     while len(levels) < plan.max_levels:
@@ -449,17 +446,16 @@ def solve_refined(
         nlp = transcribe(problem, refined_options(coarse.nlp.options, coarse.nlp.has_trunk_equation))
         x0 = warm_start(coarse.nlp, outcome.result.x, nlp)
         finer = dataclasses.replace(coarse, problem=problem, nlp=nlp, x0=x0,
-                                    settings=apply_overrides(coarse.settings, WARM_START_OVERRIDES),
+                                    settings=plan.level_settings(coarse.settings),
                                     transcription_time_s=time.perf_counter() - start)
-        duals = (None if outcome.result.multipliers is None
-                 else refined_multipliers(coarse.nlp, outcome.result.multipliers, nlp))
         try:
-            outcome = solve_transcribed(finer, solver_name, observer=observer, registry=registry, multipliers=duals)
+            outcome = solve_transcribed(finer, solver_name, observer=observer, registry=registry)
         except SolveInterrupted as interrupt:  # keep the finished levels: the file's optimum is written
             stopped = RefinedOutcome(plan, outcomes, levels, changes, f"interrupted at level {len(levels)}")
             raise SolveInterrupted(str(interrupt), stopped.outcome) from interrupt
         outcomes.append(outcome)
-        levels.append(level_summary(len(levels), nlp, x0, outcome.result, finer.transcription_time_s))
+        levels.append(level_summary(len(levels), nlp, x0, outcome.result, finer.transcription_time_s,
+                                    finer.settings.tolerance))
         changes.append(relative_changes(levels[-2], levels[-1]))
         if changes[-1].largest < plan.tolerance and outcome.result.success:
             stop_reason = "converged"

@@ -36,7 +36,6 @@ see :func:`relative_changes`), or ``max_levels`` levels. The loop itself is
 from __future__ import annotations
 
 import dataclasses
-import re
 import warnings
 from dataclasses import dataclass
 
@@ -45,12 +44,12 @@ import numpy as np
 from codesign_nlp.exceptions import TranscriptionError
 from codesign_nlp.nlp.options import TranscriptionOptions
 from codesign_nlp.problem.spec import Problem
-from codesign_nlp.solvers.base import Multipliers
-from codesign_nlp.solvers.settings import RefinementSettings
+from codesign_nlp.solvers.settings import RefinementSettings, SolverSettings
 
 __all__ = [
     "CHECK_THRESHOLD",
     "DESIGN_SCALE_FLOOR",
+    "LEVEL_TOLERANCE_FACTOR",
     "LevelChange",
     "LevelSummary",
     "REFINED_CURVATURE",
@@ -59,7 +58,6 @@ __all__ = [
     "RefinementPlan",
     "WARM_START_OVERRIDES",
     "level_summary",
-    "refined_multipliers",
     "refined_options",
     "refined_problem",
     "relative_changes",
@@ -111,6 +109,15 @@ def refined_options(options: TranscriptionOptions, has_trunk_equation: bool) -> 
     return options
 
 
+LEVEL_TOLERANCE_FACTOR = 1e-3
+"""The levels after the first are solved to Ipopt's ``tol = max(file's tol, factor * plan tolerance)``
+(:meth:`RefinementPlan.level_settings`; 1e-6 for the default refinement tolerance 1e-3): a level's
+optimum only has to be exact well within the tolerance the levels are compared with. Measured on
+planar_2r_three_tasks.toml (levels 1 / 2 / 3): 32 / 26 / 25 iterations at the file's 1e-8, 24 / 19 / 18 at
+1e-6, the optimal efforts 151.5998 / 151.1440 / 151.0127 and 151.6001 / 151.1445 / 151.0150 (at most 1.5e-5
+relative apart, 1/60 of the tolerance), the last change 8.70e-4 and 8.58e-4."""
+
+
 @dataclass(frozen=True)
 class RefinementPlan:
     """When the refinement loop stops.
@@ -139,6 +146,12 @@ class RefinementPlan:
         """The plan of a file's ``[solver]`` refinement keys, command-line values replacing them."""
         return cls(settings.tolerance if tolerance is None else tolerance,
                    settings.max_levels if max_levels is None else max_levels)
+
+    def level_settings(self, settings: SolverSettings) -> SolverSettings:
+        """The solver settings of a level after the first: ``settings`` with
+        :data:`WARM_START_OVERRIDES` and the tolerance of :data:`LEVEL_TOLERANCE_FACTOR`."""
+        tolerance = max(settings.tolerance, LEVEL_TOLERANCE_FACTOR * self.tolerance)
+        return dataclasses.replace(settings, **WARM_START_OVERRIDES, tolerance=tolerance)
 
     @classmethod
     def discretisation_check(cls) -> RefinementPlan:
@@ -215,89 +228,6 @@ def warm_start(coarse, x: np.ndarray, fine, *, repair: bool = True) -> np.ndarra
     return fine.with_least_torque_forces(y)
 
 
-_SAMPLE_ROW = re.compile(r"^(.*)\[(\d+)\](.*)$")
-
-
-def _sample_key(name: str) -> tuple[str, int | None]:
-    """``(family, sample)`` of a name ``prefix[sample]suffix`` (family ``prefix[]suffix``), else ``(name, None)``."""
-    match = _SAMPLE_ROW.match(name)
-    return (match.group(1) + "[]" + match.group(3), int(match.group(2))) if match else (name, None)
-
-
-def _sampled(values, names) -> dict:
-    """``{(family, sample): value}`` of named values (:func:`_sample_key`); empty names are left out."""
-    return {_sample_key(name): value for name, value in zip(names, values) if name}
-
-
-def _carried(old: dict, new_names) -> np.ndarray:
-    """The values of the finer level's names: an unsampled name's own, sample ``2 j`` the coarse sample
-    ``j``'s times 1/2, an odd sample ``2 j + 1`` half the mean of the coarse ``j`` and ``j + 1`` it has
-    (0 if neither; 0 for an empty name)."""
-    out = np.zeros(len(new_names))
-    for i, name in enumerate(new_names):
-        if not name:
-            continue
-        family, sample = key = _sample_key(name)
-        if sample is None:
-            out[i] = old.get(key, 0.0)
-            continue
-        around = [old[(family, j)] for j in {sample // 2, (sample + 1) // 2} if (family, j) in old]
-        out[i] = 0.5 * float(np.mean(around)) if around else 0.0
-    return out
-
-
-def _variable_names(nlp) -> list[str]:
-    """A name of every variable of nlp whose bound multiplier is carried: ``design:<name>`` (``design#i``
-    for an actuator variable), ``chain.force[sample].axis`` for a stance force; ``""`` for a control
-    point (no bounds)."""
-    keys = [f"design:{name}" for name in nlp.parametrization.names]  # no "[j]": carried by name
-    keys += [f"design#{i}" for i in range(len(keys), nlp.n_design)]
-    keys += [""] * (nlp.n_variables - len(keys))
-    for task in nlp.tasks:
-        for k, j in enumerate(task.stance_samples):
-            for axis, label in enumerate("xyz"):
-                keys[task.force_offset + 3 * k + axis] = f"{task.name}.force[{int(j)}].{label}"
-    return keys
-
-
-def refined_multipliers(coarse, multipliers: Multipliers, fine) -> Multipliers:
-    """The multipliers of ``coarse`` (an NLP) carried to ``fine``, the NLP of its :func:`refined_problem`.
-
-    A sampled row ``family[j]`` (tracking, orientation, joint limit,
-    friction, trunk equation, ...: every name ``prefix[sample]suffix`` of
-    ``constraint_names``) is a point condition of an integral objective
-    (the effort's quadrature weights ``Delta t``): its multiplier is a
-    density times the sample weight. The finer level's sample ``2 j`` is
-    the coarse sample ``j`` (:func:`refined_problem` halves every step), so
-    it gets ``lam_j / 2`` (half the weight), and an in-between sample
-    ``2 j + 1`` half the mean of ``lam_j`` and ``lam_{j+1}`` (one of them
-    where the other row does not exist, 0 where neither does). The stance
-    forces' bound multipliers (``f_z >= 0``, the load ramp) are carried in
-    the same way by their samples, a design variable's bound multiplier
-    as it is (the same bound on the same variable), a row without a sample
-    by its name. Control points have no bounds: theirs are 0.
-
-    Args:
-        coarse: The coarser NLP.
-        multipliers: Its :class:`~codesign_nlp.solvers.base.Multipliers`
-            (e.g. of its optimum).
-        fine: The finer NLP (same design variables, refined samples).
-
-    Returns:
-        (fine's rows, fine's variables) :class:`~codesign_nlp.solvers.base.Multipliers`.
-
-    Raises:
-        SolverError: multipliers that are not coarse's size.
-        TranscriptionError: NLPs with different design variables.
-    """
-    multipliers = multipliers.check_sizes(coarse)
-    if list(coarse.parametrization.names) != list(fine.parametrization.names):
-        raise TranscriptionError("multipliers: the two NLPs have different design variables")
-    rows = _carried(_sampled(multipliers.constraints, coarse.constraint_names), fine.constraint_names)
-    bounds = _carried(_sampled(multipliers.bounds, _variable_names(coarse)), _variable_names(fine))
-    return Multipliers(rows, bounds)
-
-
 @dataclass(frozen=True)
 class LevelSummary:
     """One level of a refinement, as ``result.json`` records it.
@@ -319,6 +249,8 @@ class LevelSummary:
         link_lengths_m: ``"parent->child"`` -> length at the optimum [m].
         constraint_curvature: The constraint curvature of the level's
             Hessian (resolved, :func:`refined_options`).
+        solver_tolerance: The solver's convergence tolerance at this level
+            (:meth:`RefinementPlan.level_settings`).
     """
 
     level: int
@@ -336,6 +268,7 @@ class LevelSummary:
     design: dict[str, float]
     link_lengths_m: dict[str, float]
     constraint_curvature: str = ""
+    solver_tolerance: float = float("nan")
 
     @property
     def wall_time_s(self) -> float:
@@ -347,8 +280,10 @@ class LevelSummary:
         return {**dataclasses.asdict(self), "wall_time_s": self.wall_time_s}
 
 
-def level_summary(level: int, nlp, x0: np.ndarray, result, setup_time_s: float) -> LevelSummary:
-    """The :class:`LevelSummary` of a level's NLP, start point and :class:`~codesign_nlp.solvers.base.SolveResult`."""
+def level_summary(level: int, nlp, x0: np.ndarray, result, setup_time_s: float,
+                  solver_tolerance: float = float("nan")) -> LevelSummary:
+    """The :class:`LevelSummary` of a level's NLP, start point, :class:`~codesign_nlp.solvers.base.SolveResult`
+    and solver tolerance."""
     names = list(nlp.parametrization.names)
     return LevelSummary(
         level=level, control_points={t.name: int(t.n_control) for t in nlp.tasks},
@@ -358,6 +293,7 @@ def level_summary(level: int, nlp, x0: np.ndarray, result, setup_time_s: float) 
         effort_start=float(nlp.effort(x0)), start_violation=float(nlp.constraint_violation(x0)),
         effort=float(result.effort_final), design=dict(zip(names, map(float, nlp.design_values(result.x)))),
         link_lengths_m=nlp.design(result.x).link_lengths(), constraint_curvature=str(nlp.constraint_curvature),
+        solver_tolerance=float(solver_tolerance),
     )
 
 

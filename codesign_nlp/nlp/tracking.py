@@ -318,7 +318,7 @@ class KinematicRows:
                 w, V = np.linalg.eigh(0.5 * (H + H.transpose(0, 2, 1)))
                 H = (V * np.maximum(w, 0.0)[:, None, :]) @ V.transpose(0, 2, 1)
             L = block.lift
-            blocks.append(np.einsum("jzk,jzw,jwl->jkl", L, H, L, optimize=True).ravel())
+            blocks.append((L.transpose(0, 2, 1) @ H @ L).ravel())  # L_j^T H_j L_j
         if not blocks:
             return np.zeros(0)
         values = np.concatenate(blocks)[self._upper]

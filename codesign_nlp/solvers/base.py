@@ -68,20 +68,6 @@ class Multipliers:
     constraints: np.ndarray
     bounds: np.ndarray
 
-    def check_sizes(self, nlp: NLP) -> Multipliers:
-        """These multipliers as float vectors, checked against nlp's rows and variables.
-
-        Raises:
-            SolverError: a length that is not the NLP's, or a non-finite value.
-        """
-        g, x = np.asarray(self.constraints, dtype=float).ravel(), np.asarray(self.bounds, dtype=float).ravel()
-        if g.size != nlp.constraint_lower.size or x.size != nlp.n_variables:
-            raise SolverError(f"multipliers of {g.size} rows and {x.size} variables for an NLP of "
-                              f"{nlp.constraint_lower.size} rows and {nlp.n_variables} variables")
-        if not (np.all(np.isfinite(g)) and np.all(np.isfinite(x))):
-            raise SolverError("multipliers must be finite")
-        return Multipliers(g, x)
-
 
 @dataclass
 class SolveResult:
@@ -262,14 +248,9 @@ class Solver(Protocol):
     description: str
 
     def solve(
-        self, nlp: NLP, x0: np.ndarray | None = None, observer: SolveObserver | None = None,
-        multipliers: Multipliers | None = None,
+        self, nlp: NLP, x0: np.ndarray | None = None, observer: SolveObserver | None = None
     ) -> SolveResult:
         """Solve nlp from x0 (default ``nlp.initial_guess()``), telling observer.
-
-        ``multipliers`` are start values of the Lagrange multipliers (a warm
-        start, e.g. a coarser level's mapped onto this NLP's rows); a solver
-        without multipliers ignores them.
 
         Returns the result also when the solver stops without converging
         (``success`` False); raises :class:`~codesign_nlp.exceptions.SolverError`

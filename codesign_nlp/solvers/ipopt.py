@@ -161,6 +161,7 @@ class _GaussNewtonHessian(ca.Callback):
         self._constraint_targets = np.searchsorted(keys, hc_cols * n + hc_rows)  # column-major, as the values
         self.sparsity = ca.Sparsity.triplet(n, n, (keys % n).tolist(), (keys // n).tolist())
         self.n_constraints = nlp.constraint_lower.size
+        self._product_pattern: tuple | None = None
         self.construct("gauss_newton_hessian", {})
 
     def get_n_in(self):
@@ -180,13 +181,28 @@ class _GaussNewtonHessian(ca.Callback):
     def get_sparsity_out(self, i):
         return self.sparsity
 
+    def _product_targets(self, product: sp.csr_matrix) -> tuple[np.ndarray, np.ndarray]:
+        """(mask of the upper-triangle entries of ``J^T J`` in its CSR data, their places in :attr:`keys`),
+        kept while the product's pattern repeats (it does: J's pattern is fixed)."""
+        cached = self._product_pattern
+        if cached is not None and np.array_equal(cached[0], product.indptr) and np.array_equal(
+                cached[1], product.indices):
+            return cached[2], cached[3]
+        n = self.nlp.n_variables
+        rows = np.repeat(np.arange(n, dtype=np.int64), np.diff(product.indptr))
+        cols = product.indices.astype(np.int64)
+        upper = rows <= cols
+        targets = np.searchsorted(self.keys, cols[upper] * n + rows[upper])
+        self._product_pattern = (product.indptr.copy(), product.indices.copy(), upper, targets)
+        return upper, targets
+
     def _values(self, x: np.ndarray, lam_f: float, lam_g: np.ndarray) -> np.ndarray:
         """The nonzeros of :attr:`sparsity` (column-major, as the keys)."""
-        n = self.nlp.n_variables
         J = self.jacobian_of(x)
-        gn = sp.triu(J.T @ J).tocoo()
+        product = (J.T @ J).tocsr()
+        upper, targets = self._product_targets(product)
         values = np.zeros(self.keys.size)
-        values[np.searchsorted(self.keys, gn.col.astype(np.int64) * n + gn.row)] += lam_f * gn.data
+        values[targets] += lam_f * product.data[upper]
         if self._constraint_targets.size:
             values[self._constraint_targets] += self.nlp.constraint_hessian_values(x, lam_g / self.row_scales)
         return values
@@ -336,29 +352,17 @@ class IpoptSolver:
         self.residual_and_jacobian = residual_and_jacobian
         self.extra_options = dict(extra_options or {})
 
-    def warm_start_options(self) -> dict[str, float | str]:
-        """Ipopt's options of a start from given multipliers: ``warm_start_init_point = yes`` and its
-        primal, slack and multiplier pushes all the settings' ``bound_push`` (Ipopt's own default 1e-3)."""
-        push = float(self.settings.bound_push)
-        return {"warm_start_init_point": "yes", "warm_start_bound_push": push,
-                "warm_start_slack_bound_push": push, "warm_start_mult_bound_push": push}
-
     def _jacobian_evaluations(self, nlp: NLP) -> int:
         """The running count of torque-Jacobian evaluations (the provider's, else the NLP's)."""
         if self.residual_and_jacobian is not None:
             return self.residual_and_jacobian.jacobian_evaluations
         return nlp.jacobian_evaluations
 
-    def solve(self, nlp: NLP, x0: np.ndarray | None = None, observer: SolveObserver | None = None,
-              multipliers: Multipliers | None = None) -> SolveResult:
+    def solve(self, nlp: NLP, x0: np.ndarray | None = None, observer: SolveObserver | None = None) -> SolveResult:
         """Solve the NLP from x0 (default: ``nlp.initial_guess()``), telling observer every iteration.
 
-        With ``multipliers`` Ipopt starts from them as well
-        (``warm_start_init_point``; the start is pushed off the bounds, and
-        zero multipliers off zero, by the settings' ``bound_push`` only:
-        :meth:`warm_start_options`). The result carries the final point's
-        multipliers, in the NLP's units (Ipopt's rows are ``g / b``:
-        ``lam = lam_Ipopt / b``).
+        The result carries the final point's multipliers in the NLP's units
+        (Ipopt's rows are ``g / b``: ``lam = lam_Ipopt / b``).
 
         Raises:
             SolverError: Ipopt failed (e.g. a callback raised).
@@ -393,9 +397,6 @@ class IpoptSolver:
         if s.print_level == 0:
             options["ipopt.sb"] = "yes"  # print_level 0 still prints Ipopt's banner; "sb" hides it
             options["show_eval_warnings"] = False  # "NaN detected": Ipopt already stops on it (Invalid_Number_Detected)
-        if multipliers is not None:
-            multipliers = multipliers.check_sizes(nlp)
-            options.update({f"ipopt.{key}": value for key, value in self.warm_start_options().items()})
         options.update(self.extra_options)
         lower, upper = nlp.bounds()
         history = HistoryObserver()
@@ -418,10 +419,8 @@ class IpoptSolver:
         self._callback.interrupt = watch
         try:
             with watch, threadpool_limits(limits=1, user_api="blas"):  # 6x6 blocks: BLAS threads only contend
-                duals = {} if multipliers is None else {"lam_g0": multipliers.constraints * row_scales,
-                                                         "lam_x0": multipliers.bounds}
                 solution = solver(x0=x0, lbx=lower, ubx=upper, lbg=nlp.constraint_lower / row_scales,
-                                  ubg=nlp.constraint_upper / row_scales, **duals)
+                                  ubg=nlp.constraint_upper / row_scales)
         except RuntimeError as error:  # a failing callback surfaces here
             if watch.interrupted or "KeyboardInterrupt" in str(error):  # Ctrl-C inside a callback, wrapped by CasADi
                 raise KeyboardInterrupt(str(error)) from error

@@ -46,7 +46,7 @@ from codesign_nlp.model.symbolic_design_rules import link_inertia_casadi
 from codesign_nlp.dynamics.chain import chain_model
 from codesign_nlp.dynamics.symbolic import chain_inverse_dynamics_symbolic, chain_screws_casadi, tip_wrench_casadi
 from codesign_nlp.exceptions import SolverError
-from codesign_nlp.solvers.base import Multipliers, SolveObserver, SolveResult, SolverRegistry
+from codesign_nlp.solvers.base import SolveObserver, SolveResult, SolverRegistry
 from codesign_nlp.solvers.ipopt import IpoptSolver
 from codesign_nlp.solvers.settings import SolverSettings
 
@@ -421,10 +421,9 @@ class IpoptWithJacobianProvider:
         self.description = description
         self.ipopt = IpoptSolver(settings, name=name, residual_and_jacobian=provider, description=description)
 
-    def solve(self, nlp: NLP, x0: np.ndarray | None = None, observer: SolveObserver | None = None,
-              multipliers: Multipliers | None = None) -> SolveResult:
-        """Ipopt's result (warm-started with multipliers, if given), ``jacobian_evaluations`` counted by the provider."""
-        return self.ipopt.solve(nlp, x0, observer, multipliers)
+    def solve(self, nlp: NLP, x0: np.ndarray | None = None, observer: SolveObserver | None = None) -> SolveResult:
+        """Ipopt's result, ``jacobian_evaluations`` counted by the provider."""
+        return self.ipopt.solve(nlp, x0, observer)
 
 
 def _make_ipopt_fd(settings: SolverSettings, nlp: NLP) -> IpoptWithJacobianProvider:

@@ -80,7 +80,6 @@ from codesign_nlp.solvers.base import (
     CompositeObserver,
     HistoryObserver,
     IterationRecord,
-    Multipliers,
     SolveObserver,
     SolveResult,
     SolverRegistry,
@@ -721,8 +720,7 @@ class ProjectedGradientSolver:
         return None if point is None else (linear, point)
 
     # --------------------------------------------------------------- solve
-    def solve(self, nlp: NLP, x0: np.ndarray | None = None, observer: SolveObserver | None = None,
-              multipliers: Multipliers | None = None) -> SolveResult:
+    def solve(self, nlp: NLP, x0: np.ndarray | None = None, observer: SolveObserver | None = None) -> SolveResult:
         """Run Algorithm 2 from x0 (default ``nlp.initial_guess()``).
 
         Args:
@@ -731,8 +729,6 @@ class ProjectedGradientSolver:
                 constraints first (a no-op for ``nlp.initial_guess()``).
             observer: Told the start, every iterate and the result (an
                 exception it raises leaves ``solve``).
-            multipliers: Ignored (the method has no multipliers: its rows
-                are held by re-projection).
 
         Returns:
             A :class:`SolveResult`; status ``"converged_gradient"``,
