@@ -385,10 +385,11 @@ class CodesignNLP:
             max_iterations: Most Levenberg-Marquardt steps.
             target: Fraction of the band the violated rows are pulled into.
             sparse: Solve the steps' normal equations with a sparse LU
-                (:func:`scipy.sparse.linalg.spsolve`; the refinement's large
-                NLPs, where the dense solve costs seconds per step); False
-                (default): the dense solve of the initial guess, whose
-                results the shipped files pin.
+                (:func:`scipy.sparse.linalg.spsolve`) on the rows' per-point
+                Jacobian (:meth:`KinematicRows.jacobian`; the refinement's
+                large NLPs, where the dense solve costs seconds per step);
+                False (default): the dense solve on CasADi's Jacobian, the
+                initial guess's, whose results the shipped files pin.
 
         Returns:
             The refined x. Warns (``RuntimeWarning``) naming the rows that
@@ -412,7 +413,8 @@ class CodesignNLP:
         for _ in range(max_iterations):
             if np.all((g >= lower) & (g <= upper) | margin):
                 return x
-            J = self.kinematic_jacobian_function(x).sparse()[:rows][:, motion].tocsc()
+            J = (self.kinematic_rows.jacobian(self.tasks, x).tocsc() if sparse  # the per-point Jacobian
+                 else self.kinematic_jacobian_function(x).sparse()[:rows])[:, motion].tocsc()
             active = np.flatnonzero(violation != 0.0)
             Ja = J[active]
             A = (Ja.T @ Ja).tocsc() if sparse else (Ja.T @ Ja).toarray()

@@ -88,7 +88,7 @@ def basis_window(basis: np.ndarray, n_control: int) -> tuple[np.ndarray, int]:
     """
     support = np.abs(basis).sum(axis=0) > 0  # (N, n_control)
     p1 = int(support.sum(axis=1).max())
-    start = np.array([np.flatnonzero(s)[0] for s in support])
+    start = np.argmax(support, axis=1)  # the first nonzero of every row (each sample has one)
     return np.minimum(start, n_control - p1), p1
 
 
