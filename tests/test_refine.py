@@ -142,7 +142,7 @@ def test_legged_warm_start_keeps_the_trunk_equation_and_friction_at_every_new_sa
 def test_relative_changes_are_relative_with_a_floor():
     """Effort change relative to the finer effort; design change relative to max(|a|, |b|, floor)."""
     def level(effort, design):
-        return LevelSummary(0, {}, {}, 0, 0, "", True, 0.0, 0.0, 0.0, 0.0, effort, design, {})
+        return LevelSummary(0, {}, {}, 0, 0, "", True, 0.0, 0.0, 0.0, 0.0, effort, design, {}, "kinematic", 1e-8)
     change = relative_changes(level(100.0, {"a": 2.0, "b": 0.0}), level(99.0, {"a": 2.1, "b": 1e-4}))
     assert change.effort == pytest.approx(1.0 / 99.0)
     assert change.design["a"] == pytest.approx(0.1 / 2.1)

@@ -56,13 +56,7 @@ from codesign_nlp.results.store import (
     solution_arrays,
     write_result,
 )
-from codesign_nlp.solvers.base import (
-    CompositeObserver,
-    HistoryObserver,
-    SolveObserver,
-    SolveResult,
-    SolverRegistry,
-)
+from codesign_nlp.solvers.base import CompositeObserver, HistoryObserver, SolveObserver, SolveResult, SolverRegistry
 from codesign_nlp.solvers.registry import SOLVERS
 from codesign_nlp.solvers.settings import RefinementSettings, SolverSettings
 

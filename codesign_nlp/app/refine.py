@@ -27,6 +27,12 @@ there), so a legged problem's finer level also has a slightly different
 prescribed trunk motion: its warm start is exact in the joint motion but not
 in the foot references, and the optimum moves by that too.
 
+The finer levels are transcribed with :func:`refined_options` (the
+tracking rows' curvature in the Hessian where the file's ``"auto"`` leaves
+it out) and solved with :meth:`RefinementPlan.level_settings` (a small
+barrier and bound push for a start near an optimum, a tolerance of 1e-3 of
+the refinement tolerance).
+
 :class:`RefinementPlan` says when to stop: two successive levels whose optimal
 effort and every design variable differ by less than ``tolerance`` (relative,
 see :func:`relative_changes`), or ``max_levels`` levels. The loop itself is
@@ -88,21 +94,23 @@ REFINED_CURVATURE = "kinematic-convex"
 """The constraint curvature of the finer levels where the file's ``"auto"`` resolves to ``"none"`` (robots
 with a trunk equation; :func:`refined_options`). Measured on laikago_quasistatic_legs.toml, level 1 (321
 samples, 239 control points per joint): with the pure Gauss-Newton Hessian Ipopt ran into its 500-iteration
-limit from the warm start and 150 iterations did not converge from a cold start either (the forces at the
-four-foot samples swing by several N from iteration to iteration); with the tracking rows' curvature (its
-positive part, or ``"full"``) it converged in 31 iterations from the warm start."""
+limit from the warm start (effort 963.4, the stance forces swinging by several N from one iteration to the
+next) and did not converge within 150 iterations from the level's own initial guess either; with the tracking
+rows' curvature it converged from the warm start in 29 (``"kinematic"``), 31 (``"kinematic-convex"``) or 31
+(``"full"``) iterations, all at 960.070. (planar_2r_three_tasks.toml's level 1 with ``"none"`` instead of its
+``"kinematic"`` also runs into the 500 iterations.)"""
 
 
 def refined_options(options: TranscriptionOptions, has_trunk_equation: bool) -> TranscriptionOptions:
     """The transcription options of a finer level: the file's, but ``"auto"`` curvature that resolves to
     ``"none"`` becomes :data:`REFINED_CURVATURE`.
 
-    The tracking rows of a refined level hold the motion in its bands at
-    twice the samples with twice the control points; their curvature
-    ``lam^T d^2 g / dx^2`` is then no longer negligible beside the effort's
-    Gauss-Newton term (the positive part keeps the Hessian positive
-    semi-definite, as the Gauss-Newton term alone is). A curvature the file
-    names explicitly is kept.
+    The finer levels need the tracking rows' curvature ``lam^T d^2 g /
+    dx^2`` beside the effort's Gauss-Newton term (measured, see
+    :data:`REFINED_CURVATURE`); its positive part keeps the Hessian
+    positive semi-definite, as the Gauss-Newton term alone is. A curvature
+    the file names explicitly is kept, and so is ``"auto"`` where it
+    resolves to the tracking curvature already (no trunk equation).
     """
     if options.constraint_curvature == "auto" and options.resolved_curvature(has_trunk_equation) == "none":
         return dataclasses.replace(options, constraint_curvature=REFINED_CURVATURE)
@@ -267,8 +275,8 @@ class LevelSummary:
     effort: float
     design: dict[str, float]
     link_lengths_m: dict[str, float]
-    constraint_curvature: str = ""
-    solver_tolerance: float = float("nan")
+    constraint_curvature: str
+    solver_tolerance: float
 
     @property
     def wall_time_s(self) -> float:
@@ -281,7 +289,7 @@ class LevelSummary:
 
 
 def level_summary(level: int, nlp, x0: np.ndarray, result, setup_time_s: float,
-                  solver_tolerance: float = float("nan")) -> LevelSummary:
+                  solver_tolerance: float) -> LevelSummary:
     """The :class:`LevelSummary` of a level's NLP, start point, :class:`~codesign_nlp.solvers.base.SolveResult`
     and solver tolerance."""
     names = list(nlp.parametrization.names)

@@ -68,6 +68,7 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Sequence
 
 import casadi as ca
@@ -1034,7 +1035,7 @@ class CodesignNLP:
         g = ca.vertcat(*g)
         self.n_kinematic_rows = int(g.shape[0])
         self.kinematic_constraint_function = ca.Function("kinematic_constraints", [x], [g])
-        self.kinematic_jacobian_function = ca.Function("kinematic_constraints_jac", [x], [ca.jacobian(g, x)])
+        self._kinematic_expression = (x, g)  # its Jacobian function is built when first asked for
         # The trunk equations are external functions of the recursive dynamics (kept alive here).
         self._trunk_callbacks = [
             SparseFunction(
@@ -1068,6 +1069,13 @@ class CodesignNLP:
         self.constraint_lower = np.concatenate(lower)
         self.constraint_upper = np.concatenate(upper)
         self.constraint_names = names
+
+    @cached_property
+    def kinematic_jacobian_function(self) -> ca.Function:
+        """CasADi's ``d g_kin / dx`` of the kinematic, friction and force-rate rows (built on first use: the
+        solvers take the per-point Jacobian, :meth:`KinematicRows.jacobian`)."""
+        x, g = self._kinematic_expression
+        return ca.Function("kinematic_constraints_jac", [x], [ca.jacobian(g, x)])
 
     def constraints(self, x: np.ndarray) -> np.ndarray:
         """g(x): tracking errors [m], joint angles [rad], friction faces, force rates [N], trunk equations [N, N m],
