@@ -27,6 +27,12 @@ there), so a legged problem's finer level also has a slightly different
 prescribed trunk motion: its warm start is exact in the joint motion but not
 in the foot references, and the optimum moves by that too.
 
+The finer levels are transcribed with :func:`refined_options` (the
+tracking rows' curvature in the Hessian where the file's ``"auto"`` leaves
+it out) and solved with :meth:`RefinementPlan.level_settings` (a small
+barrier and bound push for a start near an optimum, a tolerance of 1e-3 of
+the refinement tolerance).
+
 :class:`RefinementPlan` says when to stop: two successive levels whose optimal
 effort and every design variable differ by less than ``tolerance`` (relative,
 see :func:`relative_changes`), or ``max_levels`` levels. The loop itself is
@@ -42,19 +48,23 @@ from dataclasses import dataclass
 import numpy as np
 
 from codesign_nlp.exceptions import TranscriptionError
+from codesign_nlp.nlp.options import TranscriptionOptions
 from codesign_nlp.problem.spec import Problem
-from codesign_nlp.solvers.settings import RefinementSettings
+from codesign_nlp.solvers.settings import RefinementSettings, SolverSettings
 
 __all__ = [
     "CHECK_THRESHOLD",
     "DESIGN_SCALE_FLOOR",
+    "LEVEL_TOLERANCE_FACTOR",
     "LevelChange",
     "LevelSummary",
+    "REFINED_CURVATURE",
     "REPAIR_ITERATIONS",
     "REPAIR_TARGET",
     "RefinementPlan",
     "WARM_START_OVERRIDES",
     "level_summary",
+    "refined_options",
     "refined_problem",
     "relative_changes",
     "warm_start",
@@ -78,6 +88,42 @@ WARM_START_OVERRIDES = {"mu_init": 1e-4, "bound_push": 1e-5}
 starts small and the start is barely pushed off the bounds. Measured on planar_2r_three_tasks.toml
 (iterations of levels 1 / 3 with Ipopt's defaults ``mu_init = 0.1, bound_push = 0.01``: 34 / 30; with
 these: 29 / 27; smaller still, ``1e-6, 1e-8``: 41 / 27)."""
+
+
+REFINED_CURVATURE = "kinematic-convex"
+"""The constraint curvature of the finer levels where the file's ``"auto"`` resolves to ``"none"`` (robots
+with a trunk equation; :func:`refined_options`). Measured on laikago_quasistatic_legs.toml, level 1 (321
+samples, 239 control points per joint): with the pure Gauss-Newton Hessian Ipopt ran into its 500-iteration
+limit from the warm start (effort 963.4, the stance forces swinging by several N from one iteration to the
+next) and did not converge within 150 iterations from the level's own initial guess either; with the tracking
+rows' curvature it converged from the warm start in 29 (``"kinematic"``), 31 (``"kinematic-convex"``) or 31
+(``"full"``) iterations, all at 960.070. (planar_2r_three_tasks.toml's level 1 with ``"none"`` instead of its
+``"kinematic"`` also runs into the 500 iterations.)"""
+
+
+def refined_options(options: TranscriptionOptions, has_trunk_equation: bool) -> TranscriptionOptions:
+    """The transcription options of a finer level: the file's, but ``"auto"`` curvature that resolves to
+    ``"none"`` becomes :data:`REFINED_CURVATURE`.
+
+    The finer levels need the tracking rows' curvature ``lam^T d^2 g /
+    dx^2`` beside the effort's Gauss-Newton term (measured, see
+    :data:`REFINED_CURVATURE`); its positive part keeps the Hessian
+    positive semi-definite, as the Gauss-Newton term alone is. A curvature
+    the file names explicitly is kept, and so is ``"auto"`` where it
+    resolves to the tracking curvature already (no trunk equation).
+    """
+    if options.constraint_curvature == "auto" and options.resolved_curvature(has_trunk_equation) == "none":
+        return dataclasses.replace(options, constraint_curvature=REFINED_CURVATURE)
+    return options
+
+
+LEVEL_TOLERANCE_FACTOR = 1e-3
+"""The levels after the first are solved to Ipopt's ``tol = max(file's tol, factor * plan tolerance)``
+(:meth:`RefinementPlan.level_settings`; 1e-6 for the default refinement tolerance 1e-3): a level's
+optimum only has to be exact well within the tolerance the levels are compared with. Measured on
+planar_2r_three_tasks.toml (levels 1 / 2 / 3): 32 / 26 / 25 iterations at the file's 1e-8, 24 / 19 / 18 at
+1e-6, the optimal efforts 151.5998 / 151.1440 / 151.0127 and 151.6001 / 151.1445 / 151.0150 (at most 1.5e-5
+relative apart, 1/60 of the tolerance), the last change 8.70e-4 and 8.58e-4."""
 
 
 @dataclass(frozen=True)
@@ -108,6 +154,12 @@ class RefinementPlan:
         """The plan of a file's ``[solver]`` refinement keys, command-line values replacing them."""
         return cls(settings.tolerance if tolerance is None else tolerance,
                    settings.max_levels if max_levels is None else max_levels)
+
+    def level_settings(self, settings: SolverSettings) -> SolverSettings:
+        """The solver settings of a level after the first: ``settings`` with
+        :data:`WARM_START_OVERRIDES` and the tolerance of :data:`LEVEL_TOLERANCE_FACTOR`."""
+        tolerance = max(settings.tolerance, LEVEL_TOLERANCE_FACTOR * self.tolerance)
+        return dataclasses.replace(settings, **WARM_START_OVERRIDES, tolerance=tolerance)
 
     @classmethod
     def discretisation_check(cls) -> RefinementPlan:
@@ -203,6 +255,10 @@ class LevelSummary:
         effort: Optimal effort [N^2 m^2 s].
         design: Design-variable name -> optimal value [m, rad].
         link_lengths_m: ``"parent->child"`` -> length at the optimum [m].
+        constraint_curvature: The constraint curvature of the level's
+            Hessian (resolved, :func:`refined_options`).
+        solver_tolerance: The solver's convergence tolerance at this level
+            (:meth:`RefinementPlan.level_settings`).
     """
 
     level: int
@@ -219,6 +275,8 @@ class LevelSummary:
     effort: float
     design: dict[str, float]
     link_lengths_m: dict[str, float]
+    constraint_curvature: str
+    solver_tolerance: float
 
     @property
     def wall_time_s(self) -> float:
@@ -230,8 +288,10 @@ class LevelSummary:
         return {**dataclasses.asdict(self), "wall_time_s": self.wall_time_s}
 
 
-def level_summary(level: int, nlp, x0: np.ndarray, result, setup_time_s: float) -> LevelSummary:
-    """The :class:`LevelSummary` of a level's NLP, start point and :class:`~codesign_nlp.solvers.base.SolveResult`."""
+def level_summary(level: int, nlp, x0: np.ndarray, result, setup_time_s: float,
+                  solver_tolerance: float) -> LevelSummary:
+    """The :class:`LevelSummary` of a level's NLP, start point, :class:`~codesign_nlp.solvers.base.SolveResult`
+    and solver tolerance."""
     names = list(nlp.parametrization.names)
     return LevelSummary(
         level=level, control_points={t.name: int(t.n_control) for t in nlp.tasks},
@@ -240,7 +300,8 @@ def level_summary(level: int, nlp, x0: np.ndarray, result, setup_time_s: float) 
         setup_time_s=float(setup_time_s), solve_time_s=float(result.wall_time_s),
         effort_start=float(nlp.effort(x0)), start_violation=float(nlp.constraint_violation(x0)),
         effort=float(result.effort_final), design=dict(zip(names, map(float, nlp.design_values(result.x)))),
-        link_lengths_m=nlp.design(result.x).link_lengths(),
+        link_lengths_m=nlp.design(result.x).link_lengths(), constraint_curvature=str(nlp.constraint_curvature),
+        solver_tolerance=float(solver_tolerance),
     )
 
 

@@ -73,6 +73,7 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Sequence
 
 import casadi as ca
@@ -280,6 +281,10 @@ class CodesignNLP:
             if self.has_contacts else None
         )
         self._frame_index = {name: i for i, name in enumerate(self.design0.names)}
+        # the bases as sparse matrices (a B-spline value has k + 1 nonzeros): motions in O(points), not
+        # O(points x control points) (a refined level has many of both)
+        self._sparse_bases = {id(b): (b, tuple(sp.csr_matrix(d) for d in b))
+                              for chain in self.tasks for b in (chain.basis, chain.effort_point_basis)}
         self.regularization = float(problem.objective.regularization)
         self.has_actuators = bool(problem.actuators)
         self.actuators = ActuatorRows(
@@ -364,8 +369,7 @@ class CodesignNLP:
 
     def motion(self, x: np.ndarray, task: ChainTranscription) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Sampled (q, dq, ddq) of a chain, each (N, n_joints) [rad, rad/s, rad/s^2] (eq. 3.2.10)."""
-        c = self.control_points(x, task)
-        return tuple(task.basis[d] @ c for d in range(3))
+        return self._basis_products(task.basis, self.control_points(x, task))
 
     def forces(self, x: np.ndarray, task: ChainTranscription) -> np.ndarray:
         """(N, 3) world ground reaction force on the chain's end-effector at every sample [N] (zero in swing)."""
@@ -435,10 +439,11 @@ class CodesignNLP:
             max_iterations: Most Levenberg-Marquardt steps.
             target: Fraction of the band the violated rows are pulled into.
             sparse: Solve the steps' normal equations with a sparse LU
-                (:func:`scipy.sparse.linalg.spsolve`; the refinement's large
-                NLPs, where the dense solve costs seconds per step); False
-                (default): the dense solve of the initial guess, whose
-                results the shipped files pin.
+                (:func:`scipy.sparse.linalg.spsolve`) on the rows' per-point
+                Jacobian (:meth:`KinematicRows.jacobian`; the refinement's
+                large NLPs, where the dense solve costs seconds per step);
+                False (default): the dense solve on CasADi's Jacobian, the
+                initial guess's, whose results the shipped files pin.
 
         Returns:
             The refined x. Warns (``RuntimeWarning``) naming the rows that
@@ -462,7 +467,8 @@ class CodesignNLP:
         for _ in range(max_iterations):
             if np.all((g >= lower) & (g <= upper) | margin):
                 return x
-            J = self.kinematic_jacobian_function(x).sparse()[:rows][:, motion].tocsc()
+            J = (self.kinematic_rows.jacobian(self.tasks, x).tocsc() if sparse  # the per-point Jacobian
+                 else self.kinematic_jacobian_function(x).sparse()[:rows])[:, motion].tocsc()
             active = np.flatnonzero(violation != 0.0)
             Ja = J[active]
             A = (Ja.T @ Ja).tocsc() if sparse else (Ja.T @ Ja).toarray()
@@ -1026,8 +1032,15 @@ class CodesignNLP:
 
     def effort_motion(self, x: np.ndarray, task: ChainTranscription) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(q, dq, ddq) of a chain at its effort quadrature's points, each (M, n_joints)."""
-        c = self.control_points(x, task)
-        return tuple(task.effort_point_basis[d] @ c for d in range(3))
+        return self._basis_products(task.effort_point_basis, self.control_points(x, task))
+
+    def _basis_products(self, basis: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(basis[0] @ c, basis[1] @ c, basis[2] @ c)``, through the sparse copy of a chain's basis
+        (the dense product for a basis that is not one of this NLP's chains')."""
+        cached = self._sparse_bases.get(id(basis))
+        if cached is None or cached[0] is not basis:
+            return tuple(basis[d] @ c for d in range(3))
+        return tuple(b @ c for b in cached[1])
 
     def _torques_at(self, x: np.ndarray, task: ChainTranscription, basis: np.ndarray | None) -> np.ndarray:
         """(M, n) torques [N m] of a chain on the motion ``basis @ c`` (None: the samples, with the contact
@@ -1178,7 +1191,7 @@ class CodesignNLP:
         g = ca.vertcat(*g)
         self.n_kinematic_rows = int(g.shape[0])
         self.kinematic_constraint_function = ca.Function("kinematic_constraints", [x], [g])
-        self.kinematic_jacobian_function = ca.Function("kinematic_constraints_jac", [x], [ca.jacobian(g, x)])
+        self._kinematic_expression = (x, g)  # its Jacobian function is built when first asked for
         # The trunk equations are external functions of the recursive dynamics (kept alive here).
         self._trunk_callbacks = [
             SparseFunction(
@@ -1232,6 +1245,13 @@ class CodesignNLP:
         self.constraint_lower = np.concatenate(lower)
         self.constraint_upper = np.concatenate(upper)
         self.constraint_names = names
+
+    @cached_property
+    def kinematic_jacobian_function(self) -> ca.Function:
+        """CasADi's ``d g_kin / dx`` of the kinematic, friction and force-rate rows (built on first use: the
+        solvers take the per-point Jacobian, :meth:`KinematicRows.jacobian`)."""
+        x, g = self._kinematic_expression
+        return ca.Function("kinematic_constraints_jac", [x], [ca.jacobian(g, x)])
 
     def constraints(self, x: np.ndarray) -> np.ndarray:
         """g(x): tracking errors [m], joint angles [rad], friction faces, force rates [N], trunk equations [N, N m],

@@ -76,6 +76,7 @@ from codesign_nlp.solvers.base import (
     CompositeObserver,
     HistoryObserver,
     IterationRecord,
+    Multipliers,
     SolveObserver,
     SolveResult,
     SolverRegistry,
@@ -164,6 +165,7 @@ class _GaussNewtonHessian(ca.Callback):
         self._constraint_targets = np.searchsorted(keys, hc_cols * n + hc_rows)  # column-major, as the values
         self.sparsity = ca.Sparsity.triplet(n, n, (keys % n).tolist(), (keys // n).tolist())
         self.n_constraints = nlp.constraint_lower.size
+        self._product_pattern: tuple | None = None
         self.construct("gauss_newton_hessian", {})
 
     def get_n_in(self):
@@ -183,13 +185,28 @@ class _GaussNewtonHessian(ca.Callback):
     def get_sparsity_out(self, i):
         return self.sparsity
 
+    def _product_targets(self, product: sp.csr_matrix) -> tuple[np.ndarray, np.ndarray]:
+        """(mask of the upper-triangle entries of ``J^T J`` in its CSR data, their places in :attr:`keys`),
+        kept while the product's pattern repeats (it does: J's pattern is fixed)."""
+        cached = self._product_pattern
+        if cached is not None and np.array_equal(cached[0], product.indptr) and np.array_equal(
+                cached[1], product.indices):
+            return cached[2], cached[3]
+        n = self.nlp.n_variables
+        rows = np.repeat(np.arange(n, dtype=np.int64), np.diff(product.indptr))
+        cols = product.indices.astype(np.int64)
+        upper = rows <= cols
+        targets = np.searchsorted(self.keys, cols[upper] * n + rows[upper])
+        self._product_pattern = (product.indptr.copy(), product.indices.copy(), upper, targets)
+        return upper, targets
+
     def _values(self, x: np.ndarray, lam_f: float, lam_g: np.ndarray) -> np.ndarray:
         """The nonzeros of :attr:`sparsity` (column-major, as the keys)."""
-        n = self.nlp.n_variables
         J = self.jacobian_of(x)
-        gn = sp.triu(J.T @ J).tocoo()
+        product = (J.T @ J).tocsr()
+        upper, targets = self._product_targets(product)
         values = np.zeros(self.keys.size)
-        values[np.searchsorted(self.keys, gn.col.astype(np.int64) * n + gn.row)] += lam_f * gn.data
+        values[targets] += lam_f * product.data[upper]
         if self._constraint_targets.size:
             values[self._constraint_targets] += self.nlp.constraint_hessian_values(x, lam_g / self.row_scales)
         if self.nlp.has_objective_curvature and lam_f != 0.0:
@@ -350,6 +367,9 @@ class IpoptSolver:
     def solve(self, nlp: NLP, x0: np.ndarray | None = None, observer: SolveObserver | None = None) -> SolveResult:
         """Solve the NLP from x0 (default: ``nlp.initial_guess()``), telling observer every iteration.
 
+        The result carries the final point's multipliers in the NLP's units
+        (Ipopt's rows are ``g / b``: ``lam = lam_Ipopt / b``).
+
         Raises:
             SolverError: Ipopt failed (e.g. a callback raised).
             Exception: whatever the observer raised (Ipopt is stopped first).
@@ -435,6 +455,8 @@ class IpoptSolver:
             effort_final=nlp.effort(x_final),
             jacobian_evaluations=self._jacobian_evaluations(nlp) - evaluations_before,
             history=history.history(),
+            multipliers=Multipliers(np.asarray(solution["lam_g"]).ravel() / row_scales,
+                                    np.asarray(solution["lam_x"]).ravel()),
         )
         observers.on_finish(result)
         return result
