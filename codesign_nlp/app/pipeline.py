@@ -32,9 +32,9 @@ import numpy as np
 from codesign_nlp.app.refine import (
     LevelChange,
     LevelSummary,
-    WARM_START_OVERRIDES,
     RefinementPlan,
     level_summary,
+    refined_options,
     refined_problem,
     relative_changes,
     warm_start,
@@ -402,8 +402,10 @@ def solve_refined(
 
     Level ``L + 1`` is :func:`~codesign_nlp.app.refine.refined_problem` of
     level ``L`` (knot spans and sample steps halved), transcribed with the
-    same options and solved with the same settings (but
-    :data:`~codesign_nlp.app.refine.WARM_START_OVERRIDES`) from
+    same options (but :func:`~codesign_nlp.app.refine.refined_options`) and
+    solved with the same settings (but
+    :meth:`~codesign_nlp.app.refine.RefinementPlan.level_settings`: a small
+    barrier and bound push, a tolerance of 1e-3 of the plan's) from
     :func:`~codesign_nlp.app.refine.warm_start` of level ``L``'s optimum.
     The loop stops when the effort and every design variable change by less
     than ``plan.tolerance`` between two levels, after ``plan.max_levels``
@@ -424,7 +426,8 @@ def solve_refined(
     """
     outcome = solve_transcribed(transcribed, solver_name, observer=observer, registry=registry)
     outcomes = [outcome]
-    levels = [level_summary(0, transcribed.nlp, outcome.x0, outcome.result, transcribed.transcription_time_s)]
+    levels = [level_summary(0, transcribed.nlp, outcome.x0, outcome.result, transcribed.transcription_time_s,
+                            transcribed.settings.tolerance)]
     changes: list[LevelChange] = []
     stop_reason = "level limit"
     while len(levels) < plan.max_levels:
@@ -434,10 +437,10 @@ def solve_refined(
         start = time.perf_counter()
         coarse = outcome.transcribed
         problem = refined_problem(coarse.problem)
-        nlp = transcribe(problem, coarse.nlp.options)
+        nlp = transcribe(problem, refined_options(coarse.nlp.options, coarse.nlp.has_trunk_equation))
         x0 = warm_start(coarse.nlp, outcome.result.x, nlp)
         finer = dataclasses.replace(coarse, problem=problem, nlp=nlp, x0=x0,
-                                    settings=apply_overrides(coarse.settings, WARM_START_OVERRIDES),
+                                    settings=plan.level_settings(coarse.settings),
                                     transcription_time_s=time.perf_counter() - start)
         try:
             outcome = solve_transcribed(finer, solver_name, observer=observer, registry=registry)
@@ -445,7 +448,8 @@ def solve_refined(
             stopped = RefinedOutcome(plan, outcomes, levels, changes, f"interrupted at level {len(levels)}")
             raise SolveInterrupted(str(interrupt), stopped.outcome) from interrupt
         outcomes.append(outcome)
-        levels.append(level_summary(len(levels), nlp, x0, outcome.result, finer.transcription_time_s))
+        levels.append(level_summary(len(levels), nlp, x0, outcome.result, finer.transcription_time_s,
+                                    finer.settings.tolerance))
         changes.append(relative_changes(levels[-2], levels[-1]))
         if changes[-1].largest < plan.tolerance and outcome.result.success:
             stop_reason = "converged"

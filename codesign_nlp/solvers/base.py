@@ -38,6 +38,7 @@ __all__ = [
     "CompositeObserver",
     "HistoryObserver",
     "IterationRecord",
+    "Multipliers",
     "SolveObserver",
     "SolveResult",
     "SolveStart",
@@ -48,6 +49,24 @@ __all__ = [
     "checked_start",
     "maximum_violation",
 ]
+
+
+@dataclass(frozen=True)
+class Multipliers:
+    """Lagrange multipliers of an NLP's rows and variable bounds (CasADi's sign convention).
+
+    The Lagrangian is ``L = f(x) + lam_g^T g(x) + lam_x^T x``: a row or a
+    variable at its upper bound has a multiplier >= 0, at its lower bound
+    <= 0, an inactive one 0. Both belong to the NLP's own rows and
+    variables (its units, not a solver's scaled ones).
+
+    Attributes:
+        constraints: (m,) ``lam_g``, one per row of ``nlp.constraint_names``.
+        bounds: (n,) ``lam_x``, one per variable.
+    """
+
+    constraints: np.ndarray
+    bounds: np.ndarray
 
 
 @dataclass
@@ -66,6 +85,8 @@ class SolveResult:
         jacobian_evaluations: Torque-Jacobian evaluations.
         history: Per-iteration records ``{"iteration", "effort", "time_s",
             "constraint_violation", ...}`` (:meth:`IterationRecord.history_entry`).
+        multipliers: The final point's :class:`Multipliers` (None: a solver
+            without them, e.g. the projected gradient).
     """
 
     solver: str
@@ -78,6 +99,7 @@ class SolveResult:
     effort_final: float
     jacobian_evaluations: int
     history: list[dict] = field(default_factory=list)
+    multipliers: Multipliers | None = None
 
 
 # ------------------------------------------------------------------ observers

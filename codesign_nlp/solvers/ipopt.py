@@ -10,6 +10,10 @@ approximation of the effort plus the NLP's ``constraint_hessian_function``
 
     H = lam_f * J_r^T J_r + sum_i lam_g,i * d^2 g_i / dx^2
 
+An energy objective (:mod:`codesign_nlp.nlp.energy`) adds the linear term
+``c^T x`` (``nlp.objective_linear``) to ``f = 1/2 r^T r``; its curvature is
+that of its constraint rows, in the second term.
+
 (L-BFGS is available with ``hessian = "lbfgs"``).
 
 Scaling. With ``constraint_scaling = "bounds"`` (the default) Ipopt sees
@@ -72,6 +76,7 @@ from codesign_nlp.solvers.base import (
     CompositeObserver,
     HistoryObserver,
     IterationRecord,
+    Multipliers,
     SolveObserver,
     SolveResult,
     SolverRegistry,
@@ -343,6 +348,9 @@ class IpoptSolver:
     def solve(self, nlp: NLP, x0: np.ndarray | None = None, observer: SolveObserver | None = None) -> SolveResult:
         """Solve the NLP from x0 (default: ``nlp.initial_guess()``), telling observer every iteration.
 
+        The result carries the final point's multipliers in the NLP's units
+        (Ipopt's rows are ``g / b``: ``lam = lam_Ipopt / b``).
+
         Raises:
             SolverError: Ipopt failed (e.g. a callback raised).
             Exception: whatever the observer raised (Ipopt is stopped first).
@@ -361,6 +369,8 @@ class IpoptSolver:
         x = ca.MX.sym("x", nlp.n_variables)
         r = self._residual(x)
         f = 0.5 * ca.dot(r, r)
+        if nlp.objective_linear is not None:  # an energy objective's c^T x (slack form, zero Hessian)
+            f = f + ca.dot(ca.DM(nlp.objective_linear), x)
         s = self.settings
         row_scales = (constraint_scales(nlp.constraint_lower, nlp.constraint_upper)
                       if s.constraint_scaling == "bounds" else np.ones(nlp.constraint_lower.size))
@@ -426,6 +436,8 @@ class IpoptSolver:
             effort_final=nlp.effort(x_final),
             jacobian_evaluations=self._jacobian_evaluations(nlp) - evaluations_before,
             history=history.history(),
+            multipliers=Multipliers(np.asarray(solution["lam_g"]).ravel() / row_scales,
+                                    np.asarray(solution["lam_x"]).ravel()),
         )
         observers.on_finish(result)
         return result
