@@ -19,6 +19,7 @@ __all__ = [
     "assert_jacobian_close",
     "central_difference",
     "directional_difference",
+    "legged_columns",
     "relative_error",
     "samplewise_central_difference",
     "unit_vector",
@@ -122,3 +123,15 @@ def assert_jacobian_close(
     """Assert ``relative_error(actual, reference, scale) <= rtol`` with a readable message."""
     err = relative_error(actual, reference, scale)
     assert err <= rtol, f"{name}: relative error {err:.3e} > {rtol:.1e} (max |ref| = {np.abs(reference).max():.3e})"
+
+
+def legged_columns(nlp, seed: int, n_design: int | None = None, n_motion: int = 6, n_force: int = 6) -> np.ndarray:
+    """Columns of a legged NLP's x to difference: the design columns (all, or a random subset of
+    ``n_design``), then random control-point and stance-force columns (seeded)."""
+    rng = np.random.default_rng(seed)
+    nd = nlp.n_design
+    design = np.arange(nd) if n_design is None else rng.choice(nd, n_design, replace=False)
+    first_force = nlp.tasks[0].force_offset
+    motion = rng.choice(np.arange(nd, first_force), n_motion, replace=False)
+    force = rng.choice(np.arange(first_force, nlp.n_variables), n_force, replace=False)
+    return np.concatenate([design, motion, force])

@@ -14,7 +14,7 @@ from codesign_nlp.nlp.robot import CodesignNLP
 from codesign_nlp.problem.load import load_problem
 from codesign_nlp.results.store import load_result
 from codesign_nlp.verify.report import verify_result
-from finite_differences import central_difference, directional_difference, unit_vector
+from finite_differences import central_difference, directional_difference, legged_columns, unit_vector
 from small_problems import SMALL_2R, write_reduced_legs, write_small_2r
 
 pytestmark = [
@@ -187,13 +187,7 @@ def test_legged_jacobians_match_finite_differences(legs):
     match central differences."""
     nlp, x = legs
     assert nlp.n_design == 10
-    rng = np.random.default_rng(8)
-    first_force = nlp.tasks[0].force_offset
-    columns = np.concatenate([
-        np.arange(nlp.n_design),
-        rng.choice(np.arange(nlp.n_design, first_force), 6, replace=False),
-        rng.choice(np.arange(first_force, nlp.n_variables), 6, replace=False),
-    ])
+    columns = legged_columns(nlp, 8)
     _, J = nlp.residual_and_jacobian(x)
     rows = slice(nlp.n_kinematic_rows + nlp.n_trunk_rows, None)
     G = nlp.constraint_jacobian(x)[rows]

@@ -26,7 +26,7 @@ from codesign_nlp.nlp.robot import CodesignNLP
 from codesign_nlp.nlp.trunk import TrunkEquation
 from codesign_nlp.problem.load import load_problem
 from codesign_nlp.problem.trajectories import circle_trajectory
-from finite_differences import central_difference, directional_difference, unit_vector
+from finite_differences import central_difference, directional_difference, legged_columns, unit_vector
 from codesign_nlp.problem.spec import DEFAULT_REGULARIZATION
 from codesign_nlp.solvers.registry import SOLVERS
 from codesign_nlp.solvers.settings import SolverSettings
@@ -264,17 +264,6 @@ def _analytic(nlp, x, samples):
     return tau, h, dtau, dh
 
 
-def _columns(nlp, seed, n_design=None, n_motion=6, n_force=6):
-    """Design columns (all, or a random subset) plus random motion and force columns."""
-    rng = np.random.default_rng(seed)
-    nd = nlp.n_design
-    design = np.arange(nd) if n_design is None else rng.choice(nd, n_design, replace=False)
-    first_force = nlp.tasks[0].force_offset
-    motion = rng.choice(np.arange(nd, first_force), n_motion, replace=False)
-    force = rng.choice(np.arange(first_force, nlp.n_variables), n_force, replace=False)
-    return np.concatenate([design, motion, force])
-
-
 def _check_against_pinocchio_differences(nlp, x, columns, step=1e-6):
     """Central differences of the pin.rnea reference match the analytic columns."""
     _, _, dtau, dh = _analytic(nlp, x, SAMPLES)
@@ -431,14 +420,14 @@ def test_derivatives_match_pinocchio_differences_legs(legs):
     """dtau/dx and dh/dx (leg lengths, control points, forces) match differences of pin.rnea."""
     nlp, x0 = legs
     x = _perturbed(nlp, x0, seed=3)
-    _check_against_pinocchio_differences(nlp, x, _columns(nlp, seed=3))
+    _check_against_pinocchio_differences(nlp, x, legged_columns(nlp, seed=3))
 
 
 def test_derivatives_match_pinocchio_differences_free(free):
     """dtau/dx and dh/dx (frame twists incl. rotations, motion, forces) match differences of pin.rnea."""
     nlp, x0 = free
     x = _perturbed(nlp, x0, seed=4)
-    _check_against_pinocchio_differences(nlp, x, _columns(nlp, seed=4, n_design=20, n_motion=4, n_force=4))
+    _check_against_pinocchio_differences(nlp, x, legged_columns(nlp, seed=4, n_design=20, n_motion=4, n_force=4))
 
 
 def test_jacobians_match_own_differences_all_rows(legs):
@@ -448,7 +437,7 @@ def test_jacobians_match_own_differences_all_rows(legs):
     _, J = nlp.residual_and_jacobian(x)
     Jb = nlp.base_equation_jacobian(x)
     step = 1e-6
-    for c in _columns(nlp, seed=5, n_motion=10, n_force=10):
+    for c in legged_columns(nlp, seed=5, n_motion=10, n_force=10):
         fd_r, fd_h = directional_difference(
             lambda y: (nlp.residual_and_jacobian(y)[0], nlp.base_equation(y).ravel()), x, unit_vector(x.size, c), step
         )

@@ -13,7 +13,7 @@ from codesign_nlp.model.tube import TubeGroup, TubeRule
 from codesign_nlp.nlp.robot import CodesignNLP
 from codesign_nlp.problem.load import load_problem, load_transcription_options
 from codesign_nlp.solvers.jacobian_providers import AutomaticDifferentiationJacobian
-from finite_differences import central_difference, directional_difference, unit_vector
+from finite_differences import central_difference, directional_difference, legged_columns, unit_vector
 from small_problems import REDUCED_LEGS_EDITS, SMALL_2R, write_small_2r
 
 RHO = 2700.0  # [kg/m^3]
@@ -266,13 +266,7 @@ def test_legged_tube_jacobians_match_finite_differences(tube_legs):
     points, foot forces) match central differences."""
     nlp, x = tube_legs
     assert (nlp.n_frame_design, nlp.n_rule_design) == (4, 8)
-    rng = np.random.default_rng(6)
-    first_force = nlp.tasks[0].force_offset
-    columns = np.concatenate([
-        np.arange(nlp.n_design),
-        rng.choice(np.arange(nlp.n_design, first_force), 6, replace=False),
-        rng.choice(np.arange(first_force, nlp.n_variables), 6, replace=False),
-    ])
+    columns = legged_columns(nlp, 6)
     _, J = nlp.residual_and_jacobian(x)
     rows = slice(nlp.n_kinematic_rows, None)  # trunk equation, then strength
     G = nlp.constraint_jacobian(x)[rows]
