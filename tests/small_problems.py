@@ -101,6 +101,18 @@ def write_reduced_legs(folder: Path) -> Path:
     path.write_text(text)
     return path
 
+def write_reduced_actuated_legs(folder: Path, objective: str, actuator_file: Path, name: str) -> Path:
+    """Write the reduced legs problem (:func:`write_reduced_legs`) with the ``objective`` lines (replacing
+    ``kind = "effort"``) and the ``[[actuators]]`` tables of a shipped ``actuator_file`` into folder."""
+    text = write_reduced_legs(folder).read_text()
+    shipped = Path(actuator_file).read_text()
+    text = text.replace('kind = "effort"  # 1/2 int sum_legs tau^T tau dt (eq. 4.2.1), eq. 3.3.22', objective)
+    text += "\n" + shipped[shipped.index("[[actuators]]") : shipped.index("[solver]")]
+    path = Path(folder) / f"{name}.toml"
+    path.write_text(text)
+    return path
+
+
 FREE_FILE = LEGS_FILE.with_name("laikago_quasistatic_free.toml")
 
 
@@ -138,3 +150,26 @@ parent = "roll"
 position = [0.0, 2.0, 0.0]''').replace("initial_q = [0.6, -1.2]", "initial_q = [0.6, -1.2, 0.0]").replace(
     "point_masses = { joint2 = 1.0, ee = 0.2 }", "point_masses = { joint2 = 1.0, roll = 0.1, ee = 0.2 }")
 """The small 2-R arm with a roll joint whose axis passes through the tool: it cannot move the tracked point."""
+
+
+SHOULDER_GEAR_2R = '''
+[[actuators]]
+name = "shoulder"
+joints = ["joint1"]
+motor = "maxon_ec45_flat_70w_24v"
+gear_ratio = 20.0
+lower = 5.0
+upper = 80.0
+'''
+"""A catalogue motor behind a variable gear on the small 2-R's shoulder (``[[actuators]]`` text)."""
+
+ACTUATORS_2R = SHOULDER_GEAR_2R + '''
+[[actuators]]
+name = "elbow"
+joints = ["joint2"]
+motor = "maxon_ec90_flat_90w_24v"
+gear_ratio = 15.0
+lower = 5.0
+upper = 80.0
+'''
+"""Motors and variable gears on both joints of the small 2-R."""

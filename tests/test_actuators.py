@@ -15,30 +15,18 @@ from codesign_nlp.problem.load import load_problem
 from codesign_nlp.results.store import load_result
 from codesign_nlp.verify.report import verify_result
 from finite_differences import central_difference, directional_difference, legged_columns, unit_vector
-from small_problems import SMALL_2R, write_reduced_legs, write_small_2r
+from small_problems import (
+    ACTUATORS_2R,
+    SHOULDER_GEAR_2R,
+    SMALL_2R,
+    write_reduced_actuated_legs,
+    write_small_2r,
+)
 
 pytestmark = [
     pytest.mark.filterwarnings("ignore:the initial motion cannot be fitted inside the band"),
     pytest.mark.filterwarnings("ignore:.*leaves its tracking band between the samples"),
 ]
-
-ACTUATORS_2R = '''
-[[actuators]]
-name = "shoulder"
-joints = ["joint1"]
-motor = "maxon_ec45_flat_70w_24v"
-gear_ratio = 20.0
-lower = 5.0
-upper = 80.0
-
-[[actuators]]
-name = "elbow"
-joints = ["joint2"]
-motor = "maxon_ec90_flat_90w_24v"
-gear_ratio = 15.0
-lower = 5.0
-upper = 80.0
-'''
 
 
 def _arm_text(kind="joule", quadrature="samples", actuators=ACTUATORS_2R):
@@ -167,14 +155,8 @@ def test_energy_figures_by_hand():
 @pytest.fixture(scope="module")
 def legs(tmp_path_factory):
     """The reduced Laikago legs problem with six variable gear ratios and the Joule objective."""
-    folder = tmp_path_factory.mktemp("l")
-    text = write_reduced_legs(folder).read_text()
     energy = Path(__file__).resolve().parents[1] / "problems" / "laikago_actuators_energy.toml"
-    shipped = energy.read_text()
-    text = text.replace('kind = "effort"  # 1/2 int sum_legs tau^T tau dt (eq. 4.2.1), eq. 3.3.22', 'kind = "joule"')
-    text += "\n" + shipped[shipped.index("[[actuators]]") : shipped.index("[solver]")]
-    path = folder / "reduced_energy.toml"
-    path.write_text(text)
+    path = write_reduced_actuated_legs(tmp_path_factory.mktemp("l"), 'kind = "joule"', energy, "reduced_energy")
     nlp = CodesignNLP(load_problem(path))
     rng = np.random.default_rng(7)
     x = nlp.initial_guess()
@@ -234,7 +216,7 @@ def test_bad_actuators_are_refused_naming_the_key(tmp_path, edit, match):
 
 def test_joule_without_a_motor_on_every_joint_is_refused(tmp_path):
     """objective.kind = "joule" with an undriven chain joint names objective.kind and the joint."""
-    text = _arm_text(actuators=ACTUATORS_2R[: ACTUATORS_2R.index('[[actuators]]\nname = "elbow"')])
+    text = _arm_text(actuators=SHOULDER_GEAR_2R)
     with pytest.raises(ProblemFileError, match=r"objective\.kind = \"joule\" needs a motor .*joint2"):
         load_problem(write_small_2r(tmp_path, text))
 

@@ -20,8 +20,8 @@ from codesign_nlp.solvers.projected_gradient import ProjectedGradientSolver
 from codesign_nlp.solvers.settings import SolverSettings
 from codesign_nlp.verify.report import verify_result
 from finite_differences import central_difference, directional_difference, unit_vector
-from small_problems import write_reduced_legs, write_small_2r
-from test_actuators import ACTUATORS_2R, _arm_text
+from small_problems import SHOULDER_GEAR_2R, write_reduced_actuated_legs, write_small_2r
+from test_actuators import _arm_text
 
 pytestmark = [
     pytest.mark.filterwarnings("ignore:the initial motion cannot be fitted inside the band"),
@@ -186,14 +186,8 @@ def test_curvature_lands_on_the_hessian_sparsity(arm):
 @pytest.fixture(scope="module")
 def legs(tmp_path_factory):
     """The reduced Laikago legs with six variable gear ratios and the electrical objective (eta 0.5)."""
-    folder = tmp_path_factory.mktemp("l")
-    text = write_reduced_legs(folder).read_text()
-    shipped = ELECTRICAL_FILE.read_text()
-    text = text.replace('kind = "effort"  # 1/2 int sum_legs tau^T tau dt (eq. 4.2.1), eq. 3.3.22',
-                        'kind = "electrical"\nregeneration_efficiency = 0.5')
-    text += "\n" + shipped[shipped.index("[[actuators]]") : shipped.index("[solver]")]
-    path = folder / "reduced_electrical.toml"
-    path.write_text(text)
+    objective = 'kind = "electrical"\nregeneration_efficiency = 0.5'
+    path = write_reduced_actuated_legs(tmp_path_factory.mktemp("l"), objective, ELECTRICAL_FILE, "reduced_electrical")
     nlp = CodesignNLP(load_problem(path))
     rng = np.random.default_rng(9)
     x = nlp.initial_guess()
@@ -255,7 +249,7 @@ def test_projected_gradient_refuses_an_energy_objective(arm):
 @pytest.mark.parametrize("kind", ["positive_work", "electrical"])
 def test_energy_kinds_without_a_motor_on_every_joint_are_refused(tmp_path, kind):
     """positive_work / electrical with an undriven chain joint (or no [[actuators]]) name objective.kind."""
-    one = ACTUATORS_2R[: ACTUATORS_2R.index('[[actuators]]\nname = "elbow"')]
+    one = SHOULDER_GEAR_2R
     for actuators, missing in ((one, "joint2"), ("", "joint1")):
         text = _arm_text(kind=kind, actuators=actuators)
         with pytest.raises(ProblemFileError, match=rf'objective\.kind = "{kind}" needs a motor .*{missing}'):

@@ -14,7 +14,7 @@ from codesign_nlp.nlp.robot import CodesignNLP
 from codesign_nlp.problem.load import load_problem, load_transcription_options
 from codesign_nlp.solvers.jacobian_providers import AutomaticDifferentiationJacobian
 from finite_differences import central_difference, directional_difference, legged_columns, unit_vector
-from small_problems import REDUCED_LEGS_EDITS, SMALL_2R, write_small_2r
+from small_problems import REDUCED_LEGS_EDITS, SHOULDER_GEAR_2R, SMALL_2R, write_small_2r
 
 RHO = 2700.0  # [kg/m^3]
 TUBE_FILE = Path(__file__).resolve().parents[1] / "problems" / "laikago_tube_legs.toml"
@@ -170,23 +170,12 @@ outer_radius = 0.015
 wall_thickness = 0.0015
 wall_thickness_bounds = [0.0005, 0.005]
 '''
-GEARS_2R = '''
-[[actuators]]
-name = "shoulder"
-joints = ["joint1"]
-motor = "maxon_ec45_flat_70w_24v"
-gear_ratio = 20.0
-lower = 5.0
-upper = 80.0
-'''
-
-
 def _tube_2r_text(actuators: bool = False, stress: float = 5.0e7) -> str:
     old = 'kind = "point_mass_rod"\nlinear_density = 0.1\npoint_masses = { joint2 = 1.0, ee = 0.2 }\n'
     assert SMALL_2R.count(old) == 1
     text = SMALL_2R.replace("[robot.design_rule]\n" + old, TUBE_2R_RULE)
     text = text.replace("[solver]", f"[constraints]\nallowable_stress = {stress!r}\n\n[solver]")
-    return text + (GEARS_2R if actuators else "")
+    return text + (SHOULDER_GEAR_2R if actuators else "")
 
 
 @pytest.fixture(scope="module", params=[False, True], ids=["no-actuators", "actuators"])

@@ -194,15 +194,15 @@ class ActuatorRows:
         joints = np.asarray(task.joint_indices)
         return tau_id + self.chain_ratios(x, task) ** 2 * self.set.rotor_inertia[joints] * ddq
 
-    def factor(self, actuators: ActuatorSet, joints: np.ndarray, ratios: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def factor(self, joints: np.ndarray, ratios: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``(f, df/dN)`` of :data:`OBJECTIVE_FACTORS` for ``objective.kind``, times :attr:`row_weight`."""
-        f, df = OBJECTIVE_FACTORS[self.kind](actuators, joints, ratios)
+        f, df = OBJECTIVE_FACTORS[self.kind](self.set, joints, ratios)
         return self.row_weight * f, self.row_weight * df
 
     def objective_rows(self, x: np.ndarray, task: ChainTranscription, tau: np.ndarray) -> np.ndarray:
         """(M, n) ``f_i(N_i) tau`` of joint torques ``tau`` (armature included), unscaled."""
         joints = np.asarray(task.joint_indices)
-        f, _ = self.factor(self.set, joints, self.chain_ratios(x, task))
+        f, _ = self.factor(joints, self.chain_ratios(x, task))
         return f * tau
 
     def motor_torques(self, x: np.ndarray, task: ChainTranscription, tau: np.ndarray) -> np.ndarray:
@@ -232,7 +232,7 @@ class ActuatorRows:
             f, df = 1.0 / ratio, -1.0 / ratio**2
             s = np.ones(tau_id.shape[0])
         else:
-            f, df = self.factor(self.set, joints, ratio)
+            f, df = self.factor(joints, ratio)
             s = scale[:, 0, 0]
         return self._scaled_rows(x, task, tau_id, ddq, s, f, df, eta, motion, force, basis2)
 

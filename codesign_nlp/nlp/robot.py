@@ -321,7 +321,7 @@ class CodesignNLP:
         self._cache_terms: tuple[_DesignTerms, list[_ChainTerms]] | None = None
         self._values_x: np.ndarray | None = None
         self._values: tuple[np.ndarray, tuple[np.ndarray, ...]] | None = None
-        self._values_strength = np.zeros(0)
+        self._trial_values: dict[str, np.ndarray] = {}
         self._build_residual_pattern()
         self._build_constraints()
         self._build_constraint_hessian()
@@ -791,24 +791,23 @@ class CodesignNLP:
         for d in range(3):
             d_motion += motion_tau[d][:, :, None, :] * basis[d][:, None, :, None]
         gear, peak, speed, strength, power = None, None, None, None, None
-        force_tau = None if tip is None else (out.tip_jacobian @ tip.d_force)[task.stance_samples]
-        if self.strength is not None:  # the unscaled joint-torque blocks
-            if self.actuators is None:
-                joint = (out.tau, s_tau, d_motion, force_tau, None)
-            else:
-                j = self.actuators.torque_rows(x, task, out.tau, ddq, s_tau, d_motion, force_tau, basis[2])
-                joint = (j.rows, j.eta, j.motion, j.force, j.gear)
-            strength = self.strength.blocks(*terms.factors, k, *joint)
+        force = None if tip is None else (out.tip_jacobian @ tip.d_force)[task.stance_samples]  # unscaled
+        # the joint torques with the armature and their unscaled blocks (strength and energy rows)
+        joint = None
+        if self.actuators is not None and (self.strength is not None or self.power is not None):
+            joint = self.actuators.torque_rows(x, task, out.tau, ddq, s_tau, d_motion, force, basis[2])
+        if self.strength is not None:
+            blocks = ((out.tau, s_tau, d_motion, force, None) if joint is None
+                      else (joint.rows, joint.eta, joint.motion, joint.force, joint.gear))
+            strength = self.strength.blocks(*terms.factors, k, *blocks)
         if self.actuators is None:
             tau, rows = out.tau, scale[:, :, 0] * out.tau
-            force_block = None if tip is None else (scale * (out.tip_jacobian @ tip.d_force))[task.stance_samples]
+            force_block = None if force is None else scale[task.stance_samples] * force
             s_tau, d_motion = scale * s_tau, scale[..., None] * d_motion
         else:
-            force = None if tip is None else (out.tip_jacobian @ tip.d_force)[task.stance_samples]
             blocks = (out.tau, ddq, scale, s_tau, d_motion, force, basis[2])
             if self.power is not None:
-                torque = self.actuators.torque_rows(x, task, out.tau, ddq, s_tau, d_motion, force, basis[2])
-                power = self.power.terms(x, k, torque, dq, basis[1], terms.eta_jac)
+                power = self.power.terms(x, k, joint, dq, basis[1], terms.eta_jac)
             objective = self.actuators.rows(x, task, *blocks, peak=False)
             if self.actuators.has_peak_rows:
                 peak = self.actuators.rows(x, task, *blocks, peak=True)
@@ -979,28 +978,30 @@ class CodesignNLP:
             np.concatenate(residual), tuple(h.ravel() for h in trunk_h),
             np.concatenate(peak + speed) if peak or speed else np.zeros(0),
         )
-        self._values_strength = np.concatenate(strength) if strength else np.zeros(0)
-        self._power_values = np.zeros(0) if self.power is None else self.power.rows(x, powers)
+        self._trial_values = {
+            "strength": np.concatenate(strength) if strength else np.zeros(0),
+            "power_rows": np.zeros(0) if self.power is None else self.power.rows(x, powers),
+        }
         self._values_x = x.copy()
         return self._values
 
     def strength_values(self, x: np.ndarray) -> np.ndarray:
         """The strength rows (stress ratios ``sigma / sigma_allow``, :mod:`codesign_nlp.nlp.strength`) from the
         torques alone (the evaluation's where it holds x); empty without ``constraints.allowable_stress``."""
-        x = self.check_shape(x)
-        if self._cache_x is not None and np.array_equal(x, self._cache_x):
-            return self._cache.strength
-        self.torque_values(x)
-        return self._values_strength
+        return self._trial_rows(x, "strength")
 
     def power_rows(self, x: np.ndarray) -> np.ndarray:
         """The energy objective's rows ``s - c P`` (:mod:`codesign_nlp.nlp.energy`) from the torques alone
         (the evaluation's where it holds x); empty without an energy objective."""
+        return self._trial_rows(x, "power_rows")
+
+    def _trial_rows(self, x: np.ndarray, name: str) -> np.ndarray:
+        """The :class:`Evaluation` field ``name`` where the evaluation holds x, else from :meth:`torque_values`."""
         x = self.check_shape(x)
         if self._cache_x is not None and np.array_equal(x, self._cache_x):
-            return self._cache.power_rows
+            return getattr(self._cache, name)
         self.torque_values(x)
-        return self._power_values
+        return self._trial_values[name]
 
     def effort(self, x: np.ndarray) -> float:
         """Effort ``1/2 sum_chains w sum_q w_q |tau(t_q)|^2`` [N^2 m^2 s] on each chain's quadrature
@@ -1245,6 +1246,12 @@ class CodesignNLP:
         self.constraint_lower = np.concatenate(lower)
         self.constraint_upper = np.concatenate(upper)
         self.constraint_names = names
+        # the rows end with the strength rows, then the energy objective's rows
+        m = len(names)
+        n_power = self.power.n_rows if self.power is not None else 0
+        n_strength = self.strength.n_rows if self.strength is not None else 0
+        self._strength_row_slice = slice(m - n_power - n_strength, m - n_power)
+        self._power_row_slice = slice(m - n_power, m)
 
     @cached_property
     def kinematic_jacobian_function(self) -> ca.Function:
@@ -1415,12 +1422,10 @@ class CodesignNLP:
         lam = np.asarray(lam, dtype=float).ravel()
         values = np.zeros(self._constraint_hessian_keys.size)
         values[self._design_diagonal_targets] = self.design_damping
-        n_power = self.power.n_rows if self.power is not None else 0  # the last rows; the strength rows before
         if self._strength_targets.size:
-            end = lam.size - n_power
-            values[self._strength_targets] += self.strength_hessian_values(x, lam[end - self.strength.n_rows : end])
+            values[self._strength_targets] += self.strength_hessian_values(x, lam[self._strength_row_slice])
         if self.power is not None:
-            values[self._power_targets] += self.power_hessian_values(x, lam[lam.size - n_power :])
+            values[self._power_targets] += self.power_hessian_values(x, lam[self._power_row_slice])
         if self.constraint_curvature == "none":
             return values
         values[self._kinematic_targets] += self.kinematic_hessian_values(
