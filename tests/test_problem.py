@@ -1027,6 +1027,10 @@ def test_barrier_settings_reach_ipopt_and_bad_values_are_named():
     assert SolverSettings(mu_init=1e-3).ipopt_options()["mu_init"] == 1e-3
     with pytest.raises(SolverError, match="SolverSettings.mu_init must be > 0"):
         SolverSettings(mu_init=0.0)
+    assert SolverSettings(mu_superlinear_decrease_power=1.9).ipopt_options()["mu_superlinear_decrease_power"] == 1.9
+    for power in (1.0, 2.0):  # Ipopt's open interval: its own check would stop the process later with no name
+        with pytest.raises(SolverError, match="SolverSettings.mu_superlinear_decrease_power must be in"):
+            SolverSettings(mu_superlinear_decrease_power=power)
     with pytest.raises(SolverError, match=r"SolverSettings.constraint_scaling must be one of \['none', 'bounds'\]"):
         SolverSettings(constraint_scaling="gradient")
 

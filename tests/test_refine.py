@@ -214,12 +214,15 @@ def test_warm_started_level_takes_fewer_iterations_than_a_cold_one(tmp_path):
 
 
 def test_level_settings_are_the_warm_start_overrides_and_a_tolerance_of_the_plans():
-    """Finer levels: mu_init and bound_push of WARM_START_OVERRIDES, Ipopt tol 1e-3 of the plan's (never below the
-    file's); everything else as the file says."""
+    """Finer levels: mu_init, bound_push and the barrier's decrease power of WARM_START_OVERRIDES (passed to
+    Ipopt), Ipopt tol 1e-3 of the plan's (never below the file's); everything else as the file says."""
     settings = SolverSettings(tolerance=1e-8, max_iterations=321)
     level = RefinementPlan(tolerance=1e-3).level_settings(settings)
     assert level.tolerance == pytest.approx(1e-6) and level.max_iterations == 321
     assert level.mu_init == WARM_START_OVERRIDES["mu_init"] and level.bound_push == WARM_START_OVERRIDES["bound_push"]
+    power = WARM_START_OVERRIDES["mu_superlinear_decrease_power"]
+    assert level.mu_superlinear_decrease_power == power and settings.mu_superlinear_decrease_power == 1.5
+    assert level.ipopt_options()["mu_superlinear_decrease_power"] == power
     assert RefinementPlan(tolerance=1e-3).level_settings(SolverSettings(tolerance=1e-4)).tolerance == 1e-4
 
 

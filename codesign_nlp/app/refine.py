@@ -83,11 +83,16 @@ REPAIR_TARGET = 0.9
 """The repair pulls the rows outside ``0.9`` of their band back to it: the motion moves little (with
 the initial guess's 0.5 the 2-R file's level-2 start effort rose from 151.3 to 161.1)."""
 
-WARM_START_OVERRIDES = {"mu_init": 1e-4, "bound_push": 1e-5}
+WARM_START_OVERRIDES = {"mu_init": 1e-4, "bound_push": 1e-5, "mu_superlinear_decrease_power": 1.99}
 """Solver settings of the levels after the first: their start is near an optimum, so Ipopt's barrier
 starts small and the start is barely pushed off the bounds. Measured on planar_2r_three_tasks.toml
 (iterations of levels 1 / 3 with Ipopt's defaults ``mu_init = 0.1, bound_push = 0.01``: 34 / 30; with
-these: 29 / 27; smaller still, ``1e-6, 1e-8``: 41 / 27)."""
+these two: 29 / 27; smaller still, ``1e-6, 1e-8``: 41 / 27). Ipopt's monotone update ``mu <- max(tol / 11,
+min(0.2 mu, mu^p))`` with its default ``p = 1.5`` goes 1e-4 -> 1e-6 -> tol / 11 (three barrier problems
+at the level tolerance 1e-6); with ``p = 1.99`` 1e-4 -> tol / 11 (two), the same last barrier and
+tolerance, so the same optimum: levels 1 / 2 / 3 of planar_2r_three_tasks.toml took 22 / 17 / 15
+iterations instead of 24 / 19 / 18 (optimal efforts equal to 1e-7 relative), levels 1 / 2 of
+laikago_quasistatic_legs.toml 28 / 26 instead of 31 / 29 (equal to 1e-7)."""
 
 
 REFINED_CURVATURE = "kinematic-convex"

@@ -97,6 +97,13 @@ class SolverSettings:
         mu_init: Ipopt ``mu_init`` > 0 (default 0.1, Ipopt's): the first
             barrier parameter. A start near an optimum (a refinement level's
             warm start) keeps more of its progress with a small one.
+        mu_superlinear_decrease_power: Ipopt ``mu_superlinear_decrease_power``
+            in (1, 2) (default 1.5, Ipopt's): the monotone barrier update is
+            ``mu <- max(tol / 11, min(0.2 mu, mu^power))``. The refinement's
+            finer levels use 1.99: from their ``mu_init = 1e-4`` the barrier
+            reaches its last value ``tol / 11`` in one update instead of two
+            (the same final barrier, so the same accuracy; see
+            :data:`codesign_nlp.app.refine.WARM_START_OVERRIDES`).
         mumps_ordering: The fill-reducing ordering MUMPS uses on Ipopt's KKT
             matrix (Ipopt ``mumps_pivot_order``, a key of
             :data:`MUMPS_ORDERINGS`): ``"amd"`` (default) or ``"auto"``
@@ -130,6 +137,7 @@ class SolverSettings:
     bound_push: float = 0.01
     constraint_scaling: str = "bounds"
     mu_init: float = 0.1
+    mu_superlinear_decrease_power: float = 1.5
     mumps_ordering: str = "amd"
 
     def __post_init__(self) -> None:
@@ -201,10 +209,12 @@ class SolverSettings:
         return {"mumps_pivot_order": MUMPS_ORDERINGS[self.mumps_ordering]}
 
     def barrier_options(self) -> dict[str, Any]:
-        """``mu_strategy``, ``nlp_scaling_method``, ``bound_push`` and ``mu_init`` as Ipopt options."""
+        """``mu_strategy``, ``nlp_scaling_method``, ``bound_push``, ``mu_init`` and
+        ``mu_superlinear_decrease_power`` as Ipopt options."""
         return {
             "mu_strategy": self.mu_strategy,
             "mu_init": self.mu_init,
+            "mu_superlinear_decrease_power": self.mu_superlinear_decrease_power,
             "nlp_scaling_method": self.nlp_scaling_method,
             "bound_push": self.bound_push,
         }
@@ -226,6 +236,7 @@ _RULES: dict[str, tuple[type, Any, str]] = {
     "bound_push": (float, lambda v: v > 0, "must be > 0"),
     "constraint_scaling": (str, lambda v: v in CONSTRAINT_SCALINGS, f"must be one of {list(CONSTRAINT_SCALINGS)}"),
     "mu_init": (float, lambda v: v > 0, "must be > 0"),
+    "mu_superlinear_decrease_power": (float, lambda v: 1.0 < v < 2.0, "must be in (1, 2)"),
     "mumps_ordering": (str, lambda v: v in MUMPS_ORDERINGS, f"must be one of {list(MUMPS_ORDERINGS)}"),
 }
 
