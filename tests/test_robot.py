@@ -357,6 +357,29 @@ def test_kept_kinematic_jacobian_follows_the_point(nlp):
         np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-12)
 
 
+@pytest.mark.parametrize("fixture", ["nlp", "legs"])
+def test_kinematic_values_equal_the_reference_expression(fixture, request):
+    """The kinematic rows the solver sees (per chain on all points at once) equal the reference MX expression
+    (end-effector function mapped over the points, joint-limit rows) at two random points."""
+    nlp = request.getfixturevalue(fixture)
+    nlp = nlp[0] if isinstance(nlp, tuple) else nlp
+    for seed in (0, 1):
+        x = _random_point(nlp, seed)
+        expected = nlp.kinematic_rows.values_function(x).full().ravel()
+        np.testing.assert_allclose(nlp.kinematic_rows.values(x), expected, rtol=1e-13, atol=1e-13)
+
+
+def test_kinematic_values_with_joint_limit_rows_equal_the_reference_expression(tmp_path):
+    """With joint-limit rows after the tracking rows, the solver's kinematic rows equal the reference expression."""
+    text = SMALL_2R.replace("[solver]", "[constraints]\njoint_limits = { joint2 = [-1.9, -1.35] }\n\n[solver]")
+    text = text.replace("initial_q = [0.6, -1.2]", "initial_q = [0.6, -1.5]")  # the IK seed inside the limits
+    nlp = CodesignNLP(load_problem(write_small_2r(tmp_path, text)))
+    assert any(".joint_limit[" in name for name in nlp.constraint_names)
+    x = _random_point(nlp, 3)
+    expected = nlp.kinematic_rows.values_function(x).full().ravel()
+    np.testing.assert_allclose(nlp.kinematic_rows.values(x), expected, rtol=1e-13, atol=1e-13)
+
+
 def test_torque_values_equal_the_full_evaluation(legs):
     """torque_values gives the residual and the trunk equation of evaluate, without derivatives."""
     nlp, x0 = legs
@@ -747,6 +770,8 @@ def test_time_varying_orientation_rows_and_derivatives_match_differences(tmp_pat
     rows = [i for i, n in enumerate(nlp.constraint_names) if n.endswith(".orientation")]
     assert len(rows) == len(times)
     assert np.allclose(nlp.constraints(x)[rows], 1.0 - np.cos(angle), atol=1e-10)
+    solver_rows = nlp.kinematic_rows.values(x)  # what Ipopt sees: per-point R_ref as a batched parameter
+    np.testing.assert_allclose(solver_rows, nlp.constraints(x)[: nlp.kinematic_rows.n_rows], rtol=0, atol=1e-13)
     numeric = central_difference(nlp.constraints, x, step=1e-6)
     assert np.abs(nlp.constraint_jacobian(x).toarray() - numeric).max() < 1e-7
     n, nk = nlp.n_variables, nlp.n_kinematic_rows

@@ -103,6 +103,8 @@ def test_margin_rows_are_the_measure_of_the_tracked_jacobian(tmp_path, kind):
     nlp = _nlp(tmp_path, kind, margin)
     x = _perturbed(nlp, 0)
     rows = nlp.constraints(x)[nlp.kinematic_rows.margin_rows].reshape(-1, 1 if kind == "manipulability" else 2)
+    kinematic = nlp.constraints(x)[: nlp.kinematic_rows.n_rows]  # the reference expression; the solver's rows agree
+    np.testing.assert_allclose(nlp.kinematic_rows.values(x), kinematic, rtol=1e-13, atol=1e-13)
     task = nlp.tasks[0]
     design = nlp.design(x)
     q = task.basis[0] @ nlp.control_points(x, task)

@@ -99,7 +99,10 @@ class _ChainRows:
     tracking_row: int
     hessian: BatchedSX  # (xi, q (P, n), lam (P, n_out)) -> (P, nz, nz) H_j
     jacobian: BatchedSX  # (xi, q (P, n)) -> (P, nz, n_out) P_j^T
-    lift: np.ndarray  # (P, nz, K) L_j
+    values: BatchedSX  # (xi, q (P, n)) -> (P, 1, n_out) the rows' functions at every point
+    targets: np.ndarray  # (P, n_out) what the values are compared with (reference positions, 0)
+    lift_rows: np.ndarray  # (K,) the one z coordinate every column of L_j reads (the same for every j)
+    lift_weights: np.ndarray  # (P, K) its weight: L_j[lift_rows[k], k] (1 for design, basis value for control)
     columns: np.ndarray  # (P, K) x index of each local coordinate
     value_basis: sp.csr_matrix  # (P, n_control) basis at the tracking points (samples, then band points), sparse
     n_outputs: int  # rows per point: tracked axes (+ 1 orientation row)
@@ -125,6 +128,7 @@ class KinematicRows:
                  n_variables: int, x: ca.MX):
         self.n_variables = n_variables
         self.n_design = n_design
+        self._transcriptions = list(chains)
         xi_s = ca.SX.sym("xi", n_design)
         frames = design_frames_casadi(parametrization, design0, xi_s)
         g, lower, upper, names, margin_rows = [], [], [], [], []
@@ -190,7 +194,7 @@ class KinematicRows:
             ]
             self._chains.append(
                 self._point_blocks(chain, value_basis, start, p1, symbols, end_effector, row, n_out, limited,
-                                   parameters)
+                                   parameters, targets.T.copy())
             )
             row += n_out * P
             for i in limited:
@@ -213,9 +217,16 @@ class KinematicRows:
         self._last_jacobian: tuple[np.ndarray, sp.csc_matrix] | None = None
 
     def _point_blocks(self, chain, value_basis, start, p1, symbols, end_effector, row, n_out, limited,
-                      parameters) -> _ChainRows:
-        """Per-point Jacobian and Hessian functions of the chain's tracking rows in ``z = (xi_c, q)`` and their
-        lift to x; ``xi_c`` are the design variables the end-effector function depends on (its SX sparsity)."""
+                      parameters, targets) -> _ChainRows:
+        """Per-point value, Jacobian and Hessian functions of the chain's tracking rows in ``z = (xi_c, q)`` and
+        their lift to x; ``xi_c`` are the design variables the end-effector function depends on (its SX
+        sparsity).
+
+        ``L_j = dz_j/dx`` has one nonzero per column k (a design variable's 1, or
+        the basis value ``N_s(t_j)`` of control point s of joint i, read by
+        ``z = nd + i``), so ``(P_j L_j)[o, k] = w_jk P_j[o, r_k]`` and ``(L_j^T H_j
+        L_j)[a, b] = w_ja w_jb H_j[r_a, r_b]`` with ``r = lift_rows``, ``w =
+        lift_weights``: gathers, no products with ``L_j``."""
         P, n = value_basis.shape[0], chain.n_joints
         xi_s, q_s, *parameter_symbols = symbols
         lam = ca.SX.sym("lam", n_out)
@@ -234,20 +245,20 @@ class KinematicRows:
             ca.Function(f"end_effector_jacobian_{chain.name}", [xi_s, q_s, *parameter_symbols], [Jz]), P,
             [True, False] + [False] * len(parameter_symbols),
         )
+        values = BatchedSX(end_effector, P, [True, False] + [False] * len(parameter_symbols))
         m_idx = start[:, None] + np.arange(p1)[None, :]
         K = nd + p1 * n
-        L = np.zeros((P, nd + n, K))
-        L[:, np.arange(nd), np.arange(nd)] = 1.0
+        lift_rows = np.concatenate([np.arange(nd), nd + np.tile(np.arange(n), p1)]).astype(np.int64)
         X = np.empty((P, K), dtype=np.int64)
         X[:, :nd] = depends
         B = value_basis[np.arange(P)[:, None], m_idx]  # (P, p1)
-        for s in range(p1):
-            for i in range(n):
-                L[:, nd + i, nd + s * n + i] = B[:, s]
-                X[:, nd + s * n + i] = chain.offset + m_idx[:, s] * n + i
+        lift_weights = np.ones((P, K))
+        lift_weights[:, nd:] = np.repeat(B, n, axis=1)  # column nd + s n + i: N_s(t_j)
+        X[:, nd:] = chain.offset + (m_idx[:, :, None] * n + np.arange(n)[None, None, :]).reshape(P, p1 * n)
         N = len(chain.times)
         limits = [(i, B[:N]) for i in limited]
-        return _ChainRows(row, hessian, jacobian, L, X, sp.csr_matrix(value_basis), n_out, limits, parameters)
+        return _ChainRows(row, hessian, jacobian, values, targets, lift_rows, lift_weights, X,
+                          sp.csr_matrix(value_basis), n_out, limits, parameters)
 
     def _build_jacobian_pattern(self, chains: Sequence[ChainTranscription]) -> None:
         """The fixed pattern of ``dg_kin/dx``: per point its design and window columns, per limit row its window."""
@@ -267,8 +278,26 @@ class KinematicRows:
         self.jacobian_sparsity = pattern.sparsity
 
     def values(self, x: np.ndarray) -> np.ndarray:
-        """g_kin(x): the tracking errors [m] (and orientation rows), then the joint angles of the limit rows [rad]."""
-        return self.values_function(x).full().ravel()
+        """g_kin(x): the tracking errors [m] (and orientation rows), then the joint angles of the limit rows [rad].
+
+        Run per chain on all points at once (:class:`~codesign_nlp.nlp.batched_sx.BatchedSX`); equal to the
+        reference expression's :attr:`values_function` (tested).
+        """
+        x = np.asarray(x, dtype=float).ravel()
+        out = np.empty(self.n_rows)
+        for chain, block in zip(self._transcriptions, self._chains):
+            q = block.value_basis @ x[chain.offset : chain.offset + chain.n_variables].reshape(
+                chain.n_control, chain.n_joints)
+            P = q.shape[0]
+            points = block.values(x[: self.n_design], q, *block.parameters)[0].reshape(P, block.n_outputs)
+            row = block.tracking_row
+            out[row : row + P * block.n_outputs] = (points - block.targets).ravel()
+            row += P * block.n_outputs
+            N = len(chain.times)
+            for i, _ in block.limits:
+                out[row : row + N] = q[:N, i]
+                row += N
+        return out
 
     def jacobian(self, chains: Sequence[ChainTranscription], x: np.ndarray) -> sp.csc_matrix:
         """``dg_kin/dx`` (:attr:`jacobian_sparsity`): ``P_j L_j`` per point, the basis values per limit row.
@@ -284,25 +313,43 @@ class KinematicRows:
             q = block.value_basis @ x[chain.offset : chain.offset + chain.n_variables].reshape(
                 chain.n_control, chain.n_joints)
             Pt = block.jacobian(x[: self.n_design], q, *block.parameters)[0]  # (P, nz, n_out): P_j^T
-            values.append(np.einsum("jzk,jzo->jok", block.lift, Pt))  # (P, n_out, K)
+            values.append(Pt[:, block.lift_rows, :].transpose(0, 2, 1) * block.lift_weights[:, None, :])  # P_j L_j
             values += [B for _, B in block.limits]
         jacobian = self.jacobian_pattern.matrix(values)
         self._last_jacobian = (x.copy(), jacobian)
         return jacobian
 
     def _scatter(self) -> None:
-        """Fixed scatter of the per-sample blocks into the upper triangle (column-major keys)."""
+        """Fixed scatter of the per-point Hessians into the upper triangle (column-major keys).
+
+        ``(L_j^T H_j L_j)[a, b] = w_ja w_jb H_j[r_a, r_b]`` (:meth:`_point_blocks`), so the upper triangle of
+        the sum over points is one fixed sparse matrix ``S`` (:attr:`keys` x every ``H_j`` entry, weights
+        ``w_ja w_jb``) times the Hessians of all points, flattened; entries of one key are summed by ``S``.
+        """
         n_var = self.n_variables
-        rows, cols = [], []
+        keys, sources, weights = [], [], []
+        offset = 0
         for block in self._chains:
-            N, K = block.columns.shape
-            rows.append(np.broadcast_to(block.columns[:, :, None], (N, K, K)).ravel())
-            cols.append(np.broadcast_to(block.columns[:, None, :], (N, K, K)).ravel())
-        rows = np.concatenate(rows) if rows else np.zeros(0, np.int64)
-        cols = np.concatenate(cols) if cols else np.zeros(0, np.int64)
-        self._upper = rows <= cols
-        keys = cols[self._upper] * n_var + rows[self._upper]
-        self.keys, self._inverse = np.unique(keys, return_inverse=True)
+            P, K = block.columns.shape
+            nz = int(block.lift_rows.max()) + 1 if K else 0
+            a, b = np.triu_indices(K)
+            a, b = np.concatenate([a, b[a != b]]), np.concatenate([b, a[a != b]])  # every ordered pair
+            rows, cols = block.columns[:, a], block.columns[:, b]  # (P, pairs)
+            upper = rows <= cols
+            j = np.broadcast_to(np.arange(P)[:, None], rows.shape)
+            keys.append((cols * n_var + rows)[upper])
+            # H_j[r_a, r_b] of the (P, nz, nz) batch in point j's column-major layout (BatchedSX): j, r_b, r_a
+            sources.append((offset + j * nz * nz + block.lift_rows[b] * nz + block.lift_rows[a])[upper])
+            weights.append((block.lift_weights[:, a] * block.lift_weights[:, b])[upper])
+            offset += P * nz * nz
+        keys = np.concatenate(keys) if keys else np.zeros(0, np.int64)
+        self.keys, inverse = np.unique(keys, return_inverse=True)
+        self._hessian_scatter = sp.csr_matrix(
+            (np.concatenate(weights) if weights else np.zeros(0),
+             (inverse, np.concatenate(sources) if sources else np.zeros(0, np.int64))),
+            shape=(self.keys.size, offset),
+        )
+        self._hessian_scatter.sum_duplicates()
 
     def hessian_values(self, chains: Sequence[ChainTranscription], x: np.ndarray, lam: np.ndarray,
                        convex: bool = False) -> np.ndarray:
@@ -322,13 +369,11 @@ class KinematicRows:
             q = block.value_basis @ c
             N, na = q.shape[0], block.n_outputs
             lam_axes = lam[block.tracking_row : block.tracking_row + na * N].reshape(N, na)
-            H = block.hessian(x[: self.n_design], q, lam_axes, *block.parameters)[0].transpose(0, 2, 1)  # H_j
+            H = block.hessian(x[: self.n_design], q, lam_axes, *block.parameters)[0]  # H_j^T (column-major)
             if convex:
                 w, V = np.linalg.eigh(0.5 * (H + H.transpose(0, 2, 1)))
                 H = (V * np.maximum(w, 0.0)[:, None, :]) @ V.transpose(0, 2, 1)
-            L = block.lift
-            blocks.append((L.transpose(0, 2, 1) @ H @ L).ravel())  # L_j^T H_j L_j
+            blocks.append(H.ravel())
         if not blocks:
             return np.zeros(0)
-        values = np.concatenate(blocks)[self._upper]
-        return np.bincount(self._inverse, weights=values, minlength=self.keys.size)
+        return self._hessian_scatter @ np.concatenate(blocks)
