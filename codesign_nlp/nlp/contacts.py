@@ -49,7 +49,7 @@ import scipy.sparse as sp
 
 from codesign_nlp.dynamics.chain import chain_frames
 from codesign_nlp.model.design import Design
-from codesign_nlp.model.spatial import Ad, hat3
+from codesign_nlp.model.spatial import hat3
 from codesign_nlp.nlp.base import ChainTranscription
 
 __all__ = [
@@ -128,13 +128,13 @@ class TipWrench:
         Hf = hat3(wrench[:, :3])  # (N, 3, 3)
         Hp = hat3(p)
         partial = cls(wrench, d_force, np.zeros(0), np.zeros(0), Hf, Hp)
-        T_n_inv = np.linalg.inv(T_n)
-        previous = np.broadcast_to(np.eye(4), T_n.shape)
-        blocks = []
-        for i in range(len(chain.chain)):
-            M = Ad(T_n_inv @ previous) - Ad(T_n_inv @ frames[:, i])
-            blocks.append(partial._rotation_columns(M[:, 3:, :]))
-            previous = frames[:, i]
+        # d(eta_i) moves F_tip through the rotation of {n} only: the angular rows of Ad(T_n^-1 T_{i-1}) -
+        # Ad(T_n^-1 T_i) are [0, R_n^T R_{i-1} - R_n^T R_i] (Ad(T) = [[R, [p] R], [0, R]], T_0 = 1)
+        Rt = np.swapaxes(T_n[:, :3, :3], -1, -2)  # R_n^T
+        relative = np.concatenate([Rt[:, None], Rt[:, None] @ frames[:, :, :3, :3]], axis=1)  # R_n^T R_i, i = 0..n
+        dw = np.zeros((len(q), len(chain.chain), 3, 6))
+        dw[..., 3:] = relative[:, :-1] - relative[:, 1:]
+        blocks = [partial._rotation_columns(dw[:, i]) for i in range(len(chain.chain))]
         dp = np.hstack([np.eye(3), -Hp])  # (3, 6)
         d_foot = np.concatenate([np.zeros((len(q), 3, 6)), -Hf @ dp], axis=-2)
         return cls(wrench, d_force, np.concatenate(blocks, axis=-1), d_foot, Hf, Hp)
