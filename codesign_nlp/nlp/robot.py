@@ -450,8 +450,9 @@ class CodesignNLP:
             target: Fraction of the band the violated rows are pulled into.
             sparse: Solve the steps' normal equations with a sparse LU
                 (:func:`scipy.sparse.linalg.spsolve`) on the rows' per-point
-                Jacobian (:meth:`KinematicRows.jacobian`; the refinement's
-                large NLPs, where the dense solve costs seconds per step);
+                values and Jacobian (:meth:`KinematicRows.values`,
+                :meth:`KinematicRows.jacobian`; the refinement's large NLPs,
+                where the dense solve costs seconds per step);
                 False (default): the dense solve on CasADi's Jacobian, the
                 initial guess's, whose results the shipped files pin.
 
@@ -468,8 +469,12 @@ class CodesignNLP:
         margin = self.kinematic_rows.margin_rows
         narrow_lower[margin], narrow_upper[margin] = -np.inf, np.inf
         motion = np.concatenate([np.arange(t.offset, t.offset + t.n_variables) for t in self.tasks])
+        def rows_at(y):  # sparse: the solver's per-chain rows (equal to the expression's to rounding)
+            return (self.kinematic_rows.values(y) if sparse
+                    else self.kinematic_constraint_function(y).full().ravel()[:rows])
+
         def violation_at(y):
-            g = self.kinematic_constraint_function(y).full().ravel()[:rows]
+            g = rows_at(y)
             return g, g - np.clip(g, narrow_lower, narrow_upper)
 
         damping = 1e-6
@@ -498,7 +503,7 @@ class CodesignNLP:
                 damping *= 10.0
             else:
                 break
-        g = self.kinematic_constraint_function(x).full().ravel()[:rows]
+        g = rows_at(x)
         missing = [self.constraint_names[i] for i in np.flatnonzero(((g < lower) | (g > upper)) & ~margin)]
         if missing:
             suggestion = {t.label: min(len(t.times), int(np.ceil(1.5 * t.n_control))) for t in self.tasks}
