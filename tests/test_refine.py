@@ -239,17 +239,18 @@ def test_refined_levels_of_a_trunk_equation_use_the_tracking_curvature():
 
 @pytest.mark.slow
 def test_refined_legged_level_converges_with_the_tracking_curvature_and_not_without(tmp_path):
-    """Reduced legs, one level up from an approximate optimum: the pure Gauss-Newton Hessian runs into 150
-    iterations, the tracking rows' curvature (refined_options) converges (measured: 114 iterations)."""
+    """Reduced legs, one level up from an approximate optimum: the pure Gauss-Newton Hessian runs into 200
+    iterations, the tracking rows' curvature (refined_options) converges (measured: 159 iterations; it ran
+    into Ipopt's 500 without)."""
     transcribed = load_and_transcribe(write_reduced_legs(tmp_path), {"print_level": 0})
     options = refined_options(transcribed.nlp.options, transcribed.nlp.has_trunk_equation)
     coarse_nlp = transcribe(transcribed.problem, options)
     coarse = IpoptSolver(apply_overrides(transcribed.settings, {"max_iterations": 100})).solve(
         coarse_nlp, transcribed.x0)
-    settings = apply_overrides(RefinementPlan().level_settings(transcribed.settings), {"max_iterations": 150})
+    settings = apply_overrides(RefinementPlan().level_settings(transcribed.settings), {"max_iterations": 200})
     runs = {}
     for curvature in (transcribed.nlp.options, options):
         fine = transcribe(refined_problem(transcribed.problem), curvature)
         runs[fine.constraint_curvature] = IpoptSolver(settings).solve(fine, warm_start(coarse_nlp, coarse.x, fine))
-    assert not runs["none"].success and runs["none"].iterations == 150
+    assert not runs["none"].success and runs["none"].iterations == 200
     assert runs[REFINED_CURVATURE].success

@@ -92,7 +92,10 @@ min(0.2 mu, mu^p))`` with its default ``p = 1.5`` goes 1e-4 -> 1e-6 -> tol / 11 
 at the level tolerance 1e-6); with ``p = 1.99`` 1e-4 -> tol / 11 (two), the same last barrier and
 tolerance, so the same optimum: levels 1 / 2 / 3 of planar_2r_three_tasks.toml took 22 / 17 / 15
 iterations instead of 24 / 19 / 18 (optimal efforts equal to 1e-7 relative), levels 1 / 2 of
-laikago_quasistatic_legs.toml 28 / 26 instead of 31 / 29 (equal to 1e-7)."""
+laikago_quasistatic_legs.toml 28 / 26 instead of 31 / 29 (equal to 1e-7). From a start that is not an
+optimum the quick decrease costs iterations: the reduced Laikago of the tests, one level up from a coarse
+solve stopped at 100 iterations, took 159 instead of 114. :func:`~codesign_nlp.app.pipeline.solve_refined`
+refines converged levels only."""
 
 
 REFINED_CURVATURE = "kinematic-convex"
