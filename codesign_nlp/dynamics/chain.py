@@ -109,10 +109,13 @@ from codesign_nlp.model.spatial import ad, ad_wrench, hat3
 
 __all__ = [
     "AUTO_METHOD",
+    "ChainBodies",
     "ChainDerivatives",
     "METHODS",
     "base_frame_inertias",
+    "chain_derivatives",
     "chain_frames",
+    "chain_inverse_dynamics",
     "chain_model",
     "joint_frame_inertias",
     "pinocchio_chain_dynamics",
@@ -325,10 +328,7 @@ def _check_six(name: str, x, samples: int) -> np.ndarray:
     return _finite(name, x)
 
 
-def _check_chain_inputs(screws, inertias, q, dq, ddq, base_acceleration, base_velocity, tip_wrench):
-    screws = _check_screws(screws)
-    n = screws.shape[0]
-    inertias = _check_inertias(inertias, n)
+def _check_motion_inputs(n: int, q, dq, ddq, base_acceleration, base_velocity, tip_wrench):
     q = _check_joint_array("q", q, n, None)
     samples = q.shape[0]
     dq = _check_joint_array("dq", dq, n, samples)
@@ -336,7 +336,52 @@ def _check_chain_inputs(screws, inertias, q, dq, ddq, base_acceleration, base_ve
     base_acceleration = _check_six("base_acceleration", base_acceleration, samples)
     base_velocity = _check_six("base_velocity", base_velocity, samples)
     tip_wrench = _check_six("tip_wrench", tip_wrench, samples)
-    return screws, inertias, q, dq, ddq, base_acceleration, base_velocity, tip_wrench
+    return q, dq, ddq, base_acceleration, base_velocity, tip_wrench
+
+
+@dataclass(frozen=True, eq=False)
+class ChainBodies:
+    """A serial chain's joint screws and link inertias, checked once (:meth:`checked`).
+
+    What the dynamics of one design needs apart from the motion: an NLP
+    builds it once per design point and chain and evaluates every motion
+    (its trial points, its Jacobians, the tasks that share the chain) with
+    it, so that the screws' and inertias' checks (unit axes, physical
+    consistency: an eigenvalue problem per body) and the spatial inertia
+    matrices are not redone on every call (measured on
+    planar_2r_three_tasks.toml: the checks took ~150 us of a ~290 us
+    :func:`serial_chain_derivatives` call, ~450 calls per solve).
+
+    Attributes:
+        screws: (n, 6) joint screws ``A_i = (p_i x z_i, z_i)``, unit ``z_i``.
+        inertias: (n, 10) link inertial parameters [kg, kg m, kg m^2]
+            (conventions of :func:`serial_chain_derivatives`).
+        spatial_inertias: (n, 6, 6) their :func:`spatial_inertia_matrix`.
+    """
+
+    screws: np.ndarray
+    inertias: np.ndarray
+    spatial_inertias: np.ndarray
+
+    @property
+    def n_joints(self) -> int:
+        return self.screws.shape[0]
+
+    @classmethod
+    def checked(cls, screws, inertias) -> ChainBodies:
+        """The bodies of screws and inertias that pass the checks of :func:`serial_chain_derivatives`.
+
+        Raises:
+            InputShapeError: shapes that do not match, NaN or inf, a screw
+                whose rotational part is not unit.
+            InputValueError: a screw whose linear part is not perpendicular
+                to its axis; a body that is not physically consistent
+                (negative mass, rotational inertia about the centre of mass
+                not positive semi-definite), naming ``inertias[i]``.
+        """
+        screws = _check_screws(screws)
+        inertias = _check_inertias(inertias, screws.shape[0])
+        return cls(screws, inertias, spatial_inertia_matrix(inertias))
 
 
 # ---------------------------------------------------------------------------
@@ -837,13 +882,31 @@ def serial_chain_inverse_dynamics(
         ``(tau, base_wrench)``: (T, n) [N m] and (T, 6) [N, N m] (wrench the
         base exerts on link 1, in the base frame).
     """
-    screws, inertias, q, dq, ddq, a0, v0, tip = _check_chain_inputs(
-        screws, inertias, q, dq, ddq, base_acceleration, base_velocity, tip_wrench
+    return chain_inverse_dynamics(ChainBodies.checked(screws, inertias), q, dq, ddq, base_acceleration,
+                                  base_velocity, tip_wrench)
+
+
+def chain_inverse_dynamics(
+    bodies: ChainBodies,
+    q: np.ndarray,
+    dq: np.ndarray,
+    ddq: np.ndarray,
+    base_acceleration: np.ndarray,
+    base_velocity: np.ndarray | None = None,
+    tip_wrench: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`serial_chain_inverse_dynamics` of checked bodies (only the motion arguments are checked here).
+
+    Returns:
+        ``(tau, base_wrench)``: (T, n) [N m] and (T, 6) [N, N m].
+    """
+    q, dq, ddq, a0, v0, tip = _check_motion_inputs(
+        bodies.n_joints, q, dq, ddq, base_acceleration, base_velocity, tip_wrench
     )
     if compiled.AVAILABLE:
-        return compiled.chain_inverse_dynamics(screws, spatial_inertia_matrix(inertias), q, dq, ddq, a0, v0, tip)
-    kin = _base_frame_kinematics(screws, q, dq, ddq, a0, v0)
-    _, _, Ft = _base_frame_wrenches(spatial_inertia_matrix(inertias), kin, tip)
+        return compiled.chain_inverse_dynamics(bodies.screws, bodies.spatial_inertias, q, dq, ddq, a0, v0, tip)
+    kin = _base_frame_kinematics(bodies.screws, q, dq, ddq, a0, v0)
+    _, _, Ft = _base_frame_wrenches(bodies.spatial_inertias, kin, tip)
     return np.einsum("tni,tni->tn", kin.Ahat, Ft), Ft[:, 0].copy()
 
 
@@ -910,16 +973,47 @@ def serial_chain_derivatives(
             argument), NaN or inf, a screw whose rotational part is not unit.
         DynamicsError: unknown ``method``, or ``"compiled"`` without numba.
     """
+    method = _resolved_method(method)
+    return chain_derivatives(ChainBodies.checked(screws, inertias), q, dq, ddq, base_acceleration, base_velocity,
+                             tip_wrench, method=method)
+
+
+def _resolved_method(method: str) -> str:
+    """``method`` with ``"auto"`` resolved (:data:`AUTO_METHOD`); DynamicsError for an unknown or unavailable one."""
     method = AUTO_METHOD if method == "auto" else method
     if method not in METHODS:
         raise DynamicsError(f"method must be one of {METHODS + ('auto',)}, got {method!r}")
     if method == "compiled" and not compiled.AVAILABLE:
         raise DynamicsError("method 'compiled' needs numba (pip install numba); use 'closed_form'")
-    screws, inertias, q, dq, ddq, a0, v0, tip = _check_chain_inputs(
-        screws, inertias, q, dq, ddq, base_acceleration, base_velocity, tip_wrench
+    return method
+
+
+def chain_derivatives(
+    bodies: ChainBodies,
+    q: np.ndarray,
+    dq: np.ndarray,
+    ddq: np.ndarray,
+    base_acceleration: np.ndarray,
+    base_velocity: np.ndarray | None = None,
+    tip_wrench: np.ndarray | None = None,
+    *,
+    method: str = "auto",
+) -> ChainDerivatives:
+    """:func:`serial_chain_derivatives` of checked bodies (only the motion arguments are checked here).
+
+    Returns:
+        A :class:`ChainDerivatives`.
+
+    Raises:
+        InputShapeError: motion arrays that do not match the bodies, NaN or inf.
+        DynamicsError: unknown ``method``, or ``"compiled"`` without numba.
+    """
+    method = _resolved_method(method)
+    q, dq, ddq, a0, v0, tip = _check_motion_inputs(
+        bodies.n_joints, q, dq, ddq, base_acceleration, base_velocity, tip_wrench
     )
+    screws, G = bodies.screws, bodies.spatial_inertias
     n = screws.shape[0]
-    G = spatial_inertia_matrix(inertias)
     if method == "compiled":
         return ChainDerivatives(*compiled.chain_derivatives(screws, G, q, dq, ddq, a0, v0, tip))
     base_kin = _base_frame_kinematics(screws, q, dq, ddq, a0, v0)

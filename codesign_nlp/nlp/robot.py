@@ -71,10 +71,11 @@ directions are damped; the solution is unchanged).
 
 from __future__ import annotations
 
+import types
 import warnings
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import Sequence
+from typing import Mapping, Sequence
 
 import casadi as ca
 import numpy as np
@@ -82,7 +83,10 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from codesign_nlp.dynamics.chain import (
+    ChainBodies,
+    chain_derivatives,
     chain_frames,
+    chain_inverse_dynamics,
     serial_chain_derivatives,
     serial_chain_inverse_dynamics,
     spatial_inertia_matrix,
@@ -160,10 +164,28 @@ class Evaluation:
     power_terms: tuple = ()
 
 
+@dataclass(frozen=True, eq=False)
+class _DesignPoint:
+    """The design at one value of the frame and rule variables, and what the dynamics of every chain needs of it.
+
+    Built once per design point (:meth:`CodesignNLP._design_point`): a
+    solver's trial point and its Jacobian at the same x, and the tasks that
+    share a chain, then reuse the design, its link inertias and the checked
+    :class:`~codesign_nlp.dynamics.chain.ChainBodies`.
+    """
+
+    values: np.ndarray  # x[: n_frame_design + n_rule_design], the design variables it was built at
+    design: Design
+    rule: object  # the DesignRule with its own variables at their values
+    phi_all: np.ndarray  # (n_joints, 10) link inertias, base frame
+    bodies: Mapping[tuple[str, ...], ChainBodies]  # chain (joint names) -> its checked screws and inertias
+
+
 @dataclass(frozen=True)
 class _DesignTerms:
     """What every chain shares at one design (see :meth:`CodesignNLP._design_terms`)."""
 
+    point: _DesignPoint
     design: Design
     phi_all: np.ndarray  # (n_joints, 10) link inertias, base frame
     dphi_all: np.ndarray  # (n_joints, 10, 6 nf + n_p) their derivative D, then d/d(rule variables)
@@ -321,6 +343,7 @@ class CodesignNLP:
         self._cache_terms: tuple[_DesignTerms, list[_ChainTerms]] | None = None
         self._values_x: np.ndarray | None = None
         self._values: tuple[np.ndarray, tuple[np.ndarray, ...]] | None = None
+        self._last_design_point: _DesignPoint | None = None
         self._trial_values: dict[str, np.ndarray] = {}
         self._build_residual_pattern()
         self._build_constraints()
@@ -362,6 +385,23 @@ class CodesignNLP:
     def rule_at(self, x: np.ndarray):
         """The design rule with its own variables at their values in x."""
         return self.rule.with_parameters(self.rule_values(x))
+
+    def _design_point(self, x: np.ndarray) -> _DesignPoint:
+        """The :class:`_DesignPoint` of x's frame and rule variables (kept for the last ones)."""
+        values = np.asarray(x)[: self.n_frame_design + self.n_rule_design]
+        point = self._last_design_point
+        if point is not None and np.array_equal(values, point.values):
+            return point
+        design = self.design(x)
+        rule = self.rule_at(x)
+        phi_all = rule.link_inertias(design)
+        bodies = {}
+        for task in self.tasks:
+            if task.chain not in bodies:
+                bodies[task.chain] = ChainBodies.checked(design.screws(task.chain), phi_all[list(task.joint_indices)])
+        point = _DesignPoint(values.copy(), design, rule, phi_all, types.MappingProxyType(bodies))
+        self._last_design_point = point
+        return point
 
     def control_points(self, x: np.ndarray, task: ChainTranscription) -> np.ndarray:
         """(n_control, n_joints) control points of a chain."""
@@ -707,8 +747,8 @@ class CodesignNLP:
     def _design_terms(self, x: np.ndarray) -> _DesignTerms:
         """What every chain shares at x: the design, the rule's inertias and derivatives, the trunk's own terms."""
         xi = self.design_values(x)
-        design = self.parametrization.design(xi)
-        rule = self.rule_at(x)
+        point = self._design_point(x)
+        design, rule = point.design, point.rule
         n_p = self.n_rule_design
         trunk_h, trunk_s = [], []
         if self.trunk_equations:
@@ -727,8 +767,9 @@ class CodesignNLP:
             [rule.link_inertias_derivative(design), rule.link_inertias_parameter_derivative(design)], axis=2
         )  # (n_joints, 10, 6 nf + n_p)
         return _DesignTerms(
+            point,
             design,
-            rule.link_inertias(design),  # (n_joints, 10)
+            point.phi_all,  # (n_joints, 10)
             dphi,
             eta_jac,
             trunk_h,
@@ -759,12 +800,11 @@ class CodesignNLP:
         n = task.n_joints
         N = task.n_effort_points
         q, dq, ddq = self.effort_motion(x, task)
-        screws = design.screws(task.chain)
         tip = None
         if task.has_contact:
             tip = TipWrench.at(design, task, q, self.contacts.forces(x, task), scenario.base_rotation)
-        out = serial_chain_derivatives(
-            screws, phi_all[idx], q, dq, ddq, scenario.base_acceleration, scenario.base_velocity,
+        out = chain_derivatives(
+            terms.point.bodies[task.chain], q, dq, ddq, scenario.base_acceleration, scenario.base_velocity,
             None if tip is None else tip.wrench,
         )
         scale = np.sqrt(task.weight * task.effort_rule.weights)[:, None, None]  # (N, 1, 1) sqrt(w w_q)
@@ -937,9 +977,8 @@ class CodesignNLP:
             return self._cache.residual, self._cache.trunk, self._cache.limits
         if self._values_x is not None and np.array_equal(x, self._values_x):
             return self._values
-        design = self.design(x)
-        rule = self.rule_at(x)
-        phi = rule.link_inertias(design)
+        point = self._design_point(x)
+        design, rule = point.design, point.rule
         trunk_h = []
         if self.trunk_equations:
             phi_base = rule.base_inertia(design)
@@ -952,9 +991,8 @@ class CodesignNLP:
             wrench = None
             if task.has_contact:
                 wrench = tip_wrench(design, task, q, self.contacts.forces(x, task), scenario.base_rotation)
-            tau, base_wrench = serial_chain_inverse_dynamics(
-                design.screws(task.chain), phi[list(task.joint_indices)], q, dq, ddq,
-                scenario.base_acceleration, scenario.base_velocity, wrench,
+            tau, base_wrench = chain_inverse_dynamics(
+                point.bodies[task.chain], q, dq, ddq, scenario.base_acceleration, scenario.base_velocity, wrench,
             )
             if self.actuators is not None:
                 tau = self.actuators.joint_torques(x, task, tau, ddq)
