@@ -75,17 +75,21 @@ def _check_placement(name: str, T: np.ndarray) -> np.ndarray:
     if not np.all(np.isfinite(T)):
         raise DesignError(f"frame '{name}': placement holds NaN or inf")
     R = T[:3, :3]
-    for k, axis_name in enumerate("xyz"):
-        norm = np.linalg.norm(R[:, k])
-        if abs(norm - 1.0) > _ROTATION_TOLERANCE:
-            raise DesignError(
-                f"frame '{name}': {axis_name} axis is not unit length (|{axis_name}| = {norm:.6g})"
-            )
-    if np.abs(R.T @ R - np.eye(3)).max() > _ROTATION_TOLERANCE:
+    gram = R.T @ R  # its diagonal: the squared axis norms
+    norms = np.sqrt(np.diag(gram))
+    off = np.abs(norms - 1.0) > _ROTATION_TOLERANCE
+    if off.any():
+        k = int(np.argmax(off))  # the first axis that is not unit
+        axis_name = "xyz"[k]
+        raise DesignError(
+            f"frame '{name}': {axis_name} axis is not unit length (|{axis_name}| = {norms[k]:.6g})"
+        )
+    if np.abs(gram - np.eye(3)).max() > _ROTATION_TOLERANCE:
         raise DesignError(f"frame '{name}': rotation axes are not orthogonal")
-    if np.linalg.det(R) < 0.0:
+    (a, b, c), (d, e, f), (g, h, i) = R.tolist()  # det R = +-1 here: its sign by the 3x3 rule, no LAPACK call
+    if a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g) < 0.0:
         raise DesignError(f"frame '{name}': rotation is a reflection (left-handed axes, det = -1)")
-    if np.abs(T[3] - [0.0, 0.0, 0.0, 1.0]).max() > 0.0:
+    if T[3].tolist() != [0.0, 0.0, 0.0, 1.0]:
         raise DesignError(f"frame '{name}': last row must be [0, 0, 0, 1]")
     out = T.copy()
     out.setflags(write=False)
@@ -264,29 +268,43 @@ class Design:
         Returns:
             A new Design; frames not named are unchanged.
         """
-        new = []
+        placements = {}
         for frame in self.frames:
             if frame.name in etas:
                 eta = np.asarray(etas[frame.name], dtype=float)
                 if eta.shape != (6,):
                     raise DesignError(f"perturbation of frame '{frame.name}' must have shape (6,), got {eta.shape}")
-                T = exp6(eta) @ frame.placement
-                new.append(Frame(frame.name, frame.kind, frame.parent, T))
-            else:
-                new.append(frame)
+                placements[frame.name] = exp6(eta) @ frame.placement
         unknown = set(etas) - set(self._frames)
         if unknown:
             raise DesignError(f"cannot perturb frames that do not exist: {sorted(unknown)}")
-        return Design(new)
+        return self._moved(placements)
 
     def with_placements(self, placements: Mapping[str, np.ndarray]) -> "Design":
         """Design with the named frames moved to new (4, 4) placements."""
         unknown = set(placements) - set(self._frames)
         if unknown:
             raise DesignError(f"cannot move frames that do not exist: {sorted(unknown)}")
-        return Design(
-            Frame(f.name, f.kind, f.parent, placements.get(f.name, f.placement)) for f in self.frames
-        )
+        return self._moved(placements)
+
+    def _moved(self, placements: Mapping[str, np.ndarray]) -> "Design":
+        """This tree with the named (existing) frames at new placements, which are checked here.
+
+        The tree (names, kinds, parents, order) and the other frames were
+        checked when this design was built and are shared, not checked again
+        (the same Design as ``Design(frames)`` would build: a design point of
+        an NLP moves a few frames of a fixed tree).
+
+        Raises:
+            DesignError: a new placement that is not a rigid transformation.
+        """
+        moved = object.__new__(Design)
+        moved._frames = {
+            name: Frame(name, f.kind, f.parent, _check_placement(name, placements[name])) if name in placements else f
+            for name, f in self._frames.items()
+        }
+        moved._children = self._children
+        return moved
 
     def placements_array(self) -> np.ndarray:
         """(n_frames, 4, 4) stack of placements in :attr:`names` order."""
