@@ -321,11 +321,10 @@ def _check_six(name: str, x, samples: int) -> np.ndarray:
     if x is None:
         return np.zeros((samples, 6))
     x = _real(name, x)
-    if x.shape == (6,):
-        x = np.broadcast_to(x, (samples, 6))
-    elif x.shape != (samples, 6):
+    if x.shape != (6,) and x.shape != (samples, 6):
         raise InputShapeError(f"{name} has shape {x.shape} but must be (6,) or ({samples}, 6) (q has {samples} samples)")
-    return _finite(name, x)
+    _finite(name, x)  # before broadcasting: one six-vector, not T copies
+    return np.broadcast_to(x, (samples, 6)) if x.shape == (6,) else x
 
 
 def _check_motion_inputs(n: int, q, dq, ddq, base_acceleration, base_velocity, tip_wrench):

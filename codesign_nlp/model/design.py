@@ -153,6 +153,14 @@ class Design:
             raise DesignError(f"frames {orphans} are not connected to the base (the parent structure is not a tree)")
         self._frames = {name: by_name[name] for name in order}
         self._children = children
+        self._set_tree()
+
+    def _set_tree(self) -> None:
+        """The frame names, their positions in that order and the joint and end-effector names (fixed by the tree)."""
+        self._names = tuple(self._frames)
+        self._index = {name: i for i, name in enumerate(self._names)}
+        self._joint_names = tuple(f.name for f in self._frames.values() if f.kind == "joint")
+        self._end_effector_names = tuple(f.name for f in self._frames.values() if f.kind == "end_effector")
 
     # ----------------------------------------------------------------- access
     @property
@@ -163,7 +171,7 @@ class Design:
     @property
     def names(self) -> tuple[str, ...]:
         """All frame names in topological order."""
-        return tuple(self._frames)
+        return self._names
 
     @property
     def base_name(self) -> str:
@@ -173,12 +181,12 @@ class Design:
     @property
     def joint_names(self) -> tuple[str, ...]:
         """Joint frame names in topological (model) order."""
-        return tuple(f.name for f in self.frames if f.kind == "joint")
+        return self._joint_names
 
     @property
     def end_effector_names(self) -> tuple[str, ...]:
         """End-effector frame names in topological order."""
-        return tuple(f.name for f in self.frames if f.kind == "end_effector")
+        return self._end_effector_names
 
     def __getitem__(self, name: str) -> Frame:
         try:
@@ -192,7 +200,7 @@ class Design:
     def index(self, name: str) -> int:
         """Position of a frame in :attr:`names` (the eta vector's block order)."""
         self[name]
-        return self.names.index(name)
+        return self._index[name]
 
     def placement(self, name: str) -> np.ndarray:
         """(4, 4) pose of a frame in the base frame at the zero configuration."""
@@ -304,6 +312,8 @@ class Design:
             for name, f in self._frames.items()
         }
         moved._children = self._children
+        moved._names, moved._index = self._names, self._index
+        moved._joint_names, moved._end_effector_names = self._joint_names, self._end_effector_names
         return moved
 
     def placements_array(self) -> np.ndarray:
