@@ -304,8 +304,10 @@ class CodesignNLP:
         )
         self._frame_index = {name: i for i, name in enumerate(self.design0.names)}
         # the bases as sparse matrices (a B-spline value has k + 1 nonzeros): motions in O(points), not
-        # O(points x control points) (a refined level has many of both)
-        self._sparse_bases = {id(b): (b, tuple(sp.csr_matrix(d) for d in b))
+        # O(points x control points) (a refined level has many of both); the value, velocity and acceleration
+        # rows stacked in one CSR matrix, one product per motion (a row's product does not depend on the
+        # rows around it: the same numbers as three products)
+        self._sparse_bases = {id(b): (b, sp.csr_matrix(np.concatenate(list(b))))
                               for chain in self.tasks for b in (chain.basis, chain.effort_point_basis)}
         self.regularization = float(problem.objective.regularization)
         self.has_actuators = bool(problem.actuators)
@@ -1079,7 +1081,9 @@ class CodesignNLP:
         cached = self._sparse_bases.get(id(basis))
         if cached is None or cached[0] is not basis:
             return tuple(basis[d] @ c for d in range(3))
-        return tuple(b @ c for b in cached[1])
+        values = cached[1] @ c
+        points = values.shape[0] // 3
+        return values[:points], values[points : 2 * points], values[2 * points :]
 
     def _torques_at(self, x: np.ndarray, task: ChainTranscription, basis: np.ndarray | None) -> np.ndarray:
         """(M, n) torques [N m] of a chain on the motion ``basis @ c`` (None: the samples, with the contact
