@@ -346,6 +346,8 @@ class CodesignNLP:
         self._values_x: np.ndarray | None = None
         self._values: tuple[np.ndarray, tuple[np.ndarray, ...]] | None = None
         self._last_design_point: _DesignPoint | None = None
+        self._kinematic_x: np.ndarray | None = None
+        self._kinematic_last: np.ndarray | None = None
         self._trial_values: dict[str, np.ndarray] = {}
         self._build_residual_pattern()
         self._build_constraints()
@@ -387,6 +389,14 @@ class CodesignNLP:
     def rule_at(self, x: np.ndarray):
         """The design rule with its own variables at their values in x."""
         return self.rule.with_parameters(self.rule_values(x))
+
+    def _kinematic_values(self, x: np.ndarray) -> np.ndarray:
+        """The kinematic rows' values (:meth:`KinematicRows.values`), kept for the last x: Ipopt asks for g at a
+        point and again with its Jacobian (planar_2r_three_tasks.toml: 211 requests, 79 points)."""
+        if self._kinematic_x is None or not np.array_equal(x, self._kinematic_x):
+            self._kinematic_last = self.kinematic_rows.values(x)
+            self._kinematic_x = np.array(x, dtype=float)
+        return self._kinematic_last
 
     def _design_point(self, x: np.ndarray) -> _DesignPoint:
         """The :class:`_DesignPoint` of x's frame and rule variables (kept for the last ones)."""
@@ -1213,7 +1223,7 @@ class CodesignNLP:
         names = list(self.kinematic_rows.names)
         # The solver's graph: the kinematic rows as an external with the per-point Jacobian (KinematicRows.jacobian).
         self._kinematic_callback = SparseFunction(
-            "kinematic_rows", self.n_variables, self.kinematic_rows.n_rows, self.kinematic_rows.values,
+            "kinematic_rows", self.n_variables, self.kinematic_rows.n_rows, self._kinematic_values,
             lambda y: self.kinematic_rows.jacobian(self.tasks, y), self.kinematic_rows.jacobian_sparsity,
         )
         g_solver = [self._kinematic_callback(x)]
