@@ -251,14 +251,18 @@ def solution_arrays(nlp, x: np.ndarray, x_initial: np.ndarray) -> dict[str, np.n
         "x": x,
         "x_initial": x_initial,
     }
-    for task in nlp.tasks:
+    # every chain's torques point by point (one evaluation of the NLP each), the initial point first: the NLP
+    # keeps its evaluation of the final one, which the result record asks for next
+    torques = {label: [nlp.torques(values, task) for task in nlp.tasks]
+               for label, values in (("initial_", x_initial), ("", x))}
+    for k, task in enumerate(nlp.tasks):
         for label, values in (("", x), ("initial_", x_initial)):
             q, dq, ddq = nlp.motion(values, task)
             arrays[f"{task.name}/{label}control_points"] = nlp.control_points(values, task)
             arrays[f"{task.name}/{label}q"] = q
             arrays[f"{task.name}/{label}dq"] = dq
             arrays[f"{task.name}/{label}ddq"] = ddq
-            arrays[f"{task.name}/{label}tau"] = nlp.torques(values, task)
+            arrays[f"{task.name}/{label}tau"] = torques[label][k]
         arrays[f"{task.name}/times"] = task.times
         arrays[f"{task.name}/reference"] = task.reference
         arrays[f"{task.name}/joints"] = np.array(task.chain)
