@@ -180,3 +180,41 @@ def test_end_effector_parent_raises():
     frames = _frames() + [Frame("extra", "joint", "tip", np.eye(4))]
     with pytest.raises(DesignError, match=r"frame 'extra': parent 'tip' is an end-effector"):
         Design(frames)
+
+
+@pytest.mark.parametrize(
+    "placement, match",
+    [
+        (np.diag([1.2, 1.0, 1.0, 1.0]), r"frame 'j2': x axis is not unit length \(\|x\| = 1\.2\)"),
+        (np.array([[1.0, 0, 0, 0], [0, 0.6, 0.8, 0], [0, 0.8, 0.6, 0], [0, 0, 0, 1]]),
+         r"frame 'j2': rotation axes are not orthogonal"),
+        (np.diag([1.0, 1.0, -1.0, 1.0]), r"frame 'j2': rotation is a reflection \(left-handed axes, det = -1\)"),
+        (np.array([[1.0, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0.5, 1]]),
+         r"frame 'j2': last row must be \[0, 0, 0, 1\]"),
+        (np.full((4, 4), np.nan), r"frame 'j2': placement holds NaN or inf"),
+    ],
+)
+def test_placement_that_is_not_rigid_raises(placement, match):
+    """A placement that is not a rigid transformation raises DesignError naming the frame and what is wrong,
+    when the design is built and when a design's frame is moved to it."""
+    with pytest.raises(DesignError, match=match):
+        Design(_frames(j2=Frame("j2", "joint", "j1", placement)))
+    with pytest.raises(DesignError, match=match):
+        Design(_frames()).with_placements({"j2": placement})
+
+
+def test_perturbed_design_equals_the_design_built_from_its_frames(ur5):
+    """A perturbed design has the tree, names, joint order and frame indices of a Design built from its
+    frames, and the perturbed placements are read-only like every other."""
+    _, design, _, _ = ur5
+    rng = np.random.default_rng(5)
+    etas = {name: rng.normal(size=6) * 0.2 for name in design.joint_names[1:4]}
+    moved = design.perturbed(etas)
+    rebuilt = Design(moved.frames)
+    _assert_same_design(moved, rebuilt)
+    assert moved.joint_names == rebuilt.joint_names and moved.end_effector_names == rebuilt.end_effector_names
+    assert [moved.index(n) for n in moved.names] == list(range(len(moved.names)))
+    assert moved.children(design.joint_names[1]) == rebuilt.children(design.joint_names[1])
+    for name in etas:
+        assert not moved.placement(name).flags.writeable
+        np.testing.assert_allclose(moved.placement(name), exp6(etas[name]) @ design.placement(name), atol=1e-14)

@@ -22,8 +22,11 @@ from codesign_nlp.dynamics import compiled
 from codesign_nlp.dynamics.chain import (
     AUTO_METHOD,
     METHODS,
+    ChainBodies,
     base_frame_inertias,
+    chain_derivatives,
     chain_frames,
+    chain_inverse_dynamics,
     joint_frame_inertias,
     pinocchio_chain_dynamics,
     serial_chain_derivatives,
@@ -572,6 +575,57 @@ def test_unphysical_inputs_raise_input_value_error(change, match):
     with pytest.raises(InputValueError, match=match):
         serial_chain_inverse_dynamics(**inputs)
     assert issubclass(InputValueError, CodesignError) and issubclass(InputValueError, ValueError)
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_checked_bodies_give_the_same_dynamics(method):
+    """chain_derivatives and chain_inverse_dynamics of ChainBodies.checked(screws, inertias) equal the
+    serial_chain_* functions of the arrays, and the bodies hold the spatial inertia matrices."""
+    s = random_scenario(4, samples=6, seed=81)
+    bodies = ChainBodies.checked(s.screws, s.inertias)
+    assert bodies.n_joints == 4
+    np.testing.assert_array_equal(bodies.spatial_inertias, spatial_inertia_matrix(s.inertias))
+    motion = (s.q, s.dq, s.ddq, s.base_acceleration, s.base_velocity, s.tip_wrench)
+    _assert_same_outputs(chain_derivatives(bodies, *motion, method=method), s.derivatives(method), tol=0.0)
+    for ours, reference in zip(chain_inverse_dynamics(bodies, *motion),
+                               serial_chain_inverse_dynamics(s.screws, s.inertias, *motion)):
+        np.testing.assert_array_equal(ours, reference)
+
+
+@pytest.mark.parametrize(
+    "change, error, match",
+    [
+        (dict(screws=np.zeros((2, 5))), InputShapeError, r"screws has shape \(2, 5\) but must be \(n, 6\)"),
+        (dict(inertias=np.zeros((3, 10))), InputShapeError, r"inertias has shape \(3, 10\) but screws imply"),
+        (dict(inertias=np.full((2, 10), np.nan)), InputShapeError, r"inertias holds NaN or inf"),
+        (dict(inertias=[[-1.0, 0, 0, 0, 1, 0, 1, 0, 0, 1]] * 2), InputValueError,
+         r"inertias\[0\] \(joint 0\): mass -1 kg is negative"),
+    ],
+)
+def test_chain_bodies_check_like_the_dynamics(change, error, match):
+    """ChainBodies.checked raises the errors (and messages) of serial_chain_derivatives for bad screws or
+    inertias."""
+    inputs = _good_inputs()
+    inputs.update(change)
+    with pytest.raises(error, match=match):
+        ChainBodies.checked(inputs["screws"], inputs["inertias"])
+    with pytest.raises(error, match=match):
+        serial_chain_derivatives(**inputs)
+
+
+def test_checked_bodies_still_check_the_motion():
+    """The dynamics of checked bodies still refuse a motion that does not match them (InputShapeError naming
+    it) and an unknown method (DynamicsError)."""
+    inputs = _good_inputs()
+    bodies = ChainBodies.checked(inputs["screws"], inputs["inertias"])
+    with pytest.raises(InputShapeError, match=r"q has shape \(5, 3\) but screws imply n = 2"):
+        chain_derivatives(bodies, np.zeros((5, 3)), inputs["dq"], inputs["ddq"], inputs["base_acceleration"])
+    with pytest.raises(InputShapeError, match=r"dq holds NaN or inf"):
+        chain_inverse_dynamics(bodies, inputs["q"], np.full((5, 2), np.nan), inputs["ddq"],
+                               inputs["base_acceleration"])
+    with pytest.raises(DynamicsError, match="method must be one of"):
+        chain_derivatives(bodies, inputs["q"], inputs["dq"], inputs["ddq"], inputs["base_acceleration"],
+                          method="fast")
 
 
 def test_unknown_method_raises():

@@ -94,6 +94,34 @@ def test_kinematic_constraints_match_pinocchio(nlp):
     assert np.allclose(nlp.constraints(x), errors.ravel(), atol=1e-12)
 
 
+def test_design_point_is_built_once_per_design(nlp):
+    """The trial torques and the Jacobian at one x share one design point, whose chain bodies are the design's
+    screws and link inertias; a point with other design variables (same motion) gets a new one."""
+    x = _random_point(nlp, seed=6)
+    nlp.torque_values(x)
+    point = nlp._design_point(x)
+    nlp.evaluate(x)
+    assert nlp._design_point(x) is point
+    design = nlp.design(x)
+    phi = nlp.rule_at(x).link_inertias(design)
+    for task in nlp.tasks:
+        bodies = point.bodies[task.chain]
+        np.testing.assert_array_equal(bodies.screws, design.screws(task.chain))
+        np.testing.assert_array_equal(bodies.inertias, phi[list(task.joint_indices)])
+    y = x.copy()
+    y[0] += 1e-3
+    moved = nlp._design_point(y)
+    assert moved is not point and not np.array_equal(moved.phi_all, point.phi_all)
+
+
+def test_kinematic_rows_callback_follows_x(nlp):
+    """The solver's kinematic-rows function (its value kept for the last x) equals the rows at every x it is
+    asked for, also when x changes back and forth."""
+    xs = [_random_point(nlp, seed=s) for s in (7, 8)]
+    for x in (xs[0], xs[0], xs[1], xs[0]):
+        np.testing.assert_array_equal(np.asarray(nlp._kinematic_callback(x)).ravel(), nlp.kinematic_rows.values(x))
+
+
 def test_initial_guess_interpolates_ik_with_one_control_point_per_sample(tmp_path):
     """With as many control points as samples, IK + fit tracks the path exactly."""
     path = write_small_2r(tmp_path, SMALL_2R.replace("n_control = 8", "n_control = 11"))
