@@ -47,6 +47,7 @@ _ZERO_LENGTH = 1e-9  # [m]: rods shorter than this have no derivative of their l
 _SYM_INDEX = ((0, 0), (0, 1), (1, 1), (0, 2), (1, 2), (2, 2))  # Pinocchio's I_xx, I_xy, I_yy, I_xz, I_yz, I_zz
 _SYM_ROWS = np.array([i for i, _ in _SYM_INDEX])
 _SYM_COLS = np.array([j for _, j in _SYM_INDEX])
+_SYM_FLAT = 3 * _SYM_ROWS + _SYM_COLS  # the same entries of the row-major flattened 3 x 3 matrix
 _EYE3 = np.eye(3)
 _ROD_DA = np.vstack([_EYE3, np.zeros((3, 3))])  # (6, 3) da of the columns (a, b) of the rod derivative
 _ROD_DB = np.vstack([np.zeros((3, 3)), _EYE3])
@@ -56,12 +57,14 @@ _ROD_DD = _ROD_DB - _ROD_DA
 # ------------------------------------------------------------------ helpers
 def _rotational_parameters(inertia: np.ndarray) -> np.ndarray:
     """(..., 3, 3) symmetric matrices -> (..., 6) [I_xx, I_xy, I_yy, I_xz, I_yz, I_zz]."""
-    return inertia[..., _SYM_ROWS, _SYM_COLS]
+    inertia = np.asarray(inertia)
+    return inertia.reshape(inertia.shape[:-2] + (9,))[..., _SYM_FLAT]
 
 
 def _second_moment_to_inertia(S: np.ndarray) -> np.ndarray:
     """Rotational inertia ``tr(S) 1 - S`` of a second moment ``S = sum m x x^T``."""
-    return np.trace(S, axis1=-2, axis2=-1)[..., None, None] * _EYE3 - S
+    trace = S[..., 0, 0] + S[..., 1, 1] + S[..., 2, 2]  # np.trace's sum, in its order, without its dispatch
+    return np.asarray(trace)[..., None, None] * _EYE3 - S
 
 
 def _point_mass_parameters(mass: float, p: np.ndarray) -> np.ndarray:
@@ -133,7 +136,8 @@ def _rod_position_jacobian(density: float, a: np.ndarray, b: np.ndarray) -> np.n
 
 def _position_twist_jacobian(p: np.ndarray) -> np.ndarray:
     """(3, 6) dp/deta = [1, -[p]] for a point of a frame moved by exp(eta) (eq. A.2.10)."""
-    return np.hstack([np.eye(3), -hat3(p)])
+    x, y, z = (float(v) for v in p)
+    return np.array([[1.0, 0.0, 0.0, 0.0, z, -y], [0.0, 1.0, 0.0, -z, 0.0, x], [0.0, 0.0, 1.0, y, -x, 0.0]])
 
 
 def _rigid_motion_jacobian(phi: np.ndarray) -> np.ndarray:
