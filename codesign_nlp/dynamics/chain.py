@@ -214,7 +214,7 @@ class ChainDerivatives:
 # Input checking
 # ---------------------------------------------------------------------------
 def _finite(name: str, x: np.ndarray) -> np.ndarray:
-    if not np.all(np.isfinite(x)):
+    if not np.isfinite(x).all():
         raise InputShapeError(f"{name} holds NaN or inf values")
     return x
 

@@ -27,6 +27,7 @@ pipeline use (no solver inspects what kind of robot it solves).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 from typing import TYPE_CHECKING, Callable, Protocol, Sequence
 
 import numpy as np
@@ -185,9 +186,10 @@ class ChainTranscription:
     force_ramp: np.ndarray | None = None
     force_ramp_duration: float = 0.0
 
-    @property
+    @cached_property
     def effort_rule(self) -> QuadratureRule:
-        """The effort's quadrature (the samples with weight Delta t unless :attr:`effort` says otherwise)."""
+        """The effort's quadrature (the samples with weight Delta t unless :attr:`effort` says otherwise; built
+        once, it is read at every evaluation)."""
         return self.effort if self.effort is not None else sample_rule(self.times, self.dt)
 
     @property
