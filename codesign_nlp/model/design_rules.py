@@ -136,8 +136,7 @@ def _rod_position_jacobian(density: float, a: np.ndarray, b: np.ndarray) -> np.n
 
 def _position_twist_jacobian(p: np.ndarray) -> np.ndarray:
     """(3, 6) dp/deta = [1, -[p]] for a point of a frame moved by exp(eta) (eq. A.2.10)."""
-    x, y, z = (float(v) for v in p)
-    return np.array([[1.0, 0.0, 0.0, 0.0, z, -y], [0.0, 1.0, 0.0, -z, 0.0, x], [0.0, 0.0, 1.0, y, -x, 0.0]])
+    return np.hstack([np.eye(3), -hat3(p)])
 
 
 def _rigid_motion_jacobian(phi: np.ndarray) -> np.ndarray:
