@@ -135,3 +135,18 @@ def test_ipopt_settings_benchmark_prints_one_row_per_file_and_variant(tmp_path, 
     paths = bench_ipopt.helix_variants([25], tmp_path)
     assert [p.name for p in paths] == ["spatial_3r_helix_n25_gauss.toml", "spatial_3r_helix_n25_samples.toml"]
     assert "n_control = 25" in paths[0].read_text() and 'quadrature = "samples"' in paths[1].read_text()
+
+
+# ------------------------------------------------------------------ bench_startup
+def test_startup_benchmark_phases_add_up_to_the_whole_command(tmp_path, capsys):
+    """One timed run of the small 2-R file on this tree: its phases (the parts of the solve apart) add up to
+    the wall time measured around the process, and the table has a row per phase."""
+    bench_startup = _load_script("bench_startup")
+    path = write_small_2r(tmp_path)
+    record = bench_startup.run_once(ROOT, path, tmp_path / "out", bytecode=False)
+    summed = sum(record[p] for p in bench_startup.PHASES if p not in bench_startup.PARTS + ("total",))
+    assert abs(summed - record["total"]) < 1e-3 and record["code"] == 0  # two clocks: time.time and perf_counter and record["iterations"] > 0
+    assert 0.0 < record["numba"] + record["ipopt"] <= record["solve"] + 1e-3
+    assert bench_startup.main([f"here={ROOT}", "--problem", str(path), "--runs", "1"]) == 0
+    rows = [line for line in capsys.readouterr().out.splitlines() if line.startswith("| ")]
+    assert len(rows) == 1 + len(bench_startup.PHASES) and rows[-1].startswith("| total | ")
