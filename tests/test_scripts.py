@@ -149,4 +149,4 @@ def test_startup_benchmark_phases_add_up_to_the_whole_command(tmp_path, capsys):
     assert 0.0 < record["numba"] <= record["solve"] and 0.0 < record["ipopt"] <= record["solve"]  # they overlap
     assert bench_startup.main([f"here={ROOT}", "--problem", str(path), "--runs", "1"]) == 0
     rows = [line for line in capsys.readouterr().out.splitlines() if line.startswith("| ")]
-    assert len(rows) == 1 + len(bench_startup.PHASES) and rows[-1].startswith("| total | ")
+    assert len(rows) == 2 + len(bench_startup.PHASES) and rows[-1].startswith("| total | ")  # header, rule, phases
