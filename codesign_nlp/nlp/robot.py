@@ -1450,7 +1450,8 @@ class CodesignNLP:
         (:meth:`codesign_nlp.nlp.strength.StrengthRows.hessian`; added whatever ``constraint_curvature``)."""
         x = self.check_shape(x)
         e = self.evaluate(x)
-        design, rule = self.design(x), self.rule_at(x)
+        point = self._design_point(x)
+        design, rule = point.design, point.rule
         factors, d_factors = rule.bending_factors(design)
         return self.strength.hessian(e.strength, e.strength_jacobian, factors, d_factors,
                                      rule.bending_factor_hessians(design), np.asarray(lam_s, dtype=float))
