@@ -71,10 +71,11 @@ directions are damped; the solution is unchanged).
 
 from __future__ import annotations
 
+import types
 import warnings
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import Sequence
+from typing import Mapping, Sequence
 
 import casadi as ca
 import numpy as np
@@ -82,7 +83,10 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from codesign_nlp.dynamics.chain import (
+    ChainBodies,
+    chain_derivatives,
     chain_frames,
+    chain_inverse_dynamics,
     serial_chain_derivatives,
     serial_chain_inverse_dynamics,
     spatial_inertia_matrix,
@@ -160,10 +164,28 @@ class Evaluation:
     power_terms: tuple = ()
 
 
+@dataclass(frozen=True, eq=False)
+class _DesignPoint:
+    """The design at one value of the frame and rule variables, and what the dynamics of every chain needs of it.
+
+    Built once per design point (:meth:`CodesignNLP._design_point`): a
+    solver's trial point and its Jacobian at the same x, and the tasks that
+    share a chain, then reuse the design, its link inertias and the checked
+    :class:`~codesign_nlp.dynamics.chain.ChainBodies`.
+    """
+
+    values: np.ndarray  # x[: n_frame_design + n_rule_design], the design variables it was built at
+    design: Design
+    rule: object  # the DesignRule with its own variables at their values
+    phi_all: np.ndarray  # (n_joints, 10) link inertias, base frame
+    bodies: Mapping[tuple[str, ...], ChainBodies]  # chain (joint names) -> its checked screws and inertias
+
+
 @dataclass(frozen=True)
 class _DesignTerms:
     """What every chain shares at one design (see :meth:`CodesignNLP._design_terms`)."""
 
+    point: _DesignPoint
     design: Design
     phi_all: np.ndarray  # (n_joints, 10) link inertias, base frame
     dphi_all: np.ndarray  # (n_joints, 10, 6 nf + n_p) their derivative D, then d/d(rule variables)
@@ -292,8 +314,10 @@ class CodesignNLP:
         )
         self._frame_index = {name: i for i, name in enumerate(self.design0.names)}
         # the bases as sparse matrices (a B-spline value has k + 1 nonzeros): motions in O(points), not
-        # O(points x control points) (a refined level has many of both)
-        self._sparse_bases = {id(b): (b, tuple(sp.csr_matrix(d) for d in b))
+        # O(points x control points) (a refined level has many of both); the value, velocity and acceleration
+        # rows stacked in one CSR matrix, one product per motion (a row's product does not depend on the
+        # rows around it: the same numbers as three products)
+        self._sparse_bases = {id(b): (b, sp.csr_matrix(np.concatenate(list(b))))
                               for chain in self.tasks for b in (chain.basis, chain.effort_point_basis)}
         self.regularization = float(problem.objective.regularization)
         self.has_actuators = bool(problem.actuators)
@@ -331,6 +355,9 @@ class CodesignNLP:
         self._cache_terms: tuple[_DesignTerms, list[_ChainTerms]] | None = None
         self._values_x: np.ndarray | None = None
         self._values: tuple[np.ndarray, tuple[np.ndarray, ...]] | None = None
+        self._last_design_point: _DesignPoint | None = None
+        self._kinematic_x: np.ndarray | None = None
+        self._kinematic_last: np.ndarray | None = None
         self._trial_values: dict[str, np.ndarray] = {}
         self._build_residual_pattern()
         self._build_constraints()
@@ -372,6 +399,31 @@ class CodesignNLP:
     def rule_at(self, x: np.ndarray):
         """The design rule with its own variables at their values in x."""
         return self.rule.with_parameters(self.rule_values(x))
+
+    def _kinematic_values(self, x: np.ndarray) -> np.ndarray:
+        """The kinematic rows' values (:meth:`KinematicRows.values`), kept for the last x: Ipopt asks for g at a
+        point and again with its Jacobian (planar_2r_three_tasks.toml: 211 requests, 79 points)."""
+        if self._kinematic_x is None or not np.array_equal(x, self._kinematic_x):
+            self._kinematic_last = self.kinematic_rows.values(x)
+            self._kinematic_x = np.array(x, dtype=float)
+        return self._kinematic_last
+
+    def _design_point(self, x: np.ndarray) -> _DesignPoint:
+        """The :class:`_DesignPoint` of x's frame and rule variables (kept for the last ones)."""
+        values = np.asarray(x)[: self.n_frame_design + self.n_rule_design]
+        point = self._last_design_point
+        if point is not None and np.array_equal(values, point.values):
+            return point
+        design = self.design(x)
+        rule = self.rule_at(x)
+        phi_all = rule.link_inertias(design)
+        bodies = {}
+        for task in self.tasks:
+            if task.chain not in bodies:
+                bodies[task.chain] = ChainBodies.checked(design.screws(task.chain), phi_all[list(task.joint_indices)])
+        point = _DesignPoint(values.copy(), design, rule, phi_all, types.MappingProxyType(bodies))
+        self._last_design_point = point
+        return point
 
     def control_points(self, x: np.ndarray, task: ChainTranscription) -> np.ndarray:
         """(n_control, n_joints) control points of a chain."""
@@ -722,8 +774,8 @@ class CodesignNLP:
     def _design_terms(self, x: np.ndarray) -> _DesignTerms:
         """What every chain shares at x: the design, the rule's inertias and derivatives, the trunk's own terms."""
         xi = self.design_values(x)
-        design = self.parametrization.design(xi)
-        rule = self.rule_at(x)
+        point = self._design_point(x)
+        design, rule = point.design, point.rule
         n_p = self.n_rule_design
         trunk_h, trunk_s = [], []
         if self.trunk_equations:
@@ -742,8 +794,9 @@ class CodesignNLP:
             [rule.link_inertias_derivative(design), rule.link_inertias_parameter_derivative(design)], axis=2
         )  # (n_joints, 10, 6 nf + n_p)
         return _DesignTerms(
+            point,
             design,
-            rule.link_inertias(design),  # (n_joints, 10)
+            point.phi_all,  # (n_joints, 10)
             dphi,
             eta_jac,
             trunk_h,
@@ -774,12 +827,11 @@ class CodesignNLP:
         n = task.n_joints
         N = task.n_effort_points
         q, dq, ddq = self.effort_motion(x, task)
-        screws = design.screws(task.chain)
         tip = None
         if task.has_contact:
             tip = TipWrench.at(design, task, q, self.contacts.forces(x, task), scenario.base_rotation)
-        out = serial_chain_derivatives(
-            screws, phi_all[idx], q, dq, ddq, scenario.base_acceleration, scenario.base_velocity,
+        out = chain_derivatives(
+            terms.point.bodies[task.chain], q, dq, ddq, scenario.base_acceleration, scenario.base_velocity,
             None if tip is None else tip.wrench,
         )
         scale = np.sqrt(task.weight * task.effort_rule.weights)[:, None, None]  # (N, 1, 1) sqrt(w w_q)
@@ -952,9 +1004,8 @@ class CodesignNLP:
             return self._cache.residual, self._cache.trunk, self._cache.limits
         if self._values_x is not None and np.array_equal(x, self._values_x):
             return self._values
-        design = self.design(x)
-        rule = self.rule_at(x)
-        phi = rule.link_inertias(design)
+        point = self._design_point(x)
+        design, rule = point.design, point.rule
         trunk_h = []
         if self.trunk_equations:
             phi_base = rule.base_inertia(design)
@@ -967,9 +1018,8 @@ class CodesignNLP:
             wrench = None
             if task.has_contact:
                 wrench = tip_wrench(design, task, q, self.contacts.forces(x, task), scenario.base_rotation)
-            tau, base_wrench = serial_chain_inverse_dynamics(
-                design.screws(task.chain), phi[list(task.joint_indices)], q, dq, ddq,
-                scenario.base_acceleration, scenario.base_velocity, wrench,
+            tau, base_wrench = chain_inverse_dynamics(
+                point.bodies[task.chain], q, dq, ddq, scenario.base_acceleration, scenario.base_velocity, wrench,
             )
             if self.actuators is not None:
                 tau = self.actuators.joint_torques(x, task, tau, ddq)
@@ -1056,7 +1106,9 @@ class CodesignNLP:
         cached = self._sparse_bases.get(id(basis))
         if cached is None or cached[0] is not basis:
             return tuple(basis[d] @ c for d in range(3))
-        return tuple(b @ c for b in cached[1])
+        values = cached[1] @ c
+        points = values.shape[0] // 3
+        return values[:points], values[points : 2 * points], values[2 * points :]
 
     def _torques_at(self, x: np.ndarray, task: ChainTranscription, basis: np.ndarray | None) -> np.ndarray:
         """(M, n) torques [N m] of a chain on the motion ``basis @ c`` (None: the samples, with the contact
@@ -1186,7 +1238,7 @@ class CodesignNLP:
         names = list(self.kinematic_rows.names)
         # The solver's graph: the kinematic rows as an external with the per-point Jacobian (KinematicRows.jacobian).
         self._kinematic_callback = SparseFunction(
-            "kinematic_rows", self.n_variables, self.kinematic_rows.n_rows, self.kinematic_rows.values,
+            "kinematic_rows", self.n_variables, self.kinematic_rows.n_rows, self._kinematic_values,
             lambda y: self.kinematic_rows.jacobian(self.tasks, y), self.kinematic_rows.jacobian_sparsity,
         )
         g_solver = [self._kinematic_callback(x)]
@@ -1413,7 +1465,8 @@ class CodesignNLP:
         (:meth:`codesign_nlp.nlp.strength.StrengthRows.hessian`; added whatever ``constraint_curvature``)."""
         x = self.check_shape(x)
         e = self.evaluate(x)
-        design, rule = self.design(x), self.rule_at(x)
+        point = self._design_point(x)
+        design, rule = point.design, point.rule
         factors, d_factors = rule.bending_factors(design)
         return self.strength.hessian(e.strength, e.strength_jacobian, factors, d_factors,
                                      rule.bending_factor_hessians(design), np.asarray(lam_s, dtype=float))
