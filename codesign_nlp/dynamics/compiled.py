@@ -273,39 +273,55 @@ def _inverse_dynamics_kernel(A, G, q, dq, ddq, a0, v0, tip, tau, base):
 
 
 @_jit
-def _twist_columns(Cinv, Ah, V, dV, SC, Z):
+def _twist_columns(Cinv, Ah, V, dV, SC, Zp):
     """``SC_k = S_k Cinv_k`` with ``S_k = [ad(Vt_k); ad(Vt_k)^2 + ad(dVt_k)]`` column by column (cross products),
-    and the columns ``Z[j] = -[D_j; E_j]`` (12 x 9) of joint j: eta ``SC_j - SC_{j-1}`` (6), then the motion
-    columns q, dq, ddq: ``-S_{j-1} Ahat_j``, ``-[Ahat_j; 2 ad(Vt_{j-1}) Ahat_j]``, ``-[0; Ahat_j]``."""
+    and the columns ``-[D_j; E_j]`` of every joint j into ``Zp`` (12, 9n) in the public column order: eta_j
+    (columns 6j..6j+5) ``SC_j - SC_{j-1}``, then the motion columns q_j, dq_j, ddq_j (columns 6n + j,
+    7n + j, 8n + j): ``-S_{j-1} Ahat_j``, ``-[Ahat_j; 2 ad(Vt_{j-1}) Ahat_j]``, ``-[0; Ahat_j]``.
+
+    The first three columns of ``Cinv = Ad(T)`` are ``(R e_c, 0)``, so there ``ad(V) X = (w x x, 0)``,
+    ``ad(V)^2 X = (w x (w x x), 0)`` and ``ad(dV) X = (dw x x, 0)``.
+    """
     n = Ah.shape[0]
+    e6 = 6 * n
     for k in range(n + 1):
         v0, v1, v2, w0, w1, w2 = V[k, 0], V[k, 1], V[k, 2], V[k, 3], V[k, 4], V[k, 5]
         a0, a1, a2, b0, b1, b2 = dV[k, 0], dV[k, 1], dV[k, 2], dV[k, 3], dV[k, 4], dV[k, 5]
-        for c in range(6):
+        S = SC[k]
+        for c in range(3):
+            x0, x1, x2 = Cinv[k, 0, c], Cinv[k, 1, c], Cinv[k, 2, c]
+            y0, y1, y2 = _cross(w0, w1, w2, x0, x1, x2)
+            u0, u1, u2 = _cross(w0, w1, w2, y0, y1, y2)
+            z0, z1, z2 = _cross(b0, b1, b2, x0, x1, x2)
+            S[0, c], S[1, c], S[2, c] = y0, y1, y2
+            S[3, c], S[4, c], S[5, c] = 0.0, 0.0, 0.0
+            S[6, c], S[7, c], S[8, c] = u0 + z0, u1 + z1, u2 + z2
+            S[9, c], S[10, c], S[11, c] = 0.0, 0.0, 0.0
+        for c in range(3, 6):
             x = _ad_apply(v0, v1, v2, w0, w1, w2, Cinv[k, 0, c], Cinv[k, 1, c], Cinv[k, 2, c],
                           Cinv[k, 3, c], Cinv[k, 4, c], Cinv[k, 5, c])
             y = _ad_apply(v0, v1, v2, w0, w1, w2, x[0], x[1], x[2], x[3], x[4], x[5])
             z = _ad_apply(a0, a1, a2, b0, b1, b2, Cinv[k, 0, c], Cinv[k, 1, c], Cinv[k, 2, c],
                           Cinv[k, 3, c], Cinv[k, 4, c], Cinv[k, 5, c])
             for r in range(6):
-                SC[k, r, c] = x[r]
-                SC[k, 6 + r, c] = y[r] + z[r]
+                S[r, c] = x[r]
+                S[6 + r, c] = y[r] + z[r]
     for j in range(n):
         for r in range(12):
             for c in range(6):
-                Z[j, r, c] = SC[j + 1, r, c] - SC[j, r, c]
+                Zp[r, 6 * j + c] = SC[j + 1, r, c] - SC[j, r, c]
         v0, v1, v2, w0, w1, w2 = V[j, 0], V[j, 1], V[j, 2], V[j, 3], V[j, 4], V[j, 5]
         x = _ad_apply(v0, v1, v2, w0, w1, w2, Ah[j, 0], Ah[j, 1], Ah[j, 2], Ah[j, 3], Ah[j, 4], Ah[j, 5])
         y = _ad_apply(v0, v1, v2, w0, w1, w2, x[0], x[1], x[2], x[3], x[4], x[5])
         z = _ad_apply(dV[j, 0], dV[j, 1], dV[j, 2], dV[j, 3], dV[j, 4], dV[j, 5],
                       Ah[j, 0], Ah[j, 1], Ah[j, 2], Ah[j, 3], Ah[j, 4], Ah[j, 5])
         for r in range(6):
-            Z[j, r, 6] = -x[r]
-            Z[j, 6 + r, 6] = -(y[r] + z[r])
-            Z[j, r, 7] = -Ah[j, r]
-            Z[j, 6 + r, 7] = -2.0 * x[r]
-            Z[j, r, 8] = 0.0
-            Z[j, 6 + r, 8] = -Ah[j, r]
+            Zp[r, e6 + j] = -x[r]
+            Zp[6 + r, e6 + j] = -(y[r] + z[r])
+            Zp[r, e6 + n + j] = -Ah[j, r]
+            Zp[6 + r, e6 + n + j] = -2.0 * x[r]
+            Zp[r, e6 + 2 * n + j] = 0.0
+            Zp[6 + r, e6 + 2 * n + j] = -Ah[j, r]
 
 
 @_jit
@@ -371,66 +387,110 @@ def _body_twist(src, k, Rj, p0, p1, p2, dst):
 def _regressor_body(V, dV, Yb):
     """``Yb = K(dV) - ad(V)^T K(V)`` (6x10): ``G(phi) dV - ad(V)^T G(phi) V = Yb phi`` (eq. 2.2.26).
 
-    Columns of ``K(V)`` (``G(phi) V = (m v - h x w, h x v + I w)``): mass ``(v, 0)``; ``h_k``
-    ``(w x e_k, -(v x e_k))``; the six ``I`` entries ``(0, d(I w))``.
+    By columns (``G(phi) V = (m v - h x w, h x v + I w)``, ``ad(V)^T (f, m) = (-w x f, -v x f - w x m)``,
+    ``V = (v, w)``, ``dV = (a, b)``): mass ``(a + w x v, 0)``; ``h_k`` with ``f = w x e_k``, ``m = e_k x v``:
+    ``(b x e_k + w x f, e_k x a + v x f + w x m)``; the six ``I`` entries with ``m = dI w``:
+    ``(0, dI b + w x m)``.
     """
     v0, v1, v2, w0, w1, w2 = V[0], V[1], V[2], V[3], V[4], V[5]
     a0, a1, a2, b0, b1, b2 = dV[0], dV[1], dV[2], dV[3], dV[4], dV[5]
-    for c in range(10):
-        # columns of K(V) and K(dV)
-        if c == 0:
-            k = (v0, v1, v2, 0.0, 0.0, 0.0)
-            kd = (a0, a1, a2, 0.0, 0.0, 0.0)
-        elif c == 1:
-            k = (0.0, w2, -w1, 0.0, -v2, v1)
-            kd = (0.0, b2, -b1, 0.0, -a2, a1)
-        elif c == 2:
-            k = (-w2, 0.0, w0, v2, 0.0, -v0)
-            kd = (-b2, 0.0, b0, a2, 0.0, -a0)
-        elif c == 3:
-            k = (w1, -w0, 0.0, -v1, v0, 0.0)
-            kd = (b1, -b0, 0.0, -a1, a0, 0.0)
-        elif c == 4:
-            k = (0.0, 0.0, 0.0, w0, 0.0, 0.0)
-            kd = (0.0, 0.0, 0.0, b0, 0.0, 0.0)
+    c0, c1, c2 = _cross(w0, w1, w2, v0, v1, v2)
+    Yb[0, 0], Yb[1, 0], Yb[2, 0] = a0 + c0, a1 + c1, a2 + c2
+    Yb[3, 0], Yb[4, 0], Yb[5, 0] = 0.0, 0.0, 0.0
+    for k in range(3):
+        e0, e1, e2 = 1.0 if k == 0 else 0.0, 1.0 if k == 1 else 0.0, 1.0 if k == 2 else 0.0
+        f0, f1, f2 = _cross(w0, w1, w2, e0, e1, e2)
+        m0, m1, m2 = _cross(e0, e1, e2, v0, v1, v2)
+        g0, g1, g2 = _cross(b0, b1, b2, e0, e1, e2)
+        h0, h1, h2 = _cross(e0, e1, e2, a0, a1, a2)
+        x0, x1, x2 = _cross(w0, w1, w2, f0, f1, f2)
+        y0, y1, y2 = _cross(v0, v1, v2, f0, f1, f2)
+        z0, z1, z2 = _cross(w0, w1, w2, m0, m1, m2)
+        Yb[0, 1 + k], Yb[1, 1 + k], Yb[2, 1 + k] = g0 + x0, g1 + x1, g2 + x2
+        Yb[3, 1 + k], Yb[4, 1 + k], Yb[5, 1 + k] = h0 + y0 + z0, h1 + y1 + z1, h2 + y2 + z2
+    for c in range(4, 10):  # I_xx, I_xy, I_yy, I_xz, I_yz, I_zz: dI w
+        if c == 4:
+            m0, m1, m2, d0, d1, d2 = w0, 0.0, 0.0, b0, 0.0, 0.0
         elif c == 5:
-            k = (0.0, 0.0, 0.0, w1, w0, 0.0)
-            kd = (0.0, 0.0, 0.0, b1, b0, 0.0)
+            m0, m1, m2, d0, d1, d2 = w1, w0, 0.0, b1, b0, 0.0
         elif c == 6:
-            k = (0.0, 0.0, 0.0, 0.0, w1, 0.0)
-            kd = (0.0, 0.0, 0.0, 0.0, b1, 0.0)
+            m0, m1, m2, d0, d1, d2 = 0.0, w1, 0.0, 0.0, b1, 0.0
         elif c == 7:
-            k = (0.0, 0.0, 0.0, w2, 0.0, w0)
-            kd = (0.0, 0.0, 0.0, b2, 0.0, b0)
+            m0, m1, m2, d0, d1, d2 = w2, 0.0, w0, b2, 0.0, b0
         elif c == 8:
-            k = (0.0, 0.0, 0.0, 0.0, w2, w1)
-            kd = (0.0, 0.0, 0.0, 0.0, b2, b1)
+            m0, m1, m2, d0, d1, d2 = 0.0, w2, w1, 0.0, b2, b1
         else:
-            k = (0.0, 0.0, 0.0, 0.0, 0.0, w2)
-            kd = (0.0, 0.0, 0.0, 0.0, 0.0, b2)
-        x = _ad_transpose_apply(v0, v1, v2, w0, w1, w2, k[0], k[1], k[2], k[3], k[4], k[5])
-        for r in range(6):
-            Yb[r, c] = kd[r] - x[r]
-
+            m0, m1, m2, d0, d1, d2 = 0.0, 0.0, w2, 0.0, 0.0, b2
+        z0, z1, z2 = _cross(w0, w1, w2, m0, m1, m2)
+        Yb[0, c], Yb[1, c], Yb[2, c] = 0.0, 0.0, 0.0
+        Yb[3, c], Yb[4, c], Yb[5, c] = d0 + z0, d1 + z1, d2 + z2
 
 
 @_jit
-def _row_times_columns(M, r, Z, out, o):
-    """``out[o, :9] = M[r, :12] @ Z`` for one 12 x 9 column block ``Z`` (scalar accumulators)."""
-    s0 = s1 = s2 = s3 = s4 = s5 = s6 = s7 = s8 = 0.0
-    for k in range(12):
-        a = M[r, k]
-        s0 += a * Z[k, 0]
-        s1 += a * Z[k, 1]
-        s2 += a * Z[k, 2]
-        s3 += a * Z[k, 3]
-        s4 += a * Z[k, 4]
-        s5 += a * Z[k, 5]
-        s6 += a * Z[k, 6]
-        s7 += a * Z[k, 7]
-        s8 += a * Z[k, 8]
-    out[o, 0], out[o, 1], out[o, 2], out[o, 3], out[o, 4] = s0, s1, s2, s3, s4
-    out[o, 5], out[o, 6], out[o, 7], out[o, 8] = s5, s6, s7, s8
+def _block_times_columns(M, Zp, j, n, out):
+    """``out[:, joint j's 9 columns] = M[:, :12] @ Zp[:, those columns]`` (eta_j, q_j, dq_j, ddq_j of the public
+    order), six rows, scalar accumulators; the ddq column of ``Zp`` has zero rows 0-5."""
+    e6 = 6 * n
+    c0 = 6 * j
+    cq, cd, ca = e6 + j, e6 + n + j, e6 + 2 * n + j
+    for r in range(6):
+        s0 = s1 = s2 = s3 = s4 = s5 = s6 = s7 = s8 = 0.0
+        for k in range(6):
+            a = M[r, k]
+            s0 += a * Zp[k, c0]
+            s1 += a * Zp[k, c0 + 1]
+            s2 += a * Zp[k, c0 + 2]
+            s3 += a * Zp[k, c0 + 3]
+            s4 += a * Zp[k, c0 + 4]
+            s5 += a * Zp[k, c0 + 5]
+            s6 += a * Zp[k, cq]
+            s7 += a * Zp[k, cd]
+        for k in range(6, 12):
+            a = M[r, k]
+            s0 += a * Zp[k, c0]
+            s1 += a * Zp[k, c0 + 1]
+            s2 += a * Zp[k, c0 + 2]
+            s3 += a * Zp[k, c0 + 3]
+            s4 += a * Zp[k, c0 + 4]
+            s5 += a * Zp[k, c0 + 5]
+            s6 += a * Zp[k, cq]
+            s7 += a * Zp[k, cd]
+            s8 += a * Zp[k, ca]
+        o = out[r]
+        o[c0], o[c0 + 1], o[c0 + 2], o[c0 + 3], o[c0 + 4], o[c0 + 5] = s0, s1, s2, s3, s4, s5
+        o[cq], o[cd], o[ca] = s6, s7, s8
+
+
+@_jit
+def _combine_rows(out, coefficients, M, lo, hi, rows):
+    """``out[lo:hi] = coefficients[:rows] @ M[:rows, lo:hi]`` (contiguous columns: vectorizable loops)."""
+    a = coefficients[0]
+    for col in range(lo, hi):
+        out[col] = a * M[0, col]
+    for k in range(1, rows):
+        a = coefficients[k]
+        for col in range(lo, hi):
+            out[col] += a * M[k, col]
+
+
+@_jit
+def _dot6_columns(out, c, M, lo, hi):
+    """``out[col] = c[:6] . M[:6, col]`` for ``lo <= col < hi`` (one store a column)."""
+    c0, c1, c2, c3, c4, c5 = c[0], c[1], c[2], c[3], c[4], c[5]
+    for col in range(lo, hi):
+        out[col] = (c0 * M[0, col] + c1 * M[1, col] + c2 * M[2, col] + c3 * M[3, col] + c4 * M[4, col]
+                    + c5 * M[5, col])
+
+
+@_jit
+def _dot12_columns(out, c, M, lo, hi):
+    """``out[col] = c[:12] . M[:12, col]`` for ``lo <= col < hi`` (one store a column)."""
+    c0, c1, c2, c3, c4, c5 = c[0], c[1], c[2], c[3], c[4], c[5]
+    c6, c7, c8, c9, c10, c11 = c[6], c[7], c[8], c[9], c[10], c[11]
+    for col in range(lo, hi):
+        out[col] = (c0 * M[0, col] + c1 * M[1, col] + c2 * M[2, col] + c3 * M[3, col] + c4 * M[4, col]
+                    + c5 * M[5, col] + c6 * M[6, col] + c7 * M[7, col] + c8 * M[8, col] + c9 * M[9, col]
+                    + c10 * M[10, col] + c11 * M[11, col])
 
 
 @_jit
@@ -439,14 +499,11 @@ def _derivatives_kernel(A, G, q, dq, ddq, a0, v0, tip, tau, jac, Y, tip_jac, bas
     work = _work_arrays(n)
     R, p, Cinv, Ah, V, dV, Gt, P, Ft = work
     SC = np.empty((n + 1, 12, 6))
-    Z = np.empty((n, 12, 9))
-    gamma = np.empty((6, 9))
-    acc_row = np.empty((1, 9))
+    Zp = np.empty((12, 9 * n))
     KG = np.empty((n, 6, 12))
     BF_Ah = np.empty((n, 6))
-    lower_row = np.empty((1, 12))
+    lower_row = np.empty(12)
     Yb = np.empty((6, 10))
-    Yt = np.empty((6, 10))
     vb = np.empty(6)
     ab = np.empty(6)
     tip_ct = np.empty((6, 6))
@@ -460,7 +517,7 @@ def _derivatives_kernel(A, G, q, dq, ddq, a0, v0, tip, tau, jac, Y, tip_jac, bas
             tau[t, i] = s
         for k in range(6):
             base[t, k] = Ft[0, k]
-        _twist_columns(Cinv, Ah, V, dV, SC, Z)
+        _twist_columns(Cinv, Ah, V, dV, SC, Zp)
         _wrench_columns(Gt, V, P, KG)
         for i in range(n):  # B(Ft_i) Ahat_i = ad(Ahat_i)^T Ft_i
             x = _ad_transpose_apply(Ah[i, 0], Ah[i, 1], Ah[i, 2], Ah[i, 3], Ah[i, 4], Ah[i, 5],
@@ -470,10 +527,7 @@ def _derivatives_kernel(A, G, q, dq, ddq, a0, v0, tip, tau, jac, Y, tip_jac, bas
         # base-wrench blocks Gamma_j = KG_j Z_j + Dw_j (public column order) straight into base_jac
         bj = base_jac[t]
         for j in range(n):
-            K = KG[j]
-            Zj = Z[j]
-            for r in range(6):
-                _row_times_columns(K, r, Zj, gamma, r)
+            _block_times_columns(KG[j], Zp, j, n, bj)
             f0, f1, f2, m0, m1, m2 = Ft[j, 0], Ft[j, 1], Ft[j, 2], Ft[j, 3], Ft[j, 4], Ft[j, 5]
             for c in range(6):  # Dw_j: B(Ft_j) (C_j^-1 - C_{j-1}^-1)
                 d = _ad_transpose_apply(
@@ -482,11 +536,9 @@ def _derivatives_kernel(A, G, q, dq, ddq, a0, v0, tip, tau, jac, Y, tip_jac, bas
                     Cinv[j + 1, 4, c] - Cinv[j, 4, c], Cinv[j + 1, 5, c] - Cinv[j, 5, c],
                     f0, f1, f2, m0, m1, m2)
                 for r in range(6):
-                    bj[r, 6 * j + c] = gamma[r, c] + d[r]
+                    bj[r, 6 * j + c] += d[r]
             for r in range(6):
-                bj[r, e6 + j] = gamma[r, 6] - BF_Ah[j, r]
-                bj[r, e6 + n + j] = gamma[r, 7]
-                bj[r, e6 + 2 * n + j] = gamma[r, 8]
+                bj[r, e6 + j] -= BF_Ah[j, r]
         # torque rows: (Ahat_i^T KG_i) Z_j for j <= i, Ahat_i^T Gamma_j for j > i
         jt = jac[t]
         for i in range(n):
@@ -494,33 +546,22 @@ def _derivatives_kernel(A, G, q, dq, ddq, a0, v0, tip, tau, jac, Y, tip_jac, bas
                 s = 0.0
                 for r in range(6):
                     s += Ah[i, r] * KG[i, r, k]
-                lower_row[0, k] = s
-            for j in range(i + 1):
-                Zj = Z[j]
-                _row_times_columns(lower_row, 0, Zj, acc_row, 0)
-                for c in range(6):
-                    jt[i, 6 * j + c] = acc_row[0, c]
-                jt[i, e6 + j] = acc_row[0, 6]
-                jt[i, e6 + n + j] = acc_row[0, 7]
-                jt[i, e6 + 2 * n + j] = acc_row[0, 8]
-            for col in range((i + 1) * 6, e6):
-                jt[i, col] = 0.0
+                lower_row[k] = s
+            row = jt[i]
+            a = Ah[i]
+            _dot12_columns(row, lower_row, Zp, 0, 6 * (i + 1))
+            _dot6_columns(row, a, bj, 6 * (i + 1), e6)
             for d in range(3):
-                for col in range(e6 + d * n + i + 1, e6 + (d + 1) * n):
-                    jt[i, col] = 0.0
-            for r in range(6):
-                a = Ah[i, r]
-                for col in range((i + 1) * 6, e6):
-                    jt[i, col] += a * bj[r, col]
-                for d in range(3):
-                    for col in range(e6 + d * n + i + 1, e6 + (d + 1) * n):
-                        jt[i, col] += a * bj[r, col]
+                lo = e6 + d * n
+                _dot12_columns(row, lower_row, Zp, lo, lo + i + 1)
+                _dot6_columns(row, a, bj, lo + i + 1, lo + n)
             for c in range(6):  # - Ft_i^T ad(Ahat_i) C_i^-1
                 s = 0.0
                 for r in range(6):
                     s += BF_Ah[i, r] * Cinv[i + 1, r, c]
-                jt[i, 6 * i + c] -= s
+                row[6 * i + c] -= s
         # regressors (eq. 2.2.26): Yt_j = Ct_j Yb_j, Yb_j = K(dV_j) - ad(V_j)^T K(V_j) in body coordinates
+        y0 = Y0[t]
         for j in range(n):
             Rj = R[j]
             p0, p1, p2 = p[j, 0], p[j, 1], p[j, 2]
@@ -532,22 +573,16 @@ def _derivatives_kernel(A, G, q, dq, ddq, a0, v0, tip, tau, jac, Y, tip_jac, bas
                 f1 = Rj[1, 0] * Yb[0, c] + Rj[1, 1] * Yb[1, c] + Rj[1, 2] * Yb[2, c]
                 f2 = Rj[2, 0] * Yb[0, c] + Rj[2, 1] * Yb[1, c] + Rj[2, 2] * Yb[2, c]
                 c0, c1, c2 = _cross(p0, p1, p2, f0, f1, f2)
-                Yt[0, c], Yt[1, c], Yt[2, c] = f0, f1, f2
-                Yt[3, c] = c0 + Rj[0, 0] * Yb[3, c] + Rj[0, 1] * Yb[4, c] + Rj[0, 2] * Yb[5, c]
-                Yt[4, c] = c1 + Rj[1, 0] * Yb[3, c] + Rj[1, 1] * Yb[4, c] + Rj[1, 2] * Yb[5, c]
-                Yt[5, c] = c2 + Rj[2, 0] * Yb[3, c] + Rj[2, 1] * Yb[4, c] + Rj[2, 2] * Yb[5, c]
-            for r in range(6):
-                for c in range(10):
-                    Y0[t, r, 10 * j + c] = Yt[r, c]
-            for i in range(n):
-                y = Y[t, i]
-                for c in range(10):
-                    y[10 * j + c] = 0.0
-                if i <= j:
-                    for r in range(6):
-                        a = Ah[i, r]
-                        for c in range(10):
-                            y[10 * j + c] += a * Yt[r, c]
+                col = 10 * j + c
+                y0[0, col], y0[1, col], y0[2, col] = f0, f1, f2
+                y0[3, col] = c0 + Rj[0, 0] * Yb[3, c] + Rj[0, 1] * Yb[4, c] + Rj[0, 2] * Yb[5, c]
+                y0[4, col] = c1 + Rj[1, 0] * Yb[3, c] + Rj[1, 1] * Yb[4, c] + Rj[1, 2] * Yb[5, c]
+                y0[5, col] = c2 + Rj[2, 0] * Yb[3, c] + Rj[2, 1] * Yb[4, c] + Rj[2, 2] * Yb[5, c]
+        for i in range(n):  # Y_i = Ahat_i^T Yt_j for j >= i, zero below
+            y = Y[t, i]
+            for col in range(10 * i):
+                y[col] = 0.0
+            _dot6_columns(y, Ah[i], y0, 10 * i, 10 * n)
         e = n - 1
         Ct = tip_ct
         for r in range(3):  # Ct_n = Ad(T_{0,n}^-1)^T = [[R, 0], [[p] R, R]]
