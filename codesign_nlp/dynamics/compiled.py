@@ -429,36 +429,58 @@ def _regressor_body(V, dV, Yb):
 @_jit
 def _block_times_columns(M, Zp, j, n, out):
     """``out[:, joint j's 9 columns] = M[:, :12] @ Zp[:, those columns]`` (eta_j, q_j, dq_j, ddq_j of the public
-    order), six rows, scalar accumulators; the ddq column of ``Zp`` has zero rows 0-5."""
+    order), six rows, scalar accumulators. Zero rows of ``Zp`` skipped: rows 3-5 and 9-11 of the first three
+    eta columns (``(R e_c, 0)`` columns of ``Cinv``), rows 0-5 of the ddq column."""
     e6 = 6 * n
     c0 = 6 * j
     cq, cd, ca = e6 + j, e6 + n + j, e6 + 2 * n + j
     for r in range(6):
         s0 = s1 = s2 = s3 = s4 = s5 = s6 = s7 = s8 = 0.0
+        for k in range(3):
+            a = M[r, k]
+            b = M[r, 6 + k]
+            s0 += a * Zp[k, c0] + b * Zp[6 + k, c0]
+            s1 += a * Zp[k, c0 + 1] + b * Zp[6 + k, c0 + 1]
+            s2 += a * Zp[k, c0 + 2] + b * Zp[6 + k, c0 + 2]
         for k in range(6):
             a = M[r, k]
-            s0 += a * Zp[k, c0]
-            s1 += a * Zp[k, c0 + 1]
-            s2 += a * Zp[k, c0 + 2]
-            s3 += a * Zp[k, c0 + 3]
-            s4 += a * Zp[k, c0 + 4]
-            s5 += a * Zp[k, c0 + 5]
-            s6 += a * Zp[k, cq]
-            s7 += a * Zp[k, cd]
-        for k in range(6, 12):
-            a = M[r, k]
-            s0 += a * Zp[k, c0]
-            s1 += a * Zp[k, c0 + 1]
-            s2 += a * Zp[k, c0 + 2]
-            s3 += a * Zp[k, c0 + 3]
-            s4 += a * Zp[k, c0 + 4]
-            s5 += a * Zp[k, c0 + 5]
-            s6 += a * Zp[k, cq]
-            s7 += a * Zp[k, cd]
-            s8 += a * Zp[k, ca]
+            b = M[r, 6 + k]
+            s3 += a * Zp[k, c0 + 3] + b * Zp[6 + k, c0 + 3]
+            s4 += a * Zp[k, c0 + 4] + b * Zp[6 + k, c0 + 4]
+            s5 += a * Zp[k, c0 + 5] + b * Zp[6 + k, c0 + 5]
+            s6 += a * Zp[k, cq] + b * Zp[6 + k, cq]
+            s7 += a * Zp[k, cd] + b * Zp[6 + k, cd]
+            s8 += b * Zp[6 + k, ca]
         o = out[r]
         o[c0], o[c0 + 1], o[c0 + 2], o[c0 + 3], o[c0 + 4], o[c0 + 5] = s0, s1, s2, s3, s4, s5
         o[cq], o[cd], o[ca] = s6, s7, s8
+
+
+@_jit
+def _row_times_block(c, Zp, j, n, out):
+    """``out[joint j's 9 columns] = c[:12] @ Zp[:, those columns]`` (the zero rows of ``Zp`` skipped as in
+    :func:`_block_times_columns`)."""
+    e6 = 6 * n
+    c0 = 6 * j
+    cq, cd, ca = e6 + j, e6 + n + j, e6 + 2 * n + j
+    s0 = s1 = s2 = s3 = s4 = s5 = s6 = s7 = s8 = 0.0
+    for k in range(3):
+        a = c[k]
+        b = c[6 + k]
+        s0 += a * Zp[k, c0] + b * Zp[6 + k, c0]
+        s1 += a * Zp[k, c0 + 1] + b * Zp[6 + k, c0 + 1]
+        s2 += a * Zp[k, c0 + 2] + b * Zp[6 + k, c0 + 2]
+    for k in range(6):
+        a = c[k]
+        b = c[6 + k]
+        s3 += a * Zp[k, c0 + 3] + b * Zp[6 + k, c0 + 3]
+        s4 += a * Zp[k, c0 + 4] + b * Zp[6 + k, c0 + 4]
+        s5 += a * Zp[k, c0 + 5] + b * Zp[6 + k, c0 + 5]
+        s6 += a * Zp[k, cq] + b * Zp[6 + k, cq]
+        s7 += a * Zp[k, cd] + b * Zp[6 + k, cd]
+        s8 += b * Zp[6 + k, ca]
+    out[c0], out[c0 + 1], out[c0 + 2], out[c0 + 3], out[c0 + 4], out[c0 + 5] = s0, s1, s2, s3, s4, s5
+    out[cq], out[cd], out[ca] = s6, s7, s8
 
 
 @_jit
@@ -549,11 +571,11 @@ def _derivatives_kernel(A, G, q, dq, ddq, a0, v0, tip, tau, jac, Y, tip_jac, bas
                 lower_row[k] = s
             row = jt[i]
             a = Ah[i]
-            _dot12_columns(row, lower_row, Zp, 0, 6 * (i + 1))
+            for j in range(i + 1):
+                _row_times_block(lower_row, Zp, j, n, row)
             _dot6_columns(row, a, bj, 6 * (i + 1), e6)
             for d in range(3):
                 lo = e6 + d * n
-                _dot12_columns(row, lower_row, Zp, lo, lo + i + 1)
                 _dot6_columns(row, a, bj, lo + i + 1, lo + n)
             for c in range(6):  # - Ft_i^T ad(Ahat_i) C_i^-1
                 s = 0.0
@@ -568,21 +590,36 @@ def _derivatives_kernel(A, G, q, dq, ddq, a0, v0, tip, tau, jac, Y, tip_jac, bas
             _body_twist(V, j + 1, Rj, p0, p1, p2, vb)
             _body_twist(dV, j + 1, Rj, p0, p1, p2, ab)
             _regressor_body(vb, ab, Yb)
-            for c in range(10):  # Ct (f, m) = (R f, p x R f + R m)
+            for c in range(4):  # Ct (f, m) = (R f, p x R f + R m); m = 0 in column 0
                 f0 = Rj[0, 0] * Yb[0, c] + Rj[0, 1] * Yb[1, c] + Rj[0, 2] * Yb[2, c]
                 f1 = Rj[1, 0] * Yb[0, c] + Rj[1, 1] * Yb[1, c] + Rj[1, 2] * Yb[2, c]
                 f2 = Rj[2, 0] * Yb[0, c] + Rj[2, 1] * Yb[1, c] + Rj[2, 2] * Yb[2, c]
                 c0, c1, c2 = _cross(p0, p1, p2, f0, f1, f2)
                 col = 10 * j + c
                 y0[0, col], y0[1, col], y0[2, col] = f0, f1, f2
-                y0[3, col] = c0 + Rj[0, 0] * Yb[3, c] + Rj[0, 1] * Yb[4, c] + Rj[0, 2] * Yb[5, c]
-                y0[4, col] = c1 + Rj[1, 0] * Yb[3, c] + Rj[1, 1] * Yb[4, c] + Rj[1, 2] * Yb[5, c]
-                y0[5, col] = c2 + Rj[2, 0] * Yb[3, c] + Rj[2, 1] * Yb[4, c] + Rj[2, 2] * Yb[5, c]
+                if c == 0:
+                    y0[3, col], y0[4, col], y0[5, col] = c0, c1, c2
+                else:
+                    y0[3, col] = c0 + Rj[0, 0] * Yb[3, c] + Rj[0, 1] * Yb[4, c] + Rj[0, 2] * Yb[5, c]
+                    y0[4, col] = c1 + Rj[1, 0] * Yb[3, c] + Rj[1, 1] * Yb[4, c] + Rj[1, 2] * Yb[5, c]
+                    y0[5, col] = c2 + Rj[2, 0] * Yb[3, c] + Rj[2, 1] * Yb[4, c] + Rj[2, 2] * Yb[5, c]
+            for c in range(4, 10):  # f = 0 in the rotational-inertia columns
+                col = 10 * j + c
+                y0[0, col], y0[1, col], y0[2, col] = 0.0, 0.0, 0.0
+                y0[3, col] = Rj[0, 0] * Yb[3, c] + Rj[0, 1] * Yb[4, c] + Rj[0, 2] * Yb[5, c]
+                y0[4, col] = Rj[1, 0] * Yb[3, c] + Rj[1, 1] * Yb[4, c] + Rj[1, 2] * Yb[5, c]
+                y0[5, col] = Rj[2, 0] * Yb[3, c] + Rj[2, 1] * Yb[4, c] + Rj[2, 2] * Yb[5, c]
         for i in range(n):  # Y_i = Ahat_i^T Yt_j for j >= i, zero below
             y = Y[t, i]
             for col in range(10 * i):
                 y[col] = 0.0
-            _dot6_columns(y, Ah[i], y0, 10 * i, 10 * n)
+            x0, x1, x2, x3, x4, x5 = Ah[i, 0], Ah[i, 1], Ah[i, 2], Ah[i, 3], Ah[i, 4], Ah[i, 5]
+            for j in range(i, n):
+                for col in range(10 * j, 10 * j + 4):
+                    y[col] = (x0 * y0[0, col] + x1 * y0[1, col] + x2 * y0[2, col] + x3 * y0[3, col]
+                              + x4 * y0[4, col] + x5 * y0[5, col])
+                for col in range(10 * j + 4, 10 * j + 10):
+                    y[col] = x3 * y0[3, col] + x4 * y0[4, col] + x5 * y0[5, col]
         e = n - 1
         Ct = tip_ct
         for r in range(3):  # Ct_n = Ad(T_{0,n}^-1)^T = [[R, 0], [[p] R, R]]
