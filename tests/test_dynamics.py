@@ -616,6 +616,58 @@ def test_compiled_inverse_dynamics_equals_numpy_reference():
     np.testing.assert_allclose(base, out.base_wrench, rtol=0, atol=1e-12 * np.abs(out.base_wrench).max())
 
 
+def _clearly_valid(inputs) -> bool:
+    """The compiled value test on checked-shape copies of ``serial_chain_derivatives`` keyword inputs."""
+    samples = np.shape(inputs["q"])[0]
+    six = [np.ascontiguousarray(np.broadcast_to(np.asarray(inputs.get(k, np.zeros(6)), dtype=float), (samples, 6)))
+           for k in ("base_acceleration", "base_velocity", "tip_wrench")]
+    joint = [np.ascontiguousarray(inputs[k], dtype=float) for k in ("screws", "inertias", "q", "dq", "ddq")]
+    return compiled.inputs_clearly_valid(*joint, *six, 1e-6)
+
+
+@pytest.mark.skipif(not compiled.AVAILABLE, reason="numba is not installed")
+@pytest.mark.parametrize("n", [1, 6, 12])
+def test_compiled_input_test_passes_valid_chains(n):
+    """The compiled value test passes random physical chains and the UR5 (so the NumPy checks are skipped)."""
+    s = random_scenario(n, samples=4, seed=60 + n)
+    assert _clearly_valid(dict(screws=s.screws, inertias=s.inertias, q=s.q, dq=s.dq, ddq=s.ddq,
+                               base_acceleration=s.base_acceleration, base_velocity=s.base_velocity,
+                               tip_wrench=s.tip_wrench))
+    u = robot_scenario("ur5", "tool0", samples=3, seed=3)
+    assert _clearly_valid(dict(screws=u.screws, inertias=u.inertias, q=u.q, dq=u.dq, ddq=u.ddq,
+                               base_acceleration=u.base_acceleration))
+
+
+@pytest.mark.skipif(not compiled.AVAILABLE, reason="numba is not installed")
+@pytest.mark.parametrize(
+    "change",
+    [
+        lambda inputs: dict(inputs, dq=np.full((5, 2), np.nan)),
+        lambda inputs: dict(inputs, tip_wrench=np.array([0, 0, np.inf, 0, 0, 0])),
+        lambda inputs: dict(inputs, screws=np.array([[0, 0, 0, 0, 0, 2.0], [0, 0, 0, 0, 0, 1.0]])),
+        lambda inputs: dict(inputs, screws=np.array([[0.0, 0, 0.5, 0, 0, 1.0], [0, 0, 0, 0, 0, 1.0]])),
+        lambda inputs: _with_inertia(1, [-1.0, 0, 0, 0, 1, 0, 1, 0, 0, 1]),
+        lambda inputs: _with_inertia(0, [1.0, 0, 0, 0, -1, 0, 1, 0, 0, 1]),
+        lambda inputs: _with_inertia(0, [0.0, 0.1, 0, 0, 1, 0, 1, 0, 0, 1]),
+        lambda inputs: _with_inertia(0, [2.0, 0.2, 0, 0, 1, 0, 1, 0, 0, 0.015]),  # I_c zz = 0.015 - 0.02 < 0
+    ],
+)
+def test_compiled_input_test_refuses_invalid_inputs(change):
+    """NaN/inf, non-unit or non-perpendicular screws and unphysical inertias fail the compiled value test."""
+    assert not _clearly_valid(change(_good_inputs()))
+
+
+def test_inputs_within_the_margin_get_the_numpy_checks():
+    """An inertia whose smallest eigenvalue about the centre of mass is -0.7e-9 (inside the 1e-9 tolerance, outside
+    the compiled test's half margin) fails the compiled test and is still accepted by the NumPy checks."""
+    inputs = _with_inertia(0, [1.0, 0, 0, 0, -0.7e-9, 0, 1, 0, 0, 1])
+    if compiled.AVAILABLE:
+        assert not _clearly_valid(inputs)
+    out = serial_chain_derivatives(**inputs)
+    reference = serial_chain_derivatives(**inputs, method="closed_form")
+    np.testing.assert_allclose(out.tau, reference.tau, rtol=0, atol=1e-12 * np.abs(reference.tau).max())
+
+
 def test_auto_method_is_the_compiled_kernel_where_available():
     """``method="auto"`` resolves to the compiled kernel exactly when numba is importable."""
     assert AUTO_METHOD == ("compiled" if compiled.AVAILABLE else "closed_form")

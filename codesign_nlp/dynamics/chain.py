@@ -224,10 +224,15 @@ def _real(name: str, x) -> np.ndarray:
     return array.astype(float, copy=False)
 
 
-def _check_screws(screws) -> np.ndarray:
+def _check_screws(screws, values: bool = True) -> np.ndarray:
+    """(n, 6) float screws; with ``values`` also finite, unit axes, linear parts perpendicular to the axes."""
     screws = _real("screws", screws)
     if screws.ndim != 2 or screws.shape[1] != 6 or screws.shape[0] < 1:
         raise InputShapeError(f"screws has shape {screws.shape} but must be (n, 6) with n >= 1")
+    return _check_screw_values(screws) if values else screws
+
+
+def _check_screw_values(screws: np.ndarray) -> np.ndarray:
     _finite("screws", screws)
     norms = np.linalg.norm(screws[:, 3:], axis=1)
     bad = np.flatnonzero(np.abs(norms - 1.0) > _UNIT_AXIS_TOLERANCE)
@@ -249,10 +254,15 @@ def _check_screws(screws) -> np.ndarray:
     return screws
 
 
-def _check_inertias(inertias, n: int) -> np.ndarray:
+def _check_inertias(inertias, n: int, values: bool = True) -> np.ndarray:
+    """(n, 10) float inertias; with ``values`` also finite and physical (:func:`_check_physical`)."""
     inertias = _real("inertias", inertias)
     if inertias.shape != (n, 10):
         raise InputShapeError(f"inertias has shape {inertias.shape} but screws imply ({n}, 10)")
+    return _check_inertia_values(inertias) if values else inertias
+
+
+def _check_inertia_values(inertias: np.ndarray) -> np.ndarray:
     _finite("inertias", inertias)
     bad = np.flatnonzero(~_physical(inertias))
     if bad.size:  # the first offending body raises its own message
@@ -302,7 +312,8 @@ def _check_physical(phi: np.ndarray, i: int) -> None:
                               f"(eigenvalues {eigenvalues.tolist()} kg m^2)")
 
 
-def _check_joint_array(name: str, x, n: int, samples: int | None) -> np.ndarray:
+def _check_joint_array(name: str, x, n: int, samples: int | None, values: bool = True) -> np.ndarray:
+    """(T, n) float joint values; with ``values`` also finite."""
     x = _real(name, x)
     if x.ndim == 1 and x.shape == (n,):
         raise InputShapeError(f"{name} has shape {x.shape}: samples are rows, so one sample of the {n} joints "
@@ -311,10 +322,11 @@ def _check_joint_array(name: str, x, n: int, samples: int | None) -> np.ndarray:
         raise InputShapeError(f"{name} has shape {x.shape} but screws imply n = {n} (expected (T, {n}))")
     if samples is not None and x.shape[0] != samples:
         raise InputShapeError(f"{name} has shape {x.shape} but q has {samples} samples (expected ({samples}, {n}))")
-    return _finite(name, x)
+    return _finite(name, x) if values else x
 
 
-def _check_six(name: str, x, samples: int) -> np.ndarray:
+def _check_six(name: str, x, samples: int, values: bool = True) -> np.ndarray:
+    """(T, 6) float six-vectors (zeros for None, a (6,) vector repeated); with ``values`` also finite."""
     if x is None:
         return np.zeros((samples, 6))
     x = _real(name, x)
@@ -322,21 +334,38 @@ def _check_six(name: str, x, samples: int) -> np.ndarray:
         x = np.broadcast_to(x, (samples, 6))
     elif x.shape != (samples, 6):
         raise InputShapeError(f"{name} has shape {x.shape} but must be (6,) or ({samples}, 6) (q has {samples} samples)")
-    return _finite(name, x)
+    return _finite(name, x) if values else x
 
 
 def _check_chain_inputs(screws, inertias, q, dq, ddq, base_acceleration, base_velocity, tip_wrench):
-    screws = _check_screws(screws)
+    """The arguments as float arrays of checked shapes and values (the six-vectors as (T, 6)).
+
+    Where numba is available the shapes are checked here and the values (finite, unit and perpendicular
+    screws, physical inertias) by one compiled pass, :func:`codesign_nlp.dynamics.compiled.inputs_clearly_valid`,
+    whose tests are stricter than these by a margin; anything it does not pass gets the NumPy value checks,
+    which raise the error naming the argument (or pass an input within the margin).
+    """
+    fast = compiled.AVAILABLE
+    screws = _check_screws(screws, values=not fast)
     n = screws.shape[0]
-    inertias = _check_inertias(inertias, n)
-    q = _check_joint_array("q", q, n, None)
+    inertias = _check_inertias(inertias, n, values=not fast)
+    q = _check_joint_array("q", q, n, None, values=not fast)
     samples = q.shape[0]
-    dq = _check_joint_array("dq", dq, n, samples)
-    ddq = _check_joint_array("ddq", ddq, n, samples)
-    base_acceleration = _check_six("base_acceleration", base_acceleration, samples)
-    base_velocity = _check_six("base_velocity", base_velocity, samples)
-    tip_wrench = _check_six("tip_wrench", tip_wrench, samples)
-    return screws, inertias, q, dq, ddq, base_acceleration, base_velocity, tip_wrench
+    dq = _check_joint_array("dq", dq, n, samples, values=not fast)
+    ddq = _check_joint_array("ddq", ddq, n, samples, values=not fast)
+    base_acceleration = _check_six("base_acceleration", base_acceleration, samples, values=not fast)
+    base_velocity = _check_six("base_velocity", base_velocity, samples, values=not fast)
+    tip_wrench = _check_six("tip_wrench", tip_wrench, samples, values=not fast)
+    arrays = (screws, inertias, q, dq, ddq, base_acceleration, base_velocity, tip_wrench)
+    if not fast:
+        return arrays
+    arrays = tuple(np.ascontiguousarray(a) for a in arrays)
+    if not compiled.inputs_clearly_valid(*arrays, _UNIT_AXIS_TOLERANCE):
+        _check_screw_values(arrays[0])
+        _check_inertia_values(arrays[1])
+        for name, x in zip(("q", "dq", "ddq", "base_acceleration", "base_velocity", "tip_wrench"), arrays[2:]):
+            _finite(name, x)
+    return arrays
 
 
 # ---------------------------------------------------------------------------

@@ -44,6 +44,7 @@ __all__ = [
     "AVAILABLE",
     "chain_derivatives",
     "chain_inverse_dynamics",
+    "inputs_clearly_valid",
 ]
 
 AVAILABLE = numba is not None
@@ -170,15 +171,12 @@ def _inertias(G, R, p, Gt):
         u2 = R[i, 2, 0] * h0 + R[i, 2, 1] * h1 + R[i, 2, 2] * h2
         p0, p1, p2 = p[i, 0], p[i, 1], p[i, 2]
         g = Gt[i]
+        for a in range(3):  # I R^T into the upper-left block (overwritten below)
+            for c in range(3):
+                g[a, c] = G[i, 3 + a, 3] * R[i, c, 0] + G[i, 3 + a, 4] * R[i, c, 1] + G[i, 3 + a, 5] * R[i, c, 2]
         for r in range(3):  # R I R^T into the lower-right block
             for c in range(3):
-                s = 0.0
-                for a in range(3):
-                    ra = 0.0
-                    for b in range(3):
-                        ra += G[i, 3 + a, 3 + b] * R[i, c, b]
-                    s += R[i, r, a] * ra
-                g[3 + r, 3 + c] = s
+                g[3 + r, 3 + c] = R[i, r, 0] * g[0, c] + R[i, r, 1] * g[1, c] + R[i, r, 2] * g[2, c]
         diag = 2.0 * (u0 * p0 + u1 * p1 + u2 * p2) + m * (p0 * p0 + p1 * p1 + p2 * p2)
         uu = (u0, u1, u2)
         pp = (p0, p1, p2)
@@ -200,19 +198,26 @@ def _inertias(G, R, p, Gt):
 
 
 @_jit
+def _inertia_apply(g, x, out):
+    """``out = g x`` for a spatial inertia ``g = [[m 1, -[h]], [[h], I]]``: ``(m x_v - h x x_w, h x x_v + I x_w)``."""
+    m = g[0, 0]
+    h0, h1, h2 = g[5, 1], g[3, 2], g[4, 0]
+    x0, x1, x2, x3, x4, x5 = x[0], x[1], x[2], x[3], x[4], x[5]
+    a0, a1, a2 = _cross(h0, h1, h2, x3, x4, x5)
+    b0, b1, b2 = _cross(h0, h1, h2, x0, x1, x2)
+    out[0], out[1], out[2] = m * x0 - a0, m * x1 - a1, m * x2 - a2
+    out[3] = b0 + g[3, 3] * x3 + g[3, 4] * x4 + g[3, 5] * x5
+    out[4] = b1 + g[4, 3] * x3 + g[4, 4] * x4 + g[4, 5] * x5
+    out[5] = b2 + g[5, 3] * x3 + g[5, 4] * x4 + g[5, 5] * x5
+
+
+@_jit
 def _wrenches(Gt, R, p, V, dV, tip_t, P, Ft):
     """Momenta ``P[i] = Gt_i Vt_i`` and base-coordinate wrenches ``Ft`` (reverse cumulative sum, minus the tip)."""
     n = Gt.shape[0]
     for i in range(n):
-        g = Gt[i]
-        for r in range(6):
-            s = 0.0
-            a = 0.0
-            for k in range(6):
-                s += g[r, k] * V[i + 1, k]
-                a += g[r, k] * dV[i + 1, k]
-            P[i, r] = s
-            Ft[i, r] = a
+        _inertia_apply(Gt[i], V[i + 1], P[i])
+        _inertia_apply(Gt[i], dV[i + 1], Ft[i])
         x = _ad_transpose_apply(V[i + 1, 0], V[i + 1, 1], V[i + 1, 2], V[i + 1, 3], V[i + 1, 4], V[i + 1, 5],
                                 P[i, 0], P[i, 1], P[i, 2], P[i, 3], P[i, 4], P[i, 5])
         for k in range(6):
@@ -639,6 +644,77 @@ def _derivatives_kernel(A, G, q, dq, ddq, a0, v0, tip, tau, jac, Y, tip_jac, bas
         for r in range(6):
             for c in range(6):
                 base_tip[t, r, c] = -Ct[r, c]
+
+
+@_jit
+def _all_finite(x):
+    """True when every entry of the 2-D array ``x`` is finite."""
+    for i in range(x.shape[0]):
+        for j in range(x.shape[1]):
+            if not math.isfinite(x[i, j]):
+                return False
+    return True
+
+
+@_jit
+def _clearly_physical(phi):
+    """True when one body's parameters pass :func:`codesign_nlp.dynamics.chain._check_physical` by a margin.
+
+    Mass > 0, or mass 0 with a zero first moment; the rotational inertia about the centre of mass plus half
+    the tolerance ``1e-9 max(1, max|I|)`` is positive definite (pivots of its LDL^T factorization), which
+    implies the smallest eigenvalue is above minus the tolerance.
+    """
+    m = phi[0]
+    h0, h1, h2 = phi[1], phi[2], phi[3]
+    xx, xy, yy, xz, yz, zz = phi[4], phi[5], phi[6], phi[7], phi[8], phi[9]
+    if m < 0.0:
+        return False
+    if m == 0.0:
+        if h0 != 0.0 or h1 != 0.0 or h2 != 0.0:
+            return False
+    else:  # I_c = I_o - m (c.c 1 - c c^T), c = h / m
+        c0, c1, c2 = h0 / m, h1 / m, h2 / m
+        cc = c0 * c0 + c1 * c1 + c2 * c2
+        xx, yy, zz = xx - m * (cc - c0 * c0), yy - m * (cc - c1 * c1), zz - m * (cc - c2 * c2)
+        xy, xz, yz = xy + m * c0 * c1, xz + m * c0 * c2, yz + m * c1 * c2
+    scale = 1.0
+    for k in range(4, 10):
+        scale = max(scale, abs(phi[k]))
+    shift = 0.5e-9 * scale
+    d0 = xx + shift
+    if not d0 > 0.0:
+        return False
+    l10, l20 = xy / d0, xz / d0
+    d1 = yy + shift - l10 * xy
+    if not d1 > 0.0:
+        return False
+    l21 = (yz - l20 * xy) / d1
+    d2 = zz + shift - l20 * xz - l21 * l21 * d1
+    return d2 > 0.0
+
+
+@_jit
+def inputs_clearly_valid(screws, inertias, q, dq, ddq, a0, v0, tip, tolerance):
+    """True when the chain inputs pass the value checks of :mod:`codesign_nlp.dynamics.chain` by a margin.
+
+    Every array finite; every screw axis of norm within ``tolerance / 2`` of 1 and ``|v . w| <= tolerance / 2
+    max(1, |v|)``; every body :func:`_clearly_physical`. False means "not shown valid": the caller runs its
+    NumPy checks, which raise the error (or accept an input within the margin). Shapes are the caller's.
+    """
+    if not (_all_finite(q) and _all_finite(dq) and _all_finite(ddq) and _all_finite(a0) and _all_finite(v0)
+            and _all_finite(tip) and _all_finite(screws) and _all_finite(inertias)):
+        return False
+    margin = 0.5 * tolerance
+    for i in range(screws.shape[0]):
+        v0_, v1_, v2_, w0, w1, w2 = screws[i, 0], screws[i, 1], screws[i, 2], screws[i, 3], screws[i, 4], screws[i, 5]
+        if abs(math.sqrt(w0 * w0 + w1 * w1 + w2 * w2) - 1.0) > margin:
+            return False
+        along = abs(v0_ * w0 + v1_ * w1 + v2_ * w2)
+        if along > margin * max(1.0, math.sqrt(v0_ * v0_ + v1_ * v1_ + v2_ * v2_)):
+            return False
+        if not _clearly_physical(inertias[i]):
+            return False
+    return True
 
 
 def chain_inverse_dynamics(screws, inertia_matrices, q, dq, ddq, base_acceleration, base_velocity, tip_wrench):
