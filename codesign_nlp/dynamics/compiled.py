@@ -278,43 +278,56 @@ def _inverse_dynamics_kernel(A, G, q, dq, ddq, a0, v0, tip, tau, base):
 
 
 @_jit
-def _twist_columns(Cinv, Ah, V, dV, SC, Zp):
-    """``SC_k = S_k Cinv_k`` with ``S_k = [ad(Vt_k); ad(Vt_k)^2 + ad(dVt_k)]`` column by column (cross products),
-    and the columns ``-[D_j; E_j]`` of every joint j into ``Zp`` (12, 9n) in the public column order: eta_j
-    (columns 6j..6j+5) ``SC_j - SC_{j-1}``, then the motion columns q_j, dq_j, ddq_j (columns 6n + j,
-    7n + j, 8n + j): ``-S_{j-1} Ahat_j``, ``-[Ahat_j; 2 ad(Vt_{j-1}) Ahat_j]``, ``-[0; Ahat_j]``.
+def _twist_columns(Cinv, Ah, V, dV, Zp):
+    """The columns ``-[D_j; E_j]`` of every joint j into ``Zp`` (12, 9n) in the public column order.
 
-    The first three columns of ``Cinv = Ad(T)`` are ``(R e_c, 0)``, so there ``ad(V) X = (w x x, 0)``,
-    ``ad(V)^2 X = (w x (w x x), 0)`` and ``ad(dV) X = (dw x x, 0)``.
+    eta_j (columns 6j..6j+5): ``SC_{j+1} - SC_j`` (0-based, frame 0 the base) with ``SC_k = S_k Cinv_k``,
+    ``S_k = [ad(Vt_k); ad(Vt_k)^2 + ad(dVt_k)]``, column by column (cross products); then the motion
+    columns q_j, dq_j, ddq_j (columns 6n + j, 7n + j, 8n + j): ``-S_j Ahat_j``, ``-[Ahat_j; 2 ad(Vt_j)
+    Ahat_j]``, ``-[0; Ahat_j]``. The first three columns of ``Cinv = Ad(T)`` are ``(R e_c, 0)``, so there
+    ``ad(V) X = (w x x, 0)``, ``ad(V)^2 X = (w x (w x x), 0)``, ``ad(dV) X = (dw x x, 0)``: rows 3-5 and 9-11
+    of those eta columns are zero, and rows 0-5 of the ddq columns; these zeros are not written (the readers,
+    :func:`_block_times_columns` and :func:`_row_times_block`, skip them).
     """
     n = Ah.shape[0]
     e6 = 6 * n
     for k in range(n + 1):
         v0, v1, v2, w0, w1, w2 = V[k, 0], V[k, 1], V[k, 2], V[k, 3], V[k, 4], V[k, 5]
         a0, a1, a2, b0, b1, b2 = dV[k, 0], dV[k, 1], dV[k, 2], dV[k, 3], dV[k, 4], dV[k, 5]
-        S = SC[k]
         for c in range(3):
             x0, x1, x2 = Cinv[k, 0, c], Cinv[k, 1, c], Cinv[k, 2, c]
             y0, y1, y2 = _cross(w0, w1, w2, x0, x1, x2)
             u0, u1, u2 = _cross(w0, w1, w2, y0, y1, y2)
             z0, z1, z2 = _cross(b0, b1, b2, x0, x1, x2)
-            S[0, c], S[1, c], S[2, c] = y0, y1, y2
-            S[3, c], S[4, c], S[5, c] = 0.0, 0.0, 0.0
-            S[6, c], S[7, c], S[8, c] = u0 + z0, u1 + z1, u2 + z2
-            S[9, c], S[10, c], S[11, c] = 0.0, 0.0, 0.0
+            if k > 0:
+                o = 6 * (k - 1) + c
+                Zp[0, o] += y0
+                Zp[1, o] += y1
+                Zp[2, o] += y2
+                Zp[6, o] += u0 + z0
+                Zp[7, o] += u1 + z1
+                Zp[8, o] += u2 + z2
+            if k < n:
+                o = 6 * k + c
+                Zp[0, o], Zp[1, o], Zp[2, o] = -y0, -y1, -y2
+                Zp[6, o], Zp[7, o], Zp[8, o] = -(u0 + z0), -(u1 + z1), -(u2 + z2)
         for c in range(3, 6):
             x = _ad_apply(v0, v1, v2, w0, w1, w2, Cinv[k, 0, c], Cinv[k, 1, c], Cinv[k, 2, c],
                           Cinv[k, 3, c], Cinv[k, 4, c], Cinv[k, 5, c])
             y = _ad_apply(v0, v1, v2, w0, w1, w2, x[0], x[1], x[2], x[3], x[4], x[5])
             z = _ad_apply(a0, a1, a2, b0, b1, b2, Cinv[k, 0, c], Cinv[k, 1, c], Cinv[k, 2, c],
                           Cinv[k, 3, c], Cinv[k, 4, c], Cinv[k, 5, c])
-            for r in range(6):
-                S[r, c] = x[r]
-                S[6 + r, c] = y[r] + z[r]
+            if k > 0:
+                o = 6 * (k - 1) + c
+                for r in range(6):
+                    Zp[r, o] += x[r]
+                    Zp[6 + r, o] += y[r] + z[r]
+            if k < n:
+                o = 6 * k + c
+                for r in range(6):
+                    Zp[r, o] = -x[r]
+                    Zp[6 + r, o] = -(y[r] + z[r])
     for j in range(n):
-        for r in range(12):
-            for c in range(6):
-                Zp[r, 6 * j + c] = SC[j + 1, r, c] - SC[j, r, c]
         v0, v1, v2, w0, w1, w2 = V[j, 0], V[j, 1], V[j, 2], V[j, 3], V[j, 4], V[j, 5]
         x = _ad_apply(v0, v1, v2, w0, w1, w2, Ah[j, 0], Ah[j, 1], Ah[j, 2], Ah[j, 3], Ah[j, 4], Ah[j, 5])
         y = _ad_apply(v0, v1, v2, w0, w1, w2, x[0], x[1], x[2], x[3], x[4], x[5])
@@ -325,7 +338,6 @@ def _twist_columns(Cinv, Ah, V, dV, SC, Zp):
             Zp[6 + r, e6 + j] = -(y[r] + z[r])
             Zp[r, e6 + n + j] = -Ah[j, r]
             Zp[6 + r, e6 + n + j] = -2.0 * x[r]
-            Zp[r, e6 + 2 * n + j] = 0.0
             Zp[6 + r, e6 + 2 * n + j] = -Ah[j, r]
 
 
@@ -525,7 +537,6 @@ def _derivatives_kernel(A, G, q, dq, ddq, a0, v0, tip, tau, jac, Y, tip_jac, bas
     samples, n = q.shape
     work = _work_arrays(n)
     R, p, Cinv, Ah, V, dV, Gt, P, Ft = work
-    SC = np.empty((n + 1, 12, 6))
     Zp = np.empty((12, 9 * n))
     KG = np.empty((n, 6, 12))
     BF_Ah = np.empty((n, 6))
@@ -544,7 +555,7 @@ def _derivatives_kernel(A, G, q, dq, ddq, a0, v0, tip, tau, jac, Y, tip_jac, bas
             tau[t, i] = s
         for k in range(6):
             base[t, k] = Ft[0, k]
-        _twist_columns(Cinv, Ah, V, dV, SC, Zp)
+        _twist_columns(Cinv, Ah, V, dV, Zp)
         _wrench_columns(Gt, V, P, KG)
         for i in range(n):  # B(Ft_i) Ahat_i = ad(Ahat_i)^T Ft_i
             x = _ad_transpose_apply(Ah[i, 0], Ah[i, 1], Ah[i, 2], Ah[i, 3], Ah[i, 4], Ah[i, 5],
