@@ -609,7 +609,7 @@ def test_compiled_inverse_dynamics_equals_numpy_reference():
     s = random_scenario(7, samples=6, seed=50)
     out = s.derivatives("closed_form")
     tau, base = compiled.chain_inverse_dynamics(
-        s.screws, spatial_inertia_matrix(s.inertias), s.q, s.dq, s.ddq,
+        s.screws, s.inertias, s.q, s.dq, s.ddq,
         s.base_acceleration, s.base_velocity, s.tip_wrench,
     )
     np.testing.assert_allclose(tau, out.tau, rtol=0, atol=1e-12 * np.abs(out.tau).max())

@@ -870,7 +870,7 @@ def serial_chain_inverse_dynamics(
         screws, inertias, q, dq, ddq, base_acceleration, base_velocity, tip_wrench
     )
     if compiled.AVAILABLE:
-        return compiled.chain_inverse_dynamics(screws, spatial_inertia_matrix(inertias), q, dq, ddq, a0, v0, tip)
+        return compiled.chain_inverse_dynamics(screws, inertias, q, dq, ddq, a0, v0, tip)
     kin = _base_frame_kinematics(screws, q, dq, ddq, a0, v0)
     _, _, Ft = _base_frame_wrenches(spatial_inertia_matrix(inertias), kin, tip)
     return np.einsum("tni,tni->tn", kin.Ahat, Ft), Ft[:, 0].copy()
@@ -948,9 +948,9 @@ def serial_chain_derivatives(
         screws, inertias, q, dq, ddq, base_acceleration, base_velocity, tip_wrench
     )
     n = screws.shape[0]
-    G = spatial_inertia_matrix(inertias)
     if method == "compiled":
-        return ChainDerivatives(*compiled.chain_derivatives(screws, G, q, dq, ddq, a0, v0, tip))
+        return ChainDerivatives(*compiled.chain_derivatives(screws, inertias, q, dq, ddq, a0, v0, tip))
+    G = spatial_inertia_matrix(inertias)
     base_kin = _base_frame_kinematics(screws, q, dq, ddq, a0, v0)
     if method == "closed_form":
         Gt, B_momentum, Ft = _base_frame_wrenches(G, base_kin, tip)

@@ -82,7 +82,7 @@ def _ad_transpose_apply(v0, v1, v2, w0, w1, w2, f0, f1, f2, m0, m1, m2):
 
 
 @_jit
-def _poses(A, q_t, R, p, Cinv):
+def _poses(A, q, t, R, p, Cinv):
     """Poses ``T_{0,i} = (R[i], p[i])`` (Rodrigues, eq. 2.1.8) and ``Cinv[i+1] = Ad(T_{0,i})`` (6x6, ``Cinv[0] = 1``)."""
     n = A.shape[0]
     Cinv[0, :, :] = 0.0
@@ -92,7 +92,7 @@ def _poses(A, q_t, R, p, Cinv):
     p0, p1, p2 = 0.0, 0.0, 0.0
     for i in range(n):
         v0, v1, v2, w0, w1, w2 = A[i, 0], A[i, 1], A[i, 2], A[i, 3], A[i, 4], A[i, 5]
-        qi = q_t[i]
+        qi = q[t, i]
         s = math.sin(qi)
         c = 1.0 - math.cos(qi)
         # exp([w] q) = 1 + s W + c W^2 (unit w), W^2 = w w^T - 1
@@ -123,57 +123,61 @@ def _poses(A, q_t, R, p, Cinv):
         R[i, 1, 0], R[i, 1, 1], R[i, 1, 2] = r10, r11, r12
         R[i, 2, 0], R[i, 2, 1], R[i, 2, 2] = r20, r21, r22
         p[i, 0], p[i, 1], p[i, 2] = p0, p1, p2
-        C = Cinv[i + 1]
+        c = i + 1
         for k in range(3):  # Ad(T) = [[R, [p] R], [0, R]]
             x0, x1, x2 = R[i, 0, k], R[i, 1, k], R[i, 2, k]
             y0, y1, y2 = _cross(p0, p1, p2, x0, x1, x2)
-            C[0, k], C[1, k], C[2, k] = x0, x1, x2
-            C[3, k], C[4, k], C[5, k] = 0.0, 0.0, 0.0
-            C[0, 3 + k], C[1, 3 + k], C[2, 3 + k] = y0, y1, y2
-            C[3, 3 + k], C[4, 3 + k], C[5, 3 + k] = x0, x1, x2
+            Cinv[c, 0, k], Cinv[c, 1, k], Cinv[c, 2, k] = x0, x1, x2
+            Cinv[c, 3, k], Cinv[c, 4, k], Cinv[c, 5, k] = 0.0, 0.0, 0.0
+            Cinv[c, 0, 3 + k], Cinv[c, 1, 3 + k], Cinv[c, 2, 3 + k] = y0, y1, y2
+            Cinv[c, 3, 3 + k], Cinv[c, 4, 3 + k], Cinv[c, 5, 3 + k] = x0, x1, x2
 
 
 @_jit
-def _twists(A, dq_t, ddq_t, a0_t, v0_t, Cinv, Ah, V, dV):
-    """Screws at q ``Ah[i] = Ad(T_{0,i}) A_i`` and the twists and accelerations ``V, dV`` (n+1, 6) in base coordinates."""
+def _twists(A, dq, ddq, a0, v0, t, Cinv, Ah, V, dV):
+    """Screws at q ``Ah[i] = Ad(T_{0,i}) A_i`` and the twists and accelerations ``V, dV`` (n+1, 6) in base coordinates
+    (sample t)."""
     n = A.shape[0]
     for k in range(6):
-        V[0, k] = v0_t[k]
-        dV[0, k] = a0_t[k]
+        V[0, k] = v0[t, k]
+        dV[0, k] = a0[t, k]
     for i in range(n):
-        C = Cinv[i + 1]
         for r in range(6):
             s = 0.0
             for k in range(6):
-                s += C[r, k] * A[i, k]
+                s += Cinv[i + 1, r, k] * A[i, k]
             Ah[i, r] = s
+        dqi, ddqi = dq[t, i], ddq[t, i]
         for k in range(6):
-            V[i + 1, k] = V[i, k] + Ah[i, k] * dq_t[i]
+            V[i + 1, k] = V[i, k] + Ah[i, k] * dqi
         x = _ad_apply(V[i + 1, 0], V[i + 1, 1], V[i + 1, 2], V[i + 1, 3], V[i + 1, 4], V[i + 1, 5],
                       Ah[i, 0], Ah[i, 1], Ah[i, 2], Ah[i, 3], Ah[i, 4], Ah[i, 5])
         for k in range(6):
-            dV[i + 1, k] = dV[i, k] + x[k] * dq_t[i] + Ah[i, k] * ddq_t[i]
+            dV[i + 1, k] = dV[i, k] + x[k] * dqi + Ah[i, k] * ddqi
 
 
 @_jit
-def _inertias(G, R, p, Gt):
+def _inertias(phi, R, p, Gt):
     """``Gt[i] = Ad(T_{0,i}^-1)^T G_i Ad(T_{0,i}^-1)``: the link inertia in base coordinates (eq. 2.2.24).
 
     By its parameters: ``m`` stays, ``h' = R h + m p``, ``I' = R I R^T + (2 u.p + m p.p) 1 - (u p^T + p u^T
     + m p p^T)`` with ``u = R h`` (parallel axes, no division by the mass).
     """
-    n = G.shape[0]
+    n = phi.shape[0]
     for i in range(n):
-        m = G[i, 0, 0]
-        h0, h1, h2 = G[i, 5, 1], G[i, 3, 2], G[i, 4, 0]
+        m = phi[i, 0]
+        h0, h1, h2 = phi[i, 1], phi[i, 2], phi[i, 3]
+        xx, xy, yy, xz, yz, zz = phi[i, 4], phi[i, 5], phi[i, 6], phi[i, 7], phi[i, 8], phi[i, 9]
         u0 = R[i, 0, 0] * h0 + R[i, 0, 1] * h1 + R[i, 0, 2] * h2
         u1 = R[i, 1, 0] * h0 + R[i, 1, 1] * h1 + R[i, 1, 2] * h2
         u2 = R[i, 2, 0] * h0 + R[i, 2, 1] * h1 + R[i, 2, 2] * h2
         p0, p1, p2 = p[i, 0], p[i, 1], p[i, 2]
         g = Gt[i]
-        for a in range(3):  # I R^T into the upper-left block (overwritten below)
-            for c in range(3):
-                g[a, c] = G[i, 3 + a, 3] * R[i, c, 0] + G[i, 3 + a, 4] * R[i, c, 1] + G[i, 3 + a, 5] * R[i, c, 2]
+        for c in range(3):  # I R^T into the upper-left block (overwritten below)
+            r0, r1, r2 = R[i, c, 0], R[i, c, 1], R[i, c, 2]
+            g[0, c] = xx * r0 + xy * r1 + xz * r2
+            g[1, c] = xy * r0 + yy * r1 + yz * r2
+            g[2, c] = xz * r0 + yz * r1 + zz * r2
         for r in range(3):  # R I R^T into the lower-right block
             for c in range(3):
                 g[3 + r, 3 + c] = R[i, r, 0] * g[0, c] + R[i, r, 1] * g[1, c] + R[i, r, 2] * g[2, c]
@@ -212,7 +216,7 @@ def _inertia_apply(g, x, out):
 
 
 @_jit
-def _wrenches(Gt, R, p, V, dV, tip_t, P, Ft):
+def _wrenches(Gt, R, p, V, dV, tip, t, P, Ft):
     """Momenta ``P[i] = Gt_i Vt_i`` and base-coordinate wrenches ``Ft`` (reverse cumulative sum, minus the tip)."""
     n = Gt.shape[0]
     for i in range(n):
@@ -227,6 +231,7 @@ def _wrenches(Gt, R, p, V, dV, tip_t, P, Ft):
             Ft[i, k] += Ft[i + 1, k]
     # Ad(T_{0,n}^-1)^T F_tip = (R f, p x R f + R m)
     e = n - 1
+    tip_t = tip[t]
     f0 = R[e, 0, 0] * tip_t[0] + R[e, 0, 1] * tip_t[1] + R[e, 0, 2] * tip_t[2]
     f1 = R[e, 1, 0] * tip_t[0] + R[e, 1, 1] * tip_t[1] + R[e, 1, 2] * tip_t[2]
     f2 = R[e, 2, 0] * tip_t[0] + R[e, 2, 1] * tip_t[1] + R[e, 2, 2] * tip_t[2]
@@ -244,13 +249,13 @@ def _wrenches(Gt, R, p, V, dV, tip_t, P, Ft):
 
 
 @_jit
-def _forward_terms(A, G, q_t, dq_t, ddq_t, a0_t, v0_t, tip_t, work):
-    """Kinematics, inertias and wrenches of one sample into the work arrays."""
+def _forward_terms(A, phi, q, dq, ddq, a0, v0, tip, t, work):
+    """Kinematics, inertias and wrenches of sample t into the work arrays."""
     R, p, Cinv, Ah, V, dV, Gt, P, Ft = work
-    _poses(A, q_t, R, p, Cinv)
-    _twists(A, dq_t, ddq_t, a0_t, v0_t, Cinv, Ah, V, dV)
-    _inertias(G, R, p, Gt)
-    _wrenches(Gt, R, p, V, dV, tip_t, P, Ft)
+    _poses(A, q, t, R, p, Cinv)
+    _twists(A, dq, ddq, a0, v0, t, Cinv, Ah, V, dV)
+    _inertias(phi, R, p, Gt)
+    _wrenches(Gt, R, p, V, dV, tip, t, P, Ft)
 
 
 @_jit
@@ -262,12 +267,12 @@ def _work_arrays(n):
 
 
 @_jit
-def _inverse_dynamics_kernel(A, G, q, dq, ddq, a0, v0, tip, tau, base):
+def _inverse_dynamics_kernel(A, phi, q, dq, ddq, a0, v0, tip, tau, base):
     samples, n = q.shape
     work = _work_arrays(n)
     Ah, Ft = work[3], work[8]
     for t in range(samples):
-        _forward_terms(A, G, q[t], dq[t], ddq[t], a0[t], v0[t], tip[t], work)
+        _forward_terms(A, phi, q, dq, ddq, a0, v0, tip, t, work)
         for i in range(n):
             s = 0.0
             for k in range(6):
@@ -533,7 +538,7 @@ def _dot12_columns(out, c, M, lo, hi):
 
 
 @_jit
-def _derivatives_kernel(A, G, q, dq, ddq, a0, v0, tip, tau, jac, Y, tip_jac, base, base_jac, Y0, base_tip):
+def _derivatives_kernel(A, phi, q, dq, ddq, a0, v0, tip, tau, jac, Y, tip_jac, base, base_jac, Y0, base_tip):
     samples, n = q.shape
     work = _work_arrays(n)
     R, p, Cinv, Ah, V, dV, Gt, P, Ft = work
@@ -547,7 +552,7 @@ def _derivatives_kernel(A, G, q, dq, ddq, a0, v0, tip, tau, jac, Y, tip_jac, bas
     tip_ct = np.empty((6, 6))
     e6 = 6 * n
     for t in range(samples):
-        _forward_terms(A, G, q[t], dq[t], ddq[t], a0[t], v0[t], tip[t], work)
+        _forward_terms(A, phi, q, dq, ddq, a0, v0, tip, t, work)
         for i in range(n):
             s = 0.0
             for k in range(6):
@@ -728,23 +733,26 @@ def inputs_clearly_valid(screws, inertias, q, dq, ddq, a0, v0, tip, tolerance):
     return True
 
 
-def chain_inverse_dynamics(screws, inertia_matrices, q, dq, ddq, base_acceleration, base_velocity, tip_wrench):
+def chain_inverse_dynamics(screws, inertias, q, dq, ddq, base_acceleration, base_velocity, tip_wrench):
     """Joint torques (T, n) [N m] and base wrench (T, 6) [N, N m] by the compiled kernel (Algorithm 1).
 
-    Args are the checked arrays of :func:`codesign_nlp.dynamics.chain.serial_chain_inverse_dynamics`
-    with ``inertia_matrices`` (n, 6, 6) spatial inertias and the six-vectors as (T, 6).
+    Args are the checked arrays of :func:`codesign_nlp.dynamics.chain.serial_chain_inverse_dynamics`:
+    ``inertias`` (n, 10) dynamic parameters, the six-vectors as (T, 6).
     """
     samples, n = q.shape
     tau = np.empty((samples, n))
     base = np.empty((samples, 6))
     args = [np.ascontiguousarray(a, dtype=float) for a in
-            (screws, inertia_matrices, q, dq, ddq, base_acceleration, base_velocity, tip_wrench)]
+            (screws, inertias, q, dq, ddq, base_acceleration, base_velocity, tip_wrench)]
     _inverse_dynamics_kernel(*args, tau, base)
     return tau, base
 
 
-def chain_derivatives(screws, inertia_matrices, q, dq, ddq, base_acceleration, base_velocity, tip_wrench):
+def chain_derivatives(screws, inertias, q, dq, ddq, base_acceleration, base_velocity, tip_wrench):
     """All outputs of :class:`codesign_nlp.dynamics.chain.ChainDerivatives` by the compiled kernel.
+
+    Args are the checked arrays of :func:`codesign_nlp.dynamics.chain.serial_chain_derivatives`:
+    ``inertias`` (n, 10) dynamic parameters, the six-vectors as (T, 6).
 
     Returns:
         ``(tau, jacobian, regressor, tip_jacobian, base_wrench,
@@ -758,6 +766,6 @@ def chain_derivatives(screws, inertia_matrices, q, dq, ddq, base_acceleration, b
         np.empty((samples, 6, 10 * n)), np.empty((samples, 6, 6)),
     )
     args = [np.ascontiguousarray(a, dtype=float) for a in
-            (screws, inertia_matrices, q, dq, ddq, base_acceleration, base_velocity, tip_wrench)]
+            (screws, inertias, q, dq, ddq, base_acceleration, base_velocity, tip_wrench)]
     _derivatives_kernel(*args, *out)
     return out
