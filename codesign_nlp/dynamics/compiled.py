@@ -410,42 +410,32 @@ def _regressor_body(V, dV, Yb):
     """``Yb = K(dV) - ad(V)^T K(V)`` (6x10): ``G(phi) dV - ad(V)^T G(phi) V = Yb phi`` (eq. 2.2.26).
 
     By columns (``G(phi) V = (m v - h x w, h x v + I w)``, ``ad(V)^T (f, m) = (-w x f, -v x f - w x m)``,
-    ``V = (v, w)``, ``dV = (a, b)``): mass ``(a + w x v, 0)``; ``h_k`` with ``f = w x e_k``, ``m = e_k x v``:
-    ``(b x e_k + w x f, e_k x a + v x f + w x m)``; the six ``I`` entries with ``m = dI w``:
-    ``(0, dI b + w x m)``.
+    ``V = (v, w)``, ``dV = (a, b)``), with the double cross products expanded: mass ``(a + w x v, 0)``;
+    ``h_k``: ``(b x e_k + w_k w - |w|^2 e_k, e_k x a + v_k w - w_k v)``; the six ``I`` entries, with ``dI``
+    the derivative of ``I`` by the entry: ``(0, dI b + w x (dI w))``.
     """
     v0, v1, v2, w0, w1, w2 = V[0], V[1], V[2], V[3], V[4], V[5]
     a0, a1, a2, b0, b1, b2 = dV[0], dV[1], dV[2], dV[3], dV[4], dV[5]
     c0, c1, c2 = _cross(w0, w1, w2, v0, v1, v2)
     Yb[0, 0], Yb[1, 0], Yb[2, 0] = a0 + c0, a1 + c1, a2 + c2
     Yb[3, 0], Yb[4, 0], Yb[5, 0] = 0.0, 0.0, 0.0
-    for k in range(3):
-        e0, e1, e2 = 1.0 if k == 0 else 0.0, 1.0 if k == 1 else 0.0, 1.0 if k == 2 else 0.0
-        f0, f1, f2 = _cross(w0, w1, w2, e0, e1, e2)
-        m0, m1, m2 = _cross(e0, e1, e2, v0, v1, v2)
-        g0, g1, g2 = _cross(b0, b1, b2, e0, e1, e2)
-        h0, h1, h2 = _cross(e0, e1, e2, a0, a1, a2)
-        x0, x1, x2 = _cross(w0, w1, w2, f0, f1, f2)
-        y0, y1, y2 = _cross(v0, v1, v2, f0, f1, f2)
-        z0, z1, z2 = _cross(w0, w1, w2, m0, m1, m2)
-        Yb[0, 1 + k], Yb[1, 1 + k], Yb[2, 1 + k] = g0 + x0, g1 + x1, g2 + x2
-        Yb[3, 1 + k], Yb[4, 1 + k], Yb[5, 1 + k] = h0 + y0 + z0, h1 + y1 + z1, h2 + y2 + z2
-    for c in range(4, 10):  # I_xx, I_xy, I_yy, I_xz, I_yz, I_zz: dI w
-        if c == 4:
-            m0, m1, m2, d0, d1, d2 = w0, 0.0, 0.0, b0, 0.0, 0.0
-        elif c == 5:
-            m0, m1, m2, d0, d1, d2 = w1, w0, 0.0, b1, b0, 0.0
-        elif c == 6:
-            m0, m1, m2, d0, d1, d2 = 0.0, w1, 0.0, 0.0, b1, 0.0
-        elif c == 7:
-            m0, m1, m2, d0, d1, d2 = w2, 0.0, w0, b2, 0.0, b0
-        elif c == 8:
-            m0, m1, m2, d0, d1, d2 = 0.0, w2, w1, 0.0, b2, b1
-        else:
-            m0, m1, m2, d0, d1, d2 = 0.0, 0.0, w2, 0.0, 0.0, b2
-        z0, z1, z2 = _cross(w0, w1, w2, m0, m1, m2)
+    ww = w0 * w0 + w1 * w1 + w2 * w2
+    # h_x, h_y, h_z
+    Yb[0, 1], Yb[1, 1], Yb[2, 1] = w0 * w0 - ww, b2 + w0 * w1, w0 * w2 - b1
+    Yb[3, 1], Yb[4, 1], Yb[5, 1] = 0.0, v0 * w1 - w0 * v1 - a2, a1 + v0 * w2 - w0 * v2
+    Yb[0, 2], Yb[1, 2], Yb[2, 2] = w1 * w0 - b2, w1 * w1 - ww, b0 + w1 * w2
+    Yb[3, 2], Yb[4, 2], Yb[5, 2] = a2 + v1 * w0 - w1 * v0, 0.0, v1 * w2 - w1 * v2 - a0
+    Yb[0, 3], Yb[1, 3], Yb[2, 3] = b1 + w2 * w0, w2 * w1 - b0, w2 * w2 - ww
+    Yb[3, 3], Yb[4, 3], Yb[5, 3] = v2 * w0 - w2 * v0 - a1, a0 + v2 * w1 - w2 * v1, 0.0
+    # I_xx, I_xy, I_yy, I_xz, I_yz, I_zz
+    Yb[3, 4], Yb[4, 4], Yb[5, 4] = b0, w0 * w2, -w0 * w1
+    Yb[3, 5], Yb[4, 5], Yb[5, 5] = b1 - w0 * w2, b0 + w1 * w2, w0 * w0 - w1 * w1
+    Yb[3, 6], Yb[4, 6], Yb[5, 6] = -w1 * w2, b1, w0 * w1
+    Yb[3, 7], Yb[4, 7], Yb[5, 7] = b2 + w0 * w1, w2 * w2 - w0 * w0, b0 - w1 * w2
+    Yb[3, 8], Yb[4, 8], Yb[5, 8] = w1 * w1 - w2 * w2, b2 - w0 * w1, b1 + w0 * w2
+    Yb[3, 9], Yb[4, 9], Yb[5, 9] = w1 * w2, -w0 * w2, b2
+    for c in range(4, 10):
         Yb[0, c], Yb[1, c], Yb[2, c] = 0.0, 0.0, 0.0
-        Yb[3, c], Yb[4, c], Yb[5, c] = d0 + z0, d1 + z1, d2 + z2
 
 
 @_jit
