@@ -496,15 +496,25 @@ def _row_times_block(c, Zp, j, n, out):
 
 
 @_jit
-def _combine_rows(out, coefficients, M, lo, hi, rows):
-    """``out[lo:hi] = coefficients[:rows] @ M[:rows, lo:hi]`` (contiguous columns: vectorizable loops)."""
-    a = coefficients[0]
-    for col in range(lo, hi):
-        out[col] = a * M[0, col]
-    for k in range(1, rows):
-        a = coefficients[k]
-        for col in range(lo, hi):
-            out[col] += a * M[k, col]
+def _row_times_matrix(x, i, M, m, out):
+    """``out[:12] = x[i, :6] @ M[m, :6, :12]`` with twelve independent accumulators."""
+    s0 = s1 = s2 = s3 = s4 = s5 = s6 = s7 = s8 = s9 = s10 = s11 = 0.0
+    for r in range(6):
+        a = x[i, r]
+        s0 += a * M[m, r, 0]
+        s1 += a * M[m, r, 1]
+        s2 += a * M[m, r, 2]
+        s3 += a * M[m, r, 3]
+        s4 += a * M[m, r, 4]
+        s5 += a * M[m, r, 5]
+        s6 += a * M[m, r, 6]
+        s7 += a * M[m, r, 7]
+        s8 += a * M[m, r, 8]
+        s9 += a * M[m, r, 9]
+        s10 += a * M[m, r, 10]
+        s11 += a * M[m, r, 11]
+    out[0], out[1], out[2], out[3], out[4], out[5] = s0, s1, s2, s3, s4, s5
+    out[6], out[7], out[8], out[9], out[10], out[11] = s6, s7, s8, s9, s10, s11
 
 
 @_jit
@@ -514,17 +524,6 @@ def _dot6_columns(out, c, M, lo, hi):
     for col in range(lo, hi):
         out[col] = (c0 * M[0, col] + c1 * M[1, col] + c2 * M[2, col] + c3 * M[3, col] + c4 * M[4, col]
                     + c5 * M[5, col])
-
-
-@_jit
-def _dot12_columns(out, c, M, lo, hi):
-    """``out[col] = c[:12] . M[:12, col]`` for ``lo <= col < hi`` (one store a column)."""
-    c0, c1, c2, c3, c4, c5 = c[0], c[1], c[2], c[3], c[4], c[5]
-    c6, c7, c8, c9, c10, c11 = c[6], c[7], c[8], c[9], c[10], c[11]
-    for col in range(lo, hi):
-        out[col] = (c0 * M[0, col] + c1 * M[1, col] + c2 * M[2, col] + c3 * M[3, col] + c4 * M[4, col]
-                    + c5 * M[5, col] + c6 * M[6, col] + c7 * M[7, col] + c8 * M[8, col] + c9 * M[9, col]
-                    + c10 * M[10, col] + c11 * M[11, col])
 
 
 @_jit
@@ -575,11 +574,7 @@ def _derivatives_kernel(A, phi, q, dq, ddq, a0, v0, tip, tau, jac, Y, tip_jac, b
         # torque rows: (Ahat_i^T KG_i) Z_j for j <= i, Ahat_i^T Gamma_j for j > i
         jt = jac[t]
         for i in range(n):
-            for k in range(12):
-                s = 0.0
-                for r in range(6):
-                    s += Ah[i, r] * KG[i, r, k]
-                lower_row[k] = s
+            _row_times_matrix(Ah, i, KG, i, lower_row)
             row = jt[i]
             a = Ah[i]
             for j in range(i + 1):
@@ -588,11 +583,13 @@ def _derivatives_kernel(A, phi, q, dq, ddq, a0, v0, tip, tau, jac, Y, tip_jac, b
             for d in range(3):
                 lo = e6 + d * n
                 _dot6_columns(row, a, bj, lo + i + 1, lo + n)
-            for c in range(6):  # - Ft_i^T ad(Ahat_i) C_i^-1
-                s = 0.0
-                for r in range(6):
-                    s += BF_Ah[i, r] * Cinv[i + 1, r, c]
-                row[6 * i + c] -= s
+            # - Ft_i^T ad(Ahat_i) C_i^-1 = -(B(Ft_i) Ahat_i)^T Ad(T_{0,i}) = -(R^T x_f, R^T (x_m - p x x_f))^T
+            x0, x1, x2 = BF_Ah[i, 0], BF_Ah[i, 1], BF_Ah[i, 2]
+            c0, c1, c2 = _cross(p[i, 0], p[i, 1], p[i, 2], x0, x1, x2)
+            y0, y1, y2 = BF_Ah[i, 3] - c0, BF_Ah[i, 4] - c1, BF_Ah[i, 5] - c2
+            for c in range(3):
+                row[6 * i + c] -= R[i, 0, c] * x0 + R[i, 1, c] * x1 + R[i, 2, c] * x2
+                row[6 * i + 3 + c] -= R[i, 0, c] * y0 + R[i, 1, c] * y1 + R[i, 2, c] * y2
         # regressors (eq. 2.2.26): Yt_j = Ct_j Yb_j, Yb_j = K(dV_j) - ad(V_j)^T K(V_j) in body coordinates
         y0 = Y0[t]
         for j in range(n):
