@@ -141,12 +141,18 @@ def _twists(A, dq, ddq, a0, v0, t, Cinv, Ah, V, dV):
     for k in range(6):
         V[0, k] = v0[t, k]
         dV[0, k] = a0[t, k]
-    for i in range(n):
-        for r in range(6):
-            s = 0.0
-            for k in range(6):
-                s += Cinv[i + 1, r, k] * A[i, k]
-            Ah[i, r] = s
+    for i in range(n):  # Ad(T) (v, w) = (R v + p x R w, R w)
+        c = i + 1
+        x0 = Cinv[c, 0, 0] * A[i, 0] + Cinv[c, 0, 1] * A[i, 1] + Cinv[c, 0, 2] * A[i, 2]
+        x1 = Cinv[c, 1, 0] * A[i, 0] + Cinv[c, 1, 1] * A[i, 1] + Cinv[c, 1, 2] * A[i, 2]
+        x2 = Cinv[c, 2, 0] * A[i, 0] + Cinv[c, 2, 1] * A[i, 1] + Cinv[c, 2, 2] * A[i, 2]
+        y0 = Cinv[c, 0, 3] * A[i, 3] + Cinv[c, 0, 4] * A[i, 4] + Cinv[c, 0, 5] * A[i, 5]
+        y1 = Cinv[c, 1, 3] * A[i, 3] + Cinv[c, 1, 4] * A[i, 4] + Cinv[c, 1, 5] * A[i, 5]
+        y2 = Cinv[c, 2, 3] * A[i, 3] + Cinv[c, 2, 4] * A[i, 4] + Cinv[c, 2, 5] * A[i, 5]
+        Ah[i, 0], Ah[i, 1], Ah[i, 2] = x0 + y0, x1 + y1, x2 + y2
+        Ah[i, 3] = Cinv[c, 3, 3] * A[i, 3] + Cinv[c, 3, 4] * A[i, 4] + Cinv[c, 3, 5] * A[i, 5]
+        Ah[i, 4] = Cinv[c, 4, 3] * A[i, 3] + Cinv[c, 4, 4] * A[i, 4] + Cinv[c, 4, 5] * A[i, 5]
+        Ah[i, 5] = Cinv[c, 5, 3] * A[i, 3] + Cinv[c, 5, 4] * A[i, 4] + Cinv[c, 5, 5] * A[i, 5]
         dqi, ddqi = dq[t, i], ddq[t, i]
         for k in range(6):
             V[i + 1, k] = V[i, k] + Ah[i, k] * dqi
@@ -561,7 +567,13 @@ def _derivatives_kernel(A, phi, q, dq, ddq, a0, v0, tip, tau, jac, Y, tip_jac, b
         for j in range(n):
             _block_times_columns(KG[j], Zp, j, n, bj)
             f0, f1, f2, m0, m1, m2 = Ft[j, 0], Ft[j, 1], Ft[j, 2], Ft[j, 3], Ft[j, 4], Ft[j, 5]
-            for c in range(6):  # Dw_j: B(Ft_j) (C_j^-1 - C_{j-1}^-1)
+            for c in range(3):  # Dw_j: B(Ft_j) (C_j^-1 - C_{j-1}^-1); columns (x, 0) here: B(F) (x, 0) = (0, f x x)
+                d = _cross(f0, f1, f2, Cinv[j + 1, 0, c] - Cinv[j, 0, c], Cinv[j + 1, 1, c] - Cinv[j, 1, c],
+                           Cinv[j + 1, 2, c] - Cinv[j, 2, c])
+                bj[3, 6 * j + c] += d[0]
+                bj[4, 6 * j + c] += d[1]
+                bj[5, 6 * j + c] += d[2]
+            for c in range(3, 6):
                 d = _ad_transpose_apply(
                     Cinv[j + 1, 0, c] - Cinv[j, 0, c], Cinv[j + 1, 1, c] - Cinv[j, 1, c],
                     Cinv[j + 1, 2, c] - Cinv[j, 2, c], Cinv[j + 1, 3, c] - Cinv[j, 3, c],
