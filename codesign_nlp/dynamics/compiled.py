@@ -50,11 +50,18 @@ __all__ = [
 AVAILABLE = numba is not None
 
 
-def _jit(function):
-    """``numba.njit(cache=True)`` where numba exists, else the plain function (never called then)."""
+def _jit(function=None, *, inline: str = "never"):
+    """``numba.njit(cache=True)`` where numba exists, else the plain function (never called then).
+
+    ``inline="always"`` inlines the function into its callers at numba's IR level (used for the forward
+    kinematics parts, which are faster merged into one function; the Jacobian blocks are faster as calls).
+    """
+    if function is None:
+        return lambda f: _jit(f, inline=inline)
     if numba is None:  # pragma: no cover
         return function
-    return numba.njit(cache=True, fastmath={"reassoc", "contract", "nsz", "arcp"}, error_model="numpy")(function)
+    return numba.njit(cache=True, inline=inline, fastmath={"reassoc", "contract", "nsz", "arcp"},
+                      error_model="numpy")(function)
 
 
 @_jit
@@ -81,7 +88,7 @@ def _ad_transpose_apply(v0, v1, v2, w0, w1, w2, f0, f1, f2, m0, m1, m2):
     return a0, a1, a2, b0 + c0, b1 + c1, b2 + c2
 
 
-@_jit
+@_jit(inline="always")
 def _poses(A, q, t, R, p, Cinv):
     """Poses ``T_{0,i} = (R[i], p[i])`` (Rodrigues, eq. 2.1.8) and ``Cinv[i+1] = Ad(T_{0,i})`` (6x6, ``Cinv[0] = 1``)."""
     n = A.shape[0]
@@ -133,7 +140,7 @@ def _poses(A, q, t, R, p, Cinv):
             Cinv[c, 3, 3 + k], Cinv[c, 4, 3 + k], Cinv[c, 5, 3 + k] = x0, x1, x2
 
 
-@_jit
+@_jit(inline="always")
 def _twists(A, dq, ddq, a0, v0, t, Cinv, Ah, V, dV):
     """Screws at q ``Ah[i] = Ad(T_{0,i}) A_i`` and the twists and accelerations ``V, dV`` (n+1, 6) in base coordinates
     (sample t)."""
@@ -162,7 +169,7 @@ def _twists(A, dq, ddq, a0, v0, t, Cinv, Ah, V, dV):
             dV[i + 1, k] = dV[i, k] + x[k] * dqi + Ah[i, k] * ddqi
 
 
-@_jit
+@_jit(inline="always")
 def _inertias(phi, R, p, Gt):
     """``Gt[i] = Ad(T_{0,i}^-1)^T G_i Ad(T_{0,i}^-1)``: the link inertia in base coordinates (eq. 2.2.24).
 
@@ -221,7 +228,7 @@ def _inertia_apply(g, x, out):
     out[5] = b2 + g[5, 3] * x3 + g[5, 4] * x4 + g[5, 5] * x5
 
 
-@_jit
+@_jit(inline="always")
 def _wrenches(Gt, R, p, V, dV, tip, t, P, Ft):
     """Momenta ``P[i] = Gt_i Vt_i`` and base-coordinate wrenches ``Ft`` (reverse cumulative sum, minus the tip)."""
     n = Gt.shape[0]
