@@ -331,7 +331,7 @@ def _check_six(name: str, x, samples: int, values: bool = True) -> np.ndarray:
         return np.zeros((samples, 6))
     x = _real(name, x)
     if x.shape == (6,):
-        x = np.broadcast_to(x, (samples, 6))
+        x = np.repeat(x[None, :], samples, axis=0)
     elif x.shape != (samples, 6):
         raise InputShapeError(f"{name} has shape {x.shape} but must be (6,) or ({samples}, 6) (q has {samples} samples)")
     return _finite(name, x) if values else x

@@ -361,51 +361,51 @@ def _twist_columns(Cinv, Ah, V, dV, Zp):
 
 @_jit
 def _wrench_columns(Gt, V, P, KG):
-    """``KG_i = [K_i, -Gt_i]`` with ``K = ad(Vt)^T Gt + B(Gt Vt) + Gt ad(Vt)``, then the reverse cumulative sum.
-
-    ``Gt ad(Vt) = (ad(Vt)^T Gt)^T`` since ``Gt`` is symmetric.
+    """``KG_i = [K_i, -Gt_i] + KG_{i+1}`` (the reverse cumulative sum over the links) with
+    ``K = ad(Vt)^T Gt + B(Gt Vt) + Gt ad(Vt)``; ``Gt ad(Vt) = (ad(Vt)^T Gt)^T`` since ``Gt`` is symmetric.
     """
     n = Gt.shape[0]
-    for i in range(n):
+    for i in range(n - 1, -1, -1):
         v0, v1, v2, w0, w1, w2 = V[i + 1, 0], V[i + 1, 1], V[i + 1, 2], V[i + 1, 3], V[i + 1, 4], V[i + 1, 5]
-        g = Gt[i]
-        K = KG[i]
         for c in range(6):
-            x = _ad_transpose_apply(v0, v1, v2, w0, w1, w2, g[0, c], g[1, c], g[2, c], g[3, c], g[4, c], g[5, c])
+            x = _ad_transpose_apply(v0, v1, v2, w0, w1, w2, Gt[i, 0, c], Gt[i, 1, c], Gt[i, 2, c], Gt[i, 3, c],
+                                    Gt[i, 4, c], Gt[i, 5, c])
             for r in range(6):
-                K[r, c] = x[r]
+                KG[i, r, c] = x[r]
         for r in range(6):
             for c in range(r + 1):
-                s = K[r, c] + K[c, r]
-                K[r, c] = s
-                K[c, r] = s
+                s = KG[i, r, c] + KG[i, c, r]
+                KG[i, r, c] = s
+                KG[i, c, r] = s
         f0, f1, f2, m0, m1, m2 = P[i, 0], P[i, 1], P[i, 2], P[i, 3], P[i, 4], P[i, 5]
         # + B(P) = [[0, [f]], [[f], [m]]]
-        K[0, 4] -= f2
-        K[0, 5] += f1
-        K[1, 3] += f2
-        K[1, 5] -= f0
-        K[2, 3] -= f1
-        K[2, 4] += f0
-        K[3, 1] -= f2
-        K[3, 2] += f1
-        K[4, 0] += f2
-        K[4, 2] -= f0
-        K[5, 0] -= f1
-        K[5, 1] += f0
-        K[3, 4] -= m2
-        K[3, 5] += m1
-        K[4, 3] += m2
-        K[4, 5] -= m0
-        K[5, 3] -= m1
-        K[5, 4] += m0
-        for r in range(6):
-            for c in range(6):
-                K[r, 6 + c] = -g[r, c]
-    for i in range(n - 2, -1, -1):
-        for r in range(6):
-            for c in range(12):
-                KG[i, r, c] += KG[i + 1, r, c]
+        KG[i, 0, 4] -= f2
+        KG[i, 0, 5] += f1
+        KG[i, 1, 3] += f2
+        KG[i, 1, 5] -= f0
+        KG[i, 2, 3] -= f1
+        KG[i, 2, 4] += f0
+        KG[i, 3, 1] -= f2
+        KG[i, 3, 2] += f1
+        KG[i, 4, 0] += f2
+        KG[i, 4, 2] -= f0
+        KG[i, 5, 0] -= f1
+        KG[i, 5, 1] += f0
+        KG[i, 3, 4] -= m2
+        KG[i, 3, 5] += m1
+        KG[i, 4, 3] += m2
+        KG[i, 4, 5] -= m0
+        KG[i, 5, 3] -= m1
+        KG[i, 5, 4] += m0
+        if i < n - 1:
+            for r in range(6):
+                for c in range(6):
+                    KG[i, r, c] += KG[i + 1, r, c]
+                    KG[i, r, 6 + c] = KG[i + 1, r, 6 + c] - Gt[i, r, c]
+        else:
+            for r in range(6):
+                for c in range(6):
+                    KG[i, r, 6 + c] = -Gt[i, r, c]
 
 
 @_jit
