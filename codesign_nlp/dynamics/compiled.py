@@ -452,33 +452,65 @@ def _regressor_body(V, dV, Yb):
 
 
 @_jit
-def _block_times_columns(M, Zp, j, n, out):
-    """``out[:, joint j's 9 columns] = M[:, :12] @ Zp[:, those columns]`` (eta_j, q_j, dq_j, ddq_j of the public
-    order), six rows, scalar accumulators. Zero rows of ``Zp`` skipped: rows 3-5 and 9-11 of the first three
-    eta columns (``(R e_c, 0)`` columns of ``Cinv``), rows 0-5 of the ddq column."""
+def _block_times_columns(KG, j, Zp, n, out):
+    """``out[:, joint j's 9 columns] = KG[j] @ Zp[:, those columns]`` (eta_j, q_j, dq_j, ddq_j of the public order).
+
+    ``KG_j = [Kc_j, -Gc_j]``: the ``Kc_j`` half row by row with scalar accumulators over the non-zero rows 0-5
+    of ``Zp`` (rows 0-2 in the first three eta columns, none in the ddq column); the ``-Gc_j`` half column by
+    column by the structure of an inertia, ``Gc (z_v, z_w) = (M z_v - H x z_w, H x z_v + I z_w)``
+    (``z_w = 0`` in the first three eta columns).
+    """
     e6 = 6 * n
     c0 = 6 * j
     cq, cd, ca = e6 + j, e6 + n + j, e6 + 2 * n + j
     for r in range(6):
-        s0 = s1 = s2 = s3 = s4 = s5 = s6 = s7 = s8 = 0.0
+        s0 = s1 = s2 = s3 = s4 = s5 = s6 = s7 = 0.0
         for k in range(3):
-            a = M[r, k]
-            b = M[r, 6 + k]
-            s0 += a * Zp[k, c0] + b * Zp[6 + k, c0]
-            s1 += a * Zp[k, c0 + 1] + b * Zp[6 + k, c0 + 1]
-            s2 += a * Zp[k, c0 + 2] + b * Zp[6 + k, c0 + 2]
+            a = KG[j, r, k]
+            s0 += a * Zp[k, c0]
+            s1 += a * Zp[k, c0 + 1]
+            s2 += a * Zp[k, c0 + 2]
         for k in range(6):
-            a = M[r, k]
-            b = M[r, 6 + k]
-            s3 += a * Zp[k, c0 + 3] + b * Zp[6 + k, c0 + 3]
-            s4 += a * Zp[k, c0 + 4] + b * Zp[6 + k, c0 + 4]
-            s5 += a * Zp[k, c0 + 5] + b * Zp[6 + k, c0 + 5]
-            s6 += a * Zp[k, cq] + b * Zp[6 + k, cq]
-            s7 += a * Zp[k, cd] + b * Zp[6 + k, cd]
-            s8 += b * Zp[6 + k, ca]
+            a = KG[j, r, k]
+            s3 += a * Zp[k, c0 + 3]
+            s4 += a * Zp[k, c0 + 4]
+            s5 += a * Zp[k, c0 + 5]
+            s6 += a * Zp[k, cq]
+            s7 += a * Zp[k, cd]
         o = out[r]
         o[c0], o[c0 + 1], o[c0 + 2], o[c0 + 3], o[c0 + 4], o[c0 + 5] = s0, s1, s2, s3, s4, s5
-        o[cq], o[cd], o[ca] = s6, s7, s8
+        o[cq], o[cd], o[ca] = s6, s7, 0.0
+    # -Gc = [[-M 1, [H]], [-[H], -I]]
+    mM = KG[j, 0, 6]
+    h0, h1, h2 = -KG[j, 1, 11], KG[j, 0, 11], -KG[j, 0, 10]
+    for c in range(3):
+        col = c0 + c
+        z0, z1, z2 = Zp[6, col], Zp[7, col], Zp[8, col]
+        x0, x1, x2 = _cross(h0, h1, h2, z0, z1, z2)
+        out[0, col] += mM * z0
+        out[1, col] += mM * z1
+        out[2, col] += mM * z2
+        out[3, col] -= x0
+        out[4, col] -= x1
+        out[5, col] -= x2
+    for m in range(6):  # eta columns 3-5, q, dq, ddq
+        if m < 3:
+            col = c0 + 3 + m
+        elif m == 3:
+            col = cq
+        elif m == 4:
+            col = cd
+        else:
+            col = ca
+        z0, z1, z2, z3, z4, z5 = Zp[6, col], Zp[7, col], Zp[8, col], Zp[9, col], Zp[10, col], Zp[11, col]
+        x0, x1, x2 = _cross(h0, h1, h2, z3, z4, z5)
+        y0, y1, y2 = _cross(h0, h1, h2, z0, z1, z2)
+        out[0, col] += mM * z0 + x0
+        out[1, col] += mM * z1 + x1
+        out[2, col] += mM * z2 + x2
+        out[3, col] += KG[j, 3, 9] * z3 + KG[j, 3, 10] * z4 + KG[j, 3, 11] * z5 - y0
+        out[4, col] += KG[j, 4, 9] * z3 + KG[j, 4, 10] * z4 + KG[j, 4, 11] * z5 - y1
+        out[5, col] += KG[j, 5, 9] * z3 + KG[j, 5, 10] * z4 + KG[j, 5, 11] * z5 - y2
 
 
 @_jit
@@ -572,7 +604,7 @@ def _derivatives_kernel(A, phi, q, dq, ddq, a0, v0, tip, tau, jac, Y, tip_jac, b
         # base-wrench blocks Gamma_j = KG_j Z_j + Dw_j (public column order) straight into base_jac
         bj = base_jac[t]
         for j in range(n):
-            _block_times_columns(KG[j], Zp, j, n, bj)
+            _block_times_columns(KG, j, Zp, n, bj)
             f0, f1, f2, m0, m1, m2 = Ft[j, 0], Ft[j, 1], Ft[j, 2], Ft[j, 3], Ft[j, 4], Ft[j, 5]
             for c in range(3):  # Dw_j: B(Ft_j) (C_j^-1 - C_{j-1}^-1); columns (x, 0) here: B(F) (x, 0) = (0, f x x)
                 d = _cross(f0, f1, f2, Cinv[j + 1, 0, c] - Cinv[j, 0, c], Cinv[j + 1, 1, c] - Cinv[j, 1, c],
