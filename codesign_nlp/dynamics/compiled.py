@@ -11,15 +11,31 @@ per-sample path. The kernel works on the spatial structure instead of 6x6
 products: poses as a rotation and a translation, ``Ad(T)`` columns as
 ``(R x, p x R x)``, the link inertia moved to base coordinates by its ten
 parameters (``h' = R h + m p``, ``I'`` by parallel axes), and every
-``ad(V) X``, ``ad(V)^T F = B(F) V`` as cross products; the 12 x 9 column
-blocks of the Jacobian are contracted with scalar accumulators. Floating-
-point reassociation and contraction are allowed (``fastmath`` without
-``nnan``/``ninf``: inputs are checked finite by the callers). The NumPy
-kernel stays the reference (tests compare to 1e-12).
+``ad(V) X``, ``ad(V)^T F = B(F) V`` as cross products (double cross products
+expanded where they have a short form). The twist columns ``-[D_j; E_j]`` of
+all joints go into one (12, 9n) block in the public column order, and the
+structural zeros are neither written nor multiplied: the first three columns
+of ``Ad(T)`` are ``(R e_c, 0)`` (half of the rows of their eta columns are
+zero), the ddq columns have no upper half, the ``-Gc`` half of the base-wrench
+blocks is applied by the structure of an inertia, the rotational-inertia
+columns of the regressor have no force part. Each Jacobian entry is stored
+once (no zero-filling then accumulating); the contractions use independent
+scalar accumulators. The forward kinematics parts are inlined into one
+function (numba ``inline="always"``); the Jacobian blocks stay calls (faster
+measured: inlining them into the sample loop made the torque rows slower).
+Floating-point reassociation and contraction are allowed (``fastmath``
+without ``nnan``/``ninf``: inputs are checked finite by the callers). The
+NumPy kernel stays the reference (tests compare to 1e-12).
+
+:func:`inputs_clearly_valid` is the compiled fast path of the callers' value
+checks (finite arrays, unit and perpendicular screws, physical inertias): it
+passes only inputs that pass those checks by a margin, and anything else
+goes to the NumPy checks, which raise the error.
 
 Why numba (measured, ``scripts/bench_derivatives.py``, ``scripts/bench_scaling.py``):
-the JIT compiles this module in about 10 s once and loads it from its on-disk cache
-(``cache=True``, next to this file) in well under a second afterwards;
+the JIT compiles this module in about 13 s CPU once (load average 3 on 2 cores)
+and loads it from its on-disk cache (``cache=True``, next to this file) in about
+0.5 s afterwards;
 CasADi AD of the same torques compiled by gcc took 6-7 minutes to compile
 and was slower than the NumPy kernel. numba is an ordinary dependency
 (``pip install -e .``); where it cannot be imported, :data:`AVAILABLE` is
