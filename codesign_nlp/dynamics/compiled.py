@@ -21,8 +21,9 @@ blocks is applied by the structure of an inertia, the rotational-inertia
 columns of the regressor have no force part. Each Jacobian entry is stored
 once (no zero-filling then accumulating); the contractions use independent
 scalar accumulators. The forward kinematics parts are inlined into one
-function (numba ``inline="always"``); the Jacobian blocks stay calls (faster
-measured: inlining them into the sample loop made the torque rows slower).
+function (numba ``inline="always"``), and so are the body regressor's parts; the
+Jacobian blocks stay calls (measured: inlining them into the sample loop made
+the torque rows slower).
 Floating-point reassociation and contraction are allowed (``fastmath``
 without ``nnan``/``ninf``: inputs are checked finite by the callers). The
 NumPy kernel stays the reference (tests compare to 1e-12).
@@ -424,7 +425,7 @@ def _wrench_columns(Gt, V, P, KG):
                     KG[i, r, 6 + c] = -Gt[i, r, c]
 
 
-@_jit
+@_jit(inline="always")
 def _body_twist(src, k, Rj, p0, p1, p2, dst):
     """``dst = Ad(T^-1) src[k] = (R^T (v - p x w), R^T w)`` for ``T = (Rj, p)``."""
     c0, c1, c2 = _cross(p0, p1, p2, src[k, 3], src[k, 4], src[k, 5])
@@ -434,7 +435,7 @@ def _body_twist(src, k, Rj, p0, p1, p2, dst):
         dst[3 + r] = Rj[0, r] * src[k, 3] + Rj[1, r] * src[k, 4] + Rj[2, r] * src[k, 5]
 
 
-@_jit
+@_jit(inline="always")
 def _regressor_body(V, dV, Yb):
     """``Yb = K(dV) - ad(V)^T K(V)`` (6x10): ``G(phi) dV - ad(V)^T G(phi) V = Yb phi`` (eq. 2.2.26).
 
