@@ -96,6 +96,7 @@ differences of Pinocchio's ``rnea`` and against CasADi's AD.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Mapping, Sequence
 
 import numpy as np
@@ -227,10 +228,15 @@ def _real(name: str, x) -> np.ndarray:
     return array.astype(float, copy=False)
 
 
-def _check_screws(screws) -> np.ndarray:
+def _check_screws(screws, values: bool = True) -> np.ndarray:
+    """(n, 6) float screws; with ``values`` also finite, unit axes, linear parts perpendicular to the axes."""
     screws = _real("screws", screws)
     if screws.ndim != 2 or screws.shape[1] != 6 or screws.shape[0] < 1:
         raise InputShapeError(f"screws has shape {screws.shape} but must be (n, 6) with n >= 1")
+    return _check_screw_values(screws) if values else screws
+
+
+def _check_screw_values(screws: np.ndarray) -> np.ndarray:
     _finite("screws", screws)
     norms = np.linalg.norm(screws[:, 3:], axis=1)
     bad = np.flatnonzero(np.abs(norms - 1.0) > _UNIT_AXIS_TOLERANCE)
@@ -252,10 +258,15 @@ def _check_screws(screws) -> np.ndarray:
     return screws
 
 
-def _check_inertias(inertias, n: int) -> np.ndarray:
+def _check_inertias(inertias, n: int, values: bool = True) -> np.ndarray:
+    """(n, 10) float inertias; with ``values`` also finite and physical (:func:`_check_physical`)."""
     inertias = _real("inertias", inertias)
     if inertias.shape != (n, 10):
         raise InputShapeError(f"inertias has shape {inertias.shape} but screws imply ({n}, 10)")
+    return _check_inertia_values(inertias) if values else inertias
+
+
+def _check_inertia_values(inertias: np.ndarray) -> np.ndarray:
     _finite("inertias", inertias)
     bad = np.flatnonzero(~_physical(inertias))
     if bad.size:  # the first offending body raises its own message
@@ -305,7 +316,8 @@ def _check_physical(phi: np.ndarray, i: int) -> None:
                               f"(eigenvalues {eigenvalues.tolist()} kg m^2)")
 
 
-def _check_joint_array(name: str, x, n: int, samples: int | None) -> np.ndarray:
+def _check_joint_array(name: str, x, n: int, samples: int | None, values: bool = True) -> np.ndarray:
+    """(T, n) float joint values; with ``values`` also finite."""
     x = _real(name, x)
     if x.ndim == 1 and x.shape == (n,):
         raise InputShapeError(f"{name} has shape {x.shape}: samples are rows, so one sample of the {n} joints "
@@ -314,16 +326,18 @@ def _check_joint_array(name: str, x, n: int, samples: int | None) -> np.ndarray:
         raise InputShapeError(f"{name} has shape {x.shape} but screws imply n = {n} (expected (T, {n}))")
     if samples is not None and x.shape[0] != samples:
         raise InputShapeError(f"{name} has shape {x.shape} but q has {samples} samples (expected ({samples}, {n}))")
-    return _finite(name, x)
+    return _finite(name, x) if values else x
 
 
-def _check_six(name: str, x, samples: int) -> np.ndarray:
+def _check_six(name: str, x, samples: int, values: bool = True) -> np.ndarray:
+    """(T, 6) float six-vectors (zeros for None, a (6,) vector repeated); with ``values`` also finite."""
     if x is None:
         return np.zeros((samples, 6))
     x = _real(name, x)
     if x.shape != (6,) and x.shape != (samples, 6):
         raise InputShapeError(f"{name} has shape {x.shape} but must be (6,) or ({samples}, 6) (q has {samples} samples)")
-    _finite(name, x)  # before broadcasting: one six-vector, not T copies
+    if values:
+        _finite(name, x)  # before broadcasting: one six-vector, not T copies
     return np.broadcast_to(x, (samples, 6)) if x.shape == (6,) else x
 
 
@@ -355,12 +369,16 @@ class ChainBodies:
         screws: (n, 6) joint screws ``A_i = (p_i x z_i, z_i)``, unit ``z_i``.
         inertias: (n, 10) link inertial parameters [kg, kg m, kg m^2]
             (conventions of :func:`serial_chain_derivatives`).
-        spatial_inertias: (n, 6, 6) their :func:`spatial_inertia_matrix`.
     """
 
     screws: np.ndarray
     inertias: np.ndarray
-    spatial_inertias: np.ndarray
+
+    @cached_property
+    def spatial_inertias(self) -> np.ndarray:
+        """(n, 6, 6) the inertias' :func:`spatial_inertia_matrix` (the NumPy kernels' input; the compiled
+        kernel takes the parameters)."""
+        return spatial_inertia_matrix(self.inertias)
 
     @property
     def n_joints(self) -> int:
@@ -379,8 +397,38 @@ class ChainBodies:
                 not positive semi-definite), naming ``inertias[i]``.
         """
         screws = _check_screws(screws)
-        inertias = _check_inertias(inertias, screws.shape[0])
-        return cls(screws, inertias, spatial_inertia_matrix(inertias))
+        return cls(screws, _check_inertias(inertias, screws.shape[0]))
+
+
+def _check_chain_inputs(screws, inertias, q, dq, ddq, base_acceleration, base_velocity, tip_wrench):
+    """The arguments as float arrays of checked shapes and values (the six-vectors as (T, 6)).
+
+    Where numba is available the shapes are checked here and the values (finite, unit and perpendicular
+    screws, physical inertias) by one compiled pass, :func:`codesign_nlp.dynamics.compiled.inputs_clearly_valid`,
+    whose tests are stricter than these by a margin; anything it does not pass gets the NumPy value checks,
+    which raise the error naming the argument (or pass an input within the margin).
+    """
+    fast = compiled.AVAILABLE
+    screws = _check_screws(screws, values=not fast)
+    n = screws.shape[0]
+    inertias = _check_inertias(inertias, n, values=not fast)
+    q = _check_joint_array("q", q, n, None, values=not fast)
+    samples = q.shape[0]
+    dq = _check_joint_array("dq", dq, n, samples, values=not fast)
+    ddq = _check_joint_array("ddq", ddq, n, samples, values=not fast)
+    base_acceleration = _check_six("base_acceleration", base_acceleration, samples, values=not fast)
+    base_velocity = _check_six("base_velocity", base_velocity, samples, values=not fast)
+    tip_wrench = _check_six("tip_wrench", tip_wrench, samples, values=not fast)
+    arrays = (screws, inertias, q, dq, ddq, base_acceleration, base_velocity, tip_wrench)
+    if not fast:
+        return arrays
+    arrays = tuple(np.ascontiguousarray(a) for a in arrays)
+    if not compiled.inputs_clearly_valid(*arrays, _UNIT_AXIS_TOLERANCE):
+        _check_screw_values(arrays[0])
+        _check_inertia_values(arrays[1])
+        for name, x in zip(("q", "dq", "ddq", "base_acceleration", "base_velocity", "tip_wrench"), arrays[2:]):
+            _finite(name, x)
+    return arrays
 
 
 # ---------------------------------------------------------------------------
@@ -881,8 +929,10 @@ def serial_chain_inverse_dynamics(
         ``(tau, base_wrench)``: (T, n) [N m] and (T, 6) [N, N m] (wrench the
         base exerts on link 1, in the base frame).
     """
-    return chain_inverse_dynamics(ChainBodies.checked(screws, inertias), q, dq, ddq, base_acceleration,
-                                  base_velocity, tip_wrench)
+    screws, inertias, q, dq, ddq, a0, v0, tip = _check_chain_inputs(
+        screws, inertias, q, dq, ddq, base_acceleration, base_velocity, tip_wrench
+    )
+    return _inverse_dynamics(ChainBodies(screws, inertias), q, dq, ddq, a0, v0, tip)
 
 
 def chain_inverse_dynamics(
@@ -902,8 +952,13 @@ def chain_inverse_dynamics(
     q, dq, ddq, a0, v0, tip = _check_motion_inputs(
         bodies.n_joints, q, dq, ddq, base_acceleration, base_velocity, tip_wrench
     )
+    return _inverse_dynamics(bodies, q, dq, ddq, a0, v0, tip)
+
+
+def _inverse_dynamics(bodies: ChainBodies, q, dq, ddq, a0, v0, tip) -> tuple[np.ndarray, np.ndarray]:
+    """``(tau, base_wrench)`` of checked bodies and checked (T, n) / (T, 6) motion arrays."""
     if compiled.AVAILABLE:
-        return compiled.chain_inverse_dynamics(bodies.screws, bodies.spatial_inertias, q, dq, ddq, a0, v0, tip)
+        return compiled.chain_inverse_dynamics(bodies.screws, bodies.inertias, q, dq, ddq, a0, v0, tip)
     kin = _base_frame_kinematics(bodies.screws, q, dq, ddq, a0, v0)
     _, _, Ft = _base_frame_wrenches(bodies.spatial_inertias, kin, tip)
     return np.einsum("tni,tni->tn", kin.Ahat, Ft), Ft[:, 0].copy()
@@ -973,8 +1028,10 @@ def serial_chain_derivatives(
         DynamicsError: unknown ``method``, or ``"compiled"`` without numba.
     """
     method = _resolved_method(method)
-    return chain_derivatives(ChainBodies.checked(screws, inertias), q, dq, ddq, base_acceleration, base_velocity,
-                             tip_wrench, method=method)
+    screws, inertias, q, dq, ddq, a0, v0, tip = _check_chain_inputs(
+        screws, inertias, q, dq, ddq, base_acceleration, base_velocity, tip_wrench
+    )
+    return _derivatives(ChainBodies(screws, inertias), q, dq, ddq, a0, v0, tip, method)
 
 
 def _resolved_method(method: str) -> str:
@@ -1011,10 +1068,16 @@ def chain_derivatives(
     q, dq, ddq, a0, v0, tip = _check_motion_inputs(
         bodies.n_joints, q, dq, ddq, base_acceleration, base_velocity, tip_wrench
     )
-    screws, G = bodies.screws, bodies.spatial_inertias
+    return _derivatives(bodies, q, dq, ddq, a0, v0, tip, method)
+
+
+def _derivatives(bodies: ChainBodies, q, dq, ddq, a0, v0, tip, method: str) -> ChainDerivatives:
+    """The derivatives of checked bodies and checked (T, n) / (T, 6) motion arrays by a resolved method."""
+    screws = bodies.screws
     n = screws.shape[0]
     if method == "compiled":
-        return ChainDerivatives(*compiled.chain_derivatives(screws, G, q, dq, ddq, a0, v0, tip))
+        return ChainDerivatives(*compiled.chain_derivatives(screws, bodies.inertias, q, dq, ddq, a0, v0, tip))
+    G = bodies.spatial_inertias
     base_kin = _base_frame_kinematics(screws, q, dq, ddq, a0, v0)
     if method == "closed_form":
         Gt, B_momentum, Ft = _base_frame_wrenches(G, base_kin, tip)
