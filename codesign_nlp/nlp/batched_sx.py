@@ -213,6 +213,8 @@ class BatchedSX:
                 if op == ca.OP_CONST:
                     self._constant[k] = function.instruction_constant(k)
         self._output_offsets = output_offsets
+        self._input_offsets = input_offsets
+        self._inputs = np.zeros((input_offsets[-1], self.n_points))
         self._work = np.zeros((function.sz_w(), self.n_points))
 
     def __call__(self, *args: np.ndarray) -> list[np.ndarray]:
@@ -221,14 +223,13 @@ class BatchedSX:
             return self._fallback(*args)
         if len(args) != len(self._sizes):
             raise ValueError(f"{len(args)} inputs given, {len(self._sizes)} expected")
-        columns = []
+        inputs = self._inputs  # one row per input entry, one column per point (rewritten at every call)
         for i, (a, size, shared) in enumerate(zip(args, self._sizes, self.shared)):
             a = np.asarray(a, dtype=float)
             if a.size != (size if shared else size * self.n_points):
                 raise ValueError(f"input {i} has {a.size} entries, {size if shared else size * self.n_points} expected")
-            columns.append(np.broadcast_to(a.reshape(size, 1), (size, self.n_points)) if shared
-                           else a.reshape(self.n_points, size).T)
-        inputs = np.ascontiguousarray(np.vstack(columns)) if columns else np.zeros((0, self.n_points))
+            rows = inputs[self._input_offsets[i] : self._input_offsets[i + 1]]
+            rows[...] = a.reshape(size, 1) if shared else a.reshape(self.n_points, size).T
         outputs = np.empty((self._output_offsets[-1], self.n_points))
         _run(self._code, self._a, self._b, self._out, self._constant, inputs, outputs, self._work)
         return [outputs[lo:hi].T.reshape(shape).copy()
