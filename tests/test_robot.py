@@ -118,8 +118,9 @@ def test_kinematic_rows_callback_follows_x(nlp):
     """The solver's kinematic-rows function (its value kept for the last x) equals the rows at every x it is
     asked for, also when x changes back and forth."""
     xs = [_random_point(nlp, seed=s) for s in (7, 8)]
-    for x in (xs[0], xs[0], xs[1], xs[0]):
-        np.testing.assert_array_equal(np.asarray(nlp._kinematic_callback(x)).ravel(), nlp.kinematic_rows.values(x))
+    for x in (xs[0], xs[0], xs[1], xs[0]):  # against the reference expression (the rows' own value is the kept one)
+        np.testing.assert_allclose(np.asarray(nlp._kinematic_callback(x)).ravel(),
+                                   nlp.kinematic_rows.values_function(x).full().ravel(), rtol=1e-13, atol=1e-13)
 
 
 def test_initial_guess_interpolates_ik_with_one_control_point_per_sample(tmp_path):

@@ -341,14 +341,15 @@ def _check_six(name: str, x, samples: int, values: bool = True) -> np.ndarray:
     return np.broadcast_to(x, (samples, 6)) if x.shape == (6,) else x
 
 
-def _check_motion_inputs(n: int, q, dq, ddq, base_acceleration, base_velocity, tip_wrench):
-    q = _check_joint_array("q", q, n, None)
+def _check_motion_inputs(n: int, q, dq, ddq, base_acceleration, base_velocity, tip_wrench, values: bool = True):
+    """(T, n) q, dq, ddq and (T, 6) six-vectors of checked shapes; with ``values`` also finite."""
+    q = _check_joint_array("q", q, n, None, values)
     samples = q.shape[0]
-    dq = _check_joint_array("dq", dq, n, samples)
-    ddq = _check_joint_array("ddq", ddq, n, samples)
-    base_acceleration = _check_six("base_acceleration", base_acceleration, samples)
-    base_velocity = _check_six("base_velocity", base_velocity, samples)
-    tip_wrench = _check_six("tip_wrench", tip_wrench, samples)
+    dq = _check_joint_array("dq", dq, n, samples, values)
+    ddq = _check_joint_array("ddq", ddq, n, samples, values)
+    base_acceleration = _check_six("base_acceleration", base_acceleration, samples, values)
+    base_velocity = _check_six("base_velocity", base_velocity, samples, values)
+    tip_wrench = _check_six("tip_wrench", tip_wrench, samples, values)
     return q, dq, ddq, base_acceleration, base_velocity, tip_wrench
 
 
@@ -410,19 +411,12 @@ def _check_chain_inputs(screws, inertias, q, dq, ddq, base_acceleration, base_ve
     """
     fast = compiled.AVAILABLE
     screws = _check_screws(screws, values=not fast)
-    n = screws.shape[0]
-    inertias = _check_inertias(inertias, n, values=not fast)
-    q = _check_joint_array("q", q, n, None, values=not fast)
-    samples = q.shape[0]
-    dq = _check_joint_array("dq", dq, n, samples, values=not fast)
-    ddq = _check_joint_array("ddq", ddq, n, samples, values=not fast)
-    base_acceleration = _check_six("base_acceleration", base_acceleration, samples, values=not fast)
-    base_velocity = _check_six("base_velocity", base_velocity, samples, values=not fast)
-    tip_wrench = _check_six("tip_wrench", tip_wrench, samples, values=not fast)
-    arrays = (screws, inertias, q, dq, ddq, base_acceleration, base_velocity, tip_wrench)
+    inertias = _check_inertias(inertias, screws.shape[0], values=not fast)
+    motion = _check_motion_inputs(screws.shape[0], q, dq, ddq, base_acceleration, base_velocity, tip_wrench,
+                                  values=not fast)
     if not fast:
-        return arrays
-    arrays = tuple(np.ascontiguousarray(a) for a in arrays)
+        return (screws, inertias, *motion)
+    arrays = tuple(np.ascontiguousarray(a) for a in (screws, inertias, *motion))
     if not compiled.inputs_clearly_valid(*arrays, _UNIT_AXIS_TOLERANCE):
         _check_screw_values(arrays[0])
         _check_inertia_values(arrays[1])

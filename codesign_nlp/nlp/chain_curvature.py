@@ -20,7 +20,7 @@ on the point's force variables. Design variables with equal bounds are left
 out of ``z`` (Ipopt treats them as parameters). Force-force blocks are zero
 (the outputs are linear in the force) and are not stored. The products with
 ``L_j`` are one fixed sparse matrix applied to all ``H_j`` at once
-(:func:`_lift_matrix`: every column of ``L_j`` has at most three nonzeros).
+(:mod:`codesign_nlp.nlp.point_lift`: every column of ``L_j`` has at most three nonzeros).
 
 :class:`ChainCurvature` is that sum for one chain and one output; the
 callers give the weights ``lam_j``.
@@ -37,6 +37,7 @@ from codesign_nlp.model.symbolic_design_rules import link_inertia_casadi
 from codesign_nlp.model.symbolic_spatial import design_frames_casadi
 from codesign_nlp.nlp.base import ChainTranscription
 from codesign_nlp.nlp.batched_sx import BatchedSX
+from codesign_nlp.nlp.point_lift import column_nonzeros, lift_entries
 
 __all__ = [
     "CHAIN_OUTPUTS",
@@ -74,38 +75,6 @@ def free_dependencies(expression, xi, free: np.ndarray) -> np.ndarray:
     """Indices of the free design variables the expression depends on (its SX Jacobian's sparsity)."""
     used = np.asarray(ca.DM(ca.jacobian(expression, xi).sparsity(), 1)).sum(axis=0) > 0
     return np.flatnonzero(used & free)
-
-
-def _lift_matrix(L: np.ndarray, mask: np.ndarray) -> sp.csr_matrix:
-    """The fixed sparse map ``H -> (L_j^T H_j L_j)[mask]`` of all points' (nz, nz) blocks, flattened.
-
-    ``(L_j^T H_j L_j)[k, l] = sum_{z, w} L_j[z, k] H_j[z, w] L_j[w, l]`` over
-    the few nonzeros of columns k and l of ``L_j`` (a design variable's 1; the
-    basis values of q, dq, ddq for a control point; a stance force's 1), so
-    the masked entries of all points are one sparse matrix (entries ``L_j[z,
-    k] L_j[w, l]`` at column ``j nz^2 + z nz + w``) times the Hessians.
-
-    Args:
-        L: (N, nz, K) ``dz_j/dx`` restricted to the point's K variables.
-        mask: (N, K, K) the entries kept (upper triangle, existing variables).
-    """
-    N, nz, K = L.shape
-    depth = max(1, int((L != 0).sum(axis=1).max()))  # most nonzeros of a column
-    order = np.argsort(L == 0, axis=1, kind="stable")[:, :depth, :]  # (N, depth, K) the nonzero rows first
-    rows = np.swapaxes(order, 1, 2)  # (N, K, depth)
-    weights = np.take_along_axis(L, order, axis=1).swapaxes(1, 2)  # (N, K, depth), 0 past a column's nonzeros
-    j, k, l = np.nonzero(mask)
-    out = np.arange(j.size)
-    entries, sources, values = [], [], []
-    for d in range(depth):
-        for e in range(depth):
-            w = weights[j, k, d] * weights[j, l, e]
-            keep = w != 0.0
-            entries.append(out[keep])
-            sources.append((j * nz * nz + rows[j, k, d] * nz + rows[j, l, e])[keep])
-            values.append(w[keep])
-    return sp.csr_matrix((np.concatenate(values), (np.concatenate(entries), np.concatenate(sources))),
-                         shape=(j.size, N * nz * nz))
 
 
 class ChainCurvature:
@@ -174,7 +143,9 @@ class ChainCurvature:
         both_force = is_force[:, None] & is_force[None, :]
         mask = (r >= 0) & (c >= 0) & (r <= c) & ~both_force[None]
         self.rows, self.cols = r[mask], c[mask]
-        self._lift = _lift_matrix(L, mask)
+        rows, weights = column_nonzeros(L)
+        entry, source, weight = lift_entries(rows, weights, *np.nonzero(mask), nz)
+        self._lift = sp.csr_matrix((weight, (entry, source)), shape=(self.rows.size, N * nz * nz))  # H -> values
 
     def values(self, x: np.ndarray, force: np.ndarray, base_acceleration: np.ndarray, base_velocity: np.ndarray,
                base_rotation: np.ndarray, lam: np.ndarray) -> np.ndarray:

@@ -87,8 +87,6 @@ from codesign_nlp.dynamics.chain import (
     chain_derivatives,
     chain_frames,
     chain_inverse_dynamics,
-    serial_chain_derivatives,
-    serial_chain_inverse_dynamics,
     spatial_inertia_matrix,
 )
 from codesign_nlp.exceptions import InputShapeError, TranscriptionError
@@ -185,14 +183,21 @@ class _DesignPoint:
 class _DesignTerms:
     """What every chain shares at one design (see :meth:`CodesignNLP._design_terms`)."""
 
-    point: _DesignPoint
-    design: Design
-    phi_all: np.ndarray  # (n_joints, 10) link inertias, base frame
-    dphi_all: np.ndarray  # (n_joints, 10, 6 nf + n_p) their derivative D, then d/d(rule variables)
+    point: _DesignPoint  # the design, its link inertias and the chains' checked bodies
+    dphi_all: np.ndarray  # (n_joints, 10, 6 nf + n_p) the link inertias' derivative D, then d/d(rule variables)
     eta_jac: np.ndarray  # (6 nf + n_p, n_frame_design + n_p) blockdiag(E(xi), 1)
     trunk_h: list  # per trunk equation, (N, 6) the trunk's own terms
     trunk_s: list  # per trunk equation, (N, 6, 6 nf + n_p) their design derivative
     factors: tuple | None = None  # the tubes' bending factors and their derivative (with strength rows)
+
+    @property
+    def design(self) -> Design:
+        return self.point.design
+
+    @property
+    def phi_all(self) -> np.ndarray:
+        """(n_joints, 10) link inertias, base frame."""
+        return self.point.phi_all
 
 
 @dataclass(frozen=True)
@@ -246,7 +251,6 @@ class _ConstraintHessian(ca.Callback):
         return 0
 
 
-
 def _stacked_product(A: np.ndarray, B: np.ndarray) -> np.ndarray:
     """``A @ B`` for a stack of matrices A (..., a, b) and one matrix B (b, c), as a single matrix product.
 
@@ -255,6 +259,7 @@ def _stacked_product(A: np.ndarray, B: np.ndarray) -> np.ndarray:
     BLAS call (2-4x faster on the (161, 3-6, 30-100) blocks of a Laikago leg).
     """
     return (A.reshape(-1, A.shape[-1]) @ B).reshape(A.shape[:-1] + (B.shape[1],))
+
 
 class CodesignNLP:
     """A co-design problem transcribed to an NLP (no solver options here).
@@ -356,8 +361,6 @@ class CodesignNLP:
         self._values_x: np.ndarray | None = None
         self._values: tuple[np.ndarray, tuple[np.ndarray, ...]] | None = None
         self._last_design_point: _DesignPoint | None = None
-        self._kinematic_x: np.ndarray | None = None
-        self._kinematic_last: np.ndarray | None = None
         self._trial_values: dict[str, np.ndarray] = {}
         self._build_residual_pattern()
         self._build_constraints()
@@ -399,14 +402,6 @@ class CodesignNLP:
     def rule_at(self, x: np.ndarray):
         """The design rule with its own variables at their values in x."""
         return self.rule.with_parameters(self.rule_values(x))
-
-    def _kinematic_values(self, x: np.ndarray) -> np.ndarray:
-        """The kinematic rows' values (:meth:`KinematicRows.values`), kept for the last x: Ipopt asks for g at a
-        point and again with its Jacobian (planar_2r_three_tasks.toml: 211 requests, 79 points)."""
-        if self._kinematic_x is None or not np.array_equal(x, self._kinematic_x):
-            self._kinematic_last = self.kinematic_rows.values(x)
-            self._kinematic_x = np.array(x, dtype=float)
-        return self._kinematic_last
 
     def _design_point(self, x: np.ndarray) -> _DesignPoint:
         """The :class:`_DesignPoint` of x's frame and rule variables (kept for the last ones)."""
@@ -618,18 +613,15 @@ class CodesignNLP:
 
     def _initial_forces(self, x: np.ndarray, trunk: TrunkEquation) -> None:
         """Fill the force entries of one trunk equation's chains with the least-torque distribution (in place)."""
-        design = self.design(x)
-        rule = self.rule_at(x)
-        phi_all = rule.link_inertias(design)
+        point = self._design_point(x)
+        design = point.design
         scenario = trunk.scenario
-        h0 = trunk.trunk_terms(rule.base_inertia(design))[0]
+        h0 = trunk.trunk_terms(point.rule.base_inertia(design))[0]
         tau0, K_tau, K_base = [], [], []
         for task in trunk.chains:
             q, dq, ddq = self.motion(x, task)
-            out = serial_chain_derivatives(
-                design.screws(task.chain), phi_all[list(task.joint_indices)], q, dq, ddq,
-                scenario.base_acceleration, scenario.base_velocity,
-            )
+            out = chain_derivatives(point.bodies[task.chain], q, dq, ddq, scenario.base_acceleration,
+                                    scenario.base_velocity)
             h0 = h0 + out.base_wrench
             tip = TipWrench.at(design, task, q, np.zeros((len(q), 3)), scenario.base_rotation)
             tau0.append(out.tau)
@@ -795,8 +787,6 @@ class CodesignNLP:
         )  # (n_joints, 10, 6 nf + n_p)
         return _DesignTerms(
             point,
-            design,
-            point.phi_all,  # (n_joints, 10)
             dphi,
             eta_jac,
             trunk_h,
@@ -926,12 +916,15 @@ class CodesignNLP:
             if c.force_block is not None:
                 values.append(c.force_block)
             if c.peak is not None:
-                limit_values += [np.concatenate([_stacked_product(c.peak.eta, eta_jac), c.peak.gear], axis=2), c.peak.motion]
+                limit_values += [np.concatenate([_stacked_product(c.peak.eta, eta_jac), c.peak.gear], axis=2),
+                                 c.peak.motion]
                 if c.peak.force is not None:
                     limit_values.append(c.peak.force)
             if c.strength is not None and c.strength.rows.shape[1]:
-                strength_values += [np.concatenate([_stacked_product(c.strength.eta, eta_jac), c.strength.gear], axis=2),
-                                    c.strength.motion]
+                strength_values += [
+                    np.concatenate([_stacked_product(c.strength.eta, eta_jac), c.strength.gear], axis=2),
+                    c.strength.motion,
+                ]
                 if c.strength.force is not None:
                     strength_values.append(c.strength.force)
         for c in chains:
@@ -1113,8 +1106,8 @@ class CodesignNLP:
     def _torques_at(self, x: np.ndarray, task: ChainTranscription, basis: np.ndarray | None) -> np.ndarray:
         """(M, n) torques [N m] of a chain on the motion ``basis @ c`` (None: the samples, with the contact
         forces and the base motion there); no derivatives."""
-        design = self.design(x)
-        phi = self.rule_at(x).link_inertias(design)
+        point = self._design_point(x)
+        design = point.design
         scenario = self.scenarios[task.scenario]
         c = self.control_points(x, task)
         wrench = None
@@ -1128,9 +1121,8 @@ class CodesignNLP:
             base_acceleration, base_velocity = scenario.base_acceleration, None
         else:
             raise InputShapeError(f"{task.label}: the base motion is only known at the samples")
-        tau, _ = serial_chain_inverse_dynamics(
-            design.screws(task.chain), phi[list(task.joint_indices)], *(basis[d] @ c for d in range(3)),
-            base_acceleration, base_velocity, wrench,
+        tau, _ = chain_inverse_dynamics(
+            point.bodies[task.chain], *(basis[d] @ c for d in range(3)), base_acceleration, base_velocity, wrench,
         )
         if self.actuators is not None:
             tau = self.actuators.joint_torques(x, task, tau, basis[2] @ c)
@@ -1238,7 +1230,7 @@ class CodesignNLP:
         names = list(self.kinematic_rows.names)
         # The solver's graph: the kinematic rows as an external with the per-point Jacobian (KinematicRows.jacobian).
         self._kinematic_callback = SparseFunction(
-            "kinematic_rows", self.n_variables, self.kinematic_rows.n_rows, self._kinematic_values,
+            "kinematic_rows", self.n_variables, self.kinematic_rows.n_rows, self.kinematic_rows.values,
             lambda y: self.kinematic_rows.jacobian(self.tasks, y), self.kinematic_rows.jacobian_sparsity,
         )
         g_solver = [self._kinematic_callback(x)]

@@ -47,6 +47,7 @@ from codesign_nlp.model.symbolic_spatial import chain_point_casadi, design_frame
 from codesign_nlp.nlp.base import ChainTranscription
 from codesign_nlp.nlp.batched_sx import BatchedSX
 from codesign_nlp.nlp.callbacks import FixedPattern
+from codesign_nlp.nlp.point_lift import lift_entries
 from codesign_nlp.nlp.singularity import SINGULARITY_MEASURES, gram_matrix
 
 __all__ = [
@@ -215,6 +216,7 @@ class KinematicRows:
         self._scatter()
         self._build_jacobian_pattern(chains)
         self._last_jacobian: tuple[np.ndarray, sp.csc_matrix] | None = None
+        self._last_values: tuple[np.ndarray, np.ndarray] | None = None
 
     def _point_blocks(self, chain, value_basis, start, p1, symbols, end_effector, row, n_out, limited,
                       parameters, targets) -> _ChainRows:
@@ -281,9 +283,13 @@ class KinematicRows:
         """g_kin(x): the tracking errors [m] (and orientation rows), then the joint angles of the limit rows [rad].
 
         Run per chain on all points at once (:class:`~codesign_nlp.nlp.batched_sx.BatchedSX`); equal to the
-        reference expression's :attr:`values_function` (tested).
+        reference expression's :attr:`values_function` (tested). The last one is kept: Ipopt asks for g at
+        a point and again with its Jacobian (planar_2r_three_tasks.toml: 211 requests at 79 points); the same
+        array comes back (not to be modified).
         """
         x = np.asarray(x, dtype=float).ravel()
+        if self._last_values is not None and np.array_equal(x, self._last_values[0]):
+            return self._last_values[1]
         out = np.empty(self.n_rows)
         for chain, block in zip(self._transcriptions, self._chains):
             q = block.value_basis @ x[chain.offset : chain.offset + chain.n_variables].reshape(
@@ -297,6 +303,7 @@ class KinematicRows:
             for i, _ in block.limits:
                 out[row : row + N] = q[:N, i]
                 row += N
+        self._last_values = (x.copy(), out)
         return out
 
     def jacobian(self, chains: Sequence[ChainTranscription], x: np.ndarray) -> sp.csc_matrix:
@@ -322,31 +329,36 @@ class KinematicRows:
     def _scatter(self) -> None:
         """Fixed scatter of the per-point Hessians into the upper triangle (column-major keys).
 
-        ``(L_j^T H_j L_j)[a, b] = w_ja w_jb H_j[r_a, r_b]`` (:meth:`_point_blocks`), so the upper triangle of
-        the sum over points is one fixed sparse matrix ``S`` (:attr:`keys` x every ``H_j`` entry, weights
-        ``w_ja w_jb``) times the Hessians of all points, flattened; entries of one key are summed by ``S``.
+        ``(L_j^T H_j L_j)[a, b] = w_ja w_jb H_j[r_a, r_b]`` (:meth:`_point_blocks`,
+        :func:`~codesign_nlp.nlp.point_lift.lift_entries` with one nonzero a column), so the upper triangle
+        of the sum over points is one fixed sparse matrix ``S`` (:attr:`keys` x every ``H_j`` entry)
+        times the Hessians of all points, flattened; entries of one key are summed by ``S``.
         """
         n_var = self.n_variables
-        keys, sources, weights = [], [], []
-        offset = 0
+        keys, targets, sources, weights = [], [], [], []
+        offset = n_entries = 0
         for block in self._chains:
             P, K = block.columns.shape
             nz = int(block.lift_rows.max()) + 1 if K else 0
             a, b = np.triu_indices(K)
             a, b = np.concatenate([a, b[a != b]]), np.concatenate([b, a[a != b]])  # every ordered pair
             rows, cols = block.columns[:, a], block.columns[:, b]  # (P, pairs)
-            upper = rows <= cols
-            j = np.broadcast_to(np.arange(P)[:, None], rows.shape)
-            keys.append((cols * n_var + rows)[upper])
+            j, pair = np.nonzero(rows <= cols)
+            keys.append(cols[j, pair] * n_var + rows[j, pair])
             # H_j[r_a, r_b] of the (P, nz, nz) batch in point j's column-major layout (BatchedSX): j, r_b, r_a
-            sources.append((offset + j * nz * nz + block.lift_rows[b] * nz + block.lift_rows[a])[upper])
-            weights.append((block.lift_weights[:, a] * block.lift_weights[:, b])[upper])
+            entry, source, weight = lift_entries(np.broadcast_to(block.lift_rows[None, :, None], (P, K, 1)),
+                                                 block.lift_weights[:, :, None], j, b[pair], a[pair], nz)
+            targets.append(n_entries + entry)
+            sources.append(offset + source)
+            weights.append(weight)
+            n_entries += j.size
             offset += P * nz * nz
         keys = np.concatenate(keys) if keys else np.zeros(0, np.int64)
         self.keys, inverse = np.unique(keys, return_inverse=True)
         self._hessian_scatter = sp.csr_matrix(
             (np.concatenate(weights) if weights else np.zeros(0),
-             (inverse, np.concatenate(sources) if sources else np.zeros(0, np.int64))),
+             (inverse[np.concatenate(targets)] if targets else np.zeros(0, np.int64),
+              np.concatenate(sources) if sources else np.zeros(0, np.int64))),
             shape=(self.keys.size, offset),
         )
         self._hessian_scatter.sum_duplicates()
