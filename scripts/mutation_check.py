@@ -120,18 +120,14 @@ MUTATIONS: tuple[Mutation, ...] = (
     ),
     Mutation(
         "bspline.time-scaling-dropped", BSPLINE,
-        "spline = BSpline(self.knots, np.eye(self.n_control), self.degree).derivative(derivative)\n"
-        "        return np.asarray(spline(t))",
-        "spline = BSpline(self.knots / self.duration, np.eye(self.n_control), self.degree).derivative(derivative)\n"
-        "        return np.asarray(spline(t / self.duration))",
+        "scale = degree / (knots[degree + 1 : -1] - knots[1 : -degree - 1])",
+        "scale = degree / ((knots[degree + 1 : -1] - knots[1 : -degree - 1]) / self.duration)",
         T_BSPLINE,
     ),
     Mutation(  # the same bug, seen by the NLP tests alone
         "bspline.time-scaling-dropped.nlp-tests", BSPLINE,
-        "spline = BSpline(self.knots, np.eye(self.n_control), self.degree).derivative(derivative)\n"
-        "        return np.asarray(spline(t))",
-        "spline = BSpline(self.knots / self.duration, np.eye(self.n_control), self.degree).derivative(derivative)\n"
-        "        return np.asarray(spline(t / self.duration))",
+        "scale = degree / (knots[degree + 1 : -1] - knots[1 : -degree - 1])",
+        "scale = degree / ((knots[degree + 1 : -1] - knots[1 : -degree - 1]) / self.duration)",
         T_ROBOT,
     ),
     # ------------------------------------------------------------------ B-splines
@@ -140,6 +136,10 @@ MUTATIONS: tuple[Mutation, ...] = (
         "np.linspace(0.0, self.duration, self.n_control - k + 1)",
         "np.linspace(0.0, self.duration, self.n_control - k)",
         T_BSPLINE,
+    ),
+    Mutation(  # the Oslo recursion reading the blossom's arguments one knot early
+        "bspline.knot-insertion-argument-off-by-one", BSPLINE,
+        "alpha = ((tau[rows + r][:, None] - old[j])", "alpha = ((tau[rows + r - 1][:, None] - old[j])", T_BSPLINE,
     ),
     Mutation(
         "bspline.greville-window-off-by-one", BSPLINE,

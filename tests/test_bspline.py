@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from scipy.interpolate import BSpline
 
 from codesign_nlp.model.bspline import ClampedBSpline
 from codesign_nlp.exceptions import InputShapeError
@@ -256,6 +257,20 @@ def test_knot_insertion_reproduces_the_spline_exactly(degree, n_control, duratio
         before, after = coarse.evaluate(c, times, derivative), fine.evaluate(refined, times, derivative)
         scale = max(1.0, np.abs(before).max())
         assert np.abs(after - before).max() <= 1e-12 * scale, derivative
+
+
+@pytest.mark.parametrize("degree", [1, 2, 3, 4, 5])
+@pytest.mark.parametrize("n_control", [6, 7, 30])
+def test_knot_insertion_equals_one_knot_at_a_time(degree, n_control):
+    """The all-at-once insertion gives scipy's one-knot-at-a-time (Boehm) control points to 1e-13, twice refined."""
+    coarse = ClampedBSpline(degree, n_control, 2.5)
+    target = coarse.refined().refined()
+    c = np.random.default_rng(degree * n_control).normal(size=(n_control, 2))
+    spline = BSpline(coarse.knots, c, degree)
+    new = ~np.isclose(target.knots[:, None], coarse.knots[None, :], rtol=0, atol=1e-9).any(axis=1)
+    for u in target.knots[new]:
+        spline = spline.insert_knot(float(u))
+    np.testing.assert_allclose(coarse.insert_knots(c, target), spline.c[: target.n_control], rtol=0, atol=1e-13)
 
 
 def test_knot_insertion_over_several_levels_and_one_dimensional_control_points():

@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import scipy.sparse as sp
 
 from codesign_nlp.model.bspline import ClampedBSpline
-from codesign_nlp.nlp.tracking import basis_window
+from codesign_nlp.nlp.tracking import basis_window, window_rows
 
 
 @pytest.mark.parametrize(("degree", "n_control"), [(1, 4), (3, 7), (4, 25), (5, 9)])
@@ -22,3 +23,18 @@ def test_basis_window_holds_every_nonzero(degree, n_control):
         outside = np.ones(n_control, dtype=bool)
         outside[start[j] : start[j] + p1] = False
         assert np.all(basis[:, j, outside] == 0.0)
+
+
+@pytest.mark.parametrize(("degree", "n_control"), [(1, 4), (3, 7), (3, 371), (5, 9)])
+def test_window_rows_equal_the_dense_stack(degree, n_control):
+    """The CSR read from the windows has the dense stack's nonzeros, values and order (knots and ends included)."""
+    spline = ClampedBSpline(degree, n_control, 2.0)
+    times = np.concatenate([np.linspace(0.0, 2.0, 57), spline.knots[degree:-degree]])
+    basis = np.stack([spline.basis(times, derivative=d) for d in range(min(degree, 2) + 1)])
+    start, p1 = basis_window(basis, n_control)
+    rows = window_rows(basis, start, p1)
+    reference = sp.csr_matrix(np.concatenate(list(basis)))
+    assert rows.has_sorted_indices
+    np.testing.assert_array_equal(rows.indptr, reference.indptr)
+    np.testing.assert_array_equal(rows.indices, reference.indices)
+    np.testing.assert_array_equal(rows.data, reference.data)

@@ -28,7 +28,14 @@ control points; the old knot vector is a subset of the new one, so the old
 curve is exactly a spline on the new knots. Its control points follow by
 Boehm's knot insertion (one knot ``u*`` in span ``[u_l, u_{l+1})``: ``c'_i =
 a_i c_i + (1 - a_i) c_{i-1}``, ``a_i = (u* - u_i) / (u_{i+k} - u_i)`` for ``l - k
-+ 1 <= i <= l``), here :meth:`scipy.interpolate.BSpline.insert_knot`.
++ 1 <= i <= l``). All the new knots are inserted at once by the Oslo algorithm:
+new control point ``i`` is the blossom ``b(u'_{i+1}, ..., u'_{i+k})`` of the
+polynomial piece on a nonempty new span ``[u'_l, u'_{l+1})``, ``i <= l <= i +
+k`` (de Boor's recursion with the argument ``u'_{i+r}`` at its level ``r``).
+Inserting the knots one by one with :meth:`scipy.interpolate.BSpline.insert_knot`
+gives the same points to rounding (tests), but costs one scipy call, and one
+new spline, per knot: 6.1 ms against 0.32 ms for one cubic 187 -> 371-point
+refinement with two coordinates.
 """
 
 from __future__ import annotations
@@ -36,6 +43,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.sparse as sp
 from scipy.interpolate import BSpline
 
 from codesign_nlp.exceptions import InputShapeError
@@ -119,7 +127,7 @@ class ClampedBSpline:
         return np.clip(t, 0.0, self.duration)
 
     def basis(self, times: np.ndarray, derivative: int = 0) -> np.ndarray:
-        """Dense basis matrix (eqs. 3.2.8, 3.2.10-3.2.12).
+        """Dense basis matrix (eqs. 3.2.8, 3.2.10-3.2.12): :meth:`sparse_basis` as an array.
 
         Row j holds ``[N_1(t_j), ..., N_{n_c}(t_j)]`` (or its ``derivative``-th
         time derivative), so that ``theta(t_j) = basis[j] @ c``.
@@ -136,18 +144,41 @@ class ClampedBSpline:
             InputShapeError: times outside [0, duration], not 1-D, or a
                 negative derivative order.
         """
+        return self.sparse_basis(times, derivative).toarray()
+
+    def sparse_basis(self, times: np.ndarray, derivative: int = 0) -> sp.csr_matrix:
+        """The basis matrix of :meth:`basis` in CSR form, at most ``degree + 1`` nonzeros a row.
+
+        The value basis is :meth:`scipy.interpolate.BSpline.design_matrix`;
+        a derivative is the lower-degree design matrix times the derivative's
+        coefficient map (eq. 3.2.11, degree ``k``, knots ``u``)::
+
+            d/dt N_{i,k}(t) = k N_{i,k-1}(t) / (u_{i+k} - u_i) - k N_{i+1,k-1}(t) / (u_{i+k+1} - u_{i+1}),
+
+        applied ``derivative`` times on the knots without their outer ones
+        (the coefficients of scipy's ``BSpline.derivative``), with the
+        structural zeros (a basis function that vanishes at a sample) dropped.
+
+        Raises:
+            InputShapeError: as :meth:`basis`.
+        """
         t = self._checked_times(times)
         if isinstance(derivative, bool) or int(derivative) != derivative or derivative < 0:
             raise InputShapeError(f"derivative must be an integer >= 0, got {derivative!r}")
         derivative = int(derivative)
         if derivative > self.degree:
-            return np.zeros((t.size, self.n_control))
-        if derivative == 0:
-            return BSpline.design_matrix(t, self.knots, self.degree).toarray()
-        # The spline with identity coefficients has the basis functions as its
-        # components; scipy differentiates it exactly (eq. 3.2.11).
-        spline = BSpline(self.knots, np.eye(self.n_control), self.degree).derivative(derivative)
-        return np.asarray(spline(t)).reshape(t.size, self.n_control)
+            return sp.csr_matrix((t.size, self.n_control))
+        knots, degree = self.knots, self.degree
+        coefficients = sp.identity(self.n_control, format="csr")
+        for _ in range(derivative):  # c'_i = k (c_{i+1} - c_i) / (u_{i+k+1} - u_{i+1}) on knots u[1:-1]
+            scale = degree / (knots[degree + 1 : -1] - knots[1 : -degree - 1])
+            difference = sp.diags([-scale, scale], [0, 1], shape=(scale.size, scale.size + 1), format="csr")
+            coefficients = difference @ coefficients
+            knots, degree = knots[1:-1], degree - 1
+        result = (BSpline.design_matrix(t, knots, degree) @ coefficients).tocsr()
+        result.eliminate_zeros()
+        result.sort_indices()
+        return result
 
     def evaluate(self, control_points: np.ndarray, times: np.ndarray, derivative: int = 0) -> np.ndarray:
         """Trajectory (or a time derivative of it) at the given times (eq. 3.2.8, 3.2.10).
@@ -216,9 +247,9 @@ class ClampedBSpline:
     def insert_knots(self, control_points: np.ndarray, target: ClampedBSpline) -> np.ndarray:
         """Control points of the same curve on a finer, nested basis (Boehm's knot insertion).
 
-        Every knot of ``target`` that this basis lacks is inserted once with
-        :meth:`scipy.interpolate.BSpline.insert_knot` (Boehm's algorithm, see
-        the module docstring), so ``target.evaluate(result, t) ==
+        Every knot of ``target`` that this basis lacks is inserted once, all
+        at once (the Oslo algorithm, see the module docstring; the same points
+        as Boehm's one-knot insertion), so ``target.evaluate(result, t) ==
         self.evaluate(control_points, t)`` for every ``t`` up to rounding --
         no fit.
 
@@ -247,16 +278,33 @@ class ClampedBSpline:
                 f"{target.degree}, {target.duration} s"
             )
         old, new = self.knots, target.knots
-        matched = np.zeros(new.size, dtype=bool)
-        for u in old:  # each old knot must appear in the target (with its multiplicity)
-            free = np.flatnonzero(~matched & (np.abs(new - u) <= tol))
-            if free.size == 0:
-                raise InputShapeError(
-                    f"the target basis ({target.n_control} control points) does not contain the knot {u} s "
-                    f"of this basis ({self.n_control} control points): the knot vectors are not nested"
-                )
-            matched[free[0]] = True
-        spline = BSpline(old, c, self.degree)
-        for u in new[~matched]:
-            spline = spline.insert_knot(float(u))
-        return np.asarray(spline.c, dtype=float)[: target.n_control]
+        # each old knot must appear in the target with its multiplicity: the r-th copy of u is the
+        # r-th target knot within tol of u (knots sorted); the matched target knots take u's exact value
+        first = np.flatnonzero(np.concatenate([[True], np.diff(old) > tol]))
+        copy = np.arange(old.size) - first[np.cumsum(np.concatenate([[True], np.diff(old) > tol])) - 1]
+        slot = np.searchsorted(new, old - tol, side="left") + copy
+        inside = slot < new.size
+        found = inside & (np.abs(new[np.minimum(slot, new.size - 1)] - old) <= tol)
+        if not np.all(found):
+            u = old[np.flatnonzero(~found)[0]]
+            raise InputShapeError(
+                f"the target basis ({target.n_control} control points) does not contain the knot {u} s "
+                f"of this basis ({self.n_control} control points): the knot vectors are not nested"
+            )
+        tau = new.copy()
+        tau[slot] = old
+        k = self.degree
+        points = c.reshape(self.n_control, -1)
+        rows = np.arange(target.n_control)
+        # new point i is the blossom b(tau_{i+1}, ..., tau_{i+k}) of the piece on a nonempty target span
+        # [tau_l, tau_{l+1}), i <= l <= i + k, which lies in the old span mu (de Boor's recursion with the
+        # argument tau_{i+r} at its level r: the Oslo algorithm, all points at once)
+        spans = rows[:, None] + np.arange(k + 1)
+        l = rows + np.argmax(tau[spans] < tau[spans + 1], axis=1)
+        mu = np.clip(np.searchsorted(old, tau[l], side="right") - 1, k, self.n_control - 1)
+        d = points[mu[:, None] - k + np.arange(k + 1)]  # (m, k + 1, dof): c_{mu-k} ... c_mu
+        for r in range(1, k + 1):
+            j = mu[:, None] - k + np.arange(r, k + 1)  # mu - k + r ... mu
+            alpha = ((tau[rows + r][:, None] - old[j]) / (old[j + k + 1 - r] - old[j]))[..., None]
+            d = (1.0 - alpha) * d[:, :-1] + alpha * d[:, 1:]
+        return d[:, 0].reshape((target.n_control,) + c.shape[1:])

@@ -80,7 +80,6 @@ from typing import Mapping, Sequence
 import casadi as ca
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
 from codesign_nlp.dynamics.chain import (
     ChainBodies,
@@ -94,6 +93,7 @@ from codesign_nlp.model.design import Design
 from codesign_nlp.model.kinematics import track_positions
 from codesign_nlp.model.tube import TubeRule
 from codesign_nlp.nlp.actuators import ActuatorRows
+from codesign_nlp.nlp.banded import BandedSystem
 from codesign_nlp.nlp.base import ChainTranscription, Scenario
 from codesign_nlp.nlp.callbacks import FixedPattern, SparseFunction, buffer_input, write_buffer
 from codesign_nlp.nlp.contacts import ContactForces, TipWrench, tip_wrench
@@ -104,7 +104,7 @@ from codesign_nlp.nlp.quadrature import dense_rule, gauss_rule, sample_rule
 from codesign_nlp.nlp.scenarios import build_scenarios
 from codesign_nlp.nlp.singularity import position_jacobians, singularity_measure
 from codesign_nlp.nlp.strength import StrengthRows
-from codesign_nlp.nlp.tracking import KinematicRows, basis_window
+from codesign_nlp.nlp.tracking import KinematicRows, basis_window, window_rows
 from codesign_nlp.nlp.trunk import TrunkEquation
 from codesign_nlp.nlp.trunk_curvature import TrunkCurvature
 
@@ -322,8 +322,11 @@ class CodesignNLP:
         # O(points x control points) (a refined level has many of both); the value, velocity and acceleration
         # rows stacked in one CSR matrix, one product per motion (a row's product does not depend on the
         # rows around it: the same numbers as three products)
-        self._sparse_bases = {id(b): (b, sp.csr_matrix(np.concatenate(list(b))))
-                              for chain in self.tasks for b in (chain.basis, chain.effort_point_basis)}
+        self._sparse_bases = {}  # id -> (basis, CSR); legs share one basis
+        for chain, window, effort_window in zip(self.tasks, self._windows, self._effort_windows):
+            for basis, (start, p1) in ((chain.basis, window), (chain.effort_point_basis, effort_window)):
+                if id(basis) not in self._sparse_bases:
+                    self._sparse_bases[id(basis)] = (basis, window_rows(basis, start, p1))
         self.regularization = float(problem.objective.regularization)
         self.has_actuators = bool(problem.actuators)
         self.actuators = ActuatorRows(
@@ -495,8 +498,8 @@ class CodesignNLP:
             x: The point (its design and forces are kept).
             max_iterations: Most Levenberg-Marquardt steps.
             target: Fraction of the band the violated rows are pulled into.
-            sparse: Solve the steps' normal equations with a sparse LU
-                (:func:`scipy.sparse.linalg.spsolve`) on the rows' per-point
+            sparse: Solve the steps' normal equations in their band
+                (:class:`~codesign_nlp.nlp.banded.BandedSystem`: banded Cholesky) on the rows' per-point
                 values and Jacobian (:meth:`KinematicRows.values`,
                 :meth:`KinematicRows.jacobian`; the refinement's large NLPs,
                 where the dense solve costs seconds per step);
@@ -533,13 +536,13 @@ class CodesignNLP:
                  else self.kinematic_jacobian_function(x).sparse()[:rows])[:, motion].tocsc()
             active = np.flatnonzero(violation != 0.0)
             Ja = J[active]
-            A = (Ja.T @ Ja).tocsc() if sparse else (Ja.T @ Ja).toarray()
+            A = BandedSystem(Ja.T @ Ja) if sparse else (Ja.T @ Ja).toarray()
             b = Ja.T @ violation[active]
             merit = float(violation @ violation)
             while damping < 1e6:  # Levenberg-Marquardt: accept a step only if the violation decreases
                 trial = x.copy()
                 if sparse:
-                    step = spla.spsolve((A + damping * sp.diags(1.0 + A.diagonal())).tocsc(), b)
+                    step = A.solve(damping * (1.0 + A.matrix.diagonal()), b)
                 else:
                     step = np.linalg.solve(A + damping * np.diag(1.0 + np.diag(A)), b)
                 trial[motion] -= step

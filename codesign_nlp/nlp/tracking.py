@@ -54,6 +54,7 @@ __all__ = [
     "KinematicRows",
     "basis_window",
     "orientation_error_casadi",
+    "window_rows",
 ]
 
 
@@ -91,6 +92,29 @@ def basis_window(basis: np.ndarray, n_control: int) -> tuple[np.ndarray, int]:
     p1 = int(support.sum(axis=1).max())
     start = np.argmax(support, axis=1)  # the first nonzero of every row (each sample has one)
     return np.minimum(start, n_control - p1), p1
+
+
+def window_rows(basis: np.ndarray, start: np.ndarray, p1: int) -> sp.csr_matrix:
+    """The rows of a basis stack as one CSR matrix, read from the samples' windows (:func:`basis_window`).
+
+    Equals ``sp.csr_matrix(np.concatenate(list(basis)))`` (the same nonzeros
+    and values, sorted indices), in O(D N p1) instead of O(D N n_control).
+
+    Args:
+        basis: (D, N, n_control) value (and derivative) bases at N points.
+        start: (N,) first control point of every point's window.
+        p1: Window size.
+
+    Returns:
+        (D N, n_control) matrix, rows of ``basis[0]`` first.
+    """
+    D, N, n_control = basis.shape
+    columns = start[:, None] + np.arange(p1)  # (N, p1)
+    values = np.take_along_axis(basis, np.broadcast_to(columns, (D, N, p1)), axis=2).reshape(D * N, p1)
+    rows = sp.csr_matrix((values.ravel(), np.tile(columns, (D, 1)).ravel(), np.arange(0, D * N * p1 + 1, p1)),
+                         shape=(D * N, n_control))
+    rows.eliminate_zeros()
+    return rows
 
 
 @dataclass
@@ -143,6 +167,7 @@ class KinematicRows:
                 reference = np.vstack([reference, chain.band_reference])
                 labels += [f"tracking_between[{k}]" for k in range(chain.band_basis.shape[0])]
             start, p1 = basis_window(value_basis[None], chain.n_control)
+            value_rows = window_rows(value_basis[None], start, p1)  # CSR (P, n_control)
             N, P, n = len(chain.times), value_basis.shape[0], chain.n_joints
             axes = list(chain.axes)
             q_s = ca.SX.sym("q", n)
@@ -178,7 +203,9 @@ class KinematicRows:
                 row_upper += [np.inf] * len(rows)
             end_effector = ca.Function(f"end_effector_{chain.name}", symbols, [point])
             c = ca.reshape(x[chain.offset : chain.offset + chain.n_variables], n, chain.n_control)
-            Q_all = ca.mtimes(c, ca.DM(sp.csc_matrix(value_basis.T)))  # (n, P) joint angles at the points
+            basis_T = ca.DM(ca.Sparsity(chain.n_control, P, value_rows.indptr.tolist(), value_rows.indices.tolist()),
+                            value_rows.data)  # lists: CasADi reads NumPy index arrays an element at a time
+            Q_all = ca.mtimes(c, basis_T)  # (n, P) joint angles at the points (basis_T: CSC of value_rows.T)
             Q = Q_all[:, :N]  # at the samples
             positions = end_effector.map(P)(x[:n_design], Q_all, *(ca.DM(p.T) for p in parameters))  # (n_out, P)
             targets = np.vstack([reference[:, axes].T, np.zeros((n_out - len(axes), P))])
@@ -194,8 +221,8 @@ class KinematicRows:
                 i for i, (lo, hi) in enumerate(chain.joint_limits) if np.isfinite(lo) or np.isfinite(hi)
             ]
             self._chains.append(
-                self._point_blocks(chain, value_basis, start, p1, symbols, end_effector, row, n_out, limited,
-                                   parameters, targets.T.copy())
+                self._point_blocks(chain, value_basis, value_rows, start, p1, symbols, end_effector, row, n_out,
+                                   limited, parameters, targets.T.copy())
             )
             row += n_out * P
             for i in limited:
@@ -218,7 +245,7 @@ class KinematicRows:
         self._last_jacobian: tuple[np.ndarray, sp.csc_matrix] | None = None
         self._last_values: tuple[np.ndarray, np.ndarray] | None = None
 
-    def _point_blocks(self, chain, value_basis, start, p1, symbols, end_effector, row, n_out, limited,
+    def _point_blocks(self, chain, value_basis, value_rows, start, p1, symbols, end_effector, row, n_out, limited,
                       parameters, targets) -> _ChainRows:
         """Per-point value, Jacobian and Hessian functions of the chain's tracking rows in ``z = (xi_c, q)`` and
         their lift to x; ``xi_c`` are the design variables the end-effector function depends on (its SX
@@ -260,7 +287,7 @@ class KinematicRows:
         N = len(chain.times)
         limits = [(i, B[:N]) for i in limited]
         return _ChainRows(row, hessian, jacobian, values, targets, lift_rows, lift_weights, X,
-                          sp.csr_matrix(value_basis), n_out, limits, parameters)
+                          value_rows, n_out, limits, parameters)
 
     def _build_jacobian_pattern(self, chains: Sequence[ChainTranscription]) -> None:
         """The fixed pattern of ``dg_kin/dx``: per point its design and window columns, per limit row its window."""
