@@ -202,3 +202,17 @@ def test_providers_on_a_gauss_rule_file(tmp_path):
     np.testing.assert_allclose(r_ad, r0, rtol=0, atol=1e-11 * np.abs(r0).max())
     np.testing.assert_array_equal(J_ad.indices, J0.indices)
     np.testing.assert_allclose(J_ad.data, J0.data, rtol=0, atol=1e-10 * np.abs(J0.data).max())
+
+
+def test_table_shows_setup_and_whole_solve_time():
+    """The table's whole column is setup + solve wall time; a record without a setup time shows '-' there."""
+    records = [
+        {"solver": "ipopt", "status": "Solve_Succeeded", "iterations": 10, "wall_time_s": 0.5, "setup_time_s": 0.25,
+         "jacobian_evaluations": 11, "effort_final": 1.0, "tracking_rms_m": 1e-5, "max_constraint_violation": 1e-9},
+        {"solver": "ipopt-ad", "status": "Solve_Succeeded", "iterations": 10, "wall_time_s": 0.5},
+    ]
+    lines = comparison.format_table(records).splitlines()
+    header = lines[0].split()
+    assert header[3:7] == ["wall", "[s]", "setup", "[s]"] and "whole" in header
+    assert lines[2].split()[3:6] == ["0.50", "0.25", "0.75"]
+    assert lines[3].split()[3:6] == ["0.50", "-", "-"]

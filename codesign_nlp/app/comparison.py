@@ -149,14 +149,23 @@ def _cell(value: Any, spec: str) -> str:
     return format(value, spec)
 
 
+def _whole_time(record: dict) -> float | None:
+    """Setup plus solve wall time [s] of a result record (None when either is missing)."""
+    solve, setup = record.get("wall_time_s"), record.get("setup_time_s")
+    return None if solve is None or setup is None else float(solve) + float(setup)
+
+
 def format_table(records: Sequence[dict]) -> str:
     """The comparison table: one row per solver.
 
-    Columns: solver, status, iterations, wall time [s], torque-Jacobian
+    Columns: solver, status, iterations, the solve's wall time [s], the
+    solver's setup [s] (building it, e.g. ``ipopt-ad``'s expression graph and
+    its derivative), the whole solve (setup + solve) [s], torque-Jacobian
     evaluations, final effort [N^2 m^2 s], tracking RMS [m], largest
     constraint violation.
     """
-    header = ("solver", "status", "iter", "wall [s]", "jac evals", "effort", "tracking RMS [m]", "max violation")
+    header = ("solver", "status", "iter", "wall [s]", "setup [s]", "whole [s]", "jac evals", "effort",
+              "tracking RMS [m]", "max violation")
     rows = [header]
     for r in records:
         status = str(r.get("status", ""))
@@ -165,6 +174,8 @@ def format_table(records: Sequence[dict]) -> str:
             status if len(status) <= 48 else status[:45] + "...",
             _cell(r.get("iterations"), "d"),
             _cell(r.get("wall_time_s"), ".2f"),
+            _cell(r.get("setup_time_s"), ".2f"),
+            _cell(_whole_time(r), ".2f"),
             _cell(r.get("jacobian_evaluations"), "d"),
             _cell(r.get("effort_final"), ".2f"),
             _cell(r.get("tracking_rms_m"), ".2e"),

@@ -424,10 +424,11 @@ def solve_refined(
             iterate if that was the one interrupted, else its optimum with the
             finished levels' ``discretisation`` record).
     """
+    start = time.perf_counter()
     outcome = solve_transcribed(transcribed, solver_name, observer=observer, registry=registry)
     outcomes = [outcome]
     levels = [level_summary(0, transcribed.nlp, outcome.x0, outcome.result, transcribed.transcription_time_s,
-                            transcribed.settings.tolerance)]
+                            time.perf_counter() - start, transcribed.settings.tolerance)]
     changes: list[LevelChange] = []
     stop_reason = "level limit"
     while len(levels) < plan.max_levels:
@@ -442,6 +443,7 @@ def solve_refined(
         finer = dataclasses.replace(coarse, problem=problem, nlp=nlp, x0=x0,
                                     settings=plan.level_settings(coarse.settings),
                                     transcription_time_s=time.perf_counter() - start)
+        start = time.perf_counter()
         try:
             outcome = solve_transcribed(finer, solver_name, observer=observer, registry=registry)
         except SolveInterrupted as interrupt:  # keep the finished levels: the file's optimum is written
@@ -449,7 +451,7 @@ def solve_refined(
             raise SolveInterrupted(str(interrupt), stopped.outcome) from interrupt
         outcomes.append(outcome)
         levels.append(level_summary(len(levels), nlp, x0, outcome.result, finer.transcription_time_s,
-                                    finer.settings.tolerance))
+                                    time.perf_counter() - start, finer.settings.tolerance))
         changes.append(relative_changes(levels[-2], levels[-1]))
         if changes[-1].largest < plan.tolerance and outcome.result.success:
             stop_reason = "converged"

@@ -257,7 +257,8 @@ class LevelSummary:
         status: The solver's status.
         success: Whether the solver converged.
         setup_time_s: Transcription and warm start [s].
-        solve_time_s: The solve [s].
+        solve_time_s: The solve [s]: building the solver (for Ipopt its
+            CasADi functions and Hessian pattern) and running it.
         effort_start: Effort of the level's start point [N^2 m^2 s].
         start_violation: Largest constraint violation there (m, rad, N).
         effort: Optimal effort [N^2 m^2 s].
@@ -296,16 +297,16 @@ class LevelSummary:
         return {**dataclasses.asdict(self), "wall_time_s": self.wall_time_s}
 
 
-def level_summary(level: int, nlp, x0: np.ndarray, result, setup_time_s: float,
+def level_summary(level: int, nlp, x0: np.ndarray, result, setup_time_s: float, solve_time_s: float,
                   solver_tolerance: float) -> LevelSummary:
-    """The :class:`LevelSummary` of a level's NLP, start point, :class:`~codesign_nlp.solvers.base.SolveResult`
-    and solver tolerance."""
+    """The :class:`LevelSummary` of a level's NLP, start point, :class:`~codesign_nlp.solvers.base.SolveResult`,
+    set-up and solve wall times [s] and solver tolerance."""
     names = list(nlp.parametrization.names)
     return LevelSummary(
         level=level, control_points={t.name: int(t.n_control) for t in nlp.tasks},
         samples={t.name: len(t.times) for t in nlp.tasks}, n_variables=int(nlp.n_variables),
         iterations=int(result.iterations), status=str(result.status), success=bool(result.success),
-        setup_time_s=float(setup_time_s), solve_time_s=float(result.wall_time_s),
+        setup_time_s=float(setup_time_s), solve_time_s=float(solve_time_s),
         effort_start=float(nlp.effort(x0)), start_violation=float(nlp.constraint_violation(x0)),
         effort=float(result.effort_final), design=dict(zip(names, map(float, nlp.design_values(result.x)))),
         link_lengths_m=nlp.design(result.x).link_lengths(), constraint_curvature=str(nlp.constraint_curvature),

@@ -90,9 +90,9 @@ class FixedPattern:
         rows = np.concatenate(self._rows) if self._rows else np.zeros(0, np.int64)
         cols = np.concatenate(self._cols) if self._cols else np.zeros(0, np.int64)
         keys = cols * self.shape[0] + rows
-        if np.unique(keys).size != keys.size:
-            raise AssertionError("duplicate entries in a Jacobian pattern")
         order = np.argsort(keys, kind="stable")
+        if np.any(keys[order[1:]] == keys[order[:-1]]):
+            raise AssertionError("duplicate entries in a Jacobian pattern")
         self.order = order
         self.indices = rows[order]
         self.indptr = np.searchsorted(cols[order], np.arange(self.shape[1] + 1)).astype(np.int64)
