@@ -116,7 +116,7 @@ MUTATIONS: tuple[Mutation, ...] = (
     ),
     Mutation(
         "bspline.derivative-equal-to-degree-is-zero", BSPLINE,
-        "if derivative > self.degree:", "if derivative >= self.degree:", T_BSPLINE,
+        "if derivative > degree:", "if derivative >= degree:", T_BSPLINE,
     ),
     Mutation(
         "bspline.time-scaling-dropped", BSPLINE,
@@ -136,6 +136,10 @@ MUTATIONS: tuple[Mutation, ...] = (
         "np.linspace(0.0, self.duration, self.n_control - k + 1)",
         "np.linspace(0.0, self.duration, self.n_control - k)",
         T_BSPLINE,
+    ),
+    Mutation(  # de Boor's triangle reading the right knot one early
+        "bspline.design-matrix-right-knot-off-by-one", BSPLINE,
+        "right[:, r] = knots[span + r] - t", "right[:, r] = knots[span + r - 1] - t", T_BSPLINE,
     ),
     Mutation(  # the Oslo recursion reading the blossom's arguments one knot early
         "bspline.knot-insertion-argument-off-by-one", BSPLINE,

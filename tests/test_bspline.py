@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy.interpolate import BSpline
 
-from codesign_nlp.model.bspline import ClampedBSpline
+from codesign_nlp.model.bspline import ClampedBSpline, design_matrix
 from codesign_nlp.exceptions import InputShapeError
 from finite_differences import central_difference
 
@@ -295,3 +295,17 @@ def test_knot_insertion_refuses_a_target_that_is_not_nested():
         coarse.insert_knots(c, ClampedBSpline(2, 13, 1.0))
     with pytest.raises(InputShapeError, match="control_points must have shape"):
         coarse.insert_knots(np.zeros((7, 2)), coarse.refined())
+
+
+@pytest.mark.parametrize("degree", [0, 1, 2, 3, 5])
+@pytest.mark.parametrize("n_control", [6, 7, 41])
+def test_design_matrix_equals_scipy(degree, n_control):
+    """The vectorised de Boor recursion gives scipy's BSpline.design_matrix to 1e-15 (knots and both ends too)."""
+    if n_control < degree + 1:
+        pytest.skip("too few control points")
+    knots = np.concatenate([np.zeros(degree), np.linspace(0.0, 3.0, n_control - degree + 1), np.full(degree, 3.0)])
+    times = np.concatenate([np.random.default_rng(n_control).uniform(0.0, 3.0, 200), knots])
+    ours = design_matrix(times, knots, degree)
+    assert ours.shape == (times.size, n_control) and ours.getnnz(axis=1).max() == degree + 1
+    np.testing.assert_allclose(ours.toarray(), BSpline.design_matrix(times, knots, degree).toarray(), rtol=0,
+                               atol=1e-15)

@@ -19,6 +19,15 @@ from codesign_nlp.exceptions import CodesignError
 PACKAGE = Path(codesign_nlp.__file__).resolve().parent
 # Function-local imports allowed only where they guard an optional dependency (module: imported names).
 OPTIONAL_IMPORTS: dict[str, set[str]] = {}
+# ... or defer a heavy SciPy module to the code paths that need it: scipy.interpolate imports scipy.special and
+# scipy.optimize, ~0.3 s of every command's start-up (README, "Whole commands"); fixed-base shape tasks need none
+# of them (test_solve_command_imports_no_heavy_scipy_module).
+DEFERRED_IMPORTS: dict[str, set[str]] = {
+    "codesign_nlp.nlp.trunk": {"minimize"},
+    "codesign_nlp.problem.gait": {"linprog"},
+    "codesign_nlp.problem.trajectories": {"CubicSpline", "Rotation", "RotationSpline"},
+}
+HEAVY_SCIPY = ("scipy.interpolate", "scipy.optimize", "scipy.spatial", "scipy.special")
 
 
 def _module_name(path: Path) -> str:
@@ -89,7 +98,7 @@ def test_import_graph_has_no_cycle():
 
 
 def test_imports_are_at_module_level():
-    """Every import inside a function or class is a guarded optional dependency listed in OPTIONAL_IMPORTS."""
+    """Every import inside a function or class is listed in OPTIONAL_IMPORTS or DEFERRED_IMPORTS."""
     offenders = []
     for name, path in _modules().items():
         tree = ast.parse(path.read_text())
@@ -98,9 +107,17 @@ def test_imports_are_at_module_level():
                 for node in ast.walk(outer):
                     if isinstance(node, (ast.Import, ast.ImportFrom)):
                         names = {alias.name for alias in node.names}
-                        if not names <= OPTIONAL_IMPORTS.get(name, set()):
+                        if not names <= OPTIONAL_IMPORTS.get(name, set()) | DEFERRED_IMPORTS.get(name, set()):
                             offenders.append(f"{name}:{node.lineno} {sorted(names)}")
     assert not offenders, "function-local imports: " + ", ".join(sorted(set(offenders)))
+
+
+def test_solve_command_imports_no_heavy_scipy_module():
+    """Importing the CLI and its solve pipeline (a fresh interpreter) loads none of the deferred SciPy modules."""
+    code = ("import sys, codesign_nlp.app.cli, codesign_nlp.app.pipeline, codesign_nlp.app.commands; "
+            f"print([m for m in sys.modules if m.startswith({HEAVY_SCIPY!r})])")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "[]"
 
 
 def test_every_exception_class_derives_from_codesign_error():

@@ -18,9 +18,15 @@ interior knots.
 
 The knots are clamped and uniform: ``degree + 1`` knots at 0, equally spaced
 interior knots, ``degree + 1`` knots at ``duration``, so the spline starts at
-the first control point and ends at the last one. The basis functions and
-their derivatives come from :class:`scipy.interpolate.BSpline` (de Boor's
-recursion, eq. 3.2.9); the end point ``t = duration`` is included.
+the first control point and ends at the last one. The basis functions come
+from de Boor's triangular recursion (eq. 3.2.9; Piegl and Tiller, *The NURBS
+Book*, algorithm A2.2), run on all times at once (:func:`design_matrix`), and
+their derivatives from the derivative's coefficient map (eq. 3.2.11); the end
+point ``t = duration`` is included. It gives the values of
+:meth:`scipy.interpolate.BSpline.design_matrix` to rounding (tests), without
+importing ``scipy.interpolate``: that package imports ``scipy.special`` and
+``scipy.optimize``, ~0.2 s of every command's start-up (``codesign solve`` on
+the 2-R file takes ~1.6 s in all).
 
 Refinement (:meth:`ClampedBSpline.refined`, :meth:`ClampedBSpline.insert_knots`):
 halving every knot span gives ``2 (n_c - k)`` spans and ``n_c' = 2 n_c - k``
@@ -44,16 +50,88 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.interpolate import BSpline
 
 from codesign_nlp.exceptions import InputShapeError
 
 __all__ = [
     "ClampedBSpline",
+    "derivative_matrix",
+    "design_matrix",
 ]
 
 _TIME_TOLERANCE = 1e-9  # relative to the duration: times this close to [0, T] are clipped
 _KNOT_TOLERANCE = 1e-9  # relative to the duration: knots this close are the same knot
+
+
+def design_matrix(times: np.ndarray, knots: np.ndarray, degree: int) -> sp.csr_matrix:
+    """``N_{i,k}(t_j)`` of a clamped knot vector as a CSR matrix, ``degree + 1`` entries a row (eq. 3.2.9).
+
+    Time ``t`` lies in span ``s`` (``u_s <= t < u_{s+1}``, the last nonempty
+    span for ``t = u_{n_c}``); the nonzero values ``N_{s-k,k} ... N_{s,k}`` follow
+    from ``N_{s,0} = 1`` by the triangular recursion (Piegl and Tiller,
+    algorithm A2.2)::
+
+        N_{i,r}(t) = (t - u_i) / (u_{i+r} - u_i) N_{i,r-1}(t) + (u_{i+r+1} - t) / (u_{i+r+1} - u_{i+1}) N_{i+1,r-1}(t),
+
+    one NumPy operation per (r, i) for all times.
+
+    Args:
+        times: (M,) times in ``[u_k, u_{n_c}]`` [s] (not checked).
+        knots: (n_c + k + 1,) nondecreasing knots, the first and last k + 1
+            equal (clamped) [s].
+        degree: k >= 0.
+
+    Returns:
+        (M, n_c) matrix (the values at a knot keep their structural zeros).
+    """
+    t = np.asarray(times, dtype=float)
+    n_control = knots.size - degree - 1
+    span = np.clip(np.searchsorted(knots, t, side="right") - 1, degree, n_control - 1)
+    values = np.zeros((t.size, degree + 1))
+    values[:, 0] = 1.0
+    left = np.empty((t.size, degree + 1))
+    right = np.empty((t.size, degree + 1))
+    for r in range(1, degree + 1):
+        left[:, r] = t - knots[span + 1 - r]
+        right[:, r] = knots[span + r] - t
+        saved = np.zeros(t.size)
+        for i in range(r):
+            temp = values[:, i] / (right[:, i + 1] + left[:, r - i])
+            values[:, i] = saved + right[:, i + 1] * temp
+            saved = left[:, r - i] * temp
+        values[:, r] = saved
+    columns = span[:, None] - degree + np.arange(degree + 1)
+    return sp.csr_matrix((values.ravel(), columns.ravel(), np.arange(0, values.size + 1, degree + 1)),
+                         shape=(t.size, n_control))
+
+
+def derivative_matrix(times: np.ndarray, knots: np.ndarray, degree: int, derivative: int) -> sp.csr_matrix:
+    """``d^m/dt^m N_{i,k}(t_j)`` of a clamped knot vector as a CSR matrix (eq. 3.2.11; zero for m > k).
+
+    The design matrix of degree ``k - m`` on the knots without their ``m``
+    outer ones at each end (:func:`design_matrix`) times ``m`` coefficient maps
+    ``c'_i = k (c_{i+1} - c_i) / (u_{i+k+1} - u_{i+1})`` (the coefficients of
+    :meth:`scipy.interpolate.BSpline.derivative`).
+
+    Args:
+        times: (M,) times in the knots' range [s] (not checked).
+        knots: (n_c + k + 1,) clamped knots [s].
+        degree: k >= 0.
+        derivative: m >= 0.
+
+    Returns:
+        (M, n_c) matrix [1/s^m].
+    """
+    n_control = knots.size - degree - 1
+    if derivative > degree:
+        return sp.csr_matrix((np.size(times), n_control))
+    coefficients = sp.identity(n_control, format="csr")
+    for _ in range(derivative):
+        scale = degree / (knots[degree + 1 : -1] - knots[1 : -degree - 1])
+        difference = sp.diags([-scale, scale], [0, 1], shape=(scale.size, scale.size + 1), format="csr")
+        coefficients = difference @ coefficients
+        knots, degree = knots[1:-1], degree - 1
+    return (design_matrix(times, knots, degree) @ coefficients).tocsr()
 
 
 @dataclass(frozen=True)
@@ -149,15 +227,11 @@ class ClampedBSpline:
     def sparse_basis(self, times: np.ndarray, derivative: int = 0) -> sp.csr_matrix:
         """The basis matrix of :meth:`basis` in CSR form, at most ``degree + 1`` nonzeros a row.
 
-        The value basis is :meth:`scipy.interpolate.BSpline.design_matrix`;
-        a derivative is the lower-degree design matrix times the derivative's
-        coefficient map (eq. 3.2.11, degree ``k``, knots ``u``)::
+        :func:`derivative_matrix` of this basis's knots (:func:`design_matrix`
+        for the values), with the structural zeros (a basis function that
+        vanishes at a sample) dropped; the first derivative (eq. 3.2.11)::
 
-            d/dt N_{i,k}(t) = k N_{i,k-1}(t) / (u_{i+k} - u_i) - k N_{i+1,k-1}(t) / (u_{i+k+1} - u_{i+1}),
-
-        applied ``derivative`` times on the knots without their outer ones
-        (the coefficients of scipy's ``BSpline.derivative``), with the
-        structural zeros (a basis function that vanishes at a sample) dropped.
+            d/dt N_{i,k}(t) = k N_{i,k-1}(t) / (u_{i+k} - u_i) - k N_{i+1,k-1}(t) / (u_{i+k+1} - u_{i+1}).
 
         Raises:
             InputShapeError: as :meth:`basis`.
@@ -165,17 +239,7 @@ class ClampedBSpline:
         t = self._checked_times(times)
         if isinstance(derivative, bool) or int(derivative) != derivative or derivative < 0:
             raise InputShapeError(f"derivative must be an integer >= 0, got {derivative!r}")
-        derivative = int(derivative)
-        if derivative > self.degree:
-            return sp.csr_matrix((t.size, self.n_control))
-        knots, degree = self.knots, self.degree
-        coefficients = sp.identity(self.n_control, format="csr")
-        for _ in range(derivative):  # c'_i = k (c_{i+1} - c_i) / (u_{i+k+1} - u_{i+1}) on knots u[1:-1]
-            scale = degree / (knots[degree + 1 : -1] - knots[1 : -degree - 1])
-            difference = sp.diags([-scale, scale], [0, 1], shape=(scale.size, scale.size + 1), format="csr")
-            coefficients = difference @ coefficients
-            knots, degree = knots[1:-1], degree - 1
-        result = (BSpline.design_matrix(t, knots, degree) @ coefficients).tocsr()
+        result = derivative_matrix(t, self.knots, self.degree, int(derivative))
         result.eliminate_zeros()
         result.sort_indices()
         return result

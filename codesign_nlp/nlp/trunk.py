@@ -25,7 +25,6 @@ from __future__ import annotations
 from typing import Sequence
 
 import numpy as np
-from scipy.optimize import minimize
 
 from codesign_nlp.dynamics.chain import spatial_inertia_matrix
 from codesign_nlp.model.spatial import ad
@@ -145,6 +144,8 @@ class TrunkEquation:
                 C[5 * len(legs) + r, 3 * s + 2] = -1.0
                 d[5 * len(legs) + r] = -normal_limits[legs[s]][j]
             if np.min(C @ f - d) < 0.0:
+                from scipy.optimize import minimize  # rarely needed; scipy.optimize is ~0.15 s of every import
+
                 result = minimize(
                     lambda f: 0.5 * f @ H @ f + g @ f, f, jac=lambda f: H @ f + g, method="SLSQP",
                     constraints=[

@@ -64,11 +64,10 @@ from dataclasses import dataclass, field
 from typing import Mapping
 
 import numpy as np
-from scipy.interpolate import BSpline
 from scipy.linalg import null_space
-from scipy.optimize import linprog
 
 from codesign_nlp.exceptions import GaitError, InputShapeError
+from codesign_nlp.model.bspline import derivative_matrix
 
 __all__ = [
     "GRAVITY",
@@ -498,10 +497,9 @@ def _spline_basis(params: QuasiStaticGaitParameters):
     return knots, len(knots) - k - 1
 
 
-def _basis_matrices(knots: np.ndarray, n_coef: int, t: np.ndarray) -> list[np.ndarray]:
+def _basis_matrices(knots: np.ndarray, t: np.ndarray) -> list[np.ndarray]:
     """Values and first two time derivatives of every basis function at t, each (len(t), n_coef)."""
-    spline = BSpline(knots, np.eye(n_coef), _SPLINE_DEGREE)
-    return [spline(t), spline.derivative(1)(t), spline.derivative(2)(t)]
+    return [derivative_matrix(np.asarray(t, dtype=float), knots, _SPLINE_DEGREE, d).toarray() for d in range(3)]
 
 
 def _constraint_rows(phases, params, knots, n_coef, times) -> _Rows:
@@ -514,7 +512,7 @@ def _constraint_rows(phases, params, knots, n_coef, times) -> _Rows:
         grid = np.linspace(phase.t_start, phase.t_end, n)
         inside = times[(times >= phase.t_start - _TIME_TOLERANCE) & (times <= phase.t_end + _TIME_TOLERANCE)]
         grid = np.unique(np.clip(np.concatenate([grid, inside]), phase.t_start, phase.t_end))
-        value, _, second = _basis_matrices(knots, n_coef, grid)
+        value, _, second = _basis_matrices(knots, grid)
         normals, offsets = _halfplanes(phase.vertices)
         for kind, basis, margin in (
             ("CoM", value, params.stability_margin),
@@ -534,7 +532,7 @@ def _cost(phases, params, knots, n_coef) -> tuple[np.ndarray, np.ndarray]:
     lo, hi = breaks[:-1, None], breaks[1:, None]
     t = (0.5 * (hi - lo) * nodes + 0.5 * (hi + lo)).ravel()
     w = (0.5 * (hi - lo) * weights).ravel()
-    value, _, second = _basis_matrices(knots, n_coef, t)
+    value, _, second = _basis_matrices(knots, t)
     centroid = np.array([_centroid_at(phases, ti) for ti in t])
     per_axis = second.T @ (w[:, None] * second) + params.centroid_weight * value.T @ (w[:, None] * value)
     H = np.kron(np.eye(2), per_axis)
@@ -552,13 +550,15 @@ def _centroid_at(phases, t: float) -> np.ndarray:
 
 def _rest_nullspace(knots: np.ndarray, n_coef: int, duration: float) -> np.ndarray:
     """Basis Z of coefficient vectors c = Z y with zero velocity and acceleration at both ends."""
-    _, first, second = _basis_matrices(knots, n_coef, np.array([0.0, duration]))
+    _, first, second = _basis_matrices(knots, np.array([0.0, duration]))
     per_axis = np.vstack([first, second])
     return null_space(np.kron(np.eye(2), per_axis))
 
 
 def _feasibility(A: np.ndarray, b: np.ndarray, rows: _Rows) -> np.ndarray:
     """Phase-1 LP max s s.t. A y - b >= s; return y or raise GaitError naming the binding row."""
+    from scipy.optimize import linprog  # legged problems only: scipy.optimize is ~0.15 s of every command's import
+
     n = A.shape[1]
     cost = np.zeros(n + 1)
     cost[-1] = -1.0
@@ -633,7 +633,7 @@ def _com_path(phases, params, times):
     A, Hy, fy = rows.A @ Z, Z.T @ H @ Z, Z.T @ f
     y0 = _feasibility(A, rows.b, rows)
     coef = Z @ _solve_qp(Hy, fy, A, rows.b, y0)
-    value, first, second = _basis_matrices(knots, n_coef, times)
+    value, first, second = _basis_matrices(knots, times)
     cx, cy = coef[:n_coef], coef[n_coef:]
     return [np.stack([M @ cx, M @ cy], axis=1) for M in (value, first, second)]
 

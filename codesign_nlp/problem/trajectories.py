@@ -34,6 +34,11 @@ Time laws
       constant speed makes the velocity jump, so the joint acceleration is
       a Dirac at the corner, which a C2 (cubic) joint spline cannot follow;
       the smooth law makes the path C3 in time.
+
+SciPy's interpolation and rotation modules are imported by the functions
+that use them (waypoints and path files): ``scipy.interpolate`` imports
+``scipy.special`` and ``scipy.optimize``, ~0.2 s of the start-up of every
+command, which the shapes do not need.
 """
 
 from __future__ import annotations
@@ -43,8 +48,6 @@ from pathlib import Path
 from typing import Sequence
 
 import numpy as np
-from scipy.interpolate import CubicSpline
-from scipy.spatial.transform import Rotation, RotationSpline
 
 from codesign_nlp.exceptions import InputShapeError, TrajectoryError
 
@@ -420,6 +423,8 @@ def waypoint_trajectory(
     if abs(T[0]) > _TIME_TOLERANCE or abs(T[-1] - duration) > _TIME_TOLERANCE:
         raise TrajectoryError(f"point_times must start at 0 and end at the duration {duration} s, "
                               f"got [{T[0]}, {T[-1]}] s")
+    from scipy.interpolate import CubicSpline  # deferred (see the module docstring)
+
     x = _normalised_times(times, duration) * duration
     return CubicSpline(T, P, bc_type="clamped")(x)
 
@@ -575,6 +580,8 @@ def pose_path_positions(times: np.ndarray, file_times: np.ndarray, positions: np
     Returns:
         (N, 3) positions [m].
     """
+    from scipy.interpolate import CubicSpline  # deferred (see the module docstring)
+
     return CubicSpline(file_times, positions)(_times_within(times, file_times, path))
 
 
@@ -596,6 +603,8 @@ def pose_path_rotations(times: np.ndarray, file_times: np.ndarray, quaternions: 
     Returns:
         (N, 3, 3) rotation matrices (base frame).
     """
+    from scipy.spatial.transform import Rotation, RotationSpline  # deferred (see the module docstring)
+
     scalar_last = np.asarray(quaternions, dtype=float)[:, [1, 2, 3, 0]]
     spline = RotationSpline(file_times, Rotation.from_quat(scalar_last))
     return spline(_times_within(times, file_times, path)).as_matrix()
