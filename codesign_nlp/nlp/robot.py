@@ -162,6 +162,23 @@ class Evaluation:
     power_terms: tuple = ()
 
 
+def _through_basis(blocks: Sequence[np.ndarray], basis: np.ndarray) -> np.ndarray:
+    """Derivatives in (q, dq, ddq) carried to the control points of each point's window (eq. 3.2.12).
+
+    ``out[j, r, m, i] = sum_d blocks[d][j, r, i] N_d[j, m]``: row r's derivative
+    in control point m of joint i, as one batched product.
+
+    Args:
+        blocks: Three (N, rows, n) derivatives in q, dq and ddq at N points.
+        basis: (3, N, p1) value, velocity and acceleration basis of the points' windows.
+
+    Returns:
+        (N, rows, p1, n) array.
+    """
+    stacked = np.stack(blocks, axis=-1)  # (N, rows, n, 3)
+    return (stacked @ basis.transpose(1, 0, 2)[:, None]).transpose(0, 1, 3, 2)
+
+
 @dataclass(frozen=True, eq=False)
 class _DesignPoint:
     """The design at one value of the frame and rule variables, and what the dynamics of every chain needs of it.
@@ -302,6 +319,11 @@ class CodesignNLP:
         )
         self._windows = [basis_window(chain.basis, chain.n_control) for chain in self.tasks]
         self._effort_windows = [basis_window(chain.effort_point_basis, chain.n_control) for chain in self.tasks]
+        # (3, N, p1) value, velocity and acceleration basis of every effort point's window, read once
+        self._effort_window_bases = [
+            np.take_along_axis(chain.effort_point_basis, (start[:, None] + np.arange(p1))[None], axis=2)
+            for chain, (start, p1) in zip(self.tasks, self._effort_windows)
+        ]
         # an energy objective (positive work, electrical): one slack per power group, a block ending x
         self.power = None
         if problem.objective.kind in POWER_OBJECTIVES:
@@ -812,13 +834,11 @@ class CodesignNLP:
     def _chain_terms(self, x: np.ndarray, terms: _DesignTerms, k: int) -> _ChainTerms:
         """Chain k's torques, residual Jacobian blocks and trunk-equation contributions (before ``E(xi)``)."""
         task = self.tasks[k]
-        start, p1 = self._effort_windows[k]  # legged chains: the samples, as the trunk equation's
         design, phi_all, dphi_all = terms.design, terms.phi_all, terms.dphi_all
         nf6 = terms.eta_jac.shape[0]
         scenario = self.scenarios[task.scenario]
         idx = list(task.joint_indices)
         n = task.n_joints
-        N = task.n_effort_points
         q, dq, ddq = self.effort_motion(x, task)
         tip = None
         if task.has_contact:
@@ -843,13 +863,8 @@ class CodesignNLP:
             s_tau[:, :, 6 * f : 6 * f + 6] += out.tip_jacobian @ tip.d_foot
             d_q = tip.d_q(out.tip_jacobian)
             motion_tau[0] = motion_tau[0] + out.tip_jacobian @ d_q
-        # motion through the B-spline basis (eq. 3.2.12): sum_d S_d[:, :, i] N_d[j, m]
-        m_idx = start[:, None] + np.arange(p1)[None, :]
-        rows = np.arange(N)[:, None]
-        basis = [task.effort_point_basis[d][rows, m_idx] for d in range(3)]  # (N, p1)
-        d_motion = np.zeros((N, n, p1, n))
-        for d in range(3):
-            d_motion += motion_tau[d][:, :, None, :] * basis[d][:, None, :, None]
+        basis = self._effort_window_bases[k]  # (3, N, p1)
+        d_motion = _through_basis(motion_tau, basis)  # (N, n, p1, n)
         gear, peak, speed, strength, power = None, None, None, None, None
         force = None if tip is None else (out.tip_jacobian @ tip.d_force)[task.stance_samples]  # unscaled
         # the joint torques with the armature and their unscaled blocks (strength and energy rows)
@@ -892,10 +907,7 @@ class CodesignNLP:
                 f = self._frame_index[task.end_effector]
                 s_base[:, :, 6 * f : 6 * f + 6] += baseJ @ tip.d_foot
                 motion_base[0] = motion_base[0] + baseJ @ d_q
-            d_base = np.zeros((N, 6, p1, n))
-            for d in range(3):
-                d_base += motion_base[d][:, :, None, :] * basis[d][:, None, :, None]
-            trunk_blocks.append(d_base)
+            trunk_blocks.append(_through_basis(motion_base, basis))
             if tip is not None:
                 trunk_blocks.append((baseJ @ tip.d_force)[task.stance_samples])
         return _ChainTerms(

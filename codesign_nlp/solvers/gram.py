@@ -80,30 +80,31 @@ class UpperGram:
         padded[indices[by_row], np.arange(indices.size) - row_start[indices[by_row]]] = columns[by_row]
         starts = np.ones(m, dtype=bool)
         starts[1:] = np.any(padded[1:] != padded[:-1], axis=1)
-        groups = np.flatnonzero(starts).tolist()
-        group_rows = np.array(groups + [m], dtype=np.int64)
-        triangles: dict[int, tuple[np.ndarray, np.ndarray]] = {}
-        pair_first, pair_second, pair_keys, pair_offsets = [], [], [], [0]
-        for g in groups:
-            width = int(counts[g])
-            if width not in triangles:
-                triangles[width] = np.triu_indices(width)
-            a, b = triangles[width]
-            pair_first.append(a)
-            pair_second.append(b)
-            pair_keys.append(padded[g, b] * n + padded[g, a])
-            pair_offsets.append(pair_offsets[-1] + a.size)
-        keys = np.concatenate(pair_keys) if pair_keys else np.zeros(0, np.int64)
+        groups = np.flatnonzero(starts)
+        group_rows = np.append(groups, m).astype(np.int64)
+        widths = counts[groups].astype(np.int64)
+        # group g's pairs are triu_indices(width_g) in slots pair_offsets[g] ...: filled a width at a time
+        pair_offsets = np.concatenate([[0], np.cumsum(widths * (widths + 1) // 2)]).astype(np.int64)
+        first = np.empty(pair_offsets[-1], dtype=np.int32)
+        second = np.empty(pair_offsets[-1], dtype=np.int32)
+        keys = np.empty(pair_offsets[-1], dtype=np.int64)
+        for width in np.unique(widths).tolist():
+            same = np.flatnonzero(widths == width)
+            a, b = np.triu_indices(width)
+            slots = pair_offsets[same][:, None] + np.arange(a.size)
+            first[slots], second[slots] = a, b
+            columns_of = padded[groups[same]]  # (groups, width)
+            keys[slots] = columns_of[:, b] * n + columns_of[:, a]
         unique, targets = np.unique(keys, return_inverse=True)
         self.rows, self.cols = unique % n, unique // n
         self._positions = by_row.astype(np.int64)
         self._group_rows = group_rows
         self._row_offsets = row_start[:-1].astype(np.int64)
-        self._pair_offsets = np.asarray(pair_offsets, dtype=np.int64)
-        self._first = np.concatenate(pair_first).astype(np.int32) if pair_first else np.zeros(0, np.int32)
-        self._second = np.concatenate(pair_second).astype(np.int32) if pair_second else np.zeros(0, np.int32)
+        self._pair_offsets = pair_offsets
+        self._first = first
+        self._second = second
         self._targets = targets.astype(np.int32).ravel()
-        self._widths = counts[groups].astype(np.int64) if groups else np.zeros(0, np.int64)
+        self._widths = widths
 
     @property
     def n_entries(self) -> int:
