@@ -231,7 +231,8 @@ MUTATIONS: tuple[Mutation, ...] = (
     ),
     Mutation(
         "robot.acceleration-term-of-motion-jacobian-dropped", ROBOT,
-        "for d in range(3):\n            d_motion +=", "for d in range(2):\n            d_motion +=", T_ROBOT,
+        "stacked = np.stack(blocks, axis=-1)", "stacked = np.stack([blocks[0], blocks[1], 0 * blocks[2]], axis=-1)",
+        T_ROBOT,
     ),
     Mutation(
         "robot.design-columns-sign", ROBOT,
