@@ -150,3 +150,25 @@ def test_startup_benchmark_phases_add_up_to_the_whole_command(tmp_path, capsys):
     assert bench_startup.main([f"here={ROOT}", "--problem", str(path), "--runs", "1"]) == 0
     rows = [line for line in capsys.readouterr().out.splitlines() if line.startswith("| ")]
     assert len(rows) == 2 + len(bench_startup.PHASES) and rows[-1].startswith("| total | ")  # header, rule, phases
+
+
+# ------------------------------------------------------------------ bench_refinement
+def test_refinement_benchmark_prints_levels_and_ratios(tmp_path, capsys):
+    """Two levels of the small 2-R on this tree: a row per level, the ratio row, and ratios above 1."""
+    bench_refinement = _load_script("bench_refinement")
+    path = write_small_2r(tmp_path)
+    assert bench_refinement.main([f"here={ROOT}", "--problem", str(path), "--runs", "1", "--repeats", "2",
+                                  "--max-levels", "2"]) == 0
+    rows = [line for line in capsys.readouterr().out.splitlines() if line.startswith("| ")]
+    assert [r.split("|")[1].strip() for r in rows[2:4]] == ["level 0 (median s)", "level 1 (median s)"]
+    ratio = next(r for r in rows if r.startswith("| ratio (min"))
+    low, median, high = (float(v) for v in ratio.split("|")[2].split("/"))
+    assert 1.0 < low <= median <= high
+    assert float(next(r for r in rows if r.startswith("| ratio against it")).split("|")[2]) > 1.0
+
+
+def test_refinement_benchmark_refuses_a_single_repeat():
+    """--repeats 1 leaves no repeated solve to take the steady first level from: a usage error."""
+    bench_refinement = _load_script("bench_refinement")
+    with pytest.raises(SystemExit):
+        bench_refinement.main([f"here={ROOT}", "--repeats", "1"])
