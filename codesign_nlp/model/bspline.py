@@ -25,7 +25,7 @@ their derivatives from the derivative's coefficient map (eq. 3.2.11); the end
 point ``t = duration`` is included. It gives the values of
 :meth:`scipy.interpolate.BSpline.design_matrix` to rounding (tests), without
 importing ``scipy.interpolate``: that package imports ``scipy.special`` and
-``scipy.optimize``, ~0.2 s of every command's start-up (``codesign solve`` on
+``scipy.optimize``, ~0.3 s of every command's start-up (``codesign solve`` on
 the 2-R file takes ~1.6 s in all).
 
 Refinement (:meth:`ClampedBSpline.refined`, :meth:`ClampedBSpline.insert_knots`):

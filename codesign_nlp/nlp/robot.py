@@ -755,13 +755,11 @@ class CodesignNLP:
     def _regularization_jacobian_values(self) -> list[np.ndarray]:
         """Constant Jacobian blocks of the regularisation rows ``sqrt(rho w_q) d^d q_i(t_q) / d c_m,i``, d = 1, 2."""
         blocks = []
-        for task, (start, p1) in zip(self.tasks, self._effort_windows):
-            M, n = task.n_effort_points, task.n_joints
-            m_idx = start[:, None] + np.arange(p1)[None, :]
+        for task, window_basis in zip(self.tasks, self._effort_window_bases):
+            _, M, p1 = window_basis.shape
             scale = np.sqrt(self.regularization * task.effort_rule.weights)[:, None]
-            basis = task.effort_point_basis
-            value = np.stack([scale * basis[d][np.arange(M)[:, None], m_idx] for d in (1, 2)])  # (2, M, p1)
-            blocks.append(np.broadcast_to(value[:, :, None, :], (2, M, n, p1)).copy())
+            value = scale * window_basis[1:]  # (2, M, p1): velocity and acceleration
+            blocks.append(np.broadcast_to(value[:, :, None, :], (2, M, task.n_joints, p1)).copy())
         return blocks
 
     def _regularization_residual(self, x: np.ndarray) -> list[np.ndarray]:

@@ -37,7 +37,7 @@ Time laws
 
 SciPy's interpolation and rotation modules are imported by the functions
 that use them (waypoints and path files): ``scipy.interpolate`` imports
-``scipy.special`` and ``scipy.optimize``, ~0.2 s of the start-up of every
+``scipy.special`` and ``scipy.optimize``, ~0.3 s of the start-up of every
 command, which the shapes do not need.
 """
 
