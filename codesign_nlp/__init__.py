@@ -16,7 +16,7 @@ frames and units in ``docs/conventions.md``; the data flow in
 Every public name but ``__version__`` is loaded when first used (PEP 562
 module ``__getattr__``): ``import codesign_nlp`` -- and so every ``codesign``
 command, whose module lives in this package -- does not pay for Pinocchio,
-CasADi, numba, MuJoCo or Matplotlib until a name that needs them is touched.
+CasADi, MuJoCo or Matplotlib until a name that needs them is touched.
 :data:`_EXPORTS` is the one table of where each name lives.
 """
 

@@ -13,6 +13,7 @@ __all__ = [
     "GaitError",
     "InputShapeError",
     "InputValueError",
+    "NativeBuildError",
     "NotSupportedError",
     "ProblemFileError",
     "ResultWriteError",
@@ -37,6 +38,10 @@ class DesignError(CodesignError):
 
 class InputShapeError(CodesignError, ValueError):
     """An array argument has the wrong shape, or holds NaN/inf values."""
+
+
+class NativeBuildError(CodesignError):
+    """The package's C kernels could not be built: no C compiler, or a failing compilation."""
 
 
 class ProblemFileError(CodesignError):

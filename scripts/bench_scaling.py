@@ -1,7 +1,7 @@
 """Benchmark the compiled dynamics kernel against the NumPy kernel, finite differences and Pinocchio.
 
 (a) UR5 (example-robot-data), ``--samples`` samples: the compiled kernel
-(:mod:`codesign_nlp.dynamics.compiled`, numba), the NumPy reference
+(:mod:`codesign_nlp.dynamics.compiled`, C), the NumPy reference
 (``method="closed_form"``), central finite differences of ``pin.rnea``
 (step 1e-6; the joint columns q, dq, ddq with the arguments perturbed in place,
 3n columns, and all 9n columns, the 6n design columns on the 12n perturbed
@@ -143,7 +143,7 @@ def ur5_table(samples: int, repeats: int) -> list[tuple[str, tuple[float, float]
 
     variants = {"numpy closed_form (9n cols)": kernel("closed_form"),
                 "pin.computeRNEADerivatives (3n cols)": pinocchio_derivatives}
-    if compiled.AVAILABLE:
+    if compiled.available():
         variants = {"compiled (9n cols)": kernel("compiled"), **variants}
     times = wall_and_cpu_times(variants, repeats)
     fd = wall_and_cpu_times({"joints": finite_differences_joints, "all": finite_differences_all}, max(2, repeats // 4))
@@ -158,7 +158,7 @@ def ur5_table(samples: int, repeats: int) -> list[tuple[str, tuple[float, float]
 def scaling_table(joints: list[int], samples: list[int], repeats: int) -> dict[str, np.ndarray]:
     """(len(joints), len(samples)) best times [s] per kernel."""
     rng = np.random.default_rng(1)
-    methods = ["compiled", "closed_form"] if compiled.AVAILABLE else ["closed_form"]
+    methods = ["compiled", "closed_form"] if compiled.available() else ["closed_form"]
     out = {m: np.empty((len(joints), len(samples))) for m in methods}
     for a, n in enumerate(joints):
         screws, inertias = random_chain(n, rng)
@@ -188,7 +188,7 @@ def main(argv: list[str] | None = None) -> int:
     joints = [2, 4] if args.quick else [2, 4, 8, 16, 32]
     samples = [41, 161] if args.quick else [41, 161, 641, 2561]
     print(subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip())
-    print(f"compiled kernel available: {compiled.AVAILABLE}; cores: {os.cpu_count()}")
+    print(f"compiled kernel available: {compiled.available()}; cores: {os.cpu_count()}")
     with threadpool_limits(limits=1, user_api="blas"):
         ur5 = ur5_table(21 if args.quick else args.samples, repeats)
         reference = dict(ur5).get("compiled (9n cols)", ur5[0][1])

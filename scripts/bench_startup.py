@@ -10,10 +10,13 @@ child is this script itself (``--child``): it times, with ``time.perf_counter``,
   paused, as :func:`codesign_nlp.app.cli.run` does),
 * ``setup``: loading the file, the transcription and the initial guess,
 * ``solve``: building and running the solver
-  (:func:`codesign_nlp.app.pipeline.solve_transcribed`); of it ``numba``,
-  numba's first calls (its one-time initialisation and the loading of every
-  cached kernel), and ``ipopt``, Ipopt's own timer (``wall_time_s``, the
-  iterations; it holds the first calls of the kernels used only inside),
+  (:func:`codesign_nlp.app.pipeline.solve_transcribed`); of it ``kernels``,
+  loading the compiled kernels (:func:`codesign_nlp.native.library`: the
+  cached C library, or its build on a machine's first run; in a tree from
+  before the C kernels, numba's first calls: its one-time initialisation and
+  the loading of every cached kernel), and ``ipopt``, Ipopt's own timer
+  (``wall_time_s``, the iterations; it holds the first calls of the kernels
+  used only inside),
 * ``write``: the result record and files,
 * ``other``: the rest of the command (parsing, the summary),
 
@@ -47,10 +50,10 @@ from typing import Sequence
 
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_PROBLEM = ROOT / "problems" / "planar_2r_three_tasks.toml"
-PHASES = ("startup", "imports", "setup", "solve", "numba", "ipopt", "write", "other", "exit", "total")
-"""The rows of the table, in the order of a run (``total`` is their sum, ``numba`` and ``ipopt`` parts of
+PHASES = ("startup", "imports", "setup", "solve", "kernels", "ipopt", "write", "other", "exit", "total")
+"""The rows of the table, in the order of a run (``total`` is their sum, ``kernels`` and ``ipopt`` parts of
 ``solve``)."""
-PARTS = ("numba", "ipopt")
+PARTS = ("kernels", "ipopt")
 
 
 def _timed(timings: dict, label: str, function):
@@ -62,6 +65,20 @@ def _timed(timings: dict, label: str, function):
         finally:
             timings[label] = timings.get(label, 0.0) + time.perf_counter() - start
     return timed
+
+
+def _time_kernel_loading(timings: dict) -> None:
+    """Add the loading of the compiled kernels to ``timings["kernels"]``: ``codesign_nlp.native.library``, or in
+    a tree from before it, numba's dispatch of a first call (compilation or loading from its cache)."""
+    try:
+        import codesign_nlp.native as native
+    except ImportError:  # a tree with numba kernels
+        import numba.core.dispatcher
+
+        dispatcher = numba.core.dispatcher._DispatcherBase
+        dispatcher._compile_for_args = _timed(timings, "kernels", dispatcher._compile_for_args)
+        return
+    native.library = _timed(timings, "kernels", native.library)
 
 
 def child(argv: Sequence[str]) -> int:
@@ -77,11 +94,10 @@ def child(argv: Sequence[str]) -> int:
     gc.freeze()
     gc.enable()
     imported = time.perf_counter()
-    import numba.core.dispatcher
-
     import codesign_nlp.solvers.ipopt as ipopt
 
     timings: dict[str, float] = {}
+    _time_kernel_loading(timings)
     outcomes = []
     command.load_and_transcribe = _timed(timings, "setup", command.load_and_transcribe)
     command.write_outcome = _timed(timings, "write", command.write_outcome)
@@ -92,8 +108,6 @@ def child(argv: Sequence[str]) -> int:
         return outcomes[-1]
 
     command.solve_transcribed = _timed(timings, "solve", solve_and_keep)
-    dispatcher = numba.core.dispatcher._DispatcherBase
-    dispatcher._compile_for_args = _timed(timings, "numba", dispatcher._compile_for_args)
     parser = argparse.ArgumentParser()
     command.add_arguments(parser)
     args = parser.parse_args(list(argv))
@@ -107,7 +121,7 @@ def child(argv: Sequence[str]) -> int:
         "write": timings.get("write", 0.0),
     }
     phases["other"] = (finished - start) - sum(phases.values())
-    phases.update(numba=timings.get("numba", 0.0), ipopt=result.wall_time_s)
+    phases.update(kernels=timings.get("kernels", 0.0), ipopt=result.wall_time_s)
     record = {**phases, "started_at": started_at, "ended_at": time.time(), "code": code,
               "iterations": result.iterations, "effort": result.effort_final, "ipopt_module": ipopt.__file__}
     print(json.dumps(record), file=sys.stderr)

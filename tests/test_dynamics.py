@@ -20,8 +20,8 @@ from finite_differences import assert_jacobian_close, central_difference, sample
 from codesign_nlp.model.design import Design, Frame, design_from_pinocchio_model
 from codesign_nlp.dynamics import compiled
 from codesign_nlp.dynamics.chain import (
-    AUTO_METHOD,
     METHODS,
+    auto_method,
     ChainBodies,
     base_frame_inertias,
     chain_derivatives,
@@ -642,7 +642,7 @@ def _assert_same_outputs(a, b, tol=1e-12):
         np.testing.assert_allclose(x, y, rtol=0, atol=tol * max(1.0, np.abs(y).max()), err_msg=field)
 
 
-@pytest.mark.skipif(not compiled.AVAILABLE, reason="numba is not installed")
+@pytest.mark.skipif(not compiled.available(), reason="the C kernels could not be built (no C compiler)")
 @pytest.mark.parametrize("n", range(1, 13))
 def test_compiled_kernel_equals_numpy_reference_on_random_chains(n):
     """The compiled kernel gives every output of the NumPy closed form to 1e-12 (relative to its largest entry)."""
@@ -650,14 +650,14 @@ def test_compiled_kernel_equals_numpy_reference_on_random_chains(n):
     _assert_same_outputs(s.derivatives("compiled"), s.derivatives("closed_form"))
 
 
-@pytest.mark.skipif(not compiled.AVAILABLE, reason="numba is not installed")
+@pytest.mark.skipif(not compiled.available(), reason="the C kernels could not be built (no C compiler)")
 def test_compiled_kernel_equals_numpy_reference_on_ur5():
     """On the UR5 (example-robot-data) the compiled kernel equals the NumPy closed form to 1e-12."""
     s = robot_scenario("ur5", "tool0", samples=9, seed=3)
     _assert_same_outputs(s.derivatives("compiled"), s.derivatives("closed_form"))
 
 
-@pytest.mark.skipif(not compiled.AVAILABLE, reason="numba is not installed")
+@pytest.mark.skipif(not compiled.available(), reason="the C kernels could not be built (no C compiler)")
 def test_compiled_inverse_dynamics_equals_numpy_reference():
     """The compiled torques-only kernel equals the NumPy closed form's torques and base wrench."""
     s = random_scenario(7, samples=6, seed=50)
@@ -679,7 +679,7 @@ def _clearly_valid(inputs) -> bool:
     return compiled.inputs_clearly_valid(*joint, *six, 1e-6)
 
 
-@pytest.mark.skipif(not compiled.AVAILABLE, reason="numba is not installed")
+@pytest.mark.skipif(not compiled.available(), reason="the C kernels could not be built (no C compiler)")
 @pytest.mark.parametrize("n", [1, 6, 12])
 def test_compiled_input_test_passes_valid_chains(n):
     """The compiled value test passes random physical chains and the UR5 (so the NumPy checks are skipped)."""
@@ -692,7 +692,7 @@ def test_compiled_input_test_passes_valid_chains(n):
                                base_acceleration=u.base_acceleration))
 
 
-@pytest.mark.skipif(not compiled.AVAILABLE, reason="numba is not installed")
+@pytest.mark.skipif(not compiled.available(), reason="the C kernels could not be built (no C compiler)")
 @pytest.mark.parametrize(
     "change",
     [
@@ -715,7 +715,7 @@ def test_inputs_within_the_margin_get_the_numpy_checks():
     """An inertia whose smallest eigenvalue about the centre of mass is -0.7e-9 (inside the 1e-9 tolerance, outside
     the compiled test's half margin) fails the compiled test and is still accepted by the NumPy checks."""
     inputs = _with_inertia(0, [1.0, 0, 0, 0, -0.7e-9, 0, 1, 0, 0, 1])
-    if compiled.AVAILABLE:
+    if compiled.available():
         assert not _clearly_valid(inputs)
     out = serial_chain_derivatives(**inputs)
     reference = serial_chain_derivatives(**inputs, method="closed_form")
@@ -723,5 +723,5 @@ def test_inputs_within_the_margin_get_the_numpy_checks():
 
 
 def test_auto_method_is_the_compiled_kernel_where_available():
-    """``method="auto"`` resolves to the compiled kernel exactly when numba is importable."""
-    assert AUTO_METHOD == ("compiled" if compiled.AVAILABLE else "closed_form")
+    """``method="auto"`` resolves to the compiled kernel exactly when the C kernels are loaded."""
+    assert auto_method() == ("compiled" if compiled.available() else "closed_form")

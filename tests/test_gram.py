@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from codesign_nlp.solvers import gram
+from codesign_nlp import native
 from codesign_nlp.solvers.gram import UpperGram
 
 
@@ -32,13 +32,13 @@ def _scipy_upper(J: sp.csc_matrix) -> dict:
     return {(int(r), int(c)): v for r, c, v in zip(upper.row, upper.col, upper.data)}
 
 
-@pytest.mark.parametrize("use_numba", [True, False])
-def test_values_equal_scipy_to_the_last_bit(monkeypatch, use_numba):
-    """Every upper-triangle entry equals SciPy's triu(J^T J) exactly, the entries SciPy drops are 0 (with and without numba)."""
-    if use_numba and gram.numba is None:
-        pytest.skip("numba is not installed")
-    if not use_numba:
-        monkeypatch.setattr(gram, "numba", None)
+@pytest.mark.parametrize("use_c", [True, False])
+def test_values_equal_scipy_to_the_last_bit(monkeypatch, use_c):
+    """Every upper-triangle entry equals SciPy's triu(J^T J) exactly, the entries SciPy drops are 0 (C loop and NumPy)."""
+    if use_c and native.library() is None:
+        pytest.skip("the C kernels could not be built (no C compiler)")
+    if not use_c:
+        monkeypatch.setattr(native, "library", lambda: None)
     J = _blocked_jacobian()
     J.sort_indices()
     product = UpperGram(J.indptr, J.indices, J.shape[0])

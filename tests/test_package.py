@@ -22,12 +22,17 @@ OPTIONAL_IMPORTS: dict[str, set[str]] = {}
 # ... or defer a heavy SciPy module to the code paths that need it: scipy.interpolate imports scipy.special and
 # scipy.optimize, ~0.3 s of every command's start-up (README, "Whole commands"); fixed-base shape tasks need none
 # of them (test_solve_command_imports_no_heavy_scipy_module).
+# The same for two start-up costs of the solve command that only some paths need: tqdm (its live bar on a
+# terminal) and example-robot-data (its models).
 DEFERRED_IMPORTS: dict[str, set[str]] = {
+    "codesign_nlp.app.console": {"tqdm"},
     "codesign_nlp.nlp.trunk": {"minimize"},
     "codesign_nlp.problem.gait": {"linprog"},
+    "codesign_nlp.problem.spec": {"example_robot_data"},
     "codesign_nlp.problem.trajectories": {"CubicSpline", "Rotation", "RotationSpline"},
 }
 HEAVY_SCIPY = ("scipy.interpolate", "scipy.optimize", "scipy.spatial", "scipy.special")
+DEFERRED_MODULES = HEAVY_SCIPY + ("tqdm", "example_robot_data", "numba")
 
 
 def _module_name(path: Path) -> str:
@@ -112,10 +117,10 @@ def test_imports_are_at_module_level():
     assert not offenders, "function-local imports: " + ", ".join(sorted(set(offenders)))
 
 
-def test_solve_command_imports_no_heavy_scipy_module():
-    """Importing the CLI and its solve pipeline (a fresh interpreter) loads none of the deferred SciPy modules."""
+def test_solve_command_imports_no_deferred_module():
+    """Importing the CLI and its solve pipeline (a fresh interpreter) loads none of the deferred modules (nor numba)."""
     code = ("import sys, codesign_nlp.app.cli, codesign_nlp.app.pipeline, codesign_nlp.app.commands; "
-            f"print([m for m in sys.modules if m.startswith({HEAVY_SCIPY!r})])")
+            f"print([m for m in sys.modules if m.startswith({DEFERRED_MODULES!r})])")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]"
 

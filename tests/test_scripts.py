@@ -146,7 +146,7 @@ def test_startup_benchmark_phases_add_up_to_the_whole_command(tmp_path, capsys):
     record = bench_startup.run_once(ROOT, path, tmp_path / "out", bytecode=False)
     summed = sum(record[p] for p in bench_startup.PHASES if p not in bench_startup.PARTS + ("total",))
     assert abs(summed - record["total"]) < 1e-3 and record["code"] == 0  # two clocks: time.time and perf_counter and record["iterations"] > 0
-    assert 0.0 < record["numba"] <= record["solve"] and 0.0 < record["ipopt"] <= record["solve"]  # they overlap
+    assert 0.0 < record["kernels"] <= record["solve"] and 0.0 < record["ipopt"] <= record["solve"]  # they overlap
     assert bench_startup.main([f"here={ROOT}", "--problem", str(path), "--runs", "1"]) == 0
     rows = [line for line in capsys.readouterr().out.splitlines() if line.startswith("| ")]
     assert len(rows) == 2 + len(bench_startup.PHASES) and rows[-1].startswith("| total | ")  # header, rule, phases

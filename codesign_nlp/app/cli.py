@@ -140,7 +140,7 @@ def main(argv: list[str] | None = None) -> int:
 def run() -> None:
     """The ``codesign`` console script: :func:`main` in a process of its own, then ``sys.exit``.
 
-    The command's imports (SciPy, numba, CasADi, Pinocchio: ~1200 modules)
+    The command's imports (SciPy, CasADi, Pinocchio: ~1000 modules)
     leave many long-lived objects that Python's cyclic garbage collector
     would otherwise traverse in full collections during the imports and once
     more at interpreter exit (measured on planar_2r_three_tasks.toml at load

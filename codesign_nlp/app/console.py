@@ -37,7 +37,6 @@ from pathlib import Path
 from typing import IO, Any, Iterator, Mapping, Sequence
 
 import numpy as np
-from tqdm import tqdm
 
 from codesign_nlp.solvers.base import IterationRecord, SolveObserver, SolveResult, SolveStart
 
@@ -298,6 +297,8 @@ class ProgressObserver(SolveObserver):
 
     def on_start(self, start: SolveStart) -> None:
         if self._is_live():
+            from tqdm import tqdm  # deferred: ~45 ms of start-up, needed only on a terminal
+
             self._bar = tqdm(total=start.iteration_limit, desc=self.label or start.solver, file=self._out(),
                              unit="it", leave=False, dynamic_ncols=True)
 

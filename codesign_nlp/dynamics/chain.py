@@ -109,10 +109,10 @@ from codesign_nlp.model.inertia import inertia_from_parameters
 from codesign_nlp.model.spatial import ad, ad_wrench, hat3
 
 __all__ = [
-    "AUTO_METHOD",
     "ChainBodies",
     "ChainDerivatives",
     "METHODS",
+    "auto_method",
     "base_frame_inertias",
     "chain_derivatives",
     "chain_frames",
@@ -126,7 +126,6 @@ __all__ = [
 ]
 
 METHODS = ("closed_form", "compiled", "recursive")
-AUTO_METHOD = "compiled" if compiled.AVAILABLE else "closed_form"  # what ``method="auto"`` runs
 
 _UNIT_AXIS_TOLERANCE = 1e-6
 _COLUMNS_PER_JOINT = 9  # internal layout per joint: eta (6), q, dq, ddq
@@ -404,12 +403,12 @@ class ChainBodies:
 def _check_chain_inputs(screws, inertias, q, dq, ddq, base_acceleration, base_velocity, tip_wrench):
     """The arguments as float arrays of checked shapes and values (the six-vectors as (T, 6)).
 
-    Where numba is available the shapes are checked here and the values (finite, unit and perpendicular
+    Where the compiled kernel is available the shapes are checked here and the values (finite, unit and perpendicular
     screws, physical inertias) by one compiled pass, :func:`codesign_nlp.dynamics.compiled.inputs_clearly_valid`,
     whose tests are stricter than these by a margin; anything it does not pass gets the NumPy value checks,
     which raise the error naming the argument (or pass an input within the margin).
     """
-    fast = compiled.AVAILABLE
+    fast = compiled.available()
     screws = _check_screws(screws, values=not fast)
     inertias = _check_inertias(inertias, screws.shape[0], values=not fast)
     motion = _check_motion_inputs(screws.shape[0], q, dq, ddq, base_acceleration, base_velocity, tip_wrench,
@@ -917,7 +916,7 @@ def serial_chain_inverse_dynamics(
 
     Same arguments, conventions and errors as :func:`serial_chain_derivatives`;
     runs the compiled kernel (:mod:`codesign_nlp.dynamics.compiled`) where
-    numba is available, else the NumPy closed form.
+    it is available, else the NumPy closed form.
 
     Returns:
         ``(tau, base_wrench)``: (T, n) [N m] and (T, 6) [N, N m] (wrench the
@@ -951,7 +950,7 @@ def chain_inverse_dynamics(
 
 def _inverse_dynamics(bodies: ChainBodies, q, dq, ddq, a0, v0, tip) -> tuple[np.ndarray, np.ndarray]:
     """``(tau, base_wrench)`` of checked bodies and checked (T, n) / (T, 6) motion arrays."""
-    if compiled.AVAILABLE:
+    if compiled.available():
         return compiled.chain_inverse_dynamics(bodies.screws, bodies.inertias, q, dq, ddq, a0, v0, tip)
     kin = _base_frame_kinematics(bodies.screws, q, dq, ddq, a0, v0)
     _, _, Ft = _base_frame_wrenches(bodies.spatial_inertias, kin, tip)
@@ -1007,10 +1006,10 @@ def serial_chain_derivatives(
         method: ``"closed_form"`` (the differential recursion solved by
             cumulative sums in base coordinates, no loop over joints, batched
             NumPy: the reference), ``"compiled"`` (the same closed form
-            compiled by numba, :mod:`codesign_nlp.dynamics.compiled`),
+            compiled to C, :mod:`codesign_nlp.dynamics.compiled`),
             ``"recursive"`` (the link-frame recursion of Prop. 2.3.1, one loop
-            over the joints) or ``"auto"`` (default: :data:`AUTO_METHOD`,
-            ``"compiled"`` where numba is available, else ``"closed_form"``).
+            over the joints) or ``"auto"`` (default: :func:`auto_method`,
+            ``"compiled"`` where the C kernel is available, else ``"closed_form"``).
             Same results to rounding.
 
     Returns:
@@ -1019,7 +1018,7 @@ def serial_chain_derivatives(
     Raises:
         InputShapeError: shapes that do not match (the message names the
             argument), NaN or inf, a screw whose rotational part is not unit.
-        DynamicsError: unknown ``method``, or ``"compiled"`` without numba.
+        DynamicsError: unknown ``method``, or ``"compiled"`` without the C kernel.
     """
     method = _resolved_method(method)
     screws, inertias, q, dq, ddq, a0, v0, tip = _check_chain_inputs(
@@ -1028,13 +1027,19 @@ def serial_chain_derivatives(
     return _derivatives(ChainBodies(screws, inertias), q, dq, ddq, a0, v0, tip, method)
 
 
+def auto_method() -> str:
+    """What ``method="auto"`` runs: ``"compiled"`` where the C kernel is available, else ``"closed_form"``."""
+    return "compiled" if compiled.available() else "closed_form"
+
+
 def _resolved_method(method: str) -> str:
-    """``method`` with ``"auto"`` resolved (:data:`AUTO_METHOD`); DynamicsError for an unknown or unavailable one."""
-    method = AUTO_METHOD if method == "auto" else method
+    """``method`` with ``"auto"`` resolved (:func:`auto_method`); DynamicsError for an unknown or unavailable one."""
+    method = auto_method() if method == "auto" else method
     if method not in METHODS:
         raise DynamicsError(f"method must be one of {METHODS + ('auto',)}, got {method!r}")
-    if method == "compiled" and not compiled.AVAILABLE:
-        raise DynamicsError("method 'compiled' needs numba (pip install numba); use 'closed_form'")
+    if method == "compiled" and not compiled.available():
+        raise DynamicsError("method 'compiled' needs the C kernel, which could not be built (a C compiler: see "
+                            "codesign_nlp.native); use 'closed_form'")
     return method
 
 
@@ -1056,7 +1061,7 @@ def chain_derivatives(
 
     Raises:
         InputShapeError: motion arrays that do not match the bodies, NaN or inf.
-        DynamicsError: unknown ``method``, or ``"compiled"`` without numba.
+        DynamicsError: unknown ``method``, or ``"compiled"`` without the C kernel.
     """
     method = _resolved_method(method)
     q, dq, ddq, a0, v0, tip = _check_motion_inputs(

@@ -1,4 +1,4 @@
-"""A CasADi SX function evaluated on many points at once, compiled by numba.
+"""A CasADi SX function evaluated on many points at once by a compiled interpreter.
 
 CasADi's SX virtual machine runs one point at a time (about 8 ns an
 instruction); the Hessian of one leg's base wrench has ~10^5 instructions,
@@ -6,29 +6,25 @@ so 161 samples cost ~0.2 s there, and compiling its generated C takes a
 minute. :class:`BatchedSX` instead reads the function's instruction list
 once (``Function.instruction_id`` / ``_input`` / ``_output`` /
 ``_constant``) and runs it with every work register a vector over the
-points: one numba kernel (compiled once, cached on disk like
-:mod:`codesign_nlp.dynamics.compiled`) interprets any such list, so a new
-function costs no compilation, and the dispatch per instruction is shared
-by all points (measured: 8 ms for the 161 samples above, the same numbers
-as the virtual machine to the last bit). Where numba is missing or the
-function uses an operation the kernel does not know, the points go through
-CasADi's own mapped function (:class:`~codesign_nlp.nlp.callbacks.BufferedFunction`).
+points: one C interpreter (``codesign_nlp/native/sx_vm.c``, built once and
+cached by :mod:`codesign_nlp.native`) runs any such list, so a new function
+costs no compilation, and the dispatch per instruction is shared by all
+points (measured: 8 ms for the 161 samples above, the same numbers as the
+virtual machine to the last bit: exact IEEE arithmetic, no contraction).
+Where the C kernels are not available or the function uses an operation the
+interpreter does not know, the points go through CasADi's own mapped
+function (:class:`~codesign_nlp.nlp.callbacks.BufferedFunction`).
 """
 
 from __future__ import annotations
 
-import math
 from typing import Sequence
 
 import casadi as ca
 import numpy as np
 
+from codesign_nlp import native
 from codesign_nlp.nlp.callbacks import BufferedFunction
-
-try:  # optional: without numba the points go through CasADi's mapped function
-    import numba
-except ImportError:  # pragma: no cover - exercised only where numba is missing
-    numba = None
 
 __all__ = [
     "BatchedSX",
@@ -43,127 +39,7 @@ KERNEL_OPERATIONS = {
     ca.OP_TAN: 26, ca.OP_ATAN2: 27, ca.OP_FMIN: 28, ca.OP_FMAX: 29, ca.OP_CONSTPOW: 30, ca.OP_POW: 30,
     ca.OP_ACOS: 31, ca.OP_ASIN: 32, ca.OP_ATAN: 33, ca.OP_TANH: 34,
 }
-"""CasADi operation -> the kernel's code (the operations :func:`_run` knows)."""
-
-
-def _jit(function):
-    """``numba.njit(cache=True, nogil=True)`` (other threads run meanwhile) where numba exists, else the plain function."""
-    if numba is None:  # pragma: no cover
-        return function
-    return numba.njit(cache=True, nogil=True, fastmath=False, error_model="numpy")(function)
-
-
-@_jit
-def _run(code, a, b, out, constant, inputs, outputs, work):  # pragma: no cover - compiled
-    """Run the instruction list on every point (columns of inputs, outputs, work)."""
-    T = inputs.shape[1]
-    for k in range(code.size):
-        c, i, j, o = code[k], a[k], b[k], out[k]
-        if c == 3:
-            for t in range(T):
-                work[o, t] = work[i, t] * work[j, t]
-        elif c == 1:
-            for t in range(T):
-                work[o, t] = work[i, t] + work[j, t]
-        elif c == 2:
-            for t in range(T):
-                work[o, t] = work[i, t] - work[j, t]
-        elif c == 16:
-            for t in range(T):
-                work[o, t] = constant[k]
-        elif c == 17:
-            for t in range(T):
-                work[o, t] = inputs[i, t]
-        elif c == 18:
-            for t in range(T):
-                outputs[o, t] = work[i, t]
-        elif c == 5:
-            for t in range(T):
-                work[o, t] = -work[i, t]
-        elif c == 8:
-            for t in range(T):
-                work[o, t] = 2.0 * work[i, t]
-        elif c == 7:
-            for t in range(T):
-                work[o, t] = work[i, t] * work[i, t]
-        elif c == 4:
-            for t in range(T):
-                work[o, t] = work[i, t] / work[j, t]
-        elif c == 0:
-            for t in range(T):
-                work[o, t] = work[i, t]
-        elif c == 9:
-            for t in range(T):
-                work[o, t] = math.sin(work[i, t])
-        elif c == 10:
-            for t in range(T):
-                work[o, t] = math.cos(work[i, t])
-        elif c == 6:
-            for t in range(T):
-                work[o, t] = math.sqrt(work[i, t])
-        elif c == 11:
-            for t in range(T):
-                work[o, t] = 1.0 / work[i, t]
-        elif c == 12:
-            for t in range(T):
-                work[o, t] = work[j, t] if work[i, t] != 0.0 else 0.0
-        elif c == 13:
-            for t in range(T):
-                work[o, t] = 1.0 if work[i, t] < work[j, t] else 0.0
-        elif c == 14:
-            for t in range(T):
-                work[o, t] = 1.0 if work[i, t] <= work[j, t] else 0.0
-        elif c == 15:
-            for t in range(T):
-                work[o, t] = 1.0 if work[i, t] == 0.0 else 0.0
-        elif c == 19:
-            for t in range(T):
-                work[o, t] = 1.0 if work[i, t] == work[j, t] else 0.0
-        elif c == 20:
-            for t in range(T):
-                work[o, t] = 1.0 if work[i, t] != work[j, t] else 0.0
-        elif c == 21:
-            for t in range(T):
-                work[o, t] = 1.0 if (work[i, t] != 0.0 and work[j, t] != 0.0) else 0.0
-        elif c == 22:
-            for t in range(T):
-                work[o, t] = 1.0 if (work[i, t] != 0.0 or work[j, t] != 0.0) else 0.0
-        elif c == 23:
-            for t in range(T):
-                work[o, t] = abs(work[i, t])
-        elif c == 24:
-            for t in range(T):
-                work[o, t] = math.exp(work[i, t])
-        elif c == 25:
-            for t in range(T):
-                work[o, t] = math.log(work[i, t])
-        elif c == 26:
-            for t in range(T):
-                work[o, t] = math.tan(work[i, t])
-        elif c == 27:
-            for t in range(T):
-                work[o, t] = math.atan2(work[i, t], work[j, t])
-        elif c == 28:
-            for t in range(T):
-                work[o, t] = min(work[i, t], work[j, t])
-        elif c == 29:
-            for t in range(T):
-                work[o, t] = max(work[i, t], work[j, t])
-        elif c == 30:
-            for t in range(T):
-                work[o, t] = work[i, t] ** work[j, t]
-        elif c == 31:
-            for t in range(T):
-                work[o, t] = math.acos(work[i, t])
-        elif c == 32:
-            for t in range(T):
-                work[o, t] = math.asin(work[i, t])
-        elif c == 33:
-            for t in range(T):
-                work[o, t] = math.atan(work[i, t])
-        else:
-            for t in range(T):
-                work[o, t] = math.tanh(work[i, t])
+"""CasADi operation -> the interpreter's code (the operations ``codesign_sx_run`` of ``sx_vm.c`` knows)."""
 
 
 class BatchedSX:
@@ -187,7 +63,8 @@ class BatchedSX:
         self._shapes = [(self.n_points, function.size2_out(i), function.size1_out(i)) for i in range(function.n_out())]
         n = function.n_instructions()
         operations = [function.instruction_id(k) for k in range(n)]
-        self.compiled = numba is not None and all(op in KERNEL_OPERATIONS for op in operations)
+        self._library = native.library()
+        self.compiled = self._library is not None and all(op in KERNEL_OPERATIONS for op in operations)
         if not self.compiled:
             self._fallback = BufferedFunction(function, n_points, shared)
             return
@@ -231,6 +108,8 @@ class BatchedSX:
             rows = inputs[self._input_offsets[i] : self._input_offsets[i + 1]]
             rows[...] = a.reshape(size, 1) if shared else a.reshape(self.n_points, size).T
         outputs = np.empty((self._output_offsets[-1], self.n_points))
-        _run(self._code, self._a, self._b, self._out, self._constant, inputs, outputs, self._work)
+        self._library.sx_run(self._code.size, self._code.ctypes.data, self._a.ctypes.data, self._b.ctypes.data,
+                             self._out.ctypes.data, self._constant.ctypes.data, self.n_points, inputs.ctypes.data,
+                             outputs.ctypes.data, self._work.ctypes.data)
         return [outputs[lo:hi].T.reshape(shape).copy()
                 for lo, hi, shape in zip(self._output_offsets[:-1], self._output_offsets[1:], self._shapes)]

@@ -27,7 +27,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Mapping
 
-import example_robot_data
 import numpy as np
 import pinocchio as pin
 
@@ -259,6 +258,8 @@ def load_robot_model(source: str, reference: str, floating_base: bool,
         KeyError: a locked joint the model does not have.
     """
     if source == "model":
+        import example_robot_data  # deferred: ~30 ms of start-up, needed only for its models
+
         model = example_robot_data.load(reference).model
     elif floating_base:
         model = pin.buildModelFromUrdf(reference, pin.JointModelFreeFlyer())

@@ -10,8 +10,8 @@ upper triangle of ``J^T J``, where its products are::
 grouping consecutive rows of J with the same columns (a sample's torque rows:
 the same design, window and force columns), which share their list of pairs
 and target entries. An evaluation then walks the rows once and adds every
-product to its entry (one numba loop; without numba one NumPy scatter per
-row): no sparse product, no ``triu``, no key search. The products of an
+product to its entry (one C loop, ``codesign_nlp/native/gram.c``, exact
+IEEE arithmetic; without the C kernels one NumPy scatter per row): no sparse product, no ``triu``, no key search. The products of an
 entry are added in ascending r, starting from zero: the order of SciPy's
 ``csr_matmat``, so the values equal ``scipy.sparse.triu(J.T @ J)``'s to the
 last bit (an entry that product drops because its sum is exactly zero is a
@@ -22,35 +22,11 @@ from __future__ import annotations
 
 import numpy as np
 
-try:  # optional: without numba the rows are added by NumPy
-    import numba
-except ImportError:  # pragma: no cover - exercised only where numba is missing
-    numba = None
+from codesign_nlp import native
 
 __all__ = [
     "UpperGram",
 ]
-
-
-def _jit(function):
-    """``numba.njit(cache=True)`` where numba exists, else the plain function (never called then)."""
-    if numba is None:  # pragma: no cover
-        return function
-    return numba.njit(cache=True, fastmath=False, error_model="numpy")(function)
-
-
-@_jit
-def _accumulate(data, positions, group_rows, row_offsets, widths, pair_offsets, first, second, targets,
-                out):  # pragma: no cover - compiled
-    """``out[targets[p]] += row[first[p]] * row[second[p]]`` for every row of every group, rows ascending."""
-    row = np.empty(widths.max() if widths.size else 0)
-    for g in range(pair_offsets.size - 1):
-        for r in range(group_rows[g], group_rows[g + 1]):
-            base = row_offsets[r]
-            for j in range(widths[g]):
-                row[j] = data[positions[base + j]]
-            for p in range(pair_offsets[g], pair_offsets[g + 1]):
-                out[targets[p]] += row[first[p]] * row[second[p]]
 
 
 class UpperGram:
@@ -117,11 +93,15 @@ class UpperGram:
         if data.size != self.nnz_jacobian:
             raise ValueError(f"{data.size} nonzeros given, the pattern has {self.nnz_jacobian}")
         out = np.zeros(self.n_entries)
-        if numba is not None:
-            _accumulate(data, self._positions, self._group_rows, self._row_offsets, self._widths, self._pair_offsets,
-                        self._first, self._second, self._targets, out)
+        library = native.library()
+        if library is not None:
+            arrays = (self._positions, self._group_rows, self._row_offsets, self._widths, self._pair_offsets,
+                      self._first, self._second, self._targets)
+            if library.gram_accumulate(data.ctypes.data, arrays[0].ctypes.data, self._group_rows.size - 1,
+                                       *(a.ctypes.data for a in arrays[1:]), out.ctypes.data) != 0:
+                raise MemoryError("UpperGram: the C loop could not allocate its row buffer")
             return out
-        for g in range(self._group_rows.size - 1):  # pragma: no cover - exercised only where numba is missing
+        for g in range(self._group_rows.size - 1):
             pairs = slice(self._pair_offsets[g], self._pair_offsets[g + 1])
             first, second, targets = self._first[pairs], self._second[pairs], self._targets[pairs]
             for r in range(self._group_rows[g], self._group_rows[g + 1]):
