@@ -3,8 +3,10 @@
 A fixed list of hand-chosen mutations (operator swaps, sign flips, dropped
 terms, off-by-one) of the dynamics (``dynamics/chain.py``), the design rules
 (``model/design_rules.py``), the B-splines (``model/bspline.py``), the NLP
-(``nlp/robot.py``, ``nlp/contacts.py``, ``nlp/trunk.py``) and the
-projected-gradient projection (``solvers/projected_gradient.py``). Each
+(``nlp/robot.py``, ``nlp/contacts.py``, ``nlp/trunk.py``), the
+projected-gradient projection (``solvers/projected_gradient.py``) and the C
+kernels (``native/*.c``: the copy's sources differ, so
+:mod:`codesign_nlp.native` builds a library of their own for each mutation). Each
 mutation is ``(file, exact original snippet, replacement, tests)``; the
 snippet must occur exactly once in the file.
 
@@ -95,6 +97,9 @@ ROBOT = "codesign_nlp/nlp/robot.py"
 CONTACTS = "codesign_nlp/nlp/contacts.py"
 TRUNK = "codesign_nlp/nlp/trunk.py"
 PG = "codesign_nlp/solvers/projected_gradient.py"
+DYNAMICS_C = "codesign_nlp/native/dynamics.c"
+GRAM_C = "codesign_nlp/native/gram.c"
+SX_VM_C = "codesign_nlp/native/sx_vm.c"
 
 T_DYNAMICS = ("tests/test_dynamics.py",)
 T_RULES = ("tests/test_design_rules.py",)
@@ -102,6 +107,10 @@ T_BSPLINE = ("tests/test_bspline.py",)
 T_ROBOT = ("tests/test_robot.py",)
 T_CONTACTS = ("tests/test_contacts.py", "tests/test_robot.py")
 T_PG = ("tests/test_projected_gradient.py",)
+T_KERNEL = ("tests/test_dynamics.py::test_compiled_kernel_equals_numpy_reference_on_random_chains",
+            "tests/test_dynamics.py::test_compiled_kernel_equals_numpy_reference_on_ur5")
+T_GRAM = ("tests/test_gram.py",)
+T_SX = ("tests/test_batched_sx.py",)
 
 MUTATIONS: tuple[Mutation, ...] = (
     # --------------------------------------------------------- the three mutations of issue #20
@@ -322,6 +331,29 @@ MUTATIONS: tuple[Mutation, ...] = (
         "inside = 1.5 * np.exp(np.minimum(t, 0.0) / epsilon)", "inside = 1.0 * np.exp(np.minimum(t, 0.0) / epsilon)",
         T_PG,
     ),
+    # ------------------------------------------- the C kernels (rebuilt by codesign_nlp.native for the copy)
+    Mutation(
+        "kernel-c.dq-column-factor", DYNAMICS_C,
+        "Zp[(6 + r) * m + e6 + n + j] = -2.0 * x[r];", "Zp[(6 + r) * m + e6 + n + j] = -1.0 * x[r];", T_KERNEL,
+    ),
+    Mutation(
+        "kernel-c.momentum-cross-sign", DYNAMICS_C,
+        "K[0 * 12 + 4] -= f2; K[0 * 12 + 5] += f1;", "K[0 * 12 + 4] += f2; K[0 * 12 + 5] += f1;", T_KERNEL,
+    ),
+    Mutation(
+        "kernel-c.tip-force-sign", DYNAMICS_C,
+        "F[0] -= f0; F[1] -= f1;", "F[0] += f0; F[1] -= f1;", T_KERNEL,
+    ),
+    Mutation(
+        "gram-c.second-factor", GRAM_C,
+        "out[targets[p]] += row[first[p]] * row[second[p]];", "out[targets[p]] += row[first[p]] * row[first[p]];",
+        T_GRAM,
+    ),
+    Mutation(
+        "sx-vm-c.subtraction-order", SX_VM_C,
+        "case 2: for (t = 0; t < points; ++t) z[t] = x[t] - y[t]; break;",
+        "case 2: for (t = 0; t < points; ++t) z[t] = y[t] - x[t]; break;", T_SX,
+    ),
 )
 
 
@@ -350,8 +382,11 @@ def check_snippets(mutations: tuple[Mutation, ...], root: Path) -> None:
             raise MutationSetupError(f"{mutation.name}: the snippet occurs {count} times in {mutation.path}, not once")
 
 
-def _environment() -> dict[str, str]:
+def _environment(root: Path) -> dict[str, str]:
+    """The tests' environment: no bytecode, one BLAS thread, the C kernels built into the copy's temporary
+    folder (the mutated sources' libraries never reach the user's cache)."""
     env = dict(os.environ)
+    env["CODESIGN_NLP_CACHE"] = str(root.parent / "kernel-cache")
     env["PYTHONDONTWRITEBYTECODE"] = "1"
     env.setdefault("OPENBLAS_NUM_THREADS", "1")
     env.setdefault("MPLBACKEND", "Agg")
@@ -363,7 +398,8 @@ def _pytest(root: Path, tests: tuple[str, ...], timeout: float) -> tuple[int, st
     command = [sys.executable, "-m", "pytest", "-q", "-x", "-p", "no:cacheprovider", *tests]
     start = time.perf_counter()
     try:
-        done = subprocess.run(command, cwd=root, env=_environment(), capture_output=True, text=True, timeout=timeout)
+        done = subprocess.run(command, cwd=root, env=_environment(root), capture_output=True, text=True,
+                              timeout=timeout)
     except subprocess.TimeoutExpired:
         return -1, f"timed out after {timeout:g} s", time.perf_counter() - start
     return done.returncode, done.stdout + done.stderr, time.perf_counter() - start
@@ -395,7 +431,7 @@ def check_copy_is_imported(root: Path) -> None:
     """Raise MutationSetupError unless ``import codesign_nlp`` in root loads root's package."""
     done = subprocess.run(
         [sys.executable, "-c", "import codesign_nlp; print(codesign_nlp.__file__)"],
-        cwd=root, env=_environment(), capture_output=True, text=True,
+        cwd=root, env=_environment(root), capture_output=True, text=True,
     )
     imported = Path(done.stdout.strip()).resolve()
     if done.returncode != 0 or root.resolve() not in imported.parents:

@@ -11,7 +11,9 @@
  * Python entry points, the array layouts and the column order.
  *
  * Conventions: twists and wrenches (linear, angular), Pinocchio's; every
- * array C-contiguous float64; n joints, T samples. Compiled with
+ * array C-contiguous float64; n joints, T samples. Pointer arguments are
+ * `restrict`: an output never shares memory with another argument (inputs
+ * may share theirs: they are only read). Compiled with
  * reassociation and contraction allowed (no finite-math assumption: the
  * callers check the inputs finite); the NumPy kernel stays the reference.
  */
@@ -24,7 +26,7 @@
          (c0) = _x0; (c1) = _x1; (c2) = _x2; } while (0)
 
 /* ad(V) X = (w x x_v + v x x_w, w x x_w) for V = (v, w), X = (x_v, x_w). */
-static inline void ad_apply(const double *V, const double *X, double *out)
+static inline void ad_apply(const double *restrict V, const double *restrict X, double *restrict out)
 {
     double a0, a1, a2, b0, b1, b2, c0, c1, c2;
     CROSS(V[3], V[4], V[5], X[0], X[1], X[2], a0, a1, a2);
@@ -35,7 +37,7 @@ static inline void ad_apply(const double *V, const double *X, double *out)
 }
 
 /* ad(V)^T F = (-w x f, -v x f - w x m) = B(F) V for V = (v, w), F = (f, m). */
-static inline void ad_transpose_apply(const double *V, const double *F, double *out)
+static inline void ad_transpose_apply(const double *restrict V, const double *restrict F, double *restrict out)
 {
     double a0, a1, a2, b0, b1, b2, c0, c1, c2;
     CROSS(F[0], F[1], F[2], V[3], V[4], V[5], a0, a1, a2);
@@ -83,7 +85,7 @@ static int work_alloc(Work *w, int n, size_t extra, double **extra_out)
 }
 
 /* Poses T_{0,i} = (R[i], p[i]) (Rodrigues, eq. 2.1.8) and Cinv[i+1] = Ad(T_{0,i}). */
-static inline void poses(const double *A, const double *q_t, Work *w)
+static inline void poses(const double *restrict A, const double *restrict q_t, Work *w)
 {
     const int n = w->n;
     double *Cinv = w->Cinv;
@@ -138,8 +140,8 @@ static inline void poses(const double *A, const double *q_t, Work *w)
 }
 
 /* Screws at q Ah[i] = Ad(T_{0,i}) A_i and the twists and accelerations V, dV (n+1, 6), base coordinates. */
-static inline void twists(const double *A, const double *dq_t, const double *ddq_t, const double *a0_t,
-                          const double *v0_t, Work *w)
+static inline void twists(const double *restrict A, const double *restrict dq_t, const double *restrict ddq_t,
+                          const double *restrict a0_t, const double *restrict v0_t, Work *w)
 {
     const int n = w->n;
     double *V = w->V, *dV = w->dV, *Ah = w->Ah;
@@ -174,7 +176,7 @@ static inline void twists(const double *A, const double *dq_t, const double *ddq
 
 /* Gt[i] = Ad(T_{0,i}^-1)^T G_i Ad(T_{0,i}^-1) (eq. 2.2.24) by the ten parameters: m stays, h' = R h + m p,
  * I' = R I R^T + (2 u.p + m p.p) 1 - (u p^T + p u^T + m p p^T), u = R h. */
-static inline void inertias(const double *phi, Work *w)
+static inline void inertias(const double *restrict phi, Work *w)
 {
     const int n = w->n;
     for (int i = 0; i < n; ++i) {
@@ -219,7 +221,7 @@ static inline void inertias(const double *phi, Work *w)
 }
 
 /* out = g x for a spatial inertia g = [[m 1, -[h]], [[h], I]]: (m x_v - h x x_w, h x x_v + I x_w). */
-static inline void inertia_apply(const double *g, const double *x, double *out)
+static inline void inertia_apply(const double *restrict g, const double *restrict x, double *restrict out)
 {
     const double m = g[0];
     const double h0 = g[5 * 6 + 1], h1 = g[3 * 6 + 2], h2 = g[4 * 6 + 0];
@@ -233,7 +235,7 @@ static inline void inertia_apply(const double *g, const double *x, double *out)
 }
 
 /* Momenta P[i] = Gt_i Vt_i and base-coordinate wrenches Ft (reverse cumulative sum, minus the tip). */
-static inline void wrenches(const double *tip_t, Work *w)
+static inline void wrenches(const double *restrict tip_t, Work *w)
 {
     const int n = w->n;
     double *Ft = w->Ft, *P = w->P;
@@ -265,9 +267,9 @@ static inline void wrenches(const double *tip_t, Work *w)
     }
 }
 
-static inline void forward_terms(const double *A, const double *phi, const double *q, const double *dq,
-                                 const double *ddq, const double *a0, const double *v0, const double *tip, int t,
-                                 Work *w)
+static inline void forward_terms(const double *restrict A, const double *restrict phi, const double *restrict q,
+                                 const double *restrict dq, const double *restrict ddq, const double *restrict a0,
+                                 const double *restrict v0, const double *restrict tip, int t, Work *w)
 {
     const int n = w->n;
     poses(A, q + (size_t)t * n, w);
@@ -276,7 +278,7 @@ static inline void forward_terms(const double *A, const double *phi, const doubl
     wrenches(tip + 6 * (size_t)t, w);
 }
 
-static inline void torques_and_base(Work *w, double *tau_t, double *base_t)
+static inline void torques_and_base(Work *w, double *restrict tau_t, double *restrict base_t)
 {
     for (int i = 0; i < w->n; ++i) {
         double s = 0.0;
@@ -289,9 +291,10 @@ static inline void torques_and_base(Work *w, double *tau_t, double *base_t)
 }
 
 /* Joint torques tau (T, n) and base wrench base (T, 6) (Algorithm 1). Returns 0, or -1 when out of memory. */
-int codesign_inverse_dynamics(int samples, int n, const double *A, const double *phi, const double *q,
-                              const double *dq, const double *ddq, const double *a0, const double *v0,
-                              const double *tip, double *tau, double *base)
+int codesign_inverse_dynamics(int samples, int n, const double *restrict A, const double *restrict phi,
+                              const double *restrict q, const double *restrict dq, const double *restrict ddq,
+                              const double *restrict a0, const double *restrict v0, const double *restrict tip,
+                              double *restrict tau, double *restrict base)
 {
     Work w;
     if (work_alloc(&w, n, 0, NULL))
@@ -307,7 +310,7 @@ int codesign_inverse_dynamics(int samples, int n, const double *A, const double 
 /* The columns -[D_j; E_j] of every joint j into Zp (12, 9n) in the public column order (see compiled.py's
  * _twist_columns): eta_j, then q_j, dq_j, ddq_j; the zero rows 3-5 and 9-11 of the first three eta columns
  * and rows 0-5 of the ddq columns are not written. */
-static void twist_columns(const Work *w, double *Zp)
+static void twist_columns(const Work *w, double *restrict Zp)
 {
     const int n = w->n, m = 9 * n, e6 = 6 * n;
     for (int k = 0; k <= n; ++k) {
@@ -368,8 +371,9 @@ static void twist_columns(const Work *w, double *Zp)
     }
 }
 
-/* KG_i = [K_i, -Gt_i] + KG_{i+1} (reverse cumulative sum) with K = ad(Vt)^T Gt + B(Gt Vt) + Gt ad(Vt). KG (n, 6, 12). */
-static void wrench_columns(const Work *w, double *KG)
+/* KG_i = [K_i, -Gt_i] + KG_{i+1} (reverse cumulative sum) with K = ad(Vt)^T Gt + B(Gt Vt) + Gt ad(Vt);
+ * KG is (n, 6, 12). */
+static void wrench_columns(const Work *w, double *restrict KG)
 {
     const int n = w->n;
     for (int i = n - 1; i >= 0; --i) {
@@ -416,7 +420,8 @@ static void wrench_columns(const Work *w, double *KG)
 }
 
 /* dst = Ad(T^-1) src = (R^T (v - p x w), R^T w) for T = (R, p). */
-static inline void body_twist(const double *src, const double *R, const double *p, double *dst)
+static inline void body_twist(const double *restrict src, const double *restrict R, const double *restrict p,
+                              double *restrict dst)
 {
     double c0, c1, c2;
     CROSS(p[0], p[1], p[2], src[3], src[4], src[5], c0, c1, c2);
@@ -428,7 +433,7 @@ static inline void body_twist(const double *src, const double *R, const double *
 }
 
 /* Yb = K(dV) - ad(V)^T K(V) (6x10): G(phi) dV - ad(V)^T G(phi) V = Yb phi (eq. 2.2.26), by columns. */
-static inline void regressor_body(const double *V, const double *dV, double *Yb)
+static inline void regressor_body(const double *restrict V, const double *restrict dV, double *restrict Yb)
 {
     const double v0 = V[0], v1 = V[1], v2 = V[2], w0 = V[3], w1 = V[4], w2 = V[5];
     const double a0 = dV[0], a1 = dV[1], a2 = dV[2], b0 = dV[3], b1 = dV[4], b2 = dV[5];
@@ -457,7 +462,8 @@ static inline void regressor_body(const double *V, const double *dV, double *Yb)
 }
 
 /* out[:, joint j's 9 columns] = KG[j] @ Zp[:, those columns]; out is (6, 9n). */
-static void block_times_columns(const double *KG, int j, const double *Zp, int n, double *out)
+static void block_times_columns(const double *restrict KG, int j, const double *restrict Zp, int n,
+                                double *restrict out)
 {
     const int m = 9 * n, e6 = 6 * n, c0 = 6 * j;
     const int cq = e6 + j, cd = e6 + n + j, ca = e6 + 2 * n + j;
@@ -514,7 +520,8 @@ static void block_times_columns(const double *KG, int j, const double *Zp, int n
 }
 
 /* out[joint j's 9 columns] = c[:12] @ Zp[:, those columns] (the zero rows skipped). */
-static inline void row_times_block(const double *c, const double *Zp, int j, int n, double *out)
+static inline void row_times_block(const double *restrict c, const double *restrict Zp, int j, int n,
+                                   double *restrict out)
 {
     const int m = 9 * n, e6 = 6 * n, c0 = 6 * j;
     const int cq = e6 + j, cd = e6 + n + j, ca = e6 + 2 * n + j;
@@ -541,7 +548,7 @@ static inline void row_times_block(const double *c, const double *Zp, int j, int
 }
 
 /* out[:12] = x[:6] @ M[:6, :12]. */
-static inline void row_times_matrix(const double *x, const double *M, double *out)
+static inline void row_times_matrix(const double *restrict x, const double *restrict M, double *restrict out)
 {
     double s[12] = {0.0};
     for (int r = 0; r < 6; ++r) {
@@ -553,7 +560,8 @@ static inline void row_times_matrix(const double *x, const double *M, double *ou
 }
 
 /* out[col] = c[:6] . M[:6, col] for lo <= col < hi; M is (6, stride). */
-static inline void dot6_columns(double *out, const double *c, const double *M, int stride, int lo, int hi)
+static inline void dot6_columns(double *restrict out, const double *restrict c, const double *restrict M, int stride,
+                                int lo, int hi)
 {
     const double c0 = c[0], c1 = c[1], c2 = c[2], c3 = c[3], c4 = c[4], c5 = c[5];
     for (int col = lo; col < hi; ++col)
@@ -564,10 +572,12 @@ static inline void dot6_columns(double *out, const double *c, const double *M, i
 /* Every output of ChainDerivatives (codesign_nlp/dynamics/chain.py): tau (T, n), jac (T, n, 9n), Y (T, n, 10n),
  * tip_jac (T, n, 6), base (T, 6), base_jac (T, 6, 9n), Y0 (T, 6, 10n), base_tip (T, 6, 6). Returns 0, or -1
  * when out of memory. */
-int codesign_derivatives(int samples, int n, const double *A, const double *phi, const double *q, const double *dq,
-                         const double *ddq, const double *a0, const double *v0, const double *tip, double *tau,
-                         double *jac, double *Y, double *tip_jac, double *base, double *base_jac, double *Y0,
-                         double *base_tip)
+int codesign_derivatives(int samples, int n, const double *restrict A, const double *restrict phi,
+                         const double *restrict q, const double *restrict dq, const double *restrict ddq,
+                         const double *restrict a0, const double *restrict v0, const double *restrict tip,
+                         double *restrict tau, double *restrict jac, double *restrict Y, double *restrict tip_jac,
+                         double *restrict base, double *restrict base_jac, double *restrict Y0,
+                         double *restrict base_tip)
 {
     const int m = 9 * n, e6 = 6 * n, ny = 10 * n;
     double *extra;
@@ -703,7 +713,7 @@ int codesign_derivatives(int samples, int n, const double *A, const double *phi,
     return 0;
 }
 
-static int all_finite(const double *x, size_t size)
+static int all_finite(const double *restrict x, size_t size)
 {
     for (size_t k = 0; k < size; ++k)
         if (!isfinite(x[k]))
@@ -714,7 +724,7 @@ static int all_finite(const double *x, size_t size)
 /* 1 when one body's parameters pass chain.py's _check_physical by a margin: mass > 0 (or 0 with a zero first
  * moment) and the rotational inertia about the centre of mass plus half the tolerance 1e-9 max(1, max|I|)
  * positive definite (pivots of its LDL^T factorization). */
-static int clearly_physical(const double *phi)
+static int clearly_physical(const double *restrict phi)
 {
     const double m = phi[0], h0 = phi[1], h1 = phi[2], h2 = phi[3];
     double xx = phi[4], xy = phi[5], yy = phi[6], xz = phi[7], yz = phi[8], zz = phi[9];
@@ -752,9 +762,10 @@ static int clearly_physical(const double *phi)
 /* 1 when the chain inputs pass chain.py's value checks by a margin: every array finite, every screw axis of norm
  * within tolerance / 2 of 1 and |v . w| <= tolerance / 2 max(1, |v|), every body clearly physical. 0 means "not
  * shown valid" (the caller runs its NumPy checks). */
-int codesign_inputs_clearly_valid(int samples, int n, const double *A, const double *phi, const double *q,
-                                  const double *dq, const double *ddq, const double *a0, const double *v0,
-                                  const double *tip, double tolerance)
+int codesign_inputs_clearly_valid(int samples, int n, const double *restrict A, const double *restrict phi,
+                                  const double *restrict q, const double *restrict dq, const double *restrict ddq,
+                                  const double *restrict a0, const double *restrict v0, const double *restrict tip,
+                                  double tolerance)
 {
     const size_t joints = (size_t)samples * n, six = (size_t)samples * 6;
     if (!(all_finite(q, joints) && all_finite(dq, joints) && all_finite(ddq, joints) && all_finite(a0, six)
