@@ -66,8 +66,9 @@ FAST_FLAGS = ("-O3", "-march=native", "-fno-math-errno", "-fno-trapping-math", "
               "-fno-signed-zeros", "-freciprocal-math", "-ffp-contract=fast")
 """The dynamics kernel's flags: numba's former ``fastmath={"reassoc", "contract", "nsz", "arcp"}`` (no
 finite-math assumption: the callers check the inputs finite), for this processor."""
-EXACT_FLAGS = ("-O2", "-ffp-contract=off")
-"""IEEE arithmetic as written (no contraction into fused multiply-adds): bit-identical results."""
+EXACT_FLAGS = ("-O3", "-march=native", "-ffp-contract=off")
+"""IEEE arithmetic as written (no contraction into fused multiply-adds, no reassociation: vectorised loops
+stay exact): bit-identical results."""
 _COMMON_FLAGS = ("-std=c99", "-fPIC")
 _LIBRARY_NAME = "codesign_kernels"
 
