@@ -6,6 +6,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
+from codesign_nlp.nlp import batched_sx
 from codesign_nlp.nlp.batched_sx import BatchedSX
 from codesign_nlp.nlp.callbacks import BufferedFunction
 
@@ -42,3 +43,37 @@ def test_wrong_input_sizes_are_refused():
     batched = BatchedSX(_function(), 5, [True, False])
     with pytest.raises(ValueError, match="input 1 has 4 entries, 20 expected"):
         batched(np.ones(3), np.ones(4))
+
+
+def test_program_is_kept_and_read_back(monkeypatch, tmp_path):
+    """A second reading of the same function comes from the kept file (CasADi's instruction list is not read
+    again) and equals the first; the evaluation is unchanged."""
+    f = _function()
+    first = batched_sx.cached_program(f, tmp_path)
+    assert len(list(tmp_path.glob("program-*.npz"))) == 1
+
+    def refuse(function):
+        raise AssertionError("the instruction list was read again")
+
+    monkeypatch.setattr(batched_sx, "program_of", refuse)
+    again = batched_sx.cached_program(f, tmp_path)
+    for key in batched_sx.PROGRAM_FIELDS:
+        assert np.array_equal(first[key], again[key]) and again[key].dtype == first[key].dtype
+
+
+@pytest.mark.parametrize("damage", ["truncate", "out_of_range"])
+def test_damaged_kept_program_is_rebuilt(tmp_path, damage):
+    """A kept file that cannot be read, or whose registers do not fit the function, is replaced by a fresh
+    reading (the C interpreter never sees an index out of range)."""
+    f = _function()
+    expected = batched_sx.program_of(f)
+    batched_sx.cached_program(f, tmp_path)
+    path = next(tmp_path.glob("program-*.npz"))
+    if damage == "truncate":
+        path.write_bytes(path.read_bytes()[:100])
+    else:
+        bad = dict(expected, out=expected["out"] + f.sz_w())
+        np.savez(path, **bad)
+    got = batched_sx.cached_program(f, tmp_path)
+    for key in batched_sx.PROGRAM_FIELDS:
+        assert np.array_equal(got[key], expected[key])

@@ -116,3 +116,18 @@ def test_fallback_paths_give_the_same_numbers(monkeypatch, fresh_library):
     tau, base = chain.serial_chain_inverse_dynamics(screws, inertias, q, q, q, np.array([0, 0, 9.81, 0, 0, 0.0]))
     np.testing.assert_allclose(tau, reference.tau, rtol=0, atol=1e-12 * np.abs(reference.tau).max())
     np.testing.assert_allclose(base, reference.base_wrench, rtol=0, atol=1e-12 * np.abs(reference.base_wrench).max())
+
+
+@needs_compiler
+def test_compiler_refusing_native_flags_gets_the_portable_build(monkeypatch, fresh_library):
+    """A compiler that rejects -march=native (some clang on arm64) still gives a library, built without it."""
+    script = fresh_library / "picky-cc"
+    script.write_text('#!/bin/sh\nfor a in "$@"; do [ "$a" = "-march=native" ] && '
+                      '{ echo "unsupported -march=native" >&2; exit 1; }; done\n'
+                      f'exec {native.find_compiler()} "$@"\n')
+    script.chmod(0o755)
+    monkeypatch.setenv("CC", str(script))
+    loaded = native.library()
+    assert loaded is not None
+    assert loaded.path == native._library_path(native.cache_folder(), str(script), native.portable(native.SOURCES))
+    assert all("-march=native" not in s.flags for s in native.portable(native.SOURCES))

@@ -60,6 +60,7 @@ __all__ = [
     "cache_folder",
     "find_compiler",
     "library",
+    "portable",
 ]
 
 FAST_FLAGS = ("-O3", "-march=native", "-fno-math-errno", "-fno-trapping-math", "-fassociative-math",
@@ -230,13 +231,31 @@ def build(folder: Path | None = None, compiler: str | None = None,
     return target
 
 
+def portable(sources: tuple[NativeSource, ...]) -> tuple[NativeSource, ...]:
+    """The sources without ``-march=native`` (for a compiler that does not know it, e.g. some clang on arm64)."""
+    return tuple(NativeSource(s.name, tuple(f for f in s.flags if f != "-march=native")) for s in sources)
+
+
+def _build_with_fallback(folder: Path) -> Path:
+    """:func:`build` of :data:`SOURCES`, else of their :func:`portable` flags; the first error if both fail."""
+    try:
+        return build(folder)
+    except NativeBuildError as error:
+        if find_compiler() is None:
+            raise
+        try:
+            return build(folder, sources=portable(SOURCES))
+        except NativeBuildError:
+            raise error from None
+
+
 @functools.cache
 def library() -> NativeLibrary | None:
     """The package's C kernels, built at the first call of a process that finds no cached build; None (with one
     RuntimeWarning) where they cannot be built or loaded, or when ``CODESIGN_NLP_NATIVE=0``.
 
-    A cache folder that cannot be written or loaded from (e.g. mounted ``noexec``) is followed by one in the
-    system's temporary folder; a compiler that fails is not tried again.
+    A compiler that refuses the flags is tried once more without ``-march=native``; a cache folder that cannot
+    be written or loaded from (e.g. mounted ``noexec``) is followed by one in the system's temporary folder.
     """
     if os.environ.get("CODESIGN_NLP_NATIVE", "1").strip() == "0":
         return None
@@ -244,7 +263,7 @@ def library() -> NativeLibrary | None:
     problem = ""
     for folder in (cache_folder(), Path(tempfile.gettempdir()) / f"codesign_nlp-{user}"):
         try:
-            return NativeLibrary(build(folder))
+            return NativeLibrary(_build_with_fallback(folder))
         except OSError as error:  # this folder: the next one may do
             problem = f"{folder}: {error}"
         except NativeBuildError as error:  # the compiler: no folder helps
