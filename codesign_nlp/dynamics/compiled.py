@@ -5,9 +5,11 @@ The same equations as the default ``method="closed_form"`` of
 docstring of :mod:`codesign_nlp.dynamics.chain` for the formulas: Algorithm 1
 and Proposition 2.3.1 of the thesis, eqs. 2.3.30-2.3.34, solved in base-frame
 coordinates; the regressor of eq. 2.2.26; the base wrench of eqs.
-A.3.16-A.3.17), written sample by sample in ``codesign_nlp/native/dynamics.c``
-and built by :mod:`codesign_nlp.native`: no Python and no NumPy temporaries in
-the per-sample path. The kernel works on the spatial structure instead of 6x6
+A.3.16-A.3.17), written in ``codesign_nlp/native/dynamics.c`` and built by
+:mod:`codesign_nlp.native`: no Python and no NumPy temporaries in the
+per-sample path, and four samples at a time, one in each lane of a SIMD
+vector (GCC's vector extensions: each lane runs exactly the scalar recursion
+of its sample; the chain's screws and inertial parameters stay scalars). The kernel works on the spatial structure instead of 6x6
 products: poses as a rotation and a translation, ``Ad(T)`` columns as
 ``(R x, p x R x)``, the link inertia moved to base coordinates by its ten
 parameters (``h' = R h + m p``, ``I'`` by parallel axes), and every
@@ -31,9 +33,10 @@ passes only inputs that pass those checks by a margin, and anything else
 goes to the NumPy checks, which raise the error.
 
 Why C (measured, ``scripts/bench_scaling.py``, ``scripts/bench_startup.py``):
-the C kernel is built once in about 2 s and loaded from its cache in about a
+the C kernel is built once in about 3 s and loaded from its cache in about a
 millisecond, where numba (the earlier route) cost ~0.5 s of every process's
-start-up; CasADi AD of the same torques compiled by gcc took 6-7 minutes to
+start-up; the four-lane kernel takes about half the time of the scalar one
+(the numba kernel's speed); CasADi AD of the same torques compiled by gcc took 6-7 minutes to
 compile and was slower than the NumPy kernel. Where no C compiler exists,
 :func:`available` is False and the chain functions fall back to the NumPy
 kernel.
