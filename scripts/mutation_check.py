@@ -345,6 +345,11 @@ MUTATIONS: tuple[Mutation, ...] = (
         "F[0] -= f0; F[1] -= f1;", "F[0] += f0; F[1] -= f1;", T_KERNEL,
     ),
     Mutation(
+        "kernel-c.scatter-drops-last-lane", DYNAMICS_C,
+        "for (int l = 0; l < valid; ++l)\n        out[(size_t)l * stride] = v[l];",
+        "for (int l = 0; l < valid - 1; ++l)\n        out[(size_t)l * stride] = v[l];", T_KERNEL,
+    ),
+    Mutation(
         "gram-c.second-factor", GRAM_C,
         "out[targets[p]] += row[first[p]] * row[second[p]];", "out[targets[p]] += row[first[p]] * row[first[p]];",
         T_GRAM,
