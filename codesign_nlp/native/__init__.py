@@ -2,8 +2,9 @@
 
 Three C99 sources sit beside this file:
 
-* ``dynamics.c``: the closed-form recursive differential dynamics, one loop
-  over samples (:mod:`codesign_nlp.dynamics.compiled` calls it);
+* ``dynamics.c``: the closed-form recursive differential dynamics, four
+  samples at a time in the lanes of a SIMD vector
+  (:mod:`codesign_nlp.dynamics.compiled` calls it);
 * ``sx_vm.c``: CasADi SX instruction lists run on many points at once
   (:mod:`codesign_nlp.nlp.batched_sx`);
 * ``gram.c``: the upper triangle of ``J^T J`` in SciPy's summation order
@@ -19,18 +20,20 @@ temporary folder and renames the library into place, so that processes
 building at once never load a half-written file.
 
 Why C through ctypes rather than numba (the earlier route): importing numba
-and its first call cost about 0.5 s of every command's start-up, more than
-the whole 2-R solve, and the compiled C is as fast (measured in
-``scripts/bench_scaling.py`` and ``scripts/bench_startup.py``, README). A
-first build takes about 2 s.
+and its first call cost about 0.45 s of every command's start-up, more than
+the whole 2-R solve; the scalar C kernel was as fast as numba's and the
+four-lane one takes half its time (measured in ``scripts/bench_scaling.py``
+and ``scripts/bench_startup.py``, README). A first build takes about 3 s.
 
 The compiler is ``$CC``, else ``cc``, ``gcc`` or ``clang`` on the ``PATH``.
 Where none exists or the build fails, :func:`library` warns once and returns
 None, and every caller falls back to its NumPy or CasADi path (same numbers,
 slower). ``CODESIGN_NLP_NATIVE=0`` forces that fallback;
 ``CODESIGN_NLP_CACHE`` moves the cache (default
-``$XDG_CACHE_HOME/codesign_nlp``, else ``~/.cache/codesign_nlp``, else the
-system's temporary folder).
+``$XDG_CACHE_HOME/codesign_nlp``, else ``~/.cache/codesign_nlp``; a folder
+that cannot be used is followed by one in the system's temporary folder).
+The SX programs of :mod:`codesign_nlp.nlp.batched_sx` are kept in its ``sx``
+sub-folder.
 """
 
 from __future__ import annotations
