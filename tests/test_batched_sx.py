@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+
 import casadi as ca
 import numpy as np
 import pytest
@@ -77,3 +79,19 @@ def test_damaged_kept_program_is_rebuilt(tmp_path, damage):
     got = batched_sx.cached_program(f, tmp_path)
     for key in batched_sx.PROGRAM_FIELDS:
         assert np.array_equal(got[key], expected[key])
+
+
+def test_kept_programs_are_pruned_least_recently_used_first(tmp_path):
+    """Past the size limit the oldest kept programs go, and a program just read back counts as recent."""
+    x = ca.SX.sym("x", 2)
+    functions = [ca.Function(f"f{k}", [x], [ca.sin(x[0]) * x[1] + k + 1]) for k in range(4)]
+    paths = []
+    for k, f in enumerate(functions):
+        batched_sx.cached_program(f, tmp_path)
+        new = [p for p in tmp_path.glob("program-*.npz") if p not in paths]
+        assert len(new) == 1
+        paths.append(new[0])
+        os.utime(new[0], (1000.0 + k, 1000.0 + k))  # written in this order, a second apart
+    batched_sx.cached_program(functions[0], tmp_path)  # read back: now the most recent
+    batched_sx.prune_programs(tmp_path, limit_bytes=paths[0].stat().st_size + paths[3].stat().st_size)
+    assert sorted(p.name for p in tmp_path.glob("program-*.npz")) == sorted([paths[0].name, paths[3].name])

@@ -25,6 +25,7 @@ function (:class:`~codesign_nlp.nlp.callbacks.BufferedFunction`).
 from __future__ import annotations
 
 import hashlib
+import os
 import zipfile
 from pathlib import Path
 from typing import Sequence
@@ -40,9 +41,11 @@ __all__ = [
     "BatchedSX",
     "KERNEL_OPERATIONS",
     "KERNEL_OPERATIONS_VERSION",
+    "PROGRAM_CACHE_BYTES",
     "PROGRAM_FIELDS",
     "cached_program",
     "program_of",
+    "prune_programs",
 ]
 
 KERNEL_OPERATIONS = {
@@ -54,6 +57,8 @@ KERNEL_OPERATIONS = {
     ca.OP_ACOS: 31, ca.OP_ASIN: 32, ca.OP_ATAN: 33, ca.OP_TANH: 34,
 }
 """CasADi operation -> the interpreter's code (the operations ``codesign_sx_run`` of ``sx_vm.c`` knows)."""
+PROGRAM_CACHE_BYTES = 512 * 2**20
+"""Most disk space the kept programs take (a Figure 4.10 solve keeps 16 programs, ~25 MB)."""
 KERNEL_OPERATIONS_VERSION = 1
 """Bumped when :data:`KERNEL_OPERATIONS` or the program's layout changes (it keys the kept programs)."""
 
@@ -95,12 +100,14 @@ def program_of(function: ca.Function) -> dict[str, np.ndarray] | None:
     return {"code": code, "a": a, "b": b, "out": out, "constant": constant}
 
 
-def cached_program(function: ca.Function, folder: Path) -> dict[str, np.ndarray] | None:
+def cached_program(function: ca.Function, folder: Path,
+                   limit_bytes: int = PROGRAM_CACHE_BYTES) -> dict[str, np.ndarray] | None:
     """:func:`program_of`, kept in folder under a hash of the function's serialisation (and CasADi's version).
 
     Reading the instruction list costs ~3 us an instruction through CasADi's Python API (0.4-0.7 s for each leg's
     126 000-instruction base-wrench Hessian); the serialisation ~1 us. A file that cannot be read is rebuilt; a
-    folder that cannot be written only skips the keeping.
+    folder that cannot be written only skips the keeping. After a new program is written, the folder is pruned
+    to limit_bytes, least recently used first (:func:`prune_programs`).
     """
     try:
         text = function.serialize()
@@ -112,6 +119,7 @@ def cached_program(function: ca.Function, folder: Path) -> dict[str, np.ndarray]
         with np.load(path) as stored:
             kept = {k: np.ascontiguousarray(stored[k]) for k in PROGRAM_FIELDS}
         if _fits(kept, function):
+            os.utime(path)  # recently used: the last to be pruned
             return kept
     except (OSError, ValueError, KeyError, zipfile.BadZipFile):
         pass
@@ -120,9 +128,28 @@ def cached_program(function: ca.Function, folder: Path) -> dict[str, np.ndarray]
         try:
             path.parent.mkdir(parents=True, exist_ok=True)
             write_npz_atomic(path, **program)
+            prune_programs(path.parent, limit_bytes)
         except OSError:
             pass
     return program
+
+
+def prune_programs(folder: Path, limit_bytes: int = PROGRAM_CACHE_BYTES) -> None:
+    """Remove the least recently used kept programs of folder until they take at most limit_bytes (a sweep whose
+    points build different functions would otherwise grow the folder without bound)."""
+    entries = []
+    for path in Path(folder).glob("program-*.npz"):
+        try:
+            stat = path.stat()
+        except OSError:  # removed meanwhile by another process
+            continue
+        entries.append((stat.st_mtime, stat.st_size, path))
+    total = sum(size for _, size, _ in entries)
+    for _, size, path in sorted(entries):
+        if total <= limit_bytes:
+            break
+        path.unlink(missing_ok=True)
+        total -= size
 
 
 def _fits(program: dict[str, np.ndarray], function: ca.Function) -> bool:
