@@ -131,3 +131,14 @@ def test_compiler_refusing_native_flags_gets_the_portable_build(monkeypatch, fre
     assert loaded is not None
     assert loaded.path == native._library_path(native.cache_folder(), str(script), native.portable(native.SOURCES))
     assert all("-march=native" not in s.flags for s in native.portable(native.SOURCES))
+
+
+@needs_compiler
+def test_compiler_command_with_arguments_is_kept_whole(monkeypatch, tmp_path):
+    """CC with arguments (a wrapper such as ccache, or extra flags) is found by its first word and run whole."""
+    compiler = native.find_compiler()
+    monkeypatch.setenv("CC", f"{Path(compiler).name} -DCODESIGN_NLP_EXTRA_DEFINE=1")
+    found = native.find_compiler()
+    assert found == f"{compiler} -DCODESIGN_NLP_EXTRA_DEFINE=1"
+    path = native.build(tmp_path, compiler=found)
+    assert native.NativeLibrary(path).derivatives is not None

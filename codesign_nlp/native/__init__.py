@@ -43,6 +43,7 @@ import functools
 import hashlib
 import os
 import platform
+import shlex
 import shutil
 import subprocess
 import sys
@@ -139,9 +140,13 @@ class NativeLibrary:
 
 
 def find_compiler() -> str | None:
-    """The C compiler: ``$CC`` (its first word on the PATH), else ``cc``, ``gcc``, ``clang``; None if none."""
-    candidates = [os.environ["CC"].split()[0]] if os.environ.get("CC", "").strip() else ["cc", "gcc", "clang"]
-    for name in candidates:
+    """The C compiler's command: ``$CC`` (its first word found on the PATH, its other words kept: ``ccache gcc``,
+    ``gcc -m64``), else ``cc``, ``gcc``, ``clang``; None if none is found."""
+    words = shlex.split(os.environ.get("CC", ""))
+    if words:
+        found = shutil.which(words[0])
+        return None if found is None else shlex.join([found, *words[1:]])
+    for name in ("cc", "gcc", "clang"):
         found = shutil.which(name)
         if found is not None:
             return found
@@ -200,7 +205,7 @@ def build(folder: Path | None = None, compiler: str | None = None,
 
     Args:
         folder: The cache (default :func:`cache_folder`; created).
-        compiler: The C compiler (default :func:`find_compiler`).
+        compiler: The C compiler's command, words split as by a shell (default :func:`find_compiler`).
         sources: The sources and their flags (default :data:`SOURCES`).
 
     Returns:
@@ -214,6 +219,7 @@ def build(folder: Path | None = None, compiler: str | None = None,
     compiler = compiler or find_compiler()
     if compiler is None:
         raise NativeBuildError("no C compiler found (set CC, or install cc, gcc or clang)")
+    command = shlex.split(compiler)
     folder = cache_folder() if folder is None else Path(folder)
     target = _library_path(folder, compiler, sources)
     if target.is_file():
@@ -224,10 +230,10 @@ def build(folder: Path | None = None, compiler: str | None = None,
         objects = []
         for source in sources:
             obj = scratch / (source.path.stem + ".o")
-            _run_compiler([compiler, *_COMMON_FLAGS, *source.flags, "-c", str(source.path), "-o", str(obj)])
+            _run_compiler([*command, *_COMMON_FLAGS, *source.flags, "-c", str(source.path), "-o", str(obj)])
             objects.append(str(obj))
         built = scratch / target.name
-        _run_compiler([compiler, "-shared", *objects, "-o", str(built), "-lm"])
+        _run_compiler([*command, "-shared", *objects, "-o", str(built), "-lm"])
         os.replace(built, target)  # atomic: another process sees the whole file or none
     finally:
         shutil.rmtree(scratch, ignore_errors=True)
