@@ -40,6 +40,8 @@ import tempfile
 from pathlib import Path
 from typing import Sequence
 
+from bench_startup import code_trees
+
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_PROBLEM = ROOT / "problems" / "planar_2r_three_tasks.toml"
 
@@ -139,12 +141,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.runs < 1 or args.repeats < 2:
         parser.error("--runs must be >= 1 and --repeats >= 2")
-    trees = {}
-    for entry in args.trees:
-        label, _, path = entry.partition("=")
-        if not path:
-            parser.error(f"{entry!r}: expected LABEL=PATH")
-        trees[label] = Path(path).resolve()
+    trees = code_trees(parser, args.trees)
     problem = args.problem.resolve()
     print(subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip())
     records: dict[str, list[dict]] = {label: [] for label in trees}

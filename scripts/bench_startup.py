@@ -160,6 +160,17 @@ def table(runs: dict[str, list[dict]]) -> str:
     return "\n".join(lines)
 
 
+def code_trees(parser: argparse.ArgumentParser, entries: Sequence[str]) -> dict[str, Path]:
+    """``LABEL=PATH`` arguments as label -> resolved code tree (parser.error for an entry without ``=PATH``)."""
+    trees = {}
+    for entry in entries:
+        label, _, path = entry.partition("=")
+        if not path:
+            parser.error(f"{entry!r}: expected LABEL=PATH")
+        trees[label] = Path(path).resolve()
+    return trees
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     if argv[:1] == ["--child"]:
@@ -170,12 +181,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--runs", type=int, default=5)
     parser.add_argument("--bytecode", action="store_true", help="let the children read and write __pycache__")
     args = parser.parse_args(argv)
-    trees = {}
-    for entry in args.trees:
-        label, _, path = entry.partition("=")
-        if not path:
-            parser.error(f"{entry!r}: expected LABEL=PATH")
-        trees[label] = Path(path).resolve()
+    trees = code_trees(parser, args.trees)
     print(subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip())
     runs: dict[str, list[dict]] = {label: [] for label in trees}
     with tempfile.TemporaryDirectory() as folder:

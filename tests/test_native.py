@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import tempfile
 import warnings
 from pathlib import Path
 
@@ -23,8 +24,8 @@ needs_compiler = pytest.mark.skipif(native.find_compiler() is None, reason="no C
 def fresh_library(monkeypatch, tmp_path):
     """native.library() re-evaluated with an empty cache folder (restored afterwards)."""
     monkeypatch.setenv("CODESIGN_NLP_CACHE", str(tmp_path / "cache"))
-    monkeypatch.setenv("TMPDIR", str(tmp_path / "tmp"))
     (tmp_path / "tmp").mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path / "tmp"))  # the fallback folder (gettempdir caches it)
     native.library.cache_clear()
     yield tmp_path
     native.library.cache_clear()
@@ -93,6 +94,7 @@ def test_damaged_cached_library_is_not_loaded(monkeypatch, fresh_library):
     target.write_bytes(b"not a shared library")
     loaded = native.library()
     assert loaded is not None and loaded.path != target and loaded.path.is_file()
+    assert loaded.path.parent.parent == fresh_library / "tmp"  # built in the temporary folder
 
 
 def test_fallback_paths_give_the_same_numbers(monkeypatch, fresh_library):
@@ -142,3 +144,14 @@ def test_compiler_command_with_arguments_is_kept_whole(monkeypatch, tmp_path):
     assert found == f"{compiler} -DCODESIGN_NLP_EXTRA_DEFINE=1"
     path = native.build(tmp_path, compiler=found)
     assert native.NativeLibrary(path).derivatives is not None
+
+
+@needs_compiler
+def test_kernel_without_joints_is_a_dynamics_error():
+    """The C kernels refuse a chain of no joints with DynamicsError (not an out-of-memory report)."""
+    empty = np.zeros((0, 6)), np.zeros((0, 10)), np.zeros((3, 0)), np.zeros((3, 0)), np.zeros((3, 0))
+    six = np.zeros((3, 6)), np.zeros((3, 6)), np.zeros((3, 6))
+    with pytest.raises(DynamicsError, match="at least one joint, got 0"):
+        compiled.chain_derivatives(*empty, *six)
+    with pytest.raises(DynamicsError, match="at least one joint, got 0"):
+        compiled.chain_inverse_dynamics(*empty, *six)

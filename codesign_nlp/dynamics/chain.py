@@ -403,8 +403,8 @@ class ChainBodies:
 def _check_chain_inputs(screws, inertias, q, dq, ddq, base_acceleration, base_velocity, tip_wrench):
     """The arguments as float arrays of checked shapes and values (the six-vectors as (T, 6)).
 
-    Where the compiled kernel is available the shapes are checked here and the values (finite, unit and perpendicular
-    screws, physical inertias) by one compiled pass, :func:`codesign_nlp.dynamics.compiled.inputs_clearly_valid`,
+    Where the compiled kernel is available the shapes are checked here and the values (finite, unit and
+    perpendicular screws, physical inertias) by one compiled pass, :func:`codesign_nlp.dynamics.compiled.inputs_clearly_valid`,
     whose tests are stricter than these by a margin; anything it does not pass gets the NumPy value checks,
     which raise the error naming the argument (or pass an input within the margin).
     """

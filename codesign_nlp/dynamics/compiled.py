@@ -50,6 +50,7 @@ from __future__ import annotations
 import numpy as np
 
 from codesign_nlp import native
+from codesign_nlp.exceptions import DynamicsError
 
 __all__ = [
     "available",
@@ -68,8 +69,16 @@ def _kernel() -> native.NativeLibrary:
     """The loaded C kernels (the callers checked :func:`available`)."""
     loaded = native.library()
     if loaded is None:
-        raise RuntimeError("the compiled kernel is not available (codesign_nlp.native.library() is None)")
+        raise DynamicsError("the compiled kernel is not available (codesign_nlp.native.library() is None)")
     return loaded
+
+
+def _check_status(status: int, n: int) -> None:
+    """The C kernels' return codes: 0 done, -1 out of memory, -2 no joints."""
+    if status == -1:
+        raise MemoryError(f"the compiled kernel could not allocate its work arrays ({n} joints)")
+    if status != 0:
+        raise DynamicsError(f"the compiled kernel needs at least one joint, got {n}")
 
 
 def _inputs(screws, inertias, q, dq, ddq, base_acceleration, base_velocity, tip_wrench) -> list[np.ndarray]:
@@ -103,8 +112,7 @@ def chain_inverse_dynamics(screws, inertias, q, dq, ddq, base_acceleration, base
     samples, n = arrays[2].shape
     tau = np.empty((samples, n))
     base = np.empty((samples, 6))
-    if _kernel().inverse_dynamics(samples, n, *(a.ctypes.data for a in (*arrays, tau, base))) != 0:
-        raise MemoryError(f"the compiled kernel could not allocate its work arrays ({n} joints)")
+    _check_status(_kernel().inverse_dynamics(samples, n, *(a.ctypes.data for a in (*arrays, tau, base))), n)
     return tau, base
 
 
@@ -126,6 +134,5 @@ def chain_derivatives(screws, inertias, q, dq, ddq, base_acceleration, base_velo
         np.empty((samples, n, 6)), np.empty((samples, 6)), np.empty((samples, 6, 9 * n)),
         np.empty((samples, 6, 10 * n)), np.empty((samples, 6, 6)),
     )
-    if _kernel().derivatives(samples, n, *(a.ctypes.data for a in (*arrays, *out))) != 0:
-        raise MemoryError(f"the compiled kernel could not allocate its work arrays ({n} joints)")
+    _check_status(_kernel().derivatives(samples, n, *(a.ctypes.data for a in (*arrays, *out))), n)
     return out
