@@ -5,6 +5,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import scipy.sparse as sp
 
 from small_problems import write_small_2r
 
@@ -132,6 +133,25 @@ def test_gauss_newton_hessian_values_are_the_upper_triangle_of_the_lagrangian_he
         rows, cols = (np.asarray(v) for v in pattern.get_triplet())
         np.add.at(expected, (rows, cols), nlp.constraint_hessian_values(x, lam / scales))
         np.testing.assert_allclose(hessian._values(x, 0.7, lam), expected[keys % n, keys // n], rtol=1e-12, atol=1e-9)
+
+
+def test_nlpsol_gets_the_scaled_constraint_jacobian_and_the_objective_gradient(problem_path):
+    """The functions given to nlpsol as jac_g and grad_f are (g / b, diag(1/b) dg/dx) and (1/2 r^T r, J^T r)
+    of the NLP at a point."""
+    nlp = CodesignNLP(load_problem(problem_path))
+    settings = dataclasses.replace(load_solver_settings(problem_path), print_level=0, max_iterations=1)
+    solver = IpoptSolver(settings)
+    solver.solve(nlp)
+    x = nlp.initial_guess() + 1e-3 * np.random.default_rng(5).standard_normal(nlp.n_variables)
+    scales = constraint_scales(nlp.constraint_lower, nlp.constraint_upper)
+    g, J = solver._functions.constraint_jacobian(x, [])
+    np.testing.assert_allclose(np.asarray(g).ravel(), nlp.constraints(x) / scales, rtol=1e-13, atol=1e-12)
+    expected = sp.diags(1.0 / scales) @ nlp.constraint_jacobian(x)
+    np.testing.assert_allclose(J.sparse().toarray(), expected.toarray(), rtol=1e-12, atol=1e-10)
+    f, gradient = solver._functions.objective_gradient(x, [])
+    r, Jr = nlp.residual_and_jacobian(x)
+    assert float(f) == pytest.approx(0.5 * r @ r, rel=1e-14)
+    np.testing.assert_allclose(np.asarray(gradient).ravel(), Jr.T @ r, rtol=1e-13, atol=1e-10)
 
 
 def _helix_41(tmp_path, tolerance: str = "1e-4"):

@@ -119,7 +119,7 @@ def test_kinematic_rows_callback_follows_x(nlp):
     asked for, also when x changes back and forth."""
     xs = [_random_point(nlp, seed=s) for s in (7, 8)]
     for x in (xs[0], xs[0], xs[1], xs[0]):  # against the reference expression (the rows' own value is the kept one)
-        np.testing.assert_allclose(np.asarray(nlp._kinematic_callback(x)).ravel(),
+        np.testing.assert_allclose(nlp.constraint_rows.values(x)[:nlp.kinematic_rows.n_rows],
                                    nlp.kinematic_rows.values_function(x).full().ravel(), rtol=1e-13, atol=1e-13)
 
 
@@ -420,7 +420,7 @@ def test_torque_values_equal_the_full_evaluation(legs):
     e = nlp.evaluate(x)
     assert np.allclose(r, e.residual, rtol=0.0, atol=1e-10)
     assert np.allclose(trunk[0], e.trunk[0], rtol=0.0, atol=1e-10)
-    assert np.allclose(nlp.constraint_function(x).full().ravel()[nlp.n_kinematic_rows :], e.trunk[0], atol=1e-10)
+    assert np.allclose(nlp.constraint_rows.values(x)[nlp.n_kinematic_rows :], e.trunk[0], atol=1e-10)
 
 
 def test_friction_margin_is_the_least_face_of_the_pyramid(legs):
@@ -507,14 +507,18 @@ def test_jacobian_patterns_are_fixed(legs):
     assert np.array_equal(Jb.indices, np.asarray(nlp.trunk_equations[0].sparsity.row()))
 
 
-def test_casadi_constraint_function_and_hessian(legs):
-    """The MX constraint function's CasADi Jacobian equals constraint_jacobian; the default
-    constraint Hessian is zero (pure Gauss-Newton hess_lag) but for design_damping on the design diagonal."""
+def test_constraint_rows_and_hessian(legs):
+    """The solvers' stacked constraint rows equal constraints and constraint_jacobian, with the declared
+    sparsity; the default constraint Hessian is zero (pure Gauss-Newton hess_lag) but for design_damping on
+    the design diagonal."""
     nlp, x0 = legs
     x = _perturbed(nlp, x0, seed=7)
-    xs = ca.MX.sym("x", nlp.n_variables)
-    jac = ca.Function("constraint_jac", [xs], [ca.jacobian(nlp.constraint_function(xs), xs)])
-    difference = jac(x).sparse() - nlp.constraint_jacobian(x)
+    rows = nlp.constraint_rows
+    np.testing.assert_allclose(rows.values(x), nlp.constraints(x), rtol=1e-13, atol=1e-10)
+    J = rows.jacobian(x)
+    assert np.array_equal(J.indptr, np.asarray(rows.sparsity.colind()))
+    assert np.array_equal(J.indices, np.asarray(rows.sparsity.row()))
+    difference = J - nlp.constraint_jacobian(x)
     assert abs(difference).max() < 1e-10
     lam = np.random.default_rng(7).standard_normal(nlp.constraint_lower.size)
     assert nlp.constraint_curvature == "none" and nlp.design_damping == 0.0

@@ -41,6 +41,7 @@ if TYPE_CHECKING:  # typing only
     from codesign_nlp.model.design import Design
     from codesign_nlp.model.design_rules import DesignRule
     from codesign_nlp.model.design_variables import DesignParametrization
+    from codesign_nlp.nlp.callbacks import StackedRows
 
 __all__ = [
     "ChainTranscription",
@@ -238,7 +239,7 @@ class NLP(Protocol):
     constraint_lower: np.ndarray
     constraint_upper: np.ndarray
     constraint_names: list[str]
-    constraint_function: "ca.Function"
+    constraint_rows: "StackedRows"  # g(x) and its sparse Jacobian, in the order of constraint_names
     constraint_hessian_function: "ca.Function"
     jacobian_evaluations: int
     design0: "Design"

@@ -11,6 +11,13 @@ problem in NumPy (the recursive dynamics) and hands them to CasADi/Ipopt as
 * :class:`FixedPattern`: a sparsity pattern declared block by block, whose
   values are later given in the same block order and permuted once into CSC
   order (how both NLPs assemble their analytic Jacobians);
+* :class:`StackedRows`: blocks of rows (:class:`RowBlock`, each with its own
+  values, sparse Jacobian and sparsity) stacked into one function ``g(x)``
+  with one Jacobian, for a single :class:`SparseFunction` (the NLP's
+  constraints). CasADi's own ``vertcat`` of several callbacks and linear
+  rows differentiates into column-by-column nonzero copies: on
+  laikago_quasistatic_free.toml (176 000 nonzeros) that Jacobian took 34 ms
+  an evaluation against ~4 ms for its blocks;
 * :class:`BufferedFunction`: the other way round, a small CasADi function
   mapped over many points and evaluated straight into NumPy arrays (CasADi's
   function buffers: no ``DM`` conversion, which costs more than the
@@ -26,6 +33,7 @@ evaluations.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Callable, Sequence
 
 import casadi as ca
@@ -35,9 +43,12 @@ import scipy.sparse as sp
 __all__ = [
     "BufferedFunction",
     "FixedPattern",
+    "RowBlock",
     "SparseFunction",
     "SparseJacobian",
+    "StackedRows",
     "buffer_input",
+    "csc_sparsity",
     "write_buffer",
 ]
 
@@ -105,6 +116,73 @@ class FixedPattern:
         if data.size != self.nnz:
             raise AssertionError(f"{data.size} values for a pattern of {self.nnz} entries")
         return sp.csc_matrix((data[self.order], self.indices, self.indptr), shape=self.shape)
+
+
+def csc_sparsity(matrix: sp.csc_matrix) -> ca.Sparsity:
+    """The ``casadi.Sparsity`` of a CSC matrix with sorted indices (explicit zeros are entries)."""
+    return ca.Sparsity(matrix.shape[0], matrix.shape[1], np.asarray(matrix.indptr, dtype=np.int64).tolist(),
+                       np.asarray(matrix.indices, dtype=np.int64).tolist())
+
+
+@dataclass(frozen=True)
+class RowBlock:
+    """Consecutive rows of a stacked function (:class:`StackedRows`).
+
+    Attributes:
+        n_rows: Number of rows.
+        value_of: ``x -> (n_rows,)`` values.
+        jacobian_of: ``x -> scipy.sparse.csc_matrix`` (n_rows, n_x) with
+            exactly :attr:`sparsity` (its ``data`` in CSC order).
+        sparsity: ``casadi.Sparsity`` of the block's Jacobian.
+    """
+
+    n_rows: int
+    value_of: Callable[[np.ndarray], np.ndarray]
+    jacobian_of: Callable[[np.ndarray], sp.csc_matrix]
+    sparsity: ca.Sparsity
+
+    @classmethod
+    def linear(cls, matrix: sp.spmatrix) -> RowBlock:
+        """Rows ``A x`` of a constant sparse matrix A (its Jacobian is A)."""
+        A = sp.csc_matrix(matrix, dtype=float, copy=True)
+        A.sum_duplicates()
+        A.sort_indices()
+        return cls(A.shape[0], lambda x: A @ x, lambda x: A, csc_sparsity(A))
+
+
+class StackedRows:
+    """Row blocks stacked into one function ``g(x) = [g_1(x); g_2(x); ...]`` with one sparse Jacobian.
+
+    The stacked Jacobian's CSC data is the blocks' data gathered by one
+    permutation fixed at construction (:class:`FixedPattern`).
+
+    Args:
+        blocks: The :class:`RowBlock` in row order.
+        n_cols: Length of x.
+    """
+
+    def __init__(self, blocks: Sequence[RowBlock], n_cols: int):
+        self.blocks = list(blocks)
+        self.n_rows = sum(int(block.n_rows) for block in self.blocks)
+        self.pattern = FixedPattern(self.n_rows, n_cols)
+        row0 = 0
+        for block in self.blocks:
+            if (block.sparsity.size1(), block.sparsity.size2()) != (block.n_rows, n_cols):
+                raise ValueError(f"a row block's sparsity is {block.sparsity.size1()}x{block.sparsity.size2()}, "
+                                 f"not {block.n_rows}x{n_cols}")
+            rows, cols = block.sparsity.get_triplet()
+            self.pattern.add(row0 + np.asarray(rows, dtype=np.int64), np.asarray(cols, dtype=np.int64))
+            row0 += int(block.n_rows)
+        self.pattern.finish()
+        self.sparsity = self.pattern.sparsity
+
+    def values(self, x: np.ndarray) -> np.ndarray:
+        """(n_rows,) ``g(x)``."""
+        return np.concatenate([np.asarray(block.value_of(x), dtype=float).ravel() for block in self.blocks])
+
+    def jacobian(self, x: np.ndarray) -> sp.csc_matrix:
+        """``dg/dx`` (:attr:`sparsity`)."""
+        return self.pattern.matrix([block.jacobian_of(x).data for block in self.blocks])
 
 
 class BufferedFunction:

@@ -36,9 +36,14 @@ Constraints, in row order:
    (``gait.force_ramp_duration``), the rate rows of the normal forces (both
    linear; :class:`codesign_nlp.nlp.contacts.ContactForces`);
 3. per floating-base scenario, the trunk's Newton-Euler equation, 6 rows per
-   sample (:class:`codesign_nlp.nlp.trunk.TrunkEquation`), an external CasADi
-   function (:class:`codesign_nlp.nlp.callbacks.SparseFunction`) with an
-   analytic sparse Jacobian.
+   sample (:class:`codesign_nlp.nlp.trunk.TrunkEquation`), with an analytic
+   sparse Jacobian;
+4. the actuator-limit, strength and energy-objective rows, where the problem
+   has them.
+
+:attr:`CodesignNLP.constraint_rows` (:class:`codesign_nlp.nlp.callbacks.StackedRows`)
+is all of them in this order, ``g(x)`` and one sparse ``dg/dx`` of fixed
+sparsity, which the solvers wrap as their external functions.
 
 ``constraint_hessian_function(x, lam)`` is the upper triangle of the
 constraint part of Ipopt's ``hess_lag`` (the solver adds ``lam_f J_r^T
@@ -95,7 +100,7 @@ from codesign_nlp.model.tube import TubeRule
 from codesign_nlp.nlp.actuators import ActuatorRows
 from codesign_nlp.nlp.banded import BandedSystem
 from codesign_nlp.nlp.base import ChainTranscription, Scenario
-from codesign_nlp.nlp.callbacks import FixedPattern, SparseFunction, buffer_input, write_buffer
+from codesign_nlp.nlp.callbacks import FixedPattern, RowBlock, StackedRows, buffer_input, write_buffer
 from codesign_nlp.nlp.contacts import ContactForces, TipWrench, tip_wrench
 from codesign_nlp.nlp.effort_curvature import EffortCurvature
 from codesign_nlp.nlp.energy import POWER_OBJECTIVES, PowerRows
@@ -1241,23 +1246,24 @@ class CodesignNLP:
         g = [self.kinematic_rows.expression]
         lower, upper = [self.kinematic_rows.lower], [self.kinematic_rows.upper]
         names = list(self.kinematic_rows.names)
-        # The solver's graph: the kinematic rows as an external with the per-point Jacobian (KinematicRows.jacobian).
-        self._kinematic_callback = SparseFunction(
-            "kinematic_rows", self.n_variables, self.kinematic_rows.n_rows, self.kinematic_rows.values,
+        # The solvers' rows g(x) with one sparse Jacobian (StackedRows, in row order): the kinematic rows with the
+        # per-point Jacobian (KinematicRows.jacobian), the linear friction and force-rate rows, the trunk equations
+        # and the limit rows of the recursive dynamics.
+        blocks = [RowBlock(
+            self.kinematic_rows.n_rows, self.kinematic_rows.values,
             lambda y: self.kinematic_rows.jacobian(self.tasks, y), self.kinematic_rows.jacobian_sparsity,
-        )
-        g_solver = [self._kinematic_callback(x)]
+        )]
         if self.contacts is not None:
             friction, friction_names = self.contacts.friction_rows()
             g.append(ca.mtimes(ca.DM(friction), x))
-            g_solver.append(g[-1])
+            blocks.append(RowBlock.linear(friction))
             lower.append(np.zeros(friction.shape[0]))
             upper.append(np.full(friction.shape[0], np.inf))
             names += friction_names
             rate, rate_names, rate_limits = self.contacts.rate_rows()
             if rate_names:
                 g.append(ca.mtimes(ca.DM(rate), x))
-                g_solver.append(g[-1])
+                blocks.append(RowBlock.linear(rate))
                 lower.append(-rate_limits)
                 upper.append(rate_limits)
                 names += rate_names
@@ -1265,39 +1271,32 @@ class CodesignNLP:
         self.n_kinematic_rows = int(g.shape[0])
         self.kinematic_constraint_function = ca.Function("kinematic_constraints", [x], [g])
         self._kinematic_expression = (x, g)  # its Jacobian function is built when first asked for
-        # The trunk equations are external functions of the recursive dynamics (kept alive here).
-        self._trunk_callbacks = [
-            SparseFunction(
-                f"trunk_equation_{t}", self.n_variables, trunk.n_rows,
-                lambda x, t=t: self.torque_values(x)[1][t], lambda x, t=t: self.evaluate(x).trunk_jacobians[t],
-                trunk.sparsity,
-            )
+        blocks += [
+            RowBlock(trunk.n_rows, lambda x, t=t: self.torque_values(x)[1][t],
+                     lambda x, t=t: self.evaluate(x).trunk_jacobians[t], trunk.sparsity)
             for t, trunk in enumerate(self.trunk_equations)
         ]
-        # the actuator limits |tau / N| <= peak torque, |N dq| <= no-load speed (an external function as well)
-        self._limit_callbacks = []
+        n_before_limits = len(blocks)
+        # the actuator limits |tau / N| <= peak torque, |N dq| <= no-load speed
         if self.actuators is not None and self.actuators.has_limit_rows:
-            self._limit_callbacks.append(SparseFunction(
-                "actuator_limits", self.n_variables, self.actuators.n_limit_rows,
-                lambda x: self.torque_values(x)[2], lambda x: self.evaluate(x).limits_jacobian,
-                self.actuators.limit_pattern.sparsity,
+            blocks.append(RowBlock(
+                self.actuators.n_limit_rows, lambda x: self.torque_values(x)[2],
+                lambda x: self.evaluate(x).limits_jacobian, self.actuators.limit_pattern.sparsity,
             ))
-        if self.strength is not None and self.strength.n_rows:  # the tubes' stress ratios (an external function)
-            self._limit_callbacks.append(SparseFunction(
-                "strength", self.n_variables, self.strength.n_rows, self.strength_values,
+        if self.strength is not None and self.strength.n_rows:  # the tubes' stress ratios
+            blocks.append(RowBlock(
+                self.strength.n_rows, self.strength_values,
                 lambda x: self.evaluate(x).strength_jacobian, self.strength.pattern.sparsity,
             ))
-        # the energy objective's rows s - c P >= 0 (an external function as well)
+        # the energy objective's rows s - c P >= 0
         if self.power is not None:
             self._power_pattern, power_names = self.power.build_pattern(self.n_variables)
-            self._limit_callbacks.append(SparseFunction(
-                "energy_power_rows", self.n_variables, self.power.n_rows, self.power_rows,
+            blocks.append(RowBlock(
+                self.power.n_rows, self.power_rows,
                 lambda x: self.evaluate(x).power_jacobian, self._power_pattern.sparsity,
             ))
-        self.constraint_function = ca.Function(
-            "constraints", [x],
-            [ca.vertcat(*g_solver, *[callback(x) for callback in self._trunk_callbacks + self._limit_callbacks])],
-        )
+        self._has_limit_rows = len(blocks) > n_before_limits
+        self.constraint_rows = StackedRows(blocks, self.n_variables)
         for trunk in self.trunk_equations:
             names += trunk.names
             lower.append(np.zeros(trunk.n_rows))
@@ -1337,7 +1336,7 @@ class CodesignNLP:
         singularity margins, motor torques [N m] and speeds [rad/s] of the actuator limit rows."""
         x = self.check_shape(x)
         kinematic = self.kinematic_constraint_function(x).full().ravel()
-        if not self.trunk_equations and not self._limit_callbacks:
+        if not self.trunk_equations and not self._has_limit_rows:
             return kinematic
         e = self.evaluate(x)
         peak = self._limit_blocks(e.limits, e.strength, e.power_rows)
@@ -1351,7 +1350,7 @@ class CodesignNLP:
         Jk = sp.csc_matrix(
             (np.asarray(J.nonzeros()), np.asarray(sparsity.row()), np.asarray(sparsity.colind())), shape=J.shape
         )
-        if not self.trunk_equations and not self._limit_callbacks:
+        if not self.trunk_equations and not self._has_limit_rows:
             return Jk
         e = self.evaluate(x)
         peak = self._limit_blocks(e.limits_jacobian, e.strength_jacobian, e.power_jacobian)

@@ -1,8 +1,14 @@
 """Ipopt (through CasADi) on an NLP (:class:`~codesign_nlp.nlp.base.NLP`).
 
-The torque residual ``r(x)`` and its analytic sparse Jacobian enter CasADi as
-``casadi.Callback`` external functions with declared Jacobian sparsity
-(:class:`codesign_nlp.nlp.callbacks.SparseFunction`). The Hessian of the
+The torque residual ``r(x)`` and the constraint rows (``nlp.constraint_rows``)
+with their analytic sparse Jacobians enter CasADi as ``casadi.Callback``
+external functions with declared Jacobian sparsity
+(:class:`codesign_nlp.nlp.callbacks.SparseFunction`). The objective gradient
+``J_r^T r`` and the constraint Jacobian go to nlpsol as its ``grad_f`` and
+``jac_g`` functions, one call each: CasADi's own differentiation of the
+graph multiplies each callback's Jacobian by compressed seed matrices, which
+on laikago_quasistatic_free.toml cost 34 ms a Jacobian against ~4 ms for the
+blocks (Figure 4.10's solve: 55 s -> 44 s). The Hessian of the
 Lagrangian passed through Ipopt's ``hess_lag`` is the Gauss-Newton
 approximation of the effort plus the NLP's ``constraint_hessian_function``
 (whatever the transcription option ``constraint_curvature`` selects:
@@ -208,6 +214,127 @@ class _GaussNewtonHessian(ca.Callback):
         return 0
 
 
+class _PointFunction(ca.Callback):
+    """``(x, p) -> (value, derivative)`` for nlpsol's ``grad_f`` and ``jac_g`` options.
+
+    Given these, CasADi evaluates the objective gradient and the constraint
+    Jacobian by one call each, instead of differentiating its graph of
+    external functions (a forward sweep with compressed seeds, which
+    multiplies the callback's Jacobian by the seed matrices: 34 ms against
+    ~4 ms for the Jacobian itself on laikago_quasistatic_free.toml).
+
+    Args:
+        name: Function name.
+        n: Length of x.
+        names: Output names (nlpsol's, e.g. ``("g", "jac_g_x")``).
+        sparsities: Output sparsities.
+        evaluate: ``x -> (value nonzeros, derivative nonzeros)`` (column-major).
+    """
+
+    def __init__(self, name: str, n: int, names: tuple[str, str], sparsities: tuple, evaluate):
+        ca.Callback.__init__(self)
+        self.n = int(n)
+        self.names = names
+        self.sparsities = sparsities
+        self.evaluate = evaluate
+        self.construct(name, {})
+
+    def get_n_in(self):
+        return 2
+
+    def get_n_out(self):
+        return 2
+
+    def get_name_in(self, i):
+        return ("x", "p")[i]
+
+    def get_name_out(self, i):
+        return self.names[i]
+
+    def get_sparsity_in(self, i):
+        return ca.Sparsity.dense(self.n, 1) if i == 0 else ca.Sparsity(0, 1)
+
+    def get_sparsity_out(self, i):
+        return self.sparsities[i]
+
+    def eval(self, arg):
+        values = self.evaluate(np.asarray(arg[0]).ravel())
+        return [ca.DM(sparsity, np.asarray(v, dtype=float).ravel()) for sparsity, v in zip(self.sparsities, values)]
+
+    def has_eval_buffer(self):
+        return True
+
+    def eval_buffer(self, arg, res):
+        for out, values in zip(res, self.evaluate(buffer_input(arg[0]))):
+            write_buffer(out, values)
+        return 0
+
+
+class _NlpFunctions:
+    """The NLP as CasADi functions for nlpsol: ``f = 1/2 r^T r (+ c^T x)``, ``g / b``, and their derivatives.
+
+    The torque residual and the rows are external functions (Callbacks,
+    kept alive here: CasADi holds them weakly). The objective gradient
+    ``J^T r (+ c)`` and the scaled constraint Jacobian ``diag(1/b) dg/dx``
+    are given to nlpsol as ``grad_f`` and ``jac_g`` (:class:`_PointFunction`).
+
+    Args:
+        nlp: The NLP.
+        residual_of: ``x -> r`` (torques only: line-search trial points).
+        evaluate: ``x -> (r, J)`` (the NLP's or a provider's, cached by x).
+        row_scales: (m,) the constraint rows' scales b (Ipopt sees ``g / b``).
+    """
+
+    def __init__(self, nlp: NLP, residual_of, evaluate, row_scales: np.ndarray):
+        n, rows = nlp.n_variables, nlp.constraint_rows
+        self.residual = SparseFunction(
+            "torque_residual", n, nlp.residual_sparsity.size1(), residual_of, lambda y: evaluate(y)[1],
+            nlp.residual_sparsity,
+        )
+        entry_scales = 1.0 / row_scales[np.asarray(rows.sparsity.row(), dtype=np.int64)]  # of dg/dx's nonzeros
+
+        def scaled_values(y: np.ndarray) -> np.ndarray:
+            return rows.values(y) / row_scales
+
+        def scaled_jacobian(y: np.ndarray) -> sp.csc_matrix:
+            J = rows.jacobian(y)
+            with np.errstate(over="ignore", invalid="ignore"):  # overflow: inf, which Ipopt reports as a failure
+                return sp.csc_matrix((J.data * entry_scales, J.indices, J.indptr), shape=J.shape)
+
+        linear = nlp.objective_linear  # an energy objective's c^T x (slack form, zero Hessian)
+
+        def objective_and_gradient(y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            residual, J = evaluate(y)
+            with np.errstate(over="ignore", invalid="ignore"):  # overflow: inf, which Ipopt reports as a failure
+                value, gradient = 0.5 * float(residual @ residual), J.T @ residual
+            if linear is not None:
+                value, gradient = value + float(linear @ y), gradient + linear
+            return np.array([value]), gradient
+
+        self.constraints = SparseFunction(
+            "constraint_rows", n, rows.n_rows, scaled_values, scaled_jacobian, rows.sparsity
+        )
+        self.constraint_jacobian = _PointFunction(
+            "constraint_jacobian", n, ("g", "jac_g_x"), (ca.Sparsity.dense(rows.n_rows, 1), rows.sparsity),
+            lambda y: (scaled_values(y), scaled_jacobian(y).data),
+        )
+        self.objective_gradient = _PointFunction(
+            "objective_gradient", n, ("f", "grad_f_x"), (ca.Sparsity.dense(1, 1), ca.Sparsity.dense(n, 1)),
+            objective_and_gradient,
+        )
+        x = ca.MX.sym("x", n)
+        r = self.residual(x)
+        f = 0.5 * ca.dot(r, r)
+        if linear is not None:
+            f = f + ca.dot(ca.DM(linear), x)
+        self.problem = {"x": x, "f": f, "g": self.constraints(x)}
+
+    @property
+    def derivative_options(self) -> dict:
+        """nlpsol's ``grad_f`` and ``jac_g`` options."""
+        return {"grad_f": self.objective_gradient, "jac_g": self.constraint_jacobian}
+
+
 class _IterationCallback(ca.Callback):
     """Ipopt's iteration callback: tells the observer the effort and violation of every iterate.
 
@@ -362,19 +489,10 @@ class IpoptSolver:
         evaluate = nlp.residual_and_jacobian if provider is None else provider
         jacobian_of = lambda x: evaluate(x)[1]  # noqa: E731
         evaluations_before = self._jacobian_evaluations(nlp)
-        n_residuals = nlp.residual_sparsity.size1()
-        self._residual = SparseFunction(
-            "torque_residual", nlp.n_variables, n_residuals, residual_of, jacobian_of, nlp.residual_sparsity
-        )
-        x = ca.MX.sym("x", nlp.n_variables)
-        r = self._residual(x)
-        f = 0.5 * ca.dot(r, r)
-        if nlp.objective_linear is not None:  # an energy objective's c^T x (slack form, zero Hessian)
-            f = f + ca.dot(ca.DM(nlp.objective_linear), x)
         s = self.settings
         row_scales = (constraint_scales(nlp.constraint_lower, nlp.constraint_upper)
                       if s.constraint_scaling == "bounds" else np.ones(nlp.constraint_lower.size))
-        g = nlp.constraint_function(x) / ca.DM(row_scales)
+        self._functions = _NlpFunctions(nlp, residual_of, evaluate, row_scales)
         options = {
             "ipopt.max_iter": int(s.max_iterations),
             "ipopt.tol": float(s.tolerance),
@@ -382,6 +500,7 @@ class IpoptSolver:
             "ipopt.linear_solver": s.linear_solver,
             "print_time": False,
             **{f"ipopt.{key}": value for key, value in {**s.barrier_options(), **s.linear_solver_options()}.items()},
+            **self._functions.derivative_options,
         }
         if s.print_level == 0:
             options["ipopt.sb"] = "yes"  # print_level 0 still prints Ipopt's banner; "sb" hides it
@@ -398,7 +517,7 @@ class IpoptSolver:
             options["hess_lag"] = self._hessian
         else:
             options["ipopt.hessian_approximation"] = "limited-memory"
-        solver = ca.nlpsol("codesign", "ipopt", {"x": x, "f": f, "g": g}, options)
+        solver = ca.nlpsol("codesign", "ipopt", self._functions.problem, options)
         effort_initial = nlp.effort(x0)
         observers.on_start(SolveStart(self.name, nlp.n_variables, nlp.constraint_lower.size, effort_initial,
                                       int(s.max_iterations)))
