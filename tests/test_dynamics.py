@@ -711,6 +711,25 @@ def test_compiled_input_test_refuses_invalid_inputs(change):
     assert not _clearly_valid(change(_good_inputs()))
 
 
+@pytest.mark.skipif(not compiled.available(), reason="the C kernels could not be built (no C compiler)")
+def test_compiled_body_test_agrees_with_the_input_test():
+    """bodies_clearly_valid (screws and inertias alone, ChainBodies.checked's fast path) passes random physical
+    chains and refuses a non-unit axis, a non-perpendicular screw, a negative mass and an unphysical inertia."""
+    for n in (1, 6, 12):
+        s = random_scenario(n, samples=1, seed=70 + n)
+        assert compiled.bodies_clearly_valid(s.screws, s.inertias, 1e-6)
+    good = _good_inputs()
+    bad = [
+        (np.array([[0, 0, 0, 0, 0, 2.0], [0, 0, 0, 0, 0, 1.0]]), good["inertias"]),
+        (np.array([[0.0, 0, 0.5, 0, 0, 1.0], [0, 0, 0, 0, 0, 1.0]]), good["inertias"]),
+        (good["screws"], _with_inertia(1, [-1.0, 0, 0, 0, 1, 0, 1, 0, 0, 1])["inertias"]),
+        (good["screws"], _with_inertia(0, [2.0, 0.2, 0, 0, 1, 0, 1, 0, 0, 0.015])["inertias"]),
+        (good["screws"], np.full((2, 10), np.nan)),
+    ]
+    for screws, inertias in bad:
+        assert not compiled.bodies_clearly_valid(screws, inertias, 1e-6)
+
+
 def test_inputs_within_the_margin_get_the_numpy_checks():
     """An inertia whose smallest eigenvalue about the centre of mass is -0.7e-9 (inside the 1e-9 tolerance, outside
     the compiled test's half margin) fails the compiled test and is still accepted by the NumPy checks."""

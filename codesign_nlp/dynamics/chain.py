@@ -396,8 +396,13 @@ class ChainBodies:
                 (negative mass, rotational inertia about the centre of mass
                 not positive semi-definite), naming ``inertias[i]``.
         """
-        screws = _check_screws(screws)
-        return cls(screws, _check_inertias(inertias, screws.shape[0]))
+        screws = _check_screws(screws, values=False)
+        inertias = _check_inertias(inertias, screws.shape[0], values=False)
+        # the compiled pass first (passes clearly valid bodies only); the NumPy checks raise the named error
+        if not (compiled.available() and compiled.bodies_clearly_valid(screws, inertias, _UNIT_AXIS_TOLERANCE)):
+            _check_screw_values(screws)
+            _check_inertia_values(inertias)
+        return cls(screws, inertias)
 
 
 def _check_chain_inputs(screws, inertias, q, dq, ddq, base_acceleration, base_velocity, tip_wrench):

@@ -54,6 +54,7 @@ from codesign_nlp.exceptions import DynamicsError
 
 __all__ = [
     "available",
+    "bodies_clearly_valid",
     "chain_derivatives",
     "chain_inverse_dynamics",
     "inputs_clearly_valid",
@@ -85,6 +86,13 @@ def _inputs(screws, inertias, q, dq, ddq, base_acceleration, base_velocity, tip_
     """The inputs as C-contiguous float64 arrays (kept alive by the caller during the call)."""
     return [np.ascontiguousarray(a, dtype=float) for a in
             (screws, inertias, q, dq, ddq, base_acceleration, base_velocity, tip_wrench)]
+
+
+def bodies_clearly_valid(screws, inertias, tolerance) -> bool:
+    """:func:`inputs_clearly_valid` of a chain's bodies alone (screws (n, 6), inertias (n, 10); no samples)."""
+    screws, inertias = (np.ascontiguousarray(a, dtype=float) for a in (screws, inertias))
+    return bool(_kernel().inputs_clearly_valid(0, screws.shape[0], screws.ctypes.data, inertias.ctypes.data,
+                                               None, None, None, None, None, None, float(tolerance)))
 
 
 def inputs_clearly_valid(screws, inertias, q, dq, ddq, a0, v0, tip, tolerance) -> bool:
