@@ -100,6 +100,8 @@ PG = "codesign_nlp/solvers/projected_gradient.py"
 DYNAMICS_C = "codesign_nlp/native/dynamics.c"
 GRAM_C = "codesign_nlp/native/gram.c"
 SX_VM_C = "codesign_nlp/native/sx_vm.c"
+CALLBACKS = "codesign_nlp/nlp/callbacks.py"
+IPOPT = "codesign_nlp/solvers/ipopt.py"
 
 T_DYNAMICS = ("tests/test_dynamics.py",)
 T_RULES = ("tests/test_design_rules.py",)
@@ -111,6 +113,8 @@ T_KERNEL = ("tests/test_dynamics.py::test_compiled_kernel_equals_numpy_reference
             "tests/test_dynamics.py::test_compiled_kernel_equals_numpy_reference_on_ur5")
 T_GRAM = ("tests/test_gram.py",)
 T_SX = ("tests/test_batched_sx.py",)
+T_ROWS = ("tests/test_callbacks.py", "tests/test_robot.py")
+T_IPOPT = ("tests/test_ipopt_solver.py", "tests/test_energy.py")
 
 MUTATIONS: tuple[Mutation, ...] = (
     # --------------------------------------------------------- the three mutations of issue #20
@@ -353,6 +357,24 @@ MUTATIONS: tuple[Mutation, ...] = (
         "gram-c.second-factor", GRAM_C,
         "out[targets[p]] += row[first[p]] * row[second[p]];", "out[targets[p]] += row[first[p]] * row[first[p]];",
         T_GRAM,
+    ),
+    Mutation(  # the stacked rows' Jacobian with the blocks' data not permuted into CSC order
+        "callbacks.stacked-jacobian-unpermuted", CALLBACKS,
+        "return sp.csc_matrix((data[self.order], self.indices, self.indptr), shape=self.shape)",
+        "return sp.csc_matrix((data, self.indices, self.indptr), shape=self.shape)",
+        T_ROWS,
+    ),
+    Mutation(
+        "ipopt.jac-g-unscaled", IPOPT,
+        "sp.csc_matrix((J.data * entry_scales, J.indices, J.indptr), shape=J.shape)",
+        "sp.csc_matrix((J.data, J.indices, J.indptr), shape=J.shape)",
+        T_IPOPT,
+    ),
+    Mutation(
+        "ipopt.grad-f-without-the-linear-term", IPOPT,
+        "value, gradient = value + float(linear @ y), gradient + linear",
+        "value, gradient = value + float(linear @ y), gradient",
+        T_IPOPT,
     ),
     Mutation(
         "sx-vm-c.subtraction-order", SX_VM_C,
