@@ -108,6 +108,16 @@ def test_rows_are_slack_minus_power_and_the_start_is_tight(arm):
     assert np.all(arm.constraints(x0)[arm.constraint_lower.size - arm.power.n_rows :] >= -1e-12)
 
 
+def test_solver_rows_are_the_constraints_in_their_order(arm):
+    """The stacked rows the solvers see (kinematic, actuator-limit and energy rows) equal constraints(x) and
+    constraint_jacobian(x), row for row."""
+    nlp = arm
+    x = _point(nlp, seed=12)
+    np.testing.assert_allclose(nlp.constraint_rows.values(x), nlp.constraints(x), rtol=1e-13, atol=1e-10)
+    difference = nlp.constraint_rows.jacobian(x) - nlp.constraint_jacobian(x)
+    assert abs(difference).max() < 1e-9
+
+
 def test_power_rows_jacobian_matches_finite_differences(arm):
     """d(s - c P)/dx (frames, gear ratios, control points, slacks) matches central differences."""
     x = _point(arm, 1)

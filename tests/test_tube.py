@@ -190,6 +190,15 @@ def tube_arm(request, tmp_path_factory):
     return nlp, x + scale * rng.normal(size=x.size)
 
 
+def test_solver_rows_are_the_constraints_in_their_order(tube_arm):
+    """The stacked rows the solvers see (kinematic, actuator-limit and strength rows) equal constraints(x) and
+    constraint_jacobian(x), row for row."""
+    nlp, x = tube_arm
+    np.testing.assert_allclose(nlp.constraint_rows.values(x), nlp.constraints(x), rtol=1e-13, atol=1e-10)
+    difference = nlp.constraint_rows.jacobian(x) - nlp.constraint_jacobian(x)
+    assert abs(difference).max() < 1e-9
+
+
 def test_tube_variables_are_a_design_block_after_the_frames(tube_arm):
     """The section variables follow the frame variables in x (then the gears), with their bounds and values."""
     nlp, _ = tube_arm
