@@ -216,15 +216,15 @@ MUTATIONS: tuple[Mutation, ...] = (
     # --------------------------------------------------------------- design rules
     Mutation(
         "rules.rod-second-moment-third", RULES,
-        "np.outer(d, d) / 3.0\n", "np.outer(d, d) / 2.0\n", T_RULES,
+        "_outer(d, d) / 3.0\n", "_outer(d, d) / 2.0\n", T_RULES,
     ),
     Mutation(
         "rules.rod-first-moment-half-dropped", RULES,
-        "out[1:4] = 0.5 * mass * (a + b)", "out[1:4] = mass * (a + b)", T_RULES,
+        "out[..., 1:4] = 0.5 * mass[..., None] * (a + b)", "out[..., 1:4] = mass[..., None] * (a + b)", T_RULES,
     ),
     Mutation(
         "rules.point-twist-jacobian-sign", RULES,
-        "np.hstack([np.eye(3), -hat3(p)])", "np.hstack([np.eye(3), hat3(p)])", T_RULES,
+        "-hat3(p)], axis=-1)", "hat3(p)], axis=-1)", T_RULES,
     ),
     Mutation(
         "rules.rigid-motion-factor-2-dropped", RULES,
@@ -232,8 +232,8 @@ MUTATIONS: tuple[Mutation, ...] = (
     ),
     Mutation(
         "rules.rod-start-derivative-dropped", RULES,
-        "D[i, :, 6 * j : 6 * j + 6] += J[:, :3] @ _position_twist_jacobian(a)",
-        "D[i, :, 6 * j : 6 * j + 6] += 0.0 * J[:, :3] @ _position_twist_jacobian(a)",
+        "_add_blocks(D, links.rows, links.starts, J[..., :3] @ _position_twist_jacobian(links.a))",
+        "_add_blocks(D, links.rows, links.starts, 0.0 * J[..., :3] @ _position_twist_jacobian(links.a))",
         T_RULES,
     ),
     # ------------------------------------------------------------------------ NLP

@@ -26,6 +26,7 @@ Two rules:
 from __future__ import annotations
 
 import abc
+from dataclasses import dataclass
 from typing import Mapping
 
 import numpy as np
@@ -67,50 +68,68 @@ def _second_moment_to_inertia(S: np.ndarray) -> np.ndarray:
     return np.asarray(trace)[..., None, None] * _EYE3 - S
 
 
-def _point_mass_parameters(mass: float, p: np.ndarray) -> np.ndarray:
-    """phi of a point mass M [kg] at p [m]: (M, M p, M (|p|^2 1 - p p^T))."""
-    out = np.zeros(N_PARAMETERS)
-    out[0] = mass
-    out[1:4] = mass * p
-    out[4:] = _rotational_parameters(_second_moment_to_inertia(mass * np.outer(p, p)))
+def _outer(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """(..., 3, 3) outer products ``u v^T``, batched over leading axes."""
+    return u[..., :, None] * v[..., None, :]
+
+
+def _point_mass_parameters(mass, p: np.ndarray) -> np.ndarray:
+    """phi of point masses M [kg] at p [m]: (M, M p, M (|p|^2 1 - p p^T)), batched.
+
+    Args:
+        mass: Scalar or (...,) masses.
+        p: (..., 3) positions.
+
+    Returns:
+        (..., 10).
+    """
+    p = np.asarray(p, dtype=float)
+    mass = np.broadcast_to(np.asarray(mass, dtype=float), p.shape[:-1])
+    out = np.zeros(p.shape[:-1] + (N_PARAMETERS,))
+    out[..., 0] = mass
+    out[..., 1:4] = mass[..., None] * p
+    out[..., 4:] = _rotational_parameters(_second_moment_to_inertia(mass[..., None, None] * _outer(p, p)))
     return out
 
 
-def _point_mass_position_jacobian(mass: float, p: np.ndarray) -> np.ndarray:
-    """(10, 3) d phi / d p of a point mass: dh = M dp, dS = M (dp p^T + p dp^T)."""
-    out = np.zeros((N_PARAMETERS, 3))
-    out[1:4] = mass * _EYE3
-    M = mass * _EYE3[:, :, None] * p[None, None, :]  # [k] = M e_k p^T
-    out[4:] = _rotational_parameters(_second_moment_to_inertia(M + np.swapaxes(M, -1, -2))).T
+def _point_mass_position_jacobian(mass, p: np.ndarray) -> np.ndarray:
+    """(..., 10, 3) d phi / d p of point masses: dh = M dp, dS = M (dp p^T + p dp^T)."""
+    p = np.asarray(p, dtype=float)
+    mass = np.broadcast_to(np.asarray(mass, dtype=float), p.shape[:-1])
+    out = np.zeros(p.shape[:-1] + (N_PARAMETERS, 3))
+    out[..., 1:4, :] = mass[..., None, None] * _EYE3
+    M = mass[..., None, None, None] * _EYE3[:, :, None] * p[..., None, None, :]  # [..., k] = M e_k p^T
+    out[..., 4:, :] = np.swapaxes(_rotational_parameters(_second_moment_to_inertia(M + np.swapaxes(M, -1, -2))),
+                                  -1, -2)
     return out
 
 
 def _rod_second_moment(a: np.ndarray, d: np.ndarray) -> np.ndarray:
-    """``int_0^1 (a + s d)(a + s d)^T ds = a a^T + (a d^T + d a^T)/2 + d d^T/3``."""
-    ad = np.outer(a, d)
-    return np.outer(a, a) + 0.5 * (ad + ad.T) + np.outer(d, d) / 3.0
+    """``int_0^1 (a + s d)(a + s d)^T ds = a a^T + (a d^T + d a^T)/2 + d d^T/3``, batched (..., 3, 3)."""
+    ad = _outer(a, d)
+    return _outer(a, a) + 0.5 * (ad + np.swapaxes(ad, -1, -2)) + _outer(d, d) / 3.0
 
 
 def _rod_parameters(density: float, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """phi of a thin rod of linear density rho [kg/m] from a to b (thesis eq. A.2.5).
+    """phi of thin rods of linear density rho [kg/m] from a to b (thesis eq. A.2.5), batched (..., 10).
 
     With d = b - a and L = |d|: m = rho L, h = rho L (a + b)/2 and
     ``I = int_0^1 (|x|^2 1 - x x^T) rho L ds`` with x = a + s d, i.e.
     ``I = rho L (tr(S) 1 - S)``, S the rod's second moment per unit mass
     (the thesis writes each entry as rho L (a^T Q b + ...) with a matrix Q).
     """
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
     d = b - a
-    length = np.linalg.norm(d)
-    mass = density * length
-    out = np.zeros(N_PARAMETERS)
-    out[0] = mass
-    out[1:4] = 0.5 * mass * (a + b)
-    out[4:] = _rotational_parameters(_second_moment_to_inertia(mass * _rod_second_moment(a, d)))
+    mass = density * np.linalg.norm(d, axis=-1)
+    out = np.zeros(d.shape[:-1] + (N_PARAMETERS,))
+    out[..., 0] = mass
+    out[..., 1:4] = 0.5 * mass[..., None] * (a + b)
+    out[..., 4:] = _rotational_parameters(_second_moment_to_inertia(mass[..., None, None] * _rod_second_moment(a, d)))
     return out
 
 
 def _rod_position_jacobian(density: float, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """(10, 6) d phi / d(a, b) of a thin rod (replaces the garbled eqs. A.2.7-A.2.9).
+    """(..., 10, 6) d phi / d(a, b) of thin rods (replaces the garbled eqs. A.2.7-A.2.9), batched.
 
     With ``dL = d^T (db - da) / L``:
     ``dm = rho dL``, ``dh = rho dL (a + b)/2 + rho L (da + db)/2`` and
@@ -119,24 +138,30 @@ def _rod_position_jacobian(density: float, a: np.ndarray, b: np.ndarray) -> np.n
     = M + M^T`` with ``M = da (a + d/2)^T + dd (a/2 + d/3)^T``; all six
     columns (da, db) = unit vectors at once.
     """
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
     d = b - a
-    length = np.linalg.norm(d)
-    u = d / length
-    inertia_per_mass = _rotational_parameters(_second_moment_to_inertia(_rod_second_moment(a, d)))
-    dL = _ROD_DD @ u  # (6,)
-    M = _ROD_DA[:, :, None] * (a + 0.5 * d)[None, None, :] + _ROD_DD[:, :, None] * (0.5 * a + d / 3.0)[None, None, :]
-    dS = M + np.swapaxes(M, -1, -2)  # (6, 3, 3)
-    out = np.empty((N_PARAMETERS, 6))
-    out[0] = density * dL
-    out[1:4] = 0.5 * density * (np.outer(a + b, dL) + length * (_ROD_DA + _ROD_DB).T)
-    out[4:] = (density * dL[:, None] * inertia_per_mass[None, :]
-               + density * length * _rotational_parameters(_second_moment_to_inertia(dS))).T
+    length = np.linalg.norm(d, axis=-1)
+    u = d / length[..., None]
+    inertia_per_mass = _rotational_parameters(_second_moment_to_inertia(_rod_second_moment(a, d)))  # (..., 6)
+    dL = u @ _ROD_DD.T  # (..., 6)
+    M = (_ROD_DA[:, :, None] * (a + 0.5 * d)[..., None, None, :]
+         + _ROD_DD[:, :, None] * (0.5 * a + d / 3.0)[..., None, None, :])  # (..., 6, 3, 3)
+    dS = M + np.swapaxes(M, -1, -2)
+    out = np.empty(d.shape[:-1] + (N_PARAMETERS, 6))
+    out[..., 0, :] = density * dL
+    out[..., 1:4, :] = 0.5 * density * (_outer(a + b, dL) + length[..., None, None] * (_ROD_DA + _ROD_DB).T)
+    out[..., 4:, :] = np.swapaxes(
+        density * dL[..., :, None] * inertia_per_mass[..., None, :]
+        + density * length[..., None, None] * _rotational_parameters(_second_moment_to_inertia(dS)),
+        -1, -2,
+    )
     return out
 
 
 def _position_twist_jacobian(p: np.ndarray) -> np.ndarray:
-    """(3, 6) dp/deta = [1, -[p]] for a point of a frame moved by exp(eta) (eq. A.2.10)."""
-    return np.hstack([np.eye(3), -hat3(p)])
+    """(..., 3, 6) dp/deta = [1, -[p]] for points of frames moved by exp(eta) (eq. A.2.10), batched."""
+    p = np.asarray(p, dtype=float)
+    return np.concatenate([np.broadcast_to(_EYE3, p.shape[:-1] + (3, 3)), -hat3(p)], axis=-1)
 
 
 def _rigid_motion_jacobian(phi: np.ndarray) -> np.ndarray:
@@ -161,6 +186,33 @@ def _rigid_motion_jacobian(phi: np.ndarray) -> np.ndarray:
         out[4:, k] = _rotational_parameters(dI_v)
         out[4:, 3 + k] = _rotational_parameters(dI_w)
     return out
+
+
+@dataclass(frozen=True)
+class _Links:
+    """The (joint, child) links of a design as arrays (K links).
+
+    Attributes:
+        rows: (K,) the joint's row in the (n_joints, ...) inertia arrays.
+        starts: (K,) the joint frame's index in the design (its eta block).
+        ends: (K,) the child frame's index.
+        masses: (K,) the child's point mass [kg].
+        a: (K, 3) the joint frame's position [m].
+        b: (K, 3) the child frame's position [m].
+    """
+
+    rows: np.ndarray
+    starts: np.ndarray
+    ends: np.ndarray
+    masses: np.ndarray
+    a: np.ndarray
+    b: np.ndarray
+
+
+def _add_blocks(D: np.ndarray, rows: np.ndarray, frames: np.ndarray, blocks: np.ndarray) -> None:
+    """``D[rows[k], :, 6 frames[k] : 6 frames[k] + 6] += blocks[k]`` for every k (repeated targets add up)."""
+    columns = 6 * frames[:, None, None] + np.arange(6)[None, None, :]
+    np.add.at(D, (rows[:, None, None], np.arange(N_PARAMETERS)[None, :, None], columns), blocks)
 
 
 def _check_inertia(name: str, inertia: object) -> pin.Inertia:
@@ -315,28 +367,38 @@ class PointMassRodRule(DesignRule):
                 f"point mass at the base frame '{design.base_name}': give the trunk as base_inertia instead"
             )
 
-    def _rod(self, design: Design, joint: str, child: str) -> tuple[np.ndarray, np.ndarray] | None:
-        """End points of the rod joint -> child, or None if the density is zero."""
-        if self.linear_density == 0.0:
-            return None
-        a, b = design[joint].position, design[child].position
-        if np.linalg.norm(b - a) < _ZERO_LENGTH:
-            raise DesignError(
-                f"link '{joint}->{child}' has zero length: its rod mass rho_L |d| has no derivative "
-                "(move the frames apart or use linear_density = 0)"
-            )
-        return a, b
+    def _links(self, design: Design) -> _Links:
+        """Every (joint, child) link of the design, in joint order (the rods' end points and the child's mass).
+
+        Raises:
+            DesignError: a link of zero length while the rods have mass (its rod mass has no derivative).
+        """
+        pairs = [(i, design.index(joint), design.index(child), joint, child)
+                 for i, joint in enumerate(design.joint_names) for child in design.children(joint)]
+        names = design.names
+        positions = np.array([design[name].position for name in names]).reshape(len(names), 3)
+        rows, starts, ends = (np.array([pair[k] for pair in pairs], dtype=np.int64) for k in range(3))
+        links = _Links(rows, starts, ends, np.array([self.point_masses.get(pair[4], 0.0) for pair in pairs]),
+                       positions[starts], positions[ends])
+        if self.linear_density != 0.0:
+            short = np.flatnonzero(np.linalg.norm(links.b - links.a, axis=-1) < _ZERO_LENGTH)
+            if short.size:
+                joint, child = pairs[int(short[0])][3:]
+                raise DesignError(
+                    f"link '{joint}->{child}' has zero length: its rod mass rho_L |d| has no derivative "
+                    "(move the frames apart or use linear_density = 0)"
+                )
+        return links
 
     def link_inertias(self, design: Design) -> np.ndarray:
         """(n_joints, 10) point masses at child frames + rods (eq. A.2.5), base frame."""
         self._check(design)
+        links = self._links(design)
         out = np.zeros((len(design.joint_names), N_PARAMETERS))
-        for i, joint in enumerate(design.joint_names):
-            for child in design.children(joint):
-                out[i] += _point_mass_parameters(self.point_masses.get(child, 0.0), design[child].position)
-                rod = self._rod(design, joint, child)
-                if rod is not None:
-                    out[i] += _rod_parameters(self.linear_density, *rod)
+        phi = _point_mass_parameters(links.masses, links.b)
+        if self.linear_density != 0.0:
+            phi = phi + _rod_parameters(self.linear_density, links.a, links.b)
+        np.add.at(out, links.rows, phi)
         return out
 
     def link_inertias_derivative(self, design: Design) -> np.ndarray:
@@ -346,21 +408,14 @@ class PointMassRodRule(DesignRule):
         only in the blocks of joint i and of its children.
         """
         self._check(design)
+        links = self._links(design)
         D = np.zeros((len(design.joint_names), N_PARAMETERS, 6 * len(design.names)))
-        for i, joint in enumerate(design.joint_names):
-            j = design.index(joint)
-            a = design[joint].position
-            for child in design.children(joint):
-                c = design.index(child)
-                b = design[child].position
-                D[i, :, 6 * c : 6 * c + 6] += (
-                    _point_mass_position_jacobian(self.point_masses.get(child, 0.0), b) @ _position_twist_jacobian(b)
-                )
-                rod = self._rod(design, joint, child)
-                if rod is not None:
-                    J = _rod_position_jacobian(self.linear_density, a, b)
-                    D[i, :, 6 * j : 6 * j + 6] += J[:, :3] @ _position_twist_jacobian(a)
-                    D[i, :, 6 * c : 6 * c + 6] += J[:, 3:] @ _position_twist_jacobian(b)
+        at_end = _point_mass_position_jacobian(links.masses, links.b) @ _position_twist_jacobian(links.b)
+        if self.linear_density != 0.0:
+            J = _rod_position_jacobian(self.linear_density, links.a, links.b)  # (K, 10, 6): d/da, d/db
+            at_end = at_end + J[..., 3:] @ _position_twist_jacobian(links.b)
+            _add_blocks(D, links.rows, links.starts, J[..., :3] @ _position_twist_jacobian(links.a))
+        _add_blocks(D, links.rows, links.ends, at_end)
         return D
 
     def base_inertia(self, design: Design) -> np.ndarray:
@@ -369,8 +424,11 @@ class PointMassRodRule(DesignRule):
         out = np.zeros(N_PARAMETERS)
         if self.trunk_inertia is not None:
             out += pin.SE3(design.placement(design.base_name)).act(self.trunk_inertia).toDynamicParameters()
-        for child in design.children(design.base_name):
-            out += _point_mass_parameters(self.point_masses.get(child, 0.0), design[child].position)
+        children = design.children(design.base_name)
+        if children:
+            masses, positions = self._point_masses(design, children)
+            for phi in _point_mass_parameters(masses, positions):  # one by one: the sum's order as before
+                out += phi
         return out
 
     def base_inertia_derivative(self, design: Design) -> np.ndarray:
@@ -380,13 +438,19 @@ class PointMassRodRule(DesignRule):
         if self.trunk_inertia is not None:
             phi = pin.SE3(design.placement(design.base_name)).act(self.trunk_inertia).toDynamicParameters()
             D[:, :6] += _rigid_motion_jacobian(phi)
-        for child in design.children(design.base_name):
-            c = design.index(child)
-            p = design[child].position
-            D[:, 6 * c : 6 * c + 6] += (
-                _point_mass_position_jacobian(self.point_masses.get(child, 0.0), p) @ _position_twist_jacobian(p)
-            )
+        children = design.children(design.base_name)
+        if children:
+            masses, p = self._point_masses(design, children)
+            blocks = _point_mass_position_jacobian(masses, p) @ _position_twist_jacobian(p)  # (K, 10, 6)
+            for child, block in zip(children, blocks):
+                c = design.index(child)
+                D[:, 6 * c : 6 * c + 6] += block
         return D
+
+    def _point_masses(self, design: Design, frames: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray]:
+        """(K,) point masses [kg] and (K, 3) positions [m] of some frames."""
+        masses = np.array([self.point_masses.get(frame, 0.0) for frame in frames])
+        return masses, np.array([design[frame].position for frame in frames]).reshape(len(frames), 3)
 
 
 class ModelInertiaRule(DesignRule):
