@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import abc
 from dataclasses import dataclass
-from typing import Mapping
+from typing import Mapping, Sequence
 
 import numpy as np
 import pinocchio as pin
@@ -209,6 +209,11 @@ class _Links:
     b: np.ndarray
 
 
+def _positions(design: Design, frames: Sequence[str]) -> np.ndarray:
+    """(K, 3) the positions of some frames of a design [m]."""
+    return np.array([design[frame].position for frame in frames], dtype=float).reshape(len(frames), 3)
+
+
 def _add_blocks(D: np.ndarray, rows: np.ndarray, frames: np.ndarray, blocks: np.ndarray) -> None:
     """``D[rows[k], :, 6 frames[k] : 6 frames[k] + 6] += blocks[k]`` for every k (repeated targets add up)."""
     columns = 6 * frames[:, None, None] + np.arange(6)[None, None, :]
@@ -373,17 +378,18 @@ class PointMassRodRule(DesignRule):
         Raises:
             DesignError: a link of zero length while the rods have mass (its rod mass has no derivative).
         """
-        pairs = [(i, design.index(joint), design.index(child), joint, child)
-                 for i, joint in enumerate(design.joint_names) for child in design.children(joint)]
-        names = design.names
-        positions = np.array([design[name].position for name in names]).reshape(len(names), 3)
-        rows, starts, ends = (np.array([pair[k] for pair in pairs], dtype=np.int64) for k in range(3))
-        links = _Links(rows, starts, ends, np.array([self.point_masses.get(pair[4], 0.0) for pair in pairs]),
-                       positions[starts], positions[ends])
+        pairs = [(i, joint, child) for i, joint in enumerate(design.joint_names) for child in design.children(joint)]
+        joints, children = tuple(pair[1] for pair in pairs), tuple(pair[2] for pair in pairs)
+        links = _Links(
+            np.array([pair[0] for pair in pairs], dtype=np.int64),
+            np.array([design.index(joint) for joint in joints], dtype=np.int64),
+            np.array([design.index(child) for child in children], dtype=np.int64),
+            self._masses(children), _positions(design, joints), _positions(design, children),
+        )
         if self.linear_density != 0.0:
             short = np.flatnonzero(np.linalg.norm(links.b - links.a, axis=-1) < _ZERO_LENGTH)
             if short.size:
-                joint, child = pairs[int(short[0])][3:]
+                _, joint, child = pairs[int(short[0])]
                 raise DesignError(
                     f"link '{joint}->{child}' has zero length: its rod mass rho_L |d| has no derivative "
                     "(move the frames apart or use linear_density = 0)"
@@ -426,8 +432,8 @@ class PointMassRodRule(DesignRule):
             out += pin.SE3(design.placement(design.base_name)).act(self.trunk_inertia).toDynamicParameters()
         children = design.children(design.base_name)
         if children:
-            masses, positions = self._point_masses(design, children)
-            for phi in _point_mass_parameters(masses, positions):  # one by one: the sum's order as before
+            # one by one: the sum's order as before
+            for phi in _point_mass_parameters(self._masses(children), _positions(design, children)):
                 out += phi
         return out
 
@@ -440,17 +446,16 @@ class PointMassRodRule(DesignRule):
             D[:, :6] += _rigid_motion_jacobian(phi)
         children = design.children(design.base_name)
         if children:
-            masses, p = self._point_masses(design, children)
-            blocks = _point_mass_position_jacobian(masses, p) @ _position_twist_jacobian(p)  # (K, 10, 6)
+            p = _positions(design, children)
+            blocks = _point_mass_position_jacobian(self._masses(children), p) @ _position_twist_jacobian(p)  # K, 10, 6
             for child, block in zip(children, blocks):
                 c = design.index(child)
                 D[:, 6 * c : 6 * c + 6] += block
         return D
 
-    def _point_masses(self, design: Design, frames: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray]:
-        """(K,) point masses [kg] and (K, 3) positions [m] of some frames."""
-        masses = np.array([self.point_masses.get(frame, 0.0) for frame in frames])
-        return masses, np.array([design[frame].position for frame in frames]).reshape(len(frames), 3)
+    def _masses(self, frames: Sequence[str]) -> np.ndarray:
+        """(K,) the point masses at some frames [kg] (0 where none is given)."""
+        return np.array([self.point_masses.get(frame, 0.0) for frame in frames], dtype=float)
 
 
 class ModelInertiaRule(DesignRule):

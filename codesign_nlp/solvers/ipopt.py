@@ -286,10 +286,10 @@ class _NlpFunctions:
     """
 
     def __init__(self, nlp: NLP, residual_of, evaluate, row_scales: np.ndarray):
+        self.evaluate = evaluate
         n, rows = nlp.n_variables, nlp.constraint_rows
         self.residual = SparseFunction(
-            "torque_residual", n, nlp.residual_sparsity.size1(), residual_of, lambda y: evaluate(y)[1],
-            nlp.residual_sparsity,
+            "torque_residual", n, nlp.residual_sparsity.size1(), residual_of, self.jacobian_of, nlp.residual_sparsity,
         )
         entry_scales = 1.0 / row_scales[np.asarray(rows.sparsity.row(), dtype=np.int64)]  # of dg/dx's nonzeros
 
@@ -328,6 +328,10 @@ class _NlpFunctions:
         if linear is not None:
             f = f + ca.dot(ca.DM(linear), x)
         self.problem = {"x": x, "f": f, "g": self.constraints(x)}
+
+    def jacobian_of(self, x: np.ndarray) -> sp.csc_matrix:
+        """The torque residual's Jacobian ``J_r`` at x (of ``evaluate``, cached by x there)."""
+        return self.evaluate(x)[1]
 
     @property
     def derivative_options(self) -> dict:
@@ -487,7 +491,6 @@ class IpoptSolver:
         # trial points: torques only; the Jacobian when Ipopt asks for it
         residual_of = nlp.residual if provider is None else provider.residual
         evaluate = nlp.residual_and_jacobian if provider is None else provider
-        jacobian_of = lambda x: evaluate(x)[1]  # noqa: E731
         evaluations_before = self._jacobian_evaluations(nlp)
         s = self.settings
         row_scales = (constraint_scales(nlp.constraint_lower, nlp.constraint_upper)
@@ -513,7 +516,7 @@ class IpoptSolver:
                                             row_scales)
         options["iteration_callback"] = self._callback
         if s.hessian == "gauss-newton":
-            self._hessian = _GaussNewtonHessian(nlp, jacobian_of, row_scales)
+            self._hessian = _GaussNewtonHessian(nlp, self._functions.jacobian_of, row_scales)
             options["hess_lag"] = self._hessian
         else:
             options["ipopt.hessian_approximation"] = "limited-memory"
